@@ -1,0 +1,3 @@
+from clotho_mission.cli.main import main
+
+raise SystemExit(main())
