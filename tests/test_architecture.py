@@ -1,0 +1,97 @@
+"""The pipeline's direction: lower stages never import higher ones, and the core stays pure.
+
+scenario.model -> geo -> geometry -> planning -> timing -> mission -> edges (formats, mavlink,
+scenario.loader, report) -> fleet -> pipeline -> faces (bench, daemon, cli).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "src" / "clotho_mission"
+
+LEVELS = {
+    "errors": 0,
+    "scenario.model": 1,
+    "geo": 2,
+    "geometry": 3,
+    "planning": 4,
+    "timing": 5,
+    "mission": 6,
+    "formats": 7,
+    "mavlink": 7,
+    "scenario": 7,  # scenario.loader and the rest of the package: the file edge
+    "report": 7,
+    "fleet": 8,
+    "pipeline": 9,
+    "bench": 10,
+    "daemon": 10,
+    "cli": 11,
+}
+CORE = {"scenario.model", "geo", "geometry", "planning", "timing", "mission"}
+IMPURE_MODULES = {"socket", "subprocess", "matplotlib", "yaml", "threading", "rich"}
+
+
+def _unit(module: str) -> str:
+    """The layer a dotted module name (below clotho_mission) belongs to."""
+    if module.startswith("scenario.model"):
+        return "scenario.model"
+    head = module.split(".")[0]
+    return head if head in LEVELS else "__init__"
+
+
+def _modules():
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).with_suffix("")
+        parts = list(rel.parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        name = ".".join(parts)
+        if name and name not in ("__main__",):
+            yield name, path
+
+
+def _imports(path: Path):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                yield alias.name
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            yield node.module
+            for alias in node.names:
+                yield f"{node.module}.{alias.name}"
+
+
+MODULES = list(_modules())
+
+
+@pytest.mark.parametrize(("name", "path"), MODULES, ids=[m for m, _ in MODULES])
+def test_module_imports_only_its_own_or_lower_stages(name, path):
+    own = _unit(name)
+    if own == "__init__":
+        return
+    for imported in _imports(path):
+        if not imported.startswith("clotho_mission."):
+            continue
+        target = _unit(imported.removeprefix("clotho_mission."))
+        if target in ("__init__", own):
+            continue
+        assert LEVELS[target] <= LEVELS[own], f"{name} (stage {own}) imports higher {imported}"
+        if own in CORE:
+            assert LEVELS[target] < LEVELS[own] or target == own, f"{name} imports {imported}"
+
+
+@pytest.mark.parametrize(("name", "path"), MODULES, ids=[m for m, _ in MODULES])
+def test_core_is_pure(name, path):
+    if _unit(name) not in CORE:
+        return
+    for imported in _imports(path):
+        assert imported.split(".")[0] not in IMPURE_MODULES, f"{name} imports {imported}"
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+            assert node.func.id not in ("print", "open", "input"), f"{name} calls {node.func.id}()"
