@@ -1,0 +1,110 @@
+"""WGS84 <-> local East-North-Up frame at a scenario's origin, with pyproj.
+
+The frame is PROJ's topocentric conversion: geodetic (lon, lat, h) -> geocentric (ECEF, ``cart``)
+-> topocentric (``topocentric`` at the origin). It is exact (no flat-earth approximation), so a
+round trip stays far below a millimetre at any distance a fixed-wing scenario spans; the tests
+check < 1 mm within 100 km. Heights are ellipsoidal: an origin altitude given AMSL offsets the up
+axis by the geoid undulation, which cancels in every altitude relative to home.
+
+pyproj ``Transformer`` objects are not safe to share between threads, so each thread builds its
+own pair lazily; an :class:`EnuFrame` itself is an immutable value, cheap to pass and to pickle.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pyproj import Transformer
+
+from clotho_mission.scenario.model import Origin
+
+FloatArray = NDArray[np.float64]
+
+
+def _flat(a: FloatArray) -> FloatArray:
+    # pyproj wants contiguous 1-D buffers; a copy also keeps broadcast views from being written to
+    return np.array(a, dtype=np.float64).reshape(-1)
+
+
+def _shaped(a: object, shape: tuple[int, ...]) -> FloatArray:
+    return np.asarray(a, dtype=np.float64).reshape(shape)
+
+
+def _pipeline(origin: Origin) -> str:
+    return (
+        "+proj=pipeline"
+        " +step +proj=cart +ellps=WGS84"
+        f" +step +proj=topocentric +ellps=WGS84 +lat_0={origin.lat_deg!r}"
+        f" +lon_0={origin.lon_deg!r} +h_0={origin.alt_m!r}"
+    )
+
+
+@dataclass(frozen=True)
+class EnuFrame:
+    """The local ENU frame (metres) whose origin is ``origin``; conversions are vectorised."""
+
+    origin: Origin
+    _local: threading.local = field(
+        default_factory=threading.local, init=False, repr=False, compare=False, hash=False
+    )
+
+    def __getstate__(self) -> dict[str, Origin]:
+        return {"origin": self.origin}
+
+    def __setstate__(self, state: dict[str, Origin]) -> None:
+        object.__setattr__(self, "origin", state["origin"])
+        object.__setattr__(self, "_local", threading.local())
+
+    def _transformer(self) -> Transformer:
+        t: Transformer | None = getattr(self._local, "transformer", None)
+        if t is None:
+            t = Transformer.from_pipeline(_pipeline(self.origin))
+            self._local.transformer = t
+        return t
+
+    def to_enu(
+        self, lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike = 0.0
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Geodetic degrees (and ellipsoidal height, m) to ENU metres; arrays broadcast.
+
+        Returns arrays shaped like the broadcast inputs (0-d for scalars; ``float()`` them).
+        """
+        lat, lon, alt = np.broadcast_arrays(
+            np.asarray(lat_deg, dtype=np.float64),
+            np.asarray(lon_deg, dtype=np.float64),
+            np.asarray(alt_m, dtype=np.float64),
+        )
+        # pyproj converts degrees to radians itself for a pipeline with angular input
+        e, n, u = self._transformer().transform(_flat(lon), _flat(lat), _flat(alt))
+        return (_shaped(e, lat.shape), _shaped(n, lat.shape), _shaped(u, lat.shape))
+
+    def to_geodetic(
+        self, east_m: ArrayLike, north_m: ArrayLike, up_m: ArrayLike = 0.0
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """ENU metres to geodetic (lat_deg, lon_deg, alt_m); arrays broadcast like :meth:`to_enu`."""
+        e, n, u = np.broadcast_arrays(
+            np.asarray(east_m, dtype=np.float64),
+            np.asarray(north_m, dtype=np.float64),
+            np.asarray(up_m, dtype=np.float64),
+        )
+        lon, lat, alt = self._transformer().transform(
+            _flat(e), _flat(n), _flat(u), direction="INVERSE"
+        )
+        return (_shaped(lat, e.shape), _shaped(lon, e.shape), _shaped(alt, e.shape))
+
+    def point_to_enu(
+        self, lat_deg: float, lon_deg: float, alt_m: float = 0.0
+    ) -> tuple[float, float, float]:
+        """One geodetic point to ENU metres, as plain floats."""
+        e, n, u = self.to_enu(lat_deg, lon_deg, alt_m)
+        return (float(e), float(n), float(u))
+
+    def point_to_geodetic(
+        self, east_m: float, north_m: float, up_m: float = 0.0
+    ) -> tuple[float, float, float]:
+        """One ENU point to (lat_deg, lon_deg, alt_m), as plain floats."""
+        lat, lon, alt = self.to_geodetic(east_m, north_m, up_m)
+        return (float(lat), float(lon), float(alt))
