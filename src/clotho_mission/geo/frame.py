@@ -6,14 +6,14 @@ round trip stays far below a millimetre at any distance a fixed-wing scenario sp
 check < 1 mm within 100 km. Heights are ellipsoidal: an origin altitude given AMSL offsets the up
 axis by the geoid undulation, which cancels in every altitude relative to home.
 
-pyproj ``Transformer`` objects are not safe to share between threads, so each thread builds its
-own pair lazily; an :class:`EnuFrame` itself is an immutable value, cheap to pass and to pickle.
+The pyproj ``Transformer`` is built once per frame, lazily (pyproj >= 3.1 makes it safe to use from
+several threads); an :class:`EnuFrame` itself is an immutable value, cheap to pass and to pickle.
 """
 
 from __future__ import annotations
 
-import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -47,23 +47,17 @@ class EnuFrame:
     """The local ENU frame (metres) whose origin is ``origin``; conversions are vectorised."""
 
     origin: Origin
-    _local: threading.local = field(
-        default_factory=threading.local, init=False, repr=False, compare=False, hash=False
-    )
 
     def __getstate__(self) -> dict[str, Origin]:
+        # the cached transformer is rebuilt on demand, never pickled
         return {"origin": self.origin}
 
     def __setstate__(self, state: dict[str, Origin]) -> None:
         object.__setattr__(self, "origin", state["origin"])
-        object.__setattr__(self, "_local", threading.local())
 
+    @cached_property
     def _transformer(self) -> Transformer:
-        t: Transformer | None = getattr(self._local, "transformer", None)
-        if t is None:
-            t = Transformer.from_pipeline(_pipeline(self.origin))
-            self._local.transformer = t
-        return t
+        return Transformer.from_pipeline(_pipeline(self.origin))
 
     def to_enu(
         self, lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike = 0.0
@@ -78,7 +72,7 @@ class EnuFrame:
             np.asarray(alt_m, dtype=np.float64),
         )
         # pyproj converts degrees to radians itself for a pipeline with angular input
-        e, n, u = self._transformer().transform(_flat(lon), _flat(lat), _flat(alt))
+        e, n, u = self._transformer.transform(_flat(lon), _flat(lat), _flat(alt))
         return (_shaped(e, lat.shape), _shaped(n, lat.shape), _shaped(u, lat.shape))
 
     def to_geodetic(
@@ -90,7 +84,7 @@ class EnuFrame:
             np.asarray(north_m, dtype=np.float64),
             np.asarray(up_m, dtype=np.float64),
         )
-        lon, lat, alt = self._transformer().transform(
+        lon, lat, alt = self._transformer.transform(
             _flat(e), _flat(n), _flat(u), direction="INVERSE"
         )
         return (_shaped(lat, e.shape), _shaped(lon, e.shape), _shaped(alt, e.shape))
