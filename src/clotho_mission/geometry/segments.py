@@ -59,8 +59,8 @@ class Segment:
 
     def position_at(self, s: ArrayLike) -> NDArray[np.float64]:
         """Positions (N, 2) east/north at local arc lengths ``s`` (clipped to [0, length])."""
-        s = np.clip(np.asarray(s, dtype=float), 0.0, self.length_m)
-        dx, dy = _displacement(self.heading0, self.kappa0, self.sigma, s)
+        local = np.clip(np.asarray(s, dtype=float), 0.0, self.length_m)
+        dx, dy = _displacement(self.heading0, self.kappa0, self.sigma, local)
         return np.stack([self.east0 + dx, self.north0 + dy], axis=-1)
 
     @property
