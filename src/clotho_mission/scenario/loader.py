@@ -384,23 +384,29 @@ class _Loader:
             self.problem((key,), "expected a non-empty list, got []")
         return [self.validate(model, item, (key, i)) for i, item in enumerate(data)]
 
-    def _vehicle_ids(self, items: Any) -> list[str]:
-        """The vehicle ids as written (also of vehicles with other mistakes); duplicates flagged."""
+    def _vehicle_ids(self, items: Any) -> list[str] | None:
+        """The vehicle ids as written (also of vehicles with other mistakes); duplicates flagged.
+
+        None when some vehicle has no usable id: then an id elsewhere (priority) cannot be judged.
+        """
         ids: list[str] = []
         seen: dict[str, int] = {}
+        complete = isinstance(items, list) and bool(items)
         for i, item in enumerate(items if isinstance(items, list) else []):
             vid = item.get("id") if isinstance(item, dict) else None
-            if not isinstance(vid, str):
+            if not isinstance(vid, str) or not schema.VEHICLE_ID_PATTERN.match(vid):
+                complete = False
                 continue
             if vid in seen:
                 self.problem(
                     ("vehicles", i, "id"),
                     f'expected a unique vehicle id, got "{vid}" again (also vehicles[{seen[vid]}])',
                 )
+                complete = False
                 continue
             seen[vid] = i
             ids.append(vid)
-        return ids
+        return ids if complete else None
 
     # ---- origin and positions
 
@@ -487,9 +493,10 @@ class _Loader:
         )
 
     def _deconfliction(
-        self, given: schema.DeconflictionIn | None, ids: list[str]
+        self, given: schema.DeconflictionIn | None, known: list[str] | None
     ) -> DeconflictionSettings | None:
         d = DeconflictionSettings()
+        ids = known or []
         if given is None:
             return DeconflictionSettings(priority=tuple(dict.fromkeys(ids)))
         priority: list[str] = []
@@ -499,8 +506,9 @@ class _Loader:
                     ("deconfliction", "priority", i),
                     f'expected each vehicle once, got "{vid}" a second time',
                 )
-            elif vid not in ids:
-                best = _suggest(vid, ids)
+            elif known is not None and vid not in ids:
+                # suggest first among the vehicles the list has not named yet
+                best = _suggest(vid, [i for i in ids if i not in priority]) or _suggest(vid, ids)
                 hint = f'; did you mean "{best}"?' if best else ""
                 self.problem(
                     ("deconfliction", "priority", i),

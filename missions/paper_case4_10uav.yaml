@@ -1,0 +1,95 @@
+# A fleet of ten aircraft in the spirit of the paper's test case 4 (Blasi et al., Electronics 2023,
+# 12, 2204, Table 6). The obstacles are Table 6's: P1 (1000..1500 x 0..1000) and P2 (1000..1500 x
+# 1400..2000), leaving a 400 m corridor at north 1000..1400 between them. The paper gives no starts and
+# goals; ours line up on the west edge (north 300..2100, every 200 m) and fly east to the east edge
+# in reverse order (the northernmost start goes to the southernmost goal), so every straight line
+# from start to goal runs through the corridor and the paths cross each other inside it.
+# The roll rate (10 deg/s) and the cruise speed (18 m/s) are our choice; the rest is Table 6.
+# All at 100 m, as in the paper; add `deconfliction.altitude_layers` to allow layered fallbacks.
+version: 1
+name: Ten aircraft through a corridor (paper test case 4)
+origin: {lat: 41.1155, lon: 14.1781, alt: 50}
+aircraft:
+  min_turn_radius: 260
+  bank_rate_max_deg_s: 10
+  speed: {min: 5, max: 25, cruise: 18}
+  accel: {min: -10, max: 10}
+planner: {grid_points: 16, directions: 6, margin: 0}
+deconfliction:
+  safety_distance: 20
+  arrival: simultaneous
+vehicles:
+  - id: uav1
+    start: {east: 0, north: 300}
+    start_heading: 90
+    goal: {east: 2600, north: 2100}
+    goal_heading: 90
+    altitude: 100
+  - id: uav2
+    start: {east: 0, north: 500}
+    start_heading: 90
+    goal: {east: 2600, north: 1900}
+    goal_heading: 90
+    altitude: 100
+  - id: uav3
+    start: {east: 0, north: 700}
+    start_heading: 90
+    goal: {east: 2600, north: 1700}
+    goal_heading: 90
+    altitude: 100
+  - id: uav4
+    start: {east: 0, north: 900}
+    start_heading: 90
+    goal: {east: 2600, north: 1500}
+    goal_heading: 90
+    altitude: 100
+  - id: uav5
+    start: {east: 0, north: 1100}
+    start_heading: 90
+    goal: {east: 2600, north: 1300}
+    goal_heading: 90
+    altitude: 100
+  - id: uav6
+    start: {east: 0, north: 1300}
+    start_heading: 90
+    goal: {east: 2600, north: 1100}
+    goal_heading: 90
+    altitude: 100
+  - id: uav7
+    start: {east: 0, north: 1500}
+    start_heading: 90
+    goal: {east: 2600, north: 900}
+    goal_heading: 90
+    altitude: 100
+  - id: uav8
+    start: {east: 0, north: 1700}
+    start_heading: 90
+    goal: {east: 2600, north: 700}
+    goal_heading: 90
+    altitude: 100
+  - id: uav9
+    start: {east: 0, north: 1900}
+    start_heading: 90
+    goal: {east: 2600, north: 500}
+    goal_heading: 90
+    altitude: 100
+  - id: uav10
+    start: {east: 0, north: 2100}
+    start_heading: 90
+    goal: {east: 2600, north: 300}
+    goal_heading: 90
+    altitude: 100
+no_fly_zones:
+  - id: P1
+    polygon:
+      - {east: 1000, north: 0}
+      - {east: 1500, north: 0}
+      - {east: 1500, north: 1000}
+      - {east: 1000, north: 1000}
+  - id: P2
+    polygon:
+      - {east: 1000, north: 1400}
+      - {east: 1500, north: 1400}
+      - {east: 1500, north: 2000}
+      - {east: 1000, north: 2000}
+mission: {autopilot: ardupilot, start: hold, end: loiter}
