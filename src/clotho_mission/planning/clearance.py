@@ -1,0 +1,178 @@
+"""Zone clearance for the route graph: grown zones, blocked intervals of routes, and turn checks.
+
+Everything is tested against the zones grown by the planner margin. Touching a grown zone's boundary
+is allowed (flying along an edge or past a vertex is not entering it): straight pieces are tested
+against the grown zones shrunk by :data:`TOUCH_TOL_M`. Turns are tested with their polyline outline
+(:attr:`TurnPrimitive.outline`, chords with a sagitta below :data:`OUTLINE_SAGITTA_M`) against the
+grown zones grown once more by that sagitta, so the true curve never enters a grown zone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+#: straight pieces may come this close to (touch) a grown zone (m)
+TOUCH_TOL_M = 1e-6
+#: largest sagitta of a turn outline's chords (geometry.turns.TurnPrimitive.outline)
+OUTLINE_SAGITTA_M = 0.05
+
+
+def zone_polygon(zone: Any) -> shapely.Polygon:
+    """A shapely polygon from a scenario Zone (``exterior``, ``holes``), made valid."""
+    poly = shapely.Polygon(zone.exterior, list(zone.holes))
+    if not poly.is_valid:
+        poly = shapely.make_valid(poly)
+    return poly
+
+
+def grow(geom: Any, margin_m: float) -> Any:
+    """``geom`` grown by ``margin_m``: a mitred buffer, which contains every point within
+    ``margin_m`` of the zone (the round Minkowski sum) and keeps one vertex per corner."""
+    if margin_m <= 0:
+        return geom
+    return shapely.buffer(geom, margin_m, join_style="mitre", mitre_limit=10.0)
+
+
+def grown_zones(zones: Sequence[Any], margin_m: float) -> list[Any]:
+    """Each zone as a shapely polygon grown by ``margin_m`` (what the planner keeps out of)."""
+    return [grow(zone_polygon(z), margin_m) for z in zones]
+
+
+@dataclass
+class ZoneChecker:
+    """Prepared geometry for the clearance tests of one planning problem."""
+
+    zones: Sequence[Any]
+    grown: list[Any]
+    union: Any  # union of grown zones, or None when there are none
+    line_check: Any  # union shrunk by TOUCH_TOL_M (straight pieces)
+    turn_parts: NDArray[np.object_]  # polygons of the union grown by the sagitta (turns)
+    turn_tree: shapely.STRtree | None
+    turn_bounds: tuple[float, float, float, float] | None
+
+    @staticmethod
+    def build(zones: Sequence[Any], margin_m: float) -> ZoneChecker:
+        grown = grown_zones(zones, margin_m)
+        if not grown:
+            return ZoneChecker(zones, grown, None, None, np.array([], dtype=object), None, None)
+        union = shapely.union_all(grown)
+        line_check = shapely.buffer(union, -TOUCH_TOL_M, join_style="mitre", mitre_limit=10.0)
+        turn_geom = shapely.buffer(union, OUTLINE_SAGITTA_M, join_style="mitre", mitre_limit=10.0)
+        parts = shapely.get_parts(turn_geom)
+        shapely.prepare(parts)
+        shapely.prepare(line_check)
+        bounds = tuple(float(v) for v in shapely.total_bounds(parts))
+        return ZoneChecker(
+            zones,
+            grown,
+            union,
+            line_check,
+            parts,
+            shapely.STRtree(parts),
+            bounds,  # type: ignore[arg-type]
+        )
+
+    @property
+    def empty(self) -> bool:
+        return self.union is None
+
+    def vertices(self) -> NDArray[np.float64]:
+        """Vertices (k, 2) of the grown zones' union, exterior and hole rings."""
+        if self.union is None:
+            return np.zeros((0, 2))
+        rings = []
+        for poly in shapely.get_parts(self.union):
+            rings.append(np.asarray(poly.exterior.coords)[:-1])
+            rings += [np.asarray(r.coords)[:-1] for r in poly.interiors]
+        return np.concatenate(rings) if rings else np.zeros((0, 2))
+
+    def contains(self, east: float, north: float) -> bool:
+        """True when the point is strictly inside a grown zone."""
+        if self.line_check is None:
+            return False
+        return bool(shapely.contains_xy(self.line_check, east, north))
+
+    # -- straight pieces ----------------------------------------------------------------------
+    def blocked_intervals(
+        self,
+        origin: NDArray[np.float64],
+        unit: NDArray[np.float64],
+        t_lo: NDArray[np.float64],
+        t_hi: NDArray[np.float64],
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+        """Where routes p + t u, t in [t_lo, t_hi], run inside a grown zone.
+
+        Returns (route, t0, t1) arrays sorted by route then t0: one row per maximal interval.
+        One vectorised shapely.intersection over all routes.
+        """
+        empty = (np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0))
+        if self.line_check is None or len(origin) == 0:
+            return empty
+        a = origin + t_lo[:, None] * unit
+        b = origin + t_hi[:, None] * unit
+        coords = np.stack([a, b], axis=1).reshape(-1, 2)
+        lines = shapely.linestrings(coords, indices=np.repeat(np.arange(len(origin)), 2))
+        # Only routes whose extent meets the zones' box need the exact intersection.
+        x0, y0, x1, y1 = shapely.total_bounds(self.line_check)
+        lo = np.minimum(a, b)
+        hi = np.maximum(a, b)
+        near = (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
+        idx = np.flatnonzero(near)
+        if idx.size == 0:
+            return empty
+        inter = shapely.intersection(lines[idx], self.line_check)
+        parts, part_of = shapely.get_parts(inter, return_index=True)
+        is_line = shapely.get_type_id(parts) == 1  # LineString; points (touches) are not blocks
+        is_line &= shapely.length(parts) > 0
+        parts, part_of = parts[is_line], part_of[is_line]
+        if parts.size == 0:
+            return empty
+        pts, pt_of = shapely.get_coordinates(parts, return_index=True)
+        route = idx[part_of]
+        t = np.einsum("ij,ij->i", pts - origin[route[pt_of]], unit[route[pt_of]])
+        t0 = np.full(parts.size, np.inf)
+        t1 = np.full(parts.size, -np.inf)
+        np.minimum.at(t0, pt_of, t)
+        np.maximum.at(t1, pt_of, t)
+        order = np.lexsort((t0, route))
+        return route[order], t0[order], t1[order]
+
+    # -- turns --------------------------------------------------------------------------------
+    def turn_candidates(
+        self, corners: NDArray[np.float64]
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Turns whose triangle (T_in, Q, T_out), which contains the whole convex turn, meets a
+        zone: returns (turn index, zone part index) pairs from one STRtree query."""
+        empty = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+        if self.turn_tree is None or len(corners) == 0:
+            return empty
+        assert self.turn_bounds is not None
+        x0, y0, x1, y1 = self.turn_bounds
+        lo = corners.min(axis=1)
+        hi = corners.max(axis=1)
+        near = np.flatnonzero(
+            (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
+        )
+        if near.size == 0:
+            return empty
+        closed = np.concatenate([corners[near], corners[near, :1]], axis=1)
+        tris = shapely.polygons(closed)
+        tri_idx, zone_idx = self.turn_tree.query(tris, predicate="intersects")
+        return near[tri_idx], zone_idx
+
+    def outlines_hit(
+        self,
+        outline_points: NDArray[np.float64],
+        outline_of: NDArray[np.int64],
+        zone_idx: NDArray[np.int64],
+    ) -> NDArray[np.bool_]:
+        """For candidate pairs: does polyline c (its points ``outline_points[outline_of == c]``)
+        intersect zone part ``zone_idx[c]``? One vectorised shapely.intersects."""
+        lines = shapely.linestrings(outline_points, indices=outline_of)
+        return np.asarray(shapely.intersects(lines, self.turn_parts[zone_idx]), dtype=bool)

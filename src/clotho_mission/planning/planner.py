@@ -1,0 +1,456 @@
+"""The single-aircraft graph planner (paper section 3, Algorithm 1), vectorised.
+
+Stages (their wall times are reported in ``PlannedPath.stage_times_s``):
+
+``turns``      D~ (eq. 5) and one Procedure 1 turn per ordered pair of directions.
+``routes``     the route set R (eq. 7): every direction through every grid point, the start route
+               through A with psi_A, the goal route through B with psi_B, and (``corner_routes``)
+               extra routes: every direction through each grown-zone vertex, and for every
+               direction d the route that leaves the start route right at A (through
+               A + offset(psi_A -> d) u_A) and the route that joins the goal route right at B.
+``crossings``  all pairwise intersections Q of non-parallel routes at once (numpy), kept inside the
+               workspace box grown by two turn radii; at each Q both ordered turns, i.e. nodes
+               T_in = Q - offset u_in on the incoming route and T_out = Q + offset u_out.
+``clearance``  turns whose triangle (T_in, Q, T_out) meets a zone are checked exactly with their
+               outline (one STRtree query and one vectorised shapely.intersects); routes are
+               intersected with the zones once, giving blocked intervals.
+``graph``      on each route its nodes (A, B, T_in, T_out) sorted by position; a straight edge joins
+               each node to the next one forward along the route's orientation, so a turn connects
+               only when its T_in lies after the previous node reached on the incoming route and
+               its T_out before the next (a turn whose offset exceeds the straight piece available
+               simply does not connect: e.g. a T_in before A is never reached). Edges that run
+               inside a blocked interval are dropped.
+``search``     scipy.sparse.csgraph.dijkstra from A.
+``assemble``   the node sequence becomes a geometry Path: straight lines and the turns' segments.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from clotho_mission.errors import PlanningError
+from clotho_mission.geometry.limits import TurnLimits
+from clotho_mission.geometry.path import Path
+from clotho_mission.geometry.segments import Segment
+from clotho_mission.planning.clearance import ZoneChecker
+from clotho_mission.planning.config import PlannerConfig
+from clotho_mission.planning.directions import admissible_directions, build_turn_table
+from clotho_mission.planning.grid import grid_points, workspace_box
+
+#: corner routes leave A / join B this far beyond the turn's own offset (m), so the turn's T_in
+#: never lands a rounding error before A
+_CORNER_NUDGE_M = 1e-6
+#: Dijkstra treats a zero weight as "no edge" in some code paths; coincident nodes get this (m)
+_ZERO_EDGE_M = 1e-12
+
+ROUTE_START, ROUTE_GOAL, ROUTE_GRID, ROUTE_VERTEX, ROUTE_DEPART, ROUTE_ARRIVE = range(6)
+ROUTE_KINDS = ("start", "goal", "grid", "vertex", "depart", "arrive")
+
+
+@dataclass(frozen=True)
+class Route:
+    """An admissible route (Definition 2): the oriented line through (east, north) with
+    ``heading_rad``; ``kind`` is start | goal | grid | vertex | depart | arrive."""
+
+    east_m: float
+    north_m: float
+    heading_rad: float
+    kind: str
+
+
+@dataclass(frozen=True)
+class PlannedPath:
+    """The shortest flyable path found, and what it took to find it.
+
+    ``graph_length_m`` is the Dijkstra distance (sum of the edge weights on the path); it equals
+    ``path.length_m`` to rounding.
+    """
+
+    path: Path
+    routes_used: tuple[Route, ...]
+    graph_nodes: int
+    graph_edges: int
+    stage_times_s: dict[str, float] = field(default_factory=dict)
+    graph_length_m: float = 0.0
+    routes: int = 0
+
+
+class _Stopwatch:
+    def __init__(self) -> None:
+        self.times: dict[str, float] = {}
+        self._t = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.times[name] = self.times.get(name, 0.0) + now - self._t
+        self._t = now
+
+
+def _edge_headings(zones: Sequence[Any]) -> list[float]:
+    out = []
+    for z in zones:
+        for ring in (z.exterior, *z.holes):
+            pts = np.asarray(ring, dtype=float)
+            d = np.roll(pts, -1, axis=0) - pts
+            keep = np.hypot(d[:, 0], d[:, 1]) > 1e-9
+            out += [math.atan2(float(dy), float(dx)) for dx, dy in d[keep]]
+    return out
+
+
+#: a graph with more routes than this is searched twice: first a coarse graph (cheap) gives a
+#: flyable path whose length bounds the search of the full graph (see plan_path)
+_BOUND_ROUTES = 300
+#: the coarse graph used for that bound
+_COARSE = {"grid_points": 8, "directions": 2}
+
+
+def plan_path(
+    start: Any,
+    goal: Any,
+    zones: Sequence[Any],
+    limits: TurnLimits,
+    config: PlannerConfig | None = None,
+    *,
+    vehicle_id: str = "aircraft",
+) -> PlannedPath:
+    """Shortest flyable path from ``start`` to ``goal`` (Poses: east_m, north_m, heading_rad) clear
+    of ``zones`` (Zones: exterior, holes) grown by ``config.margin_m`` (paper Problem 1, solved on
+    the route graph of Algorithm 1). Raises :class:`PlanningError` when the goal is unreachable.
+
+    The answer is the exact shortest path of the configured graph. Large graphs are pruned first,
+    without changing that answer: a coarse graph's path (length U) is flyable, and any turn whose
+    entry and exit satisfy |A - T_in| + turn length + |T_out - B| > U (straight-line distances are
+    lower bounds) cannot lie on a path shorter than U, so it is dropped; if the pruned graph has no
+    path (its optimum is longer than U) the full graph is searched.
+    """
+    cfg = config or PlannerConfig()
+    watch = _Stopwatch()
+    checker = ZoneChecker.build(zones, cfg.margin_m)
+    for name, pose in (("start", start), ("goal", goal)):
+        if checker.contains(float(pose.east_m), float(pose.north_m)):
+            raise PlanningError(
+                vehicle_id,
+                f"the {name} point ({pose.east_m:.1f}, {pose.north_m:.1f}) m is inside a no-fly "
+                f"zone grown by {cfg.margin_m:g} m; move it or reduce planner.margin",
+            )
+    watch.lap("zones")
+    bound = None
+    n_edges = sum(len(z.exterior) + sum(len(h) for h in z.holes) for z in zones)
+    estimate = cfg.grid_points * 2 * (cfg.directions + n_edges + 2)
+    if estimate > _BOUND_ROUTES:
+        coarse_cfg = PlannerConfig(
+            grid_points=min(cfg.grid_points, _COARSE["grid_points"]),
+            directions=min(cfg.directions, _COARSE["directions"]),
+            margin_m=cfg.margin_m,
+            corner_routes=True,
+            max_turn_deg=cfg.max_turn_deg,
+            direction_tol_deg=cfg.direction_tol_deg,
+        )
+        coarse = _search(start, goal, limits, coarse_cfg, checker, _Stopwatch(), None)
+        if coarse is not None:
+            bound = coarse.graph_length_m * (1.0 + 1e-9) + 1e-6
+        watch.lap("bound")
+    found = _search(start, goal, limits, cfg, checker, watch, bound)
+    if found is None and bound is not None:
+        found = _search(start, goal, limits, cfg, checker, watch, None)
+    if found is None:
+        raise PlanningError(
+            vehicle_id,
+            f"no flyable path to the goal ({goal.east_m:.1f}, {goal.north_m:.1f}) m with "
+            f"{cfg.grid_points} grid points, {cfg.directions} directions and a "
+            f"{cfg.margin_m:g} m margin; try more planner.grid_points or planner.directions, "
+            "a smaller planner.margin, or check that the goal is not enclosed by zones",
+        )
+    return found
+
+
+def _search(
+    start: Any,
+    goal: Any,
+    limits: TurnLimits,
+    cfg: PlannerConfig,
+    checker: ZoneChecker,
+    watch: _Stopwatch,
+    bound: float | None,
+) -> PlannedPath | None:
+    """Build the graph of ``cfg`` (turns with a lower bound above ``bound`` left out) and search
+    it; None when B is unreachable."""
+    a_xy = np.array([start.east_m, start.north_m], dtype=float)
+    b_xy = np.array([goal.east_m, goal.north_m], dtype=float)
+
+    # -- turns: D~ and the turn table ---------------------------------------------------------
+    dirs = admissible_directions(
+        cfg.directions,
+        _edge_headings(checker.zones),
+        float(start.heading_rad),
+        float(goal.heading_rad),
+        math.radians(cfg.direction_tol_deg),
+    )
+    table = build_turn_table(dirs, limits, math.radians(cfg.max_turn_deg))
+    heads = dirs.headings
+    unit_k = np.stack([np.cos(heads), np.sin(heads)], axis=-1)
+    watch.lap("turns")
+
+    # -- routes -------------------------------------------------------------------------------
+    # Routes are stored as lines: line L (a point and a line direction c, whose two orientations
+    # are headings 2c and 2c + 1 of D~) carries route 2L + o for each orientation o it has.
+    radius = limits.min_turn_radius_m
+    box = workspace_box(
+        [tuple(a_xy), tuple(b_xy)],
+        [tuple(g.bounds) for g in checker.grown],
+        cfg.margin_m,
+        4.0 * radius,
+    )
+    n_classes = dirs.count // 2
+    goal_o = dirs.goal % 2
+    pts_list = [a_xy[None, :], b_xy[None, :]]
+    cls_list = [np.array([0]), np.array([dirs.goal // 2])]
+    mask_list = [np.array([1]), np.array([1 << goal_o])]
+    kind_list = [np.array([ROUTE_START]), np.array([ROUTE_GOAL])]
+
+    def lines_through(points: NDArray[np.float64], kind: int) -> None:
+        if len(points) == 0:
+            return
+        pts_list.append(np.repeat(points, n_classes, axis=0))
+        cls_list.append(np.tile(np.arange(n_classes), len(points)))
+        mask_list.append(np.full(len(points) * n_classes, 3))
+        kind_list.append(np.full(len(points) * n_classes, kind))
+
+    lines_through(grid_points(box, cfg.grid_points), ROUTE_GRID)
+    if cfg.corner_routes:
+        lines_through(checker.vertices(), ROUTE_VERTEX)
+        ks = np.flatnonzero(table.valid[dirs.start])
+        d = table.offset_m[dirs.start, ks] + _CORNER_NUDGE_M
+        pts_list.append(a_xy + d[:, None] * unit_k[dirs.start])
+        cls_list.append(ks // 2)
+        mask_list.append(1 << (ks % 2))
+        kind_list.append(np.full(ks.size, ROUTE_DEPART))
+        ks = np.flatnonzero(table.valid[:, dirs.goal])
+        d = table.offset_m[ks, dirs.goal] + _CORNER_NUDGE_M
+        pts_list.append(b_xy - d[:, None] * unit_k[dirs.goal])
+        cls_list.append(ks // 2)
+        mask_list.append(1 << (ks % 2))
+        kind_list.append(np.full(ks.size, ROUTE_ARRIVE))
+    l_pt = np.concatenate(pts_list)
+    l_cls = np.concatenate(cls_list)
+    l_mask = np.concatenate(mask_list)
+    l_kind = np.concatenate(kind_list)
+    l_unit = unit_k[2 * l_cls]
+    n_lines = len(l_pt)
+    # per route (2L + o)
+    r_pt = np.repeat(l_pt, 2, axis=0)
+    r_dir = (2 * l_cls[:, None] + np.arange(2)).ravel()
+    r_unit = unit_k[r_dir]
+    r_kind = np.repeat(l_kind, 2)
+    goal_route = 2 + goal_o
+    n_routes = 2 * n_lines
+    watch.lap("routes")
+
+    # -- crossings and turns at them ----------------------------------------------------------
+    ii, jj = np.triu_indices(n_lines, 1)
+    keep = l_cls[ii] != l_cls[jj]
+    ii, jj = ii[keep], jj[keep]
+    ui, uj = l_unit[ii], l_unit[jj]
+    cross = ui[:, 0] * uj[:, 1] - ui[:, 1] * uj[:, 0]
+    dp = l_pt[jj] - l_pt[ii]
+    t_i = (dp[:, 0] * uj[:, 1] - dp[:, 1] * uj[:, 0]) / cross
+    t_j = (dp[:, 0] * ui[:, 1] - dp[:, 1] * ui[:, 0]) / cross
+    q = l_pt[ii] + t_i[:, None] * ui
+    grow_m = 2.0 * radius
+    keep = (
+        (q[:, 0] >= box[0] - grow_m)
+        & (q[:, 0] <= box[2] + grow_m)
+        & (q[:, 1] >= box[1] - grow_m)
+        & (q[:, 1] <= box[3] + grow_m)
+    )
+    if bound is not None:
+        # |A - T_in| + L + |T_out - B| >= |AQ| + |QB| - (2 offset - L): drop whole crossings
+        # whose every turn is bounded out before expanding them
+        slack = table.slack()
+        s4 = slack.reshape(n_classes, 2, n_classes, 2).max(axis=(1, 3))
+        pair_slack = np.maximum(s4, s4.T)[l_cls[ii], l_cls[jj]]
+        reach = np.hypot(q[:, 0] - a_xy[0], q[:, 1] - a_xy[1]) + np.hypot(
+            q[:, 0] - b_xy[0], q[:, 1] - b_xy[1]
+        )
+        keep &= reach - pair_slack <= bound
+    ii, jj, t_i, t_j, q = ii[keep], jj[keep], t_i[keep], t_j[keep], q[keep]
+    # the 8 ordered turns at a crossing of lines i and j: orientations o_i, o_j and i->j or j->i
+    o_i = np.array([0, 0, 1, 1, 0, 0, 1, 1])
+    o_j = np.array([0, 1, 0, 1, 0, 1, 0, 1])
+    forward = np.array([True] * 4 + [False] * 4)
+    sign_i = 1.0 - 2.0 * o_i
+    sign_j = 1.0 - 2.0 * o_j
+    r_i = 2 * ii[:, None] + o_i  # (P, 8)
+    r_j = 2 * jj[:, None] + o_j
+    src = np.where(forward, r_i, r_j).ravel()
+    dst = np.where(forward, r_j, r_i).ravel()
+    tt_i = t_i[:, None] * sign_i
+    tt_j = t_j[:, None] * sign_j
+    t_src = np.where(forward, tt_i, tt_j).ravel()
+    t_dst = np.where(forward, tt_j, tt_i).ravel()
+    pair = np.repeat(np.arange(ii.size), 8)
+    ka, kb = r_dir[src], r_dir[dst]
+    has = ((l_mask[src // 2] >> (src % 2)) & 1).astype(bool)
+    has &= ((l_mask[dst // 2] >> (dst % 2)) & 1).astype(bool)
+    ok = has & table.valid[ka, kb]
+    off = np.where(ok, table.offset_m[ka, kb], 0.0)
+    t_in = t_src - off
+    t_out = t_dst + off
+    # A turn that would have to start before A on the start route, or end after B on the goal
+    # route, can never be on a path from A to B.
+    ok &= ~((src == 0) & (t_in < 0.0))
+    ok &= ~((dst == goal_route) & (t_out > 0.0))
+    if bound is not None:
+        p_in = r_pt[src] + t_in[:, None] * r_unit[src]
+        p_out = r_pt[dst] + t_out[:, None] * r_unit[dst]
+        lower = (
+            np.hypot(p_in[:, 0] - a_xy[0], p_in[:, 1] - a_xy[1])
+            + np.where(ok, table.length_m[ka, kb], 0.0)
+            + np.hypot(p_out[:, 0] - b_xy[0], p_out[:, 1] - b_xy[1])
+        )
+        ok &= lower <= bound
+    src, dst, t_in, t_out, ka, kb, pair = (x[ok] for x in (src, dst, t_in, t_out, ka, kb, pair))
+    q = q[pair]
+    n_turns = src.size
+    watch.lap("crossings")
+
+    # -- clearance ----------------------------------------------------------------------------
+    turn_ok = np.ones(n_turns, dtype=bool)
+    if not checker.empty and n_turns:
+        p_in = r_pt[src] + t_in[:, None] * r_unit[src]
+        p_out = r_pt[dst] + t_out[:, None] * r_unit[dst]
+        tri = np.stack([p_in, q, p_out], axis=1)
+        cand, zone_idx = checker.turn_candidates(tri)
+        if cand.size:
+            ttype = ka[cand] * dirs.count + kb[cand]
+            types = np.unique(ttype)
+            outlines = [table.outline(int(t // dirs.count), int(t % dirs.count)) for t in types]
+            counts = np.array([len(o) for o in outlines])
+            flat = np.concatenate(outlines)
+            starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+            slot = np.searchsorted(types, ttype)
+            n_pts = counts[slot]
+            first = np.concatenate([[0], np.cumsum(n_pts)[:-1]])
+            which = np.repeat(np.arange(cand.size), n_pts)
+            local = np.arange(which.size) - first[which]
+            coords = flat[starts[slot][which] + local] + q[cand][which]
+            hit = checker.outlines_hit(coords, which, zone_idx)
+            turn_ok[cand[hit]] = False
+    watch.lap("clearance")
+
+    # -- graph: nodes on routes, straight chains, turn edges ----------------------------------
+    # node ids: 0 = A, 1 = B, 2 .. 2+T-1 = T_in of turn k, 2+T .. 2+2T-1 = T_out of turn k
+    node_route = np.concatenate([[0, goal_route], src, dst])
+    node_t = np.concatenate([[0.0, 0.0], t_in, t_out])
+    ab = b_xy - a_xy
+    u_a = r_unit[0]
+    if dirs.goal == dirs.start and abs(u_a[0] * ab[1] - u_a[1] * ab[0]) < 1e-6:
+        # B lies on the start route with the start heading: the goal route is the start route,
+        # so B goes on route 0 (the duplicate route 1 then carries nothing useful).
+        node_route[1] = 0
+        node_t[1] = float(u_a @ ab)
+    n_nodes = node_route.size
+    order = np.lexsort((node_t, node_route))
+    r_sorted = node_route[order]
+    t_sorted = node_t[order]
+    same = r_sorted[1:] == r_sorted[:-1]
+    c_src = order[:-1][same]
+    c_dst = order[1:][same]
+    c_route = r_sorted[:-1][same]
+    c_t0 = t_sorted[:-1][same]
+    c_t1 = t_sorted[1:][same]
+    chain_ok = np.ones(c_src.size, dtype=bool)
+    if not checker.empty and c_src.size:
+        lo = np.full(n_routes, np.inf)
+        hi = np.full(n_routes, -np.inf)
+        np.minimum.at(lo, node_route, node_t)
+        np.maximum.at(hi, node_route, node_t)
+        used = np.flatnonzero(np.isfinite(lo) & (hi > lo))
+        b_route, b_t0, b_t1 = checker.blocked_intervals(
+            r_pt[used], r_unit[used], lo[used], hi[used]
+        )
+        b_route = used[b_route]
+        # per blocked route: the interval with the largest start before an edge's end is the only
+        # one that can overlap it (intervals are disjoint and sorted)
+        for r in np.unique(b_route):
+            sel = slice(*np.searchsorted(b_route, [r, r + 1]))
+            s0, s1 = b_t0[sel], b_t1[sel]
+            e_sel = slice(*np.searchsorted(c_route, [r, r + 1]))
+            e0, e1 = c_t0[e_sel], c_t1[e_sel]
+            k = np.searchsorted(s0, e1, side="left") - 1
+            blocked = (k >= 0) & (s1[np.maximum(k, 0)] > e0)
+            chain_ok[e_sel] &= ~blocked
+    t_ids = np.flatnonzero(turn_ok)
+    e_src = np.concatenate([c_src[chain_ok], 2 + t_ids])
+    e_dst = np.concatenate([c_dst[chain_ok], 2 + n_turns + t_ids])
+    e_w = np.concatenate([(c_t1 - c_t0)[chain_ok], table.length_m[ka[t_ids], kb[t_ids]]])
+    e_w = np.maximum(e_w, _ZERO_EDGE_M)
+    graph = csr_matrix((e_w, (e_src, e_dst)), shape=(n_nodes, n_nodes))
+    watch.lap("graph")
+
+    # -- search -------------------------------------------------------------------------------
+    dist, pred = dijkstra(
+        graph,
+        directed=True,
+        indices=0,
+        return_predecessors=True,
+        limit=np.inf if bound is None else bound,
+    )
+    watch.lap("search")
+    if not np.isfinite(dist[1]):
+        return None
+
+    # -- assemble -----------------------------------------------------------------------------
+    nodes = [1]
+    while nodes[-1] != 0:
+        nodes.append(int(pred[nodes[-1]]))
+    nodes.reverse()
+    segments: list[Segment] = []
+    pos = a_xy.copy()
+    heading = float(heads[dirs.start])
+    run = 0.0
+    used_routes = [0]
+    for u, v in zip(nodes[:-1], nodes[1:], strict=True):
+        k = u - 2
+        if 0 <= k < n_turns and v == u + n_turns:
+            if run > 0:
+                segments.append(Segment.line(float(pos[0]), float(pos[1]), heading, run))
+                pos = pos + run * np.array([math.cos(heading), math.sin(heading)])
+                run = 0.0
+            prim = table.primitive(int(ka[k]), int(kb[k]))
+            placed = prim.placed_at(float(q[k, 0]), float(q[k, 1]))
+            segments += placed
+            e, n, h, _ = placed[-1].end
+            pos = np.array([e, n])
+            heading = float(heads[kb[k]])
+            used_routes.append(int(dst[k]))
+        else:
+            run += float(node_t[v] - node_t[u])
+    if run > 0:
+        segments.append(Segment.line(float(pos[0]), float(pos[1]), heading, run))
+    if used_routes[-1] != goal_route:
+        used_routes.append(goal_route)
+    path = Path.from_segments(segments)
+    routes_used = tuple(
+        Route(float(r_pt[r, 0]), float(r_pt[r, 1]), float(heads[r_dir[r]]), ROUTE_KINDS[r_kind[r]])
+        for r in used_routes
+    )
+    watch.lap("assemble")
+    return PlannedPath(
+        path=path,
+        routes_used=routes_used,
+        graph_nodes=int(n_nodes),
+        graph_edges=int(e_w.size),
+        stage_times_s=dict(watch.times),
+        graph_length_m=float(dist[1]),
+        routes=int(((l_mask & 1) + (l_mask >> 1)).sum()),
+    )
