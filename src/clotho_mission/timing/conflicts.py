@@ -1,0 +1,175 @@
+"""Conflict episodes between a lower-priority aircraft i and a fixed higher-priority one j
+(paper eqs. 11-13).
+
+At each check time t, j sits at P_j(t) and its safety circle covers zero or more arc-length
+intervals [s1(t), s2(t)] of i's path; i must be outside them (eq. 13). Intervals that overlap from
+one check time to the next belong to one *episode*, and an episode gets one binary in the
+optimiser (eq. 14): i passes ahead of it (s >= s2 throughout) or behind (s <= s1 throughout).
+Because s_i(t) is continuous, i cannot switch sides inside an episode without entering the
+circle, so one binary per episode loses nothing. Intervals that split or merge are kept in one
+episode (conservative: i passes both pieces on the same side).
+
+Time step and radius (the conservative alternative to the paper's eps rule):
+* 3-D: with an altitude difference dz < R_safe the horizontal radius is R_h = sqrt(R^2 - dz^2);
+  with dz >= R_safe the pair never conflicts.
+* The circle radius is inflated to R' = R_h + eps * R_safe and the check times are
+  dt_c <= 2 eps R_safe / (v_i,max + v_j,max) apart. The horizontal distance between the two
+  changes at most (v_i,max + v_j,max) per second, so being at least R' apart at every check time
+  keeps them at least R_h apart (3-D distance >= R_safe) at every instant in between.
+* i's path is sampled every ``ds`` metres; each interval is widened to the neighbouring samples
+  outside the circle, so the true interval is always inside the reported one. A chord of i's path
+  that dips into the circle between two samples without a sample inside is shallower than
+  ds^2 / (8 R'), far less than the eps * R_safe margin.
+The dense check in :mod:`clotho_mission.timing.verify` confirms all of this on every plan.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from clotho_mission.geometry.path import Path
+from clotho_mission.timing.trajectory import Trajectory
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class ConflictEpisode:
+    """One episode of j's safety circle over i's path: at check times ``t_s`` the arc-length
+    interval [``s1_m``, ``s2_m``] of i's path is forbidden (eq. 13)."""
+
+    other: str
+    index: int
+    t_s: FloatArray
+    s1_m: FloatArray
+    s2_m: FloatArray
+
+    @property
+    def window_s(self) -> tuple[float, float]:
+        return (float(self.t_s[0]), float(self.t_s[-1]))
+
+    @property
+    def s_range_m(self) -> tuple[float, float]:
+        return (float(self.s1_m.min()), float(self.s2_m.max()))
+
+
+@dataclass(frozen=True, eq=False)
+class PathIndex:
+    """i's path densely sampled, with a k-d tree over the samples for circle queries."""
+
+    path: Path
+    s_m: FloatArray
+    xy: FloatArray
+    tree: cKDTree
+
+    @staticmethod
+    def build(path: Path, spacing_m: float = 0.5) -> PathIndex:
+        samples = path.sample_spacing(spacing_m)
+        return PathIndex(path, samples.s_m, samples.xy, cKDTree(samples.xy))
+
+
+def check_step_s(eps_safe: float, safety_m: float, v_max_i: float, v_max_j: float) -> float:
+    """Largest check step for which the eps * R_safe inflation stays conservative."""
+    return 2.0 * eps_safe * safety_m / (v_max_i + v_max_j)
+
+
+def horizontal_radius_m(safety_m: float, dz_m: float) -> float | None:
+    """R_h = sqrt(R^2 - dz^2), or None when the altitude difference alone separates the pair."""
+    if abs(dz_m) >= safety_m:
+        return None
+    return math.sqrt(safety_m * safety_m - dz_m * dz_m)
+
+
+def find_episodes(
+    index: PathIndex,
+    other_id: str,
+    other_path: Path,
+    other_traj: Trajectory,
+    *,
+    radius_m: float,
+    check_times_s: FloatArray,
+) -> list[ConflictEpisode]:
+    """Episodes where the circle of ``radius_m`` (already inflated) around the other aircraft covers
+    part of i's path, at ``check_times_s`` (only those inside the other's flight are used)."""
+    t = check_times_s[(check_times_s >= other_traj.t_s[0]) & (check_times_s <= other_traj.t_s[-1])]
+    if len(t) == 0:
+        return []
+    xy_j = other_traj.positions(other_path, t).xy
+    # broad phase: only times when some sample of i's path is inside the circle
+    near, _ = index.tree.query(xy_j, k=1, distance_upper_bound=radius_m)
+    hit = np.isfinite(near)
+    if not hit.any():
+        return []
+    t_hit = t[hit]
+    hit_index = np.nonzero(hit)[0]
+    lists = index.tree.query_ball_point(xy_j[hit], r=radius_m, return_sorted=True)
+    counts = np.fromiter((len(x) for x in lists), dtype=np.intp, count=len(lists))
+    idx = np.concatenate([np.asarray(x, dtype=np.intp) for x in lists])
+    row = np.repeat(np.arange(len(lists)), counts)
+    # split each time's sorted sample indices into runs of consecutive samples: one run per
+    # interval of i's path inside the circle
+    new_run = np.ones(len(idx), dtype=bool)
+    new_run[1:] = (row[1:] != row[:-1]) | (np.diff(idx) != 1)
+    starts = np.nonzero(new_run)[0]
+    ends = np.concatenate([starts[1:], [len(idx)]]) - 1
+    run_row = row[starts]
+    last = len(index.s_m) - 1
+    # widen to the neighbouring samples outside the circle (the true crossing lies between)
+    lo = index.s_m[np.maximum(idx[starts] - 1, 0)]
+    hi = index.s_m[np.minimum(idx[ends] + 1, last)]
+    return _link_runs(other_id, t_hit, hit_index, run_row, lo, hi)
+
+
+def _link_runs(
+    other_id: str,
+    t_hit: FloatArray,
+    hit_index: NDArray[np.intp],
+    run_row: NDArray[np.intp],
+    lo: FloatArray,
+    hi: FloatArray,
+) -> list[ConflictEpisode]:
+    """Group the intervals into episodes: intervals at adjacent check times that overlap in s
+    are one episode (union-find). A check time with no interval ends every episode: the circle
+    has left i's path, and i may pass the next one on either side."""
+    n = len(run_row)
+    parent = list(range(n))
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    # runs grouped by row (rows are sorted); link overlapping runs of adjacent hit rows
+    row_start = np.searchsorted(run_row, np.arange(len(t_hit)))
+    row_end = np.searchsorted(run_row, np.arange(len(t_hit)), side="right")
+    for r in range(len(t_hit) - 1):
+        if hit_index[r + 1] != hit_index[r] + 1:
+            continue
+        a0, a1 = row_start[r], row_end[r]
+        b0, b1 = row_start[r + 1], row_end[r + 1]
+        for a in range(a0, a1):
+            for b in range(b0, b1):
+                if lo[b] <= hi[a] and lo[a] <= hi[b]:
+                    ra, rb = find(a), find(b)
+                    if ra != rb:
+                        parent[rb] = ra
+    roots = np.array([find(a) for a in range(n)], dtype=np.intp)
+    episodes: list[ConflictEpisode] = []
+    order = sorted(set(roots.tolist()), key=lambda r: (float(t_hit[run_row[r]]), float(lo[r])))
+    for number, root in enumerate(order):
+        members = np.nonzero(roots == root)[0]
+        rows = run_row[members]
+        # one constraint per check time: below the lowest piece or above the highest
+        uniq, inv = np.unique(rows, return_inverse=True)
+        s1 = np.full(len(uniq), np.inf)
+        s2 = np.full(len(uniq), -np.inf)
+        np.minimum.at(s1, inv, lo[members])
+        np.maximum.at(s2, inv, hi[members])
+        episodes.append(ConflictEpisode(other_id, number, t_hit[uniq], s1, s2))
+    return episodes

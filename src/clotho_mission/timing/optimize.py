@@ -1,0 +1,383 @@
+"""One aircraft's speed profile against fixed higher-priority traffic (paper eqs. 9, 10, 14, 15).
+
+Discretisation: eq. (8) with a zero-order-hold input u_k on steps of ``control_step_s``, exact:
+s_{k+1} = s_k + v_k dt + u_k dt^2 / 2 and v_{k+1} = v_k + u_k dt. Speed is linear inside a step,
+so v_min <= v_k <= v_max at the knots bounds it everywhere. The conflict constraints (eq. 15) are
+imposed at the (finer) check times of each episode, t = t_k + tau, where
+s(t) = s_k + v_k tau + u_k tau^2 / 2 is still linear in the decision variables: the control can be
+coarse while the separation is checked as finely as the conflict geometry needs.
+
+Objective (eq. 9): dt * sum_k [q_s (s_k - s_r,k)^2 + q_v (v_k - v_r)^2 + r u_k^2]. The weights come
+from the wanted recovery after a conflict: for this double integrator the optimal closed loop
+has natural frequency w = (q_s / r)^(1/4) and damping z with q_v = r w^2 (4 z^2 - 2), so we set
+q_s = 1, r = 1 / w^4 and q_v from z (defaults w = 0.15 rad/s, z = 0.9: back on the reference
+within about half a minute).
+
+Big-M (eq. 15), as small as the data allow: at time t the aircraft can only be in
+[s_lo(t), s_hi(t)] with s_lo = max(v_min t, L - v_max (T - t)) (it must still arrive by the
+horizon T) and s_hi = v_max t. So "behind" s <= s1 + beta M1 needs M1(t) = s_hi(t) - s1(t) and
+"ahead" s >= s2 - (1 - beta) M2 needs M2(t) = s2(t) - s_lo(t), each per check time. A constraint
+that the reachable range satisfies anyway is dropped; a side that the reachable range excludes
+fixes beta; an episode that excludes both sides is infeasible before any solve.
+
+The horizon runs past the goal on a virtual straight extension (s > L); the plan is cut at the
+arrival instant (:func:`~clotho_mission.timing.trajectory.truncate_at_arrival`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import timedelta
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from ortools.math_opt.python import mathopt
+
+from clotho_mission.scenario.model import AccelLimits, SpeedLimits
+from clotho_mission.timing.conflicts import ConflictEpisode
+from clotho_mission.timing.trajectory import Trajectory, constant_speed, truncate_at_arrival
+
+FloatArray = NDArray[np.float64]
+Objective = Literal["quadratic", "l1"]
+Choice = Literal["ahead", "behind"]
+
+
+@dataclass(frozen=True)
+class TimingConfig:
+    """Numerical choices of the deconfliction (the scenario's DeconflictionSettings hold the rest).
+
+    ``objective="quadratic"`` is the paper's MIQP (SCIP through MathOpt); ``"l1"`` replaces the
+    quadratic terms by absolute values, a MILP that ``solver="highs"`` or ``"scip"`` solves.
+    """
+
+    control_step_s: float = 1.0
+    eps_safe: float = 0.1
+    path_spacing_m: float = 0.5
+    recovery_rad_s: float = 0.15
+    damping: float = 0.9
+    objective: Objective = "l1"
+    solver: Literal["scip", "highs"] = "highs"
+    #: the horizon is the reference arrival plus max(horizon_slack_s, horizon_slack_ratio * it);
+    #: when that is infeasible the solve is retried once with the longest possible flight L / v_min
+    horizon_slack_s: float = 60.0
+    horizon_slack_ratio: float = 0.5
+    relative_gap: float = 1e-4
+    threads: int = 1
+
+    def weights(self) -> tuple[float, float, float]:
+        """(q_s, q_v, r) from the recovery frequency and damping (see the module docstring)."""
+        w = self.recovery_rad_s
+        r = 1.0 / w**4
+        q_v = max(r * w * w * (4.0 * self.damping**2 - 2.0), 0.0)
+        return 1.0, q_v, r
+
+
+@dataclass(frozen=True)
+class SpeedProblem:
+    """What one aircraft's solve needs: its path length, limits, reference speed and conflicts."""
+
+    vehicle_id: str
+    length_m: float
+    reference_speed_ms: float
+    speed: SpeedLimits
+    accel: AccelLimits
+    episodes: tuple[ConflictEpisode, ...]
+
+
+@dataclass(frozen=True)
+class EpisodeDecision:
+    """How the solution passes one conflict episode."""
+
+    episode: ConflictEpisode
+    choice: Choice
+    forced: bool  # True when the reachable range allowed only this side (no binary needed)
+
+
+@dataclass(frozen=True)
+class SpeedSolution:
+    trajectory: Trajectory
+    decisions: tuple[EpisodeDecision, ...]
+    status: str  # "reference" (no active conflict), "optimal", "feasible (time limit)"
+    solve_time_s: float
+    objective: float
+    horizon_s: float
+    binaries: int
+
+
+class SolveFailure(Exception):
+    """The speed problem has no solution (``reason`` "infeasible" or "time limit")."""
+
+    def __init__(
+        self,
+        reason: str,
+        message: str,
+        episode: ConflictEpisode | None = None,
+        t_s: float | None = None,
+    ):
+        self.reason = reason
+        self.episode = episode
+        self.t_s = t_s
+        super().__init__(message)
+
+
+@dataclass
+class _Rows:
+    """Conflict constraints of one episode after the reachable-range presolve."""
+
+    episode: ConflictEpisode
+    k: NDArray[np.intp]
+    tau: FloatArray
+    s1: FloatArray
+    s2: FloatArray
+    m1: FloatArray
+    m2: FloatArray
+    need_behind: NDArray[np.bool_]
+    need_ahead: NDArray[np.bool_]
+    fixed: Choice | None
+
+
+def _horizon_steps(problem: SpeedProblem, config: TimingConfig, longest: bool) -> int:
+    dt = config.control_step_s
+    t_ref = problem.length_m / problem.reference_speed_ms
+    t_max = problem.length_m / problem.speed.min_ms
+    horizon = (
+        t_max
+        if longest
+        else min(t_max, t_ref + max(config.horizon_slack_s, config.horizon_slack_ratio * t_ref))
+    )
+    # one extra step so that even the slowest flight reaches L inside the horizon
+    return int(math.ceil(horizon / dt)) + 1
+
+
+def _presolve(problem: SpeedProblem, n_steps: int, dt: float) -> list[_Rows]:
+    v_min, v_max = problem.speed.min_ms, problem.speed.max_ms
+    t_end = n_steps * dt
+    rows: list[_Rows] = []
+    for ep in problem.episodes:
+        inside = ep.t_s <= t_end + 1e-9
+        t = ep.t_s[inside]
+        if len(t) == 0:
+            continue
+        s1, s2 = ep.s1_m[inside], ep.s2_m[inside]
+        s_lo = np.maximum(v_min * t, problem.length_m - v_max * (t_end - t))
+        s_hi = v_max * t
+        need_behind = s_hi > s1 + 1e-9
+        need_ahead = s_lo < s2 - 1e-9
+        if not need_behind.any() or not need_ahead.any():
+            continue  # one side is always satisfied: this episode never constrains the aircraft
+        behind_ok = bool(np.all(s_lo <= s1 + 1e-9))
+        ahead_ok = bool(np.all(s_hi >= s2 - 1e-9))
+        if not behind_ok and not ahead_ok:
+            bad_b = np.nonzero(s_lo > s1 + 1e-9)[0]
+            raise SolveFailure(
+                "infeasible",
+                f"{problem.vehicle_id} can neither pass ahead of nor behind {ep.other}",
+                ep,
+                float(t[bad_b[0]]),
+            )
+        fixed: Choice | None = (
+            None if (behind_ok and ahead_ok) else ("behind" if behind_ok else "ahead")
+        )
+        k = np.minimum((t / dt + 1e-9).astype(np.intp), n_steps - 1)
+        tau = t - k * dt
+        rows.append(
+            _Rows(
+                ep,
+                k,
+                tau,
+                s1,
+                s2,
+                np.maximum(s_hi - s1, 0.0),
+                np.maximum(s2 - s_lo, 0.0),
+                need_behind,
+                need_ahead,
+                fixed,
+            )
+        )
+    return rows
+
+
+def solve_speed_profile(
+    problem: SpeedProblem, config: TimingConfig, time_limit_s: float
+) -> SpeedSolution:
+    """Solve eqs. (9), (10), (14), (15) for one aircraft; raise :class:`SolveFailure` when it has no
+    solution within the horizon (retried once with the longest possible horizon) or the time limit.
+    """
+    started = time.perf_counter()
+    try:
+        return _solve(problem, config, time_limit_s, longest=False, started=started)
+    except SolveFailure as first:
+        if first.reason != "infeasible":
+            raise
+        remaining = time_limit_s - (time.perf_counter() - started)
+        if remaining <= 0 or _horizon_steps(problem, config, True) <= _horizon_steps(
+            problem, config, False
+        ):
+            raise
+        return _solve(problem, config, remaining, longest=True, started=started)
+
+
+def _solve(
+    problem: SpeedProblem,
+    config: TimingConfig,
+    time_limit_s: float,
+    *,
+    longest: bool,
+    started: float,
+) -> SpeedSolution:
+    dt = config.control_step_s
+    n = _horizon_steps(problem, config, longest)
+    rows = _presolve(problem, n, dt)
+    v_r = problem.reference_speed_ms
+    if not rows:
+        traj = constant_speed(problem.length_m, v_r)
+        return SpeedSolution(traj, (), "reference", time.perf_counter() - started, 0.0, n * dt, 0)
+
+    sp, ac = problem.speed, problem.accel
+    model = mathopt.Model(name=f"speed-{problem.vehicle_id}")
+    s = [model.add_variable(lb=0.0, name=f"s{k}") for k in range(n + 1)]
+    v = [model.add_variable(lb=sp.min_ms, ub=sp.max_ms, name=f"v{k}") for k in range(n + 1)]
+    u = [model.add_variable(lb=ac.min_ms2, ub=ac.max_ms2, name=f"u{k}") for k in range(n)]
+    model.add_linear_constraint(s[0] == 0.0)
+    half = 0.5 * dt * dt
+    for k in range(n):
+        model.add_linear_constraint(s[k + 1] - s[k] - dt * v[k] - half * u[k] == 0.0)
+        model.add_linear_constraint(v[k + 1] - v[k] - dt * u[k] == 0.0)
+    model.add_linear_constraint(s[n] >= problem.length_m)
+
+    binaries: list[mathopt.Variable | None] = []
+    for r in rows:
+        beta = (
+            None
+            if r.fixed is not None
+            else model.add_binary_variable(name=f"beta_{r.episode.other}_{r.episode.index}")
+        )
+        binaries.append(beta)
+        for j in range(len(r.k)):
+            k, tau = int(r.k[j]), float(r.tau[j])
+            pos = s[k] + tau * v[k] + (0.5 * tau * tau) * u[k]
+            if r.need_behind[j] and r.fixed != "ahead":
+                if beta is None:
+                    model.add_linear_constraint(pos <= float(r.s1[j]))
+                else:
+                    model.add_linear_constraint(pos - float(r.m1[j]) * beta <= float(r.s1[j]))
+            if r.need_ahead[j] and r.fixed != "behind":
+                if beta is None:
+                    model.add_linear_constraint(pos >= float(r.s2[j]))
+                else:
+                    # s >= s2 - (1 - beta) M2  <=>  s - M2 beta >= s2 - M2
+                    model.add_linear_constraint(
+                        pos - float(r.m2[j]) * beta >= float(r.s2[j]) - float(r.m2[j])
+                    )
+
+    q_s, q_v, r_w = config.weights()
+    t_knots = np.arange(n + 1, dtype=np.float64) * dt
+    s_ref = v_r * t_knots
+    # scale the objective to O(1) per step for the solver's tolerances
+    scale = dt / max(v_r * v_r, 1.0)
+    if config.objective == "quadratic":
+        # One epigraph variable per step (z_k >= its quadratic terms): SCIP's outer approximation
+        # converges far faster on these separable pieces than on one large quadratic objective.
+        zs: list[mathopt.Variable] = []
+        for k in range(n + 1):
+            z = model.add_variable(lb=0.0, name=f"zs{k}")
+            e_s = s[k] - float(s_ref[k])
+            e_v = v[k] - v_r
+            model.add_quadratic_constraint(
+                (scale * q_s) * (e_s * e_s) + (scale * q_v) * (e_v * e_v) <= z
+            )
+            zs.append(z)
+        for k in range(n):
+            z = model.add_variable(lb=0.0, name=f"zu{k}")
+            model.add_quadratic_constraint((scale * r_w) * (u[k] * u[k]) <= z)
+            zs.append(z)
+        model.minimize(mathopt.fast_sum(zs))
+    else:
+        # |x| through x <= a, -x <= a; weights chosen so a 1 m error and a 1 m/s^2 input
+        # cost as in the quadratic version at the typical magnitudes sqrt(r/q_s)
+        lin_terms: list[mathopt.LinearTypes] = []
+        w_u = math.sqrt(r_w / q_s)
+        for k in range(n + 1):
+            a = model.add_variable(lb=0.0, name=f"es{k}")
+            model.add_linear_constraint(s[k] - a <= float(s_ref[k]))
+            model.add_linear_constraint(-s[k] - a <= -float(s_ref[k]))
+            lin_terms.append(scale * a)
+        for k in range(n):
+            b = model.add_variable(lb=0.0, name=f"eu{k}")
+            model.add_linear_constraint(u[k] - b <= 0.0)
+            model.add_linear_constraint(-u[k] - b <= 0.0)
+            lin_terms.append((scale * w_u) * b)
+        model.minimize(mathopt.fast_sum(lin_terms))
+
+    remaining = max(time_limit_s - (time.perf_counter() - started), 0.05)
+    solver = mathopt.SolverType.GSCIP if config.solver == "scip" else mathopt.SolverType.HIGHS
+    params = mathopt.SolveParameters(
+        time_limit=timedelta(seconds=remaining),
+        relative_gap_tolerance=config.relative_gap,
+        # HiGHS takes its thread count only from its globals
+        threads=config.threads if config.solver == "scip" else None,
+    )
+    result = mathopt.solve(model, solver, params=params)
+    reason = result.termination.reason
+    elapsed = time.perf_counter() - started
+    if reason == mathopt.TerminationReason.OPTIMAL:
+        status = "optimal"
+    elif reason == mathopt.TerminationReason.FEASIBLE:
+        status = "feasible (time limit)"
+    elif reason in (
+        mathopt.TerminationReason.INFEASIBLE,
+        mathopt.TerminationReason.INFEASIBLE_OR_UNBOUNDED,
+    ):
+        raise SolveFailure(
+            "infeasible",
+            f"{problem.vehicle_id}: no speed profile avoids every "
+            "higher-priority aircraft within the speed and acceleration limits",
+        )
+    elif reason == mathopt.TerminationReason.NO_SOLUTION_FOUND:
+        raise SolveFailure(
+            "time limit",
+            f"{problem.vehicle_id}: time limit of "
+            f"{time_limit_s:g} s hit before any separated speed profile was found",
+        )
+    else:
+        raise SolveFailure(
+            "error",
+            f"{problem.vehicle_id}: solver ended with {reason.name}: {result.termination.detail}",
+        )
+    values = result.variable_values()
+    s_val = np.array([values[x] for x in s])
+    v_val = np.clip(np.array([values[x] for x in v]), sp.min_ms, sp.max_ms)
+    u_val = np.clip(np.array([values[x] for x in u]), ac.min_ms2, ac.max_ms2)
+    # re-integrate the inputs exactly so the trajectory is eq. (8) to machine precision
+    s_int = np.concatenate([[0.0], np.cumsum(v_val[:-1] * dt + half * u_val)])
+    del s_val
+    v_int = v_val[0] + np.concatenate([[0.0], np.cumsum(u_val) * dt])
+    traj = truncate_at_arrival(
+        t_knots, s_int, v_int, np.concatenate([u_val, [0.0]]), problem.length_m
+    )
+    decisions: list[EpisodeDecision] = []
+    for r, beta in zip(rows, binaries, strict=True):
+        if beta is None:
+            assert r.fixed is not None
+            decisions.append(EpisodeDecision(r.episode, r.fixed, True))
+        else:
+            decisions.append(
+                EpisodeDecision(r.episode, "ahead" if values[beta] > 0.5 else "behind", False)
+            )
+    return SpeedSolution(
+        traj,
+        tuple(decisions),
+        status,
+        elapsed,
+        float(result.objective_value()),
+        n * dt,
+        sum(b is not None for b in binaries),
+    )
+
+
+def choices_summary(decisions: Sequence[EpisodeDecision]) -> str:
+    return ", ".join(f"{d.choice} of {d.episode.other}#{d.episode.index}" for d in decisions)
