@@ -81,6 +81,8 @@ class VehicleResult:
     attempts: int = 0
     opaque_id: int = 0
     connection: str = ""
+    #: seconds of the last attempt's upload + read-back + compare (no link opening, no heartbeat wait)
+    transfer_seconds: float = 0.0
 
     @property
     def warning(self) -> str | None:
@@ -95,6 +97,7 @@ class VehicleResult:
             "sysid": self.sysid,
             "items": self.items,
             "seconds": round(self.seconds, 3),
+            "transfer_seconds": round(self.transfer_seconds, 3),
             "retries": self.retries,
             "attempts": self.attempts,
             "verified": self.verified,
@@ -110,6 +113,8 @@ class _Attempts:
     count: int = 0
     protocol_retries: int = 0
     count_sent: bool = False
+    transfer_started: float = 0.0
+    transfer_seconds: float = 0.0
     reports: list[Any] = field(default_factory=list)
 
 
@@ -197,6 +202,7 @@ def _upload_vehicle(
             attempts=state.count,
             opaque_id=opaque_id,
             connection=vehicle.connection,
+            transfer_seconds=state.transfer_seconds,
         )
         notify(
             VehicleProgress(
@@ -220,6 +226,7 @@ def _upload_vehicle(
 
         def attempt(number: int) -> Any:
             state.count = number
+            state.transfer_started = clock.monotonic()
             state.count_sent = True  # upload() starts with MISSION_COUNT: the vehicle may truncate
 
             def on_item(done: int, _total: int = total) -> None:
@@ -231,6 +238,7 @@ def _upload_vehicle(
             received = client.download()
             notify(VehicleProgress(vehicle.id, "verifying", total, total))
             differences = list(client.verify(items, received, rules))
+            state.transfer_seconds = clock.monotonic() - state.transfer_started
             if differences:
                 raise VerificationMismatch(vehicle.id, [str(d) for d in differences])
             return report
