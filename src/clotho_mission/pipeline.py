@@ -1,0 +1,216 @@
+"""The whole pipeline for a validated scenario: paths, timing, missions, verification.
+
+scenario -> planning (per aircraft) -> timing (fleet deconfliction) -> mission (items per aircraft)
+-> independent verification -> a :class:`FleetPlan`. The faces (cli, daemon) call this; nothing
+below imports it. It reads and writes no files: the plan command writes what it returns.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from clotho_mission.errors import VerificationError
+from clotho_mission.formats.fleet_plan import (
+    FleetPlan,
+    MissionRecord,
+    Separation,
+    VehiclePlan,
+)
+from clotho_mission.geo.frame import EnuFrame
+from clotho_mission.geometry.limits import TurnLimits
+from clotho_mission.mission.build import Mission, build_mission
+from clotho_mission.planning import PlannedPath, PlannerConfig, plan_path
+from clotho_mission.scenario.model import Scenario
+from clotho_mission.timing import (
+    FleetTiming,
+    TimingVehicle,
+    VerificationReport,
+    VerifyVehicle,
+    deconflict,
+    verify_fleet,
+)
+
+#: progress(stage, done, total, message): stage is "planning", "deconfliction" or "missions"
+Progress = Callable[[str, int, int, str], None]
+
+
+@dataclass(frozen=True)
+class PlanRun:
+    """A pipeline run: the fleet plan plus what the reports and plots need."""
+
+    plan: FleetPlan
+    paths: dict[str, PlannedPath]
+    timing: FleetTiming
+    missions: dict[str, Mission]
+    verification: VerificationReport
+    stage_times_s: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.verification.ok
+
+
+def planner_config(scenario: Scenario) -> PlannerConfig:
+    p = scenario.planner
+    return PlannerConfig(
+        grid_points=p.grid_points,
+        directions=p.directions,
+        margin_m=p.margin_m,
+        corner_routes=p.corner_routes,
+    )
+
+
+def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRun:
+    """Plan, deconflict, build missions and verify every vehicle of ``scenario``.
+
+    Raises PlanningError (no path), DeconflictionError (speed and every fallback failed) or
+    MissionError (items cannot be written). A plan whose verification finds violations is still
+    returned, with ``ok`` False, so that its reports can show them.
+    """
+
+    def tell(stage: str, done: int, total: int, message: str = "") -> None:
+        if progress is not None:
+            progress(stage, done, total, message)
+
+    times: dict[str, float] = {}
+    frame = EnuFrame(scenario.origin)
+    config = planner_config(scenario)
+    vehicles = scenario.vehicles
+    t0 = time.perf_counter()
+    paths: dict[str, PlannedPath] = {}
+    for k, v in enumerate(vehicles):
+        tell("planning", k, len(vehicles), v.id)
+        limits = TurnLimits(v.aircraft.kappa_max_per_m, v.aircraft.sigma_max_per_m2)
+        paths[v.id] = plan_path(v.start, v.goal, scenario.zones, limits, config, vehicle_id=v.id)
+    tell("planning", len(vehicles), len(vehicles))
+    times["planning"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    timing = deconflict(
+        [
+            TimingVehicle(v.id, paths[v.id].path, v.altitude_m, v.aircraft.speed, v.aircraft.accel)
+            for v in vehicles
+        ],
+        scenario.deconfliction,
+        progress=lambda done, total, msg: tell("deconfliction", done, total, msg),
+    )
+    times["deconfliction"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    missions: dict[str, Mission] = {}
+    for k, v in enumerate(vehicles):
+        tell("missions", k, len(vehicles), v.id)
+        vt = timing.vehicle(v.id)
+        missions[v.id] = build_mission(
+            v.id,
+            paths[v.id].path,
+            vt.trajectory,
+            vt.altitude_m,
+            scenario.mission_for(v.id),
+            frame,
+            scenario.zones,
+            v.aircraft,
+            zone_margin_m=scenario.planner.margin_m,
+        )
+    tell("missions", len(vehicles), len(vehicles))
+    times["missions"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    report = verify_fleet(
+        [
+            VerifyVehicle(
+                v.id,
+                paths[v.id].path,
+                timing.vehicle(v.id).trajectory,
+                timing.vehicle(v.id).altitude_m,
+                v.aircraft,
+            )
+            for v in vehicles
+        ],
+        scenario.zones,
+        scenario.deconfliction.safety_distance_m,
+    )
+    times["verification"] = time.perf_counter() - t0
+
+    plan = FleetPlan(
+        name=scenario.name,
+        origin=scenario.origin,
+        zones=scenario.zones,
+        margin_m=scenario.planner.margin_m,
+        deconfliction=scenario.deconfliction,
+        vehicles=tuple(
+            VehiclePlan(
+                id=v.id,
+                altitude_m=timing.vehicle(v.id).altitude_m,
+                aircraft=v.aircraft,
+                start=v.start,
+                goal=v.goal,
+                path=paths[v.id].path,
+                trajectory=timing.vehicle(v.id).trajectory,
+                mission=MissionRecord(
+                    autopilot=missions[v.id].autopilot,
+                    items=missions[v.id].items,
+                    home=missions[v.id].home,
+                ),
+                metrics=_metrics(paths[v.id], timing, missions[v.id], v.id),
+            )
+            for v in vehicles
+        ),
+        separation=Separation(scenario.deconfliction.safety_distance_m, report.pairs),
+        verification=tuple(v.message for v in report.violations),
+        scenario_echo=scenario.echo,
+    )
+    return PlanRun(plan, paths, timing, missions, report, times)
+
+
+def plan_scenario(scenario: Scenario, progress: Progress | None = None) -> FleetPlan:
+    """The verified fleet plan of ``scenario``; raises VerificationError if the check fails, so
+    an unseparated or unflyable plan never reaches a vehicle."""
+    run = run_pipeline(scenario, progress)
+    if not run.ok:
+        raise VerificationError(
+            "the planned fleet failed verification:\n  " + "\n  ".join(run.plan.verification)
+        )
+    return run.plan
+
+
+def _metrics(
+    planned: PlannedPath, timing: FleetTiming, mission: Mission, vid: str
+) -> dict[str, Any]:
+    vt = timing.vehicle(vid)
+    stats = mission.stats
+    return {
+        "length_m": planned.path.length_m,
+        "graph_nodes": planned.graph_nodes,
+        "graph_edges": planned.graph_edges,
+        "planning_time_s": sum(planned.stage_times_s.values()),
+        "reference_speed_ms": vt.reference_speed_ms,
+        "reference_arrival_s": vt.reference_arrival_s,
+        "arrival_s": vt.arrival_s,
+        "delay_s": vt.delay_s,
+        "solve_time_s": vt.solve_time_s,
+        "solver_status": vt.status,
+        "conflicts": [
+            {
+                "other": c.other,
+                "window_s": list(c.window_s),
+                "choice": c.choice,
+                "delay_s": c.delay_s,
+                "forced": c.forced,
+            }
+            for c in vt.conflicts
+        ],
+        "mission_items": stats.item_count,
+        "waypoints": stats.waypoint_count,
+        "speed_changes": stats.speed_change_count,
+        "max_leg_deviation_m": stats.max_leg_deviation_m,
+        "min_leg_zone_clearance_m": _finite(stats.min_zone_clearance_m),
+    }
+
+
+def _finite(x: float) -> float | None:
+    """JSON has no infinity: no zones means no clearance figure."""
+    return None if x == float("inf") else x
