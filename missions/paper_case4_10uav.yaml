@@ -1,7 +1,7 @@
 # A fleet of ten aircraft in the spirit of the paper's test case 4 (Blasi et al., Electronics 2023,
 # 12, 2204, Table 6). The obstacles are Table 6's: P1 (1000..1500 x 0..1000) and P2 (1000..1500 x
 # 1400..2000), leaving a 400 m corridor at north 1000..1400 between them. The paper gives no starts and
-# goals; ours line up on the west edge (north 300..2100, every 200 m) and fly east to the east edge
+# goals; ours line up on the west edge (north 390..2010, every 180 m) and fly east to the east edge
 # in reverse order (the northernmost start goes to the southernmost goal), so every straight line
 # from start to goal runs through the corridor and the paths cross each other inside it.
 # The roll rate (10 deg/s) and the cruise speed (18 m/s) are our choice; the rest is Table 6.
@@ -20,63 +20,63 @@ deconfliction:
   arrival: simultaneous
 vehicles:
   - id: uav1
-    start: {east: 0, north: 300}
+    start: {east: 0, north: 390}
     start_heading: 90
-    goal: {east: 2600, north: 2100}
+    goal: {east: 2600, north: 2010}
     goal_heading: 90
     altitude: 100
   - id: uav2
-    start: {east: 0, north: 500}
+    start: {east: 0, north: 570}
     start_heading: 90
-    goal: {east: 2600, north: 1900}
+    goal: {east: 2600, north: 1830}
     goal_heading: 90
     altitude: 100
   - id: uav3
-    start: {east: 0, north: 700}
+    start: {east: 0, north: 750}
     start_heading: 90
-    goal: {east: 2600, north: 1700}
+    goal: {east: 2600, north: 1650}
     goal_heading: 90
     altitude: 100
   - id: uav4
-    start: {east: 0, north: 900}
+    start: {east: 0, north: 930}
     start_heading: 90
-    goal: {east: 2600, north: 1500}
+    goal: {east: 2600, north: 1470}
     goal_heading: 90
     altitude: 100
   - id: uav5
-    start: {east: 0, north: 1100}
+    start: {east: 0, north: 1110}
     start_heading: 90
-    goal: {east: 2600, north: 1300}
+    goal: {east: 2600, north: 1290}
     goal_heading: 90
     altitude: 100
   - id: uav6
-    start: {east: 0, north: 1300}
+    start: {east: 0, north: 1290}
     start_heading: 90
-    goal: {east: 2600, north: 1100}
+    goal: {east: 2600, north: 1110}
     goal_heading: 90
     altitude: 100
   - id: uav7
-    start: {east: 0, north: 1500}
+    start: {east: 0, north: 1470}
     start_heading: 90
-    goal: {east: 2600, north: 900}
+    goal: {east: 2600, north: 930}
     goal_heading: 90
     altitude: 100
   - id: uav8
-    start: {east: 0, north: 1700}
+    start: {east: 0, north: 1650}
     start_heading: 90
-    goal: {east: 2600, north: 700}
+    goal: {east: 2600, north: 750}
     goal_heading: 90
     altitude: 100
   - id: uav9
-    start: {east: 0, north: 1900}
+    start: {east: 0, north: 1830}
     start_heading: 90
-    goal: {east: 2600, north: 500}
+    goal: {east: 2600, north: 570}
     goal_heading: 90
     altitude: 100
   - id: uav10
-    start: {east: 0, north: 2100}
+    start: {east: 0, north: 2010}
     start_heading: 90
-    goal: {east: 2600, north: 300}
+    goal: {east: 2600, north: 390}
     goal_heading: 90
     altitude: 100
 no_fly_zones:

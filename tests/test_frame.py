@@ -81,3 +81,19 @@ def test_frame_pickles_and_works_from_other_threads() -> None:
     for t in threads:
         t.join()
     assert len(results) == 4 and len(set(results)) == 1
+
+
+def test_plane_is_the_exact_horizontal_inverse_of_to_geodetic_at_up_zero() -> None:
+    frame = EnuFrame(CAMPANIA)
+    rng = np.random.default_rng(3)
+    east = rng.uniform(-100_000, 100_000, 500)
+    north = rng.uniform(-100_000, 100_000, 500)
+    lat, lon, _ = frame.to_geodetic(east, north, 0.0)
+    e2, n2 = frame.to_plane(lat, lon)
+    assert np.hypot(e2 - east, n2 - north).max() < 1e-6
+    # converting at the origin's height instead would be metres off at 100 km
+    e3, n3, _ = frame.to_enu(lat, lon, CAMPANIA.alt_m)
+    assert np.hypot(e3 - east, n3 - north).max() > 1.0
+    assert frame.point_to_plane(CAMPANIA.lat_deg, CAMPANIA.lon_deg) == pytest.approx(
+        (0.0, 0.0), abs=1e-9
+    )

@@ -89,6 +89,28 @@ class EnuFrame:
         )
         return (_shaped(lat, e.shape), _shaped(lon, e.shape), _shaped(alt, e.shape))
 
+    def to_plane(self, lat_deg: ArrayLike, lon_deg: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Geodetic degrees to the scenario's plane: the tangent plane ``up = 0`` at the origin.
+
+        Planning happens in that plane, and ``to_geodetic(e, n, 0)`` is how plane points become
+        lat/lon again; this is its exact horizontal inverse: the (east, north) whose
+        ``to_geodetic(east, north, 0)`` has this latitude and longitude. (Converting at the
+        origin's height instead would shrink distances by (drop of the plane) / R, 1.5 mm at 5 km
+        but 12 m at 100 km.) A few fixed-point steps on the height make ``up`` vanish.
+        """
+        lat = np.asarray(lat_deg, dtype=np.float64)
+        lon = np.asarray(lon_deg, dtype=np.float64)
+        height = np.full(np.broadcast_shapes(lat.shape, lon.shape), self.origin.alt_m)
+        for _ in range(4):  # |up| shrinks by ~(distance / R)^2 per step: 4 steps reach < 1e-9 m
+            e, n, u = self.to_enu(lat, lon, height)
+            height = height - u
+        return e, n
+
+    def point_to_plane(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+        """One geodetic point to the scenario's plane (see :meth:`to_plane`), as floats."""
+        e, n = self.to_plane(lat_deg, lon_deg)
+        return (float(e), float(n))
+
     def point_to_enu(
         self, lat_deg: float, lon_deg: float, alt_m: float = 0.0
     ) -> tuple[float, float, float]:

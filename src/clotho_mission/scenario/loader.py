@@ -462,8 +462,7 @@ class _Loader:
 
     def _enu(self, p: schema.PositionIn, frame: EnuFrame) -> tuple[float, float]:
         if p.lat is not None and p.lon is not None:
-            e, n, _ = frame.point_to_enu(p.lat, p.lon, frame.origin.alt_m)
-            return (e, n)
+            return frame.point_to_plane(p.lat, p.lon)
         assert p.east is not None and p.north is not None
         return (p.east, p.north)
 
@@ -1024,7 +1023,7 @@ class _GeoJsonReader:
                     return None
                 lons.append(float(pos[0]))
                 lats.append(float(pos[1]))
-            e, n, _ = frame.to_enu(lats, lons, frame.origin.alt_m)
+            e, n = frame.to_plane(lats, lons)
             rings.append([(float(x), float(y)) for x, y in zip(e, n, strict=True)])
         return rings
 
