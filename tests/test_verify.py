@@ -138,3 +138,60 @@ def test_verify_reports_zone_entries_with_time_and_place():
     assert v.kind == "zone" and "zone P1" in v.message
     assert v.t_s == pytest.approx(20.0, abs=0.1)
     assert v.place_en_m == pytest.approx((400.0, 0.0), abs=1.0)
+
+
+# -- the command line --------------------------------------------------------------------------
+
+
+def write_plan(tmp_path, trajectories=None):
+    from clotho_mission.formats.fleet_plan import FleetPlan, VehiclePlan, write_fleet_plan
+    from clotho_mission.scenario.model import Origin, Pose
+
+    paths, timing = planned_crossing()
+    trajectories = trajectories or timing.trajectories
+    vehicles = tuple(
+        VehiclePlan(
+            id=k,
+            altitude_m=100.0,
+            aircraft=AIRCRAFT,
+            start=Pose(*paths[k].start_pose),
+            goal=Pose(*paths[k].end_pose),
+            path=paths[k],
+            trajectory=trajectories[k],
+        )
+        for k in paths
+    )
+    plan = FleetPlan(
+        name="crossing",
+        origin=Origin(41.0, 14.0, 50.0),
+        zones=(),
+        margin_m=0.0,
+        deconfliction=DeconflictionSettings(safety_distance_m=20.0, priority=("lead", "wing")),
+        vehicles=vehicles,
+    )
+    out = tmp_path / "fleet_plan.json"
+    write_fleet_plan(out, plan)
+    return out
+
+
+def test_verify_command_passes_a_clean_plan_and_fails_a_tampered_one(tmp_path, capsys):
+    import json
+
+    from clotho_mission.cli.main import main
+
+    clean = write_plan(tmp_path)
+    assert main(["verify", str(clean)]) == 0
+    assert "plan verified" in capsys.readouterr().out
+    # tamper: the wing flies its undisturbed reference and meets the lead at the crossing
+    data = json.loads(clean.read_text())
+    wing = next(v for v in data["vehicles"] if v["id"] == "wing")
+    wing["trajectory"].update(constant_speed(2000.0, 18.0).resampled(0.1).to_dict())
+    clean.write_text(json.dumps(data))
+    assert main(["verify", str(clean), "--json"]) == 1
+    report = json.loads(capsys.readouterr().out)
+    assert report["ok"] is False
+    (bad,) = [v for v in report["violations"] if v["kind"] == "separation"]
+    assert bad["vehicles"] == ["lead", "wing"]
+    assert bad["t_s"] == pytest.approx(55.56, abs=0.05)
+    assert main(["verify", str(tmp_path)]) == 1
+    assert "lead and wing come" in capsys.readouterr().out

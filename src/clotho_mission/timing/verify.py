@@ -22,14 +22,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 import shapely
 from numpy.typing import NDArray
 
 from clotho_mission.geometry.path import Path
-from clotho_mission.scenario.model import AccelLimits, SpeedLimits, Zone
+from clotho_mission.scenario.model import Aircraft, Zone
 from clotho_mission.timing.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
@@ -43,13 +42,6 @@ CONSISTENCY_S_TOL_M = 1e-3
 CONSISTENCY_V_TOL_MS = 1e-4
 
 
-class AircraftLike(Protocol):
-    kappa_max_per_m: float
-    sigma_max_per_m2: float
-    speed: SpeedLimits
-    accel: AccelLimits
-
-
 @dataclass(frozen=True)
 class VerifyVehicle:
     """What verification needs of one vehicle."""
@@ -58,7 +50,7 @@ class VerifyVehicle:
     path: Path
     trajectory: Trajectory
     altitude_m: float
-    aircraft: AircraftLike
+    aircraft: Aircraft
 
 
 @dataclass(frozen=True)
