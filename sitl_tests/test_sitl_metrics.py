@@ -1,0 +1,54 @@
+"""The flight metrics of the SITL harness on tracks whose answers are known (no binary needed)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sitl_harness import closest_approach, instance_ports, min_pairwise_distance, polyline_distance
+
+
+def test_cross_track_of_an_offset_track_is_the_offset() -> None:
+    path = np.array([[0.0, 0.0], [1000.0, 0.0], [1000.0, 1000.0]])
+    track = np.array([[100.0, 7.0], [500.0, -7.0], [993.0, 500.0], [1000.0, 1000.0]])
+    np.testing.assert_allclose(polyline_distance(track, path), [7.0, 7.0, 7.0, 0.0], atol=1e-9)
+
+
+def test_cross_track_beyond_the_ends_is_the_distance_to_the_end_point() -> None:
+    path = np.array([[0.0, 0.0], [100.0, 0.0]])
+    np.testing.assert_allclose(polyline_distance(np.array([[-30.0, 40.0]]), path), [50.0])
+
+
+def test_min_pairwise_distance_of_crossing_tracks() -> None:
+    # two aircraft at 20 m/s cross the origin 2 s apart: closest approach 40/sqrt(2) m at t = 1 s
+    t = np.linspace(-50.0, 50.0, 1001)
+    a = np.column_stack([20.0 * t, np.zeros_like(t), np.full_like(t, 100.0)])
+    b = np.column_stack([np.zeros_like(t), 20.0 * (t - 2.0), np.full_like(t, 100.0)])
+    d, when, pair = min_pairwise_distance([(t, a), (t, b)], step_s=0.01)
+    assert d == pytest.approx(40.0 / np.sqrt(2.0), abs=0.05)
+    assert when == pytest.approx(1.0, abs=0.02)
+    assert pair == (0, 1)
+
+
+def test_min_pairwise_distance_uses_only_the_common_time_span() -> None:
+    t1 = np.array([0.0, 10.0])
+    t2 = np.array([5.0, 20.0])
+    far = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    near_later = np.array([[100.0, 0.0, 0.0], [100.0, 0.0, 0.0]])
+    d, when, _ = min_pairwise_distance([(t1, far), (t2, near_later)], step_s=0.5)
+    assert d == pytest.approx(100.0)
+    assert 5.0 <= when <= 10.0
+    with pytest.raises(ValueError):
+        min_pairwise_distance([(np.array([0.0, 1.0]), far), (np.array([2.0, 3.0]), far)])
+
+
+def test_closest_approach_time_and_distance() -> None:
+    t = np.arange(0.0, 10.0, 0.5)
+    xy = np.column_stack([10.0 * t, np.full_like(t, 3.0)])
+    when, d = closest_approach(t, xy, (40.0, 0.0))
+    assert (when, d) == (4.0, 3.0)
+
+
+def test_instances_use_distinct_ports() -> None:
+    ports = [p for i in range(4) for p in instance_ports(i).values()]
+    assert len(ports) == len(set(ports))
