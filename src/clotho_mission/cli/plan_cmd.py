@@ -1,0 +1,162 @@
+"""``clotho-mission plan SCENARIO -o OUT``: plan, deconflict, build missions, verify, write files."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from clotho_mission.formats.fleet_plan import write_fleet_plan
+from clotho_mission.formats.outputs import write_outputs
+from clotho_mission.pipeline import PlanRun, run_pipeline
+from clotho_mission.scenario.loader import load_scenario
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "plan",
+        help="plan and deconflict a fleet, write its missions and reports",
+        description=(
+            "Plan the shortest flyable path of every aircraft in SCENARIO, deconflict the fleet in "
+            "time, turn the trajectories into MAVLink missions, verify the result densely and "
+            "write OUT/fleet_plan.json, <id>.plan, <id>.waypoints, fleet.geojson, plots and "
+            "report.md. Exit status 1 if the verification finds a violation (mission files are "
+            "then not written), 2 for a bad scenario."
+        ),
+    )
+    p.add_argument("scenario", help="scenario file (YAML)")
+    p.add_argument("-o", "--out", required=True, help="output directory")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (faster)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    err = Console(stderr=True)
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out)
+    with Progress(
+        TextColumn("{task.description:<14}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total} {task.fields[note]}"),
+        TimeElapsedColumn(),
+        console=err,
+        transient=True,
+        disable=args.json or not err.is_terminal,
+    ) as bar:
+        tasks: dict[str, Any] = {}
+
+        def progress(stage: str, done: int, total: int, note: str) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total, note="")
+            bar.update(tasks[stage], completed=done, total=total, note=note)
+
+        result = run_pipeline(scenario, progress)
+    write_fleet_plan(out / "fleet_plan.json", result.plan)
+    written = [out / "fleet_plan.json"]
+    if result.ok:
+        written += write_outputs(out, result.plan, source=str(out / "fleet_plan.json"))
+    if not args.no_plots:
+        written += _plots(out, result)
+    summary = _summary(result)
+    if args.json:
+        json.dump({**summary, "files": [str(p) for p in written]}, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        # piped output is not wrapped at rich's default 80 columns: tables stay readable in logs
+        console = Console(width=None if sys.stdout.isatty() else 120)
+        _print_summary(console, result, summary)
+        console.print(f"wrote {len(written)} files to {out}/")
+    if not result.ok:
+        err.print(f"[bold red]verification failed[/]: {len(result.plan.verification)} violation(s)")
+        for line in result.plan.verification:
+            err.print(f"  {line}")
+        err.print("mission files were not written; fleet_plan.json records the violations")
+        return 1
+    return 0
+
+
+def _plots(out: Path, result: PlanRun) -> list[Path]:
+    return []
+
+
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def _summary(result: PlanRun) -> dict[str, Any]:
+    vehicles = []
+    for v in result.plan.vehicles:
+        m = v.metrics
+        vehicles.append(
+            {
+                "id": v.id,
+                "length_m": v.path.length_m,
+                "graph_nodes": m["graph_nodes"],
+                "graph_edges": m["graph_edges"],
+                "planning_time_s": m["planning_time_s"],
+                "reference_arrival_s": m["reference_arrival_s"],
+                "arrival_s": m["arrival_s"],
+                "conflicts": len(m["conflicts"]),
+                "mission_items": m["mission_items"],
+                "max_leg_deviation_m": m["max_leg_deviation_m"],
+            }
+        )
+    return {
+        "scenario": result.plan.name,
+        "ok": result.ok,
+        "vehicles": vehicles,
+        "min_separation_m": _finite(result.verification.min_separation_m),
+        "safety_distance_m": result.plan.deconfliction.safety_distance_m,
+        "strategy": result.timing.strategy,
+        "arrival_spread_s": result.timing.arrival_spread_s,
+        "stage_times_s": result.stage_times_s,
+        "violations": list(result.plan.verification),
+    }
+
+
+def _print_summary(console: Console, result: PlanRun, summary: dict[str, Any]) -> None:
+    table = Table(title=f"{summary['scenario']}: {len(summary['vehicles'])} aircraft")
+    # short headers: the table must fit an 80-column terminal for ten aircraft
+    for name in (
+        "id",
+        "length m",
+        "nodes",
+        "edges",
+        "plan s",
+        "ref arr s",
+        "arr s",
+        "confl",
+        "items",
+        "dev m",
+    ):
+        table.add_column(name, justify="left" if name == "id" else "right", no_wrap=True)
+    for v in summary["vehicles"]:
+        table.add_row(
+            v["id"],
+            f"{v['length_m']:.1f}",
+            str(v["graph_nodes"]),
+            str(v["graph_edges"]),
+            f"{v['planning_time_s']:.2f}",
+            f"{v['reference_arrival_s']:.1f}",
+            f"{v['arrival_s']:.1f}",
+            str(v["conflicts"]),
+            str(v["mission_items"]),
+            f"{v['max_leg_deviation_m']:.2f}",
+        )
+    console.print(table)
+    sep = summary["min_separation_m"]
+    times = ", ".join(f"{k} {t:.2f} s" for k, t in summary["stage_times_s"].items())
+    console.print(
+        f"minimum separation: {'n/a (one aircraft)' if sep is None else f'{sep:.2f} m'}"
+        f" (safety distance {summary['safety_distance_m']:g} m); arrival spread "
+        f"{summary['arrival_spread_s']:.1f} s; deconfliction: {summary['strategy']}"
+    )
+    console.print(f"stages: {times}")
