@@ -412,3 +412,15 @@ def test_garbage_never_raises_anything_but_scenario_error(tmp_path: Path) -> Non
                 load_scenario(_write(tmp_path, doc))
             except ScenarioError as exc:
                 assert exc.problems
+
+
+def test_a_key_that_is_not_a_name_is_reported_with_its_line(tmp_path: Path) -> None:
+    path = tmp_path / "keys.yaml"
+    text = yaml.safe_dump(base(), sort_keys=False).replace(
+        "  grid_points: 16\n", "  grid_points: 16\n  7: 3\n"
+    )
+    path.write_text(text, encoding="utf-8")
+    (problem,) = _problems(path)
+    line = text.splitlines().index("  7: 3") + 1
+    assert problem.key == "planner"
+    assert problem.message == f"expected a key that is a name, got 7 (line {line})"

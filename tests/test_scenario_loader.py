@@ -338,3 +338,28 @@ def test_values_are_frozen() -> None:
     with pytest.raises(AttributeError):
         s.vehicles[0].start.east_m = 1.0  # type: ignore[misc]
     hash(s)  # usable as a cache key (the echo is left out of equality and hashing)
+
+
+def test_yaml_anchors_and_merge_keys_share_vehicle_settings(tmp_path: Path) -> None:
+    path = tmp_path / "anchors.yaml"
+    path.write_text(
+        "version: 1\n"
+        "origin: {lat: 41, lon: 14}\n"
+        "aircraft: {bank_max_deg: 30, bank_rate_max_deg_s: 20,\n"
+        "           speed: {min: 12, max: 22, cruise: 16}, accel: {min: -2, max: 2}}\n"
+        "vehicles:\n"
+        "  - &first\n"
+        "    id: a\n"
+        "    start: {east: 0, north: 0}\n"
+        "    start_heading: 0\n"
+        "    goal: {east: 0, north: 3000}\n"
+        "    goal_heading: 0\n"
+        "    altitude: 50\n"
+        "  - <<: *first\n"
+        "    id: b\n"
+        "    start: {east: 500, north: 0}\n",
+        encoding="utf-8",
+    )
+    a, b = load_scenario(path).vehicles
+    assert (b.id, b.start.east_m, b.goal.north_m, b.altitude_m) == ("b", 500.0, 3000.0, 50.0)
+    assert a.start.heading_rad == pytest.approx(math.pi / 2)

@@ -115,6 +115,11 @@ def _parse_yaml(text: str, name: str) -> tuple[Any, dict[Loc, int], list[tuple[P
         loader = loader_cls(text)
         try:
             node = loader.get_single_node()
+            lines: dict[Loc, int] = {}
+            duplicates: list[tuple[Problem, int]] = []
+            if node is not None:
+                # before construction: constructing flattens `<<` merge keys into the nodes
+                _walk_nodes(node, (), lines, duplicates, name)
             data = loader.construct_document(node) if node is not None else None
         finally:
             loader.dispose()
@@ -127,10 +132,6 @@ def _parse_yaml(text: str, name: str) -> tuple[Any, dict[Loc, int], list[tuple[P
         where = f"{name}:{mark.line + 1}" if mark is not None else name
         column = f" at column {mark.column + 1}" if mark is not None else ""
         raise ScenarioError([Problem(where, "", f"not valid YAML{column}: {reason}")]) from None
-    lines: dict[Loc, int] = {}
-    duplicates: list[tuple[Problem, int]] = []
-    if node is not None:
-        _walk_nodes(node, (), lines, duplicates, name)
     return data, lines, duplicates
 
 
@@ -149,6 +150,10 @@ def _walk_nodes(
                 continue
             key = str(key_node.value)
             line = key_node.start_mark.line + 1
+            if key_node.tag != "tag:yaml.org,2002:str":
+                message = f"expected a key that is a name, got {key_node.value or 'null'}"
+                problems.append((Problem(name, _key_path(loc), message + f" (line {line})"), line))
+                continue
             if key in seen:
                 message = (
                     f"duplicate key (first on line {seen[key]}); YAML would silently keep "
@@ -275,6 +280,8 @@ class _Loader:
             return model.model_validate(data)
         except ValidationError as exc:
             for err in exc.errors(include_url=False):
+                if err["type"] == "invalid_key":
+                    continue  # reported with its line while reading the YAML
                 self.problem(loc + tuple(err["loc"]), self._message(model, err))
             return None
 
