@@ -27,6 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from clotho_mission.bench import BenchOptions, BenchTable, register
 from clotho_mission.fleet.config import parse_fleet
 from clotho_mission.fleet.runner import upload_fleet
 from clotho_mission.mavlink.sim import SimulatedFleet
@@ -159,6 +160,65 @@ def run(
         ours = [run_ours(n, items, work) for n in vehicle_counts]
         peers = [run_mavproxy(items, work)] if mavproxy else []
     return {"name": NAME, "ours": ours, "peers": peers}
+
+
+@register("upload", "upload + verify time and items/s per link, 1 and 10 simulated vehicles")
+def bench_suite(options: BenchOptions) -> list[BenchTable]:
+    """The bench suite entry: best of ``options.repeat`` runs per fleet size, MAVProxy beside."""
+    items = 100 if options.quick else 300
+    counts = (1, 3) if options.quick else (1, 10)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="clotho-bench-upload-") as tmp:
+        work = Path(tmp)
+        for n in counts:
+            runs = []
+            for k in range(max(1, options.repeat)):
+                options.report(f"upload: {n} vehicle(s) x {items} items, run {k + 1}")
+                runs.append(run_ours(n, items, work))
+            rows.append(min(runs, key=lambda r: r["total_s"]))
+        options.report("upload: MAVProxy wp load")
+        peer = run_mavproxy(items, work)
+    notes = [
+        "simulated vehicles: MAVSDK MissionRawServer, one loopback UDP port (link) each",
+        "total_s: from the call to the last verified vehicle, including the first-heartbeat wait",
+        "transfer: upload + read-back + compare per vehicle; items/s per link = items / transfer",
+    ]
+    if "skipped" in peer or "failed" in peer:
+        notes.append(f"MAVProxy wp load: {peer.get('skipped') or peer.get('failed')}")
+    else:
+        notes.append(
+            f"MAVProxy wp load (upload only, no read-back) of the same {items} items as .waypoints: "
+            f"{peer['upload_s']} s, {peer['items_per_s']} items/s"
+        )
+    table = BenchTable(
+        "Upload + verify (simulated vehicles on loopback)",
+        columns=(
+            "vehicles",
+            "items",
+            "verified",
+            "total_s",
+            "transfer_s_max",
+            "items_per_s_per_link_min",
+            "items_per_s_per_link_median",
+            "retries",
+        ),
+        rows=rows,
+        notes=notes,
+        labels={
+            "items_per_s_per_link_min": "items/s/link min",
+            "items_per_s_per_link_median": "items/s/link median",
+        },
+    )
+    peer_table = BenchTable(
+        "MAVProxy wp load, same mission, one simulated vehicle",
+        columns=tuple(
+            k
+            for k in ("tool", "items", "upload_s", "items_per_s", "skipped", "failed")
+            if k in peer
+        ),
+        rows=[peer],
+    )
+    return [table, peer_table]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
