@@ -1,0 +1,464 @@
+"""One vehicle's MAVLink mission from its planned path and timed trajectory (pure).
+
+Skeleton, in item order (formats.md §4, §5, §6):
+
+* ArduPilot only: item 0 = home (NAV_WAYPOINT, frame GLOBAL, altitude AMSL). PX4 has no home
+  item: its first item is seq 0.
+* ``mission.takeoff`` set: NAV_TAKEOFF (param1 = pitch in degrees, altitude above home; lat/lon =
+  home, which ArduPlane ignores).
+* DO_CHANGE_SPEED to the first stretch's speed. It comes *before* the hold, so the aircraft
+  already loiters at the speed it must pass A with (a release jumps straight to A and would skip a
+  DO item placed after the loiter).
+* ``start: hold``: NAV_LOITER_UNLIM centred ``hold_distance_m`` upstream of the start point A on
+  the start route extended backwards, radius ``loiter_radius_m``; released (set current to
+  :attr:`MissionStats.start_seq`) the aircraft flies into A on about the start heading.
+  ``start: immediate`` flies to A straight away.
+* The route: NAV_WAYPOINTs from A (where the trajectory's t = 0 is) to the goal B, densified by
+  :mod:`clotho_mission.mission.densify`, with DO_CHANGE_SPEED after each waypoint where a new
+  commanded-speed stretch begins (:mod:`clotho_mission.mission.speeds`).
+* The end: ``loiter`` NAV_LOITER_UNLIM at B; ``rtl`` NAV_RETURN_TO_LAUNCH; ``land`` DO_LAND_START,
+  an approach waypoint on the approach heading ``APPROACH_GLIDE_RATIO`` x altitude before the
+  touchdown point, and NAV_LAND there.
+
+Frames: positional items MAV_FRAME_GLOBAL_RELATIVE_ALT (3) — what QGC writes, what ArduPilot
+reports on download, and what Mission Planner reads as "relative" (it treats 6 as absolute); DO
+items and RTL MAV_FRAME_MISSION (2), which PX4 requires and ArduPilot ignores.
+
+DO_CHANGE_SPEED: param1 = 0 (airspeed; PX4's fixed-wing controller acts only on this type and
+ArduPlane's type 1 sets a minimum groundspeed instead), param2 = the speed in m/s (always > 0:
+PX4 resets to its default on param2 <= 0, ArduPlane ignores values outside AIRSPEED_MIN..MAX, so
+speeds outside the aircraft's range are refused here), param3 = throttle: -1 "no change" for
+ArduPilot, 0 for PX4 (it resets the throttle on param3 <= 0 either way; we never write -1 to PX4).
+
+Acceptance radius (NAV_WAYPOINT param2), the rule: ``p2 = min(tol / delta, 5 tol, half the shorter
+adjacent leg, 255)``, at least 1 m, an integer (ArduPlane stores it in one byte), where ``delta``
+is the heading change at the waypoint (rad) and ``tol`` the deviation tolerance. Switching a
+distance r before a vertex cuts the corner by about r * delta, so this keeps the cut within the
+tolerance and well inside the leg; an explicit p2 > 0 replaces ArduPlane's
+``turn_distance`` = min(WP_RADIUS, L1) * angle / 90 (formats.md §4.7), which would accept dense
+curve waypoints tens of metres early; ArduPlane still completes a waypoint it misses by crossing
+its finish line, so a small radius cannot make it circle. PX4 takes the larger of p2 and its
+controller's switch distance (§5.4), so there the radius is a lower bound we cannot shrink.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any, Protocol
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+from clotho_mission.errors import MissionError
+from clotho_mission.geometry.path import Path
+from clotho_mission.mission.densify import Densified, curve_samples, densify, grown_zone_union
+from clotho_mission.mission.items import (
+    CMD_DO_CHANGE_SPEED,
+    CMD_DO_LAND_START,
+    CMD_NAV_LAND,
+    CMD_NAV_LOITER_UNLIM,
+    CMD_NAV_RETURN_TO_LAUNCH,
+    CMD_NAV_TAKEOFF,
+    CMD_NAV_WAYPOINT,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_MISSION,
+    SPEED_TYPE_AIRSPEED,
+    Home,
+    MissionItem,
+    deg_to_e7,
+)
+from clotho_mission.mission.speeds import schedule, stretch_speeds
+from clotho_mission.scenario.model import Aircraft, MissionSettings
+
+FloatArray = NDArray[np.float64]
+
+#: a speed-change boundary moves to an existing waypoint this close to it (m) instead of adding one
+SNAP_M = 30.0
+#: the item budget grows the deviation tolerance by this factor per attempt ...
+TOLERANCE_GROWTH = 1.25
+#: ... up to this multiple of mission.max_deviation
+MAX_TOLERANCE_FACTOR = 4.0
+#: land approach: the approach waypoint is this many altitudes before touchdown (1:10 glide)
+APPROACH_GLIDE_RATIO = 10.0
+#: commanded speeds are written to this resolution (m/s)
+SPEED_RESOLUTION_MS = 0.01
+SPEED_DECIMALS = 2
+
+
+class GeoFrame(Protocol):
+    """What the mission needs of geo.frame.EnuFrame."""
+
+    def to_geodetic(self, east_m: Any, north_m: Any, up_m: Any = 0.0) -> tuple[Any, Any, Any]: ...
+
+
+@dataclass(frozen=True)
+class MissionStats:
+    """Figures of one generated mission (lengths m, speeds m/s)."""
+
+    item_count: int
+    waypoint_count: int  # route waypoints A..B
+    speed_change_count: int  # DO_CHANGE_SPEED items, the initial one included
+    deviation_tolerance_m: float  # tolerance used (mission.max_deviation, grown to fit the budget)
+    max_leg_deviation_m: float  # largest distance of the planned curve from its legs
+    min_zone_clearance_m: float  # legs vs grown zones (inf without zones; < 0 = a cut)
+    planned_min_zone_clearance_m: float  # the planned curve vs grown zones
+    hold_clearance_m: float  # hold loiter circle and its leg into A vs grown zones (inf: none)
+    end_clearance_m: float  # end loiter circle / landing legs / straight RTL leg vs grown zones
+    min_speed_ms: float
+    max_speed_ms: float
+    start_seq: int  # seq of the route's first waypoint A (the release target of a hold)
+    hold_seq: int | None  # seq of the hold loiter
+    end_seq: int  # seq of the route's last waypoint B
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A vehicle's mission: items numbered for its autopilot, its home, figures."""
+
+    vehicle_id: str
+    autopilot: str
+    items: tuple[MissionItem, ...]
+    home: Home
+    stats: MissionStats
+    #: route waypoint positions (ENU m) and arc lengths on the planned path, for checks and plots
+    route_s_m: tuple[float, ...] = ()
+
+
+def acceptance_radii(east: FloatArray, north: FloatArray, tol_m: float) -> FloatArray:
+    """NAV_WAYPOINT param2 for each route waypoint (the rule in the module docstring)."""
+    dx, dy = np.diff(east), np.diff(north)
+    legs = np.hypot(dx, dy)
+    heading = np.arctan2(dy, dx)
+    n = len(east)
+    delta = np.zeros(n)
+    if n > 2:
+        turn = np.abs(np.angle(np.exp(1j * (heading[1:] - heading[:-1]))))
+        delta[1:-1] = turn
+    shorter = np.full(n, np.inf)
+    if n >= 2:
+        shorter[:-1] = legs
+        shorter[1:] = np.minimum(shorter[1:], legs)
+    with np.errstate(divide="ignore"):
+        by_turn = np.where(delta > 0, tol_m / np.maximum(delta, 1e-12), np.inf)
+    radius = np.minimum.reduce([by_turn, np.full(n, 5.0 * tol_m), 0.5 * shorter, np.full(n, 255.0)])
+    return np.maximum(1.0, np.floor(radius))
+
+
+def _item(command: int, frame: int, **kw: Any) -> MissionItem:
+    return MissionItem(seq=0, frame=frame, command=command, **kw)
+
+
+def _speed_item(speed_ms: float, autopilot: str) -> MissionItem:
+    return _item(
+        CMD_DO_CHANGE_SPEED,
+        FRAME_MISSION,
+        param1=float(SPEED_TYPE_AIRSPEED),
+        param2=float(speed_ms),
+        param3=-1.0 if autopilot == "ardupilot" else 0.0,
+    )
+
+
+def _checked_speeds(
+    vehicle_id: str, speeds: FloatArray, bounds_s: FloatArray, aircraft: Aircraft
+) -> FloatArray:
+    lo, hi = aircraft.speed.min_ms, aircraft.speed.max_ms
+    out = np.round(speeds, SPEED_DECIMALS)
+    for k, (raw, v) in enumerate(zip(speeds, out)):
+        if not (lo - 1e-6 <= raw <= hi + 1e-6) or not math.isfinite(raw):
+            raise MissionError(
+                vehicle_id,
+                f"the planned speed {raw:.2f} m/s on s = {bounds_s[k]:.0f}..{bounds_s[k + 1]:.0f} m is "
+                f"outside the aircraft's airspeed range {lo:g}..{hi:g} m/s; ArduPlane would ignore "
+                "such a DO_CHANGE_SPEED and PX4 clamp it, so no mission is written",
+            )
+        out[k] = min(max(float(v), lo), hi)
+    return out
+
+
+def _circle_clearance(
+    union: Any | None, east: float, north: float, radius: float, leg_to: tuple[float, float] | None
+) -> float:
+    if union is None:
+        return math.inf
+    shapes = [shapely.buffer(shapely.Point(east, north), radius).exterior]
+    if leg_to is not None:
+        shapes.append(shapely.LineString([(east, north), leg_to]))
+    return float(min(_signed_clearance(g, union) for g in shapes))
+
+
+def _signed_clearance(geom: Any, union: Any) -> float:
+    inside = shapely.intersection(geom, union)
+    if shapely.length(inside) > 1e-3:
+        pts = shapely.points(shapely.get_coordinates(shapely.segmentize(inside, 1.0)))
+        return -float(np.max(shapely.distance(pts, shapely.boundary(union))))
+    return float(shapely.distance(geom, union))
+
+
+def _polyline_clearance(union: Any | None, points: Sequence[tuple[float, float]]) -> float:
+    if union is None or len(points) < 2:
+        return math.inf
+    return _signed_clearance(shapely.LineString(points), union)
+
+
+def _snap(boundaries: FloatArray, stations: FloatArray, length_m: float) -> FloatArray:
+    """Move interior speed boundaries onto existing waypoints within :data:`SNAP_M`."""
+    out = []
+    for b in boundaries:
+        k = int(np.argmin(np.abs(stations - b)))
+        out.append(float(stations[k]) if abs(stations[k] - b) <= SNAP_M else float(b))
+    snapped = np.unique(np.array(out))
+    return snapped[(snapped > 1e-6) & (snapped < length_m - 1e-6)]
+
+
+def build_mission(
+    vehicle_id: str,
+    path: Path,
+    trajectory: Any,
+    altitude_m: float,
+    settings: MissionSettings,
+    frame: GeoFrame,
+    zones: Sequence[Any],
+    aircraft: Aircraft,
+    *,
+    zone_margin_m: float = 0.0,
+    home: Home | None = None,
+) -> Mission:
+    """The mission for one vehicle (see the module docstring for its shape and rules).
+
+    ``trajectory`` is Trajectory-like (``t_s``, ``s_m``, ``v_ms``; t = 0 at A). ``zones`` are the
+    scenario's ENU zones, grown by ``zone_margin_m`` like the planner grows them. ``home``
+    defaults to the frame's origin. Raises :class:`MissionError` when a speed is outside the
+    aircraft's range or the mission cannot fit ``settings.max_items``.
+    """
+    autopilot = settings.autopilot
+    if autopilot not in ("ardupilot", "px4"):
+        raise MissionError(vehicle_id, f"unknown autopilot {autopilot!r} (ardupilot or px4)")
+    if not altitude_m > 0:
+        raise MissionError(vehicle_id, f"altitude {altitude_m} m above home must be positive")
+    if home is None:
+        origin = getattr(frame, "origin", None)
+        if origin is not None:
+            home = Home(origin.lat_deg, origin.lon_deg, origin.alt_m)
+        else:
+            lat0, lon0, alt0 = frame.to_geodetic(0.0, 0.0, 0.0)
+            home = Home(float(lat0), float(lon0), float(alt0))
+    union = grown_zone_union(zones, zone_margin_m)
+    samples = curve_samples(path)
+    planned_clearance = math.inf
+    if union is not None:
+        planned_clearance = float(np.min(shapely.distance(shapely.points(samples.xy), union)))
+    plan = schedule(trajectory, settings.speed_step_ms)
+    interior = plan.s_m[1:-1]
+
+    tol = settings.max_deviation_m
+    limit = settings.max_deviation_m * MAX_TOLERANCE_FACTOR
+    while True:
+        first = densify(path, tol, zones_union=union, samples=samples)
+        boundaries = _snap(interior, first.s_m, path.length_m)
+        dense = densify(path, tol, zones_union=union, required_s=boundaries, samples=samples)
+        bounds_s = np.concatenate([[0.0], boundaries, [path.length_m]])
+        speeds = _checked_speeds(
+            vehicle_id, stretch_speeds(trajectory, bounds_s), bounds_s, aircraft
+        )
+        # drop boundaries whose rounded speed does not change
+        keep = np.concatenate([[True], np.abs(np.diff(speeds)) >= SPEED_RESOLUTION_MS / 2])
+        bounds_s = np.concatenate([bounds_s[:-1][keep], [path.length_m]])
+        speeds = speeds[keep]
+        mission = _assemble(
+            vehicle_id, dense, bounds_s, speeds, altitude_m, settings, frame, home, path, union, tol
+        )
+        mission_stats = mission.stats
+        count = mission_stats.item_count
+        if count <= settings.max_items:
+            return Mission(
+                vehicle_id,
+                autopilot,
+                mission.items,
+                home,
+                replace(mission_stats, planned_min_zone_clearance_m=planned_clearance),
+                tuple(float(s) for s in dense.s_m),
+            )
+        if tol >= limit - 1e-9:
+            raise MissionError(
+                vehicle_id,
+                f"the mission needs {count} items even at a deviation tolerance of {tol:.1f} m "
+                f"({MAX_TOLERANCE_FACTOR:g} x mission.max_deviation), more than mission.max_items = "
+                f"{settings.max_items}; options: raise mission.max_items if the autopilot holds more "
+                "(ArduPlane: 308 on 15 KB F4/F7 boards, 655 on 16 KB boards and SITL, 1312 on Cube / "
+                "Pixhawk 6; PX4: 500 by default), raise mission.max_deviation, raise "
+                f"mission.speed_step ({mission_stats.speed_change_count} speed changes now), or "
+                "simplify the route",
+            )
+        tol = min(tol * TOLERANCE_GROWTH, limit)
+
+
+def _assemble(
+    vehicle_id: str,
+    dense: Densified,
+    bounds_s: FloatArray,
+    speeds: FloatArray,
+    altitude_m: float,
+    settings: MissionSettings,
+    frame: GeoFrame,
+    home: Home,
+    path: Path,
+    union: Any | None,
+    tol: float,
+) -> Mission:
+    autopilot = settings.autopilot
+    east = np.asarray(dense.east_m, dtype=float)
+    north = np.asarray(dense.north_m, dtype=float)
+    radii = acceptance_radii(east, north, tol)
+
+    extra_e: list[float] = []
+    extra_n: list[float] = []
+    start_e, start_n, start_h = path.start_pose
+    goal_e, goal_n, _ = path.end_pose
+    hold_clear = math.inf
+    if settings.start == "hold":
+        if settings.hold_distance_m <= settings.loiter_radius_m:
+            raise MissionError(
+                vehicle_id,
+                f"mission.hold_distance ({settings.hold_distance_m:g} m) must exceed mission.loiter_radius "
+                f"({settings.loiter_radius_m:g} m), or the hold circle reaches the start point A",
+            )
+        hold_e = start_e - settings.hold_distance_m * math.cos(start_h)
+        hold_n = start_n - settings.hold_distance_m * math.sin(start_h)
+        extra_e.append(hold_e)
+        extra_n.append(hold_n)
+        hold_clear = _circle_clearance(
+            union, hold_e, hold_n, settings.loiter_radius_m, (start_e, start_n)
+        )
+    land_pts: list[tuple[float, float]] = []
+    if settings.end == "land":
+        land = settings.land
+        if land is None:
+            raise MissionError(
+                vehicle_id, "mission.end is land but mission.land (touchdown point) is not set"
+            )
+        d = APPROACH_GLIDE_RATIO * altitude_m
+        approach = (
+            land.east_m - d * math.cos(land.approach_heading_rad),
+            land.north_m - d * math.sin(land.approach_heading_rad),
+        )
+        land_pts = [approach, (land.east_m, land.north_m)]
+        for p in land_pts:
+            extra_e.append(p[0])
+            extra_n.append(p[1])
+    # one vectorised conversion for every position
+    all_e = np.concatenate([east, np.array(extra_e)])
+    all_n = np.concatenate([north, np.array(extra_n)])
+    lat, lon, _ = frame.to_geodetic(all_e, all_n, np.full(len(all_e), float(altitude_m)))
+    lat = np.asarray(lat, dtype=float).ravel()
+    lon = np.asarray(lon, dtype=float).ravel()
+    x = [deg_to_e7(v) for v in lat]
+    y = [deg_to_e7(v) for v in lon]
+    n_route = len(east)
+
+    items: list[MissionItem] = []
+    if autopilot == "ardupilot":
+        items.append(home.as_item())
+    if settings.takeoff is not None:
+        items.append(
+            _item(
+                CMD_NAV_TAKEOFF,
+                FRAME_GLOBAL_RELATIVE_ALT,
+                param1=float(settings.takeoff.pitch_deg),
+                x=deg_to_e7(home.lat_deg),
+                y=deg_to_e7(home.lon_deg),
+                z=float(settings.takeoff.altitude_m),
+            )
+        )
+    items.append(_speed_item(float(speeds[0]), autopilot))
+    hold_index = None
+    extra = n_route
+    if settings.start == "hold":
+        hold_index = len(items)
+        items.append(
+            _item(
+                CMD_NAV_LOITER_UNLIM,
+                FRAME_GLOBAL_RELATIVE_ALT,
+                param3=float(settings.loiter_radius_m),
+                x=x[extra],
+                y=y[extra],
+                z=float(altitude_m),
+            )
+        )
+        extra += 1
+    # which route waypoint starts each later stretch
+    change_at = {}
+    for b, v in zip(bounds_s[1:-1], speeds[1:]):
+        k = int(np.argmin(np.abs(dense.s_m - b)))
+        change_at[k] = float(v)
+    start_index = len(items)
+    for k in range(n_route):
+        items.append(
+            _item(
+                CMD_NAV_WAYPOINT,
+                FRAME_GLOBAL_RELATIVE_ALT,
+                param2=float(radii[k]),
+                x=x[k],
+                y=y[k],
+                z=float(altitude_m),
+            )
+        )
+        if k in change_at and k < n_route - 1:
+            items.append(_speed_item(change_at[k], autopilot))
+    end_index = len(items) - 1
+    end_clear = math.inf
+    if settings.end == "loiter":
+        items.append(
+            _item(
+                CMD_NAV_LOITER_UNLIM,
+                FRAME_GLOBAL_RELATIVE_ALT,
+                param3=float(settings.loiter_radius_m),
+                x=x[n_route - 1],
+                y=y[n_route - 1],
+                z=float(altitude_m),
+            )
+        )
+        end_clear = _circle_clearance(union, goal_e, goal_n, settings.loiter_radius_m, None)
+    elif settings.end == "rtl":
+        items.append(_item(CMD_NAV_RETURN_TO_LAUNCH, FRAME_MISSION))
+        end_clear = _polyline_clearance(union, [(goal_e, goal_n), (0.0, 0.0)])
+    elif settings.end == "land":
+        a, t = extra, extra + 1
+        items.append(_item(CMD_DO_LAND_START, FRAME_MISSION, x=x[a], y=y[a]))
+        items.append(
+            _item(
+                CMD_NAV_WAYPOINT,
+                FRAME_GLOBAL_RELATIVE_ALT,
+                param2=float(max(1.0, min(5.0 * tol, 255.0))),
+                x=x[a],
+                y=y[a],
+                z=float(altitude_m),
+            )
+        )
+        items.append(_item(CMD_NAV_LAND, FRAME_GLOBAL_RELATIVE_ALT, x=x[t], y=y[t], z=0.0))
+        end_clear = _polyline_clearance(union, [(goal_e, goal_n), *land_pts])
+    else:
+        raise MissionError(
+            vehicle_id, f"unknown mission.end {settings.end!r} (loiter, rtl or land)"
+        )
+
+    numbered = tuple(item.with_seq(i) for i, item in enumerate(items))
+    stats = MissionStats(
+        item_count=len(numbered),
+        waypoint_count=n_route,
+        speed_change_count=sum(1 for i in numbered if i.command == CMD_DO_CHANGE_SPEED),
+        deviation_tolerance_m=float(tol),
+        max_leg_deviation_m=dense.max_deviation_m,
+        min_zone_clearance_m=dense.min_clearance_m,
+        planned_min_zone_clearance_m=math.inf,
+        hold_clearance_m=hold_clear,
+        end_clearance_m=end_clear,
+        min_speed_ms=float(np.min(speeds)),
+        max_speed_ms=float(np.max(speeds)),
+        start_seq=start_index,
+        hold_seq=hold_index,
+        end_seq=end_index,
+    )
+    return Mission(vehicle_id, autopilot, numbered, home, stats)

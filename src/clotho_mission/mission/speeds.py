@@ -1,0 +1,91 @@
+"""Commanded speeds: the planned speed profile as a few DO_CHANGE_SPEED steps (pure).
+
+The autopilot holds one commanded airspeed per stretch of the route. A new stretch starts where
+the planned speed v(s) has changed by more than ``speed_step`` within the current stretch
+(max - min of v over the stretch), so v stays within ``speed_step`` of the commanded speed.
+Each stretch's commanded speed is its *time-mean* planned speed, (s1 - s0) / (t(s1) - t(s0)), so
+an aircraft flying the commanded speeds passes every stretch boundary at the planned time (up to
+the short acceleration transients the as-commanded check measures).
+
+Where a change executes: a DO_CHANGE_SPEED between waypoints k and k+1 runs when waypoint k is
+reached (ArduPilot and PX4 both execute the DO items that follow a NAV item as soon as that NAV
+item completes, then start the next NAV item). So the boundary of a stretch gets a waypoint of
+its own, and the DO item that sets the stretch's speed follows it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: resolution of the planned profile when segmenting it (s)
+PROFILE_STEP_S = 0.1
+
+
+@dataclass(frozen=True)
+class SpeedSchedule:
+    """Stretch boundaries ``s_m`` (first 0, last the path end) and one commanded speed per stretch."""
+
+    s_m: FloatArray
+    speed_ms: FloatArray
+
+
+def profile(
+    trajectory: Any, step_s: float = PROFILE_STEP_S
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(t, s, v) of a Trajectory-like value at most ``step_s`` apart (exact if it has ``state_at``)."""
+    t_k = np.asarray(trajectory.t_s, dtype=float)
+    n = max(2, int(np.ceil((t_k[-1] - t_k[0]) / step_s)) + 1)
+    t = np.unique(np.concatenate([t_k, np.linspace(t_k[0], t_k[-1], n)]))
+    if hasattr(trajectory, "state_at"):
+        s, v, _ = trajectory.state_at(t)
+        return t, np.asarray(s, float), np.asarray(v, float)
+    s = np.interp(t, t_k, np.asarray(trajectory.s_m, dtype=float))
+    v = np.interp(t, t_k, np.asarray(trajectory.v_ms, dtype=float))
+    return t, s, v
+
+
+def time_at(trajectory: Any, s_m: FloatArray) -> FloatArray:
+    """When the trajectory passes arc lengths ``s_m`` (exact with ``time_at``, else interpolated)."""
+    if hasattr(trajectory, "time_at"):
+        return np.asarray(trajectory.time_at(s_m), dtype=float)
+    return np.interp(s_m, np.asarray(trajectory.s_m, float), np.asarray(trajectory.t_s, float))
+
+
+def segment_profile(v: FloatArray, step_ms: float) -> FloatArray:
+    """Boundary sample indices of stretches within which the planned speed varies by at most
+    ``step_ms`` (max - min), so it stays within ``step_ms`` of the stretch's mean. The condition
+    only gets harder as a stretch grows, so the greedy stretches (each as long as possible) give
+    the fewest changes; each stretch is found with one vectorised pass."""
+    bounds = [0]
+    i = 0
+    last = len(v) - 1
+    while i < last:
+        hi = np.maximum.accumulate(v[i:])
+        lo = np.minimum.accumulate(v[i:])
+        fails = np.nonzero(hi - lo > step_ms)[0]
+        j = last if len(fails) == 0 else i + max(1, int(fails[0]) - 1)
+        bounds.append(j)
+        i = j
+    return np.array(bounds, dtype=int)
+
+
+def schedule(trajectory: Any, step_ms: float) -> SpeedSchedule:
+    """The commanded-speed stretches of a planned trajectory (see the module docstring)."""
+    t, s, v = profile(trajectory)
+    idx = segment_profile(v, step_ms)
+    s_b = s[idx]
+    speeds = np.diff(s_b) / np.diff(t[idx])
+    return SpeedSchedule(s_b, speeds)
+
+
+def stretch_speeds(trajectory: Any, boundaries_s: FloatArray) -> FloatArray:
+    """Time-mean planned speed between consecutive arc lengths ``boundaries_s`` (after the
+    boundaries have been moved onto waypoints)."""
+    times = time_at(trajectory, boundaries_s)
+    return np.diff(boundaries_s) / np.diff(times)
