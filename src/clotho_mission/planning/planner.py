@@ -82,6 +82,9 @@ class PlannedPath:
     stage_times_s: dict[str, float] = field(default_factory=dict)
     graph_length_m: float = 0.0
     routes: int = 0
+    #: ordered turns at the crossings of the full graph (2 nodes each); graph_nodes counts the
+    #: graph actually searched, which is smaller when a bound pruned it (see plan_path)
+    full_turns: int = 0
 
 
 class _Stopwatch:
@@ -272,6 +275,15 @@ def _search(
         & (q[:, 1] >= box[1] - grow_m)
         & (q[:, 1] <= box[3] + grow_m)
     )
+    # ordered turns of the full graph (before any bound), for the reports: per pair of line
+    # directions and orientation masks, how many of the 8 turns exist
+    v4 = table.valid.reshape(n_classes, 2, n_classes, 2).astype(np.int64)  # [c1, o1, c2, o2]
+    both_ways = v4 + np.transpose(v4, (2, 3, 0, 1))
+    bits = np.array([[0, 0], [1, 0], [0, 1], [1, 1]], dtype=np.int64)  # mask -> orientations
+    count = np.einsum("aobp,mo,np->ambn", both_ways, bits, bits)
+    full_turns = int(
+        count[l_cls[ii[keep]], l_mask[ii[keep]], l_cls[jj[keep]], l_mask[jj[keep]]].sum()
+    )
     if bound is not None:
         # |A - T_in| + L + |T_out - B| >= |AQ| + |QB| - (2 offset - L): drop whole crossings
         # whose every turn is bounded out before expanding them
@@ -453,4 +465,5 @@ def _search(
         stage_times_s=dict(watch.times),
         graph_length_m=float(dist[1]),
         routes=int(((l_mask & 1) + (l_mask >> 1)).sum()),
+        full_turns=full_turns,
     )

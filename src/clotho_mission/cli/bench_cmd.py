@@ -1,0 +1,93 @@
+"""``clotho-mission bench``: run the standard benchmark suites, print tables or JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from clotho_mission.bench import BenchOptions, BenchTable, load_suites, run_suites
+from clotho_mission.formats.atomic import write_text_atomic
+
+
+def register(subparsers: Any) -> None:
+    suites = load_suites()
+    names = list(suites)
+    described = "; ".join(f"{s.name}: {s.description}" for s in suites.values())
+    parser = subparsers.add_parser(
+        "bench",
+        help="run the benchmark suites (planning quality and time, deconfliction, upload)",
+        description=f"Run benchmark suites and print their tables. Suites: {described}.",
+    )
+    parser.add_argument(
+        "--suite",
+        action="append",
+        choices=[*names, "all"],
+        help="suite to run (repeatable; default: planning)",
+    )
+    parser.add_argument("--json", action="store_true", help="print the results as JSON")
+    parser.add_argument("-o", "--output", help="also write the JSON results to this file")
+    parser.add_argument(
+        "--repeat", type=int, default=3, help="repeats per timed run; the best is kept (default 3)"
+    )
+    parser.add_argument("--quick", action="store_true", help="a reduced run (smoke test)")
+    parser.set_defaults(func=run)
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "on" if value else "off"
+    if isinstance(value, float):
+        return f"{value:.4f}" if abs(value) < 10 else f"{value:.2f}"
+    return str(value)
+
+
+def _render(console: Console, table: BenchTable) -> None:
+    out = Table(title=table.title, header_style="bold")
+    for col in table.columns:
+        out.add_column(
+            table.labels.get(col, col), justify="left" if col in ("config", "case") else "right"
+        )
+    for row in table.rows:
+        out.add_row(*(_cell(row.get(col)) for col in table.columns))
+    console.print(out)
+    for note in table.notes:
+        console.print(f"  {note}", style="dim")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.repeat < 1:
+        print("error: --repeat must be at least 1", file=sys.stderr)
+        return 2
+    names = args.suite or ["planning"]
+    err = Console(stderr=True)
+    options = BenchOptions(
+        repeat=args.repeat,
+        quick=args.quick,
+        progress=None if args.json else (lambda msg: err.print(msg, style="dim")),
+    )
+    results = run_suites(names, options)
+    document = {
+        "format": "clotho-mission/bench",
+        "version": 1,
+        "suites": {name: [t.to_json() for t in tables] for name, tables in results.items()},
+    }
+    text = json.dumps(document, indent=2)
+    if args.output:
+        write_text_atomic(args.output, text + "\n")
+    if args.json:
+        print(text)
+    else:
+        console = Console()
+        if not console.is_terminal:
+            console = Console(width=200)  # piped: do not squeeze wide tables to 80 columns
+        for tables in results.values():
+            for table in tables:
+                _render(console, table)
+    return 0

@@ -1,0 +1,132 @@
+"""PNG of planned paths, the routes they use and the no-fly zones (like the paper's Figs 3 and 5)."""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # no display: render to memory, then write atomically
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import PathPatch  # noqa: E402
+from matplotlib.path import Path as MplPath  # noqa: E402
+
+from clotho_mission.formats.atomic import write_bytes_atomic  # noqa: E402
+from clotho_mission.geometry.path import Path  # noqa: E402
+
+#: samples along a path at most this far apart (m)
+_STEP_M = 5.0
+
+
+def _ring_codes(ring: Sequence[tuple[float, float]]) -> tuple[list[tuple[float, float]], list[int]]:
+    pts = [tuple(p) for p in ring] + [tuple(ring[0])]
+    codes = [MplPath.MOVETO] + [MplPath.LINETO] * (len(pts) - 2) + [MplPath.CLOSEPOLY]
+    return pts, codes  # type: ignore[return-value]
+
+
+def _zone_patch(zone: Any) -> PathPatch:
+    verts: list[tuple[float, float]] = []
+    codes: list[int] = []
+    for ring in (zone.exterior, *zone.holes):
+        v, c = _ring_codes(ring)
+        verts += v
+        codes += c
+    return PathPatch(
+        MplPath(verts, codes), facecolor="#d62728", alpha=0.25, edgecolor="#a01010", lw=1.2
+    )
+
+
+def render_paths_png(
+    vehicles: Sequence[tuple[str, Path, Sequence[Any]]],
+    zones: Sequence[Any],
+    title: str,
+) -> bytes:
+    """The figure as PNG bytes. ``vehicles`` are (id, Path, routes_used); a route is anything with
+    east_m, north_m, heading_rad (planning.Route). Routes are drawn as thin dashed lines across the
+    plot, zones filled red, each path in its own colour with its start (circle) and goal (square)."""
+    fig, ax = plt.subplots(figsize=(8.0, 7.0), dpi=110)
+    try:
+        xs: list[float] = []
+        ys: list[float] = []
+        for zone in zones:
+            ax.add_patch(_zone_patch(zone))
+            xs += [p[0] for p in zone.exterior]
+            ys += [p[1] for p in zone.exterior]
+        colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        samples = []
+        for _, path, _ in vehicles:
+            s = path.sample_spacing(_STEP_M)
+            samples.append(s)
+            xs += list(s.east_m)
+            ys += list(s.north_m)
+        if not xs:
+            xs, ys = [0.0, 1.0], [0.0, 1.0]
+        x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
+        pad = 0.08 * max(x1 - x0, y1 - y0, 1.0)
+        x0, x1, y0, y1 = x0 - pad, x1 + pad, y0 - pad, y1 + pad
+        span = 2.0 * math.hypot(x1 - x0, y1 - y0)
+        for i, ((vid, path, routes), s) in enumerate(zip(vehicles, samples, strict=True)):
+            colour = colours[i % len(colours)]
+            for j, route in enumerate(routes):
+                c, d = math.cos(route.heading_rad), math.sin(route.heading_rad)
+                ax.plot(
+                    [route.east_m - span * c, route.east_m + span * c],
+                    [route.north_m - span * d, route.north_m + span * d],
+                    ls="--",
+                    lw=0.6,
+                    color=colour,
+                    alpha=0.45,
+                    label=f"{vid} routes" if j == 0 else None,
+                )
+            ax.plot(
+                s.east_m, s.north_m, lw=2.0, color=colour, label=f"{vid}: {path.length_m:.1f} m"
+            )
+            # turns (curved pieces) drawn over the path in a darker tone
+            for seg in path.segments:
+                if seg.kind == "line":
+                    continue
+                local = np.linspace(0.0, seg.length_m, max(2, int(seg.length_m / 2.0) + 1))
+                xy = seg.position_at(local)
+                ax.plot(xy[:, 0], xy[:, 1], lw=3.0, color=colour, alpha=0.6, solid_capstyle="butt")
+            e0, n0, h0 = path.start_pose
+            e1, n1, h1 = path.end_pose
+            ax.plot([e0], [n0], "o", color=colour, ms=7)
+            ax.plot([e1], [n1], "s", color=colour, ms=7)
+            arrow = 0.04 * max(x1 - x0, y1 - y0)
+            for e, n, h in ((e0, n0, h0), (e1, n1, h1)):
+                ax.annotate(
+                    "",
+                    xy=(e + arrow * math.cos(h), n + arrow * math.sin(h)),
+                    xytext=(e, n),
+                    arrowprops={"arrowstyle": "->", "color": colour, "lw": 1.5},
+                )
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.set_aspect("equal")
+        ax.set_xlabel("east (m)")
+        ax.set_ylabel("north (m)")
+        ax.set_title(title)
+        ax.grid(True, lw=0.3, alpha=0.5)
+        if vehicles:
+            ax.legend(loc="best", fontsize=8)
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", bbox_inches="tight")
+    finally:
+        plt.close(fig)
+    return buffer.getvalue()
+
+
+def plot_paths(
+    path_png: str | os.PathLike[str],
+    vehicles: Sequence[tuple[str, Path, Sequence[Any]]],
+    zones: Sequence[Any],
+    title: str,
+) -> None:
+    """Write the figure of :func:`render_paths_png` to ``path_png`` atomically."""
+    write_bytes_atomic(path_png, render_paths_png(vehicles, zones, title))
