@@ -399,8 +399,7 @@ class PositionRecorder:
                 t.lat_deg.append(msg.lat / 1e7)
                 t.lon_deg.append(msg.lon / 1e7)
                 t.alt_rel_m.append(msg.relative_alt / 1000.0)
-            # the link keeps other messages queued (bounded deque); drop them
-            self.link.drain(source_system=self.sysid, source_component=1)
+            # other messages stay in the link's bounded per-source queue, whose oldest fall off
 
     def latest(self) -> tuple[float, float, float, float] | None:
         """(sim_s, lat, lon, rel_alt) of the newest sample."""

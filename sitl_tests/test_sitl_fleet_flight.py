@@ -1,0 +1,276 @@
+"""A planned, deconflicted fleet flown by ArduPlane SITL instances, measured against the plan.
+
+The whole product chain on real autopilots: the bundled scenario (data/sitl_crossing.yaml, three
+aircraft whose 2 km routes cross at one altitude) is planned by ``pipeline.plan_scenario``; a fleet
+file names one SITL instance per aircraft; ``fleet.runner.upload_fleet`` uploads and verifies every
+mission; the harness arms the aircraft in AUTO (NAV_TAKEOFF, then the hold loiter), waits until
+every one circles its hold, and ``fleet.release.release_fleet`` (the logic of ``clotho-mission
+start``) releases them together. Positions come from a second port (SERIAL2, GLOBAL_POSITION_INT
+at 10 Hz of sim time) and are compared with the plan:
+
+* cross-track error: distance of the flown track between A and B from the planned path;
+* arrival-time error: flown time from A to B minus the planned trajectory's duration;
+* minimum pairwise distance: on a common clock, each vehicle's sim time since its release (the
+  instances run their own sim clocks; all were released at one wall moment).
+
+Assertions are loose (the aircraft is a simulated airframe with its own L1/TECS controllers, and
+the time from the hold circle into A depends on where on the circle the release finds it); the
+figures are printed, and written as JSON to ARDUPILOT_SITL_REPORT when that names a file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from clotho_mission.fleet.config import load_fleet
+from clotho_mission.fleet.missions import resolve_missions
+from clotho_mission.fleet.release import release_fleet
+from clotho_mission.fleet.runner import upload_fleet
+from clotho_mission.formats.fleet_plan import FleetPlan, VehiclePlan
+from clotho_mission.geo.frame import EnuFrame
+from clotho_mission.mission.items import CMD_NAV_LOITER_UNLIM
+from clotho_mission.pipeline import plan_scenario
+from clotho_mission.scenario.loader import load_scenario
+from sitl_harness import (
+    MSG_GLOBAL_POSITION_INT,
+    MSG_MISSION_CURRENT,
+    PLANE_MODE_AUTO,
+    HomeLocation,
+    PositionRecorder,
+    SitlError,
+    SitlInstance,
+    closest_approach,
+    min_pairwise_distance,
+    mission_current,
+    polyline_distance,
+    sitl_fleet,
+    speedup,
+    summary,
+)
+
+SCENARIO = Path(__file__).parent / "data" / "sitl_crossing.yaml"
+
+#: wall-clock bounds of the phases (at speedup 10 the sim covers 10x as much)
+BOOT_AND_HOLD_WALL_S = 240.0
+ROUTE_WALL_S = 240.0
+#: how close the aircraft must be to its hold circle (and altitude) before the release
+HOLD_TOLERANCE_M = 40.0
+
+
+def _write_fleet_file(path: Path, plan: FleetPlan, fleet: list[SitlInstance]) -> Path:
+    """A fleet file with one SITL instance (SERIAL1, loopback) per planned vehicle."""
+    lines = ["# written by the SITL flight test", "vehicles:"]
+    for vehicle, instance in zip(plan.vehicles, fleet, strict=True):
+        lines.append(
+            f'  {vehicle.id}: {{connection: "{instance.connection(1)}", '
+            f"sysid: {instance.sysid}, autopilot: ardupilot}}"
+        )
+    lines.append("link: {timeout_s: 1.5, retries: 5}")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def _hold_item(vp: VehiclePlan) -> tuple[int, Any]:
+    assert vp.mission is not None
+    for item in vp.mission.items:
+        if item.command == CMD_NAV_LOITER_UNLIM:
+            return item.seq, item
+    raise AssertionError(f"{vp.id}: the planned mission has no hold")
+
+
+def _wait_for_holds(
+    plan: FleetPlan,
+    fleet: list[SitlInstance],
+    recorders: list[PositionRecorder],
+    frame: EnuFrame,
+) -> dict[str, float]:
+    """Until every aircraft circles its hold at its altitude; returns wall seconds per vehicle."""
+    start = time.monotonic()
+    settled: dict[str, float] = {}
+    current: dict[str, int | None] = {}
+    while len(settled) < len(fleet):
+        if time.monotonic() - start > BOOT_AND_HOLD_WALL_S:
+            raise SitlError(
+                f"not every aircraft reached its hold in {BOOT_AND_HOLD_WALL_S} s wall: "
+                f"settled {sorted(settled)}, mission current {current}"
+            )
+        for vp, instance, recorder in zip(plan.vehicles, fleet, recorders, strict=True):
+            if vp.id in settled:
+                continue
+            assert instance.control is not None
+            seq = mission_current(instance.control, instance.sysid, 0.05)
+            if seq is not None:
+                current[vp.id] = seq
+            hold_seq, hold = _hold_item(vp)
+            latest = recorder.latest()
+            if current.get(vp.id) != hold_seq or latest is None:
+                continue
+            _, lat, lon, alt = latest
+            e, n, _ = frame.to_enu(lat, lon)
+            he, hn, _ = frame.to_enu(hold.lat_deg, hold.lon_deg)
+            radius = abs(hold.param3)
+            off_circle = abs(math.hypot(float(e - he), float(n - hn)) - radius)
+            if off_circle < HOLD_TOLERANCE_M and abs(alt - hold.z) < 10.0:
+                settled[vp.id] = time.monotonic() - start
+        time.sleep(0.1)  # polling real processes; the sim runs on its own clock
+    return settled
+
+
+def _wait_for_ends(plan: FleetPlan, fleet: list[SitlInstance]) -> dict[str, float]:
+    """Until every aircraft has made its final item (the loiter at B) current."""
+    start = time.monotonic()
+    done: dict[str, float] = {}
+    while len(done) < len(fleet):
+        if time.monotonic() - start > ROUTE_WALL_S:
+            raise SitlError(
+                f"not every aircraft finished its route in {ROUTE_WALL_S} s wall: {done}"
+            )
+        for vp, instance in zip(plan.vehicles, fleet, strict=True):
+            assert vp.mission is not None and instance.control is not None
+            seq = mission_current(instance.control, instance.sysid, 0.05)
+            if vp.id not in done and seq is not None and seq >= len(vp.mission.items) - 1:
+                done[vp.id] = time.monotonic() - start
+        time.sleep(0.1)
+    return done
+
+
+def _measure(
+    plan: FleetPlan,
+    recorders: list[PositionRecorder],
+    released_at: dict[str, float],
+    frame: EnuFrame,
+) -> dict[str, Any]:
+    """Cross-track, arrival-time and pairwise figures of the flown tracks against the plan."""
+    per_vehicle: dict[str, Any] = {}
+    timelines = []
+    for vp, recorder in zip(plan.vehicles, recorders, strict=True):
+        track = recorder.snapshot()
+        a = track.arrays()
+        t_rel = a["sim_s"] - track.sim_at_wall(released_at[vp.id])
+        e, n, _ = frame.to_enu(a["lat_deg"], a["lon_deg"])
+        xy = np.column_stack([e, n])
+        after = t_rel >= 0.0
+        t_a, d_a = closest_approach(t_rel[after], xy[after], (vp.start.east_m, vp.start.north_m))
+        later = t_rel >= t_a
+        t_b, d_b = closest_approach(t_rel[later], xy[later], (vp.goal.east_m, vp.goal.north_m))
+        samples = vp.path.sample_spacing(2.0)
+        polyline = np.column_stack([samples.east_m, samples.north_m])
+        on_route = (t_rel >= t_a) & (t_rel <= t_b)
+        xte = polyline_distance(xy[on_route], polyline)
+        assert vp.trajectory is not None
+        planned_s = float(vp.trajectory.t_s[-1])
+        per_vehicle[vp.id] = {
+            "samples": int(len(t_rel)),
+            "pass_A_m": d_a,
+            "pass_B_m": d_b,
+            "release_to_A_s": t_a,
+            "A_to_B_flown_s": t_b - t_a,
+            "A_to_B_planned_s": planned_s,
+            "arrival_error_s": (t_b - t_a) - planned_s,
+            "cross_track_m": summary(xte),
+            "altitude_error_m": summary(np.abs(a["alt_rel_m"][on_route] - vp.altitude_m)),
+        }
+        xyz = np.column_stack([e, n, a["alt_rel_m"]])
+        window = (t_rel >= t_a - 5.0) & (t_rel <= t_b + 5.0)
+        timelines.append((t_rel[window], xyz[window]))
+    d_min, t_min, (i, j) = min_pairwise_distance(timelines)
+    ids = [v.id for v in plan.vehicles]
+    arrivals = [per_vehicle[v]["release_to_A_s"] + per_vehicle[v]["A_to_B_flown_s"] for v in ids]
+    return {
+        "speedup": speedup(),
+        "vehicles": per_vehicle,
+        "min_pairwise_m": d_min,
+        "min_pairwise_pair": [ids[i], ids[j]],
+        "min_pairwise_t_since_release_s": t_min,
+        "planned_min_separation_m": plan.separation.min_m if plan.separation else None,
+        "safety_distance_m": plan.deconfliction.safety_distance_m,
+        "arrival_spread_s": max(arrivals) - min(arrivals),
+        "A_passage_spread_s": max(per_vehicle[v]["release_to_A_s"] for v in ids)
+        - min(per_vehicle[v]["release_to_A_s"] for v in ids),
+    }
+
+
+def _print_report(report: dict[str, Any]) -> None:
+    print("\nSITL fleet flight (speedup x{speedup}):".format(**report))
+    for vid, m in report["vehicles"].items():
+        print(
+            f"  {vid}: A {m['pass_A_m']:.1f} m, B {m['pass_B_m']:.1f} m, "
+            f"A->B {m['A_to_B_flown_s']:.1f} s flown vs {m['A_to_B_planned_s']:.1f} s planned "
+            f"(error {m['arrival_error_s']:+.1f} s), cross-track max {m['cross_track_m']['max']:.1f} "
+            f"/ p95 {m['cross_track_m']['p95']:.1f} / mean {m['cross_track_m']['mean']:.1f} m, "
+            f"release->A {m['release_to_A_s']:.1f} s"
+        )
+    print(
+        "  min pairwise distance {min_pairwise_m:.1f} m ({min_pairwise_pair}, "
+        "t = {min_pairwise_t_since_release_s:.1f} s after release); planned min "
+        "{planned_min_separation_m:.1f} m, R_safe {safety_distance_m:.0f} m; arrival spread "
+        "{arrival_spread_s:.1f} s, A-passage spread {A_passage_spread_s:.1f} s".format(**report)
+    )
+    target = os.environ.get("ARDUPILOT_SITL_REPORT")
+    if target:
+        Path(target).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+
+
+def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path) -> None:
+    scenario = load_scenario(SCENARIO)
+    plan = plan_scenario(scenario)
+    assert plan.verification == (), plan.verification
+    frame = EnuFrame(scenario.origin)
+    origin = scenario.origin
+    homes = [HomeLocation(origin.lat_deg, origin.lon_deg, origin.alt_m, 90.0)] * len(plan.vehicles)
+
+    with sitl_fleet(arduplane, homes, tmp_path) as fleet:
+        config = load_fleet(_write_fleet_file(tmp_path / "fleet.yaml", plan, fleet))
+        missions = resolve_missions(config, plan)
+        t0 = time.monotonic()
+        uploads = upload_fleet(config, missions)
+        upload_s = time.monotonic() - t0
+        assert all(r.verified for r in uploads), [r.to_dict() for r in uploads]
+        print(
+            f"\nSITL fleet upload+verify: {upload_s:.2f} s for {[r.items for r in uploads]} items"
+        )
+
+        recorders = []
+        try:
+            for instance in fleet:
+                link = instance.open_extra(2)
+                instance.set_message_interval(MSG_GLOBAL_POSITION_INT, 10.0, link=link)
+                instance.set_message_interval(MSG_MISSION_CURRENT, 2.0)
+                recorders.append(PositionRecorder(link, instance.sysid).start())
+            for instance in fleet:
+                instance.set_mode(PLANE_MODE_AUTO)
+                instance.arm()
+            holds = _wait_for_holds(plan, fleet, recorders, frame)
+            print(f"SITL holds reached after {holds} s wall")
+
+            released = release_fleet(config, missions)
+            assert all(r.acknowledged for r in released), [r.to_dict() for r in released]
+            released_at = {r.id: float(r.sent_at_utc_s or 0.0) for r in released}
+            ends = _wait_for_ends(plan, fleet)
+            print(f"SITL routes finished after {ends} s wall")
+        finally:
+            for recorder in recorders:
+                recorder.stop()
+
+        report = _measure(plan, recorders, released_at, frame)
+    report["upload_verify_s"] = upload_s
+    _print_report(report)
+
+    safety = plan.deconfliction.safety_distance_m
+    for vid, m in report["vehicles"].items():
+        assert m["pass_A_m"] < 40.0 and m["pass_B_m"] < 40.0, (vid, m)
+        assert m["cross_track_m"]["p95"] < 30.0, (vid, m["cross_track_m"])
+        assert m["cross_track_m"]["max"] < 80.0, (vid, m["cross_track_m"])
+        # ArduPlane holds airspeed (no wind), so A->B takes about the planned time
+        assert abs(m["arrival_error_s"]) < 0.15 * m["A_to_B_planned_s"] + 5.0, (vid, m)
+        assert m["altitude_error_m"]["p95"] < 15.0, (vid, m["altitude_error_m"])
+    # the release puts the fleet on its routes together: no aircraft reaches A much later
+    assert report["A_passage_spread_s"] < 30.0, report
+    assert report["min_pairwise_m"] > 0.1 * safety, report
