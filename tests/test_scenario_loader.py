@@ -363,3 +363,75 @@ def test_yaml_anchors_and_merge_keys_share_vehicle_settings(tmp_path: Path) -> N
     a, b = load_scenario(path).vehicles
     assert (b.id, b.start.east_m, b.goal.north_m, b.altitude_m) == ("b", 500.0, 3000.0, 50.0)
     assert a.start.heading_rad == pytest.approx(math.pi / 2)
+
+
+def _schema_keys(model: Any, prefix: str = "") -> set[str]:
+    from pydantic import BaseModel
+
+    from clotho_mission.scenario.loader import _model_in
+
+    keys = set()
+    for name, info in model.model_fields.items():
+        keys.add(prefix + name)
+        sub = _model_in(info.annotation)
+        if sub is not None and issubclass(sub, BaseModel):
+            keys |= _schema_keys(sub, f"{prefix}{name}.")
+    return keys
+
+
+def _doc_keys(node: Any, prefix: str = "") -> set[str]:
+    keys: set[str] = set()
+    if isinstance(node, dict):
+        for k, v in node.items():
+            keys.add(prefix + k)
+            keys |= _doc_keys(v, f"{prefix}{k}.")
+    elif isinstance(node, list):
+        for v in node:
+            keys |= _doc_keys(v, prefix)
+    return keys
+
+
+def test_the_reference_scenario_loads_and_names_every_key() -> None:
+    from clotho_mission.scenario import schema
+
+    path = MISSIONS / "scenario_reference.yaml"
+    s = load_scenario(path)
+    assert [z.id for z in s.zones] == ["Z1", "P1"] and len(s.zones[0].holes) == 1
+    assert s.mission_for("uav2").end == "rtl" and s.mission.end == "land"
+    known = {k for k in _schema_keys(schema.TopIn) if "." not in k}
+    for section, model in schema.SECTIONS.items():
+        known |= _schema_keys(model, f"{section}.")
+    # a vehicle's aircraft / mission overrides have the sections' keys
+    known = {k for k in known if not k.startswith(("vehicles.aircraft.", "vehicles.mission."))}
+    documented = _doc_keys(yaml.safe_load(path.read_text(encoding="utf-8")))
+    documented = {
+        k for k in documented if not k.startswith(("vehicles.aircraft.", "vehicles.mission."))
+    }
+
+    # a position is {lat, lon} or {east, north}: the reference shows both forms, not everywhere
+    def positions_folded(keys: set[str]) -> set[str]:
+        return {
+            k.rsplit(".", 1)[0] + ".<position>"
+            if k.rsplit(".", 1)[-1] in ("lat", "lon", "east", "north")
+            and not k.startswith("origin")
+            else k
+            for k in keys
+        }
+
+    known, documented = positions_folded(known), positions_folded(documented)
+    # bank_max_deg is the alternative to min_turn_radius: documented, shown in a comment
+    known.discard("aircraft.bank_max_deg")
+    assert known - documented == set(), "keys the reference does not show"
+    assert documented - known == set()
+
+
+def test_importing_the_model_pulls_in_no_file_or_geometry_library() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, clotho_mission.scenario.model\n"
+        "print(sorted(m for m in ('yaml', 'shapely', 'pydantic', 'pyproj') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -1,0 +1,69 @@
+# Every key a scenario file may have, with its unit, its default and what it does.
+# (tests/test_scenario_loader.py loads this file and checks that it names every key the schema knows.)
+#
+# Positions are {lat: .., lon: ..} (WGS84 degrees) or {east: .., north: ..} (metres in the
+# scenario's East-North-Up frame, from `origin`). Headings are compass degrees in [0, 360):
+# 0 = north, 90 = east, clockwise (the paper's psi = pi/4 is 45, pi/8 is 67.5).
+version: 1                        # required; the only format version there is
+name: Reference scenario          # default: the file name without .yaml
+origin: {lat: 41.1155, lon: 14.1781, alt: 50}
+                                  # the ENU origin; alt in m (default 0). Optional when every position
+                                  # is lat/lon: then the centroid of the start points, alt 0.
+aircraft:                         # defaults for every vehicle; a vehicle's own `aircraft:` overrides
+                                  # them key by key (speed and accel too: `speed: {max: 30}` keeps min
+                                  # and cruise). Give min_turn_radius OR bank_max_deg, not both.
+  min_turn_radius: 260            # m; kappa_max = 1 / R (paper eq. 3 gives the bank at speed.max)
+  bank_rate_max_deg_s: 10         # deg/s, roll rate: sigma_max = g phi_dot sec^2(phi) / v^3 (per metre)
+  speed: {min: 5, max: 25, cruise: 18}   # m/s, min > 0, min <= cruise <= max; limits use speed.max
+  accel: {min: -10, max: 10}      # m/s^2, min < 0 < max
+planner:
+  grid_points: 16                 # the paper's m (default 16)
+  directions: 6                   # the paper's n, spread over 180 deg (default 6)
+  margin: 0                       # m, every zone is grown by this much (default 0)
+  corner_routes: true             # extra routes through zone corners and near A and B (default true)
+deconfliction:
+  safety_distance: 20             # m, R_safe (default 20)
+  priority: [uav1, uav2]          # highest first; default and remainder: the order of `vehicles`
+  arrival: simultaneous           # simultaneous (default: common arrival, as the paper) | cruise
+  altitude_layers: [100, 130]     # m above home, offered as a fallback when speed cannot separate
+  time_limit_s: 10                # s, solver time limit per aircraft (default 10)
+mission:                          # how missions are written; a vehicle may override any key
+  autopilot: ardupilot            # ardupilot (default) | px4
+  start: hold                     # hold (default: loiter upstream of A until released) | immediate
+  end: land                       # loiter (default: loiter at B) | rtl | land (needs `land:`)
+  land:
+    point: {east: -600, north: -600}   # touchdown
+    heading: 45                   # compass degrees, the approach direction
+  takeoff: {pitch_deg: 15, altitude: 50}   # optional NAV_TAKEOFF: climb pitch (0, 45] deg, m above home
+  max_deviation: 3                # m, legs stay this close to the planned curve (default 3)
+  speed_step: 0.5                 # m/s, smaller speed changes are not commanded (default 0.5)
+  max_items: 300                  # mission item budget per vehicle (default 300)
+  loiter_radius: 80               # m, hold and end loiters (default 80)
+  hold_distance: 400              # m, the hold loiter's centre is this far before A (default 400)
+vehicles:                         # required, at least one
+  - id: uav1                      # letters, digits, '_', '-', '.': it names the output files
+    start: {east: 0, north: 0}    # A
+    start_heading: 45             # compass degrees at A
+    goal: {east: 2000, north: 2000}   # B
+    goal_heading: 67.5            # compass degrees at B
+    altitude: 100                 # m above home
+  - id: uav2
+    start: {lat: 41.1182, lon: 14.1781}
+    start_heading: 45
+    goal: {lat: 41.1335, lon: 14.1995}
+    goal_heading: 67.5
+    altitude: 130
+    aircraft: {speed: {max: 28}}  # overrides, merged with the defaults above
+    mission: {end: rtl}           # overrides, merged with `mission:` above
+no_fly_zones:
+  - id: Z1                        # default: zone<N>
+    polygon:                      # >= 3 vertices, edges must not cross; open or closed ring
+      - {east: 2400, north: 0}
+      - {east: 3000, north: 0}
+      - {east: 3000, north: 800}
+      - {east: 2400, north: 800}
+    holes:                        # optional rings cut out of the zone
+      - [{east: 2600, north: 200}, {east: 2800, north: 200}, {east: 2800, north: 400}]
+  - geojson: zones_example.geojson   # every Polygon / MultiPolygon feature becomes a zone; [lon, lat]
+                                     # order (RFC 7946); ids from a feature's properties.id / .name /
+                                     # id, else <file>#<index>; path relative to this file
