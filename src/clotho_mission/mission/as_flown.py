@@ -52,7 +52,8 @@ class AccelLike(Protocol):
 
 
 class AsCommanded(NamedTuple):
-    """Timed positions of the commanded flight: ENU metres, t = 0 at A."""
+    """Timed positions of the commanded flight: east/north in ENU metres, up = altitude above
+    home (m), t = 0 at A."""
 
     t_s: FloatArray
     east_m: FloatArray
@@ -138,11 +139,13 @@ def commanded_route(
     )
     z = np.array([v.z for v in vertices], dtype=float)
     alt = np.where(relative, home_alt + z, z)
-    e, n, u = frame.to_enu(lat, lon, alt)
+    e, n, _ = frame.to_enu(lat, lon, alt)
+    # up is the altitude above home, as a plan's altitude_m is (the topocentric u of a point at
+    # constant height drops by d^2 / 2R away from the origin: 8 cm at 1 km)
     return CommandedRoute(
         np.asarray(e, float).ravel(),
         np.asarray(n, float).ravel(),
-        np.asarray(u, float).ravel(),
+        alt - home_alt,
         initial,
         np.array(changes, dtype=float),
     )

@@ -348,10 +348,14 @@ def _assemble(
         for p in land_pts:
             extra_e.append(p[0])
             extra_n.append(p[1])
-    # one vectorised conversion for every position
+    # one vectorised conversion for every position, each at the height it is flown at (the
+    # touchdown point at 0): a topocentric frame's vertical tilts with distance from the origin
     all_e = np.concatenate([east, np.array(extra_e)])
     all_n = np.concatenate([north, np.array(extra_n)])
-    lat, lon, _ = frame.to_geodetic(all_e, all_n, np.full(len(all_e), float(altitude_m)))
+    all_u = np.full(len(all_e), float(altitude_m))
+    if land_pts:
+        all_u[-1] = 0.0
+    lat, lon, _ = frame.to_geodetic(all_e, all_n, all_u)
     lat = np.asarray(lat, dtype=float).ravel()
     lon = np.asarray(lon, dtype=float).ravel()
     x = [deg_to_e7(v) for v in lat]

@@ -1,0 +1,174 @@
+"""The as-commanded check: what the items command, as timed ENU positions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from clotho_mission.geo.frame import EnuFrame
+from clotho_mission.geometry.limits import TurnLimits, bank_from_kappa, sigma_from_roll_rate
+from clotho_mission.geometry.path import Path
+from clotho_mission.geometry.segments import Segment
+from clotho_mission.geometry.turns import make_turn
+from clotho_mission.mission import as_commanded_trajectory, build_mission
+from clotho_mission.mission.as_flown import commanded_route, min_pairwise_distance
+from clotho_mission.mission.items import (
+    CMD_DO_CHANGE_SPEED,
+    CMD_NAV_LOITER_UNLIM,
+    CMD_NAV_WAYPOINT,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_MISSION,
+    Home,
+    MissionItem,
+    deg_to_e7,
+)
+from clotho_mission.scenario.model import (
+    AccelLimits,
+    Aircraft,
+    MissionSettings,
+    Origin,
+    SpeedLimits,
+)
+from clotho_mission.timing.trajectory import Trajectory, constant_speed
+
+FRAME = EnuFrame(Origin(41.1155, 14.1781, 50.0))
+ACCEL = AccelLimits(-2.0, 1.0)
+R = 260.0
+
+
+def _wp(e: float, n: float, alt: float = 100.0) -> MissionItem:
+    lat, lon, _ = FRAME.point_to_geodetic(e, n, alt)
+    return MissionItem(
+        0, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_WAYPOINT, x=deg_to_e7(lat), y=deg_to_e7(lon), z=alt
+    )
+
+
+def _speed(v: float) -> MissionItem:
+    return MissionItem(0, FRAME_MISSION, CMD_DO_CHANGE_SPEED, param2=v, param3=-1.0)
+
+
+def _numbered(items: list[MissionItem]) -> list[MissionItem]:
+    return [i.with_seq(k) for k, i in enumerate(items)]
+
+
+def test_constant_speed_legs_take_length_over_speed():
+    items = _numbered(
+        [
+            Home(41.1155, 14.1781, 50.0).as_item(),
+            _speed(20.0),
+            _wp(0, 0),
+            _wp(1000, 0),
+            _wp(1000, 600),
+        ]
+    )
+    track = as_commanded_trajectory(items, FRAME, ACCEL, dt_s=0.1)
+    assert track.t_s[0] == 0.0 and track.t_s[-1] == pytest.approx(1600.0 / 20.0, abs=2e-3)
+    assert (track.east_m[0], track.north_m[0]) == pytest.approx((0.0, 0.0), abs=0.01)
+    assert (track.east_m[-1], track.north_m[-1]) == pytest.approx((1000.0, 600.0), abs=0.01)
+    assert track.up_m == pytest.approx(100.0, abs=0.1)
+    at_50s = int(round(50.0 / 0.1))
+    assert (track.east_m[at_50s], track.north_m[at_50s]) == pytest.approx((1000.0, 0.0), abs=0.01)
+    assert np.all(np.diff(track.t_s) <= 0.1 + 1e-9)
+
+
+def test_speed_change_runs_at_the_waypoint_before_it_and_respects_acceleration():
+    # 20 m/s, at (1000, 0) command 24 m/s: 4 s at +1 m/s^2 over 88 m, then 24 m/s
+    items = _numbered([_speed(20.0), _wp(0, 0), _wp(1000, 0), _speed(24.0), _wp(2000, 0)])
+    track = as_commanded_trajectory(items, FRAME, ACCEL, dt_s=0.01)
+    expected = 1000.0 / 20.0 + 4.0 + (1000.0 - 88.0) / 24.0
+    assert track.t_s[-1] == pytest.approx(expected, abs=2e-3)
+    k = int(round((50.0 + 2.0) / 0.01))  # half way through the acceleration
+    assert track.east_m[k] == pytest.approx(1000.0 + 20.0 * 2.0 + 0.5 * 2.0 * 2.0, abs=0.01)
+
+
+def test_deceleration_that_does_not_finish_on_a_short_leg_carries_on():
+    items = _numbered(
+        [_speed(24.0), _wp(0, 0), _wp(100, 0), _speed(12.0), _wp(130, 0), _wp(1130, 0)]
+    )
+    route = commanded_route(items, FRAME)
+    assert route.initial_speed_ms == 24.0 and route.speed_from_vertex_ms[1] == 12.0
+    track = as_commanded_trajectory(items, FRAME, ACCEL, dt_s=0.01)
+    # 24 -> 12 at -2 m/s^2 needs 108 m: 30 m on the short leg, the rest on the next one
+    t_dec = 6.0
+    expected = 100.0 / 24.0 + t_dec + (1030.0 - 108.0) / 12.0
+    assert track.t_s[-1] == pytest.approx(expected, abs=2e-3)
+
+
+def test_route_starts_after_hold_and_stops_at_the_end_items():
+    loiter = MissionItem(
+        0, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_LOITER_UNLIM, param3=80.0, x=1, y=1, z=100.0
+    )
+    items = _numbered(
+        [
+            Home(41.1155, 14.1781, 50.0).as_item(),
+            _speed(18.0),
+            loiter,
+            _wp(0, 0),
+            _wp(500, 0),
+            loiter,
+        ]
+    )
+    route = commanded_route(items, FRAME)
+    assert len(route.east_m) == 2 and route.initial_speed_ms == 18.0
+    with pytest.raises(ValueError, match="no DO_CHANGE_SPEED"):
+        commanded_route(_numbered([_wp(0, 0), _wp(10, 0)]), FRAME)
+
+
+def test_built_mission_flies_close_to_the_planned_trajectory():
+    kappa = 1.0 / R
+    limits = TurnLimits(
+        kappa, sigma_from_roll_rate(bank_from_kappa(kappa, 25.0), math.radians(10.0), 25.0)
+    )
+    turn = make_turn(0.0, math.pi / 2, limits)
+    segments = [Segment.line(-turn.offset_m - 1000.0, 0.0, 0.0, 1000.0), *turn.placed_at(0.0, 0.0)]
+    e, n, h, _ = segments[-1].end
+    segments.append(Segment.line(e, n, h, 1000.0))
+    path = Path.from_segments(segments)
+    aircraft = Aircraft(
+        kappa,
+        limits.sigma_max,
+        R,
+        30.0,
+        10.0,
+        SpeedLimits(12.0, 25.0, 18.0),
+        AccelLimits(-1.0, 1.0),
+    )
+    t = np.arange(0.0, 200.0, 0.1)
+    v = np.interp(t, [0, 30, 50, 200], [18, 18, 21, 21])
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * 0.1)])
+    end = int(np.searchsorted(s, path.length_m)) + 1
+    plan = Trajectory(t[:end], s[:end], v[:end], np.gradient(v, t)[:end])
+    mission = build_mission("uav1", path, plan, 100.0, MissionSettings(), FRAME, [], aircraft)
+    track = as_commanded_trajectory(mission.items, FRAME, aircraft.accel)
+    planned = path.sample(plan.s_at(np.minimum(track.t_s, plan.t_s[-1])))
+    gap = np.hypot(track.east_m - planned.east_m, track.north_m - planned.north_m)
+    # densification (<= 3 m across the track) plus speed quantisation (0.5 m/s steps, equal
+    # arrival times at every stretch boundary) keep the commanded flight within a few metres
+    assert gap.max() < 12.0
+    assert abs(track.t_s[-1] - plan.t_s[-1]) < 1.0
+    baseline = as_commanded_trajectory(
+        build_mission(
+            "uav1",
+            path,
+            constant_speed(path.length_m, 18.0),
+            100.0,
+            MissionSettings(),
+            FRAME,
+            [],
+            aircraft,
+        ).items,
+        FRAME,
+        aircraft.accel,
+    )
+    assert baseline.t_s[-1] > track.t_s[-1] + 5.0  # the speed changes are really flown
+
+
+def test_min_pairwise_distance_over_the_common_time():
+    a = as_commanded_trajectory(_numbered([_speed(20.0), _wp(0, 0), _wp(2000, 0)]), FRAME, ACCEL)
+    b = as_commanded_trajectory(
+        _numbered([_speed(20.0), _wp(1000, -1000), _wp(1000, 1000)]), FRAME, ACCEL
+    )
+    best, pairs = min_pairwise_distance({"a": a, "b": b})
+    assert best == pytest.approx(0.0, abs=0.5) and pairs[0]["t_s"] == pytest.approx(50.0, abs=0.1)
