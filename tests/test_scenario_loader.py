@@ -435,3 +435,23 @@ def test_importing_the_model_pulls_in_no_file_or_geometry_library() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("wrap", ["geometry", "feature"])
+def test_geojson_file_may_hold_a_single_feature_or_a_bare_geometry(
+    tmp_path: Path, wrap: str
+) -> None:
+    frame = EnuFrame(Origin(41.1155, 14.1781, 50.0))
+    ring = []
+    for e, n in [(600, 600), (1200, 600), (1200, 1600), (600, 1600), (600, 600)]:
+        lat, lon, _ = frame.point_to_geodetic(e, n)
+        ring.append([lon, lat])
+    geometry = {"type": "Polygon", "coordinates": [ring]}
+    doc: dict[str, Any] = geometry
+    if wrap == "feature":
+        doc = {"type": "Feature", "properties": {"id": 7}, "geometry": geometry}
+    (tmp_path / "one.geojson").write_text(json.dumps(doc), encoding="utf-8")
+    s = load_scenario(_write(tmp_path, _doc(no_fly_zones=[{"geojson": "one.geojson"}])))
+    (zone,) = s.zones
+    assert zone.id == ("7" if wrap == "feature" else "one.geojson#0")
+    assert zone.bounds == pytest.approx((600, 600, 1200, 1600), abs=1e-6)
