@@ -144,27 +144,32 @@ class ZoneChecker:
         return route[order], t0[order], t1[order]
 
     # -- turns --------------------------------------------------------------------------------
-    def turn_candidates(
+    def near_box(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.int64]:
+        """Indices of the boxes [lo, hi] (n, 2) that overlap the zones' bounding box."""
+        if self.turn_bounds is None:
+            return np.zeros(0, dtype=np.int64)
+        x0, y0, x1, y1 = self.turn_bounds
+        return np.flatnonzero(
+            (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
+        )
+
+    def points_inside(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Which points (n, 2) lie strictly inside a grown zone (vectorised contains_xy)."""
+        if self.line_check is None:
+            return np.zeros(len(xy), dtype=bool)
+        return np.asarray(shapely.contains_xy(self.line_check, xy[:, 0], xy[:, 1]), dtype=bool)
+
+    def triangles_meeting_zones(
         self, corners: NDArray[np.float64]
     ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """Turns whose triangle (T_in, Q, T_out), which contains the whole convex turn, meets a
-        zone: returns (turn index, zone part index) pairs from one STRtree query."""
+        """(triangle index, zone part index) pairs for triangles (n, 3, 2) that meet a zone: one
+        STRtree query over all of them. A convex turn lies inside its triangle (T_in, Q, T_out)."""
         empty = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
         if self.turn_tree is None or len(corners) == 0:
             return empty
-        assert self.turn_bounds is not None
-        x0, y0, x1, y1 = self.turn_bounds
-        lo = corners.min(axis=1)
-        hi = corners.max(axis=1)
-        near = np.flatnonzero(
-            (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
-        )
-        if near.size == 0:
-            return empty
-        closed = np.concatenate([corners[near], corners[near, :1]], axis=1)
-        tris = shapely.polygons(closed)
-        tri_idx, zone_idx = self.turn_tree.query(tris, predicate="intersects")
-        return near[tri_idx], zone_idx
+        closed = np.concatenate([corners, corners[:, :1]], axis=1)
+        tri_idx, zone_idx = self.turn_tree.query(shapely.polygons(closed), predicate="intersects")
+        return tri_idx, zone_idx
 
     def outlines_hit(
         self,

@@ -43,7 +43,11 @@ from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.segments import Segment
 from clotho_mission.planning.clearance import ZoneChecker
 from clotho_mission.planning.config import PlannerConfig
-from clotho_mission.planning.directions import admissible_directions, build_turn_table
+from clotho_mission.planning.directions import (
+    TurnTable,
+    admissible_directions,
+    build_turn_table,
+)
 from clotho_mission.planning.grid import grid_points, workspace_box
 
 #: corner routes leave A / join B this far beyond the turn's own offset (m), so the turn's T_in
@@ -113,7 +117,7 @@ def _edge_headings(zones: Sequence[Any]) -> list[float]:
 #: flyable path whose length bounds the search of the full graph (see plan_path)
 _BOUND_ROUTES = 300
 #: the coarse graph used for that bound
-_COARSE = {"grid_points": 8, "directions": 2}
+_COARSE = {"grid_points": 8, "directions": 6}
 
 
 def plan_path(
@@ -133,7 +137,7 @@ def plan_path(
     without changing that answer: a coarse graph's path (length U) is flyable, and any turn whose
     entry and exit satisfy |A - T_in| + turn length + |T_out - B| > U (straight-line distances are
     lower bounds) cannot lie on a path shorter than U, so it is dropped; if the pruned graph has no
-    path (its optimum is longer than U) the full graph is searched.
+    path (its optimum is longer than U) the bound is widened (1.1 U, 1.3 U) and at last dropped.
     """
     cfg = config or PlannerConfig()
     watch = _Stopwatch()
@@ -162,9 +166,14 @@ def plan_path(
         if coarse is not None:
             bound = coarse.graph_length_m * (1.0 + 1e-9) + 1e-6
         watch.lap("bound")
-    found = _search(start, goal, limits, cfg, checker, watch, bound)
-    if found is None and bound is not None:
-        found = _search(start, goal, limits, cfg, checker, watch, None)
+    # If the configured graph has no path as short as the coarse one, widen the bound a little
+    # before falling back to the whole graph (each bounded attempt is cheap).
+    attempts = [None] if bound is None else [bound, 1.1 * bound, 1.3 * bound, None]
+    found = None
+    for limit in attempts:
+        found = _search(start, goal, limits, cfg, checker, watch, limit)
+        if found is not None:
+            break
     if found is None:
         raise PlanningError(
             vehicle_id,
@@ -174,6 +183,52 @@ def plan_path(
             "a smaller planner.margin, or check that the goal is not enclosed by zones",
         )
     return found
+
+
+def _turns_clear(
+    checker: ZoneChecker,
+    table: TurnTable,
+    ka: NDArray[np.int64],
+    kb: NDArray[np.int64],
+    q: NDArray[np.float64],
+    p_in: NDArray[np.float64],
+    p_out: NDArray[np.float64],
+) -> NDArray[np.bool_]:
+    """Which turns stay out of every grown zone, cheapest test first: the turn lies inside its
+    triangle (T_in, Q, T_out), so a triangle whose box misses the zones' box is clear; a few points
+    of the curve strictly inside a zone block it; otherwise triangles are queried against an STRtree
+    of the zones and only the turns whose triangle meets a zone get the exact outline test."""
+    n = ka.size
+    ok = np.ones(n, dtype=bool)
+    if checker.empty or n == 0:
+        return ok
+    tri = np.stack([p_in, q, p_out], axis=1)
+    near = checker.near_box(tri.min(axis=1), tri.max(axis=1))
+    if near.size == 0:
+        return ok
+    n_dirs = table.headings.size
+    types, slot = np.unique(ka[near] * n_dirs + kb[near], return_inverse=True)
+    outlines = [table.outline(int(t // n_dirs), int(t % n_dirs)) for t in types]
+    probe = np.stack([o[np.linspace(0, len(o) - 1, 5).round().astype(int)] for o in outlines])
+    pts = probe[slot] + q[near][:, None, :]
+    inside = checker.points_inside(pts.reshape(-1, 2)).reshape(-1, probe.shape[1]).any(axis=1)
+    ok[near[inside]] = False
+    rest, rest_slot = near[~inside], slot[~inside]
+    hit_tri, zone_idx = checker.triangles_meeting_zones(tri[rest])
+    if hit_tri.size == 0:
+        return ok
+    cand, cand_slot = rest[hit_tri], rest_slot[hit_tri]
+    counts = np.array([len(o) for o in outlines])
+    flat = np.concatenate(outlines)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    n_pts = counts[cand_slot]
+    first = np.concatenate([[0], np.cumsum(n_pts)[:-1]])
+    which = np.repeat(np.arange(cand.size), n_pts)
+    local = np.arange(which.size) - first[which]
+    coords = flat[starts[cand_slot][which] + local] + q[cand][which]
+    hit = checker.outlines_hit(coords, which, zone_idx)
+    ok[cand[hit]] = False
+    return ok
 
 
 def _search(
@@ -336,27 +391,9 @@ def _search(
     watch.lap("crossings")
 
     # -- clearance ----------------------------------------------------------------------------
-    turn_ok = np.ones(n_turns, dtype=bool)
-    if not checker.empty and n_turns:
-        p_in = r_pt[src] + t_in[:, None] * r_unit[src]
-        p_out = r_pt[dst] + t_out[:, None] * r_unit[dst]
-        tri = np.stack([p_in, q, p_out], axis=1)
-        cand, zone_idx = checker.turn_candidates(tri)
-        if cand.size:
-            ttype = ka[cand] * dirs.count + kb[cand]
-            types = np.unique(ttype)
-            outlines = [table.outline(int(t // dirs.count), int(t % dirs.count)) for t in types]
-            counts = np.array([len(o) for o in outlines])
-            flat = np.concatenate(outlines)
-            starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-            slot = np.searchsorted(types, ttype)
-            n_pts = counts[slot]
-            first = np.concatenate([[0], np.cumsum(n_pts)[:-1]])
-            which = np.repeat(np.arange(cand.size), n_pts)
-            local = np.arange(which.size) - first[which]
-            coords = flat[starts[slot][which] + local] + q[cand][which]
-            hit = checker.outlines_hit(coords, which, zone_idx)
-            turn_ok[cand[hit]] = False
+    p_in = r_pt[src] + t_in[:, None] * r_unit[src]
+    p_out = r_pt[dst] + t_out[:, None] * r_unit[dst]
+    turn_ok = _turns_clear(checker, table, ka, kb, q, p_in, p_out)
     watch.lap("clearance")
 
     # -- graph: nodes on routes, straight chains, turn edges ----------------------------------
