@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from clotho_mission.errors import VerificationError
@@ -193,16 +193,8 @@ def _metrics(
         "delay_s": vt.delay_s,
         "solve_time_s": vt.solve_time_s,
         "solver_status": vt.status,
-        "conflicts": [
-            {
-                "other": c.other,
-                "window_s": list(c.window_s),
-                "choice": c.choice,
-                "delay_s": c.delay_s,
-                "forced": c.forced,
-            }
-            for c in vt.conflicts
-        ],
+        # every decision the solver made, as the timing stage reports it (other, window, choice, ...)
+        "conflicts": [asdict(c) for c in vt.conflicts],
         "mission_items": stats.item_count,
         "waypoints": stats.waypoint_count,
         "speed_changes": stats.speed_change_count,

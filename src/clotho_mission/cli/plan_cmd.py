@@ -13,9 +13,13 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from clotho_mission.formats.atomic import write_text_atomic
 from clotho_mission.formats.fleet_plan import write_fleet_plan
 from clotho_mission.formats.outputs import write_outputs
 from clotho_mission.pipeline import PlanRun, run_pipeline
+from clotho_mission.report.path_plot import plot_paths
+from clotho_mission.report.timing_plots import write_timing_plots
+from clotho_mission.report.timing_report import render_markdown
 from clotho_mission.scenario.loader import load_scenario
 
 
@@ -66,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_plots:
         written += _plots(out, result)
     summary = _summary(result)
+    written.append(_report(out, result, summary))
     if args.json:
         json.dump({**summary, "files": [str(p) for p in written]}, sys.stdout, indent=1)
         sys.stdout.write("\n")
@@ -84,7 +89,45 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _plots(out: Path, result: PlanRun) -> list[Path]:
-    return []
+    """paths.png (paper Figs 3, 5, 6a, 8), distances.png (6b), speeds.png (7a), accelerations.png (7b)."""
+    plan = result.plan
+    plot_paths(
+        out / "paths.png",
+        [(v.id, v.path, result.paths[v.id].routes_used) for v in plan.vehicles],
+        plan.zones,
+        plan.name,
+    )
+    flights = [(v.id, v.path, v.trajectory, v.altitude_m) for v in plan.vehicles if v.trajectory]
+    timing = write_timing_plots(out, flights, plan.deconfliction.safety_distance_m)
+    return [out / "paths.png", *timing.values()]
+
+
+def _report(out: Path, result: PlanRun, summary: dict[str, Any]) -> Path:
+    """report.md: the summary table, then the deconfliction report (Tables 5 and 7 of the paper)."""
+    lines = [f"# {summary['scenario']}", ""]
+    lines.append(
+        "| vehicle | length m | graph nodes | graph edges | planning s | mission items | max leg deviation m |"
+    )
+    lines.append("|---|---:|---:|---:|---:|---:|---:|")
+    for v in summary["vehicles"]:
+        lines.append(
+            f"| {v['id']} | {v['length_m']:.1f} | {v['graph_nodes']} | {v['graph_edges']} | "
+            f"{v['planning_time_s']:.2f} | {v['mission_items']} | {v['max_leg_deviation_m']:.2f} |"
+        )
+    lines.append("")
+    if summary["violations"]:
+        lines += ["## Verification FAILED", ""] + [f"- {v}" for v in summary["violations"]] + [""]
+    else:
+        lines += ["Verification: every check passed.", ""]
+    body = render_markdown(
+        result.timing, result.verification.pairs, result.plan.deconfliction.safety_distance_m
+    )
+    target = out / "report.md"
+    write_text_atomic(
+        target,
+        "\n".join(lines) + "\n" + body.replace("# Time deconfliction", "## Time deconfliction", 1),
+    )
+    return target
 
 
 def _finite(x: float) -> float | None:
