@@ -211,3 +211,69 @@ def test_turn_table_matches_make_turn_for_every_pair():
             assert table.length_m[a, b] == pytest.approx(turn.length_m, abs=1e-9)
             np.testing.assert_allclose(table.outline(a, b), turn.outline, atol=1e-8)
     assert not table.valid[0, 1]  # a reversal is never one turn
+
+
+def _random_zones(rng: np.random.Generator) -> list[Zone]:
+    """A non-convex L-shaped zone, a rotated rectangle and a zone with a hole, placed randomly."""
+    zones = []
+    ox, oy = rng.uniform(300, 900, size=2)
+    zones.append(
+        Zone(
+            "L",
+            (
+                (ox, oy),
+                (ox + 500, oy),
+                (ox + 500, oy + 150),
+                (ox + 150, oy + 150),
+                (ox + 150, oy + 600),
+                (ox, oy + 600),
+            ),
+        )
+    )
+    angle = rng.uniform(0, math.pi)
+    c, s = math.cos(angle), math.sin(angle)
+    cx, cy = rng.uniform(1200, 1700, size=2)
+    rect = [(-250.0, -80.0), (250.0, -80.0), (250.0, 80.0), (-250.0, 80.0)]
+    zones.append(Zone("R", tuple((cx + c * x - s * y, cy + s * x + c * y) for x, y in rect)))
+    hx, hy = rng.uniform(200, 1500), rng.uniform(1700, 1900)
+    zones.append(
+        Zone(
+            "H",
+            ((hx, hy), (hx + 300, hy), (hx + 300, hy + 300), (hx, hy + 300)),
+            (
+                (
+                    (hx + 100, hy + 100),
+                    (hx + 100, hy + 200),
+                    (hx + 200, hy + 200),
+                    (hx + 200, hy + 100),
+                ),
+            ),
+        )
+    )
+    return zones
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_random_scenes_give_flyable_paths_clear_of_every_zone(seed):
+    rng = np.random.default_rng(seed)
+    zones = _random_zones(rng)
+    margin = float(rng.choice([0.0, 25.0]))
+    start = Pose(0.0, float(rng.uniform(0, 300)), float(rng.uniform(-math.pi, math.pi)))
+    goal = Pose(2300.0, float(rng.uniform(1800, 2300)), float(rng.uniform(-math.pi, math.pi)))
+    planned = plan_path(
+        start, goal, zones, LIMITS, PlannerConfig(grid_points=8, directions=4, margin_m=margin)
+    )
+    path = planned.path
+    assert math.hypot(path.end_pose[0] - goal.east_m, path.end_pose[1] - goal.north_m) < 1e-6
+    assert abs(math.remainder(path.end_pose[2] - goal.heading_rad, math.tau)) < 1e-9
+    for prev, nxt in zip(path.segments[:-1], path.segments[1:], strict=True):
+        e, n, h, k = prev.end
+        assert math.hypot(e - nxt.east0, n - nxt.north0) < 1e-6
+        assert abs(math.remainder(h - nxt.heading0, math.tau)) < 1e-9
+        assert abs(k - nxt.kappa0) < 1e-9
+    samples = path.sample_spacing(0.5)
+    line = shapely.LineString(samples.xy)
+    for grown in grown_zones(zones, margin):
+        inner = grown.buffer(-0.01)
+        assert not line.intersects(inner)
+    assert planned.path.length_m == pytest.approx(planned.graph_length_m, abs=1e-6)

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -113,11 +113,11 @@ def _edge_headings(zones: Sequence[Any]) -> list[float]:
     return out
 
 
-#: a graph with more routes than this is searched twice: first a coarse graph (cheap) gives a
-#: flyable path whose length bounds the search of the full graph (see plan_path)
-_BOUND_ROUTES = 300
-#: the coarse graph used for that bound
-_COARSE = {"grid_points": 8, "directions": 6}
+#: a graph with more lines than this (estimated) is bounded by a coarser graph's path (plan_path)
+_BOUND_LINES = 150
+#: the coarser graphs (m, n), coarsest first; a graph is bounded by the finest one smaller than it,
+#: which is in turn bounded by the next coarser, so every level prunes the next
+_LEVELS = ((8, 2), (8, 6))
 
 
 def plan_path(
@@ -150,30 +150,7 @@ def plan_path(
                 f"zone grown by {cfg.margin_m:g} m; move it or reduce planner.margin",
             )
     watch.lap("zones")
-    bound = None
-    n_edges = sum(len(z.exterior) + sum(len(h) for h in z.holes) for z in zones)
-    estimate = cfg.grid_points * 2 * (cfg.directions + n_edges + 2)
-    if estimate > _BOUND_ROUTES:
-        coarse_cfg = PlannerConfig(
-            grid_points=min(cfg.grid_points, _COARSE["grid_points"]),
-            directions=min(cfg.directions, _COARSE["directions"]),
-            margin_m=cfg.margin_m,
-            corner_routes=True,
-            max_turn_deg=cfg.max_turn_deg,
-            direction_tol_deg=cfg.direction_tol_deg,
-        )
-        coarse = _search(start, goal, limits, coarse_cfg, checker, _Stopwatch(), None)
-        if coarse is not None:
-            bound = coarse.graph_length_m * (1.0 + 1e-9) + 1e-6
-        watch.lap("bound")
-    # If the configured graph has no path as short as the coarse one, widen the bound a little
-    # before falling back to the whole graph (each bounded attempt is cheap).
-    attempts = [None] if bound is None else [bound, 1.1 * bound, 1.3 * bound, None]
-    found = None
-    for limit in attempts:
-        found = _search(start, goal, limits, cfg, checker, watch, limit)
-        if found is not None:
-            break
+    found = _solve(start, goal, limits, cfg, checker, watch)
     if found is None:
         raise PlanningError(
             vehicle_id,
@@ -183,6 +160,47 @@ def plan_path(
             "a smaller planner.margin, or check that the goal is not enclosed by zones",
         )
     return found
+
+
+def _estimated_lines(cfg: PlannerConfig, checker: ZoneChecker) -> int:
+    n_edges = sum(len(z.exterior) + sum(len(h) for h in z.holes) for z in checker.zones)
+    classes = cfg.directions + n_edges + 2
+    points = cfg.grid_points + (n_edges + 2 * classes if cfg.corner_routes else 0)
+    return points * classes
+
+
+def _solve(
+    start: Any,
+    goal: Any,
+    limits: TurnLimits,
+    cfg: PlannerConfig,
+    checker: ZoneChecker,
+    watch: _Stopwatch,
+) -> PlannedPath | None:
+    """The exact optimum of ``cfg``'s graph, searched with the bound of a coarser graph's path."""
+    bound = None
+    smaller = [
+        (m, n)
+        for m, n in _LEVELS
+        if m <= cfg.grid_points
+        and n <= cfg.directions
+        and (m, n) != (cfg.grid_points, cfg.directions)
+    ]
+    if smaller and _estimated_lines(cfg, checker) > _BOUND_LINES:
+        m, n = smaller[-1]
+        coarse_cfg = replace(cfg, grid_points=m, directions=n, corner_routes=True)
+        coarse = _solve(start, goal, limits, coarse_cfg, checker, _Stopwatch())
+        if coarse is not None:
+            bound = coarse.graph_length_m * (1.0 + 1e-9) + 1e-6
+        watch.lap("bound")
+    # If this graph has no path as short as the coarse one, widen the bound a little before
+    # searching the whole graph (each bounded attempt is cheap).
+    attempts = [None] if bound is None else [bound, 1.1 * bound, 1.3 * bound, None]
+    for limit in attempts:
+        found = _search(start, goal, limits, cfg, checker, watch, limit)
+        if found is not None:
+            return found
+    return None
 
 
 def _turns_clear(
@@ -350,49 +368,53 @@ def _search(
         )
         keep &= reach - pair_slack <= bound
     ii, jj, t_i, t_j, q = ii[keep], jj[keep], t_i[keep], t_j[keep], q[keep]
-    # the 8 ordered turns at a crossing of lines i and j: orientations o_i, o_j and i->j or j->i
+    # the 8 ordered turns at a crossing of lines i and j: orientations o_i, o_j and i->j or j->i;
+    # validity is decided on (P, 8) arrays built from per-pair gathers, the rest only for the
+    # turns that exist
     o_i = np.array([0, 0, 1, 1, 0, 0, 1, 1])
     o_j = np.array([0, 1, 0, 1, 0, 1, 0, 1])
     forward = np.array([True] * 4 + [False] * 4)
-    sign_i = 1.0 - 2.0 * o_i
-    sign_j = 1.0 - 2.0 * o_j
-    r_i = 2 * ii[:, None] + o_i  # (P, 8)
-    r_j = 2 * jj[:, None] + o_j
-    src = np.where(forward, r_i, r_j).ravel()
-    dst = np.where(forward, r_j, r_i).ravel()
-    tt_i = t_i[:, None] * sign_i
-    tt_j = t_j[:, None] * sign_j
-    t_src = np.where(forward, tt_i, tt_j).ravel()
-    t_dst = np.where(forward, tt_j, tt_i).ravel()
-    pair = np.repeat(np.arange(ii.size), 8)
-    ka, kb = r_dir[src], r_dir[dst]
-    has = ((l_mask[src // 2] >> (src % 2)) & 1).astype(bool)
-    has &= ((l_mask[dst // 2] >> (dst % 2)) & 1).astype(bool)
-    ok = has & table.valid[ka, kb]
-    off = np.where(ok, table.offset_m[ka, kb], 0.0)
-    t_in = t_src - off
-    t_out = t_dst + off
+    head_i = 2 * l_cls[ii][:, None] + o_i
+    head_j = 2 * l_cls[jj][:, None] + o_j
+    has = ((l_mask[ii][:, None] >> o_i) & (l_mask[jj][:, None] >> o_j) & 1).astype(bool)
+    ka8 = np.where(forward, head_i, head_j)
+    kb8 = np.where(forward, head_j, head_i)
+    sel = np.flatnonzero(has & table.valid[ka8, kb8])
+    pair, variant = np.divmod(sel, 8)
+    ka, kb = ka8.ravel()[sel], kb8.ravel()[sel]
+    fwd = forward[variant]
+    route_i = 2 * ii[pair] + o_i[variant]
+    route_j = 2 * jj[pair] + o_j[variant]
+    src = np.where(fwd, route_i, route_j)
+    dst = np.where(fwd, route_j, route_i)
+    ti = t_i[pair] * (1.0 - 2.0 * o_i[variant])
+    tj = t_j[pair] * (1.0 - 2.0 * o_j[variant])
+    off = table.offset_m[ka, kb]
+    t_in = np.where(fwd, ti, tj) - off
+    t_out = np.where(fwd, tj, ti) + off
     # A turn that would have to start before A on the start route, or end after B on the goal
     # route, can never be on a path from A to B.
-    ok &= ~((src == 0) & (t_in < 0.0))
-    ok &= ~((dst == goal_route) & (t_out > 0.0))
+    ok = ~((src == 0) & (t_in < 0.0)) & ~((dst == goal_route) & (t_out > 0.0))
+    qx, qy = q[:, 0][pair], q[:, 1][pair]
+    cos_k, sin_k = unit_k[:, 0], unit_k[:, 1]
+    in_x, in_y = qx - off * cos_k[ka], qy - off * sin_k[ka]
+    out_x, out_y = qx + off * cos_k[kb], qy + off * sin_k[kb]
     if bound is not None:
-        p_in = r_pt[src] + t_in[:, None] * r_unit[src]
-        p_out = r_pt[dst] + t_out[:, None] * r_unit[dst]
         lower = (
-            np.hypot(p_in[:, 0] - a_xy[0], p_in[:, 1] - a_xy[1])
-            + np.where(ok, table.length_m[ka, kb], 0.0)
-            + np.hypot(p_out[:, 0] - b_xy[0], p_out[:, 1] - b_xy[1])
+            np.hypot(in_x - a_xy[0], in_y - a_xy[1])
+            + table.length_m[ka, kb]
+            + np.hypot(out_x - b_xy[0], out_y - b_xy[1])
         )
         ok &= lower <= bound
-    src, dst, t_in, t_out, ka, kb, pair = (x[ok] for x in (src, dst, t_in, t_out, ka, kb, pair))
-    q = q[pair]
+    keep_t = np.flatnonzero(ok)
+    src, dst, t_in, t_out, ka, kb = (x[keep_t] for x in (src, dst, t_in, t_out, ka, kb))
+    q = np.stack([qx[keep_t], qy[keep_t]], axis=-1)
+    p_in = np.stack([in_x[keep_t], in_y[keep_t]], axis=-1)
+    p_out = np.stack([out_x[keep_t], out_y[keep_t]], axis=-1)
     n_turns = src.size
     watch.lap("crossings")
 
     # -- clearance ----------------------------------------------------------------------------
-    p_in = r_pt[src] + t_in[:, None] * r_unit[src]
-    p_out = r_pt[dst] + t_out[:, None] * r_unit[dst]
     turn_ok = _turns_clear(checker, table, ka, kb, q, p_in, p_out)
     watch.lap("clearance")
 
@@ -431,8 +453,8 @@ def _search(
         # per blocked route: the interval with the largest start before an edge's end is the only
         # one that can overlap it (intervals are disjoint and sorted)
         for r in np.unique(b_route):
-            sel = slice(*np.searchsorted(b_route, [r, r + 1]))
-            s0, s1 = b_t0[sel], b_t1[sel]
+            b_sel = slice(*np.searchsorted(b_route, [r, r + 1]))
+            s0, s1 = b_t0[b_sel], b_t1[b_sel]
             e_sel = slice(*np.searchsorted(c_route, [r, r + 1]))
             e0, e1 = c_t0[e_sel], c_t1[e_sel]
             k = np.searchsorted(s0, e1, side="left") - 1
