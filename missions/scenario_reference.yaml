@@ -38,8 +38,8 @@ mission:                          # how missions are written; a vehicle may over
   max_deviation: 3                # m, legs stay this close to the planned curve (default 3)
   speed_step: 0.5                 # m/s, smaller speed changes are not commanded (default 0.5)
   max_items: 300                  # mission item budget per vehicle (default 300)
-  loiter_radius: 80               # m, hold and end loiters (default 80)
-  hold_distance: 400              # m, the hold loiter's centre is this far before A (default 400)
+  loiter_radius: 320              # m, hold and end loiters; >= min_turn_radius (default 1.2 x it, >= 80)
+  hold_distance: 960              # m, the hold loiter's centre is this far before A (default 3 x loiter_radius, >= 400)
 vehicles:                         # required, at least one
   - id: uav1                      # letters, digits, '_', '-', '.': it names the output files
     start: {east: 0, north: 0}    # A

@@ -11,6 +11,7 @@ import pytest
 import shapely
 import yaml
 
+from clotho_mission.errors import ScenarioError
 from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.geometry.limits import G0
 from clotho_mission.scenario.loader import load_scenario
@@ -455,3 +456,21 @@ def test_geojson_file_may_hold_a_single_feature_or_a_bare_geometry(
     (zone,) = s.zones
     assert zone.id == ("7" if wrap == "feature" else "one.geojson#0")
     assert zone.bounds == pytest.approx((600, 600, 1200, 1600), abs=1e-6)
+
+
+def test_loiter_circles_default_to_what_the_aircraft_can_fly():
+    s = load_scenario(MISSIONS / "paper_case3.yaml")
+    # R = 260 m: loiters default to 1.2 R rounded up to 10 m, the hold 3 loiter radii before A
+    assert s.mission.loiter_radius_m == 320.0
+    assert s.mission.hold_distance_m == 960.0
+
+
+def test_a_loiter_tighter_than_the_turn_radius_is_refused(tmp_path):
+    text = (MISSIONS / "paper_case3.yaml").read_text()
+    bad = tmp_path / "tight.yaml"
+    bad.write_text(text.replace("end: loiter}", "end: loiter, loiter_radius: 100}"))
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(bad)
+    (problem,) = err.value.problems
+    assert problem.key == "mission.loiter_radius"
+    assert "minimum turn radius 260 m" in problem.message and "got 100" in problem.message

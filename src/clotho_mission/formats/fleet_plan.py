@@ -176,7 +176,11 @@ def _vehicle_to_dict(v: VehiclePlan, frame: EnuFrame) -> dict[str, Any]:
         "metrics": dict(v.metrics),
     }
     if v.trajectory is not None:
-        dense = v.trajectory.resampled(TRAJECTORY_STEP_S)
+        dense = v.trajectory
+        # resample only when needed: a trajectory read from a file is already dense enough, and
+        # leaving it alone keeps write -> read -> write byte-identical
+        if np.max(np.diff(dense.t_s)) > TRAJECTORY_STEP_S * (1 + 1e-9):
+            dense = dense.resampled(TRAJECTORY_STEP_S)
         xy = dense.positions(v.path, dense.t_s)
         out["trajectory"] = {
             **dense.to_dict(),

@@ -347,7 +347,10 @@ class _Loader:
         margin = planner.margin_m if "planner" not in failed else 0.0
         zones = self._zones(zones_in, frame)
         aircraft = self._aircraft(sections["aircraft"], "aircraft" in failed, vehicles_in)
-        mission = self._mission(sections["mission"], (), frame)
+        radii = [a[0].min_turn_radius_m for a in aircraft if a is not None]
+        mission = self._mission(
+            sections["mission"], ("mission",), frame, turn_radius_m=max(radii, default=None)
+        )
         vehicles = self._vehicles(vehicles_in, aircraft, sections["mission"], frame)
         deconfliction = self._deconfliction(sections["deconfliction"], raw_ids)
         if frame is not None:
@@ -581,8 +584,16 @@ class _Loader:
         frame: EnuFrame | None,
         *,
         own: schema.MissionIn | None = None,
+        turn_radius_m: float | None = None,
     ) -> MissionSettings | None:
-        """Mission settings from the scenario's ``mission:`` (and a vehicle's overrides)."""
+        """Mission settings from the scenario's ``mission:`` (and a vehicle's overrides).
+
+        ``turn_radius_m`` is the largest minimum turn radius of the aircraft these settings apply
+        to: loiter circles default to 1.2 times it (rounded up to 10 m), since a circle tighter
+        than the aircraft can turn is flown wide, and a given ``loiter_radius`` below it is an
+        error. The hold sits at least three loiter radii upstream of A, so a released aircraft
+        has room to line up with the start route.
+        """
         values: dict[str, Any] = {}
         if given is not None:
             values.update(
@@ -597,6 +608,24 @@ class _Loader:
                 {k: getattr(own, k) for k in own.model_fields_set if getattr(own, k) is not None}
             )
         d = MissionSettings()
+        if turn_radius_m is not None:
+            radius_key = (
+                ("loiter_radius" in own.model_fields_set)
+                if own is not None
+                else ("loiter_radius" in values)
+            )
+            if "loiter_radius" not in values:
+                values["loiter_radius"] = max(
+                    d.loiter_radius_m, 10.0 * math.ceil(1.2 * turn_radius_m / 10.0)
+                )
+            elif radius_key and values["loiter_radius"] < turn_radius_m:
+                self.problem(
+                    loc + ("loiter_radius",),
+                    f"expected at least the aircraft's minimum turn radius {turn_radius_m:g} m "
+                    f"(a tighter circle is flown wide), got {values['loiter_radius']:g}",
+                )
+            if "hold_distance" not in values:
+                values["hold_distance"] = max(d.hold_distance_m, 3.0 * values["loiter_radius"])
         end = values.get("end", d.end)
         land_in: schema.LandIn | None = values.get("land")
         if end == "land" and land_in is None:
@@ -652,7 +681,11 @@ class _Loader:
             own_mission = None
             if v.mission is not None:
                 own_mission = self._mission(
-                    mission_in, ("vehicles", i, "mission"), frame, own=v.mission
+                    mission_in,
+                    ("vehicles", i, "mission"),
+                    frame,
+                    own=v.mission,
+                    turn_radius_m=aircraft[i][0].min_turn_radius_m if aircraft[i] else None,  # type: ignore[index]
                 )
             if frame is None or aircraft[i] is None:
                 out.append(None)
