@@ -172,3 +172,41 @@ def test_min_pairwise_distance_over_the_common_time():
     )
     best, pairs = min_pairwise_distance({"a": a, "b": b})
     assert best == pytest.approx(0.0, abs=0.5) and pairs[0]["t_s"] == pytest.approx(50.0, abs=0.1)
+
+
+def test_fast_speed_change_inside_a_turn_is_not_averaged_away():
+    # the plan brakes from 17 to 9.5 m/s in 1.5 s in the middle of the turn (as deconfliction
+    # does); speed boundaries must not be moved onto a waypoint inside that change
+    kappa = 1.0 / R
+    limits = TurnLimits(
+        kappa, sigma_from_roll_rate(bank_from_kappa(kappa, 25.0), math.radians(10.0), 25.0)
+    )
+    turn = make_turn(0.0, math.pi / 2, limits)
+    segments = [Segment.line(-turn.offset_m - 500.0, 0.0, 0.0, 500.0), *turn.placed_at(0.0, 0.0)]
+    e, n, h, _ = segments[-1].end
+    segments.append(Segment.line(e, n, h, 500.0))
+    path = Path.from_segments(segments)
+    aircraft = Aircraft(
+        kappa,
+        limits.sigma_max,
+        R,
+        30.0,
+        10.0,
+        SpeedLimits(9.0, 25.0, 17.0),
+        AccelLimits(-10.0, 10.0),
+    )
+    t = np.arange(0.0, 300.0, 0.05)
+    t_brake = (500.0 + 150.0) / 17.0
+    v = np.interp(
+        t,
+        [0, t_brake, t_brake + 1.5, t_brake + 10, t_brake + 11.5, 300],
+        [17, 17, 9.5, 9.5, 17, 17],
+    )
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * 0.05)])
+    end = int(np.searchsorted(s, path.length_m)) + 1
+    plan = Trajectory(t[:end], s[:end], v[:end], np.gradient(v, t)[:end])
+    mission = build_mission("uav1", path, plan, 100.0, MissionSettings(), FRAME, [], aircraft)
+    track = as_commanded_trajectory(mission.items, FRAME, aircraft.accel)
+    planned = path.sample(plan.s_at(np.minimum(track.t_s, plan.t_s[-1])))
+    gap = np.hypot(track.east_m - planned.east_m, track.north_m - planned.north_m)
+    assert gap.max() < 4.5

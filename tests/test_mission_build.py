@@ -407,3 +407,11 @@ def test_zone_clearance_figures_are_reported():
         zone_margin_m=30.0,
     )
     assert grown.stats.min_zone_clearance_m == pytest.approx(70.0, abs=1e-6)
+
+
+def test_a_vanishing_last_segment_does_not_double_the_last_waypoint():
+    base = turn_path()
+    e, n, h = base.end_pose
+    path = Path.from_segments([*base.segments, Segment.line(e, n, h, 1e-6)])
+    d = densify(path, 3.0)
+    assert np.all(np.diff(d.s_m) > 1e-2) and d.s_m[-1] == path.length_m

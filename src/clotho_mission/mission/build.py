@@ -70,7 +70,7 @@ from clotho_mission.mission.items import (
     MissionItem,
     deg_to_e7,
 )
-from clotho_mission.mission.speeds import schedule, stretch_speeds
+from clotho_mission.mission.speeds import schedule, speed_at, stretch_speeds
 from clotho_mission.scenario.model import Aircraft, MissionSettings
 
 FloatArray = NDArray[np.float64]
@@ -203,13 +203,20 @@ def _polyline_clearance(union: Any | None, points: Sequence[tuple[float, float]]
     return _signed_clearance(shapely.LineString(points), union)
 
 
-def _snap(boundaries: FloatArray, stations: FloatArray, length_m: float) -> FloatArray:
-    """Move interior speed boundaries onto existing waypoints within :data:`SNAP_M`."""
-    out = []
-    for b in boundaries:
-        k = int(np.argmin(np.abs(stations - b)))
-        out.append(float(stations[k]) if abs(stations[k] - b) <= SNAP_M else float(b))
-    snapped = np.unique(np.array(out))
+def _snap(
+    boundaries: FloatArray, stations: FloatArray, length_m: float, trajectory: Any, step_ms: float
+) -> FloatArray:
+    """Move interior speed boundaries onto existing waypoints within :data:`SNAP_M`, but only where
+    the planned speed there is within a quarter speed step of the speed at the boundary: moving a
+    boundary into a fast speed change would average the change away."""
+    if len(boundaries) == 0:
+        return boundaries
+    nearest = np.abs(stations[None, :] - boundaries[:, None]).argmin(axis=1)
+    candidates = stations[nearest]
+    v_b = speed_at(trajectory, boundaries)
+    v_c = speed_at(trajectory, candidates)
+    ok = (np.abs(candidates - boundaries) <= SNAP_M) & (np.abs(v_c - v_b) <= 0.25 * step_ms)
+    snapped = np.unique(np.where(ok, candidates, boundaries))
     return snapped[(snapped > 1e-6) & (snapped < length_m - 1e-6)]
 
 
@@ -250,14 +257,14 @@ def build_mission(
     planned_clearance = math.inf
     if union is not None:
         planned_clearance = float(np.min(shapely.distance(shapely.points(samples.xy), union)))
-    plan = schedule(trajectory, settings.speed_step_ms)
+    plan = schedule(trajectory, settings.speed_step_ms, settings.max_deviation_m)
     interior = plan.s_m[1:-1]
 
     tol = settings.max_deviation_m
     limit = settings.max_deviation_m * MAX_TOLERANCE_FACTOR
     while True:
         first = densify(path, tol, zones_union=union, samples=samples)
-        boundaries = _snap(interior, first.s_m, path.length_m)
+        boundaries = _snap(interior, first.s_m, path.length_m, trajectory, settings.speed_step_ms)
         dense = densify(path, tol, zones_union=union, required_s=boundaries, samples=samples)
         bounds_s = np.concatenate([[0.0], boundaries, [path.length_m]])
         speeds = _checked_speeds(

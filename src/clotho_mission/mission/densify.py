@@ -39,6 +39,8 @@ SAMPLE_STEP_M = 0.5
 CUT_TOL_M = 1e-3
 #: legs are not split below this length (m); a cut that remains is reported, not hidden
 MIN_LEG_M = 1.0
+#: waypoints closer than this along the path are merged (m)
+MIN_GAP_M = 1e-2
 #: the planner's zone growth (planning.clearance.grow): mitred buffer, mitre limit 10
 MITRE_LIMIT = 10.0
 
@@ -147,6 +149,21 @@ def _interval_stations(samples: PathSamples, lo: int, hi: int, tol_m: float) -> 
         n += 1
 
 
+def _dedupe(stations: FloatArray, length_m: float) -> FloatArray:
+    """Sorted stations at least :data:`MIN_GAP_M` apart, 0 and the path end kept exactly
+    (a near-zero-length segment would otherwise give two waypoints on one spot)."""
+    ordered = np.unique(np.clip(stations, 0.0, length_m))
+    kept = [0.0]
+    for value in ordered:
+        if value - kept[-1] > MIN_GAP_M:
+            kept.append(float(value))
+    if length_m - kept[-1] <= MIN_GAP_M and len(kept) > 1:
+        kept[-1] = length_m
+    elif kept[-1] != length_m:
+        kept.append(length_m)
+    return np.array(kept)
+
+
 def _split(stations: FloatArray, bad: NDArray[np.bool_]) -> FloatArray:
     mids = 0.5 * (stations[:-1] + stations[1:])[bad]
     return np.unique(np.concatenate([stations, mids]))
@@ -189,10 +206,11 @@ def densify(
     if not tol_m > 0:
         raise ValueError("the deviation tolerance must be positive")
     samples = samples if samples is not None else curve_samples(path)
-    fixed = np.unique(
+    fixed = _dedupe(
         np.concatenate(
             [mandatory_stations(path), np.clip(np.asarray(required_s, float), 0, path.length_m)]
-        )
+        ),
+        path.length_m,
     )
     # between consecutive fixed stations (straights have zero curvature and stay empty)
     index = np.searchsorted(samples.s_m, fixed)
@@ -201,8 +219,7 @@ def densify(
         _interval_stations(samples, int(lo), int(hi), tol_m)
         for lo, hi in zip(index[:-1], index[1:])
     ]
-    stations = np.unique(np.concatenate([fixed, *interior]))
-    stations = stations[np.concatenate([[True], np.diff(stations) > 1e-6])]
+    stations = _dedupe(np.concatenate([fixed, *interior]), path.length_m)
     # exact check and split, then the zones
     for _ in range(60):
         dev = leg_deviations(samples, stations)

@@ -2,7 +2,10 @@
 
 The autopilot holds one commanded airspeed per stretch of the route. A new stretch starts where
 the planned speed v(s) has changed by more than ``speed_step`` within the current stretch
-(max - min of v over the stretch), so v stays within ``speed_step`` of the commanded speed.
+(max - min of v over the stretch), so v stays within ``speed_step`` of the commanded speed, or
+where flying the stretch at one speed would put the aircraft more than ``max_lag`` (the mission's
+``max_deviation``) ahead of or behind the plan: a slow drift within the speed band would
+otherwise add up to metres of along-track error over a long stretch.
 Each stretch's commanded speed is its *time-mean* planned speed, (s1 - s0) / (t(s1) - t(s0)), so
 an aircraft flying the commanded speeds passes every stretch boundary at the planned time (up to
 the short acceleration transients the as-commanded check measures).
@@ -15,6 +18,7 @@ its own, and the DO item that sets the stretch's speed follows it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,11 +61,22 @@ def time_at(trajectory: Any, s_m: FloatArray) -> FloatArray:
     return np.interp(s_m, np.asarray(trajectory.s_m, float), np.asarray(trajectory.t_s, float))
 
 
-def segment_profile(v: FloatArray, step_ms: float) -> FloatArray:
+def _lag(t: FloatArray, s: FloatArray, i: int, j: int) -> float:
+    """Largest along-track distance between the plan and flying [t_i, t_j] at its mean speed."""
+    mean = (s[j] - s[i]) / (t[j] - t[i])
+    return float(np.max(np.abs(s[i] + mean * (t[i : j + 1] - t[i]) - s[i : j + 1])))
+
+
+def segment_profile(
+    t: FloatArray, s: FloatArray, v: FloatArray, step_ms: float, max_lag_m: float = math.inf
+) -> FloatArray:
     """Boundary sample indices of stretches within which the planned speed varies by at most
-    ``step_ms`` (max - min), so it stays within ``step_ms`` of the stretch's mean. The condition
-    only gets harder as a stretch grows, so the greedy stretches (each as long as possible) give
-    the fewest changes; each stretch is found with one vectorised pass."""
+    ``step_ms`` (max - min, so it stays within ``step_ms`` of the stretch's mean) and flying the
+    stretch's mean speed stays within ``max_lag_m`` ahead of or behind the plan.
+
+    The speed condition only gets harder as a stretch grows, so it is found with one vectorised
+    pass; the lag then shortens the stretch by bisection where it is exceeded.
+    """
     bounds = [0]
     i = 0
     last = len(v) - 1
@@ -70,15 +85,24 @@ def segment_profile(v: FloatArray, step_ms: float) -> FloatArray:
         lo = np.minimum.accumulate(v[i:])
         fails = np.nonzero(hi - lo > step_ms)[0]
         j = last if len(fails) == 0 else i + max(1, int(fails[0]) - 1)
+        if j > i + 1 and _lag(t, s, i, j) > max_lag_m:
+            good, bad = i + 1, j
+            while bad - good > 1:
+                mid = (good + bad) // 2
+                if _lag(t, s, i, mid) <= max_lag_m:
+                    good = mid
+                else:
+                    bad = mid
+            j = good
         bounds.append(j)
         i = j
     return np.array(bounds, dtype=int)
 
 
-def schedule(trajectory: Any, step_ms: float) -> SpeedSchedule:
+def schedule(trajectory: Any, step_ms: float, max_lag_m: float = math.inf) -> SpeedSchedule:
     """The commanded-speed stretches of a planned trajectory (see the module docstring)."""
     t, s, v = profile(trajectory)
-    idx = segment_profile(v, step_ms)
+    idx = segment_profile(t, s, v, step_ms, max_lag_m)
     s_b = s[idx]
     speeds = np.diff(s_b) / np.diff(t[idx])
     return SpeedSchedule(s_b, speeds)
@@ -89,3 +113,11 @@ def stretch_speeds(trajectory: Any, boundaries_s: FloatArray) -> FloatArray:
     boundaries have been moved onto waypoints)."""
     times = time_at(trajectory, boundaries_s)
     return np.diff(boundaries_s) / np.diff(times)
+
+
+def speed_at(trajectory: Any, s_m: FloatArray) -> FloatArray:
+    """The planned speed where the trajectory passes arc lengths ``s_m``."""
+    t = time_at(trajectory, np.asarray(s_m, dtype=float))
+    if hasattr(trajectory, "v_at"):
+        return np.asarray(trajectory.v_at(t), dtype=float)
+    return np.interp(t, np.asarray(trajectory.t_s, float), np.asarray(trajectory.v_ms, float))
