@@ -277,3 +277,24 @@ def test_random_scenes_give_flyable_paths_clear_of_every_zone(seed):
         inner = grown.buffer(-0.01)
         assert not line.intersects(inner)
     assert planned.path.length_m == pytest.approx(planned.graph_length_m, abs=1e-6)
+
+
+def test_a_reversal_is_flown_as_turns_of_at_most_the_cap():
+    cfg = PlannerConfig(grid_points=16, max_turn_deg=150.0)
+    planned = plan_path(Pose(0.0, 0.0, 0.0), Pose(-1500.0, 0.0, math.pi), [], LIMITS, cfg)
+    path = planned.path
+    assert math.hypot(path.end_pose[0] + 1500.0, path.end_pose[1]) < 1e-6
+    turns: list[float] = []
+    current = 0.0
+    for seg in path.segments:
+        if seg.kind == "line":
+            if current:
+                turns.append(current)
+            current = 0.0
+        else:
+            current += float(seg.heading_at(seg.length_m) - seg.heading0)
+    if current:
+        turns.append(current)
+    assert len(turns) >= 2
+    assert max(abs(t) for t in turns) <= math.radians(150.0) + 1e-9
+    assert abs(sum(turns) - math.pi) < 1e-9 or abs(sum(turns) + math.pi) < 1e-9
