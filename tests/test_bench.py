@@ -62,9 +62,13 @@ def test_bench_command_prints_json(capsys):
     assert tables[0]["rows"][0]["config"] == "T1"
 
 
-def test_bench_command_prints_tables_and_writes_json(capsys, tmp_path):
+def test_bench_command_prints_tables_and_writes_json_and_figures(capsys, tmp_path):
     out = tmp_path / "bench.json"
-    assert main(["bench", "--quick", "--repeat", "1", "-o", str(out)]) == 0
+    figures = tmp_path / "figs"
+    argv = ["bench", "--quick", "--repeat", "1", "-o", str(out), "--plots", str(figures)]
+    assert main(argv) == 0
+    for case in (1, 2):
+        assert (figures / f"planning_case{case}.png").read_bytes()[:4] == b"\x89PNG"
     text = capsys.readouterr().out
     assert "Planning, test case 2" in text and "T12" in text
     assert json.loads(out.read_text())["suites"]["planning"][2]["title"] == "Planning, best paths"

@@ -18,7 +18,8 @@ Registration API (used by bench/planning.py, bench/deconfliction.py, bench/uploa
   (numbers, strings, booleans, None) and may carry more keys than are shown (all go to --json);
   ``labels`` may give shorter screen headers for some keys.
 - ``options.repeat`` is how many times to repeat a timed run (report the best), ``options.quick``
-  asks for a reduced run (CI smoke tests).
+  asks for a reduced run (CI smoke tests), ``options.plots_dir`` (when set) is where a suite may
+  write PNG figures (atomically, through formats.atomic).
 - Add the module's name to :data:`SUITE_MODULES` so ``load_suites`` imports it; a module that is
   missing (not written yet) is skipped.
 """
@@ -41,6 +42,8 @@ class BenchOptions:
     repeat: int = 3
     quick: bool = False
     progress: Callable[[str], None] | None = None
+    #: where a suite may write figures (None: no figures)
+    plots_dir: str | None = None
 
     def report(self, message: str) -> None:
         if self.progress is not None:

@@ -17,6 +17,7 @@ timing is the best of ``repeat`` runs, by stage.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -24,6 +25,7 @@ from typing import Any
 from clotho_mission.bench import BenchOptions, BenchTable, register
 from clotho_mission.geometry.limits import TurnLimits, turn_limits
 from clotho_mission.planning import PlannerConfig, plan_path
+from clotho_mission.report.path_plot import plot_paths
 from clotho_mission.scenario.model import Pose, Zone
 
 #: the paper's Table 2: configuration -> (m grid points, n directions)
@@ -60,7 +62,13 @@ def paper_limits() -> TurnLimits:
     return turn_limits(speed_ms=25.0, bank_rate_max_deg_s=10.0, min_turn_radius_m=260.0)
 
 
-def _run(case: Case, limits: TurnLimits, cfg: PlannerConfig, repeat: int) -> dict[str, Any]:
+#: configurations drawn in the figures (the paper's Figs 3 and 5 show T1, T5, T9)
+FIGURE_CONFIGS = ("T1", "T5", "T9", "T12")
+
+
+def _run(
+    case: Case, limits: TurnLimits, cfg: PlannerConfig, repeat: int
+) -> tuple[dict[str, Any], Any]:
     best: tuple[float, Any] | None = None
     for _ in range(max(1, repeat)):
         t0 = time.perf_counter()
@@ -83,7 +91,7 @@ def _run(case: Case, limits: TurnLimits, cfg: PlannerConfig, repeat: int) -> dic
     for name in STAGE_COLUMNS:
         row[f"t_{name}_s"] = round(stages.get(name, 0.0), 4)
     row["stages_s"] = {k: round(v, 5) for k, v in stages.items()}
-    return row
+    return row, planned
 
 
 @register("planning", "paper sensitivity grid T1..T12 on Test cases 1 and 2")
@@ -96,12 +104,16 @@ def run(options: BenchOptions) -> list[BenchTable]:
     for case in paper_cases():
         rows: list[dict[str, Any]] = []
         t1_length: dict[bool, float] = {}
+        drawn: list[tuple[str, Any, Any]] = []
         for corner in variants:
             for name in names:
                 m, n = CONFIGS[name]
                 cfg = PlannerConfig(grid_points=m, directions=n, corner_routes=corner)
                 row: dict[str, Any] = {"config": name, "m": m, "n": n, "corner_routes": corner}
-                row.update(_run(case, limits, cfg, options.repeat))
+                result, planned = _run(case, limits, cfg, options.repeat)
+                row.update(result)
+                if corner and name in FIGURE_CONFIGS:
+                    drawn.append((f"{name} (m={m}, n={n})", planned.path, planned.routes_used))
                 if name == "T1":
                     t1_length[corner] = row["length_m"]
                 row["gain_vs_t1_pct"] = round(
@@ -111,6 +123,10 @@ def run(options: BenchOptions) -> list[BenchTable]:
                 row["paper_gain_vs_t1_pct"] = paper
                 rows.append(row)
                 options.report(f"case {case.number} {name} corner={corner}: {row['length_m']} m")
+        if options.plots_dir is not None:
+            target = os.path.join(options.plots_dir, f"planning_case{case.number}.png")
+            plot_paths(target, drawn, case.zones, f"Test case {case.number}: optimum paths")
+            options.report(f"wrote {target}")
         best = min(rows, key=lambda r: r["length_m"])
         summary_rows.append(
             {

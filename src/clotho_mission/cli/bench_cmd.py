@@ -35,6 +35,9 @@ def register(subparsers: Any) -> None:
         "--repeat", type=int, default=3, help="repeats per timed run; the best is kept (default 3)"
     )
     parser.add_argument("--quick", action="store_true", help="a reduced run (smoke test)")
+    parser.add_argument(
+        "--plots", metavar="DIR", help="write the suites' figures (PNG) into this directory"
+    )
     parser.set_defaults(func=run)
 
 
@@ -71,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
         repeat=args.repeat,
         quick=args.quick,
         progress=None if args.json else (lambda msg: err.print(msg, style="dim")),
+        plots_dir=args.plots,
     )
     results = run_suites(names, options)
     document = {
