@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from clotho_mission.errors import FleetFileError, Problem
+from clotho_mission.errors import FleetFileError, Problem, VerificationError
 from clotho_mission.fleet.config import FleetConfig, VehicleConfig
 from clotho_mission.mission.items import MissionItem
 
@@ -62,6 +62,13 @@ def resolve_missions(
 
             plan = read_fleet_plan(config.plan)
         plan_name = str(config.plan or config.scenario or "the fleet plan")
+        failed = tuple(getattr(plan, "verification", ()) or ())
+        if failed:
+            # a plan whose dense re-check found a violation never reaches a vehicle
+            raise VerificationError(
+                f"{plan_name} failed verification ({len(failed)} violation(s)); re-plan it "
+                "before uploading:\n  " + "\n  ".join(failed)
+            )
         plan_vehicles = {str(v.id): v for v in plan.vehicles}
     for vehicle in config.vehicles:
         key = f"vehicles.{vehicle.id}"
