@@ -367,6 +367,7 @@ def _search(
             q[:, 0] - b_xy[0], q[:, 1] - b_xy[1]
         )
         keep &= reach - pair_slack <= bound
+        reach = reach[keep]
     ii, jj, t_i, t_j, q = ii[keep], jj[keep], t_i[keep], t_j[keep], q[keep]
     # the 8 ordered turns at a crossing of lines i and j: orientations o_i, o_j and i->j or j->i;
     # validity is decided on (P, 8) arrays built from per-pair gathers, the rest only for the
@@ -379,7 +380,11 @@ def _search(
     has = ((l_mask[ii][:, None] >> o_i) & (l_mask[jj][:, None] >> o_j) & 1).astype(bool)
     ka8 = np.where(forward, head_i, head_j)
     kb8 = np.where(forward, head_j, head_i)
-    sel = np.flatnonzero(has & table.valid[ka8, kb8])
+    exists = has & table.valid[ka8, kb8]
+    if bound is not None:
+        # the same bound per turn, from the crossing alone (one gather of its slack)
+        exists &= reach[:, None] - table.slack()[ka8, kb8] <= bound
+    sel = np.flatnonzero(exists)
     pair, variant = np.divmod(sel, 8)
     ka, kb = ka8.ravel()[sel], kb8.ravel()[sel]
     fwd = forward[variant]
