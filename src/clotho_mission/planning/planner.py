@@ -8,19 +8,24 @@ Stages (their wall times are reported in ``PlannedPath.stage_times_s``):
                extra routes: every direction through each grown-zone vertex, and for every
                direction d the route that leaves the start route right at A (through
                A + offset(psi_A -> d) u_A) and the route that joins the goal route right at B.
-``crossings``  all pairwise intersections Q of non-parallel routes at once (numpy), kept inside the
-               workspace box grown by two turn radii; at each Q both ordered turns, i.e. nodes
-               T_in = Q - offset u_in on the incoming route and T_out = Q + offset u_out.
-``clearance``  turns whose triangle (T_in, Q, T_out) meets a zone are checked exactly with their
-               outline (one STRtree query and one vectorised shapely.intersects); routes are
-               intersected with the zones once, giving blocked intervals.
+``crossings``  all pairwise intersections Q of non-parallel lines at once (numpy), kept inside the
+               workspace box grown by two turn radii; at each Q every ordered turn between the
+               routes on the two lines (up to 8: two orientations each, both ways), i.e. nodes
+               T_in = Q - offset u_in on the incoming route and T_out = Q + offset u_out. With a
+               bound U (see plan_path) turns with |A - T_in| + length + |T_out - B| > U go.
+``clearance``  a turn lies inside its triangle (T_in, Q, T_out): triangles whose box misses the
+               zones are clear; five points of the curve inside a zone block it; the rest meet the
+               zones' STRtree (one query) and only turns whose triangle meets a zone get the exact
+               outline test (one vectorised shapely.intersects). Routes are intersected with the
+               zones once (one vectorised shapely.intersection), giving blocked intervals.
 ``graph``      on each route its nodes (A, B, T_in, T_out) sorted by position; a straight edge joins
                each node to the next one forward along the route's orientation, so a turn connects
                only when its T_in lies after the previous node reached on the incoming route and
                its T_out before the next (a turn whose offset exceeds the straight piece available
                simply does not connect: e.g. a T_in before A is never reached). Edges that run
                inside a blocked interval are dropped.
-``search``     scipy.sparse.csgraph.dijkstra from A.
+``search``     scipy.sparse.csgraph.dijkstra from A (on the full T12 graph of test case 2, 1.3 M
+               nodes, 1.7 s; networkx needs 31 s to build the graph and 24 s to search it).
 ``assemble``   the node sequence becomes a geometry Path: straight lines and the turns' segments.
 """
 
