@@ -415,3 +415,108 @@ def test_a_vanishing_last_segment_does_not_double_the_last_waypoint():
     path = Path.from_segments([*base.segments, Segment.line(e, n, h, 1e-6)])
     d = densify(path, 3.0)
     assert np.all(np.diff(d.s_m) > 1e-2) and d.s_m[-1] == path.length_m
+
+
+def test_neighbouring_holds_are_found_and_can_be_stacked():
+    from clotho_mission.mission.build import hold_conflicts, hold_layers
+
+    path = turn_path()
+    traj = constant_speed(path.length_m, 18.0)
+    settings = MissionSettings(hold_distance_m=400.0, loiter_radius_m=80.0)
+    missions = []
+    for k, north in enumerate((0.0, 150.0, 300.0, 2000.0)):
+        shifted = Path.from_segments(
+            [
+                Segment(
+                    s.kind, s.east0, s.north0 + north, s.heading0, s.kappa0, s.sigma, s.length_m
+                )
+                for s in path.segments
+            ]
+        )
+        missions.append(
+            build_mission(f"uav{k}", shifted, traj, 100.0, settings, FRAME, [], AIRCRAFT)
+        )
+    conflicts = hold_conflicts(missions, FRAME, 20.0)
+    pairs = {(a, b): gap for a, b, gap in conflicts}
+    assert set(pairs) == {("uav0", "uav1"), ("uav1", "uav2")}
+    assert pairs[("uav0", "uav1")] == pytest.approx(150.0 - 160.0, abs=0.05)
+    layers = hold_layers([m.vehicle_id for m in missions], conflicts)
+    assert layers == {"uav0": 0, "uav1": 1, "uav2": 0, "uav3": 0}
+    stacked = [
+        build_mission(
+            m.vehicle_id,
+            Path.from_segments(
+                [
+                    Segment(
+                        s.kind, s.east0, s.north0 + north, s.heading0, s.kappa0, s.sigma, s.length_m
+                    )
+                    for s in path.segments
+                ]
+            ),
+            traj,
+            100.0,
+            settings,
+            FRAME,
+            [],
+            AIRCRAFT,
+            hold_altitude_m=100.0 + 30.0 * layers[m.vehicle_id],
+        )
+        for m, north in zip(missions, (0.0, 150.0, 300.0, 2000.0))
+    ]
+    assert stacked[1].items[stacked[1].stats.hold_seq].z == 130.0
+    assert stacked[1].items[stacked[1].stats.start_seq].z == 100.0
+    assert hold_conflicts(stacked, FRAME, 20.0) == []
+
+
+def test_a_hold_or_end_loiter_inside_a_zone_is_refused():
+    path = turn_path()
+    traj = constant_speed(path.length_m, 18.0)
+    a_e, a_n, _ = path.start_pose
+    behind = Zone(
+        "behind",
+        ((a_e - 450.0, -50.0), (a_e - 350.0, -50.0), (a_e - 350.0, 50.0), (a_e - 450.0, 50.0)),
+    )
+    with pytest.raises(MissionError, match="hold loiter .* enters a no-fly zone"):
+        build_mission(
+            "uav1",
+            path,
+            traj,
+            100.0,
+            MissionSettings(hold_distance_m=400.0, loiter_radius_m=80.0),
+            FRAME,
+            [behind],
+            AIRCRAFT,
+        )
+    b_e, b_n, _ = path.end_pose
+    beside = Zone(
+        "beside",
+        (
+            (b_e + 40.0, b_n - 50.0),
+            (b_e + 140.0, b_n - 50.0),
+            (b_e + 140.0, b_n + 50.0),
+            (b_e + 40.0, b_n + 50.0),
+        ),
+    )
+    with pytest.raises(MissionError, match="end loiter"):
+        build_mission(
+            "uav1",
+            path,
+            traj,
+            100.0,
+            MissionSettings(loiter_radius_m=80.0),
+            FRAME,
+            [beside],
+            AIRCRAFT,
+        )
+    # RTL is flown by the autopilot: reported, not refused
+    m = build_mission(
+        "uav1",
+        path,
+        traj,
+        100.0,
+        MissionSettings(end="rtl", loiter_radius_m=80.0),
+        FRAME,
+        [beside],
+        AIRCRAFT,
+    )
+    assert m.stats.end_clearance_m > 0

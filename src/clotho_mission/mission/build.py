@@ -106,7 +106,10 @@ class MissionStats:
     min_zone_clearance_m: float  # legs vs grown zones (inf without zones; < 0 = a cut)
     planned_min_zone_clearance_m: float  # the planned curve vs grown zones
     hold_clearance_m: float  # hold loiter circle and its leg into A vs grown zones (inf: none)
-    end_clearance_m: float  # end loiter circle / landing legs / straight RTL leg vs grown zones
+    #: end loiter circle / landing legs / the straight goal-to-home line of RTL vs grown zones; a
+    #: hold, end loiter or landing that enters a zone is refused, RTL (flown by the autopilot's
+    #: own logic) is only reported
+    end_clearance_m: float
     min_speed_ms: float
     max_speed_ms: float
     start_seq: int  # seq of the route's first waypoint A (the release target of a hold)
@@ -232,12 +235,15 @@ def build_mission(
     *,
     zone_margin_m: float = 0.0,
     home: Home | None = None,
+    hold_altitude_m: float | None = None,
 ) -> Mission:
     """The mission for one vehicle (see the module docstring for its shape and rules).
 
     ``trajectory`` is Trajectory-like (``t_s``, ``s_m``, ``v_ms``; t = 0 at A). ``zones`` are the
     scenario's ENU zones, grown by ``zone_margin_m`` like the planner grows them. ``home``
-    defaults to the frame's origin. Raises :class:`MissionError` when a speed is outside the
+    defaults to the frame's origin. ``hold_altitude_m`` puts the hold loiter at another altitude
+    than the route (the aircraft then climbs or descends to ``altitude_m`` on its leg into A), so
+    neighbouring holds can be stacked (see :func:`hold_conflicts`, :func:`hold_layers`). Raises :class:`MissionError` when a speed is outside the
     aircraft's range or the mission cannot fit ``settings.max_items``.
     """
     autopilot = settings.autopilot
@@ -275,7 +281,18 @@ def build_mission(
         bounds_s = np.concatenate([bounds_s[:-1][keep], [path.length_m]])
         speeds = speeds[keep]
         mission = _assemble(
-            vehicle_id, dense, bounds_s, speeds, altitude_m, settings, frame, home, path, union, tol
+            vehicle_id,
+            dense,
+            bounds_s,
+            speeds,
+            altitude_m,
+            settings,
+            frame,
+            home,
+            path,
+            union,
+            tol,
+            altitude_m if hold_altitude_m is None else hold_altitude_m,
         )
         mission_stats = mission.stats
         count = mission_stats.item_count
@@ -314,6 +331,7 @@ def _assemble(
     path: Path,
     union: Any | None,
     tol: float,
+    hold_altitude_m: float,
 ) -> Mission:
     autopilot = settings.autopilot
     east = np.asarray(dense.east_m, dtype=float)
@@ -339,6 +357,14 @@ def _assemble(
         hold_clear = _circle_clearance(
             union, hold_e, hold_n, settings.loiter_radius_m, (start_e, start_n)
         )
+        if hold_clear < 0:
+            raise MissionError(
+                vehicle_id,
+                f"the hold loiter ({settings.hold_distance_m:g} m before the start point, radius "
+                f"{settings.loiter_radius_m:g} m) or its leg into A enters a no-fly zone by "
+                f"{-hold_clear:.0f} m; reduce mission.hold_distance or mission.loiter_radius, move "
+                "the start, or use mission.start: immediate",
+            )
     land_pts: list[tuple[float, float]] = []
     if settings.end == "land":
         land = settings.land
@@ -362,6 +388,8 @@ def _assemble(
     all_u = np.full(len(all_e), float(altitude_m))
     if land_pts:
         all_u[-1] = 0.0
+    if settings.start == "hold":
+        all_u[len(east)] = float(hold_altitude_m)
     lat, lon, _ = frame.to_geodetic(all_e, all_n, all_u)
     lat = np.asarray(lat, dtype=float).ravel()
     lon = np.asarray(lon, dtype=float).ravel()
@@ -395,7 +423,7 @@ def _assemble(
                 param3=float(settings.loiter_radius_m),
                 x=x[extra],
                 y=y[extra],
-                z=float(altitude_m),
+                z=float(hold_altitude_m),
             )
         )
         extra += 1
@@ -432,6 +460,13 @@ def _assemble(
             )
         )
         end_clear = _circle_clearance(union, goal_e, goal_n, settings.loiter_radius_m, None)
+        if end_clear < 0:
+            raise MissionError(
+                vehicle_id,
+                f"the end loiter at the goal (radius {settings.loiter_radius_m:g} m) enters a no-fly "
+                f"zone by {-end_clear:.0f} m; reduce mission.loiter_radius or use mission.end: rtl "
+                "or land",
+            )
     elif settings.end == "rtl":
         items.append(_item(CMD_NAV_RETURN_TO_LAUNCH, FRAME_MISSION))
         end_clear = _polyline_clearance(union, [(goal_e, goal_n), (0.0, 0.0)])
@@ -450,6 +485,13 @@ def _assemble(
         )
         items.append(_item(CMD_NAV_LAND, FRAME_GLOBAL_RELATIVE_ALT, x=x[t], y=y[t], z=0.0))
         end_clear = _polyline_clearance(union, [(goal_e, goal_n), *land_pts])
+        if end_clear < 0:
+            raise MissionError(
+                vehicle_id,
+                f"the landing legs (goal -> approach point {APPROACH_GLIDE_RATIO:g} x altitude before "
+                f"touchdown -> touchdown) enter a no-fly zone by {-end_clear:.0f} m; move "
+                "mission.land or change its approach heading",
+            )
     else:
         raise MissionError(
             vehicle_id, f"unknown mission.end {settings.end!r} (loiter, rtl or land)"
@@ -473,3 +515,48 @@ def _assemble(
         end_seq=end_index,
     )
     return Mission(vehicle_id, autopilot, numbered, home, stats)
+
+
+def hold_conflicts(
+    missions: Sequence[Mission], frame: Any, min_gap_m: float
+) -> list[tuple[str, str, float]]:
+    """Pairs of vehicles whose hold loiters come closer than ``min_gap_m`` (e.g. R_safe).
+
+    The timing deconflicts the fleet from the start points on; while holding, aircraft circle
+    their own loiter. Two circles at altitudes less than ``min_gap_m`` apart are a conflict when
+    the horizontal gap between them, |c1 - c2| - r1 - r2, is below ``min_gap_m``. Returns
+    (vehicle a, vehicle b, gap m) for every such pair (negative gap: the circles intersect).
+    """
+    holds = []
+    for m in missions:
+        if m.stats.hold_seq is None:
+            continue
+        item = m.items[m.stats.hold_seq]
+        e, n, _ = frame.to_enu(item.lat_deg, item.lon_deg, 0.0)
+        holds.append((m.vehicle_id, float(e), float(n), abs(item.param3), float(item.z)))
+    out = []
+    for i, (a, ea, na, ra, za) in enumerate(holds):
+        for b, eb, nb, rb, zb in holds[i + 1 :]:
+            if abs(za - zb) >= min_gap_m:
+                continue
+            gap = math.hypot(ea - eb, na - nb) - ra - rb
+            if gap < min_gap_m:
+                out.append((a, b, gap))
+    return out
+
+
+def hold_layers(
+    vehicle_ids: Sequence[str], conflicts: Sequence[tuple[str, str, float]]
+) -> dict[str, int]:
+    """A layer index per vehicle such that no two conflicting holds share a layer (greedy graph
+    colouring in ``vehicle_ids`` order: each takes the lowest layer its conflicting neighbours
+    have not taken). Multiply by a vertical spacing >= R_safe to get hold altitude offsets."""
+    neighbours: dict[str, set[str]] = {v: set() for v in vehicle_ids}
+    for a, b, _ in conflicts:
+        neighbours.setdefault(a, set()).add(b)
+        neighbours.setdefault(b, set()).add(a)
+    layer: dict[str, int] = {}
+    for v in vehicle_ids:
+        taken = {layer[u] for u in neighbours.get(v, ()) if u in layer}
+        layer[v] = next(k for k in range(len(vehicle_ids) + 1) if k not in taken)
+    return layer
