@@ -298,3 +298,16 @@ def test_a_reversal_is_flown_as_turns_of_at_most_the_cap():
     assert len(turns) >= 2
     assert max(abs(t) for t in turns) <= math.radians(150.0) + 1e-9
     assert abs(sum(turns) - math.pi) < 1e-9 or abs(sum(turns) + math.pi) < 1e-9
+
+
+def test_a_bound_below_the_optimum_finds_nothing_and_one_above_finds_the_optimum():
+    cfg = PlannerConfig(grid_points=8, directions=4)
+    checker = ZoneChecker.build([OBSTACLE], 0.0)
+    full = _search(A, B, LIMITS, cfg, checker, _Stopwatch(), None)
+    assert full is not None
+    best = full.graph_length_m
+    assert _search(A, B, LIMITS, cfg, checker, _Stopwatch(), 0.999 * best) is None
+    tight = _search(A, B, LIMITS, cfg, checker, _Stopwatch(), best + 1e-6)
+    assert tight is not None
+    assert tight.graph_length_m == pytest.approx(best, abs=1e-9)
+    assert tight.graph_nodes < full.graph_nodes
