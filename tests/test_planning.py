@@ -311,3 +311,13 @@ def test_a_bound_below_the_optimum_finds_nothing_and_one_above_finds_the_optimum
     assert tight is not None
     assert tight.graph_length_m == pytest.approx(best, abs=1e-9)
     assert tight.graph_nodes < full.graph_nodes
+
+
+def test_config_from_scenario_settings_and_validation():
+    from clotho_mission.scenario.model import PlannerSettings
+
+    cfg = PlannerConfig.from_settings(PlannerSettings(grid_points=32, directions=12, margin_m=5.0))
+    assert (cfg.grid_points, cfg.directions, cfg.margin_m, cfg.corner_routes) == (32, 12, 5.0, True)
+    for bad in ({"directions": 0}, {"margin_m": -1.0}, {"max_turn_deg": 180.0}):
+        with pytest.raises(ValueError):
+            PlannerConfig(**bad)
