@@ -134,3 +134,19 @@ def test_recv_is_safe_from_many_threads():
         for t in threads:
             t.join()
         assert sorted(got) == list(range(60))  # each message delivered exactly once
+
+
+def test_tcp_client_link_speaks_mavlink2_heartbeats():
+    server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    port = server.getsockname()[1]
+    with server, open_link(f"tcp:127.0.0.1:{port}", heartbeat_interval_s=0.05):
+        conn, _ = server.accept()
+        with conn:
+            conn.settimeout(2.0)
+            data = conn.recv(1024)
+            msgs = mavlink.MAVLink(None).parse_buffer(data) or []
+    assert data[0] == 0xFD
+    assert msgs and msgs[0].get_type() == "HEARTBEAT" and msgs[0].get_srcSystem() == 255
+    assert msgs[0].get_srcComponent() == 190 and msgs[0].type == mavlink.MAV_TYPE_GCS
