@@ -39,6 +39,18 @@ tolerance and well inside the leg; an explicit p2 > 0 replaces ArduPlane's
 curve waypoints tens of metres early; ArduPlane still completes a waypoint it misses by crossing
 its finish line, so a small radius cannot make it circle. PX4 takes the larger of p2 and its
 controller's switch distance (§5.4), so there the radius is a lower bound we cannot shrink.
+
+Item budget: when the mission has more than ``mission.max_items`` items (home included for
+ArduPilot, as the autopilot counts), the deviation tolerance — which bounds both the legs'
+distance from the curve and the along-track lag of the speed stretches — grows by
+:data:`TOLERANCE_GROWTH` per attempt up to :data:`MAX_TOLERANCE_FACTOR` x ``max_deviation``;
+:attr:`MissionStats.deviation_tolerance_m` says what was used. Beyond that a
+:class:`MissionError` names the vehicle, the count needed and the options.
+
+Safety checks: a hold loiter (with its leg into A), an end loiter or landing legs that enter a
+(grown) zone are refused; the RTL line home is only reported (the autopilot flies RTL its own way).
+Holds of different vehicles may overlap each other: :func:`hold_conflicts` finds such pairs and
+:func:`hold_layers` stacks them (pass ``hold_altitude_m``).
 """
 
 from __future__ import annotations
@@ -263,12 +275,12 @@ def build_mission(
     planned_clearance = math.inf
     if union is not None:
         planned_clearance = float(np.min(shapely.distance(shapely.points(samples.xy), union)))
-    plan = schedule(trajectory, settings.speed_step_ms, settings.max_deviation_m)
-    interior = plan.s_m[1:-1]
 
     tol = settings.max_deviation_m
     limit = settings.max_deviation_m * MAX_TOLERANCE_FACTOR
     while True:
+        # the tolerance bounds the along-track lag of the speed stretches too
+        interior = schedule(trajectory, settings.speed_step_ms, tol).s_m[1:-1]
         first = densify(path, tol, zones_union=union, samples=samples)
         boundaries = _snap(interior, first.s_m, path.length_m, trajectory, settings.speed_step_ms)
         dense = densify(path, tol, zones_union=union, required_s=boundaries, samples=samples)

@@ -1,0 +1,98 @@
+"""The missions of the paper's test case 3, flown as commanded: separation and zone clearance.
+
+Run as a script for the figures of any scenario (items, leg deviation, as-commanded vs planned
+separation and clearance):
+
+    python tests/test_mission_paper_cases.py missions/paper_case4_10uav.yaml
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+
+from clotho_mission.geo.frame import EnuFrame
+from clotho_mission.mission.as_flown import (
+    AsCommanded,
+    as_commanded_trajectory,
+    min_pairwise_distance,
+)
+from clotho_mission.mission.densify import grown_zone_union
+from clotho_mission.pipeline import run_pipeline
+from clotho_mission.scenario.loader import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def mission_figures(scenario_path: str | Path) -> dict[str, Any]:
+    """Per vehicle: items, waypoints, speed changes, max leg deviation, zone clearance of the
+    as-commanded and the planned flight; for the fleet: min pairwise distance of both."""
+    scenario = load_scenario(scenario_path)
+    run = run_pipeline(scenario, None)
+    frame = EnuFrame(scenario.origin)
+    zones = grown_zone_union(scenario.zones, 0.0)
+    planned: dict[str, AsCommanded] = {}
+    commanded: dict[str, AsCommanded] = {}
+    rows = {}
+    for v in scenario.vehicles:
+        mission = run.missions[v.id]
+        timed = run.timing.vehicle(v.id)
+        traj = timed.trajectory
+        t = np.append(np.arange(0.0, traj.t_s[-1], 0.1), traj.t_s[-1])
+        p = run.paths[v.id].path.sample(traj.s_at(t))
+        planned[v.id] = AsCommanded(t, p.east_m, p.north_m, np.full(len(t), timed.altitude_m))
+        commanded[v.id] = as_commanded_trajectory(mission.items, frame, v.aircraft.accel)
+
+        def clearance(track: AsCommanded) -> float:
+            if zones is None:
+                return math.inf
+            xy = np.stack([track.east_m, track.north_m], axis=-1)
+            return float(np.min(shapely.distance(shapely.points(xy), zones)))
+
+        rows[v.id] = {
+            "items": mission.stats.item_count,
+            "waypoints": mission.stats.waypoint_count,
+            "speed_changes": mission.stats.speed_change_count,
+            "max_leg_deviation_m": mission.stats.max_leg_deviation_m,
+            "commanded_zone_clearance_m": clearance(commanded[v.id]),
+            "planned_zone_clearance_m": clearance(planned[v.id]),
+        }
+    return {
+        "vehicles": rows,
+        "planned_min_distance_m": min_pairwise_distance(planned)[0],
+        "commanded_min_distance_m": min_pairwise_distance(commanded)[0],
+        "safety_distance_m": scenario.deconfliction.safety_distance_m,
+        "max_items": scenario.mission.max_items,
+        "max_deviation_m": scenario.mission.max_deviation_m,
+    }
+
+
+def test_case3_missions_keep_the_fleet_apart_as_commanded():
+    figures = mission_figures(ROOT / "missions" / "paper_case3.yaml")
+    assert figures["commanded_min_distance_m"] >= figures["safety_distance_m"]
+    for row in figures["vehicles"].values():
+        assert row["items"] <= figures["max_items"]
+        assert row["max_leg_deviation_m"] <= figures["max_deviation_m"]
+        assert row["commanded_zone_clearance_m"] >= 0.0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    result = mission_figures(sys.argv[1])
+    print(
+        f"{'vehicle':8} {'items':>5} {'wps':>4} {'spd':>4} {'dev m':>6} {'clr cmd':>8} {'clr plan':>8}"
+    )
+    for vid, row in result["vehicles"].items():
+        print(
+            f"{vid:8} {row['items']:5d} {row['waypoints']:4d} {row['speed_changes']:4d} "
+            f"{row['max_leg_deviation_m']:6.2f} {row['commanded_zone_clearance_m']:8.2f} "
+            f"{row['planned_zone_clearance_m']:8.2f}"
+        )
+    print(
+        f"min pairwise distance: planned {result['planned_min_distance_m']:.2f} m, as commanded "
+        f"{result['commanded_min_distance_m']:.2f} m (R_safe {result['safety_distance_m']:g} m)"
+    )
