@@ -74,7 +74,7 @@ class ConflictDecision:
     s_range_m: tuple[float, float]
     place_en_m: tuple[float, float]
     choice: Choice
-    forced: bool
+    how: str  # binary | forced | reference side (see optimize.EpisodeDecision)
     delay_s: float
 
 
@@ -399,7 +399,7 @@ def _timing(
                 ep.s_range_m,
                 _place(me.path, s_mid),
                 d.choice,
-                d.forced,
+                d.how,
                 t_plan - s_mid / v_ref,
             )
         )

@@ -1,0 +1,126 @@
+"""Deconfliction plots as PNG bytes (matplotlib, Agg): mutual distances over time with the
+R_safe line (paper Fig. 6b), planned speeds (Fig. 7a) and accelerations (Fig. 7b).
+
+The ``*_png`` functions are pure (values in, bytes out); :func:`write_timing_plots` writes the
+three files atomically for the ``plan`` command.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path as FsPath
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from clotho_mission.formats.atomic import write_bytes_atomic  # noqa: E402
+from clotho_mission.geometry.path import Path  # noqa: E402
+from clotho_mission.timing.trajectory import Trajectory  # noqa: E402
+
+#: (id, path, trajectory, altitude_m)
+Flight = tuple[str, Path, Trajectory, float]
+
+
+def mutual_distances(
+    flights: Sequence[Flight], step_s: float = 0.05
+) -> tuple[np.ndarray, dict[tuple[str, str], np.ndarray]]:
+    """Times and every pair's 3-D distance (NaN once either aircraft has arrived)."""
+    t_end = max(f[2].arrival_s for f in flights)
+    t = np.arange(0.0, t_end + step_s, step_s)
+    xy = [f[2].positions(f[1], t).xy for f in flights]
+    out: dict[tuple[str, str], np.ndarray] = {}
+    for i in range(len(flights)):
+        for j in range(i + 1, len(flights)):
+            d = np.sqrt(np.sum((xy[i] - xy[j]) ** 2, axis=1) + (flights[i][3] - flights[j][3]) ** 2)
+            d[t > min(flights[i][2].arrival_s, flights[j][2].arrival_s)] = np.nan
+            out[(flights[i][0], flights[j][0])] = d
+    return t, out
+
+
+def _png(fig: Figure) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    return buf.getvalue()
+
+
+def distances_png(
+    flights: Sequence[Flight], safety_distance_m: float, y_max_m: float | None = None
+) -> bytes:
+    """Fig. 6b: mutual distances over time, the safety distance as a dashed line. With many
+    pairs only the ten closest are labelled; the rest are drawn thin and grey."""
+    t, pairs = mutual_distances(flights)
+    fig = Figure(figsize=(8, 4.5))
+    ax = fig.add_subplot()
+    closest = sorted(
+        pairs, key=lambda k: np.nanmin(pairs[k]) if np.isfinite(pairs[k]).any() else np.inf
+    )
+    labelled = set(closest[:10])
+    for key in reversed(closest):
+        d = pairs[key]
+        if key in labelled:
+            ax.plot(t, d, lw=1.4, label=f"{key[0]}-{key[1]} (min {np.nanmin(d):.1f} m)")
+        else:
+            ax.plot(t, d, lw=0.6, color="0.75")
+    ax.axhline(
+        safety_distance_m, color="red", ls="--", lw=1.2, label=f"R_safe = {safety_distance_m:g} m"
+    )
+    finite = [np.nanmax(d) for d in pairs.values() if np.isfinite(d).any()]
+    top = (
+        y_max_m if y_max_m is not None else min(max(finite, default=100.0), 20 * safety_distance_m)
+    )
+    ax.set_ylim(0, max(top, 2 * safety_distance_m))
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("mutual distance (m)")
+    ax.set_title("Mutual distances during flight")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper right")
+    return _png(fig)
+
+
+def _profile_png(trajectories: Mapping[str, Trajectory], which: str) -> bytes:
+    fig = Figure(figsize=(8, 4))
+    ax = fig.add_subplot()
+    for vid, tr in trajectories.items():
+        if which == "speed":
+            t = tr.times(0.1)
+            ax.plot(t, tr.v_at(t), lw=1.2, label=vid)
+        else:  # ZOH acceleration: a step plot, held on each interval
+            ax.step(tr.t_s, tr.a_ms2, where="post", lw=1.2, label=vid)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("speed (m/s)" if which == "speed" else "acceleration (m/s²)")
+    ax.set_title("Planned speeds" if which == "speed" else "Planned longitudinal accelerations")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2 if len(trajectories) > 5 else 1)
+    return _png(fig)
+
+
+def speeds_png(trajectories: Mapping[str, Trajectory]) -> bytes:
+    """Fig. 7a: planned speed of every aircraft over time."""
+    return _profile_png(trajectories, "speed")
+
+
+def accelerations_png(trajectories: Mapping[str, Trajectory]) -> bytes:
+    """Fig. 7b: planned (zero-order-hold) acceleration of every aircraft over time."""
+    return _profile_png(trajectories, "acceleration")
+
+
+def write_timing_plots(
+    out_dir: str | os.PathLike[str], flights: Sequence[Flight], safety_distance_m: float
+) -> dict[str, FsPath]:
+    """Write distances.png, speeds.png and accelerations.png atomically; return their paths."""
+    out = FsPath(out_dir)
+    trajectories = {f[0]: f[2] for f in flights}
+    files = {
+        "distances": (out / "distances.png", distances_png(flights, safety_distance_m)),
+        "speeds": (out / "speeds.png", speeds_png(trajectories)),
+        "accelerations": (out / "accelerations.png", accelerations_png(trajectories)),
+    }
+    for path, data in files.values():
+        write_bytes_atomic(path, data)
+    return {k: v[0] for k, v in files.items()}
