@@ -520,3 +520,18 @@ def test_a_hold_or_end_loiter_inside_a_zone_is_refused():
         AIRCRAFT,
     )
     assert m.stats.end_clearance_m > 0
+
+
+def test_a_trajectory_that_stops_short_of_the_goal_is_refused():
+    path = turn_path()
+    with pytest.raises(MissionError, match="trajectory ends at s = 2000.0 m"):
+        build_mission(
+            "uav1",
+            path,
+            constant_speed(2000.0, 18.0),
+            100.0,
+            MissionSettings(),
+            FRAME,
+            [],
+            AIRCRAFT,
+        )
