@@ -285,3 +285,71 @@ def test_nan_parameters_survive_a_round_trip():
     text = format_waypoints([HOME.as_item(), item])
     back = parse_waypoints(text).items[1]
     assert math.isnan(back.param4) and back.same_as(item)
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_a_generated_mission_loads_in_pymavlink_and_qgc(tmp_path: Path, autopilot: str):
+    from clotho_mission.formats.qgc_plan import plan_document, plan_problems
+    from clotho_mission.geo.frame import EnuFrame
+    from clotho_mission.geometry.limits import TurnLimits
+    from clotho_mission.geometry.path import Path as GeoPath
+    from clotho_mission.geometry.segments import Segment
+    from clotho_mission.geometry.turns import make_turn
+    from clotho_mission.mission import build_mission
+    from clotho_mission.scenario.model import (
+        AccelLimits,
+        Aircraft,
+        LandSettings,
+        MissionSettings,
+        Origin,
+        SpeedLimits,
+        TakeoffSettings,
+    )
+    from clotho_mission.timing.trajectory import constant_speed
+
+    turn = make_turn(0.3, 2.2, TurnLimits(1 / 260, 1e-4))
+    segs = [
+        Segment.line(
+            -turn.offset_m * math.cos(0.3) - 900.0 * math.cos(0.3),
+            -turn.offset_m * math.sin(0.3) - 900.0 * math.sin(0.3),
+            0.3,
+            900.0,
+        ),
+        *turn.placed_at(0.0, 0.0),
+    ]
+    e, n, h, _ = segs[-1].end
+    path = GeoPath.from_segments([*segs, Segment.line(e, n, h, 700.0)])
+    aircraft = Aircraft(
+        1 / 260, 1e-4, 260.0, 30.0, 10.0, SpeedLimits(12.0, 25.0, 18.0), AccelLimits(-1.0, 1.0)
+    )
+    settings = MissionSettings(
+        autopilot=autopilot,
+        end="land",
+        land=LandSettings(0.0, -3000.0, -math.pi / 2),
+        takeoff=TakeoffSettings(),
+    )
+    frame = EnuFrame(Origin(-35.3632621, 149.1652374, 584.0))
+    mission = build_mission(
+        "uav1", path, constant_speed(path.length_m, 18.0), 120.0, settings, frame, [], aircraft
+    )
+    target = tmp_path / "uav1.waypoints"
+    write_waypoints(target, mission.items, autopilot=autopilot, home=mission.home)
+    rows = (
+        list(mission.items)
+        if autopilot == "ardupilot"
+        else [mission.home.as_item(), *mission.items]
+    )
+    loader = mavwp.MAVWPLoader()
+    assert loader.load(str(target)) == len(rows)
+    for ours, theirs in zip(rows, (loader.wp(i) for i in range(loader.count()))):
+        assert (theirs.command, theirs.frame) == (ours.command, ours.frame)
+        assert (
+            abs(theirs.x - ours.param_list[4]) <= 1e-7
+            and abs(theirs.y - ours.param_list[5]) <= 1e-7
+        )
+        assert theirs.z == pytest.approx(ours.z, abs=1e-6) and theirs.param2 == pytest.approx(
+            ours.param2, abs=1e-8
+        )
+    assert qgc_text_problems(target.read_text()) == []
+    assert read_waypoints(target, autopilot=autopilot).items == mission.items
+    assert plan_problems(plan_document(mission.items, autopilot=autopilot, home=mission.home)) == []
