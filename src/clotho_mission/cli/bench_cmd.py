@@ -10,18 +10,26 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from clotho_mission.bench import BenchOptions, BenchTable, load_suites, run_suites
+from clotho_mission.bench import (
+    SUITE_MODULES,
+    BenchOptions,
+    BenchTable,
+    load_suites,
+    run_suites,
+)
 from clotho_mission.formats.atomic import write_text_atomic
 
 
 def register(subparsers: Any) -> None:
-    suites = load_suites()
-    names = list(suites)
-    described = "; ".join(f"{s.name}: {s.description}" for s in suites.values())
+    # The suites are imported only when the command runs, so every other command starts fast;
+    # a suite's name is the name of its module (bench.SUITE_MODULES).
+    names = list(SUITE_MODULES)
     parser = subparsers.add_parser(
         "bench",
         help="run the benchmark suites (planning quality and time, deconfliction, upload)",
-        description=f"Run benchmark suites and print their tables. Suites: {described}.",
+        description="Run benchmark suites and print their tables. Suites: planning (the paper's "
+        "sensitivity grid T1..T12 on test cases 1 and 2: length, ratio to the lower bound, graph "
+        "size, time per stage), deconfliction, upload; `all` runs every one.",
     )
     parser.add_argument(
         "--suite",
@@ -76,6 +84,10 @@ def run(args: argparse.Namespace) -> int:
         progress=None if args.json else (lambda msg: err.print(msg, style="dim")),
         plots_dir=args.plots,
     )
+    missing = [n for n in names if n != "all" and n not in load_suites()]
+    if missing:
+        print(f"error: bench suite {missing[0]!r} is not available", file=sys.stderr)
+        return 2
     results = run_suites(names, options)
     document = {
         "format": "clotho-mission/bench",
