@@ -271,7 +271,7 @@ def build_mission(
             lat0, lon0, alt0 = frame.to_geodetic(0.0, 0.0, 0.0)
             home = Home(float(lat0), float(lon0), float(alt0))
     s_end = float(np.asarray(trajectory.s_m, dtype=float)[-1])
-    if abs(s_end - path.length_m) > 1.0:
+    if s_end < path.length_m - 1.0:
         raise MissionError(
             vehicle_id,
             f"the trajectory ends at s = {s_end:.1f} m but the path is {path.length_m:.1f} m long; "
