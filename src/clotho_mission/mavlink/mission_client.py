@@ -497,15 +497,13 @@ class MissionClient:
         received: list[MissionItem | None] = [None] * count
         done = 0
         last_seen = -1  # seq of the latest item that arrived (duplicates included)
-        back_off = 0  # bursts in a row that brought nothing new
-        last_progress = self._clock()
+        last_progress = last_heard = self._clock()
         while done < count:
             lowest = received.index(None)
-            # A strictly sequential server (MAVSDK) ignores requests beyond its next seq and a
-            # stale duplicate request rewinds it: start the burst where it stands (walking it
-            # forward over items we already have), further back after bursts that got nothing.
+            # A strictly sequential server (MAVSDK) answers only its next seq or an earlier one
+            # (which rewinds it); a stale duplicate request rewinds it behind what we have. Start
+            # the burst where it stands, walking it forward over items we already have.
             start = min(lowest, last_seen + 1)
-            start = max(0, start - back_off * self.download_window)
             burst = list(range(start, lowest))[:64]
             burst += [i for i in range(lowest, count) if received[i] is None][
                 : self.download_window
@@ -528,7 +526,7 @@ class MissionClient:
                 seq = int(msg.seq)
                 if not 0 <= seq < count:
                     continue
-                last_seen = seq
+                last_seen, last_heard = seq, self._clock()
                 if received[seq] is None:
                     received[seq] = item_from_message(msg)
                     wanted.discard(seq)
@@ -538,29 +536,25 @@ class MissionClient:
                         progress(done, count)
             now = self._clock()
             if new_items:
-                back_off = 0
                 last_progress = now
-            else:
-                back_off += 1
-                if now - last_progress > self.timeout_s * max(1, self.retries):
-                    raise fail("TIMEOUT", f"read {done} of {count} items, then nothing")
+            elif now - last_progress > self.timeout_s * max(1, self.retries):
+                raise fail("TIMEOUT", f"read {done} of {count} items, then nothing")
+            elif now - last_heard > self.timeout_s:
+                # no item at all for a while: the vehicle has given up this transfer (MAVSDK
+                # does so silently after 2.5 s); open a new one and walk it from the start
+                if self._request_count(fail) != count:
+                    raise fail("CHANGED", "the vehicle's mission changed during the download")
+                last_seen, last_heard = -1, self._clock()
         # the vehicle waits for this ACK (MAVSDK blocks its transfers for 2.5 s without it):
         # sent twice, as a lost one costs more than a duplicate
         for _ in range(2):
             self.link.send_mission_ack(ts, tc, _ACCEPTED, self.mission_type)
         return tuple(item for item in received if item is not None)
 
-    def _request_count(
-        self, fail: Callable[[str, str], UploadError], cancel_first: bool = False
-    ) -> int:
+    def _request_count(self, fail: Callable[[str, str], UploadError]) -> int:
         """MISSION_REQUEST_LIST until MISSION_COUNT arrives; returns the count."""
         ts, tc = self.target_system, self.target_component
         for _attempt in range(self.retries + 1):
-            if cancel_first:
-                # finishes a transfer the vehicle still holds open (MAVSDK queues new ones behind it)
-                self.link.send_mission_ack(
-                    ts, tc, mavlink.MAV_MISSION_OPERATION_CANCELLED, self.mission_type
-                )
             self.link.drain(
                 source_system=ts, source_component=tc, types=("MISSION_COUNT", "MISSION_ITEM_INT")
             )
