@@ -7,20 +7,15 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from clotho_mission.formats.atomic import write_text_atomic
-from clotho_mission.formats.fleet_plan import write_fleet_plan
-from clotho_mission.formats.outputs import write_outputs
-from clotho_mission.pipeline import PlanRun, run_pipeline
-from clotho_mission.report.path_plot import plot_paths
-from clotho_mission.report.timing_plots import write_timing_plots
-from clotho_mission.report.timing_report import render_markdown
-from clotho_mission.scenario.loader import load_scenario
+# The pipeline pulls in OR-Tools, shapely and matplotlib: imported when the command runs, so
+# that `clotho-mission --help` and the other commands start quickly.
+if TYPE_CHECKING:
+    from clotho_mission.pipeline import PlanRun
 
 
 def register(subparsers: Any) -> None:
@@ -43,6 +38,13 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from clotho_mission.formats.fleet_plan import write_fleet_plan
+    from clotho_mission.formats.outputs import write_outputs
+    from clotho_mission.pipeline import run_pipeline
+    from clotho_mission.scenario.loader import load_scenario
+
     err = Console(stderr=True)
     scenario = load_scenario(args.scenario)
     out = Path(args.out)
@@ -90,6 +92,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _plots(out: Path, result: PlanRun) -> list[Path]:
     """paths.png (paper Figs 3, 5, 6a, 8), distances.png (6b), speeds.png (7a), accelerations.png (7b)."""
+    from clotho_mission.report.path_plot import plot_paths
+    from clotho_mission.report.timing_plots import write_timing_plots
+
     plan = result.plan
     plot_paths(
         out / "paths.png",
@@ -104,6 +109,9 @@ def _plots(out: Path, result: PlanRun) -> list[Path]:
 
 def _report(out: Path, result: PlanRun, summary: dict[str, Any]) -> Path:
     """report.md: the summary table, then the deconfliction report (Tables 5 and 7 of the paper)."""
+    from clotho_mission.formats.atomic import write_text_atomic
+    from clotho_mission.report.timing_report import render_markdown
+
     lines = [f"# {summary['scenario']}", ""]
     lines.append(
         "| vehicle | length m | graph nodes | graph edges | planning s | mission items | max leg deviation m |"
