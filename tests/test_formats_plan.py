@@ -356,3 +356,12 @@ def test_writer_refuses_an_item_without_an_altitude():
     items[4] = MissionItem(4, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_WAYPOINT, x=1, y=1, z=math.nan)
     with pytest.raises(ValueError, match="finite altitude"):
         plan_document(items, autopilot="ardupilot")
+
+
+def test_a_null_home_loads_with_a_placeholder_item_0():
+    doc = _set(_doc(), "mission/plannedHomePosition", [None, None, None])
+    assert plan_problems(doc) == []  # null is allowed there (QGC reads NaN)
+    loaded = plan_from_document(doc, file="x.plan")
+    assert (loaded.items[0].x, loaded.items[0].y, loaded.items[0].frame) == (0, 0, 0)
+    assert math.isnan(loaded.home.lat_deg) and "placeholder" in loaded.warnings[0]
+    assert _same(loaded.items[1:], _items("ardupilot")[1:])

@@ -497,7 +497,15 @@ def plan_from_document(
             item = replace(item, param1=float(by_jump_id[int(item.param1)]))
         items.append(item)
     if autopilot == "ardupilot":
-        items.insert(0, home.as_item())
+        if all(math.isfinite(v) for v in (home.lat_deg, home.lon_deg, home.alt_m)):
+            items.insert(0, home.as_item())
+        else:
+            # QGC reads a null home as "not set"; ArduPilot replaces item 0 by its own home anyway
+            warnings.append(
+                f"{file}: mission.plannedHomePosition is not set; item 0 (home) is a placeholder at "
+                "0, 0 that ArduPilot replaces with its own home"
+            )
+            items.insert(0, Home(0.0, 0.0, 0.0).as_item())
     fence = document["geoFence"]
     polygons: list[tuple[bool, tuple[LatLon, ...]]] = []
     if fence.get("version") == GEOFENCE_VERSION:
