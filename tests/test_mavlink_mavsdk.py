@@ -4,6 +4,7 @@ MissionRawServer, hosted in child processes (clotho_mission.mavlink.sim)."""
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
 from tests.sim.missions import make_mission, wire_keys
@@ -133,6 +134,10 @@ def test_clear_and_set_current(fleet5):
         client = MissionClient(link, vehicle.sysid, vehicle.compid, timeout_s=0.3)
         client.upload(make_mission(30))
         client.set_current(7)  # MAVSDK ignores the command: falls back to MISSION_SET_CURRENT
+        # MAVSDK confirms on the wire before its own callback has run: give the callback a moment
+        deadline = time.monotonic() + 2.0
+        while vehicle.state().current_seq != 7 and time.monotonic() < deadline:
+            time.sleep(0.02)
         assert vehicle.state().current_seq == 7
         client.clear()
         assert client.download() == ()

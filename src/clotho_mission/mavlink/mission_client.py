@@ -602,38 +602,36 @@ class MissionClient:
         ts, tc = self.target_system, self.target_component
         command = mavlink.MAV_CMD_DO_SET_MISSION_CURRENT
         self._drain()
-        fallback = False
-        for attempt in range(min(2, self.retries + 1)):
-            self.link.send_command_long(ts, tc, command, (float(seq),), confirmation=attempt)
-            deadline = self._clock() + self.timeout_s
-            while (left := deadline - self._clock()) > 0:
-                msg = self._recv(("COMMAND_ACK", "MISSION_CURRENT"), left)
-                if msg is None:
-                    break
-                if msg.get_type() == "MISSION_CURRENT":
-                    if int(msg.seq) == seq:
-                        return
-                    continue
-                if int(msg.command) != command:
-                    continue
-                result = int(msg.result)
-                if result == mavlink.MAV_RESULT_ACCEPTED:
-                    return
-                if result == mavlink.MAV_RESULT_UNSUPPORTED:
-                    fallback = True
-                    break
-                if result == mavlink.MAV_RESULT_IN_PROGRESS:
-                    continue
-                entry = mavlink.enums["MAV_RESULT"].get(result)
-                name = entry.name.removeprefix("MAV_RESULT_") if entry else str(result)
-                raise UploadError(
-                    self.vehicle,
-                    name,
-                    "set_current",
-                    f"the vehicle refused to make item {seq} current" + self._vehicle_says(),
-                )
-            if fallback:
+        # One try of the command (ArduPilot and PX4 answer it at once); a vehicle that ignores it
+        # (MAVSDK) or says UNSUPPORTED gets the older message instead, so a fleet release is not
+        # held up for several timeouts.
+        self.link.send_command_long(ts, tc, command, (float(seq),))
+        deadline = self._clock() + self.timeout_s
+        while (left := deadline - self._clock()) > 0:
+            msg = self._recv(("COMMAND_ACK", "MISSION_CURRENT"), left)
+            if msg is None:
                 break
+            if msg.get_type() == "MISSION_CURRENT":
+                if int(msg.seq) == seq:
+                    return
+                continue
+            if int(msg.command) != command:
+                continue
+            result = int(msg.result)
+            if result == mavlink.MAV_RESULT_ACCEPTED:
+                return
+            if result == mavlink.MAV_RESULT_UNSUPPORTED:
+                break
+            if result == mavlink.MAV_RESULT_IN_PROGRESS:
+                continue
+            entry = mavlink.enums["MAV_RESULT"].get(result)
+            name = entry.name.removeprefix("MAV_RESULT_") if entry else str(result)
+            raise UploadError(
+                self.vehicle,
+                name,
+                "set_current",
+                f"the vehicle refused to make item {seq} current" + self._vehicle_says(),
+            )
         for _attempt in range(self.retries + 1):
             self.link.send_mission_set_current(ts, tc, seq)
             deadline = self._clock() + self.timeout_s
