@@ -138,3 +138,20 @@ def test_unreadable_fleet_plan_is_a_format_error(tmp_path):
         read_fleet_plan(broken)
     with pytest.raises(FormatError, match="cannot read"):
         read_fleet_plan(tmp_path / "absent.json")
+
+
+def test_hold_loiters_never_come_within_the_safety_distance(case3_run):
+    # Holding aircraft circle before t = 0, outside the timed plan: their circles must be kept
+    # apart in 3-D (here, by stacking them in altitude layers).
+    frame = case3_run.plan.frame
+    holds = []
+    for v in case3_run.plan.vehicles:
+        loiters = [i for i in v.mission.items if i.command == 17]  # NAV_LOITER_UNLIM
+        hold = loiters[0]
+        e, n, _ = frame.to_enu(hold.lat_deg, hold.lon_deg)
+        holds.append((float(e), float(n), abs(hold.param3), hold.z))
+    safety = case3_run.plan.deconfliction.safety_distance_m
+    for i, (ea, na, ra, za) in enumerate(holds):
+        for eb, nb, rb, zb in holds[i + 1 :]:
+            horizontal_gap = math.hypot(ea - eb, na - nb) - ra - rb
+            assert abs(za - zb) >= safety or horizontal_gap >= safety

@@ -21,7 +21,7 @@ from clotho_mission.formats.fleet_plan import (
 )
 from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.geometry.limits import TurnLimits
-from clotho_mission.mission.build import Mission, build_mission
+from clotho_mission.mission.build import Mission, build_mission, hold_conflicts, hold_layers
 from clotho_mission.planning import PlannedPath, PlannerConfig, plan_path
 from clotho_mission.scenario.model import Scenario
 from clotho_mission.timing import (
@@ -32,6 +32,9 @@ from clotho_mission.timing import (
     deconflict,
     verify_fleet,
 )
+
+#: vertical spacing of stacked hold loiters beyond R_safe (m): room for altitude-keeping error
+HOLD_LAYER_MARGIN_M = 10.0
 
 #: progress(stage, done, total, message): stage is "planning", "deconfliction" or "missions"
 Progress = Callable[[str, int, int, str], None]
@@ -100,21 +103,36 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
     times["deconfliction"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    missions: dict[str, Mission] = {}
-    for k, v in enumerate(vehicles):
-        tell("missions", k, len(vehicles), v.id)
-        vt = timing.vehicle(v.id)
-        missions[v.id] = build_mission(
-            v.id,
-            paths[v.id].path,
+
+    def mission(vid: str, hold_altitude_m: float | None = None) -> Mission:
+        vt = timing.vehicle(vid)
+        v = scenario.vehicle(vid)
+        return build_mission(
+            vid,
+            paths[vid].path,
             vt.trajectory,
             vt.altitude_m,
-            scenario.mission_for(v.id),
+            scenario.mission_for(vid),
             frame,
             scenario.zones,
             v.aircraft,
             zone_margin_m=scenario.planner.margin_m,
+            hold_altitude_m=hold_altitude_m,
         )
+
+    missions: dict[str, Mission] = {}
+    for k, v in enumerate(vehicles):
+        tell("missions", k, len(vehicles), v.id)
+        missions[v.id] = mission(v.id)
+    # Holding aircraft circle before t = 0, outside the timed plan: stack hold loiters that come
+    # closer than R_safe into altitude layers (a greedy colouring, priority order first).
+    safety = scenario.deconfliction.safety_distance_m
+    conflicts = hold_conflicts(list(missions.values()), frame, safety)
+    layers = hold_layers(list(scenario.deconfliction.priority), conflicts) if conflicts else {}
+    spacing = safety + HOLD_LAYER_MARGIN_M
+    for vid, layer in layers.items():
+        if layer:
+            missions[vid] = mission(vid, timing.vehicle(vid).altitude_m + layer * spacing)
     tell("missions", len(vehicles), len(vehicles))
     times["missions"] = time.perf_counter() - t0
 
