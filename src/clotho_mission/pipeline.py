@@ -217,6 +217,11 @@ def _metrics(
         "waypoints": stats.waypoint_count,
         "speed_changes": stats.speed_change_count,
         "max_leg_deviation_m": stats.max_leg_deviation_m,
+        # mission.max_deviation, or more when the item budget forced a coarser densification
+        "deviation_tolerance_m": stats.deviation_tolerance_m,
+        "hold_altitude_m": mission.items[stats.hold_seq].z if stats.hold_seq is not None else None,
+        "hold_zone_clearance_m": _finite(stats.hold_clearance_m),
+        "end_zone_clearance_m": _finite(stats.end_clearance_m),
         "min_leg_zone_clearance_m": _finite(stats.min_zone_clearance_m),
     }
 
