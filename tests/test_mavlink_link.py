@@ -22,7 +22,17 @@ def free_udp_port() -> int:
     return port
 
 
-@pytest.mark.parametrize("bad", ["http://example.com", "ftp:1.2.3.4:5", "", "udpout:nohostport"])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        "http://example.com",
+        "ftp:1.2.3.4:5",
+        "",
+        "udpout:nohostport",
+        "/dev/does-not-exist,115200",
+        "tcp:127.0.0.1:1",
+    ],
+)
 def test_bad_connection_strings_are_link_errors(bad):
     with pytest.raises(LinkError):
         open_link(bad, heartbeat_interval_s=None)

@@ -467,6 +467,7 @@ def open_link(
             source_system=source_system,
             source_component=source_component,
             autoreconnect=False,
+            retries=1,  # one TCP connect attempt: no sleeping, no printing; callers retry
         )
     except Exception as exc:  # pymavlink raises anything from OSError to SerialException
         raise LinkError(f"{connection}: cannot open: {exc}") from exc

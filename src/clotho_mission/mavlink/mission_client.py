@@ -281,6 +281,9 @@ class MissionClient:
         self.vehicle = vehicle_name or f"system {target_system}"
         self._clock = clock
         self._statustext: list[str] = []
+        #: plan id the vehicle reported with its MISSION_COUNT on the last download (0: none;
+        #: pymavlink 2.4.50's common dialect does not carry the field yet, so 0 until it does)
+        self.last_download_opaque_id = 0
 
     # ---- helpers ------------------------------------------------------------------------------
 
@@ -567,6 +570,7 @@ class MissionClient:
                 if not self._ack_ours(msg):
                     continue
                 if msg.get_type() == "MISSION_COUNT":
+                    self.last_download_opaque_id = int(getattr(msg, "opaque_id", 0) or 0)
                     return int(msg.count)
                 if int(msg.type) not in (_ACCEPTED, _INVALID_SEQUENCE):
                     raise fail(result_name(int(msg.type)), result_sentence(int(msg.type)))
@@ -672,6 +676,10 @@ class MissionClient:
                 "do not fly it; re-run upload",
             ) from exc
         diffs = verify_mission(items, received, self.autopilot)
+        if report.opaque_id and self.last_download_opaque_id not in (0, report.opaque_id):
+            diffs.append(
+                Difference(None, "plan id", report.opaque_id, self.last_download_opaque_id)
+            )
         if diffs:
             shown = "; ".join(str(d) for d in diffs[:5])
             more = f" (and {len(diffs) - 5} more)" if len(diffs) > 5 else ""
