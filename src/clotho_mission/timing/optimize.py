@@ -73,6 +73,9 @@ class TimingConfig:
     #: episodes that the reference motion clears by this much (m of arc length) keep that side
     #: without a binary; None gives every episode its binary
     clear_margin_m: float | None = 30.0
+    #: lazy conflict rows: the first model holds every row_stride-th check time of each episode
+    #: with a binary (1 = all: re-solving the MILP costs more than the rows save, measured)
+    row_stride: int = 1
     threads: int = 1
 
     def weights(self) -> tuple[float, float, float]:
@@ -293,8 +296,8 @@ def _solve(
         )
         binaries.append(beta)
 
-    def add_rows(r: _Rows, beta: mathopt.Variable | None) -> None:
-        for j in range(len(r.k)):
+    def add_rows(r: _Rows, beta: mathopt.Variable | None, which: NDArray[np.intp]) -> None:
+        for j in which.tolist():
             k, tau = int(r.k[j]), float(r.tau[j])
             pos = s[k] + tau * v[k] + (0.5 * tau * tau) * u[k]
             if r.need_behind[j] and r.fixed != "ahead":
@@ -311,14 +314,20 @@ def _solve(
                         pos - float(r.m2[j]) * beta >= float(r.s2[j]) - float(r.m2[j])
                     )
 
-    # Episodes with a binary are in the model from the start. Episodes whose side is fixed are
-    # added lazily: solve, check every fixed row on the solution, add the episodes it violates,
-    # re-solve (the added rows only cut off the violating solution, so the final optimum is the
-    # optimum of the full problem).
-    pending = [i for i, r in enumerate(rows) if binaries[i] is not None]
-    for i in pending:
-        add_rows(rows[i], binaries[i])
-    lazy = {i for i, r in enumerate(rows) if binaries[i] is None}
+    # Lazy rows: the model starts with every ``row_stride``-th check time of each episode that
+    # has a binary (and its first and last) and with none of the fixed-side episodes. After each
+    # solve every row of every episode is checked on the solution (on the side it took); the
+    # violated rows are added and the problem solved again. Added rows only cut off solutions
+    # that violate the full problem, so the final solution is feasible for all of it (and
+    # optimal for it, as it is optimal for a relaxation of it).
+    added = [np.zeros(len(r.k), dtype=bool) for r in rows]
+    for i, r in enumerate(rows):
+        if binaries[i] is not None:
+            first = np.zeros(len(r.k), dtype=bool)
+            first[:: max(1, config.row_stride)] = True
+            first[-1] = True
+            add_rows(r, binaries[i], np.nonzero(first)[0])
+            added[i] |= first
 
     q_s, q_v, r_w = config.weights()
     t_knots = np.arange(n + 1, dtype=np.float64) * dt
@@ -360,9 +369,7 @@ def _solve(
         model.minimize(mathopt.fast_sum(lin_terms))
 
     solver = mathopt.SolverType.GSCIP if config.solver == "scip" else mathopt.SolverType.HIGHS
-    rounds = 0
     while True:
-        rounds += 1
         remaining = max(time_limit_s - (time.perf_counter() - started), 0.05)
         params = mathopt.SolveParameters(
             time_limit=timedelta(seconds=remaining),
@@ -381,12 +388,17 @@ def _solve(
         # re-integrate the inputs exactly so the trajectory is eq. (8) to machine precision
         v_int = v_val[0] + np.concatenate([[0.0], np.cumsum(u_val) * dt])
         s_int = np.concatenate([[0.0], np.cumsum(v_int[:-1] * dt + half * u_val)])
-        violated = [i for i in sorted(lazy) if _violates(rows[i], s_int, v_int, u_val)]
-        if not violated:
+        any_added = False
+        for i, r in enumerate(rows):
+            beta = binaries[i]
+            side = r.fixed if beta is None else ("ahead" if values[beta] > 0.5 else "behind")
+            bad = _violated_rows(r, side, s_int, v_int, u_val) & ~added[i]
+            if bad.any():
+                add_rows(r, beta, np.nonzero(bad)[0])
+                added[i] |= bad
+                any_added = True
+        if not any_added:
             break
-        for i in violated:
-            add_rows(rows[i], None)
-            lazy.discard(i)
     elapsed = time.perf_counter() - started
     traj = truncate_at_arrival(
         t_knots, s_int, v_int, np.concatenate([u_val, [0.0]]), problem.length_m
@@ -412,12 +424,14 @@ def _solve(
     )
 
 
-def _violates(r: _Rows, s: FloatArray, v: FloatArray, u: FloatArray) -> bool:
-    """Whether a fixed-side episode's rows are violated (beyond 1 mm) by a solution."""
+def _violated_rows(
+    r: _Rows, side: str | None, s: FloatArray, v: FloatArray, u: FloatArray
+) -> NDArray[np.bool_]:
+    """Rows of an episode that a solution violates (beyond 1 mm) on the side it took."""
     pos = s[r.k] + v[r.k] * r.tau + 0.5 * u[r.k] * r.tau * r.tau
-    if r.fixed == "behind":
-        return bool(np.any(r.need_behind & (pos > r.s1 + 1e-3)))
-    return bool(np.any(r.need_ahead & (pos < r.s2 - 1e-3)))
+    if side == "behind":
+        return r.need_behind & (pos > r.s1 + 1e-3)
+    return r.need_ahead & (pos < r.s2 - 1e-3)
 
 
 def _status(problem: SpeedProblem, result: mathopt.SolveResult, time_limit_s: float) -> str:
