@@ -56,3 +56,16 @@ def test_upload_of_an_unverified_plan_exits_1_before_opening_a_link(bad_plan, tm
     )
     assert done.returncode == 1
     assert "failed verification" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_export_of_an_unverified_plan_is_refused_unless_asked(bad_plan, tmp_path):
+    plan_file = tmp_path / "fleet_plan.json"
+    write_fleet_plan(plan_file, bad_plan)
+    out = tmp_path / "files"
+    command = [sys.executable, "-m", "clotho_mission", "export", str(plan_file), "-o", str(out)]
+    refused = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 1 and "failed verification" in refused.stderr
+    assert not out.exists()
+    forced = subprocess.run([*command, "--unverified"], capture_output=True, text=True, timeout=120)
+    assert forced.returncode == 0, forced.stderr
+    assert (out / "uav1.waypoints").is_file()

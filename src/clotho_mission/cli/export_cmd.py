@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from clotho_mission.errors import VerificationError
 from clotho_mission.formats.fleet_plan import read_fleet_plan
 from clotho_mission.formats.outputs import KINDS, write_outputs
 
@@ -41,11 +42,22 @@ def register(subparsers: Any) -> None:
         "-o", "--output", metavar="DIR", help="output directory (default: the plan's directory)"
     )
     parser.add_argument("--json", action="store_true", help="print the written files as JSON")
+    parser.add_argument(
+        "--unverified",
+        action="store_true",
+        help="write files even from a plan whose verification failed (for analysis, not to fly)",
+    )
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     plan = read_fleet_plan(args.plan)
+    if plan.verification and not args.unverified:
+        raise VerificationError(
+            f"{args.plan} failed verification ({len(plan.verification)} violation(s)), so no "
+            "mission files are written; re-plan it, or pass --unverified to export it for analysis:"
+            "\n  " + "\n  ".join(plan.verification)
+        )
     out_dir = Path(args.output) if args.output else Path(args.plan).resolve().parent
     kinds = tuple(dict.fromkeys(args.formats or KINDS))
     written = write_outputs(out_dir, plan, kinds, source=str(args.plan))
