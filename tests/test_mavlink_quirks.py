@@ -172,3 +172,29 @@ def test_verify_reports_real_differences():
     fields = {(d.seq, d.field) for d in diffs}
     assert (None, "item count") in fields and (5, "x") in fields and (5, "z") in fields
     assert "item 5: x sent" in " ".join(str(d) for d in diffs)
+
+
+def test_lost_final_ack_is_settled_by_reading_the_mission_back():
+    items = make_mission(30)
+    vehicle, report, _ = run_upload(
+        Script(drop_final_ack=True), items, timeout_s=0.2, autopilot="ardupilot"
+    )
+    assert report.items == 30 and not report.acknowledged
+    assert "confirmed by read-back" in " ".join(report.warnings)
+    assert wire_keys(stored_items(vehicle)) == wire_keys(items)
+
+
+def test_vehicle_that_abandons_the_transfer_gets_a_restart():
+    items = make_mission(30)
+    vehicle, report, _ = run_upload(Script(give_up_after_item=12), items, timeout_s=0.2)
+    assert report.items == 30 and report.restarts == 1
+    assert vehicle.events.counts == 2
+    assert wire_keys(stored_items(vehicle)) == wire_keys(items)
+
+
+def test_stale_request_is_not_answered():
+    items = make_mission(30)
+    vehicle, report, _ = run_upload(Script(stale_request_before=10), items)
+    assert report.items == 30
+    assert vehicle.events.items_received == list(range(30))  # the stale request for 7 got nothing
+    assert mavlink.MAV_MISSION_INVALID_SEQUENCE not in vehicle.events.acks_sent

@@ -39,6 +39,9 @@ class Script:
     answer_mission_set_current: bool = True
     silent_after_item: int | None = None  # stop answering once this seq arrived
     statustext_on_no_space: str = "Only 0 items are supported"
+    drop_final_ack: bool = False  # store the mission but never send the final ACK (a lost ACK)
+    give_up_after_item: int | None = None  # once: stop requesting after this seq (like MAVSDK)
+    stale_request_before: int | None = None  # before requesting this seq, re-send an older request
 
 
 @dataclass
@@ -156,8 +159,14 @@ class ScriptedVehicle:
             self._expect += 1
             if self._expect == self._count:
                 self._expect = None
-                self._ack(mavlink.MAV_MISSION_ACCEPTED)
+                if not s.drop_final_ack:
+                    self._ack(mavlink.MAV_MISSION_ACCEPTED)
+            elif s.give_up_after_item is not None and msg.seq == s.give_up_after_item:
+                s.give_up_after_item = None
+                self._expect = None  # silently abandons the transfer; a new COUNT restarts it
             else:
+                if s.stale_request_before is not None and self._expect == s.stale_request_before:
+                    self._request(self._expect - 3)
                 self._request(self._expect)
         elif t == "MISSION_REQUEST_LIST":
             self.send(mavlink.MAVLink_mission_count_message(255, 190, len(self.stored), 0))
