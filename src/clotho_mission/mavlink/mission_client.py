@@ -403,7 +403,7 @@ class MissionClient:
                             warnings=(*warnings, "final MISSION_ACK lost; confirmed by read-back"),
                         )
                     deadline = self._clock() + self.timeout_s
-                    restart_pending, highest, restarts = True, -1, restarts + 1
+                    restart_pending, restarts = True, restarts + 1
                     self.link.send_mission_count(ts, tc, n, self.mission_type)
                 elif quiet == 1:
                     self.link.send_mission_item_int(ts, tc, items[highest])
@@ -458,9 +458,13 @@ class MissionClient:
 
             seq = int(msg.seq)
             if restart_pending:
-                if seq != 0:
-                    continue  # late requests of the abandoned transfer
-                restart_pending, highest = False, -1
+                if seq == 0:
+                    highest = -1  # the vehicle took the new MISSION_COUNT: a fresh transfer
+                elif seq < highest:
+                    continue  # a late request of the abandoned transfer
+                # else the old transfer is alive after all (MAVSDK ignores a second COUNT
+                # while it receives): carry on with it
+                restart_pending = False
             if seq >= n or seq < highest:
                 continue  # beyond the mission, or a stale duplicate: answering twice confuses ArduPilot
             self.link.send_mission_item_int(ts, tc, items[seq])
