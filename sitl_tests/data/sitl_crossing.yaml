@@ -2,13 +2,13 @@
 # three aircraft on about 2 km each whose straight routes cross near (950, 50) at the same
 # altitude, so only the time deconfliction keeps them apart. Speeds sit inside ArduPlane's
 # default AIRSPEED_MIN..AIRSPEED_MAX (10..30 m/s): a DO_CHANGE_SPEED outside is silently ignored.
-# The minimum turn radius (150 m) is well above what the SITL plane turns (about 25 m at 65 deg
+# The minimum turn radius (120 m, also the hold radius) is well above what the SITL plane turns (about 25 m at 65 deg
 # bank), so the clothoid turns are flyable by its L1 controller.
 version: 1
 name: SITL crossing
 origin: {lat: 41.1155, lon: 14.1781, alt: 50}
 aircraft:
-  min_turn_radius: 150
+  min_turn_radius: 120
   bank_rate_max_deg_s: 15
   speed: {min: 15, max: 26, cruise: 20}
   accel: {min: -1.5, max: 1.5}
@@ -41,5 +41,5 @@ mission:
   start: hold
   end: loiter
   takeoff: {pitch_deg: 12, altitude: 50}
-  loiter_radius: 100
+  loiter_radius: 120
   hold_distance: 400
