@@ -179,6 +179,8 @@ class SitlInstance:
                 stderr=subprocess.STDOUT,
                 start_new_session=True,  # own process group: teardown kills every child
             )
+        except OSError as exc:  # e.g. not a binary for this machine
+            raise SitlError(f"cannot run {self.binary}: {exc}") from exc
         finally:
             log.close()
 
@@ -214,6 +216,8 @@ class SitlInstance:
                 link.close()
                 problems.append(f"launch {self.launches}: no heartbeat from sysid {self.sysid}")
             except SitlError as exc:
+                if self.process is None:  # it could not even be started: retrying won't help
+                    raise
                 problems.append(f"launch {self.launches}: {exc}")
             problems.append(self.log_tail(5))
             self.stop()
