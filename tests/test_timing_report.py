@@ -94,3 +94,14 @@ def test_bench_suite_is_registered():
     from clotho_mission.bench import load_suites
 
     assert "deconfliction" in load_suites()
+
+
+def test_bench_case_runner_on_paper_case3():
+    from clotho_mission.bench.deconfliction import plan_paths, run_case, scenario_case
+
+    case = scenario_case("paper_case3.yaml")
+    paths, plan_s = plan_paths(case)
+    row = run_case(case, paths, plan_s)
+    assert row["ok"] and row["verified"]
+    assert row["min_sep_m"] >= 20.0
+    assert set(row["arrivals_s"]) == {"uav1", "uav2", "uav3"}
