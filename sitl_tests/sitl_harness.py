@@ -344,6 +344,21 @@ def sitl_fleet(
             instance.stop()
 
 
+def write_fleet_file(
+    path: Path, vehicle_ids: Sequence[str], fleet: Sequence[SitlInstance], scenario: Path
+) -> Path:
+    """A fleet file naming one SITL instance (SERIAL1, loopback) per vehicle of ``scenario``."""
+    lines = ["# written by the SITL tests", f'scenario: "{scenario}"', "vehicles:"]
+    for vehicle_id, instance in zip(vehicle_ids, fleet, strict=True):
+        lines.append(
+            f'  {vehicle_id}: {{connection: "{instance.connection(1)}", '
+            f"sysid: {instance.sysid}, autopilot: ardupilot}}"
+        )
+    lines.append("link: {timeout_s: 1.5, retries: 5}")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
 # ---------------------------------------------------------------------------------------------
 # recording
 

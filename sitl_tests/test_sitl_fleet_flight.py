@@ -53,6 +53,7 @@ from sitl_harness import (
     sitl_fleet,
     speedup,
     summary,
+    write_fleet_file,
 )
 
 SCENARIO = Path(__file__).parent / "data" / "sitl_crossing.yaml"
@@ -62,19 +63,6 @@ BOOT_AND_HOLD_WALL_S = 240.0
 ROUTE_WALL_S = 240.0
 #: how close the aircraft must be to its hold circle (and altitude) before the release
 HOLD_TOLERANCE_M = 40.0
-
-
-def _write_fleet_file(path: Path, plan: FleetPlan, fleet: list[SitlInstance]) -> Path:
-    """A fleet file with one SITL instance (SERIAL1, loopback) per planned vehicle."""
-    lines = ["# written by the SITL flight test", f'scenario: "{SCENARIO}"', "vehicles:"]
-    for vehicle, instance in zip(plan.vehicles, fleet, strict=True):
-        lines.append(
-            f'  {vehicle.id}: {{connection: "{instance.connection(1)}", '
-            f"sysid: {instance.sysid}, autopilot: ardupilot}}"
-        )
-    lines.append("link: {timeout_s: 1.5, retries: 5}")
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
 
 
 def _hold_item(vp: VehiclePlan) -> tuple[int, Any]:
@@ -255,7 +243,8 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path) 
     homes = [HomeLocation(origin.lat_deg, origin.lon_deg, origin.alt_m, 90.0)] * len(plan.vehicles)
 
     with sitl_fleet(arduplane, homes, tmp_path) as fleet:
-        config = load_fleet(_write_fleet_file(tmp_path / "fleet.yaml", plan, fleet))
+        ids = [v.id for v in plan.vehicles]
+        config = load_fleet(write_fleet_file(tmp_path / "fleet.yaml", ids, fleet, SCENARIO))
         missions = resolve_missions(config, plan)
         t0 = time.monotonic()
         uploads = upload_fleet(config, missions)
