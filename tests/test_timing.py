@@ -240,3 +240,50 @@ def test_altitude_separated_pairs_do_not_conflict():
     timing = deconflict(fleet, settings("lead", "wing"))
     assert timing.vehicle("wing").conflicts
     assert dense_min(fleet, timing) >= R_SAFE
+
+
+# -- time limits -------------------------------------------------------------------------------
+
+
+class _Limited:
+    """A real solve result reported as stopped at the time limit."""
+
+    def __init__(self, result, reason):
+        from types import SimpleNamespace
+
+        self._result = result
+        self.termination = SimpleNamespace(reason=reason, detail="time limit (test)")
+
+    def variable_values(self):
+        return self._result.variable_values()
+
+    def objective_value(self):
+        return self._result.objective_value()
+
+
+def _patch_solve(monkeypatch, reason):
+    from clotho_mission.timing import optimize
+
+    real = optimize.mathopt.solve
+    monkeypatch.setattr(optimize.mathopt, "solve", lambda *a, **k: _Limited(real(*a, **k), reason))
+
+
+def test_time_limit_with_a_solution_is_reported_as_such(monkeypatch):
+    from ortools.math_opt.python import mathopt
+
+    _patch_solve(monkeypatch, mathopt.TerminationReason.FEASIBLE)
+    fleet = crossing_pair()
+    timing = deconflict(fleet, settings("lead", "wing"))
+    assert timing.vehicle("wing").status == "feasible (time limit)"
+    assert dense_min(fleet, timing) >= R_SAFE
+
+
+def test_time_limit_without_a_solution_is_a_clear_error(monkeypatch):
+    from ortools.math_opt.python import mathopt
+
+    _patch_solve(monkeypatch, mathopt.TerminationReason.NO_SOLUTION_FOUND)
+    with pytest.raises(DeconflictionError) as caught:
+        deconflict(crossing_pair(), settings("lead", "wing", time_limit_s=3.0))
+    assert "wing: time limit of 3 s hit before any separated speed profile was found" in str(
+        caught.value
+    )

@@ -22,6 +22,15 @@ fixes beta; an episode that excludes both sides is infeasible before any solve.
 
 The horizon runs past the goal on a virtual straight extension (s > L); the plan is cut at the
 arrival instant (:func:`~clotho_mission.timing.trajectory.truncate_at_arrival`).
+
+Solver (measured with ``clotho-mission bench --suite deconfliction``): the paper's MIQP through
+MathOpt + SCIP (``objective="quadratic"``) is exact but slow: SCIP handles the quadratic
+objective by outer approximation, 2.7 s for the single binary of Test case 3 and the 20 s time
+limit hit on several aircraft of the 10-aircraft case (210 s in all). The default replaces the
+squares by absolute values (``objective="l1"``), a MILP that HiGHS solves through MathOpt in
+0.06 s (case 3) and 2.9 s (10 aircraft), 3x faster than SCIP on the same MILP, with the same
+separation and zero arrival delay on both cases. L1 tracking gives piecewise-constant speed
+changes and returns exactly onto the reference after a conflict.
 """
 
 from __future__ import annotations
@@ -380,7 +389,10 @@ def _solve(
             # HiGHS takes its thread count only from its globals
             threads=config.threads if config.solver == "scip" else None,
         )
-        result = mathopt.solve(model, solver, params=params)
+        try:
+            result = mathopt.solve(model, solver, params=params)
+        except Exception as exc:  # the solver refused the model or its parameters
+            raise SolveFailure("error", f"{problem.vehicle_id}: solver failed: {exc!r}") from exc
         status = _status(problem, result, time_limit_s)
         values = result.variable_values()
         v_val = np.clip(np.array([values[x] for x in v]), sp.min_ms, sp.max_ms)
