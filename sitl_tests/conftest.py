@@ -19,8 +19,8 @@ def arduplane() -> Path:
     value = os.environ.get("ARDUPILOT_SITL", "").strip()
     if not value:
         pytest.skip(
-            "ARDUPILOT_SITL is not set: point it at an ArduPlane SITL binary "
-            "(e.g. build/sitl/bin/arduplane of an ArduPilot checkout) to run the SITL tests"
+            "ARDUPILOT_SITL is not set: point it at an ArduPlane SITL binary (arduplane) "
+            "to run the SITL tests"
         )
     path = Path(value).expanduser()
     if not path.is_file() or not os.access(path, os.X_OK):

@@ -21,6 +21,7 @@ import socket
 import subprocess
 import threading
 import time
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -85,6 +86,29 @@ def _port_free(port: int, kind: int) -> bool:
         except OSError:
             return False
     return True
+
+
+def non_loopback_listeners(ports: Sequence[int], proc_net: Path = Path("/proc/net")) -> list[str]:
+    """Sockets listening on ``ports`` bound to anything but 127.0.0.1 (Linux /proc/net).
+
+    A stock SITL binds its TCP serial ports and its UDP RC input to every interface; the tests
+    only ever connect to 127.0.0.1, and warn when the binary listens more widely.
+    """
+    wanted = set(ports)
+    found: list[str] = []
+    for proto in ("tcp", "udp"):
+        try:
+            lines = (proc_net / proto).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            fields = line.split()
+            address, port_hex = fields[1].split(":")
+            listening = proto == "udp" or fields[3] == "0A"  # TCP_LISTEN
+            if listening and int(port_hex, 16) in wanted and address != "0100007F":
+                ip = ".".join(str(int(address[i : i + 2], 16)) for i in (6, 4, 2, 0))
+                found.append(f"{proto} {ip}:{int(port_hex, 16)}")
+    return found
 
 
 def free_instance_indices(count: int, first: int = 0, last: int = 200) -> list[int]:
@@ -212,6 +236,12 @@ class SitlInstance:
                 peer = link.wait_heartbeat(source_system=self.sysid, timeout_s=heartbeat_timeout_s)
                 if peer is not None:
                     self.control = link
+                    wide = non_loopback_listeners(list(instance_ports(self.index).values()))
+                    if wide:
+                        warnings.warn(
+                            f"SITL instance {self.index} listens beyond loopback: {wide}",
+                            stacklevel=2,
+                        )
                     return
                 link.close()
                 problems.append(f"launch {self.launches}: no heartbeat from sysid {self.sysid}")

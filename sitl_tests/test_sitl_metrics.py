@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from sitl_harness import closest_approach, instance_ports, min_pairwise_distance, polyline_distance
+from sitl_harness import (
+    closest_approach,
+    instance_ports,
+    min_pairwise_distance,
+    non_loopback_listeners,
+    polyline_distance,
+)
 
 
 def test_cross_track_of_an_offset_track_is_the_offset() -> None:
@@ -52,3 +60,17 @@ def test_closest_approach_time_and_distance() -> None:
 def test_instances_use_distinct_ports() -> None:
     ports = [p for i in range(4) for p in instance_ports(i).values()]
     assert len(ports) == len(set(ports))
+
+
+def test_wildcard_listeners_are_reported_and_loopback_ones_are_not(tmp_path: Path) -> None:
+    header = "  sl  local_address rem_address   st tx_queue rx_queue\n"
+    (tmp_path / "tcp").write_text(
+        header
+        + "   0: 0100007F:1680 00000000:0000 0A 0 0\n"  # 127.0.0.1:5760 listening
+        + "   1: 00000000:1682 00000000:0000 0A 0 0\n"  # 0.0.0.0:5762 listening
+        + "   2: 00000000:1683 0100007F:9C40 01 0 0\n"  # 0.0.0.0:5763 established, not listening
+        + "   3: 00000000:0016 00000000:0000 0A 0 0\n"  # 0.0.0.0:22, not one of ours
+    )
+    (tmp_path / "udp").write_text(header + "   0: 0101A8C0:157D 00000000:0000 07 0 0\n")
+    found = non_loopback_listeners([5760, 5762, 5763, 5501], proc_net=tmp_path)
+    assert found == ["tcp 0.0.0.0:5762", "udp 192.168.1.1:5501"]
