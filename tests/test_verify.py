@@ -120,6 +120,9 @@ def test_verify_checks_curvature_sharpness_and_continuity():
     report = verify_fleet([VerifyVehicle("a", path, traj, 100.0, AIRCRAFT)], [], 20.0)
     kinds = [v.kind for v in report.violations]
     assert kinds.count("curvature") == 1 and kinds.count("continuity") == 1
+    # each says when the aircraft flies it: the join is reached after the 50 m arc at 18 m/s
+    join = next(v for v in report.violations if v.kind == "continuity")
+    assert join.t_s == pytest.approx(50.0 / 18.0)
     sharp = Path((Segment.clothoid(0.0, 0.0, 0.0, 0.0, 1e-3, 3.0),))
     report = verify_fleet(
         [VerifyVehicle("a", sharp, constant_speed(3.0, 18.0), 100.0, AIRCRAFT)], [], 20.0

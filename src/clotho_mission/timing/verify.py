@@ -272,8 +272,11 @@ def _check_geometry(v: VerifyVehicle) -> list[Violation]:
     k_max, s_max = v.aircraft.kappa_max_per_m, v.aircraft.sigma_max_per_m2
     segs = v.path.segments
     starts = v.path.starts_m
+    # the time each segment starts, so geometric violations also say when they are flown
+    t_start = v.trajectory.time_at(starts)
     for n, seg in enumerate(segs):
         where = (seg.east0, seg.north0)
+        when = float(t_start[n])
         peak = max(abs(seg.kappa0), abs(seg.kappa1))
         if peak > k_max * (1 + 1e-6) + 1e-12:
             out.append(
@@ -282,8 +285,8 @@ def _check_geometry(v: VerifyVehicle) -> list[Violation]:
                     (v.id,),
                     f"{v.id}: segment {n} ({seg.kind}) reaches "
                     f"curvature {peak:.6f} 1/m > kappa_max {k_max:.6f} 1/m (radius "
-                    f"{1 / peak:.1f} m) at s = {starts[n]:.1f} m",
-                    None,
+                    f"{1 / peak:.1f} m) at s = {starts[n]:.1f} m (t = {when:.1f} s)",
+                    when,
                     where,
                 )
             )
@@ -294,8 +297,8 @@ def _check_geometry(v: VerifyVehicle) -> list[Violation]:
                     (v.id,),
                     f"{v.id}: segment {n} ({seg.kind}) has "
                     f"sharpness {abs(seg.sigma):.3e} 1/m^2 > sigma_max {s_max:.3e} "
-                    f"1/m^2 at s = {starts[n]:.1f} m",
-                    None,
+                    f"1/m^2 at s = {starts[n]:.1f} m (t = {when:.1f} s)",
+                    when,
                     where,
                 )
             )
@@ -312,8 +315,9 @@ def _check_geometry(v: VerifyVehicle) -> list[Violation]:
                     (v.id,),
                     f"{v.id}: join {n}->{n + 1} at s = "
                     f"{starts[n + 1]:.1f} m is not smooth (gap {gap:.3f} m, heading "
-                    f"jump {math.degrees(dh):.3f} deg, curvature jump {dk:.2e} 1/m)",
-                    None,
+                    f"jump {math.degrees(dh):.3f} deg, curvature jump {dk:.2e} 1/m; "
+                    f"t = {float(t_start[n + 1]):.1f} s)",
+                    float(t_start[n + 1]),
                     (e, no),
                 )
             )
