@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import timedelta
 from typing import Literal
@@ -471,7 +470,3 @@ def _status(problem: SpeedProblem, result: mathopt.SolveResult, time_limit_s: fl
         "error",
         f"{problem.vehicle_id}: solver ended with {reason.name}: {result.termination.detail}",
     )
-
-
-def choices_summary(decisions: Sequence[EpisodeDecision]) -> str:
-    return ", ".join(f"{d.choice} of {d.episode.other}#{d.episode.index}" for d in decisions)
