@@ -188,7 +188,7 @@ def test_speed_and_acceleration_bounds_are_respected():
 def head_on_pair(**kw):
     return [
         vehicle("east", line(0.0, 0.0, 0.0, 2000.0), **kw),
-        vehicle("west", line(2000.0, 0.0, 180.0, 2000.0), **kw),
+        vehicle("west", line(2200.0, 0.0, 180.0, 2200.0), **kw),
     ]
 
 
@@ -196,9 +196,12 @@ def test_head_on_pair_names_the_pair_time_place_and_fallbacks():
     with pytest.raises(DeconflictionError) as caught:
         deconflict(head_on_pair(), settings("east", "west"))
     text = str(caught.value)
-    assert "west and east cannot be separated by speed" in text
-    assert "meet at t = 55.5 s near E 1000 m, N 0 m" in text
-    assert "given priority [east, west]" in text
+    # the first failure leads: the pair, when and where their references meet
+    assert text.startswith("west and east cannot be separated by speed: they meet at t = 64.")
+    assert "near E 1048 m, N 0 m" in text
+    # then every fallback tried: the given order, the order by path length, no layers offered
+    assert "given priority [east, west]: west and east cannot be separated" in text
+    assert "priority by path length [west, east]: east and west cannot be separated" in text
     assert "altitude layers: none offered" in text
 
 
@@ -206,7 +209,12 @@ def test_head_on_pair_is_solved_by_altitude_layers_when_offered():
     fleet = head_on_pair()
     timing = deconflict(fleet, settings("east", "west", altitude_layers_m=(100.0, 130.0)))
     assert timing.strategy == "altitude layers"
-    assert [a.ok for a in timing.attempts] == [False, True]
+    assert [a.strategy for a in timing.attempts] == [
+        "given priority",
+        "priority by path length",
+        "altitude layers",
+    ]
+    assert [a.ok for a in timing.attempts] == [False, False, True]
     assert sorted(timing.altitudes_m.values()) == [100.0, 130.0]
     assert dense_min(fleet, timing) >= R_SAFE
 
