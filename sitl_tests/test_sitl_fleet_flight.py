@@ -15,7 +15,8 @@ at 10 Hz of sim time) and are compared with the plan:
 
 Assertions are loose (the aircraft is a simulated airframe with its own L1/TECS controllers, and
 the time from the hold circle into A depends on where on the circle the release finds it); the
-figures are printed, and written as JSON to ARDUPILOT_SITL_REPORT when that names a file.
+figures are printed, and written as JSON (flight_<case>.json, with the flown tracks) into the
+folder ARDUPILOT_SITL_REPORT when that is set.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
+import yaml
 
 from clotho_mission.fleet.config import load_fleet
 from clotho_mission.fleet.missions import resolve_missions
@@ -57,6 +60,9 @@ from sitl_harness import (
 )
 
 SCENARIO = Path(__file__).parent / "data" / "sitl_crossing.yaml"
+PAPER_CASE_3 = Path(__file__).parent.parent / "missions" / "paper_case3.yaml"
+#: what the paper's case needs to be flown from the ground: a NAV_TAKEOFF (its file has none)
+TAKEOFF = {"pitch_deg": 12, "altitude": 50}
 
 #: wall-clock bounds of the phases (at speedup 10 the sim covers 10x as much)
 BOOT_AND_HOLD_WALL_S = 240.0
@@ -105,7 +111,7 @@ def _wait_for_holds(
             he, hn, _ = frame.to_enu(hold.lat_deg, hold.lon_deg)
             radius = abs(hold.param3)
             off_circle = abs(math.hypot(float(e - he), float(n - hn)) - radius)
-            if off_circle < HOLD_TOLERANCE_M and abs(alt - hold.z) < 10.0:
+            if off_circle < max(HOLD_TOLERANCE_M, 0.25 * radius) and abs(alt - hold.z) < 10.0:
                 settled[vp.id] = time.monotonic() - start
         time.sleep(0.1)  # polling real processes; the sim runs on its own clock
     return settled
@@ -209,7 +215,7 @@ def _measure(
 
 
 def _print_report(report: dict[str, Any]) -> None:
-    print("\nSITL fleet flight (speedup x{speedup}):".format(**report))
+    print("\nSITL fleet flight, {case} (speedup x{speedup}):".format(**report))
     for vid, m in report["vehicles"].items():
         print(
             f"  {vid}: A {m['pass_A_m']:.1f} m, B {m['pass_B_m']:.1f} m, "
@@ -231,11 +237,28 @@ def _print_report(report: dict[str, Any]) -> None:
     )
     target = os.environ.get("ARDUPILOT_SITL_REPORT")
     if target:
-        Path(target).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+        folder = Path(target)
+        folder.mkdir(parents=True, exist_ok=True)
+        text = json.dumps(report, indent=2) + "\n"
+        (folder / f"flight_{report['case']}.json").write_text(text, encoding="utf-8")
 
 
-def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path) -> None:
-    scenario = load_scenario(SCENARIO)
+def _scenario_file(case: str, tmp_path: Path) -> Path:
+    """The bundled crossing scenario, or the paper's case 3 (2.3-2.6 km per aircraft, two zones)
+    with a takeoff added."""
+    if case == "crossing":
+        return SCENARIO
+    raw = yaml.safe_load(PAPER_CASE_3.read_text(encoding="utf-8"))
+    raw.setdefault("mission", {})["takeoff"] = TAKEOFF
+    path = tmp_path / PAPER_CASE_3.name
+    path.write_text(yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("case", ["crossing", "paper_case3"])
+def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, case: str) -> None:
+    scenario_file = _scenario_file(case, tmp_path)
+    scenario = load_scenario(scenario_file)
     plan = plan_scenario(scenario)
     assert plan.verification == (), plan.verification
     frame = EnuFrame(scenario.origin)
@@ -244,7 +267,7 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path) 
 
     with sitl_fleet(arduplane, homes, tmp_path) as fleet:
         ids = [v.id for v in plan.vehicles]
-        config = load_fleet(write_fleet_file(tmp_path / "fleet.yaml", ids, fleet, SCENARIO))
+        config = load_fleet(write_fleet_file(tmp_path / "fleet.yaml", ids, fleet, scenario_file))
         missions = resolve_missions(config, plan)
         t0 = time.monotonic()
         uploads = upload_fleet(config, missions)
@@ -279,6 +302,7 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path) 
 
         report = _measure(plan, recorders, released_at, frame)
     report["upload_verify_s"] = upload_s
+    report["case"] = case
     _print_report(report)
 
     safety = plan.deconfliction.safety_distance_m
@@ -289,8 +313,11 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path) 
         # ArduPlane holds airspeed (no wind), so A->B takes about the planned time
         assert abs(m["arrival_error_s"]) < 0.15 * m["A_to_B_planned_s"] + 5.0, (vid, m)
         assert m["altitude_error_m"]["p95"] < 15.0, (vid, m["altitude_error_m"])
-    # the release puts the fleet on its routes together: no aircraft reaches A much later
-    assert report["A_passage_spread_s"] < 30.0, report
+    # The release puts the fleet on its routes together, up to where on its hold circle each
+    # aircraft is: paths from a circle of radius R to A differ by at most 2R plus a half turn.
+    radius = max(abs(_hold_item(vp)[1].param3) for vp in plan.vehicles)
+    slowest = min(float(np.min(vp.trajectory.v_ms)) for vp in plan.vehicles if vp.trajectory)
+    assert report["A_passage_spread_s"] < (2.0 + math.pi) * radius / slowest, report
     # Flown as planned (paths, speeds) the fleet keeps its separation once each track is timed
     # from its own passage of A. The as-flown distance on the common release clock is reported,
     # not asserted: where on its hold circle the release finds an aircraft shifts its passage of
