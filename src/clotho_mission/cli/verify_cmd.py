@@ -18,6 +18,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
+from clotho_mission.errors import VerificationError
 from clotho_mission.formats.fleet_plan import FleetPlan, read_fleet_plan
 from clotho_mission.timing.verify import VerificationReport, VerifyVehicle, Violation, verify_fleet
 
@@ -40,7 +41,80 @@ def register(subparsers: Any) -> None:
         metavar="S",
         help="coarsest sampling step in seconds for the separation check (default 0.05)",
     )
+    parser.add_argument(
+        "--as-flown",
+        action="store_true",
+        help=(
+            "also rebuild what the mission items command (straight legs at the commanded speeds, "
+            "speed changes at the acceleration limits) and report its minimum pairwise distance "
+            "and zone clearance beside the planned ones; exit 1 if it breaks either"
+        ),
+    )
     parser.set_defaults(func=run)
+
+
+def as_commanded_check(plan: FleetPlan) -> dict[str, Any]:
+    """The planned fleet against what its mission items command (the cost of densification).
+
+    Separation is the minimum 3-D distance of every pair while both are on their routes (t = 0 at
+    A for all, as planned); clearance is the distance from the raw zones, negative when a leg
+    cuts into one. Both are computed the same way for the planned curve (sampled every 1 m) and
+    for the commanded legs, so the two columns compare like with like.
+    """
+    from clotho_mission.mission.as_flown import as_commanded_trajectory, min_pairwise_distance
+    from clotho_mission.mission.densify import grown_zone_union, leg_clearances
+
+    frame = plan.frame
+    union = grown_zone_union(plan.zones)
+    tracks = {}
+    vehicles: list[dict[str, Any]] = []
+    for v in plan.vehicles:
+        if v.mission is None:
+            raise VerificationError(f"{v.id}: the plan has no mission items to check as flown")
+        track = as_commanded_trajectory(v.mission.items, frame, v.aircraft.accel)
+        tracks[v.id] = track
+        curve = v.path.sample_spacing(1.0)
+        vehicles.append(
+            {
+                "id": v.id,
+                "planned_zone_clearance_m": _min_or_none(
+                    leg_clearances(curve.east_m, curve.north_m, union)
+                ),
+                "commanded_zone_clearance_m": _min_or_none(
+                    leg_clearances(track.east_m, track.north_m, union)
+                ),
+                "commanded_arrival_s": float(track.t_s[-1]),
+                "planned_arrival_s": None if v.trajectory is None else v.trajectory.arrival_s,
+            }
+        )
+    commanded_min, commanded_pairs = min_pairwise_distance(tracks)
+    planned = {(p.a, p.b): p.min_m for p in plan.separation.pairs} if plan.separation else {}
+    pairs: list[dict[str, Any]] = [
+        {**p, "planned_min_m": planned.get((p["a"], p["b"]), planned.get((p["b"], p["a"])))}
+        for p in commanded_pairs
+    ]
+    safety = plan.deconfliction.safety_distance_m
+    problems = [
+        f"as commanded, {p['a']} and {p['b']} come {p['min_m']:.2f} m apart at t = {p['t_s']:.1f} s "
+        f"(safety distance {safety:g} m)"
+        for p in pairs
+        if p["min_m"] < safety
+    ] + [
+        f"as commanded, a leg of {v['id']} cuts {-v['commanded_zone_clearance_m']:.2f} m into a zone"
+        for v in vehicles
+        if v["commanded_zone_clearance_m"] is not None and v["commanded_zone_clearance_m"] < 0
+    ]
+    return {
+        "min_separation_m": None if math.isinf(commanded_min) else commanded_min,
+        "pairs": pairs,
+        "vehicles": vehicles,
+        "violations": problems,
+    }
+
+
+def _min_or_none(values: Any) -> float | None:
+    finite = [float(x) for x in values if math.isfinite(x)]
+    return min(finite) if finite else None
 
 
 def verify_plan(
@@ -109,9 +183,15 @@ def run(args: argparse.Namespace) -> int:
     plan = read_fleet_plan(target)
     report, extra = verify_plan(plan, args.step)
     violations = extra + list(report.violations)
+    flown = as_commanded_check(plan) if args.as_flown else None
+    failed = bool(violations) or bool(flown and flown["violations"])
     if args.json:
-        print(json.dumps(report_to_json(plan, report, extra), indent=2))
-        return 1 if violations else 0
+        doc = report_to_json(plan, report, extra)
+        if flown is not None:
+            doc["as_commanded"] = flown
+            doc["ok"] = not failed
+        print(json.dumps(doc, indent=2))
+        return 1 if failed else 0
     console = Console()
     kinds = {
         "separation": ("pairs", "every pair >= safety distance"),
@@ -147,7 +227,42 @@ def run(args: argparse.Namespace) -> int:
         )
     for v in violations:
         console.print(f"[red]violation[/] {v.kind}: {v.message}", highlight=False)
-    console.print(
-        "[green]plan verified[/]" if not violations else f"[red]{len(violations)} violation(s)[/]"
-    )
-    return 1 if violations else 0
+    if flown is not None:
+        _print_as_commanded(console, plan, flown)
+    n_bad = len(violations) + (len(flown["violations"]) if flown else 0)
+    console.print("[green]plan verified[/]" if not failed else f"[red]{n_bad} violation(s)[/]")
+    return 1 if failed else 0
+
+
+def _print_as_commanded(console: Console, plan: FleetPlan, flown: dict[str, Any]) -> None:
+    def metres(x: float | None) -> str:
+        return "-" if x is None else f"{x:.2f}"
+
+    table = Table(title="planned vs as commanded by the mission items")
+    for name in (
+        "vehicle",
+        "zone clearance planned m",
+        "as commanded m",
+        "arrival planned s",
+        "as commanded s",
+    ):
+        table.add_column(name, justify="left" if name == "vehicle" else "right")
+    for v in flown["vehicles"]:
+        table.add_row(
+            v["id"],
+            metres(v["planned_zone_clearance_m"]),
+            metres(v["commanded_zone_clearance_m"]),
+            "-" if v["planned_arrival_s"] is None else f"{v['planned_arrival_s']:.1f}",
+            f"{v['commanded_arrival_s']:.1f}",
+        )
+    console.print(table)
+    if flown["pairs"]:
+        worst = min(flown["pairs"], key=lambda p: p["min_m"])
+        planned = plan.separation.min_m if plan.separation else math.inf
+        console.print(
+            f"minimum separation: planned {planned:.2f} m, as commanded {worst['min_m']:.2f} m "
+            f"({worst['a']} / {worst['b']} at t = {worst['t_s']:.1f} s); safety distance "
+            f"{plan.deconfliction.safety_distance_m:g} m"
+        )
+    for line in flown["violations"]:
+        console.print(f"[red]violation[/] as-flown: {line}", highlight=False)
