@@ -150,6 +150,7 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
         ],
         scenario.zones,
         scenario.deconfliction.safety_distance_m,
+        start_tolerance_s=scenario.deconfliction.start_tolerance_s,
     )
     times["verification"] = time.perf_counter() - t0
 
@@ -177,7 +178,9 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
             )
             for v in vehicles
         ),
-        separation=Separation(scenario.deconfliction.safety_distance_m, report.pairs),
+        separation=Separation(
+            scenario.deconfliction.safety_distance_m, report.pairs, report.start_tolerance_s
+        ),
         verification=tuple(v.message for v in report.violations),
         scenario_echo=scenario.echo,
     )

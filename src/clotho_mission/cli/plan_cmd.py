@@ -18,6 +18,10 @@ if TYPE_CHECKING:
     from clotho_mission.pipeline import PlanRun
 
 
+#: below this start-time tolerance (s) the summary warns that the plan needs exact timing
+LOW_TOLERANCE_S = 1.0
+
+
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "plan",
@@ -165,6 +169,8 @@ def _summary(result: PlanRun) -> dict[str, Any]:
         "ok": result.ok,
         "vehicles": vehicles,
         "min_separation_m": _finite(result.verification.min_separation_m),
+        "start_tolerance_s": _finite(result.verification.start_tolerance_s),
+        "required_start_tolerance_s": result.plan.deconfliction.start_tolerance_s,
         "safety_distance_m": result.plan.deconfliction.safety_distance_m,
         "strategy": result.timing.strategy,
         "arrival_spread_s": result.timing.arrival_spread_s,
@@ -211,3 +217,15 @@ def _print_summary(console: Console, result: PlanRun, summary: dict[str, Any]) -
         f"{summary['arrival_spread_s']:.1f} s; deconfliction: {summary['strategy']}"
     )
     console.print(f"stages: {times}")
+    tol = summary["start_tolerance_s"]
+    if tol is not None:
+        console.print(
+            f"start-time tolerance: the fleet keeps the safety distance for start-time errors up "
+            f"to {tol:.2f} s between aircraft (required {summary['required_start_tolerance_s']:g} s)"
+        )
+        if tol < LOW_TOLERANCE_S:
+            console.print(
+                f"[yellow]warning[/]: aircraft that pass their start points more than {tol:.2f} s "
+                "off the plan can come closer than the safety distance; in the field set "
+                "deconfliction.start_tolerance_s to the timing error you expect (e.g. 3)"
+            )

@@ -132,7 +132,11 @@ def verify_plan(
         if v.trajectory is not None
     ]
     report = verify_fleet(
-        vehicles, plan.zones, plan.deconfliction.safety_distance_m, max_step_s=max_step_s
+        vehicles,
+        plan.zones,
+        plan.deconfliction.safety_distance_m,
+        max_step_s=max_step_s,
+        start_tolerance_s=plan.deconfliction.start_tolerance_s,
     )
     return report, missing
 
@@ -149,6 +153,10 @@ def report_to_json(
         if math.isinf(report.min_separation_m)
         else report.min_separation_m,
         "checks": report.checks,
+        "start_tolerance_s": None
+        if math.isinf(report.start_tolerance_s)
+        else report.start_tolerance_s,
+        "required_start_tolerance_s": plan.deconfliction.start_tolerance_s,
         "pairs": [
             {
                 "a": p.a,
@@ -205,6 +213,10 @@ def run(args: argparse.Namespace) -> int:
         "sharpness": ("segments", "|sigma| <= sigma_max"),
         "continuity": ("segments", "position, heading and curvature continuous at joins"),
         "zone": ("zones", "clear of every no-fly zone"),
+        "tolerance": (
+            "tolerance",
+            f"pairs survive start-time errors of {plan.deconfliction.start_tolerance_s:g} s",
+        ),
     }
     table = Table(title=f"verify {plan.name}")
     table.add_column("check")
@@ -224,6 +236,12 @@ def run(args: argparse.Namespace) -> int:
             f"closest pair: {worst.a} / {worst.b} at {worst.min_m:.2f} m (t = {worst.t_s:.2f} s, "
             f"E {worst.place_en_m[0]:.0f} m, N {worst.place_en_m[1]:.0f} m); safety distance "
             f"{report.safety_distance_m:g} m"
+        )
+    if math.isfinite(report.start_tolerance_s):
+        worst_tol = min(report.tolerances, key=lambda p: p.tolerance_s)
+        console.print(
+            f"start-time tolerance: {report.start_tolerance_s:.2f} s ({worst_tol.a} / "
+            f"{worst_tol.b}); required {plan.deconfliction.start_tolerance_s:g} s"
         )
     for v in violations:
         console.print(f"[red]violation[/] {v.kind}: {v.message}", highlight=False)

@@ -78,6 +78,8 @@ class Separation:
 
     safety_distance_m: float
     pairs: tuple[PairSeparation, ...]
+    #: the start-time error (s, either way) every pair survives (inf: no pair ever comes close)
+    start_tolerance_s: float = math.inf
 
     @property
     def min_m(self) -> float:
@@ -223,6 +225,7 @@ def _separation_to_dict(sep: Separation) -> dict[str, Any]:
     return {
         "min_m": sep.min_m if sep.pairs else None,  # one aircraft: no pair, no distance
         "safety_distance_m": sep.safety_distance_m,
+        "start_tolerance_s": None if math.isinf(sep.start_tolerance_s) else sep.start_tolerance_s,
         "pairs": [
             {"a": p.a, "b": p.b, "min_m": p.min_m, "t_s": p.t_s, "place_en_m": list(p.place_en_m)}
             for p in sep.pairs
@@ -309,6 +312,7 @@ def fleet_plan_from_dict(data: Any, file: str = "<fleet plan>") -> FleetPlan:
             arrival=d["arrival"],
             altitude_layers_m=tuple(float(x) for x in d["altitude_layers_m"]),
             time_limit_s=float(d["time_limit_s"]),
+            start_tolerance_s=float(d.get("start_tolerance_s", 0.0)),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise r.fail("deconfliction", f"incomplete deconfliction settings ({exc})") from None
@@ -322,6 +326,9 @@ def fleet_plan_from_dict(data: Any, file: str = "<fleet plan>") -> FleetPlan:
         try:
             separation = Separation(
                 safety_distance_m=float(sep_data["safety_distance_m"]),
+                start_tolerance_s=math.inf
+                if sep_data.get("start_tolerance_s") is None
+                else float(sep_data["start_tolerance_s"]),
                 pairs=tuple(
                     PairSeparation(
                         str(p["a"]),

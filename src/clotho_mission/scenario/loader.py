@@ -539,6 +539,7 @@ class _Loader:
             arrival=_or(given.arrival, d.arrival),  # type: ignore[arg-type]
             altitude_layers_m=tuple(layers),
             time_limit_s=_or(given.time_limit_s, d.time_limit_s),
+            start_tolerance_s=_or(given.start_tolerance_s, d.start_tolerance_s),
         )
 
     # ---- aircraft
@@ -912,6 +913,7 @@ class _Loader:
             "arrival": deconfliction.arrival,
             "altitude_layers": list(deconfliction.altitude_layers_m),
             "time_limit_s": deconfliction.time_limit_s,
+            "start_tolerance_s": deconfliction.start_tolerance_s,
         }
         echo["mission"] = _mission_echo(sections["mission"], mission)
         vehicles = []

@@ -219,6 +219,9 @@ class DeconflictionIn(_Model):
         | None
     ) = None
     time_limit_s: Seconds = None
+    start_tolerance_s: Annotated[
+        float | None, _number("a time in seconds >= 0", lambda x: x >= 0)
+    ] = None
 
 
 class LandIn(_Model):

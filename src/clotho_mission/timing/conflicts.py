@@ -93,21 +93,49 @@ def find_episodes(
     *,
     radius_m: float,
     check_times_s: FloatArray,
+    time_buffer_s: float = 0.0,
 ) -> list[ConflictEpisode]:
     """Episodes where the circle of ``radius_m`` (already inflated) around the other aircraft covers
-    part of i's path, at ``check_times_s`` (only those inside the other's flight are used)."""
-    t = check_times_s[(check_times_s >= other_traj.t_s[0]) & (check_times_s <= other_traj.t_s[-1])]
+    part of i's path, at ``check_times_s`` (only those inside the other's flight are used).
+
+    With ``time_buffer_s`` > 0 the forbidden region at t is swept by the circle over every position
+    the other aircraft takes in [t - buffer, t + buffer], so the plan stays separated when the two
+    start up to that much apart in time. The sweep is sampled with circle centres at most a
+    quarter radius apart, whose union covers the swept band to within 0.8 % of the radius.
+    """
+    first, last = other_traj.t_s[0] - time_buffer_s, other_traj.t_s[-1] + time_buffer_s
+    t = check_times_s[(check_times_s >= first) & (check_times_s <= last)]
     if len(t) == 0:
         return []
-    xy_j = other_traj.positions(other_path, t).xy
-    # broad phase: only times when some sample of i's path is inside the circle
-    near, _ = index.tree.query(xy_j, k=1, distance_upper_bound=radius_m)
-    hit = np.isfinite(near)
+    offsets = np.zeros(1)
+    if time_buffer_s > 0:
+        v_top = max(float(np.max(np.abs(other_traj.v_ms))), 1e-9)
+        n = int(math.ceil(2.0 * time_buffer_s * v_top / (0.25 * radius_m)))
+        offsets = np.linspace(-time_buffer_s, time_buffer_s, max(n, 1) + 1)
+    when = np.clip(t[:, None] + offsets[None, :], other_traj.t_s[0], other_traj.t_s[-1])
+    xy_all = other_traj.positions(other_path, when.ravel()).xy
+    # broad phase: only times when some sample of i's path is inside some circle
+    near, _ = index.tree.query(xy_all, k=1, distance_upper_bound=radius_m)
+    hit = np.isfinite(near).reshape(len(t), len(offsets)).any(axis=1)
     if not hit.any():
         return []
     t_hit = t[hit]
     hit_index = np.nonzero(hit)[0]
-    lists = index.tree.query_ball_point(xy_j[hit], r=radius_m, return_sorted=True)
+    if len(offsets) == 1:
+        lists = index.tree.query_ball_point(xy_all[hit], r=radius_m, return_sorted=True)
+    else:
+        per_centre = index.tree.query_ball_point(
+            xy_all.reshape(len(t), len(offsets), 2)[hit].reshape(-1, 2), r=radius_m
+        )
+        k = len(offsets)
+        lists = [
+            np.unique(
+                np.concatenate(
+                    [np.asarray(x, dtype=np.intp) for x in per_centre[r * k : (r + 1) * k]]
+                )
+            )
+            for r in range(len(t_hit))
+        ]
     counts = np.fromiter((len(x) for x in lists), dtype=np.intp, count=len(lists))
     idx = np.concatenate([np.asarray(x, dtype=np.intp) for x in lists])
     row = np.repeat(np.arange(len(lists)), counts)

@@ -287,7 +287,8 @@ def _run_order(
             o_max = float(np.max(other.trajectory.v_ms))
             step = check_step_s(cfg.eps_safe, safety, me.speed.max_ms, o_max)
             n_sub = max(1, math.ceil(dt / step))
-            t_end = min(horizon, other.trajectory.arrival_s)
+            # with a start tolerance the other may still be on its path that much after arrival
+            t_end = min(horizon, other.trajectory.arrival_s + settings.start_tolerance_s)
             times = np.arange(int(math.ceil(t_end / dt)) * n_sub + 1, dtype=np.float64) * (
                 dt / n_sub
             )
@@ -298,6 +299,7 @@ def _run_order(
                 other.trajectory,
                 radius_m=r_h + cfg.eps_safe * safety,
                 check_times_s=times,
+                time_buffer_s=settings.start_tolerance_s,
             )
         problem = SpeedProblem(vid, me.path.length_m, v_ref, me.speed, me.accel, tuple(episodes))
         try:

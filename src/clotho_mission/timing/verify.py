@@ -15,6 +15,8 @@ trajectories and limits:
   curvature at every join.
 * zone clearance: the path sampled at most 1 m apart must not enter any zone's interior (a zone
   shrunk by 1 cm, so a path along an edge is not flagged).
+* start-time tolerance: per pair, the start-time error it survives (timing.tolerance), reported
+  always and checked against the scenario's ``deconfliction.start_tolerance_s``.
 """
 
 from __future__ import annotations
@@ -29,9 +31,14 @@ from numpy.typing import NDArray
 
 from clotho_mission.geometry.path import Path
 from clotho_mission.scenario.model import Aircraft, Zone
+from clotho_mission.timing.tolerance import PairTolerance, start_time_tolerance
 from clotho_mission.timing.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
+
+#: start-time tolerance search: offsets up to this (s, or twice the required tolerance), in steps
+TOLERANCE_SEARCH_S = 10.0
+TOLERANCE_STEP_S = 0.05
 
 #: tolerances of the checks (absolute, SI)
 SPEED_TOL_MS = 1e-6
@@ -81,6 +88,13 @@ class VerificationReport:
     pairs: tuple[PairSeparation, ...]
     safety_distance_m: float
     checks: dict[str, int] = field(default_factory=dict)  # check name -> number of items checked
+    #: per pair, the start-time error it survives (see clotho_mission.timing.tolerance)
+    tolerances: tuple[PairTolerance, ...] = ()
+
+    @property
+    def start_tolerance_s(self) -> float:
+        """The start-time error (s, either way) every pair survives; inf with no close pair."""
+        return min((p.tolerance_s for p in self.tolerances), default=math.inf)
 
     @property
     def ok(self) -> bool:
@@ -163,6 +177,7 @@ def verify_fleet(
     safety_distance_m: float,
     *,
     max_step_s: float = 0.05,
+    start_tolerance_s: float = 0.0,
 ) -> VerificationReport:
     """Check a timed fleet plan densely and independently of how it was made (module docstring)."""
     violations: list[Violation] = []
@@ -195,7 +210,31 @@ def verify_fleet(
                     p.place_en_m,
                 )
             )
-    return VerificationReport(tuple(violations), tuple(pairs), safety_distance_m, checks)
+    tolerances = start_time_tolerance(
+        [(v.id, v.path, v.trajectory, v.altitude_m) for v in vehicles],
+        safety_distance_m,
+        max_offset_s=max(TOLERANCE_SEARCH_S, 2.0 * start_tolerance_s),
+        step_s=TOLERANCE_STEP_S,
+    )
+    checks["tolerance"] = len(tolerances)
+    for tol in tolerances:
+        # the search steps are TOLERANCE_STEP_S: a pair planned for exactly the requested
+        # tolerance may come out one step short of it
+        if tol.tolerance_s < start_tolerance_s - TOLERANCE_STEP_S - 1e-9:
+            late = tol.b if (tol.critical_offset_s or 0.0) > 0 else tol.a
+            violations.append(
+                Violation(
+                    "tolerance",
+                    (tol.a, tol.b),
+                    f"{tol.a} and {tol.b} keep the safety distance only for start-time errors up "
+                    f"to {tol.tolerance_s:.2f} s (required {start_tolerance_s:g} s): with {late} "
+                    f"{abs(tol.critical_offset_s or 0.0):.2f} s late they come closer than "
+                    f"{safety_distance_m:g} m",
+                )
+            )
+    return VerificationReport(
+        tuple(violations), tuple(pairs), safety_distance_m, checks, tuple(tolerances)
+    )
 
 
 def _at(v: VerifyVehicle, t: float) -> tuple[float, float]:

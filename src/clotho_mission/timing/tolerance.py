@@ -1,0 +1,98 @@
+"""How much start-time error a deconfliction plan absorbs.
+
+The plan assumes every aircraft passes its start point A at t = 0. In flight they do not (a hold
+released a few seconds early or late, wind on the way to A), and the separation the optimiser
+bought can vanish: aircraft that cross 22 m apart at the planned instant can meet if one is 2 s
+late. For each pair we shift one aircraft's whole trajectory by delta (the other kept) and find
+the largest |delta| such that every shift up to it keeps the pair at least R_safe apart while both
+are on their paths. The fleet's tolerance is the smallest over the pairs: the start-time error,
+in either direction, that the plan is known to survive.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+from clotho_mission.geometry.path import Path
+from clotho_mission.timing.trajectory import Trajectory
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PairTolerance:
+    """``tolerance_s``: every start-time offset of b relative to a within +-tolerance_s keeps the
+    pair at least R_safe apart (inf: their paths never come within R_safe at all)."""
+
+    a: str
+    b: str
+    tolerance_s: float
+    #: the offset (s, b later than a when positive) at which they first come closer than R_safe
+    critical_offset_s: float | None
+
+
+def start_time_tolerance(
+    flights: Sequence[tuple[str, Path, Trajectory, float]],
+    safety_distance_m: float,
+    *,
+    max_offset_s: float = 60.0,
+    step_s: float = 0.1,
+) -> list[PairTolerance]:
+    """Per pair of ``flights`` (id, path, trajectory, altitude), the start-time error it survives,
+    searched in ``step_s`` steps up to ``max_offset_s`` (a pair that survives every offset searched
+    reports ``max_offset_s``; one whose paths never come within R_safe reports inf).
+
+    Samples are ``step_s`` apart in time as well; the distance is checked against R_safe plus the
+    most it can drop between samples (the sum of the two top speeds times half a step), so a
+    reported tolerance is never optimistic by more than one step.
+    """
+    out: list[PairTolerance] = []
+    samples = []
+    for vid, path, traj, alt in flights:
+        t = np.arange(0.0, traj.arrival_s + step_s, step_s)
+        t = np.minimum(t, traj.arrival_s)
+        xy = traj.positions(path, t).xy
+        line = shapely.LineString(path.sample_spacing(5.0).xy)
+        v_top = float(np.max(np.abs(traj.v_ms)))
+        samples.append((vid, t, xy, float(alt), line, v_top))
+    n_shift = int(round(max_offset_s / step_s))
+    for i in range(len(samples)):
+        a_id, ta, xa, za, la, va = samples[i]
+        for j in range(i + 1, len(samples)):
+            b_id, tb, xb, zb, lb, vb = samples[j]
+            dz = abs(za - zb)
+            slack = 0.5 * (va + vb) * step_s + 2.5  # sampling, plus the 5 m path polyline chords
+            if dz >= safety_distance_m or shapely.distance(la, lb) >= safety_distance_m + slack:
+                out.append(PairTolerance(a_id, b_id, math.inf, None))
+                continue
+            limit = safety_distance_m + 0.5 * (va + vb) * step_s
+            tol, critical = _pair_tolerance(xa, xb, dz, limit, n_shift, step_s)
+            out.append(PairTolerance(a_id, b_id, tol, critical))
+    return out
+
+
+def _pair_tolerance(
+    xa: FloatArray, xb: FloatArray, dz: float, limit_m: float, n_shift: int, step_s: float
+) -> tuple[float, float | None]:
+    """Largest k * step such that every shift in [-k, k] steps keeps min distance >= limit."""
+    limit2 = limit_m * limit_m - dz * dz
+    for k in range(n_shift + 1):
+        for shift in (k, -k) if k else (0,):
+            # b starts ``shift`` steps later: b's sample m is at time (m + shift) * step
+            if shift >= 0:
+                pa, pb = xa[shift:], xb[: max(len(xa) - shift, 0)]
+            else:
+                pa, pb = xa[: max(len(xb) + shift, 0)], xb[-shift:]
+            m = min(len(pa), len(pb))
+            if m == 0:
+                continue
+            d2 = np.sum((pa[:m] - pb[:m]) ** 2, axis=1)
+            if float(d2.min()) < limit2:
+                return (max(k - 1, 0) * step_s, shift * step_s)
+    return (n_shift * step_s, None)
