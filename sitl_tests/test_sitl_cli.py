@@ -1,8 +1,9 @@
 """The command line a user runs, against ArduPlane SITL: `upload --fleet` and `start --at`.
 
 ``clotho-mission upload`` plans the fleet file's scenario and uploads and verifies every mission;
-``clotho-mission start --at T`` releases every vehicle from its hold at T (nothing is armed: the
-aircraft sit on the ground, and ArduPlane still takes the new current item). The vehicles' own
+``clotho-mission start --simultaneous --at T`` releases every vehicle from its hold at T (nothing
+is armed: the aircraft sit on the ground, and ArduPlane still takes the new current item; the
+default timed release needs aircraft circling their holds, which test_sitl_fleet_flight.py flies). The vehicles' own
 MISSION_CURRENT, read on another port, must show the release item, and not before T.
 """
 
@@ -81,7 +82,7 @@ def test_cli_upload_then_timed_start_on_sitl(arduplane: Path, tmp_path: Path) ->
         at = time.time() + max(8.0, 2.0 * upload_s)  # room for the CLI to plan and connect
         proc = subprocess.Popen(
             [sys.executable, "-m", "clotho_mission", "start", "--fleet", str(fleet_file)]
-            + ["--at", _iso_utc(at), "--json"],
+            + ["--simultaneous", "--at", _iso_utc(at), "--json"],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             stdin=subprocess.DEVNULL,

@@ -5,18 +5,21 @@ aircraft whose 2 km routes cross at one altitude) is planned by ``pipeline.plan_
 file names one SITL instance per aircraft; ``fleet.runner.upload_fleet`` uploads and verifies every
 mission; the harness arms the aircraft in AUTO (NAV_TAKEOFF, then the hold loiter), waits until
 every one circles its hold, and ``fleet.release.release_fleet`` (the logic of ``clotho-mission
-start``) releases them together. Positions come from a second port (SERIAL2, GLOBAL_POSITION_INT
-at 10 Hz of sim time) and are compared with the plan:
+start``) releases them: timed (the default), each vehicle at its own instant so that the fleet
+passes its start points A at one predicted instant T0; or all at one moment when
+ARDUPILOT_SITL_RELEASE=simultaneous (the old behaviour, for comparison). Positions come from a
+second port (SERIAL2, GLOBAL_POSITION_INT at 10 Hz of sim time) and are compared with the plan:
 
 * cross-track error: distance of the flown track between A and B from the planned path;
 * arrival-time error: flown time from A to B minus the planned trajectory's duration;
-* minimum pairwise distance: on a common clock, each vehicle's sim time since its release (the
-  instances run their own sim clocks; all were released at one wall moment).
+* A passage: each vehicle's closest approach to A on the common clock (below), its spread over
+  the fleet, and (timed) its error against the predicted T0;
+* minimum pairwise distance: on the common clock, each vehicle's sim time since one wall instant
+  (the predicted T0, or the common release moment); the instances run their own sim clocks.
 
-Assertions are loose (the aircraft is a simulated airframe with its own L1/TECS controllers, and
-the time from the hold circle into A depends on where on the circle the release finds it); the
-figures are printed, and written as JSON (flight_<case>.json, with the flown tracks) into the
-folder ARDUPILOT_SITL_REPORT when that is set.
+Assertions are loose where the airframe's own L1/TECS controllers set the figure; the figures
+are printed, and written as JSON (flight_<case>.json, with the flown tracks) into the folder
+ARDUPILOT_SITL_REPORT when that is set.
 """
 
 from __future__ import annotations
@@ -67,6 +70,10 @@ TAKEOFF = {"pitch_deg": 12, "altitude": 50}
 #: wall-clock bounds of the phases (at speedup 10 the sim covers 10x as much)
 BOOT_AND_HOLD_WALL_S = 240.0
 ROUTE_WALL_S = 240.0
+#: timed release: measured in SITL (see the report), bounds with margin: the spread of the
+#: fleet's passages of A, and any passage's distance from the predicted T0 (seconds of sim time)
+TIMED_A_SPREAD_S = 30.0
+TIMED_A_ERROR_S = 30.0
 #: how close the aircraft must be to its hold circle (and altitude) before the release
 HOLD_TOLERANCE_M = 40.0
 
@@ -152,15 +159,21 @@ def _measure(
     recorders: list[PositionRecorder],
     released_at: dict[str, float],
     frame: EnuFrame,
+    common_wall_s: float,
 ) -> dict[str, Any]:
-    """Cross-track, arrival-time and pairwise figures of the flown tracks against the plan."""
+    """Cross-track, arrival-time and pairwise figures of the flown tracks against the plan.
+
+    ``common_wall_s`` is the wall instant that is t = 0 of the common clock (the predicted T0 of
+    a timed release, the release moment of a simultaneous one)."""
     per_vehicle: dict[str, Any] = {}
-    timelines = []  # time since the common release
+    timelines = []  # time since the common instant
     aligned = []  # time since each vehicle's own passage of A (the plan's t = 0)
     for vp, recorder in zip(plan.vehicles, recorders, strict=True):
         track = recorder.snapshot()
         a = track.arrays()
-        t_rel = a["sim_s"] - track.sim_at_wall(released_at[vp.id])
+        own = track.sim_at_wall(released_at[vp.id])
+        t_rel = a["sim_s"] - own
+        common_shift = own - track.sim_at_wall(common_wall_s)  # common clock = t_rel + shift
         e, n, _ = frame.to_enu(a["lat_deg"], a["lon_deg"])
         xy = np.column_stack([e, n])
         after = t_rel >= 0.0
@@ -178,6 +191,7 @@ def _measure(
             "pass_A_m": d_a,
             "pass_B_m": d_b,
             "release_to_A_s": t_a,
+            "A_passage_common_s": t_a + common_shift,
             "A_to_B_flown_s": t_b - t_a,
             "A_to_B_planned_s": planned_s,
             "arrival_error_s": (t_b - t_a) - planned_s,
@@ -191,26 +205,29 @@ def _measure(
         }
         xyz = np.column_stack([e, n, a["alt_rel_m"]])
         window = (t_rel >= t_a - 5.0) & (t_rel <= t_b + 5.0)
-        timelines.append((t_rel[window], xyz[window]))
+        timelines.append((t_rel[window] + common_shift, xyz[window]))
         aligned.append((t_rel[window] - t_a, xyz[window]))
     d_min, t_min, (i, j) = min_pairwise_distance(timelines)
     d_aligned, t_aligned, (ia, ja) = min_pairwise_distance(aligned)
     ids = [v.id for v in plan.vehicles]
-    arrivals = [per_vehicle[v]["release_to_A_s"] + per_vehicle[v]["A_to_B_flown_s"] for v in ids]
+    arrivals = [
+        per_vehicle[v]["A_passage_common_s"] + per_vehicle[v]["A_to_B_flown_s"] for v in ids
+    ]
+    passages = [per_vehicle[v]["A_passage_common_s"] for v in ids]
     return {
         "speedup": speedup(),
         "vehicles": per_vehicle,
         "min_pairwise_m": d_min,
         "min_pairwise_pair": [ids[i], ids[j]],
-        "min_pairwise_t_since_release_s": t_min,
+        "min_pairwise_t_common_s": t_min,
         "min_pairwise_aligned_at_A_m": d_aligned,
         "min_pairwise_aligned_pair": [ids[ia], ids[ja]],
         "min_pairwise_aligned_t_s": t_aligned,
         "planned_min_separation_m": plan.separation.min_m if plan.separation else None,
         "safety_distance_m": plan.deconfliction.safety_distance_m,
         "arrival_spread_s": max(arrivals) - min(arrivals),
-        "A_passage_spread_s": max(per_vehicle[v]["release_to_A_s"] for v in ids)
-        - min(per_vehicle[v]["release_to_A_s"] for v in ids),
+        "A_passage_spread_s": max(passages) - min(passages),
+        "A_passage_max_error_s": max(abs(p) for p in passages),
     }
 
 
@@ -222,13 +239,15 @@ def _print_report(report: dict[str, Any]) -> None:
             f"A->B {m['A_to_B_flown_s']:.1f} s flown vs {m['A_to_B_planned_s']:.1f} s planned "
             f"(error {m['arrival_error_s']:+.1f} s), cross-track max {m['cross_track_m']['max']:.1f} "
             f"/ p95 {m['cross_track_m']['p95']:.1f} / mean {m['cross_track_m']['mean']:.1f} m, "
-            f"release->A {m['release_to_A_s']:.1f} s"
+            f"release->A {m['release_to_A_s']:.1f} s, over A at {m['A_passage_common_s']:+.2f} s"
         )
     print(
         "  min pairwise distance {min_pairwise_m:.1f} m ({min_pairwise_pair}, "
-        "t = {min_pairwise_t_since_release_s:.1f} s after release); planned min "
+        "t = {min_pairwise_t_common_s:.1f} s on the common clock); planned min "
         "{planned_min_separation_m:.1f} m, R_safe {safety_distance_m:.0f} m; arrival spread "
-        "{arrival_spread_s:.1f} s, A-passage spread {A_passage_spread_s:.1f} s".format(**report)
+        "{arrival_spread_s:.1f} s, A-passage spread {A_passage_spread_s:.2f} s (max "
+        "{A_passage_max_error_s:.2f} s from the common instant), release "
+        "{release}".format(**report)
     )
     print(
         "  min pairwise distance with each track timed from its own passage of A: "
@@ -240,7 +259,8 @@ def _print_report(report: dict[str, Any]) -> None:
         folder = Path(target)
         folder.mkdir(parents=True, exist_ok=True)
         text = json.dumps(report, indent=2) + "\n"
-        (folder / f"flight_{report['case']}.json").write_text(text, encoding="utf-8")
+        name = f"flight_{report['case']}_{report['release']}.json"
+        (folder / name).write_text(text, encoding="utf-8")
 
 
 def _scenario_file(case: str, tmp_path: Path) -> Path:
@@ -257,6 +277,7 @@ def _scenario_file(case: str, tmp_path: Path) -> Path:
 
 @pytest.mark.parametrize("case", ["crossing", "paper_case3"])
 def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, case: str) -> None:
+    simultaneous = os.environ.get("ARDUPILOT_SITL_RELEASE", "timed") == "simultaneous"
     scenario_file = _scenario_file(case, tmp_path)
     scenario = load_scenario(scenario_file)
     plan = plan_scenario(scenario)
@@ -290,9 +311,17 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, 
             holds = _wait_for_holds(plan, fleet, recorders, frame)
             print(f"SITL holds reached after {holds} s wall")
 
-            released = release_fleet(config, missions)
+            released = release_fleet(
+                config, missions, simultaneous=simultaneous, time_scale=float(speedup())
+            )
             assert all(r.acknowledged for r in released), [r.to_dict() for r in released]
             released_at = {r.id: float(r.sent_at_utc_s or 0.0) for r in released}
+            if simultaneous:
+                common = min(released_at.values())
+            else:
+                predicted = {float(r.predicted_a_utc_s or 0.0) for r in released}
+                assert len(predicted) == 1, released  # one T0 for the fleet
+                common = predicted.pop()
             ends = _wait_for_ends(plan, fleet)
             _record_on(recorders, 5.0)
             print(f"SITL routes finished after {ends} s wall")
@@ -300,9 +329,11 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, 
             for recorder in recorders:
                 recorder.stop()
 
-        report = _measure(plan, recorders, released_at, frame)
+        report = _measure(plan, recorders, released_at, frame, common)
     report["upload_verify_s"] = upload_s
     report["case"] = case
+    report["release"] = "simultaneous" if simultaneous else "timed"
+    report["released"] = [r.to_dict() for r in released]
     _print_report(report)
 
     safety = plan.deconfliction.safety_distance_m
@@ -313,11 +344,16 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, 
         # ArduPlane holds airspeed (no wind), so A->B takes about the planned time
         assert abs(m["arrival_error_s"]) < 0.15 * m["A_to_B_planned_s"] + 5.0, (vid, m)
         assert m["altitude_error_m"]["p95"] < 15.0, (vid, m["altitude_error_m"])
-    # The release puts the fleet on its routes together, up to where on its hold circle each
-    # aircraft is: paths from a circle of radius R to A differ by at most 2R plus a half turn.
     radius = max(abs(_hold_item(vp)[1].param3) for vp in plan.vehicles)
     slowest = min(float(np.min(vp.trajectory.v_ms)) for vp in plan.vehicles if vp.trajectory)
-    assert report["A_passage_spread_s"] < (2.0 + math.pi) * radius / slowest, report
+    if simultaneous:
+        # Released together, the fleet passes A up to where on its hold circle each aircraft
+        # is: paths from a circle of radius R to A differ by at most 2R plus a half turn.
+        assert report["A_passage_spread_s"] < (2.0 + math.pi) * radius / slowest, report
+    else:
+        # Timed: every aircraft over A at the predicted T0 (bound measured in SITL, with margin)
+        assert report["A_passage_max_error_s"] < TIMED_A_ERROR_S, report
+        assert report["A_passage_spread_s"] < TIMED_A_SPREAD_S, report
     # Flown as planned (paths, speeds) the fleet keeps its separation once each track is timed
     # from its own passage of A. The as-flown distance on the common release clock is reported,
     # not asserted: where on its hold circle the release finds an aircraft shifts its passage of

@@ -2,19 +2,33 @@
 
 from __future__ import annotations
 
+import argparse
+import json
+import math
 import threading
 import time
 from pathlib import Path
 
 import pytest
+import yaml
 
+from clotho_mission.cli import start_cmd
 from clotho_mission.cli.start_cmd import parse_utc
 from clotho_mission.errors import InputError, MissionError
 from clotho_mission.fleet.missions import VehicleMission
-from clotho_mission.fleet.release import release_fleet, release_item, wait_until
+from clotho_mission.fleet.release import (
+    Observation,
+    release_fleet,
+    release_geometry,
+    release_item,
+    wait_until,
+)
+from clotho_mission.fleet.release_timing import PursuitModel, time_to_pass
 from clotho_mission.fleet.runner import upload_fleet
+from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.mavlink.sim import SimulatedFleet
-from clotho_mission.mission.items import MissionItem
+from clotho_mission.mission.items import MissionItem, deg_to_e7
+from clotho_mission.scenario.model import Origin
 from test_fleet_runner import fleet_config, make_mission
 
 
@@ -82,7 +96,9 @@ def test_parse_utc_accepts_only_utc():
         parse_utc("tomorrow")
 
 
-def test_start_at_a_moment_releases_every_vehicle_to_its_first_route_item(tmp_path: Path):
+def test_simultaneous_start_at_a_moment_releases_every_vehicle_to_its_first_route_item(
+    tmp_path: Path,
+):
     with SimulatedFleet.start(sysids=[31, 32, 33]) as sim:
         vehicles = {
             f"uav{v.sysid}": {"connection": v.connection, "sysid": v.sysid} for v in sim.vehicles
@@ -95,7 +111,7 @@ def test_start_at_a_moment_releases_every_vehicle_to_its_first_route_item(tmp_pa
         assert all(r.verified for r in upload_fleet(config, missions))
         clock = WallClock(1_800_000_000.0)
         at = clock.time() + 3600.0
-        results = release_fleet(config, missions, at_utc_s=at, clock=clock)
+        results = release_fleet(config, missions, at_utc_s=at, clock=clock, simultaneous=True)
         current = [v.state().current_seq for v in sim.vehicles]
     assert [r.acknowledged for r in results] == [True, True, True], results
     assert [r.seq for r in results] == [3, 3, 3]  # home, takeoff, hold, then the route
@@ -120,7 +136,7 @@ def test_no_vehicle_is_released_when_one_is_not_ready(tmp_path: Path):
         planned = dict(
             uploaded, stale=VehicleMission("stale", make_mission(15, 45.0), "ardupilot", "t")
         )
-        results = release_fleet(config, planned)
+        results = release_fleet(config, planned, simultaneous=True)
         current = [v.state().current_seq for v in sim.vehicles]
     by_id = {r.id: r for r in results}
     assert not by_id["stale"].acknowledged
@@ -130,3 +146,213 @@ def test_no_vehicle_is_released_when_one_is_not_ready(tmp_path: Path):
         by_id["ready"].error == "not released: stale not ready (use --partial to release the rest)"
     )
     assert 3 not in current  # nobody was moved to the route
+
+
+# ---- timed release: every vehicle over its start point A at one instant --------------------
+
+ORIGIN = Origin(41.1155, 14.1781, 50.0)
+FRAME = EnuFrame(ORIGIN)
+SPEED = 20.0
+RADIUS = 120.0
+#: per vehicle: A (ENU), start heading (ENU rad), phase on its hold circle at the test's start
+TIMED = [((0.0, 0.0), 0.0, 0.3), ((1000.0, -1000.0), math.pi / 2, 2.4), ((200.0, -700.0), 0.8, 4.4)]
+
+
+def timed_mission(a: tuple[float, float], heading: float) -> tuple[MissionItem, ...]:
+    """home, takeoff, DO_CHANGE_SPEED, the hold 400 m upstream of A (clockwise), A, the route."""
+
+    def wp(seq: int, command: int, e: float, n: float, **kw: float) -> MissionItem:
+        lat, lon, _ = FRAME.to_geodetic(e, n)
+        return MissionItem(seq, 3, command, x=deg_to_e7(lat), y=deg_to_e7(lon), z=100.0, **kw)
+
+    hold = (a[0] - 400 * math.cos(heading), a[1] - 400 * math.sin(heading))
+    items = [
+        wp(0, 16, 0.0, 0.0),
+        MissionItem(1, 3, 22, param1=10.0, z=50.0),
+        MissionItem(2, 2, 178, param1=0.0, param2=SPEED, param3=-1.0),
+        wp(3, 17, *hold, param3=RADIUS),
+        wp(4, 16, *a),
+    ]
+    items += [
+        wp(
+            i,
+            16,
+            a[0] + 100 * (i - 4) * math.cos(heading),
+            a[1] + 100 * (i - 4) * math.sin(heading),
+        )
+        for i in range(5, 9)
+    ]
+    return tuple(items)
+
+
+class CirclingFleet:
+    """Positions of aircraft circling their holds clockwise, as functions of the injected wall
+    clock: the position source the MAVSDK simulated vehicles cannot be (they publish none)."""
+
+    def __init__(self, sysids: list[int], clock: WallClock, silent: tuple[int, ...] = ()):
+        self.start_s = clock.time()
+        self.sysids = sysids
+        self.silent = silent
+        self.reads: list[tuple[int, float]] = []
+
+    def hold(self, index: int) -> tuple[float, float, float]:
+        (ae, an), heading, phase0 = TIMED[index]
+        return ae - 400 * math.cos(heading), an - 400 * math.sin(heading), phase0
+
+    def enu(self, sysid: int, t: float) -> tuple[float, float, float, float]:
+        ce, cn, phase0 = self.hold(self.sysids.index(sysid))
+        phase = phase0 - SPEED / RADIUS * (t - self.start_s)
+        course = phase - math.pi / 2
+        return (
+            ce + RADIUS * math.cos(phase),
+            cn + RADIUS * math.sin(phase),
+            SPEED * math.cos(course),
+            SPEED * math.sin(course),
+        )
+
+    def __call__(self, link, sysid: int, compid: int, clock) -> Observation | None:
+        now = clock.time()
+        self.reads.append((sysid, now))
+        if sysid in self.silent:
+            return None
+        e, n, ve, vn = self.enu(sysid, now)
+        lat, lon, _ = FRAME.to_geodetic(e, n)
+        return Observation(now, float(lat), float(lon), vn, ve)
+
+    def passage(self, sysid: int, release_s: float) -> float:
+        """When the aircraft released at ``release_s`` passes A (the model, from that state)."""
+        e, n, ve, vn = self.enu(sysid, release_s)
+        (ae, an), _, _ = TIMED[self.sysids.index(sysid)]
+        t = time_to_pass(e, n, math.atan2(vn, ve), SPEED, (ae, an), PursuitModel(), -SPEED / RADIUS)
+        return release_s + float(t[0])
+
+
+def _timed_fleet(tmp_path: Path, sim: SimulatedFleet):
+    vehicles = {
+        f"uav{v.sysid}": {"connection": v.connection, "sysid": v.sysid} for v in sim.vehicles
+    }
+    config = fleet_config(tmp_path, vehicles)
+    missions = {
+        name: VehicleMission(name, timed_mission(*TIMED[i][:2]), "ardupilot", "test")
+        for i, name in enumerate(vehicles)
+    }
+    assert all(r.verified for r in upload_fleet(config, missions))
+    return vehicles, config, missions
+
+
+def test_timed_start_puts_every_vehicle_over_a_at_one_instant(tmp_path: Path):
+    with SimulatedFleet.start(sysids=[51, 52, 53]) as sim:
+        vehicles, config, missions = _timed_fleet(tmp_path, sim)
+        clock = WallClock(1_800_000_000.0)
+        circling = CirclingFleet([51, 52, 53], clock)
+        schedules: list = []
+        results = release_fleet(
+            config, missions, clock=clock, position_source=circling, on_schedule=schedules.append
+        )
+        current = [v.state().current_seq for v in sim.vehicles]
+    assert [r.acknowledged for r in results] == [True, True, True], results
+    assert current == [4, 4, 4]
+    (rows,) = schedules  # printed once, before the first release
+    t0 = rows[0].predicted_a_utc_s
+    assert all(r.predicted_a_utc_s == t0 for r in rows + results)
+    assert t0 > circling.start_s
+    releases = [r.release_at_utc_s for r in results]
+    assert max(releases) - min(releases) > 1.0  # each its own moment
+    for sysid, r in zip([51, 52, 53], results, strict=True):
+        assert r.sent_at_utc_s >= r.release_at_utc_s
+        # flown from where the aircraft is at its release, it passes A at T0
+        assert circling.passage(sysid, r.release_at_utc_s) == pytest.approx(t0, abs=0.1)
+    # each vehicle read twice: for the schedule, and again just before its release
+    assert sorted(s for s, _ in circling.reads) == [51, 51, 52, 52, 53, 53]
+
+
+def test_timed_start_at_means_the_instant_the_fleet_passes_a(tmp_path: Path):
+    with SimulatedFleet.start(sysids=[54, 55, 56]) as sim:
+        _, config, missions = _timed_fleet(tmp_path, sim)
+        clock = WallClock(1_800_000_000.0)
+        circling = CirclingFleet([54, 55, 56], clock)
+        at = clock.time() + 3600.0
+        results = release_fleet(
+            config, missions, at_utc_s=at, clock=clock, position_source=circling
+        )
+    assert all(r.acknowledged for r in results), results
+    assert all(r.predicted_a_utc_s == at for r in results)
+    # positions were read shortly before, not an hour ahead of the releases
+    assert min(t for _, t in circling.reads) > at - 300.0
+    for sysid, r in zip([54, 55, 56], results, strict=True):
+        assert at - 60.0 < r.release_at_utc_s < at
+        assert circling.passage(sysid, r.release_at_utc_s) == pytest.approx(at, abs=0.1)
+
+
+def test_timed_start_refuses_an_at_the_fleet_cannot_make(tmp_path: Path):
+    with SimulatedFleet.start(sysids=[57, 58]) as sim:
+        _, config, missions = _timed_fleet(tmp_path, sim)
+        clock = WallClock(1_800_000_000.0)
+        circling = CirclingFleet([57, 58], clock)
+        results = release_fleet(
+            config, missions, at_utc_s=clock.time() + 2.0, clock=clock, position_source=circling
+        )
+        current = [v.state().current_seq for v in sim.vehicles]
+    assert not any(r.acknowledged for r in results)
+    assert all("--at is too early" in (r.error or "") for r in results), results
+    assert 4 not in current
+
+
+def test_a_vehicle_without_a_position_is_not_released_and_says_why(tmp_path: Path):
+    with SimulatedFleet.start(sysids=[61, 62]) as sim:
+        _, config, missions = _timed_fleet(tmp_path, sim)
+        clock = WallClock(1_800_000_000.0)
+        circling = CirclingFleet([61, 62], clock, silent=(62,))
+        results = release_fleet(config, missions, clock=clock, position_source=circling)
+        current = [v.state().current_seq for v in sim.vehicles]
+    by_id = {r.id: r for r in results}
+    assert not by_id["uav62"].acknowledged
+    assert "reports no position (GLOBAL_POSITION_INT)" in (by_id["uav62"].error or "")
+    assert "--simultaneous" in (by_id["uav62"].error or "")
+    assert (
+        by_id["uav61"].error == "not released: uav62 not ready (use --partial to release the rest)"
+    )
+    assert 4 not in current  # nobody was moved to the route, nobody released at one moment
+
+
+def test_cli_start_on_simulated_vehicles_without_positions(tmp_path: Path, monkeypatch, capsys):
+    # MAVSDK's vehicles answer no GLOBAL_POSITION_INT request: the default timed start says so
+    # and releases nobody; --simultaneous releases them together.
+    with SimulatedFleet.start(sysids=[63, 64]) as sim:
+        vehicles, config, missions = _timed_fleet(tmp_path, sim)
+        fleet_file = tmp_path / "fleet.yaml"
+        fleet_file.write_text(
+            yaml.safe_dump(
+                {
+                    "plan": "fleet_plan.json",
+                    "vehicles": vehicles,
+                    "link": {"timeout_s": 0.3, "retries": 3},
+                }
+            ),
+            encoding="utf-8",
+        )
+        monkeypatch.setattr(start_cmd, "load_missions", lambda _config: missions)
+        parser = argparse.ArgumentParser()
+        start_cmd.register(parser.add_subparsers())
+        timed = parser.parse_args(["start", "--fleet", str(fleet_file)])
+        assert timed.func(timed) == 1
+        out = capsys.readouterr().out
+        assert "reports no position" in out and "--simultaneous" in out
+        assert [v.state().current_seq for v in sim.vehicles] != [4, 4]
+        together = parser.parse_args(
+            ["start", "--fleet", str(fleet_file), "--simultaneous", "--json"]
+        )
+        assert together.func(together) == 0
+        rows = json.loads(capsys.readouterr().out)["vehicles"]
+        current = [v.state().current_seq for v in sim.vehicles]
+    assert [row["acknowledged"] for row in rows] == [True, True]
+    assert current == [4, 4]
+
+
+def test_release_geometry_reads_the_hold_its_speed_and_a():
+    g = release_geometry(timed_mission((0.0, 0.0), 0.0), 4, "uav1")
+    assert g.radius_m == RADIUS and g.clockwise and g.airspeed_ms == SPEED
+    frame, hold, target = g.local()
+    assert (hold.east_m, hold.north_m) == pytest.approx((-400.0, 0.0), abs=0.05)
+    with pytest.raises(MissionError, match="no NAV_LOITER_UNLIM hold before item 1"):
+        release_geometry(timed_mission((0.0, 0.0), 0.0), 1, "uav1")

@@ -1,9 +1,20 @@
-"""``clotho-mission start --fleet fleet.yaml [--at UTC]``: release the whole fleet from its hold.
+"""``clotho-mission start --fleet fleet.yaml [--at UTC] [--simultaneous]``: release the fleet.
 
-Arms nothing. Every vehicle's mission is read back and checked against the plan, then at one
-moment (now, or ``--at``) every vehicle's current item is set to its first route item (the first
-NAV_WAYPOINT after the NAV_LOITER_UNLIM hold) with MAV_CMD_DO_SET_MISSION_CURRENT. Exit status 0
-only when every vehicle acknowledged.
+Arms nothing. Every vehicle's mission is read back and checked against the plan; then each
+vehicle's current item is set to its first route item A (the first NAV_WAYPOINT after the
+NAV_LOITER_UNLIM hold) with MAV_CMD_DO_SET_MISSION_CURRENT, acknowledged per vehicle.
+
+Default, timed: the plan's t = 0 is every aircraft's passage of its start point A, so each
+vehicle is released at its own instant, computed from its position on its hold circle (read from
+GLOBAL_POSITION_INT) and a model of how ArduPlane flies from there into A, so that the whole fleet
+passes A at one instant T0. ``--at`` then means T0, the moment the fleet passes its start points
+(default: the earliest the fleet can make). The schedule (vehicle, release at, predicted A at) is
+printed before the first release. A vehicle that reports no position is not released, and says so.
+
+``--simultaneous``: every vehicle released at one moment (now, or ``--at``); aircraft then pass A
+up to a loiter turn apart (what the deconfliction does not cover).
+
+Exit status 0 only when every vehicle acknowledged.
 """
 
 from __future__ import annotations
@@ -20,7 +31,7 @@ from clotho_mission.cli.upload_cmd import add_fleet_arguments, load_missions
 from clotho_mission.errors import InputError
 from clotho_mission.fleet.clock import Clock
 from clotho_mission.fleet.config import load_fleet
-from clotho_mission.fleet.release import ReleaseResult, release_fleet
+from clotho_mission.fleet.release import PlannedRelease, ReleaseResult, release_fleet
 
 
 def register(subparsers: Any) -> None:
@@ -34,7 +45,20 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--at",
         metavar="UTC",
-        help="release moment, ISO 8601 in UTC (e.g. 2026-12-14T22:30:00Z); default: now",
+        help="timed: the instant the fleet passes its start points A; with --simultaneous: the "
+        "release moment. ISO 8601 in UTC (e.g. 2026-12-14T22:30:00Z); default: as soon as possible",
+    )
+    parser.add_argument(
+        "--simultaneous",
+        action="store_true",
+        help="release every vehicle at one moment instead of timing each one's passage of A",
+    )
+    parser.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="vehicle seconds per wall second: a simulator's speed-up (default 1, real aircraft)",
     )
     parser.add_argument(
         "--partial",
@@ -66,7 +90,20 @@ def run(args: argparse.Namespace, clock: Clock | None = None) -> int:
     config = load_fleet(args.fleet)
     at = parse_utc(args.at) if args.at else None
     missions = load_missions(config)
-    results = release_fleet(config, missions, at_utc_s=at, clock=clock, allow_partial=args.partial)
+    if args.time_scale <= 0:
+        raise InputError.single(
+            "--time-scale", "", f"expected a positive number, got {args.time_scale}"
+        )
+    results = release_fleet(
+        config,
+        missions,
+        at_utc_s=at,
+        clock=clock,
+        allow_partial=args.partial,
+        simultaneous=args.simultaneous,
+        time_scale=args.time_scale,
+        on_schedule=None if args.json else print_schedule,
+    )
     print_results(results, as_json=args.json)
     return 0 if results and all(r.acknowledged for r in results) else 1
 
@@ -77,19 +114,41 @@ def _utc(seconds: float | None) -> str:
     return datetime.fromtimestamp(seconds, tz=timezone.utc).isoformat(timespec="milliseconds")
 
 
+def print_schedule(rows: list[PlannedRelease]) -> None:
+    """The timed release schedule, before the first release."""
+    table = Table(title="release schedule (every vehicle over its start point A at one instant)")
+    for column in ("vehicle", "release at (UTC)", "predicted A at (UTC)", "release -> A (s)"):
+        table.add_column(column)
+    for r in rows:
+        table.add_row(
+            r.id, _utc(r.release_at_utc_s), _utc(r.predicted_a_utc_s), f"{r.time_to_a_s:.1f}"
+        )
+    Console(width=max(120, Console().width)).print(table)
+
+
 def print_results(results: list[ReleaseResult], *, as_json: bool) -> None:
     if as_json:
-        rows = [dict(r.to_dict(), sent_at_utc=_utc(r.sent_at_utc_s)) for r in results]
+        rows = [
+            dict(
+                r.to_dict(),
+                sent_at_utc=_utc(r.sent_at_utc_s),
+                release_at_utc=_utc(r.release_at_utc_s),
+                predicted_a_utc=_utc(r.predicted_a_utc_s),
+            )
+            for r in results
+        ]
         print(json.dumps({"vehicles": rows}, indent=2))
         return
     table = Table(title="start (release from hold)")
-    for column in ("vehicle", "item", "sent at (UTC)", "acknowledged", "error"):
+    for column in ("vehicle", "item", "sent at (UTC)", "predicted A at (UTC)", "acknowledged"):
         table.add_column(column)
+    table.add_column("error")
     for r in results:
         table.add_row(
             r.id,
             "" if r.seq is None else str(r.seq),
             _utc(r.sent_at_utc_s),
+            _utc(r.predicted_a_utc_s),
             "[green]yes[/green]" if r.acknowledged else "[red]NO[/red]",
             r.error or "",
         )

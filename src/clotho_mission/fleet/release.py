@@ -1,31 +1,72 @@
-"""Release a fleet from its hold at one moment: `clotho-mission start`.
+"""Release a fleet from its hold: `clotho-mission start`.
 
 The mission skeleton parks each aircraft in a NAV_LOITER_UNLIM hold before its route. Releasing it
-means setting its current mission item to the first route item, the first NAV_WAYPOINT after the
+means setting its current mission item to the first route item A, the first NAV_WAYPOINT after the
 hold (MAV_CMD_DO_SET_MISSION_CURRENT, acknowledged per vehicle). Nothing is armed here. Every
-vehicle is connected and its on-board mission checked first; then all vehicle threads wait at a
-barrier for the release moment (``--at``, on an injected clock) and send together, so a
-time-deconflicted fleet starts together.
+vehicle is connected and its on-board mission checked first.
+
+Timed release (the default): the plan's t = 0 is every aircraft's passage of A, and the flight
+from the hold circle into A takes a time that depends on where on the circle the aircraft is. So
+each vehicle's position is read (GLOBAL_POSITION_INT, asked for with MAV_CMD_REQUEST_MESSAGE), the
+pursuit model of :mod:`clotho_mission.fleet.release_timing` predicts its passage of A for every
+release instant over the next loiter turns, and the earliest common passage instant T0 (or
+``at_utc_s``, which then means T0) fixes each vehicle's own release time. Shortly before its
+release each vehicle's position is read again and its release instant corrected. A vehicle that
+reports no position cannot be timed: it is not released (nor the rest, unless ``allow_partial``)
+and the error says so; nothing falls back silently to one moment.
+
+Simultaneous release (``simultaneous=True``, ``start --simultaneous``): all vehicle threads wait at
+a barrier for the release moment (``at_utc_s``, on an injected clock) and send together.
 """
 
 from __future__ import annotations
 
+import math
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from clotho_mission.errors import ClothoError, MissionError
 from clotho_mission.fleet.clock import Clock, SystemClock
 from clotho_mission.fleet.config import FleetConfig, VehicleConfig
 from clotho_mission.fleet.links import LinkOpener, LinkPool, confirm_target
 from clotho_mission.fleet.missions import VehicleMission
+from clotho_mission.fleet.release_timing import (
+    ArrivalCurve,
+    FlightState,
+    Hold,
+    PursuitModel,
+    arrival_curve,
+    best_common_arrival,
+    circle_states,
+    earliest_common_arrival,
+    loiter_period_s,
+    phase_correction_s,
+    schedule_for,
+)
 from clotho_mission.fleet.runner import _mission_client, check_autopilot, heartbeat_timeout_for
+from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.mission.items import MissionItem
+from clotho_mission.scenario.model import Origin
 
 MAV_CMD_NAV_WAYPOINT = 16
 MAV_CMD_NAV_LOITER_UNLIM = 17
+MAV_CMD_DO_CHANGE_SPEED = 178
+MAV_CMD_REQUEST_MESSAGE = 512
+MSG_ID_GLOBAL_POSITION_INT = 33
+
+#: how long to wait for a GLOBAL_POSITION_INT after asking for one
+POSITION_TIMEOUT_S = 2.0
+#: seconds (fleet clock) between computing the schedule and the earliest release
+SCHEDULE_LEAD_S = 1.0
+#: vehicle seconds before its release at which a vehicle's position is read again
+REFINE_LEAD_S = 4.0
+#: loiter turns ahead over which a release is sought
+HORIZON_TURNS = 2.0
 
 #: longest single sleep while waiting for --at, so a long wait stays interruptible
 _WAIT_STEP_S = 1.0
@@ -41,6 +82,9 @@ class ReleaseResult:
     sent_at_utc_s: float | None = None
     error: str | None = None
     sysid: int | None = None
+    #: timed release: the planned release instant and the predicted passage of A (fleet clock)
+    release_at_utc_s: float | None = None
+    predicted_a_utc_s: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -49,8 +93,105 @@ class ReleaseResult:
             "seq": self.seq,
             "acknowledged": self.acknowledged,
             "sent_at_utc_s": self.sent_at_utc_s,
+            "release_at_utc_s": self.release_at_utc_s,
+            "predicted_a_utc_s": self.predicted_a_utc_s,
             "error": self.error,
         }
+
+
+@dataclass(frozen=True)
+class Observation:
+    """A vehicle's position and ground velocity, and the fleet-clock time it was received."""
+
+    clock_s: float
+    lat_deg: float
+    lon_deg: float
+    vn_ms: float
+    ve_ms: float
+
+
+@dataclass(frozen=True)
+class ReleaseGeometry:
+    """What a timed release needs from the mission on board: the hold and the point A."""
+
+    hold_lat_deg: float
+    hold_lon_deg: float
+    radius_m: float
+    clockwise: bool
+    airspeed_ms: float | None
+    a_lat_deg: float
+    a_lon_deg: float
+
+    def local(self) -> tuple[EnuFrame, Hold, tuple[float, float]]:
+        """ENU frame centred on A, the hold in it, and A (the origin)."""
+        frame = EnuFrame(Origin(self.a_lat_deg, self.a_lon_deg, 0.0))
+        e, n, _ = frame.to_enu(self.hold_lat_deg, self.hold_lon_deg)
+        hold = Hold(float(e), float(n), self.radius_m, self.clockwise, self.airspeed_ms or 0.0)
+        return frame, hold, (0.0, 0.0)
+
+    def state(self, frame: EnuFrame, obs: Observation) -> FlightState:
+        e, n, _ = frame.to_enu(obs.lat_deg, obs.lon_deg)
+        return FlightState(float(e), float(n), obs.ve_ms, obs.vn_ms)
+
+
+@dataclass(frozen=True)
+class PlannedRelease:
+    """One row of a timed release schedule (fleet clock, Unix seconds)."""
+
+    id: str
+    release_at_utc_s: float
+    predicted_a_utc_s: float
+    time_to_a_s: float  # vehicle seconds from the release to A
+
+
+#: reads one vehicle's position: (link, sysid, compid, clock) -> Observation, or None if it has none
+PositionSource = Callable[[Any, int, int, Clock], "Observation | None"]
+
+
+def read_global_position(link: Any, sysid: int, compid: int, clock: Clock) -> Observation | None:
+    """Ask the vehicle for one GLOBAL_POSITION_INT (MAV_CMD_REQUEST_MESSAGE) and wait for it.
+
+    Older queued copies are dropped first, so the answer is fresh. None when none comes within
+    :data:`POSITION_TIMEOUT_S` (MAVSDK's simulated vehicles publish no position).
+    """
+    link.drain(source_system=sysid, source_component=compid, types=("GLOBAL_POSITION_INT",))
+    link.send_command_long(
+        sysid, compid, MAV_CMD_REQUEST_MESSAGE, (float(MSG_ID_GLOBAL_POSITION_INT),)
+    )
+    msg = link.recv(
+        ("GLOBAL_POSITION_INT",),
+        source_system=sysid,
+        source_component=compid,
+        timeout_s=POSITION_TIMEOUT_S,
+    )
+    if msg is None:
+        return None
+    # vx is north, vy east (cm/s)
+    return Observation(clock.time(), msg.lat / 1e7, msg.lon / 1e7, msg.vx / 100.0, msg.vy / 100.0)
+
+
+def release_geometry(
+    items: Sequence[MissionItem], seq: int, vehicle: str = "vehicle"
+) -> ReleaseGeometry:
+    """The hold (the last NAV_LOITER_UNLIM before ``seq``), its airspeed (the last
+    DO_CHANGE_SPEED airspeed before the hold, None if none) and A (item ``seq``)."""
+    hold_index = max(
+        (i for i in range(seq) if items[i].command == MAV_CMD_NAV_LOITER_UNLIM), default=None
+    )
+    if hold_index is None:
+        raise MissionError(vehicle, f"no NAV_LOITER_UNLIM hold before item {seq}")
+    hold = items[hold_index]
+    speed = None
+    for it in items[:hold_index]:
+        if it.command == MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0 and it.param1 == 0:
+            speed = float(it.param2)
+    radius = float(hold.param3)
+    if radius == 0:
+        raise MissionError(vehicle, f"the hold (item {hold_index}) has no loiter radius (param3)")
+    a = items[seq]
+    return ReleaseGeometry(
+        hold.lat_deg, hold.lon_deg, abs(radius), radius > 0, speed, a.lat_deg, a.lon_deg
+    )
 
 
 def release_item(items: Sequence[MissionItem], vehicle: str = "vehicle") -> int:
@@ -81,8 +222,19 @@ def release_fleet(
     open_link: LinkOpener | None = None,
     heartbeat_timeout_s: float | None = None,
     allow_partial: bool = False,
+    simultaneous: bool = False,
+    model: PursuitModel | None = None,
+    position_source: PositionSource | None = None,
+    time_scale: float = 1.0,
+    on_schedule: Callable[[list[PlannedRelease]], None] | None = None,
 ) -> list[ReleaseResult]:
-    """Set every vehicle's current item to its first route item, all at ``at_utc_s`` (or now).
+    """Release every vehicle to its first route item A; see the module docstring.
+
+    Timed (default): each vehicle at its own instant so that all pass A at one predicted instant
+    T0 (``at_utc_s`` if given, else the earliest the fleet can make). ``simultaneous``: all at
+    ``at_utc_s`` (or now). ``time_scale`` is vehicle seconds per fleet-clock second (a SITL speed-up;
+    1 for aircraft). ``position_source`` reads a vehicle's position (default
+    :func:`read_global_position`); ``on_schedule`` sees the schedule before the first release.
 
     The release index is found in the mission read back from the vehicle (what it will fly); if
     ``missions`` gives the planned mission, the on-board one must match it, else that vehicle is
@@ -90,8 +242,10 @@ def release_fleet(
     deconflicted as a whole), unless ``allow_partial``.
     """
     clock = clock or SystemClock()
+    model = model or PursuitModel()
+    read_position = position_source or read_global_position
     vehicles = list(config.vehicles)
-    prepared: dict[str, tuple[Any, int, int]] = {}
+    prepared: dict[str, _Prepared] = {}
     results: dict[str, ReleaseResult] = {}
     with LinkPool(config, open_link, clock) as pool:
 
@@ -115,7 +269,8 @@ def release_fleet(
                             "run `clotho-mission upload` first",
                         )
                 seq = release_item(on_board, vehicle.id)
-                prepared[vehicle.id] = (client, seq, sysid)
+                geometry = None if simultaneous else release_geometry(on_board, seq, vehicle.id)
+                prepared[vehicle.id] = _Prepared(client, seq, sysid, link, vehicle, geometry)
             except ClothoError as exc:
                 results[vehicle.id] = ReleaseResult(
                     vehicle.id, None, False, error=_strip(str(exc), vehicle.id), sysid=sysid
@@ -128,47 +283,311 @@ def release_fleet(
         with ThreadPoolExecutor(max_workers=max(1, len(vehicles))) as workers:
             list(workers.map(prepare, vehicles))
 
-        ready = [v for v in vehicles if v.id in prepared]
-        if len(ready) < len(vehicles) and not allow_partial:
-            missing = ", ".join(v.id for v in vehicles if v.id not in prepared)
-            for vehicle in ready:
-                _, seq, sysid = prepared[vehicle.id]
-                results[vehicle.id] = ReleaseResult(
-                    vehicle.id,
-                    seq,
-                    False,
-                    error=f"not released: {missing} not ready (use --partial to release the rest)",
-                    sysid=sysid,
-                )
-            ready = []
-        if ready:
-            wait_until(at_utc_s, clock)
-            barrier = threading.Barrier(len(ready))
-
-            def release(vehicle: VehicleConfig) -> None:
-                client, seq, sysid = prepared[vehicle.id]
-                barrier.wait()  # all threads leave together: one moment for the fleet
-                sent_at = clock.time()
-                try:
-                    client.set_current(seq)
-                    results[vehicle.id] = ReleaseResult(vehicle.id, seq, True, sent_at, None, sysid)
-                except ClothoError as exc:
-                    results[vehicle.id] = ReleaseResult(
-                        vehicle.id, seq, False, sent_at, _strip(str(exc), vehicle.id), sysid
+        ready = _all_or_partial(vehicles, prepared, results, allow_partial)
+        if ready and simultaneous:
+            _release_together(ready, prepared, results, at_utc_s, clock)
+        elif ready:
+            plans = _schedule(
+                ready, prepared, results, at_utc_s, clock, model, read_position, time_scale
+            )
+            ready = _all_or_partial(
+                ready, {k: v for k, v in prepared.items() if k in plans}, results, allow_partial
+            )
+            plans = {v.id: plans[v.id] for v in ready}
+            if plans:
+                if on_schedule is not None:
+                    on_schedule([plans[v.id].row for v in ready])
+                with ThreadPoolExecutor(max_workers=len(ready)) as workers:
+                    list(
+                        workers.map(
+                            lambda v: _release_timed(
+                                prepared[v.id],
+                                plans[v.id],
+                                results,
+                                clock,
+                                model,
+                                read_position,
+                                time_scale,
+                            ),
+                            ready,
+                        )
                     )
-                except Exception as exc:
-                    results[vehicle.id] = ReleaseResult(
-                        vehicle.id,
-                        seq,
-                        False,
-                        sent_at,
-                        f"unexpected {type(exc).__name__}: {exc}",
-                        sysid,
-                    )
-
-            with ThreadPoolExecutor(max_workers=len(ready)) as workers:
-                list(workers.map(release, ready))
     return [results[v.id] for v in vehicles]
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    client: Any
+    seq: int
+    sysid: int
+    link: Any
+    vehicle: VehicleConfig
+    geometry: ReleaseGeometry | None
+
+
+@dataclass(frozen=True)
+class _Plan:
+    row: PlannedRelease
+    t0_utc_s: float
+    hold: Hold
+    frame: EnuFrame
+    target: tuple[float, float]
+    observation: Observation | None = None
+    time_scale: float = 1.0
+
+
+def _all_or_partial(
+    vehicles: Sequence[VehicleConfig],
+    prepared: Mapping[str, _Prepared],
+    results: dict[str, ReleaseResult],
+    allow_partial: bool,
+) -> list[VehicleConfig]:
+    """The vehicles still to release; all or none unless ``allow_partial``."""
+    ready = [v for v in vehicles if v.id in prepared]
+    if len(ready) < len(vehicles) and not allow_partial:
+        missing = ", ".join(v.id for v in vehicles if v.id not in prepared)
+        for vehicle in ready:
+            p = prepared[vehicle.id]
+            if vehicle.id in results:
+                continue
+            results[vehicle.id] = ReleaseResult(
+                vehicle.id,
+                p.seq,
+                False,
+                error=f"not released: {missing} not ready (use --partial to release the rest)",
+                sysid=p.sysid,
+            )
+        return []
+    return ready
+
+
+def _send(
+    p: _Prepared, results: dict[str, ReleaseResult], clock: Clock, **extra: float | None
+) -> None:
+    """Set the current item, record the outcome (never raises)."""
+    vid = p.vehicle.id
+    sent_at = clock.time()
+    error = None
+    try:
+        p.client.set_current(p.seq)
+    except ClothoError as exc:
+        error = _strip(str(exc), vid)
+    except Exception as exc:
+        error = f"unexpected {type(exc).__name__}: {exc}"
+    results[vid] = ReleaseResult(vid, p.seq, error is None, sent_at, error, p.sysid, **extra)  # type: ignore[arg-type]
+
+
+def _release_together(
+    ready: Sequence[VehicleConfig],
+    prepared: Mapping[str, _Prepared],
+    results: dict[str, ReleaseResult],
+    at_utc_s: float | None,
+    clock: Clock,
+) -> None:
+    wait_until(at_utc_s, clock)
+    barrier = threading.Barrier(len(ready))
+
+    def release(vehicle: VehicleConfig) -> None:
+        barrier.wait()  # all threads leave together: one moment for the fleet
+        _send(prepared[vehicle.id], results, clock)
+
+    with ThreadPoolExecutor(max_workers=len(ready)) as workers:
+        list(workers.map(release, ready))
+
+
+def _horizon_s(geometry: ReleaseGeometry, hold: Hold, speed_ms: float) -> float:
+    """Vehicle seconds of releases to consider: HORIZON_TURNS loiter turns."""
+    return HORIZON_TURNS * 2 * math.pi * hold.radius_m / speed_ms + 5.0
+
+
+def _at_window_s(geometry: ReleaseGeometry, hold: Hold, speed_ms: float) -> float:
+    """Vehicle seconds before ``--at`` at which to predict: the release horizon plus the way to A."""
+    way = math.hypot(hold.east_m, hold.north_m) + hold.radius_m
+    return _horizon_s(geometry, hold, speed_ms) + 2.0 * way / speed_ms + 10.0
+
+
+def _schedule(
+    ready: Sequence[VehicleConfig],
+    prepared: Mapping[str, _Prepared],
+    results: dict[str, ReleaseResult],
+    at_utc_s: float | None,
+    clock: Clock,
+    model: PursuitModel,
+    read_position: PositionSource,
+    time_scale: float,
+) -> dict[str, _Plan]:
+    """Observe every vehicle, predict, and choose T0 and the release instants (fleet clock)."""
+    local = {}
+    for v in ready:
+        geometry = prepared[v.id].geometry
+        assert geometry is not None
+        local[v.id] = geometry.local()
+    if at_utc_s is not None:
+        # a far --at: predict from positions read shortly before, not now (the circle prediction
+        # drifts); the window covers the release horizon plus the way to A
+        window = max(
+            _at_window_s(prepared[v.id].geometry, local[v.id][1], _speed(prepared[v.id], None))  # type: ignore[arg-type]
+            for v in ready
+        )
+        wait_until(at_utc_s - window / time_scale - SCHEDULE_LEAD_S, clock)
+
+    observations: dict[str, Observation | None] = {}
+
+    def observe(v: VehicleConfig) -> None:
+        p = prepared[v.id]
+        try:
+            observations[v.id] = read_position(p.link, p.sysid, v.compid, clock)
+        except ClothoError as exc:
+            results[v.id] = ReleaseResult(v.id, p.seq, False, error=_strip(str(exc), v.id))
+
+    with ThreadPoolExecutor(max_workers=len(ready)) as workers:
+        list(workers.map(observe, ready))
+    now = clock.time()
+    origin = now  # curves in fleet-clock seconds after `origin`
+    curves: dict[str, ArrivalCurve] = {}
+    periods: dict[str, float] = {}
+    for v in ready:
+        p = prepared[v.id]
+        obs = observations.get(v.id)
+        if v.id in results:
+            continue
+        if obs is None:
+            results[v.id] = ReleaseResult(
+                v.id,
+                p.seq,
+                False,
+                error="reports no position (GLOBAL_POSITION_INT), so its release cannot be timed; "
+                "`start --simultaneous` releases every vehicle at one moment instead",
+                sysid=p.sysid,
+            )
+            continue
+        frame, hold, target = local[v.id]
+        state = p.geometry.state(frame, obs)  # type: ignore[union-attr]
+        speed = _speed(p, state)
+        hold = Hold(hold.east_m, hold.north_m, hold.radius_m, hold.clockwise, speed)
+        local[v.id] = (frame, hold, target)
+        periods[v.id] = loiter_period_s(state, hold)
+        # vehicle seconds after the observation: the earliest release leaves time to refine
+        first = (now - obs.clock_s + SCHEDULE_LEAD_S) * time_scale + REFINE_LEAD_S
+        last = first + max(_horizon_s(p.geometry, hold, speed), loiter_period_s(state, hold))  # type: ignore[arg-type]
+        if at_utc_s is not None:
+            last = max(last, (at_utc_s - obs.clock_s) * time_scale)
+        curve = arrival_curve(
+            state, hold, target, earliest_s=first, latest_s=last, model=model, step_s=0.1
+        )
+        shift = obs.clock_s - origin
+        curves[v.id] = ArrivalCurve(
+            curve.release_s / time_scale + shift,
+            curve.arrival_s / time_scale + shift,
+            curve.step_s / time_scale,
+        )
+    # a vehicle without a position has its error; the others are scheduled among themselves and
+    # released only with allow_partial (the caller decides)
+    if not curves:
+        return {}
+    # computing the curves took time: no release before now + the lead (and the refinement)
+    ready_at = clock.time() + SCHEDULE_LEAD_S + REFINE_LEAD_S / time_scale - origin
+    curves = {k: c.trimmed(ready_at) for k, c in curves.items()}
+    not_before = -math.inf if at_utc_s is None else at_utc_s - origin
+    try:
+        t0 = earliest_common_arrival(list(curves.values()), not_before)
+        if at_utc_s is None:
+            # a loiter turn later at most, if that spares an aircraft a turn-round after release
+            t0 = best_common_arrival(list(curves.values()), t0, max(periods.values()) / time_scale)
+    except ValueError:
+        for v in ready:
+            if v.id in results:
+                continue
+            results[v.id] = ReleaseResult(
+                v.id,
+                prepared[v.id].seq,
+                False,
+                error="no common passage time over the start points within the prediction "
+                "horizon (are all aircraft circling their holds?)",
+                sysid=prepared[v.id].sysid,
+            )
+        return {}
+    if at_utc_s is not None and t0 > not_before + 1e-6:
+        for v in ready:
+            if v.id in results:
+                continue
+            results[v.id] = ReleaseResult(
+                v.id,
+                prepared[v.id].seq,
+                False,
+                error=f"--at is too early: the fleet can pass its start points at "
+                f"{_iso(origin + t0)} at the earliest",
+                sysid=prepared[v.id].sysid,
+            )
+        return {}
+    plans = {}
+    for v in ready:
+        if v.id not in curves:
+            continue
+        s = schedule_for(curves[v.id], t0, origin)
+        frame, hold, target = local[v.id]
+        row = PlannedRelease(v.id, s.release_s, s.arrival_s, s.time_to_a_s * time_scale)
+        plans[v.id] = _Plan(row, origin + t0, hold, frame, target, observations[v.id], time_scale)
+    return plans
+
+
+def _speed(p: _Prepared, state: FlightState | None) -> float:
+    """The hold's commanded airspeed, else the observed ground speed, else 20 m/s.
+
+    The commanded airspeed first: in a loiter the ground speed swings by +-1 m/s with the bank
+    and the energy controller (measured in SITL), and one sample of it, carried over a
+    1 km run-in, missed A by seconds; without wind the mean ground speed is the airspeed.
+    """
+    if p.geometry is not None and p.geometry.airspeed_ms:
+        return p.geometry.airspeed_ms
+    if state is not None and state.speed_ms > 0.5:
+        return state.speed_ms
+    return 20.0
+
+
+def _release_timed(
+    p: _Prepared,
+    plan: _Plan,
+    results: dict[str, ReleaseResult],
+    clock: Clock,
+    model: PursuitModel,
+    read_position: PositionSource,
+    time_scale: float,
+) -> None:
+    """Wait for this vehicle's release, correct it from a fresh position, send."""
+    release_at = plan.row.release_at_utc_s
+    wait_until(release_at - REFINE_LEAD_S / time_scale, clock)
+    try:
+        obs = read_position(p.link, p.sysid, p.vehicle.compid, clock)
+    except ClothoError:
+        obs = None
+    if obs is not None and p.geometry is not None and plan.observation is not None:
+        # where the first observation said the aircraft would be now, against where it is: shift
+        # the release so that it still leaves from the planned point of its circle (cheap, so
+        # no release is made late by computing)
+        first = p.geometry.state(plan.frame, plan.observation)
+        ahead_s = (obs.clock_s - plan.observation.clock_s) * time_scale
+        e, n, course, speed, _ = circle_states(first, plan.hold, np.array([ahead_s]))
+        predicted = FlightState(
+            float(e[0]), float(n[0]), speed * math.cos(course[0]), speed * math.sin(course[0])
+        )
+        shift = phase_correction_s(predicted, p.geometry.state(plan.frame, obs), plan.hold)
+        if abs(shift) < 0.5 * REFINE_LEAD_S:  # larger: a bad reading, keep the plan
+            release_at -= shift / time_scale
+    wait_until(release_at, clock)
+    _send(
+        p,
+        results,
+        clock,
+        release_at_utc_s=release_at,
+        predicted_a_utc_s=plan.row.predicted_a_utc_s,
+    )
+
+
+def _iso(seconds: float) -> str:
+    from datetime import datetime, timezone
+
+    return datetime.fromtimestamp(seconds, tz=timezone.utc).isoformat(timespec="milliseconds")
 
 
 def wait_until(at_utc_s: float | None, clock: Clock) -> None:

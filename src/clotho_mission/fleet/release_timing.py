@@ -1,0 +1,314 @@
+"""When to release each aircraft from its hold so that the fleet passes its start points together.
+
+Pure (no I/O, no clock): values in, values out. ENU metres, seconds of *vehicle* time, radians.
+
+Why: the deconflicted timing has t = 0 at every aircraft's start point A. Releasing the fleet at
+one moment (MAV_CMD_DO_SET_MISSION_CURRENT to A) does not make it pass A together, because the time
+from the hold circle into A depends on where on the circle each aircraft is (17-25 s spread
+measured in ArduPlane SITL). Instead each vehicle i gets its own release time r_i such that
+``r_i + t_to_A_i(r_i) = T0``, one common instant T0.
+
+How ArduPlane flies a release (ArduPlane commands.cpp / GCS_MAVLink_Plane.cpp, AP_L1_Control):
+DO_SET_MISSION_CURRENT clears ``next_wp_crosstrack``, so the new leg has ``prev_WP = current
+location`` and is flown with ``update_waypoint(current_loc, A)`` on every loop: a *pure pursuit* of
+A. The L1 law then demands a lateral acceleration ``K_L1 V^2 / L1 sin(Nu)`` with ``K_L1 = 4
+zeta^2``, ``L1 = zeta P V / pi`` and ``Nu`` the angle from the ground velocity to the line of sight
+to A, clamped to +-90 deg; so the turn rate is ``omega = (4 zeta pi / P) sin(Nu)``, independent of
+the speed (0.63 rad/s for NAVL1_PERIOD P = 15 s, NAVL1_DAMPING zeta = 0.75), capped by the roll
+limit ``g tan(phi_max) / V``. The roll controller follows with a lag (``roll_tau_s``). This model
+integrates exactly that (vectorised over many start states at once), from the state at release —
+the aircraft is already banked into its loiter — until the closest approach to A.
+
+Where the aircraft will be at a later release: it keeps circling its hold, so its state is the
+observed one rotated about the hold centre at ``omega = V / |p - c|`` in the observed sense. A
+schedule is made from one observation per vehicle and is corrected with a fresh observation
+shortly before each release (:func:`phase_correction_s`: leave from the planned point of the
+circle), which removes most of that prediction error.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+G_MS2 = 9.80665
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PursuitModel:
+    """ArduPlane's release flight: L1 pure pursuit of A (see the module docstring).
+
+    Defaults are ArduPlane SITL's plane.parm (NAVL1_PERIOD 15, ROLL_LIMIT_DEG 65); a real airframe
+    passes its own NAVL1_PERIOD / NAVL1_DAMPING / ROLL_LIMIT_DEG (ArduPlane's firmware defaults are
+    17 s, 0.75, 45 deg). ``lag_s`` is a constant added to every prediction (command latency, the
+    autopilot's loop); ``roll_tau_s`` the first-order lag of the turn rate. Both calibrated
+    against 15 releases flown in ArduPlane SITL (4.7-dev, speedup 10, sitl_tests/): residual
+    std 0.4 s, the lag mostly the command's latency; a constant lag shifts every vehicle's
+    passage alike, so it does not change the fleet's spread over A.
+    """
+
+    l1_period_s: float = 15.0
+    l1_damping: float = 0.75
+    bank_max_deg: float = 65.0
+    roll_tau_s: float = 1.0
+    lag_s: float = 1.1
+    dt_s: float = 0.05
+    max_time_s: float = 600.0
+
+    @property
+    def max_pursuit_rate(self) -> float:
+        """omega at |Nu| = 90 deg: 4 zeta pi / P (rad/s)."""
+        return 4.0 * self.l1_damping * math.pi / self.l1_period_s
+
+
+@dataclass(frozen=True)
+class FlightState:
+    """Position (ENU m) and ground velocity (m/s) of an aircraft at one instant."""
+
+    east_m: float
+    north_m: float
+    ve_ms: float
+    vn_ms: float
+
+    @property
+    def speed_ms(self) -> float:
+        return math.hypot(self.ve_ms, self.vn_ms)
+
+
+@dataclass(frozen=True)
+class Hold:
+    """A hold loiter: centre (ENU m), radius (m), sense, and the airspeed flown in it (m/s)."""
+
+    east_m: float
+    north_m: float
+    radius_m: float
+    clockwise: bool
+    airspeed_ms: float
+
+
+def time_to_pass(
+    east_m: FloatArray | float,
+    north_m: FloatArray | float,
+    heading_rad: FloatArray | float,
+    speed_ms: FloatArray | float,
+    target: tuple[float, float],
+    model: PursuitModel = PursuitModel(),
+    turn_rate0: FloatArray | float = 0.0,
+) -> FloatArray:
+    """Seconds from a release until the closest approach to ``target`` (ArduPlane's pursuit).
+
+    All state arguments broadcast together (vectorised over many release states). ``heading_rad``
+    is the ENU course (0 = east, counter-clockwise); ``turn_rate0`` the turn rate at release
+    (rad/s, + = counter-clockwise), e.g. the loiter's. Speed is held constant (the hold's
+    DO_CHANGE_SPEED is still in force). The closest approach is located to sub-step accuracy by a
+    parabola through the last three distances. ``model.lag_s`` is added.
+    """
+    e, n, psi, v, w = np.broadcast_arrays(
+        *(np.asarray(x, dtype=float) for x in (east_m, north_m, heading_rad, speed_ms, turn_rate0))
+    )
+    e, n, psi, v, w = (x.astype(float).ravel().copy() for x in (e, n, psi, v, w))
+    te, tn = target
+    dt = model.dt_s
+    w_pursuit = model.max_pursuit_rate
+    w_bank = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / np.maximum(v, 0.1)
+    capture = np.maximum(v / w_pursuit, 5.0)
+    alpha = 1.0 if model.roll_tau_s <= 0 else 1.0 - math.exp(-dt / model.roll_tau_s)
+    result = np.full(e.shape, np.nan)
+    d_prev2 = np.full(e.shape, np.inf)
+    d_prev = np.hypot(te - e, tn - n)
+    active = np.ones(e.shape, dtype=bool)
+    steps = int(model.max_time_s / dt)
+    for k in range(1, steps + 1):
+        bearing = np.arctan2(tn - n, te - e)
+        nu = np.clip((bearing - psi + math.pi) % (2 * math.pi) - math.pi, -math.pi / 2, math.pi / 2)
+        w_cmd = np.clip(w_pursuit * np.sin(nu), -w_bank, w_bank)
+        w = w + alpha * (w_cmd - w)
+        # midpoint step of the unicycle (exact for a constant turn rate over dt, to O(dt^3))
+        mid = psi + 0.5 * w * dt
+        e = e + v * np.cos(mid) * dt
+        n = n + v * np.sin(mid) * dt
+        psi = psi + w * dt
+        d = np.hypot(te - e, tn - n)
+        # the passage is the local minimum of the distance reached *on the way in* (closer than
+        # the pursuit's own turn radius): moving away at first, before the turn, is not one
+        passed = active & (d > d_prev) & (d_prev < d_prev2) & (d_prev < capture)
+        if passed.any():
+            # parabola through (k-2, k-1, k) distances: vertex offset from step k-1
+            d0, d1, d2 = d_prev2[passed], d_prev[passed], d[passed]
+            curvature = d0 - 2 * d1 + d2
+            offset = np.where(
+                curvature > 1e-12, 0.5 * (d0 - d2) / np.maximum(curvature, 1e-12), 0.0
+            )
+            result[passed] = (k - 1 + np.clip(offset, -1.0, 1.0)) * dt
+            active &= ~passed
+            if not active.any():
+                break
+        d_prev2, d_prev = d_prev, d
+    return result + model.lag_s
+
+
+def circle_states(
+    state: FlightState, hold: Hold, after_s: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
+    """The observed state carried round the hold circle ``after_s`` seconds later.
+
+    Returns (east, north, course, speed, turn_rate): the position rotated about the centre at
+    ``V / |p - c|`` (V the hold's airspeed, else the observed speed) in the observed sense of motion (the hold's sense when the velocity says
+    nothing), the course rotated with it (so an observed crab or radial drift is kept).
+    """
+    re, rn = state.east_m - hold.east_m, state.north_m - hold.north_m
+    radius = math.hypot(re, rn)
+    speed = hold.airspeed_ms if hold.airspeed_ms > 0.5 else state.speed_ms
+    cross = re * state.vn_ms - rn * state.ve_ms  # > 0: counter-clockwise
+    if abs(cross) > 1e-6 * max(radius, 1.0):
+        sense = 1.0 if cross > 0 else -1.0
+    else:
+        sense = -1.0 if hold.clockwise else 1.0
+    if state.speed_ms > 0.5:
+        course0 = math.atan2(state.vn_ms, state.ve_ms)
+    else:
+        course0 = math.atan2(rn, re) + sense * math.pi / 2
+    rate = sense * speed / max(radius, 1.0)
+    angle = rate * np.asarray(after_s, dtype=float)
+    cos, sin = np.cos(angle), np.sin(angle)
+    east = hold.east_m + re * cos - rn * sin
+    north = hold.north_m + re * sin + rn * cos
+    return east, north, course0 + angle, speed, rate
+
+
+def loiter_period_s(state: FlightState, hold: Hold) -> float:
+    """Time for one turn of the hold at the observed radius and speed."""
+    radius = math.hypot(state.east_m - hold.east_m, state.north_m - hold.north_m)
+    speed = hold.airspeed_ms if hold.airspeed_ms > 0.5 else state.speed_ms
+    return 2 * math.pi * max(radius, 1.0) / speed
+
+
+@dataclass(frozen=True)
+class ArrivalCurve:
+    """For releases ``release_s`` (vehicle seconds after the observation): passage of A at
+    ``arrival_s = release_s + time_to_A`` (same origin)."""
+
+    release_s: FloatArray
+    arrival_s: FloatArray
+    step_s: float
+
+    def roots(self, arrival: float) -> FloatArray:
+        """Release offsets whose predicted passage of A is ``arrival`` (linear interpolation).
+
+        Steps where the curve jumps (the turn flips side when the aircraft heads straight away
+        from A) are not roots: no release there flies that arrival.
+        """
+        a, r = self.arrival_s, self.release_s
+        a0, a1 = a[:-1], a[1:]
+        jump = np.abs(a1 - a0) > 4.0 * self.step_s
+        between = ((a0 - arrival) * (a1 - arrival) <= 0) & ~jump & (a0 != a1)
+        idx = np.nonzero(between)[0]
+        frac = (arrival - a0[idx]) / (a1[idx] - a0[idx])
+        return np.sort(r[idx] + frac * self.step_s)
+
+    def slope_at(self, release: float) -> float:
+        """d arrival / d release at ``release``: how much a release-time error moves the
+        passage of A (about 0 heading for A, up to about 2.6 heading away, turning round)."""
+        slopes = np.diff(self.arrival_s) / np.diff(self.release_s)
+        k = int(np.clip(np.searchsorted(self.release_s, release) - 1, 0, len(slopes) - 1))
+        return float(slopes[k])
+
+    def trimmed(self, not_before: float) -> ArrivalCurve:
+        """The curve without releases before ``not_before``."""
+        keep = self.release_s >= not_before
+        return ArrivalCurve(self.release_s[keep], self.arrival_s[keep], self.step_s)
+
+
+def arrival_curve(
+    state: FlightState,
+    hold: Hold,
+    target: tuple[float, float],
+    *,
+    earliest_s: float,
+    latest_s: float,
+    model: PursuitModel = PursuitModel(),
+    step_s: float = 0.1,
+) -> ArrivalCurve:
+    """Predicted passage of A for every release offset in [earliest_s, latest_s] (step ``step_s``)."""
+    count = max(2, int(math.ceil((latest_s - earliest_s) / step_s)) + 1)
+    release = earliest_s + step_s * np.arange(count, dtype=np.float64)
+    east, north, course, speed, rate = circle_states(state, hold, release)
+    t_a = time_to_pass(east, north, course, speed, target, model, turn_rate0=rate)
+    return ArrivalCurve(release, release + t_a, step_s)
+
+
+@dataclass(frozen=True)
+class VehicleSchedule:
+    """One vehicle's release: at ``release_s``, predicted over A at ``arrival_s`` (fleet clock)."""
+
+    release_s: float
+    arrival_s: float
+    time_to_a_s: float
+
+
+def earliest_common_arrival(curves: Sequence[ArrivalCurve], not_before: float = -math.inf) -> float:
+    """The earliest instant every curve can make (shared origin), at or after ``not_before``.
+
+    Candidates are the curves' own arrival samples; the first one that every curve has a root for
+    wins. Raises ValueError when none does within the curves' horizons.
+    """
+    floor = max(not_before, max(float(np.nanmin(c.arrival_s)) for c in curves))
+    candidates = np.unique(np.concatenate([c.arrival_s[np.isfinite(c.arrival_s)] for c in curves]))
+    candidates = candidates[candidates >= floor]
+    if math.isfinite(not_before) and not_before >= floor:
+        candidates = np.concatenate([[not_before], candidates])
+    for t0 in candidates:
+        if all(len(c.roots(float(t0))) for c in curves):
+            return float(t0)
+    raise ValueError("no common passage time within the prediction horizon")
+
+
+def best_common_arrival(
+    curves: Sequence[ArrivalCurve], earliest: float, search_s: float, step_s: float = 0.2
+) -> float:
+    """Within ``search_s`` after ``earliest``, the common instant whose worst release is the least
+    sensitive (smallest max |slope|, see :meth:`ArrivalCurve.slope_at`): each aircraft then
+    turns least after its release, where the model is best; ties go to the earliest."""
+    best_t, best_cost = earliest, math.inf
+    for t0 in earliest + step_s * np.arange(int(search_s / step_s) + 1):
+        cost = 0.0
+        for c in curves:
+            roots = c.roots(float(t0))
+            if not len(roots):
+                cost = math.inf
+                break
+            cost = max(cost, abs(c.slope_at(float(roots[0]))))
+        if cost < best_cost - 0.05:
+            best_t, best_cost = float(t0), cost
+    return best_t
+
+
+def phase_correction_s(predicted: FlightState, observed: FlightState, hold: Hold) -> float:
+    """Seconds by which the observed aircraft is *ahead* of the predicted one on its circle.
+
+    The angle between the two about the hold centre, in the sense of motion, over the angular
+    speed: releasing that much earlier puts the aircraft at the planned release point.
+    """
+    a_pred = math.atan2(predicted.north_m - hold.north_m, predicted.east_m - hold.east_m)
+    a_obs = math.atan2(observed.north_m - hold.north_m, observed.east_m - hold.east_m)
+    _, _, _, speed, rate = circle_states(observed, hold, np.zeros(1))
+    delta = (a_obs - a_pred + math.pi) % (2 * math.pi) - math.pi
+    return delta / rate if rate != 0 else 0.0
+
+
+def schedule_for(curve: ArrivalCurve, t0: float, offset: float = 0.0) -> VehicleSchedule:
+    """The earliest release on ``curve`` that passes A at ``t0`` (times shifted by ``offset``).
+
+    The earliest root keeps the circle prediction short; :func:`phase_correction_s` corrects it.
+    """
+    roots = curve.roots(t0)
+    if not len(roots):
+        raise ValueError(f"no release on this curve passes A at {t0:.2f} s")
+    r = float(roots[0])
+    return VehicleSchedule(r + offset, t0 + offset, t0 - r)

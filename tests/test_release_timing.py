@@ -1,0 +1,228 @@
+"""The timed release's model: ArduPlane's pursuit of A from the hold circle, and the schedule."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from clotho_mission.fleet.release_timing import (
+    G_MS2,
+    ArrivalCurve,
+    FlightState,
+    Hold,
+    PursuitModel,
+    arrival_curve,
+    best_common_arrival,
+    circle_states,
+    earliest_common_arrival,
+    loiter_period_s,
+    phase_correction_s,
+    schedule_for,
+    time_to_pass,
+)
+
+V = 20.0
+#: the SITL crossing case's geometry: A at the origin, start heading east, the hold 400 m
+#: upstream on the start route extended backwards, radius 120 m, clockwise (ArduPilot param3 > 0)
+HOLD = Hold(-400.0, 0.0, 120.0, True, V)
+A = (0.0, 0.0)
+
+
+def on_circle(phase_rad: float, hold: Hold = HOLD, speed: float = V) -> FlightState:
+    """An aircraft on the hold circle at ``phase_rad`` (ENU angle from the centre), tangent."""
+    e = hold.east_m + hold.radius_m * math.cos(phase_rad)
+    n = hold.north_m + hold.radius_m * math.sin(phase_rad)
+    course = phase_rad + (-math.pi / 2 if hold.clockwise else math.pi / 2)
+    return FlightState(e, n, speed * math.cos(course), speed * math.sin(course))
+
+
+def scalar_pursuit(
+    state: FlightState, target: tuple[float, float], model: PursuitModel, turn_rate0: float
+) -> float:
+    """An independent, plain per-step simulation of the L1 pursuit at a fine step (1 ms, Euler):
+    the closest sampled approach to the target on the way in."""
+    dt = 0.001
+    e, n = state.east_m, state.north_m
+    psi = math.atan2(state.vn_ms, state.ve_ms)
+    v = state.speed_ms
+    w = turn_rate0
+    l1 = model.l1_damping * model.l1_period_s * v / math.pi  # L1 = zeta P V / pi
+    k_l1 = 4 * model.l1_damping**2
+    w_bank = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / v
+    best = math.hypot(target[0] - e, target[1] - n)
+    t = 0.0
+    while t < 300.0:
+        nu = math.atan2(target[1] - n, target[0] - e) - psi
+        nu = (nu + math.pi) % (2 * math.pi) - math.pi
+        nu = max(-math.pi / 2, min(math.pi / 2, nu))
+        lat_acc = k_l1 * v * v / l1 * math.sin(nu)  # ArduPlane's lateral acceleration demand
+        w_cmd = max(-w_bank, min(w_bank, lat_acc / v))
+        w += (w_cmd - w) * (dt / model.roll_tau_s)
+        e += v * math.cos(psi) * dt
+        n += v * math.sin(psi) * dt
+        psi += w * dt
+        t += dt
+        d = math.hypot(target[0] - e, target[1] - n)
+        if d < best:
+            best = d
+        elif best < v / model.max_pursuit_rate:
+            return t - dt + model.lag_s
+    raise AssertionError("never reached the target")
+
+
+def test_straight_in_takes_distance_over_speed_plus_the_lag():
+    model = PursuitModel()
+    t = time_to_pass(-300.0, 0.0, 0.0, V, A, model)
+    assert t[0] == pytest.approx(300.0 / V + model.lag_s, abs=0.01)
+
+
+@pytest.mark.parametrize("phase_deg", [0, 45, 90, 135, 180, 225, 270, 315])
+def test_model_matches_a_fine_step_pursuit_at_every_phase_of_the_hold(phase_deg: float):
+    # the vectorised 50 ms midpoint integration with a parabolic closest approach against a
+    # 1 ms Euler simulation of the same law: within 0.1 s (2 m at 20 m/s)
+    model = PursuitModel()
+    state = on_circle(math.radians(phase_deg))
+    loiter_rate = -V / HOLD.radius_m  # clockwise
+    expected = scalar_pursuit(state, A, model, loiter_rate)
+    psi = math.atan2(state.vn_ms, state.ve_ms)
+    got = time_to_pass(state.east_m, state.north_m, psi, V, A, model, turn_rate0=loiter_rate)[0]
+    assert got == pytest.approx(expected, abs=0.1)
+
+
+def dubins_to_point(state: FlightState, target: tuple[float, float], radius: float) -> float:
+    """Shortest time to reach a point turning at most at ``radius`` (turn towards it, then
+    straight): a lower bound for any pursuit with that turn radius."""
+    best = math.inf
+    psi = math.atan2(state.vn_ms, state.ve_ms)
+    for side in (1.0, -1.0):  # +1 counter-clockwise
+        ce = state.east_m - side * radius * math.sin(psi)
+        cn = state.north_m + side * radius * math.cos(psi)
+        d = math.hypot(target[0] - ce, target[1] - cn)
+        straight = math.sqrt(d * d - radius * radius)
+        final = math.atan2(target[1] - cn, target[0] - ce) + side * math.atan2(radius, straight)
+        turn = (side * (final - psi)) % (2 * math.pi)
+        best = min(best, (radius * turn + straight) / state.speed_ms)
+    return best
+
+
+@pytest.mark.parametrize("phase_deg", range(0, 360, 30))
+def test_pursuit_is_a_turn_at_most_a_few_seconds_slower_than_the_ideal(phase_deg: float):
+    # a lag-free instant-roll pursuit can never beat a max-rate turn then straight line, and the
+    # sine law loses little on 280-520 m to A
+    model = PursuitModel(roll_tau_s=1e-3, lag_s=0.0)
+    state = on_circle(math.radians(phase_deg))
+    psi = math.atan2(state.vn_ms, state.ve_ms)
+    t = time_to_pass(state.east_m, state.north_m, psi, V, A, model)[0]
+    ideal = dubins_to_point(state, A, V / model.max_pursuit_rate)
+    assert ideal - 0.1 <= t <= ideal + 3.0
+
+
+def test_release_time_spread_over_the_circle_is_what_sitl_measured():
+    # releasing at one moment from random phases: 17-25 s measured; the model spans that range
+    model = PursuitModel()
+    phases = np.radians(np.arange(0, 360, 5))
+    e = HOLD.east_m + HOLD.radius_m * np.cos(phases)
+    n = HOLD.north_m + HOLD.radius_m * np.sin(phases)
+    t = time_to_pass(e, n, phases - math.pi / 2, V, A, model, turn_rate0=-V / HOLD.radius_m)
+    assert np.all(np.isfinite(t))
+    assert 14.0 < t.min() < 18.0 and 24.0 < t.max() < 32.0
+
+
+def test_circle_states_turn_with_the_observed_sense():
+    state = on_circle(0.0)  # clockwise: heading south at the east point
+    period = loiter_period_s(state, HOLD)
+    assert period == pytest.approx(2 * math.pi * 120.0 / V)
+    e, n, course, speed, rate = circle_states(state, HOLD, np.array([0.0, period / 4, period]))
+    assert rate == pytest.approx(-V / 120.0) and speed == pytest.approx(V)
+    assert (e[1], n[1]) == pytest.approx((-400.0, -120.0), abs=1e-6)  # a quarter turn clockwise
+    assert (e[2], n[2]) == pytest.approx((e[0], n[0]), abs=1e-6)
+    assert course[1] == pytest.approx(-math.pi, abs=1e-9)
+    # counter-clockwise motion observed on a hold planned clockwise: the motion wins
+    ccw = FlightState(state.east_m, state.north_m, 0.0, V)
+    assert circle_states(ccw, HOLD, np.array([1.0]))[4] > 0
+
+
+def test_roots_skip_the_jump_where_the_turn_flips_side():
+    curve = ArrivalCurve(np.array([0.0, 0.1, 0.2, 0.3]), np.array([20.0, 20.1, 26.0, 26.1]), 0.1)
+    assert len(curve.roots(23.0)) == 0
+    assert curve.roots(20.05) == pytest.approx([0.05])
+
+
+def three_vehicles() -> list[tuple[FlightState, Hold, tuple[float, float]]]:
+    """Three aircraft at different phases of their own holds (and different distances to A)."""
+    out = []
+    for k, (phase, distance) in enumerate([(10.0, 400.0), (140.0, 350.0), (260.0, 450.0)]):
+        heading = math.radians(40.0 * k)
+        a = (1000.0 * k, -500.0 * k)
+        hold = Hold(
+            a[0] - distance * math.cos(heading), a[1] - distance * math.sin(heading), 120, True, V
+        )
+        out.append((on_circle(math.radians(phase), hold), hold, a))
+    return out
+
+
+def test_schedule_puts_every_vehicle_over_a_at_the_same_instant():
+    model = PursuitModel()
+    fleet = three_vehicles()
+    curves = [
+        arrival_curve(s, h, a, earliest_s=1.0, latest_s=90.0, model=model) for s, h, a in fleet
+    ]
+    t0 = earliest_common_arrival(curves)
+    assert not all(len(c.roots(t0 - 0.3)) for c in curves)  # none earlier within the grid
+    releases = []
+    for (state, hold, a), curve in zip(fleet, curves, strict=True):
+        plan = schedule_for(curve, t0)
+        assert plan.arrival_s == t0 and plan.release_s >= 1.0
+        # re-predict from the state the aircraft will have at its release
+        e, n, course, speed, rate = circle_states(state, hold, np.array([plan.release_s]))
+        t_a = time_to_pass(e, n, course, speed, a, model, turn_rate0=rate)[0]
+        assert plan.release_s + t_a == pytest.approx(t0, abs=0.05)
+        releases.append(plan.release_s)
+    assert max(releases) - min(releases) > 1.0  # different phases: different release times
+
+
+def test_a_later_common_instant_is_met_too():
+    model = PursuitModel()
+    fleet = three_vehicles()
+    curves = [
+        arrival_curve(s, h, a, earliest_s=1.0, latest_s=120.0, model=model) for s, h, a in fleet
+    ]
+    t0 = earliest_common_arrival(curves, not_before=95.0)
+    assert t0 == 95.0
+    for (state, hold, a), curve in zip(fleet, curves, strict=True):
+        plan = schedule_for(curve, t0)
+        e, n, course, speed, rate = circle_states(state, hold, np.array([plan.release_s]))
+        t_a = time_to_pass(e, n, course, speed, a, model, turn_rate0=rate)[0]
+        assert plan.release_s + t_a == pytest.approx(95.0, abs=0.05)
+
+
+def test_best_common_instant_spares_the_fleet_a_turn_round():
+    fleet = three_vehicles()
+    curves = [arrival_curve(s, h, a, earliest_s=1.0, latest_s=150.0) for s, h, a in fleet]
+    first = earliest_common_arrival(curves)
+    best = best_common_arrival(curves, first, loiter_period_s(*fleet[0][:2]))
+
+    def worst(t0: float) -> float:
+        return max(abs(c.slope_at(float(c.roots(t0)[0]))) for c in curves)
+
+    assert first <= best <= first + loiter_period_s(*fleet[0][:2]) + 0.2
+    assert worst(best) <= worst(first)
+
+
+def test_phase_correction_is_the_lead_on_the_circle():
+    state = on_circle(0.0)
+    e, n, course, speed, _ = circle_states(state, HOLD, np.array([1.5]))
+    ahead = FlightState(
+        float(e[0]), float(n[0]), speed * math.cos(course[0]), speed * math.sin(course[0])
+    )
+    assert phase_correction_s(state, ahead, HOLD) == pytest.approx(1.5, abs=1e-6)
+    assert phase_correction_s(ahead, state, HOLD) == pytest.approx(-1.5, abs=1e-6)
+
+
+def test_no_common_instant_beyond_the_horizon_is_an_error():
+    fleet = three_vehicles()
+    curves = [arrival_curve(s, h, a, earliest_s=1.0, latest_s=10.0) for s, h, a in fleet]
+    with pytest.raises(ValueError, match="prediction horizon"):
+        earliest_common_arrival(curves, not_before=500.0)
