@@ -27,7 +27,7 @@ deconfliction:
   arrival: simultaneous           # simultaneous (default: common arrival, as the paper) | cruise
   altitude_layers: [100, 130]     # m above home, offered as a fallback when speed cannot separate
   time_limit_s: 10                # s, solver time limit per aircraft (default 10)
-  start_tolerance_s: 0            # s, start-time error between aircraft the plan must survive (default 0, as the paper)
+  start_tolerance_s: 2            # s, start-time error between aircraft the plan must survive (default 2; 0 = exact timing, as the paper)
 mission:                          # how missions are written; a vehicle may override any key
   autopilot: ardupilot            # ardupilot (default) | px4
   start: hold                     # hold (default: loiter upstream of A until released) | immediate

@@ -69,7 +69,7 @@ def test_a_required_start_tolerance_is_planned_for_and_verified(case3):
 
 
 def test_a_plan_for_exact_timing_fails_a_required_tolerance(case3):
-    exact = run_pipeline(case3)
+    exact = run_pipeline(_with_tolerance(case3, 0.0))
     assert exact.ok and exact.verification.start_tolerance_s < 1.0
     # verify the same trajectories against a 2 s requirement: the tolerance check must fail
     from clotho_mission.timing import VerifyVehicle, verify_fleet

@@ -195,7 +195,9 @@ class DeconflictionSettings:
     ``priority`` lists every vehicle id, highest priority first (the loader fills it with the
     order of ``vehicles`` and appends any vehicle the file did not list).
     ``start_tolerance_s`` is the start-time error (either way, relative between any two aircraft)
-    the plan must survive: 0 plans separation for exact timing only, as the paper does.
+    the plan must survive. 0 plans separation for exact timing only, as the paper does; such plans
+    typically break R_safe with 0.1 s of error, while aircraft released from holds pass their
+    start points seconds apart, hence the default of 2 s.
     """
 
     safety_distance_m: float = 20.0
@@ -203,7 +205,7 @@ class DeconflictionSettings:
     arrival: Arrival = "simultaneous"
     altitude_layers_m: tuple[float, ...] = ()
     time_limit_s: float = 10.0
-    start_tolerance_s: float = 0.0
+    start_tolerance_s: float = 2.0
 
 
 @dataclass(frozen=True)
