@@ -27,7 +27,7 @@ from clotho_mission.formats.atomic import write_text_atomic
 from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.segments import Segment
-from clotho_mission.mission.items import Home, MissionItem, param_to_x
+from clotho_mission.mission.items import Home, MissionItem
 from clotho_mission.scenario.model import (
     AccelLimits,
     Aircraft,
@@ -413,17 +413,11 @@ def _mission_from_dict(r: _Reader, m: Any, key: str) -> MissionRecord:
         values = [math.nan if p is None else float(p) for p in params]
         frame = int(r.get(it, "frame", f"{ik}.frame", int))
         items.append(
-            MissionItem(
-                seq=int(r.get(it, "seq", f"{ik}.seq", int)),
-                frame=frame,
-                command=int(r.get(it, "command", f"{ik}.command", int)),
-                param1=values[0],
-                param2=values[1],
-                param3=values[2],
-                param4=values[3],
-                x=param_to_x(frame, values[4]),
-                y=param_to_x(frame, values[5]),
-                z=values[6],
+            MissionItem.from_param_list(
+                int(r.get(it, "seq", f"{ik}.seq", int)),
+                frame,
+                int(r.get(it, "command", f"{ik}.command", int)),
+                values,
                 autocontinue=bool(r.get(it, "autocontinue", f"{ik}.autocontinue", (int, bool))),
             )
         )

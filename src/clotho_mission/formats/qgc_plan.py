@@ -42,7 +42,6 @@ from clotho_mission.mission.items import (
     FRAME_GLOBAL_TERRAIN_ALT_INT,
     Home,
     MissionItem,
-    param_to_x,
 )
 
 PLAN_FILE_VERSION = 1
@@ -475,18 +474,8 @@ def plan_from_document(
                 f"{file}: mission.items[{i}]: altitude unset (AltitudeMode {mode}: QGC computes it from "
                 "terrain data); the vehicle will refuse this item until it has an altitude"
             )
-        item = MissionItem(
-            seq=i + offset,
-            frame=frame,
-            command=command,
-            param1=p[0],
-            param2=p[1],
-            param3=p[2],
-            param4=p[3],
-            x=param_to_x(frame, p[4]),
-            y=param_to_x(frame, p[5]),
-            z=p[6],
-            autocontinue=bool(entry["autoContinue"]),
+        item = MissionItem.from_param_list(
+            i + offset, frame, command, p, autocontinue=bool(entry["autoContinue"])
         )
         jump_id = int(entry["doJumpId"]) if _is_num(entry.get("doJumpId")) else None
         raw.append((jump_id, item))

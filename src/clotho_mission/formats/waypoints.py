@@ -36,7 +36,6 @@ from clotho_mission.mission.items import (
     Home,
     MissionItem,
     deg_to_e7,
-    param_to_x,
 )
 
 HEADER_110 = "QGC WPL 110"
@@ -161,19 +160,8 @@ def _parse_row(fields: list[str], file: str, where: str) -> MissionItem:
         raise FormatError.single(file, where, "infinite values are not valid mission parameters")
     if not (0 <= command <= 65535 and 0 <= frame <= 255):
         raise FormatError.single(file, where, f"frame {frame} / command {command} out of range")
-    return MissionItem(
-        seq=seq,
-        frame=frame,
-        command=command,
-        param1=p[0],
-        param2=p[1],
-        param3=p[2],
-        param4=p[3],
-        x=param_to_x(frame, p[4]),
-        y=param_to_x(frame, p[5]),
-        z=p[6],
-        autocontinue=autocontinue == 1,
-        current=current == 1,
+    return MissionItem.from_param_list(
+        seq, frame, command, p, autocontinue=autocontinue == 1, current=current == 1
     )
 
 

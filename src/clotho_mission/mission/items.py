@@ -7,6 +7,7 @@ files and links round-trip exactly; ``lat_deg`` / ``lon_deg`` give degrees.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -212,6 +213,36 @@ class MissionItem:
             x_to_param(self.frame, self.x),
             x_to_param(self.frame, self.y),
             self.z,
+        )
+
+    @staticmethod
+    def from_param_list(
+        seq: int,
+        frame: int,
+        command: int,
+        params: Sequence[float],
+        *,
+        autocontinue: bool = True,
+        current: bool = False,
+    ) -> MissionItem:
+        """The inverse of :attr:`param_list`: param1..param7 as files store them (x/y encoded
+        with :func:`param_to_x`)."""
+        p = [float(v) for v in params]
+        if len(p) != 7:
+            raise ValueError(f"expected 7 parameters, got {len(p)}")
+        return MissionItem(
+            seq=seq,
+            frame=frame,
+            command=command,
+            param1=p[0],
+            param2=p[1],
+            param3=p[2],
+            param4=p[3],
+            x=param_to_x(frame, p[4]),
+            y=param_to_x(frame, p[5]),
+            z=p[6],
+            autocontinue=autocontinue,
+            current=current,
         )
 
     def with_seq(self, seq: int) -> MissionItem:
