@@ -192,6 +192,9 @@ def _measure(
             "pass_B_m": d_b,
             "release_to_A_s": t_a,
             "A_passage_common_s": t_a + common_shift,
+            # sim seconds per wall second from the release to A: the release schedule assumes
+            # the nominal speed-up, and a loaded host runs slower (it shifts the passage)
+            "sim_rate_release_to_A": _sim_rate(track, released_at[vp.id], own + t_a),
             "A_to_B_flown_s": t_b - t_a,
             "A_to_B_planned_s": planned_s,
             "arrival_error_s": (t_b - t_a) - planned_s,
@@ -231,6 +234,12 @@ def _measure(
     }
 
 
+def _sim_rate(track: Any, wall_from: float, sim_to: float) -> float:
+    """Mean sim seconds per wall second from a wall instant to a sim instant."""
+    wall_to = float(np.interp(sim_to, track.sim_s, track.wall_s))
+    return (sim_to - track.sim_at_wall(wall_from)) / max(wall_to - wall_from, 1e-9)
+
+
 def _print_report(report: dict[str, Any]) -> None:
     print("\nSITL fleet flight, {case} (speedup x{speedup}):".format(**report))
     for vid, m in report["vehicles"].items():
@@ -239,7 +248,8 @@ def _print_report(report: dict[str, Any]) -> None:
             f"A->B {m['A_to_B_flown_s']:.1f} s flown vs {m['A_to_B_planned_s']:.1f} s planned "
             f"(error {m['arrival_error_s']:+.1f} s), cross-track max {m['cross_track_m']['max']:.1f} "
             f"/ p95 {m['cross_track_m']['p95']:.1f} / mean {m['cross_track_m']['mean']:.1f} m, "
-            f"release->A {m['release_to_A_s']:.1f} s, over A at {m['A_passage_common_s']:+.2f} s"
+            f"release->A {m['release_to_A_s']:.1f} s, over A at {m['A_passage_common_s']:+.2f} s "
+            f"(sim rate x{m['sim_rate_release_to_A']:.2f})"
         )
     print(
         "  min pairwise distance {min_pairwise_m:.1f} m ({min_pairwise_pair}, "

@@ -52,10 +52,14 @@ def scalar_pursuit(
     k_l1 = 4 * model.l1_damping**2
     w_bank = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / v
     best = math.hypot(target[0] - e, target[1] - n)
+    last_nu = 0.0
     t = 0.0
     while t < 300.0:
         nu = math.atan2(target[1] - n, target[0] - e) - psi
         nu = (nu + math.pi) % (2 * math.pi) - math.pi
+        if abs(nu) > 0.9 * math.pi and abs(last_nu) > 0.9 * math.pi and nu * last_nu < 0:
+            nu = last_nu  # ArduPlane's _prevent_indecision
+        last_nu = nu
         nu = max(-math.pi / 2, min(math.pi / 2, nu))
         lat_acc = k_l1 * v * v / l1 * math.sin(nu)  # ArduPlane's lateral acceleration demand
         w_cmd = max(-w_bank, min(w_bank, lat_acc / v))
@@ -78,7 +82,8 @@ def test_straight_in_takes_distance_over_speed_plus_the_lag():
     assert t[0] == pytest.approx(300.0 / V + model.lag_s, abs=0.01)
 
 
-@pytest.mark.parametrize("phase_deg", [0, 45, 90, 135, 180, 225, 270, 315])
+# 262-278 deg: heading away from A, where the turn side is decided (and latched)
+@pytest.mark.parametrize("phase_deg", [0, 45, 90, 135, 180, 225, 262, 266, 270, 274, 278, 315])
 def test_model_matches_a_fine_step_pursuit_at_every_phase_of_the_hold(phase_deg: float):
     # the vectorised 50 ms midpoint integration with a parabolic closest approach against a
     # 1 ms Euler simulation of the same law: within 0.1 s (2 m at 20 m/s)

@@ -15,7 +15,8 @@ A. The L1 law then demands a lateral acceleration ``K_L1 V^2 / L1 sin(Nu)`` with
 zeta^2``, ``L1 = zeta P V / pi`` and ``Nu`` the angle from the ground velocity to the line of sight
 to A, clamped to +-90 deg; so the turn rate is ``omega = (4 zeta pi / P) sin(Nu)``, independent of
 the speed (0.63 rad/s for NAVL1_PERIOD P = 15 s, NAVL1_DAMPING zeta = 0.75), capped by the roll
-limit ``g tan(phi_max) / V``. The roll controller follows with a lag (``roll_tau_s``). This model
+limit ``g tan(phi_max) / V``; when A is behind, ``_prevent_indecision`` keeps the side of the turn
+once chosen. The roll controller follows with a lag (``roll_tau_s``). This model
 integrates exactly that (vectorised over many start states at once), from the state at release —
 the aircraft is already banked into its loiter — until the closest approach to A.
 
@@ -36,6 +37,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 G_MS2 = 9.80665
+#: AP_L1_Control's indecision limit on |Nu| (0.9 pi)
+INDECISION_NU = 0.9 * math.pi
 
 FloatArray = NDArray[np.float64]
 
@@ -118,6 +121,8 @@ def time_to_pass(
     w_pursuit = model.max_pursuit_rate
     w_bank = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / np.maximum(v, 0.1)
     capture = np.maximum(v / w_pursuit, 5.0)
+    # the loiter's own Nu is about +-90 deg (tangent to the circle): no latch at the first step
+    last_nu = np.zeros(e.shape)
     alpha = 1.0 if model.roll_tau_s <= 0 else 1.0 - math.exp(-dt / model.roll_tau_s)
     result = np.full(e.shape, np.nan)
     d_prev2 = np.full(e.shape, np.inf)
@@ -126,7 +131,14 @@ def time_to_pass(
     steps = int(model.max_time_s / dt)
     for k in range(1, steps + 1):
         bearing = np.arctan2(tn - n, te - e)
-        nu = np.clip((bearing - psi + math.pi) % (2 * math.pi) - math.pi, -math.pi / 2, math.pi / 2)
+        nu = (bearing - psi + math.pi) % (2 * math.pi) - math.pi
+        # AP_L1_Control::_prevent_indecision: pointing away (|Nu| > 0.9 pi now and before) and
+        # Nu changed sign: keep turning the way it was decided (the roll lag would otherwise
+        # carry the aircraft across the flip and the turn would reverse)
+        flip = (np.abs(nu) > INDECISION_NU) & (np.abs(last_nu) > INDECISION_NU) & (nu * last_nu < 0)
+        nu = np.where(flip, last_nu, nu)
+        last_nu = nu
+        nu = np.clip(nu, -math.pi / 2, math.pi / 2)
         w_cmd = np.clip(w_pursuit * np.sin(nu), -w_bank, w_bank)
         w = w + alpha * (w_cmd - w)
         # midpoint step of the unicycle (exact for a constant turn rate over dt, to O(dt^3))
