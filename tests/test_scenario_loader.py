@@ -369,12 +369,12 @@ def test_yaml_anchors_and_merge_keys_share_vehicle_settings(tmp_path: Path) -> N
 def _schema_keys(model: Any, prefix: str = "") -> set[str]:
     from pydantic import BaseModel
 
-    from clotho_mission.scenario.loader import _model_in
+    from clotho_mission.scenario.messages import model_in
 
     keys = set()
     for name, info in model.model_fields.items():
         keys.add(prefix + name)
-        sub = _model_in(info.annotation)
+        sub = model_in(info.annotation)
         if sub is not None and issubclass(sub, BaseModel):
             keys |= _schema_keys(sub, f"{prefix}{name}.")
     return keys

@@ -21,17 +21,15 @@ start points (on the ellipsoid's unit sphere, so it also works across the antime
 
 from __future__ import annotations
 
-import difflib
 import json
 import math
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, get_args
+from typing import Any
 
 import numpy as np
 import shapely
-import yaml
 from pydantic import BaseModel, ValidationError
 from shapely.geometry.polygon import orient
 from shapely.validation import explain_validity
@@ -40,6 +38,8 @@ from clotho_mission.errors import Problem, ScenarioError
 from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.geometry.limits import bank_from_kappa, turn_limits
 from clotho_mission.scenario import schema
+from clotho_mission.scenario.geojson_zones import GeoJsonReader, ZoneDraft
+from clotho_mission.scenario.messages import Loc, fields_at, key_path, show, suggest
 from clotho_mission.scenario.model import (
     AccelLimits,
     Aircraft,
@@ -57,32 +57,12 @@ from clotho_mission.scenario.model import (
     Zone,
     compass_deg_to_enu_rad,
 )
-
-Loc = tuple[str | int, ...]
+from clotho_mission.scenario.yaml_lines import parse_yaml
 
 #: the only scenario format version this tool reads
 SCENARIO_VERSION = 1
 #: points farther than this from the origin are refused: almost always swapped lat/lon
 MAX_RANGE_M = 200_000.0
-#: names people write for our keys that difflib would not match
-_ALIASES = {
-    "latitude": "lat",
-    "longitude": "lon",
-    "lng": "lon",
-    "long": "lon",
-    "x": "east",
-    "y": "north",
-    "alt_m": "alt",
-    "heading": "start_heading",
-    "zones": "no_fly_zones",
-    "nfz": "no_fly_zones",
-    "obstacles": "no_fly_zones",
-    "uavs": "vehicles",
-    "aircrafts": "aircraft",
-    "turn_radius": "min_turn_radius",
-    "r_safe": "safety_distance",
-    "roll_rate": "bank_rate_max_deg_s",
-}
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -97,7 +77,7 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError.single(name, "", "expected a scenario file, got a directory") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError.single(name, "", f"cannot read: {exc}") from None
-    raw, lines, duplicates = _parse_yaml(text, name)
+    raw, lines, duplicates = parse_yaml(text, name)
     loader = _Loader(name, source, lines)
     for problem, line in duplicates:
         loader.add(problem, line)
@@ -105,139 +85,7 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 # --------------------------------------------------------------------------------------------
-# YAML with line numbers
-
-
-def _parse_yaml(text: str, name: str) -> tuple[Any, dict[Loc, int], list[tuple[Problem, int]]]:
-    """The document, a map from key path to line (1-based), and duplicate-key problems."""
-    loader_cls = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-    try:
-        loader = loader_cls(text)
-        try:
-            node = loader.get_single_node()
-            lines: dict[Loc, int] = {}
-            duplicates: list[tuple[Problem, int]] = []
-            if node is not None:
-                # before construction: constructing flattens `<<` merge keys into the nodes
-                _walk_nodes(node, (), lines, duplicates, name)
-            data = loader.construct_document(node) if node is not None else None
-        finally:
-            loader.dispose()
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
-        reason = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        context = getattr(exc, "context", None)
-        if context:
-            reason = f"{reason} ({context})"
-        where = f"{name}:{mark.line + 1}" if mark is not None else name
-        column = f" at column {mark.column + 1}" if mark is not None else ""
-        raise ScenarioError([Problem(where, "", f"not valid YAML{column}: {reason}")]) from None
-    return data, lines, duplicates
-
-
-def _walk_nodes(
-    node: yaml.Node,
-    loc: Loc,
-    lines: dict[Loc, int],
-    problems: list[tuple[Problem, int]],
-    name: str,
-) -> None:
-    lines.setdefault(loc, node.start_mark.line + 1)
-    if isinstance(node, yaml.MappingNode):
-        seen: dict[str, int] = {}
-        for key_node, value_node in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":
-                continue
-            key = str(key_node.value)
-            line = key_node.start_mark.line + 1
-            if key_node.tag != "tag:yaml.org,2002:str":
-                message = f"expected a key that is a name, got {key_node.value or 'null'}"
-                problems.append((Problem(name, _key_path(loc), message + f" (line {line})"), line))
-                continue
-            if key in seen:
-                message = (
-                    f"duplicate key (first on line {seen[key]}); YAML would silently keep "
-                    f"only the last one (line {line})"
-                )
-                problems.append((Problem(name, _key_path(loc + (key,)), message), line))
-            else:
-                seen[key] = line
-            lines[loc + (key,)] = line
-            _walk_nodes(value_node, loc + (key,), lines, problems, name)
-    elif isinstance(node, yaml.SequenceNode):
-        for index, item in enumerate(node.value):
-            _walk_nodes(item, loc + (index,), lines, problems, name)
-
-
-def _key_path(loc: Iterable[str | int]) -> str:
-    """('vehicles', 2, 'start_heading') -> 'vehicles[2].start_heading'."""
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += f".{part}" if out else str(part)
-    return out
-
-
-def _show(value: Any) -> str:
-    """A value as the user wrote it (JSON-ish), shortened."""
-    if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
-        return str(int(value))
-    try:
-        text = json.dumps(value, ensure_ascii=False, default=str, separators=(", ", ": "))
-    except (TypeError, ValueError):
-        text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-def _model_in(annotation: Any) -> type[BaseModel] | None:
-    stack = [annotation]
-    while stack:
-        item = stack.pop()
-        if isinstance(item, type) and issubclass(item, BaseModel):
-            return item
-        stack.extend(get_args(item))
-    return None
-
-
-def _fields_at(model: type[BaseModel], loc: Sequence[str | int]) -> list[str]:
-    """The keys allowed at ``loc`` inside ``model`` (for "did you mean")."""
-    cls = model
-    for part in loc:
-        if isinstance(part, int):
-            continue
-        info = cls.model_fields.get(part)
-        sub = _model_in(info.annotation) if info is not None else None
-        if sub is None:
-            return []
-        cls = sub
-    return list(cls.model_fields)
-
-
-def _suggest(word: str, options: Sequence[str]) -> str | None:
-    alias = _ALIASES.get(word.lower())
-    if alias in options:
-        return alias
-    close = difflib.get_close_matches(word, options, n=1, cutoff=0.6)
-    return close[0] if close else None
-
-
-# --------------------------------------------------------------------------------------------
 # the loader proper
-
-
-@dataclass
-class _ZoneDraft:
-    """A zone read from the file, before the geometry checks."""
-
-    loc: Loc  # where in the scenario file (for messages)
-    file: str  # the file that holds it (the scenario or a GeoJSON file)
-    key: str  # key path inside that file
-    id: str
-    exterior: list[tuple[float, float]]
-    holes: list[list[tuple[float, float]]]
-    source: str
 
 
 @dataclass
@@ -261,7 +109,7 @@ class _Loader:
     def problem(self, loc: Loc, message: str, *, file: str | None = None) -> None:
         line = self._line(loc) if file is None else None
         suffix = f" (line {line})" if line is not None else ""
-        self.add(Problem(file or self.name, _key_path(loc), message + suffix), line)
+        self.add(Problem(file or self.name, key_path(loc), message + suffix), line)
 
     def error(self) -> ScenarioError:
         order = sorted(range(len(self.problems)), key=lambda i: (self._rank[i], i))
@@ -287,7 +135,7 @@ class _Loader:
 
     def _message(self, model: type[BaseModel], err: Any) -> str:
         kind = err["type"]
-        got = _show(err.get("input"))
+        got = show(err.get("input"))
         if kind == "clotho":
             ctx = err.get("ctx") or {}
             text = f"expected {ctx.get('expect', '?')}, got {got}"
@@ -298,8 +146,8 @@ class _Loader:
             return "required key is missing"
         if kind == "extra_forbidden":
             key = str(err["loc"][-1])
-            options = _fields_at(model, err["loc"][:-1])
-            best = _suggest(key, options)
+            options = fields_at(model, err["loc"][:-1])
+            best = suggest(key, options)
             if best:
                 return f'unknown key "{key}"; did you mean "{best}"?'
             return f'unknown key "{key}"; expected one of: {", ".join(options)}'
@@ -313,7 +161,7 @@ class _Loader:
 
     def run(self, raw: Any) -> Scenario:
         if not isinstance(raw, dict):
-            got = "an empty file" if raw is None else _show(raw)
+            got = "an empty file" if raw is None else show(raw)
             self.problem((), f"expected a mapping with `version: 1` and `vehicles:`, got {got}")
             raise self.error()
         top = self.validate(schema.TopIn, raw, ())
@@ -323,7 +171,7 @@ class _Loader:
         ):
             self.problem(
                 ("version",),
-                f"expected {SCENARIO_VERSION} (the scenario format this tool reads), got {_show(version)}",
+                f"expected {SCENARIO_VERSION} (the scenario format this tool reads), got {show(version)}",
             )
 
         sections: dict[str, Any] = {}
@@ -388,7 +236,7 @@ class _Loader:
                 self.problem((key,), "expected a non-empty list, got null")
             return []
         if not isinstance(data, list):
-            self.problem((key,), f"expected a list, got {_show(data)}")
+            self.problem((key,), f"expected a list, got {show(data)}")
             return []
         if required and not data:
             self.problem((key,), "expected a non-empty list, got []")
@@ -462,7 +310,7 @@ class _Loader:
             self.problem(
                 ("origin",),
                 "required key is missing: positions given as {east, north} (first at "
-                f"{_key_path(local[0])}) need an origin {{lat: .., lon: .., alt: ..}}",
+                f"{key_path(local[0])}) need an origin {{lat: .., lon: .., alt: ..}}",
             )
             return None
         starts = [v.start for v in vehicles_in if v is not None]
@@ -517,7 +365,7 @@ class _Loader:
                 )
             elif known is not None and vid not in ids:
                 # suggest first among the vehicles the list has not named yet
-                best = _suggest(vid, [i for i in ids if i not in priority]) or _suggest(vid, ids)
+                best = suggest(vid, [i for i in ids if i not in priority]) or suggest(vid, ids)
                 hint = f'; did you mean "{best}"?' if best else ""
                 self.problem(
                     ("deconfliction", "priority", i),
@@ -531,7 +379,7 @@ class _Loader:
             if layer in layers[:i]:
                 self.problem(
                     ("deconfliction", "altitude_layers", i),
-                    f"expected distinct altitudes, got {_show(layer)} twice",
+                    f"expected distinct altitudes, got {show(layer)} twice",
                 )
         return DeconflictionSettings(
             safety_distance_m=_or(given.safety_distance, d.safety_distance_m),
@@ -716,7 +564,7 @@ class _Loader:
     def _zones(
         self, zones_in: list[Any], frame: EnuFrame | None
     ) -> list[tuple[Zone, shapely.Polygon]]:
-        drafts: list[_ZoneDraft] = []
+        drafts: list[ZoneDraft] = []
         for i, z in enumerate(zones_in):
             if z is None or frame is None:
                 continue
@@ -728,8 +576,8 @@ class _Loader:
             exterior = [self._enu(p, frame) for p in z.polygon]
             holes = [[self._enu(p, frame) for p in hole] for hole in (z.holes or [])]
             drafts.append(
-                _ZoneDraft(
-                    loc, self.name, _key_path(loc), z.id or f"zone{i + 1}", exterior, holes,
+                ZoneDraft(
+                    loc, self.name, key_path(loc), z.id or f"zone{i + 1}", exterior, holes,
                     "inline",
                 )
             )  # fmt: skip
@@ -749,14 +597,14 @@ class _Loader:
                 out.append(zone)
         return out
 
-    def _zone_problem(self, draft: _ZoneDraft, sub: str, message: str) -> None:
+    def _zone_problem(self, draft: ZoneDraft, sub: str, message: str) -> None:
         """A problem at ``sub`` (".polygon[3]", "[0][2]", ...) below the zone's own key."""
         if draft.file == self.name:
             self.problem(draft.loc + tuple(_split(sub)), message)
         else:
             self.add(Problem(draft.file, draft.key + sub, message))
 
-    def _zone(self, draft: _ZoneDraft) -> tuple[Zone, shapely.Polygon] | None:
+    def _zone(self, draft: ZoneDraft) -> tuple[Zone, shapely.Polygon] | None:
         inline = draft.source == "inline"
         rings = [(".polygon" if inline else "[0]", draft.exterior)]
         rings += [
@@ -801,7 +649,7 @@ class _Loader:
         )
         return Zone(id=draft.id, exterior=exterior, holes=holes, source=draft.source), polygon
 
-    def _geojson_zones(self, file: str, loc: Loc, frame: EnuFrame) -> list[_ZoneDraft]:
+    def _geojson_zones(self, file: str, loc: Loc, frame: EnuFrame) -> list[ZoneDraft]:
         path = self.source.parent / file
         shown = str(path)
         try:
@@ -809,7 +657,7 @@ class _Loader:
         except FileNotFoundError:
             self.problem(
                 loc + ("geojson",),
-                f"expected an existing GeoJSON file, got {_show(file)} (no file {shown})",
+                f"expected an existing GeoJSON file, got {show(file)} (no file {shown})",
             )
             return []
         except (OSError, UnicodeDecodeError) as exc:
@@ -818,7 +666,7 @@ class _Loader:
         except json.JSONDecodeError as exc:
             self.add(Problem(f"{shown}:{exc.lineno}", "", f"not valid JSON: {exc.msg}"))
             return []
-        reader = _GeoJsonReader(shown, file)
+        reader = GeoJsonReader(shown, file)
         drafts = reader.read(doc, loc, frame)
         for problem in reader.problems:
             self.add(problem)
@@ -875,7 +723,7 @@ class _Loader:
                 elif d <= margin:
                     self.problem(
                         loc,
-                        f"expected a {what} farther than planner.margin = {_show(margin)} m from "
+                        f"expected a {what} farther than planner.margin = {show(margin)} m from "
                         f'every no-fly zone, got {d:.1f} m from zone "{zone.id}"',
                     )
 
@@ -944,130 +792,6 @@ class _Loader:
         if zone.holes:
             out["holes"] = [[{"east": e, "north": n} for e, n in ring] for ring in zone.holes]
         return out
-
-
-# --------------------------------------------------------------------------------------------
-# GeoJSON zone files (RFC 7946: positions are [lon, lat(, alt)])
-
-
-@dataclass
-class _GeoJsonReader:
-    shown: str  # the file's path as shown in messages
-    given: str  # the path as written in the scenario
-    problems: list[Problem] = field(default_factory=list)
-
-    def fail(self, key: str, message: str) -> None:
-        self.problems.append(Problem(self.shown, key, message))
-
-    def read(self, doc: Any, loc: Loc, frame: EnuFrame) -> list[_ZoneDraft]:
-        if not isinstance(doc, dict):
-            self.fail("", f"expected a GeoJSON object, got {_show(doc)}")
-            return []
-        kind = doc.get("type")
-        if kind == "FeatureCollection":
-            features = doc.get("features")
-            if not isinstance(features, list):
-                self.fail("features", f"expected a list of features, got {_show(features)}")
-                return []
-            items = [(f"features[{i}]", f, i) for i, f in enumerate(features)]
-        elif kind == "Feature":
-            items = [("", doc, 0)]
-        elif kind in ("Polygon", "MultiPolygon"):
-            items = [("", {"type": "Feature", "geometry": doc, "properties": {}}, 0)]
-        else:
-            self.fail(
-                "type",
-                f"expected FeatureCollection, Feature, Polygon or MultiPolygon, got {_show(kind)}",
-            )
-            return []
-        drafts: list[_ZoneDraft] = []
-        for key, feature, index in items:
-            drafts.extend(self._feature(key, feature, index, loc, frame))
-        return drafts
-
-    def _feature(
-        self, key: str, feature: Any, index: int, loc: Loc, frame: EnuFrame
-    ) -> list[_ZoneDraft]:
-        dot = f"{key}." if key else ""
-        if not isinstance(feature, dict) or feature.get("type") != "Feature":
-            self.fail(key, f"expected a Feature, got {_show(feature)}")
-            return []
-        geometry = feature.get("geometry")
-        if geometry is None:
-            return []  # a feature without geometry is allowed by RFC 7946 and has no zone
-        if not isinstance(geometry, dict):
-            self.fail(f"{dot}geometry", f"expected a geometry object, got {_show(geometry)}")
-            return []
-        kind = geometry.get("type")
-        if kind not in ("Polygon", "MultiPolygon"):
-            return []  # points, lines, ... are not zones
-        coords = geometry.get("coordinates")
-        polygons = [coords] if kind == "Polygon" else coords
-        if not isinstance(polygons, list):
-            self.fail(
-                f"{dot}geometry.coordinates", f"expected a list of rings, got {_show(coords)}"
-            )
-            return []
-        props = feature.get("properties") if isinstance(feature.get("properties"), dict) else {}
-        assert isinstance(props, dict)
-        base = next(
-            (
-                str(v)
-                for v in (props.get("id"), props.get("name"), feature.get("id"))
-                if v not in (None, "")
-            ),
-            f"{self.given}#{index}",
-        )
-        drafts = []
-        for k, polygon in enumerate(polygons):
-            where = f"{dot}geometry.coordinates" + (f"[{k}]" if kind == "MultiPolygon" else "")
-            rings = self._rings(where, polygon, frame)
-            if rings is None:
-                continue
-            zone_id = base if len(polygons) == 1 else f"{base}-{k + 1}"
-            drafts.append(
-                _ZoneDraft(
-                    loc, self.shown, where, zone_id, rings[0], rings[1:],
-                    f"{self.given}#{index}",
-                )
-            )  # fmt: skip
-        return drafts
-
-    def _rings(
-        self, where: str, polygon: Any, frame: EnuFrame
-    ) -> list[list[tuple[float, float]]] | None:
-        if not isinstance(polygon, list) or not polygon:
-            self.fail(where, f"expected a list of linear rings, got {_show(polygon)}")
-            return None
-        rings: list[list[tuple[float, float]]] = []
-        for r, ring in enumerate(polygon):
-            if not isinstance(ring, list):
-                self.fail(
-                    f"{where}[{r}]", f"expected a list of [lon, lat] positions, got {_show(ring)}"
-                )
-                return None
-            lons: list[float] = []
-            lats: list[float] = []
-            for j, pos in enumerate(ring):
-                ok = (
-                    isinstance(pos, list)
-                    and len(pos) in (2, 3)
-                    and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in pos)
-                    and -180 <= pos[0] <= 180
-                    and -90 <= pos[1] <= 90
-                )
-                if not ok:
-                    self.fail(
-                        f"{where}[{r}][{j}]",
-                        f"expected a [lon, lat] position in degrees (lon in [-180, 180], lat in "
-                        f"[-90, 90]), got {_show(pos)}",
-                    )
-                    return None
-                lons.append(float(pos[0]))
-                lats.append(float(pos[1]))
-            e, n = frame.to_plane(lats, lons)
-            rings.append([(float(x), float(y)) for x, y in zip(e, n, strict=True)])
-        return rings
 
 
 # --------------------------------------------------------------------------------------------
@@ -1166,12 +890,12 @@ def _aircraft_problems(a: dict[str, Any]) -> list[tuple[Loc, str]]:
     speed = a.get("speed") or {}
     lo, hi, cruise = speed.get("min"), speed.get("max"), speed.get("cruise")
     if lo is not None and hi is not None and lo > hi:
-        out.append((("speed", "max"), f"expected max >= min = {_show(lo)} m/s, got {_show(hi)}"))
+        out.append((("speed", "max"), f"expected max >= min = {show(lo)} m/s, got {show(hi)}"))
     elif lo is not None and hi is not None and cruise is not None and not lo <= cruise <= hi:
         out.append(
             (
                 ("speed", "cruise"),
-                f"expected cruise within [min, max] = [{_show(lo)}, {_show(hi)}] m/s, got {_show(cruise)}",
+                f"expected cruise within [min, max] = [{show(lo)}, {show(hi)}] m/s, got {show(cruise)}",
             )
         )
     return out
