@@ -70,10 +70,12 @@ TAKEOFF = {"pitch_deg": 12, "altitude": 50}
 #: wall-clock bounds of the phases (at speedup 10 the sim covers 10x as much)
 BOOT_AND_HOLD_WALL_S = 240.0
 ROUTE_WALL_S = 240.0
-#: timed release: measured in SITL (see the report), bounds with margin: the spread of the
-#: fleet's passages of A, and any passage's distance from the predicted T0 (seconds of sim time)
-TIMED_A_SPREAD_S = 30.0
-TIMED_A_ERROR_S = 30.0
+#: timed release, bounds with margin over what was measured (seconds of sim time): the spread of
+#: the fleet's passages of A (speedup 10: 1.2-4.1 s over 6 flights of both cases; speedup 3:
+#: 1.1-2.7 s; released together instead: 6.0-6.6 s crossing, 22.5-23.5 s paper case 3), and any
+#: passage's distance from the predicted T0 (speedup 10: at most 3.7 s)
+TIMED_A_SPREAD_S = 6.0
+TIMED_A_ERROR_S = 6.0
 #: how close the aircraft must be to its hold circle (and altitude) before the release
 HOLD_TOLERANCE_M = 40.0
 
@@ -364,6 +366,10 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, 
         # Timed: every aircraft over A at the predicted T0 (bound measured in SITL, with margin)
         assert report["A_passage_max_error_s"] < TIMED_A_ERROR_S, report
         assert report["A_passage_spread_s"] < TIMED_A_SPREAD_S, report
+        if case == "crossing":
+            # as flown on the common clock the crossing keeps its separation (timed: 74-81 m
+            # over 5 flights, planned 66 m; released together: 10-14 m)
+            assert report["min_pairwise_m"] > 0.5 * safety, report
     # Flown as planned (paths, speeds) the fleet keeps its separation once each track is timed
     # from its own passage of A. The as-flown distance on the common release clock is reported,
     # not asserted: where on its hold circle the release finds an aircraft shifts its passage of

@@ -17,7 +17,9 @@ from clotho_mission.cli.start_cmd import parse_utc
 from clotho_mission.errors import InputError, MissionError
 from clotho_mission.fleet.missions import VehicleMission
 from clotho_mission.fleet.release import (
+    COMMAND_LATENCY_S,
     Observation,
+    eas_to_tas,
     release_fleet,
     release_geometry,
     release_item,
@@ -220,10 +222,12 @@ class CirclingFleet:
         return Observation(now, float(lat), float(lon), vn, ve)
 
     def passage(self, sysid: int, release_s: float) -> float:
-        """When the aircraft released at ``release_s`` passes A (the model, from that state)."""
+        """When the aircraft released at ``release_s`` passes A (the model, from that state, at
+        sea level: the observations carry no altitude, so TAS = EAS)."""
         e, n, ve, vn = self.enu(sysid, release_s)
         (ae, an), _, _ = TIMED[self.sysids.index(sysid)]
-        t = time_to_pass(e, n, math.atan2(vn, ve), SPEED, (ae, an), PursuitModel(), -SPEED / RADIUS)
+        model = PursuitModel(lag_s=COMMAND_LATENCY_S)  # what release_fleet adds at time scale 1
+        t = time_to_pass(e, n, math.atan2(vn, ve), SPEED, (ae, an), model, -SPEED / RADIUS)
         return release_s + float(t[0])
 
 
@@ -356,3 +360,9 @@ def test_release_geometry_reads_the_hold_its_speed_and_a():
     assert (hold.east_m, hold.north_m) == pytest.approx((-400.0, 0.0), abs=0.05)
     with pytest.raises(MissionError, match="no NAV_LOITER_UNLIM hold before item 1"):
         release_geometry(timed_mission((0.0, 0.0), 0.0), 1, "uav1")
+
+
+def test_commanded_airspeed_is_flown_as_true_airspeed():
+    # ISA: rho(1000 m) / rho0 = 0.9075, so TAS = EAS / sqrt(0.9075)
+    assert eas_to_tas(0.0) == 1.0
+    assert eas_to_tas(1000.0) == pytest.approx(1 / math.sqrt(0.9075), rel=1e-3)

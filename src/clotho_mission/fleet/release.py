@@ -25,7 +25,7 @@ import math
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -65,6 +65,9 @@ POSITION_TIMEOUT_S = 2.0
 SCHEDULE_LEAD_S = 1.0
 #: vehicle seconds before its release at which a vehicle's position is read again
 REFINE_LEAD_S = 4.0
+#: fleet-clock seconds from our release instant to the autopilot acting on it (threads, link,
+#: the autopilot's loop): 0.1 s measured as 1.1 s of sim time at SITL speedup 10
+COMMAND_LATENCY_S = 0.1
 #: loiter turns ahead over which a release is sought
 HORIZON_TURNS = 2.0
 
@@ -108,6 +111,7 @@ class Observation:
     lon_deg: float
     vn_ms: float
     ve_ms: float
+    alt_amsl_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -167,7 +171,14 @@ def read_global_position(link: Any, sysid: int, compid: int, clock: Clock) -> Ob
     if msg is None:
         return None
     # vx is north, vy east (cm/s)
-    return Observation(clock.time(), msg.lat / 1e7, msg.lon / 1e7, msg.vx / 100.0, msg.vy / 100.0)
+    return Observation(
+        clock.time(),
+        msg.lat / 1e7,
+        msg.lon / 1e7,
+        msg.vx / 100.0,
+        msg.vy / 100.0,
+        msg.alt / 1000.0,
+    )
 
 
 def release_geometry(
@@ -243,6 +254,8 @@ def release_fleet(
     """
     clock = clock or SystemClock()
     model = model or PursuitModel()
+    # the command's latency in vehicle seconds is part of every release-to-A time
+    model = replace(model, lag_s=model.lag_s + COMMAND_LATENCY_S * time_scale)
     read_position = position_source or read_global_position
     vehicles = list(config.vehicles)
     prepared: dict[str, _Prepared] = {}
@@ -463,7 +476,7 @@ def _schedule(
             continue
         frame, hold, target = local[v.id]
         state = p.geometry.state(frame, obs)  # type: ignore[union-attr]
-        speed = _speed(p, state)
+        speed = _speed(p, state, obs.alt_amsl_m)
         hold = Hold(hold.east_m, hold.north_m, hold.radius_m, hold.clockwise, speed)
         local[v.id] = (frame, hold, target)
         periods[v.id] = loiter_period_s(state, hold)
@@ -531,18 +544,25 @@ def _schedule(
     return plans
 
 
-def _speed(p: _Prepared, state: FlightState | None) -> float:
-    """The hold's commanded airspeed, else the observed ground speed, else 20 m/s.
+def _speed(p: _Prepared, state: FlightState | None, alt_amsl_m: float | None = None) -> float:
+    """The hold's commanded airspeed as true airspeed, else the observed ground speed, else 20.
 
     The commanded airspeed first: in a loiter the ground speed swings by +-1 m/s with the bank
     and the energy controller (measured in SITL), and one sample of it, carried over a
-    1 km run-in, missed A by seconds; without wind the mean ground speed is the airspeed.
+    1 km run-in, missed A by seconds. ArduPlane's airspeed demand is equivalent airspeed; without
+    wind the ground speed is the true airspeed, so it is scaled by :func:`eas_to_tas` at the
+    observed altitude.
     """
     if p.geometry is not None and p.geometry.airspeed_ms:
-        return p.geometry.airspeed_ms
+        return p.geometry.airspeed_ms * eas_to_tas(alt_amsl_m or 0.0)
     if state is not None and state.speed_ms > 0.5:
         return state.speed_ms
     return 20.0
+
+
+def eas_to_tas(alt_amsl_m: float) -> float:
+    """True over equivalent airspeed in the ISA troposphere: sqrt(rho0 / rho(h))."""
+    return float((1.0 - 2.25577e-5 * max(-500.0, min(alt_amsl_m, 11000.0))) ** (-4.2559 / 2))
 
 
 def _release_timed(

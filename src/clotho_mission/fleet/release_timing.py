@@ -49,18 +49,19 @@ class PursuitModel:
 
     Defaults are ArduPlane SITL's plane.parm (NAVL1_PERIOD 15, ROLL_LIMIT_DEG 65); a real airframe
     passes its own NAVL1_PERIOD / NAVL1_DAMPING / ROLL_LIMIT_DEG (ArduPlane's firmware defaults are
-    17 s, 0.75, 45 deg). ``lag_s`` is a constant added to every prediction (command latency, the
-    autopilot's loop); ``roll_tau_s`` the first-order lag of the turn rate. Both calibrated
-    against 15 releases flown in ArduPlane SITL (4.7-dev, speedup 10, sitl_tests/): residual
-    std 0.4 s, the lag mostly the command's latency; a constant lag shifts every vehicle's
-    passage alike, so it does not change the fleet's spread over A.
+    17 s, 0.75, 45 deg). ``lag_s`` is a constant added to every prediction (vehicle seconds);
+    ``roll_tau_s`` the first-order lag of the turn rate. Calibrated against 15 releases flown in
+    ArduPlane SITL (4.7-dev, speedup 10, sitl_tests/): with ``roll_tau_s`` = 1 s the residual was
+    0.4 s std around a constant 1.1 s of sim time, which is the command's latency (about 0.1 s
+    of wall time at speedup 10; see ``release.COMMAND_LATENCY_S``). A constant lag shifts every
+    vehicle's passage alike, so it does not change the fleet's spread over A.
     """
 
     l1_period_s: float = 15.0
     l1_damping: float = 0.75
     bank_max_deg: float = 65.0
     roll_tau_s: float = 1.0
-    lag_s: float = 1.1
+    lag_s: float = 0.0
     dt_s: float = 0.05
     max_time_s: float = 600.0
 
