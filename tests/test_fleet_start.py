@@ -19,6 +19,7 @@ from clotho_mission.fleet.missions import VehicleMission
 from clotho_mission.fleet.release import (
     COMMAND_LATENCY_S,
     Observation,
+    PlannedRelease,
     eas_to_tas,
     release_fleet,
     release_geometry,
@@ -366,3 +367,15 @@ def test_commanded_airspeed_is_flown_as_true_airspeed():
     # ISA: rho(1000 m) / rho0 = 0.9075, so TAS = EAS / sqrt(0.9075)
     assert eas_to_tas(0.0) == 1.0
     assert eas_to_tas(1000.0) == pytest.approx(1 / math.sqrt(0.9075), rel=1e-3)
+
+
+def test_the_schedule_is_printed_with_release_and_predicted_a(capsys):
+    rows = [
+        PlannedRelease("uav1", 1797287400.0, 1797287425.5, 25.5),
+        PlannedRelease("uav2", 1797287404.25, 1797287425.5, 21.25),
+    ]
+    start_cmd.print_schedule(rows)
+    out = capsys.readouterr().out
+    assert "release at (UTC)" in out and "predicted A at (UTC)" in out
+    assert "2026-12-14T22:30:00.000+00:00" in out and "2026-12-14T22:30:04.250+00:00" in out
+    assert out.count("2026-12-14T22:30:25.500+00:00") == 2 and "21.2" in out
