@@ -228,7 +228,10 @@ class CirclingFleet:
         e, n, ve, vn = self.enu(sysid, release_s)
         (ae, an), _, _ = TIMED[self.sysids.index(sysid)]
         model = PursuitModel(lag_s=COMMAND_LATENCY_S)  # what release_fleet adds at time scale 1
-        t = time_to_pass(e, n, math.atan2(vn, ve), SPEED, (ae, an), model, -SPEED / RADIUS)
+        ce, cn, _ = self.hold(self.sysids.index(sysid))
+        t = time_to_pass(
+            e, n, math.atan2(vn, ve), SPEED, (ae, an), model, -SPEED / RADIUS, (ce, cn)
+        )
         return release_s + float(t[0])
 
 

@@ -39,10 +39,16 @@ def on_circle(phase_rad: float, hold: Hold = HOLD, speed: float = V) -> FlightSt
 
 
 def scalar_pursuit(
-    state: FlightState, target: tuple[float, float], model: PursuitModel, turn_rate0: float
+    state: FlightState,
+    target: tuple[float, float],
+    model: PursuitModel,
+    turn_rate0: float,
+    track_from: tuple[float, float] | None = None,
 ) -> float:
-    """An independent, plain per-step simulation of the L1 pursuit at a fine step (1 ms, Euler):
-    the closest sampled approach to the target on the way in."""
+    """An independent, plain per-step simulation of ArduPlane's L1 law at a fine step (1 ms,
+    Euler), written from AP_L1_Control::update_waypoint in its own NED-style terms: pure pursuit,
+    or (``track_from``) following the line from there to the target. The closest sampled
+    approach to the target on the way in."""
     dt = 0.001
     e, n = state.east_m, state.north_m
     psi = math.atan2(state.vn_ms, state.ve_ms)
@@ -55,7 +61,26 @@ def scalar_pursuit(
     last_nu = 0.0
     t = 0.0
     while t < 300.0:
-        nu = math.atan2(target[1] - n, target[0] - e) - psi
+        if track_from is None:
+            nu = math.atan2(target[1] - n, target[0] - e) - psi
+        else:
+            # north/east components, right-handed "turn right positive" as the autopilot has it
+            ab_n, ab_e = target[1] - track_from[1], target[0] - track_from[0]
+            ab_len = math.hypot(ab_n, ab_e)
+            ab_n, ab_e = ab_n / ab_len, ab_e / ab_len
+            air_n, air_e = n - track_from[1], e - track_from[0]
+            wpa = math.hypot(air_n, air_e)
+            v_n, v_e = v * math.sin(psi), v * math.cos(psi)
+            if wpa > l1 and (air_n * ab_n + air_e * ab_e) / max(wpa, 1.0) < -0.7071:
+                # fly to the leg's start: Nu from the inbound radial
+                u_n, u_e = air_n / wpa, air_e / wpa
+                nu_right = math.atan2(u_n * v_e - u_e * v_n, -(v_n * u_n + v_e * u_e))
+            else:
+                nu2 = math.atan2(v_n * ab_e - v_e * ab_n, v_n * ab_n + v_e * ab_e)
+                xtrack = air_n * ab_e - air_e * ab_n
+                nu1 = math.asin(max(-0.7071, min(0.7071, xtrack / l1)))
+                nu_right = nu1 + nu2
+            nu = -nu_right  # ENU: + = counter-clockwise
         nu = (nu + math.pi) % (2 * math.pi) - math.pi
         if abs(nu) > 0.9 * math.pi and abs(last_nu) > 0.9 * math.pi and nu * last_nu < 0:
             nu = last_nu  # ArduPlane's _prevent_indecision
@@ -71,7 +96,7 @@ def scalar_pursuit(
         d = math.hypot(target[0] - e, target[1] - n)
         if d < best:
             best = d
-        elif best < v / model.max_pursuit_rate:
+        elif best < v / model.max_pursuit_rate * (1 if track_from is None else 3):
             return t - dt + model.lag_s
     raise AssertionError("never reached the target")
 
@@ -84,15 +109,21 @@ def test_straight_in_takes_distance_over_speed_plus_the_lag():
 
 # 262-278 deg: heading away from A, where the turn side is decided (and latched)
 @pytest.mark.parametrize("phase_deg", [0, 45, 90, 135, 180, 225, 262, 266, 270, 274, 278, 315])
-def test_model_matches_a_fine_step_pursuit_at_every_phase_of_the_hold(phase_deg: float):
+@pytest.mark.parametrize("track", [False, True], ids=["pursuit", "track"])
+def test_model_matches_a_fine_step_simulation_at_every_phase_of_the_hold(
+    phase_deg: float, track: bool
+):
     # the vectorised 50 ms midpoint integration with a parabolic closest approach against a
     # 1 ms Euler simulation of the same law: within 0.1 s (2 m at 20 m/s)
     model = PursuitModel()
     state = on_circle(math.radians(phase_deg))
     loiter_rate = -V / HOLD.radius_m  # clockwise
-    expected = scalar_pursuit(state, A, model, loiter_rate)
+    centre = (HOLD.east_m, HOLD.north_m) if track else None
+    expected = scalar_pursuit(state, A, model, loiter_rate, centre)
     psi = math.atan2(state.vn_ms, state.ve_ms)
-    got = time_to_pass(state.east_m, state.north_m, psi, V, A, model, turn_rate0=loiter_rate)[0]
+    got = time_to_pass(
+        state.east_m, state.north_m, psi, V, A, model, turn_rate0=loiter_rate, track_from=centre
+    )[0]
     assert got == pytest.approx(expected, abs=0.1)
 
 
@@ -130,7 +161,9 @@ def test_release_time_spread_over_the_circle_is_what_sitl_measured():
     phases = np.radians(np.arange(0, 360, 5))
     e = HOLD.east_m + HOLD.radius_m * np.cos(phases)
     n = HOLD.north_m + HOLD.radius_m * np.sin(phases)
-    t = time_to_pass(e, n, phases - math.pi / 2, V, A, model, turn_rate0=-V / HOLD.radius_m)
+    t = time_to_pass(
+        e, n, phases - math.pi / 2, V, A, model, -V / HOLD.radius_m, (HOLD.east_m, HOLD.north_m)
+    )
     assert np.all(np.isfinite(t))
     assert 14.0 < t.min() < 18.0 and 24.0 < t.max() < 32.0
 
@@ -182,7 +215,7 @@ def test_schedule_puts_every_vehicle_over_a_at_the_same_instant():
         assert plan.arrival_s == t0 and plan.release_s >= 1.0
         # re-predict from the state the aircraft will have at its release
         e, n, course, speed, rate = circle_states(state, hold, np.array([plan.release_s]))
-        t_a = time_to_pass(e, n, course, speed, a, model, turn_rate0=rate)[0]
+        t_a = time_to_pass(e, n, course, speed, a, model, rate, (hold.east_m, hold.north_m))[0]
         assert plan.release_s + t_a == pytest.approx(t0, abs=0.05)
         releases.append(plan.release_s)
     assert max(releases) - min(releases) > 1.0  # different phases: different release times
@@ -199,7 +232,7 @@ def test_a_later_common_instant_is_met_too():
     for (state, hold, a), curve in zip(fleet, curves, strict=True):
         plan = schedule_for(curve, t0)
         e, n, course, speed, rate = circle_states(state, hold, np.array([plan.release_s]))
-        t_a = time_to_pass(e, n, course, speed, a, model, turn_rate0=rate)[0]
+        t_a = time_to_pass(e, n, course, speed, a, model, rate, (hold.east_m, hold.north_m))[0]
         assert plan.release_s + t_a == pytest.approx(95.0, abs=0.05)
 
 

@@ -66,8 +66,8 @@ SCHEDULE_LEAD_S = 1.0
 #: vehicle seconds before its release at which a vehicle's position is read again
 REFINE_LEAD_S = 4.0
 #: fleet-clock seconds from our release instant to the autopilot acting on it (threads, link,
-#: the autopilot's loop): 0.1 s measured as 1.1 s of sim time at SITL speedup 10
-COMMAND_LATENCY_S = 0.1
+#: the autopilot's loop): under 0.02 s at SITL speedup 10 (no bias left in 45 releases)
+COMMAND_LATENCY_S = 0.01
 #: loiter turns ahead over which a release is sought
 HORIZON_TURNS = 2.0
 

@@ -9,14 +9,18 @@ measured in ArduPlane SITL). Instead each vehicle i gets its own release time r_
 ``r_i + t_to_A_i(r_i) = T0``, one common instant T0.
 
 How ArduPlane flies a release (ArduPlane commands.cpp / GCS_MAVLink_Plane.cpp, AP_L1_Control):
-DO_SET_MISSION_CURRENT clears ``next_wp_crosstrack``, so the new leg has ``prev_WP = current
-location`` and is flown with ``update_waypoint(current_loc, A)`` on every loop: a *pure pursuit* of
-A. The L1 law then demands a lateral acceleration ``K_L1 V^2 / L1 sin(Nu)`` with ``K_L1 = 4
-zeta^2``, ``L1 = zeta P V / pi`` and ``Nu`` the angle from the ground velocity to the line of sight
-to A, clamped to +-90 deg; so the turn rate is ``omega = (4 zeta pi / P) sin(Nu)``, independent of
+DO_SET_MISSION_CURRENT starts the leg to A *before* Plane's handler clears
+``next_wp_crosstrack``, so ``set_next_WP(A)`` still copies the loiter centre into ``prev_WP``: the
+leg is flown as L1 track following of the line from the hold centre to A (the start route
+extended backwards), ``update_waypoint(centre, A)``. Measured in SITL: a release from the far side
+of the circle rejoins that line, it does not aim straight at A. The L1 law demands a lateral
+acceleration ``K_L1 V^2 / L1 sin(Nu)`` with ``K_L1 = 4 zeta^2``, ``L1 = zeta P V / pi`` and ``Nu``
+the L1 angle (Nu1 from the cross-track error over L1, clamped to +-45 deg, plus Nu2 from the
+velocity to the track; towards the centre itself when more than 45 deg behind it and farther than
+L1), clamped to +-90 deg; so the turn rate is ``omega = (4 zeta pi / P) sin(Nu)``, independent of
 the speed (0.63 rad/s for NAVL1_PERIOD P = 15 s, NAVL1_DAMPING zeta = 0.75), capped by the roll
-limit ``g tan(phi_max) / V``; when A is behind, ``_prevent_indecision`` keeps the side of the turn
-once chosen. The roll controller follows with a lag (``roll_tau_s``). This model
+limit ``g tan(phi_max) / V``; when the target is behind, ``_prevent_indecision`` keeps the side
+of the turn once chosen. The roll controller follows with a lag (``roll_tau_s``). This model
 integrates exactly that (vectorised over many start states at once), from the state at release —
 the aircraft is already banked into its loiter — until the closest approach to A.
 
@@ -50,11 +54,11 @@ class PursuitModel:
     Defaults are ArduPlane SITL's plane.parm (NAVL1_PERIOD 15, ROLL_LIMIT_DEG 65); a real airframe
     passes its own NAVL1_PERIOD / NAVL1_DAMPING / ROLL_LIMIT_DEG (ArduPlane's firmware defaults are
     17 s, 0.75, 45 deg). ``lag_s`` is a constant added to every prediction (vehicle seconds);
-    ``roll_tau_s`` the first-order lag of the turn rate. Calibrated against 15 releases flown in
-    ArduPlane SITL (4.7-dev, speedup 10, sitl_tests/): with ``roll_tau_s`` = 1 s the residual was
-    0.4 s std around a constant 1.1 s of sim time, which is the command's latency (about 0.1 s
-    of wall time at speedup 10; see ``release.COMMAND_LATENCY_S``). A constant lag shifts every
-    vehicle's passage alike, so it does not change the fleet's spread over A.
+    ``roll_tau_s`` the first-order lag of the turn rate. Calibrated against 45 releases flown in
+    ArduPlane SITL (4.7-dev, speedup 3 and 10, sitl_tests/), each predicted from its recorded
+    release state with the flown mean speed: with ``roll_tau_s`` = 1 s the error was -0.9 to
+    +1.3 s, mean +0.07 s, std 0.5 s (pure pursuit instead: mean -0.7 s). A constant lag shifts
+    every vehicle's passage alike, so it does not change the fleet's spread over A.
     """
 
     l1_period_s: float = 15.0
@@ -104,8 +108,14 @@ def time_to_pass(
     target: tuple[float, float],
     model: PursuitModel = PursuitModel(),
     turn_rate0: FloatArray | float = 0.0,
+    track_from: tuple[float, float] | None = None,
 ) -> FloatArray:
-    """Seconds from a release until the closest approach to ``target`` (ArduPlane's pursuit).
+    """Seconds from a release until the closest approach to ``target`` (ArduPlane's L1 law).
+
+    ``track_from`` None: pure pursuit of the target. Given (the hold centre, as ArduPlane flies a
+    release): L1 track following of the line from ``track_from`` to the target, flying first to
+    ``track_from`` when more than 45 deg behind it and farther than L1 (AP_L1_Control::
+    update_waypoint).
 
     All state arguments broadcast together (vectorised over many release states). ``heading_rad``
     is the ENU course (0 = east, counter-clockwise); ``turn_rate0`` the turn rate at release
@@ -118,10 +128,16 @@ def time_to_pass(
     )
     e, n, psi, v, w = (x.astype(float).ravel().copy() for x in (e, n, psi, v, w))
     te, tn = target
+    ab = (0.0, 0.0)
+    if track_from is not None:
+        length = math.hypot(te - track_from[0], tn - track_from[1])
+        ab = ((te - track_from[0]) / length, (tn - track_from[1]) / length)
     dt = model.dt_s
     w_pursuit = model.max_pursuit_rate
     w_bank = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / np.maximum(v, 0.1)
-    capture = np.maximum(v / w_pursuit, 5.0)
+    # a passage is a local minimum closer than the pursuit's turn radius (three times that when
+    # tracking a line, which the aircraft may still be joining when it passes A)
+    capture = np.maximum(v / w_pursuit, 5.0) * (1.0 if track_from is None else 3.0)
     # the loiter's own Nu is about +-90 deg (tangent to the circle): no latch at the first step
     last_nu = np.zeros(e.shape)
     alpha = 1.0 if model.roll_tau_s <= 0 else 1.0 - math.exp(-dt / model.roll_tau_s)
@@ -131,8 +147,11 @@ def time_to_pass(
     active = np.ones(e.shape, dtype=bool)
     steps = int(model.max_time_s / dt)
     for k in range(1, steps + 1):
-        bearing = np.arctan2(tn - n, te - e)
-        nu = (bearing - psi + math.pi) % (2 * math.pi) - math.pi
+        if track_from is None:
+            bearing = np.arctan2(tn - n, te - e)
+            nu = (bearing - psi + math.pi) % (2 * math.pi) - math.pi
+        else:
+            nu = _track_nu(e, n, psi, v, track_from, ab, model)
         # AP_L1_Control::_prevent_indecision: pointing away (|Nu| > 0.9 pi now and before) and
         # Nu changed sign: keep turning the way it was decided (the roll lag would otherwise
         # carry the aircraft across the flip and the turn would reverse)
@@ -164,6 +183,31 @@ def time_to_pass(
                 break
         d_prev2, d_prev = d_prev, d
     return result + model.lag_s
+
+
+def _track_nu(
+    e: FloatArray,
+    n: FloatArray,
+    psi: FloatArray,
+    v: FloatArray,
+    start: tuple[float, float],
+    ab: tuple[float, float],
+    model: PursuitModel,
+) -> FloatArray:
+    """L1's Nu (ENU: + = turn counter-clockwise) for the leg from ``start`` along unit ``ab``."""
+    l1 = model.l1_damping * model.l1_period_s * v / math.pi
+    ae, an = e - start[0], n - start[1]
+    wpa = np.hypot(ae, an)
+    along = ae * ab[0] + an * ab[1]
+    # behind the leg's start by more than 45 deg and farther than L1: fly to the start first
+    to_start = (wpa > l1) & (along < -0.7071 * np.maximum(wpa, 1.0))
+    nu_start = (np.arctan2(-an, -ae) - psi + math.pi) % (2 * math.pi) - math.pi
+    ve, vn = np.cos(psi), np.sin(psi)
+    nu2 = np.arctan2(ve * ab[1] - vn * ab[0], ve * ab[0] + vn * ab[1])  # velocity to track
+    xtrack = ae * ab[1] - an * ab[0]  # > 0: right of the track, turn left
+    nu1 = np.arcsin(np.clip(xtrack / np.maximum(l1, 0.1), -0.7071, 0.7071))
+    nu_track = (nu1 + nu2 + math.pi) % (2 * math.pi) - math.pi
+    return np.where(to_start, nu_start, nu_track)
 
 
 def circle_states(
@@ -252,7 +296,19 @@ def arrival_curve(
     count = max(2, int(math.ceil((latest_s - earliest_s) / step_s)) + 1)
     release = earliest_s + step_s * np.arange(count, dtype=np.float64)
     east, north, course, speed, rate = circle_states(state, hold, release)
-    t_a = time_to_pass(east, north, course, speed, target, model, turn_rate0=rate)
+    # ArduPlane flies the release leg from the hold centre (the previous waypoint) to A: the
+    # DO_SET_MISSION_CURRENT handler clears next_wp_crosstrack only after starting the new
+    # leg, so the leg to A is cross-tracked on the start route extended back through the centre
+    t_a = time_to_pass(
+        east,
+        north,
+        course,
+        speed,
+        target,
+        model,
+        turn_rate0=rate,
+        track_from=(hold.east_m, hold.north_m),
+    )
     return ArrivalCurve(release, release + t_a, step_s)
 
 
