@@ -188,11 +188,35 @@ def timed_mission(a: tuple[float, float], heading: float) -> tuple[MissionItem, 
     return tuple(items)
 
 
+class ThreadClock:
+    """A wall clock per thread that moves only when that thread sleeps on it (real monotonic
+    time for the links). Threads start at the creating thread's time. Several vehicle threads
+    waiting for their own instants each arrive exactly, as on a real clock, and nobody sleeps."""
+
+    def __init__(self, wall_s: float) -> None:
+        self._main = threading.get_ident()
+        self._times = {self._main: wall_s}
+        self._lock = threading.Lock()
+
+    def monotonic(self) -> float:
+        return time.monotonic()
+
+    def time(self) -> float:
+        me = threading.get_ident()
+        with self._lock:
+            return self._times.setdefault(me, self._times[self._main])
+
+    def sleep(self, seconds: float) -> None:
+        now = self.time()
+        with self._lock:
+            self._times[threading.get_ident()] = now + max(seconds, 0.0)
+
+
 class CirclingFleet:
     """Positions of aircraft circling their holds clockwise, as functions of the injected wall
     clock: the position source the MAVSDK simulated vehicles cannot be (they publish none)."""
 
-    def __init__(self, sysids: list[int], clock: WallClock, silent: tuple[int, ...] = ()):
+    def __init__(self, sysids: list[int], clock: ThreadClock, silent: tuple[int, ...] = ()):
         self.start_s = clock.time()
         self.sysids = sysids
         self.silent = silent
@@ -251,7 +275,7 @@ def _timed_fleet(tmp_path: Path, sim: SimulatedFleet):
 def test_timed_start_puts_every_vehicle_over_a_at_one_instant(tmp_path: Path):
     with SimulatedFleet.start(sysids=[51, 52, 53]) as sim:
         vehicles, config, missions = _timed_fleet(tmp_path, sim)
-        clock = WallClock(1_800_000_000.0)
+        clock = ThreadClock(1_800_000_000.0)
         circling = CirclingFleet([51, 52, 53], clock)
         schedules: list = []
         results = release_fleet(
@@ -270,14 +294,14 @@ def test_timed_start_puts_every_vehicle_over_a_at_one_instant(tmp_path: Path):
         assert r.sent_at_utc_s >= r.release_at_utc_s
         # flown from where the aircraft is at its release, it passes A at T0
         assert circling.passage(sysid, r.release_at_utc_s) == pytest.approx(t0, abs=0.1)
-    # each vehicle read twice: for the schedule, and again just before its release
-    assert sorted(s for s, _ in circling.reads) == [51, 51, 52, 52, 53, 53]
+    # each vehicle read for the schedule, and twice again before its release
+    assert sorted(s for s, _ in circling.reads) == [51] * 3 + [52] * 3 + [53] * 3
 
 
 def test_timed_start_at_means_the_instant_the_fleet_passes_a(tmp_path: Path):
     with SimulatedFleet.start(sysids=[54, 55, 56]) as sim:
         _, config, missions = _timed_fleet(tmp_path, sim)
-        clock = WallClock(1_800_000_000.0)
+        clock = ThreadClock(1_800_000_000.0)
         circling = CirclingFleet([54, 55, 56], clock)
         at = clock.time() + 3600.0
         results = release_fleet(
@@ -295,7 +319,7 @@ def test_timed_start_at_means_the_instant_the_fleet_passes_a(tmp_path: Path):
 def test_timed_start_refuses_an_at_the_fleet_cannot_make(tmp_path: Path):
     with SimulatedFleet.start(sysids=[57, 58]) as sim:
         _, config, missions = _timed_fleet(tmp_path, sim)
-        clock = WallClock(1_800_000_000.0)
+        clock = ThreadClock(1_800_000_000.0)
         circling = CirclingFleet([57, 58], clock)
         results = release_fleet(
             config, missions, at_utc_s=clock.time() + 2.0, clock=clock, position_source=circling
@@ -309,7 +333,7 @@ def test_timed_start_refuses_an_at_the_fleet_cannot_make(tmp_path: Path):
 def test_a_vehicle_without_a_position_is_not_released_and_says_why(tmp_path: Path):
     with SimulatedFleet.start(sysids=[61, 62]) as sim:
         _, config, missions = _timed_fleet(tmp_path, sim)
-        clock = WallClock(1_800_000_000.0)
+        clock = ThreadClock(1_800_000_000.0)
         circling = CirclingFleet([61, 62], clock, silent=(62,))
         results = release_fleet(config, missions, clock=clock, position_source=circling)
         current = [v.state().current_seq for v in sim.vehicles]

@@ -18,9 +18,9 @@ from clotho_mission.fleet.release_timing import (
     circle_states,
     earliest_common_arrival,
     loiter_period_s,
-    phase_correction_s,
     schedule_for,
     time_to_pass,
+    time_to_point_s,
 )
 
 V = 20.0
@@ -249,14 +249,18 @@ def test_best_common_instant_spares_the_fleet_a_turn_round():
     assert worst(best) <= worst(first)
 
 
-def test_phase_correction_is_the_lead_on_the_circle():
-    state = on_circle(0.0)
-    e, n, course, speed, _ = circle_states(state, HOLD, np.array([1.5]))
-    ahead = FlightState(
-        float(e[0]), float(n[0]), speed * math.cos(course[0]), speed * math.sin(course[0])
+def test_time_to_point_is_the_angle_to_go_over_the_local_rate():
+    state = on_circle(0.0)  # clockwise, on the 120 m circle
+    e, n, _, _, _ = circle_states(state, HOLD, np.array([1.5]))
+    assert time_to_point_s(state, HOLD, (float(e[0]), float(n[0]))) == pytest.approx(1.5, abs=1e-6)
+    # just passed: negative; off the circle at 100 m: the angular rate is V / 100
+    later = on_circle(math.radians(-10.0))
+    assert time_to_point_s(later, HOLD, (state.east_m, state.north_m)) < 0
+    inner = Hold(HOLD.east_m, HOLD.north_m, 100.0, True, V)
+    quarter = (HOLD.east_m, HOLD.north_m - 50.0)
+    assert time_to_point_s(on_circle(0.0, inner), HOLD, quarter) == pytest.approx(
+        (math.pi / 2) * 100.0 / V, abs=1e-6
     )
-    assert phase_correction_s(state, ahead, HOLD) == pytest.approx(1.5, abs=1e-6)
-    assert phase_correction_s(ahead, state, HOLD) == pytest.approx(-1.5, abs=1e-6)
 
 
 def test_no_common_instant_beyond_the_horizon_is_an_error():

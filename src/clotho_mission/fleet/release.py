@@ -45,8 +45,8 @@ from clotho_mission.fleet.release_timing import (
     circle_states,
     earliest_common_arrival,
     loiter_period_s,
-    phase_correction_s,
     schedule_for,
+    time_to_point_s,
 )
 from clotho_mission.fleet.runner import _mission_client, check_autopilot, heartbeat_timeout_for
 from clotho_mission.geo.frame import EnuFrame
@@ -63,8 +63,10 @@ MSG_ID_GLOBAL_POSITION_INT = 33
 POSITION_TIMEOUT_S = 2.0
 #: seconds (fleet clock) between computing the schedule and the earliest release
 SCHEDULE_LEAD_S = 1.0
-#: vehicle seconds before its release at which a vehicle's position is read again
-REFINE_LEAD_S = 4.0
+#: vehicle seconds before its release at which a vehicle's position is read again (each time
+#: the release is re-aimed at the planned point of the circle)
+REFINE_LEADS_S = (10.0, 3.0)
+REFINE_LEAD_S = REFINE_LEADS_S[0]
 #: fleet-clock seconds from our release instant to the autopilot acting on it (threads, link,
 #: the autopilot's loop): under 0.02 s at SITL speedup 10 (no bias left in 45 releases)
 COMMAND_LATENCY_S = 0.01
@@ -574,26 +576,25 @@ def _release_timed(
     read_position: PositionSource,
     time_scale: float,
 ) -> None:
-    """Wait for this vehicle's release, correct it from a fresh position, send."""
+    """Wait for this vehicle's release, re-aim it at the planned point of the circle, send."""
     release_at = plan.row.release_at_utc_s
-    wait_until(release_at - REFINE_LEAD_S / time_scale, clock)
-    try:
-        obs = read_position(p.link, p.sysid, p.vehicle.compid, clock)
-    except ClothoError:
-        obs = None
-    if obs is not None and p.geometry is not None and plan.observation is not None:
-        # where the first observation said the aircraft would be now, against where it is: shift
-        # the release so that it still leaves from the planned point of its circle (cheap, so
-        # no release is made late by computing)
+    if p.geometry is not None and plan.observation is not None:
+        # the planned release point, as predicted from the schedule's observation
         first = p.geometry.state(plan.frame, plan.observation)
-        ahead_s = (obs.clock_s - plan.observation.clock_s) * time_scale
-        e, n, course, speed, _ = circle_states(first, plan.hold, np.array([ahead_s]))
-        predicted = FlightState(
-            float(e[0]), float(n[0]), speed * math.cos(course[0]), speed * math.sin(course[0])
-        )
-        shift = phase_correction_s(predicted, p.geometry.state(plan.frame, obs), plan.hold)
-        if abs(shift) < 0.5 * REFINE_LEAD_S:  # larger: a bad reading, keep the plan
-            release_at -= shift / time_scale
+        ahead_s = (release_at - plan.observation.clock_s) * time_scale
+        e, n, _, _, _ = circle_states(first, plan.hold, np.array([ahead_s]))
+        point = (float(e[0]), float(n[0]))
+        for lead in REFINE_LEADS_S:
+            wait_until(release_at - lead / time_scale, clock)
+            try:
+                obs = read_position(p.link, p.sysid, p.vehicle.compid, clock)
+            except ClothoError:
+                obs = None
+            if obs is None:
+                continue
+            to_go = time_to_point_s(p.geometry.state(plan.frame, obs), plan.hold, point)
+            # just passed (the loiter is faster there than predicted): release at once
+            release_at = obs.clock_s + max(to_go, 0.0) / time_scale
     wait_until(release_at, clock)
     _send(
         p,

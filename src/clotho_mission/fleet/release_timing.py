@@ -26,8 +26,8 @@ the aircraft is already banked into its loiter — until the closest approach to
 
 Where the aircraft will be at a later release: it keeps circling its hold, so its state is the
 observed one rotated about the hold centre at ``omega = V / |p - c|`` in the observed sense. A
-schedule is made from one observation per vehicle and is corrected with a fresh observation
-shortly before each release (:func:`phase_correction_s`: leave from the planned point of the
+schedule is made from one observation per vehicle and is corrected with fresh observations
+shortly before each release (:func:`time_to_point_s`: leave from the planned point of the
 circle), which removes most of that prediction error.
 """
 
@@ -358,23 +358,27 @@ def best_common_arrival(
     return best_t
 
 
-def phase_correction_s(predicted: FlightState, observed: FlightState, hold: Hold) -> float:
-    """Seconds by which the observed aircraft is *ahead* of the predicted one on its circle.
+def time_to_point_s(observed: FlightState, hold: Hold, point: tuple[float, float]) -> float:
+    """Seconds until the circling aircraft reaches the angle of ``point`` about the hold centre.
 
-    The angle between the two about the hold centre, in the sense of motion, over the angular
-    speed: releasing that much earlier puts the aircraft at the planned release point.
+    The angle still to turn, in the observed sense of motion, over the angular speed at the
+    observed radius (ArduPlane's loiter is not a true circle: 108-128 m for 120 m in SITL, so
+    the local rate beats a mean one). Negative (down to half a turn) when it has just passed.
     """
-    a_pred = math.atan2(predicted.north_m - hold.north_m, predicted.east_m - hold.east_m)
     a_obs = math.atan2(observed.north_m - hold.north_m, observed.east_m - hold.east_m)
-    _, _, _, speed, rate = circle_states(observed, hold, np.zeros(1))
-    delta = (a_obs - a_pred + math.pi) % (2 * math.pi) - math.pi
-    return delta / rate if rate != 0 else 0.0
+    a_pt = math.atan2(point[1] - hold.north_m, point[0] - hold.east_m)
+    _, _, _, _, rate = circle_states(observed, hold, np.zeros(1))
+    if rate == 0:
+        return 0.0
+    delta = (a_pt - a_obs) * math.copysign(1.0, rate)  # angle ahead in the sense of motion
+    delta = (delta + math.pi) % (2 * math.pi) - math.pi
+    return delta / abs(rate)
 
 
 def schedule_for(curve: ArrivalCurve, t0: float, offset: float = 0.0) -> VehicleSchedule:
     """The earliest release on ``curve`` that passes A at ``t0`` (times shifted by ``offset``).
 
-    The earliest root keeps the circle prediction short; :func:`phase_correction_s` corrects it.
+    The earliest root keeps the circle prediction short; :func:`time_to_point_s` corrects it.
     """
     roots = curve.roots(t0)
     if not len(roots):
