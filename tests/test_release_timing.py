@@ -12,15 +12,16 @@ from clotho_mission.fleet.release_timing import (
     ArrivalCurve,
     FlightState,
     Hold,
+    PhaseTable,
     PursuitModel,
     arrival_curve,
     best_common_arrival,
     circle_states,
     earliest_common_arrival,
     loiter_period_s,
+    retime_release,
     schedule_for,
     time_to_pass,
-    time_to_point_s,
 )
 
 V = 20.0
@@ -249,17 +250,23 @@ def test_best_common_instant_spares_the_fleet_a_turn_round():
     assert worst(best) <= worst(first)
 
 
-def test_time_to_point_is_the_angle_to_go_over_the_local_rate():
-    state = on_circle(0.0)  # clockwise, on the 120 m circle
-    e, n, _, _, _ = circle_states(state, HOLD, np.array([1.5]))
-    assert time_to_point_s(state, HOLD, (float(e[0]), float(n[0]))) == pytest.approx(1.5, abs=1e-6)
-    # just passed: negative; off the circle at 100 m: the angular rate is V / 100
-    later = on_circle(math.radians(-10.0))
-    assert time_to_point_s(later, HOLD, (state.east_m, state.north_m)) < 0
-    inner = Hold(HOLD.east_m, HOLD.north_m, 100.0, True, V)
-    quarter = (HOLD.east_m, HOLD.north_m - 50.0)
-    assert time_to_point_s(on_circle(0.0, inner), HOLD, quarter) == pytest.approx(
-        (math.pi / 2) * 100.0 / V, abs=1e-6
+def test_a_fresh_position_is_retimed_to_the_same_passage_of_a():
+    # the schedule predicted from one observation; 20 s later the aircraft is 3 s (of circle)
+    # behind that prediction: the re-timed release still passes A at T0
+    state = on_circle(0.0)
+    curve = arrival_curve(state, HOLD, A, earliest_s=0.0, latest_s=80.0)
+    table = PhaseTable.from_curve(state, HOLD, curve)
+    t0 = float(curve.arrival_s[400])  # the release planned at 40 s
+    e, n, course, _, _ = circle_states(state, HOLD, np.array([17.0]))
+    late = FlightState(float(e[0]), float(n[0]), V * math.cos(course[0]), V * math.sin(course[0]))
+    r = retime_release(table, late, HOLD, t0 - 20.0, 20.0, window_s=30.0)
+    assert r is not None
+    e, n, course, speed, rate = circle_states(late, HOLD, np.array([r]))
+    t_a = time_to_pass(e, n, course, speed, A, PursuitModel(), rate, (HOLD.east_m, HOLD.north_m))
+    assert 20.0 + r + float(t_a[0]) == pytest.approx(t0, abs=0.1)
+    # the table is the direct prediction at any point of the circle
+    assert float(table.time_to_a(np.array([0.0]))[0]) == pytest.approx(
+        float(curve.arrival_s[0] - curve.release_s[0]), abs=1e-9
     )
 
 

@@ -28,8 +28,6 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Any
 
-import numpy as np
-
 from clotho_mission.errors import ClothoError, MissionError
 from clotho_mission.fleet.clock import Clock, SystemClock
 from clotho_mission.fleet.config import FleetConfig, VehicleConfig
@@ -39,14 +37,14 @@ from clotho_mission.fleet.release_timing import (
     ArrivalCurve,
     FlightState,
     Hold,
+    PhaseTable,
     PursuitModel,
     arrival_curve,
     best_common_arrival,
-    circle_states,
     earliest_common_arrival,
     loiter_period_s,
+    retime_release,
     schedule_for,
-    time_to_point_s,
 )
 from clotho_mission.fleet.runner import _mission_client, check_autopilot, heartbeat_timeout_for
 from clotho_mission.geo.frame import EnuFrame
@@ -347,8 +345,7 @@ class _Plan:
     hold: Hold
     frame: EnuFrame
     target: tuple[float, float]
-    observation: Observation | None = None
-    time_scale: float = 1.0
+    table: PhaseTable | None = None
 
 
 def _all_or_partial(
@@ -461,6 +458,7 @@ def _schedule(
     origin = now  # curves in fleet-clock seconds after `origin`
     curves: dict[str, ArrivalCurve] = {}
     periods: dict[str, float] = {}
+    tables: dict[str, PhaseTable] = {}
     for v in ready:
         p = prepared[v.id]
         obs = observations.get(v.id)
@@ -490,6 +488,7 @@ def _schedule(
         curve = arrival_curve(
             state, hold, target, earliest_s=first, latest_s=last, model=model, step_s=0.1
         )
+        tables[v.id] = PhaseTable.from_curve(state, hold, curve)
         shift = obs.clock_s - origin
         curves[v.id] = ArrivalCurve(
             curve.release_s / time_scale + shift,
@@ -542,7 +541,7 @@ def _schedule(
         s = schedule_for(curves[v.id], t0, origin)
         frame, hold, target = local[v.id]
         row = PlannedRelease(v.id, s.release_s, s.arrival_s, s.time_to_a_s * time_scale)
-        plans[v.id] = _Plan(row, origin + t0, hold, frame, target, observations[v.id], time_scale)
+        plans[v.id] = _Plan(row, origin + t0, hold, frame, target, tables.get(v.id))
     return plans
 
 
@@ -576,14 +575,9 @@ def _release_timed(
     read_position: PositionSource,
     time_scale: float,
 ) -> None:
-    """Wait for this vehicle's release, re-aim it at the planned point of the circle, send."""
+    """Wait for this vehicle's release, re-time it from fresh positions, send."""
     release_at = plan.row.release_at_utc_s
-    if p.geometry is not None and plan.observation is not None:
-        # the planned release point, as predicted from the schedule's observation
-        first = p.geometry.state(plan.frame, plan.observation)
-        ahead_s = (release_at - plan.observation.clock_s) * time_scale
-        e, n, _, _, _ = circle_states(first, plan.hold, np.array([ahead_s]))
-        point = (float(e[0]), float(n[0]))
+    if p.geometry is not None and plan.table is not None:
         for lead in REFINE_LEADS_S:
             wait_until(release_at - lead / time_scale, clock)
             try:
@@ -591,10 +585,17 @@ def _release_timed(
             except ClothoError:
                 obs = None
             if obs is None:
-                continue
-            to_go = time_to_point_s(p.geometry.state(plan.frame, obs), plan.hold, point)
-            # just passed (the loiter is faster there than predicted): release at once
-            release_at = obs.clock_s + max(to_go, 0.0) / time_scale
+                continue  # keep the last estimate
+            retimed = retime_release(
+                plan.table,
+                p.geometry.state(plan.frame, obs),
+                plan.hold,
+                (plan.t0_utc_s - obs.clock_s) * time_scale,
+                (release_at - obs.clock_s) * time_scale,
+                window_s=2.0 * lead + 5.0,
+            )
+            if retimed is not None:
+                release_at = obs.clock_s + retimed / time_scale
     wait_until(release_at, clock)
     _send(
         p,

@@ -26,9 +26,9 @@ the aircraft is already banked into its loiter — until the closest approach to
 
 Where the aircraft will be at a later release: it keeps circling its hold, so its state is the
 observed one rotated about the hold centre at ``omega = V / |p - c|`` in the observed sense. A
-schedule is made from one observation per vehicle and is corrected with fresh observations
-shortly before each release (:func:`time_to_point_s`: leave from the planned point of the
-circle), which removes most of that prediction error.
+schedule is made from one observation per vehicle and is re-timed from fresh observations
+shortly before each release (:class:`PhaseTable`, :func:`retime_release`), which removes most of
+that prediction error.
 """
 
 from __future__ import annotations
@@ -358,27 +358,57 @@ def best_common_arrival(
     return best_t
 
 
-def time_to_point_s(observed: FlightState, hold: Hold, point: tuple[float, float]) -> float:
-    """Seconds until the circling aircraft reaches the angle of ``point`` about the hold centre.
+@dataclass(frozen=True)
+class PhaseTable:
+    """Time from a release to A as a function of where on the hold circle the release happens
+    (the angle about the centre): it depends on the point only, so one prediction serves every
+    later release, and a fresh position is re-timed by interpolation (microseconds, no
+    re-simulation that would make the release late)."""
 
-    The angle still to turn, in the observed sense of motion, over the angular speed at the
-    observed radius (ArduPlane's loiter is not a true circle: 108-128 m for 120 m in SITL, so
-    the local rate beats a mean one). Negative (down to half a turn) when it has just passed.
+    angle_rad: FloatArray
+    time_to_a_s: FloatArray
+
+    @classmethod
+    def from_curve(cls, state: FlightState, hold: Hold, curve: ArrivalCurve) -> PhaseTable:
+        """From a curve computed with :func:`arrival_curve` from ``state`` (vehicle seconds)."""
+        e, n, _, _, _ = circle_states(state, hold, curve.release_s)
+        angle = np.arctan2(n - hold.north_m, e - hold.east_m)
+        return cls(angle, curve.arrival_s - curve.release_s)
+
+    def time_to_a(self, angle_rad: FloatArray) -> FloatArray:
+        return np.interp(angle_rad, self.angle_rad, self.time_to_a_s, period=2 * math.pi)
+
+
+def retime_release(
+    table: PhaseTable,
+    observed: FlightState,
+    hold: Hold,
+    arrival_s: float,
+    planned_release_s: float,
+    *,
+    window_s: float,
+    step_s: float = 0.05,
+) -> float | None:
+    """From a fresh observation (time origin = it), the release in [0, window_s] closest to the
+    planned one whose predicted passage of A is ``arrival_s``; None if none in the window.
+
+    The aircraft's motion from the fresh position is predicted at the local angular rate
+    (:func:`circle_states`); the time to A of each candidate point comes from ``table``.
     """
-    a_obs = math.atan2(observed.north_m - hold.north_m, observed.east_m - hold.east_m)
-    a_pt = math.atan2(point[1] - hold.north_m, point[0] - hold.east_m)
-    _, _, _, _, rate = circle_states(observed, hold, np.zeros(1))
-    if rate == 0:
-        return 0.0
-    delta = (a_pt - a_obs) * math.copysign(1.0, rate)  # angle ahead in the sense of motion
-    delta = (delta + math.pi) % (2 * math.pi) - math.pi
-    return delta / abs(rate)
+    tau = step_s * np.arange(int(window_s / step_s) + 1, dtype=np.float64)
+    e, n, _, _, _ = circle_states(observed, hold, tau)
+    angle = np.arctan2(n - hold.north_m, e - hold.east_m)
+    curve = ArrivalCurve(tau, tau + table.time_to_a(angle), step_s)
+    roots = curve.roots(arrival_s)
+    if not len(roots):
+        return None
+    return float(roots[np.argmin(np.abs(roots - planned_release_s))])
 
 
 def schedule_for(curve: ArrivalCurve, t0: float, offset: float = 0.0) -> VehicleSchedule:
     """The earliest release on ``curve`` that passes A at ``t0`` (times shifted by ``offset``).
 
-    The earliest root keeps the circle prediction short; :func:`time_to_point_s` corrects it.
+    The earliest root keeps the circle prediction short; :func:`retime_release` corrects it.
     """
     roots = curve.roots(t0)
     if not len(roots):
