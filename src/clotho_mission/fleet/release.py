@@ -65,6 +65,8 @@ SCHEDULE_LEAD_S = 1.0
 #: the release is re-aimed at the planned point of the circle)
 REFINE_LEADS_S = (10.0, 3.0)
 REFINE_LEAD_S = REFINE_LEADS_S[0]
+#: the largest correction (vehicle seconds) a fresh position may make to a release
+MAX_RETIME_S = 3.0
 #: fleet-clock seconds from our release instant to the autopilot acting on it (threads, link,
 #: the autopilot's loop): under 0.02 s at SITL speedup 10 (no bias left in 45 releases)
 COMMAND_LATENCY_S = 0.01
@@ -594,8 +596,13 @@ def _release_timed(
                 (release_at - obs.clock_s) * time_scale,
                 window_s=2.0 * lead + 5.0,
             )
-            if retimed is not None:
-                release_at = obs.clock_s + retimed / time_scale
+            if retimed is None:
+                continue
+            moved = obs.clock_s + retimed / time_scale - release_at
+            # a large move means the reading or the circle model is off, not the plan: in SITL
+            # one of 9 releases was moved 9 s the wrong way; keep corrections to MAX_RETIME_S
+            if abs(moved) * time_scale <= MAX_RETIME_S:
+                release_at += moved
     wait_until(release_at, clock)
     _send(
         p,
