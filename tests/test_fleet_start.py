@@ -216,10 +216,17 @@ class CirclingFleet:
     """Positions of aircraft circling their holds clockwise, as functions of the injected wall
     clock: the position source the MAVSDK simulated vehicles cannot be (they publish none)."""
 
-    def __init__(self, sysids: list[int], clock: ThreadClock, silent: tuple[int, ...] = ()):
+    def __init__(
+        self,
+        sysids: list[int],
+        clock: ThreadClock,
+        silent: tuple[int, ...] = (),
+        crossing: tuple[int, ...] = (),
+    ):
         self.start_s = clock.time()
         self.sysids = sysids
         self.silent = silent
+        self.crossing = crossing  # flying straight across the circle (joining it), never round
         self.reads: list[tuple[int, float]] = []
 
     def hold(self, index: int) -> tuple[float, float, float]:
@@ -243,6 +250,9 @@ class CirclingFleet:
         if sysid in self.silent:
             return None
         e, n, ve, vn = self.enu(sysid, now)
+        if sysid in self.crossing:
+            ce, cn, _ = self.hold(self.sysids.index(sysid))
+            e, n, ve, vn = ce, cn - RADIUS, 0.0, SPEED  # on the circle, heading for the centre
         lat, lon, _ = FRAME.to_geodetic(e, n)
         return Observation(now, float(lat), float(lon), vn, ve)
 
@@ -406,3 +416,16 @@ def test_the_schedule_is_printed_with_release_and_predicted_a(capsys):
     assert "release at (UTC)" in out and "predicted A at (UTC)" in out
     assert "2026-12-14T22:30:00.000+00:00" in out and "2026-12-14T22:30:04.250+00:00" in out
     assert out.count("2026-12-14T22:30:25.500+00:00") == 2 and "21.2" in out
+
+
+def test_an_aircraft_not_yet_circling_its_hold_is_not_timed(tmp_path: Path):
+    with SimulatedFleet.start(sysids=[65, 66]) as sim:
+        _, config, missions = _timed_fleet(tmp_path, sim)
+        clock = ThreadClock(1_800_000_000.0)
+        circling = CirclingFleet([65, 66], clock, crossing=(66,))
+        results = release_fleet(config, missions, clock=clock, position_source=circling)
+        current = [v.state().current_seq for v in sim.vehicles]
+    by_id = {r.id: r for r in results}
+    assert "is not circling its hold" in (by_id["uav66"].error or "")
+    assert not by_id["uav65"].acknowledged and 4 not in current
+    assert len([s for s, _ in circling.reads if s == 66]) > 10  # it was re-read, then given up

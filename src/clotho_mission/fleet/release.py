@@ -65,6 +65,13 @@ SCHEDULE_LEAD_S = 1.0
 #: the release is re-aimed at the planned point of the circle)
 REFINE_LEADS_S = (10.0, 3.0)
 REFINE_LEAD_S = REFINE_LEADS_S[0]
+#: an aircraft "circles its hold" within this fraction of the radius, with a radial speed
+#: below this fraction of its speed (SITL holds 108-128 m on 120 m, radial speed < 0.2 V)
+CIRCLING_RADIUS_TOLERANCE = 0.25
+CIRCLING_RADIAL_TOLERANCE = 0.35
+#: vehicle seconds to wait for every aircraft to circle its hold, and between readings
+CIRCLING_WAIT_S = 60.0
+CIRCLING_POLL_S = 2.0
 #: the largest correction (vehicle seconds) a fresh position may make to a release
 MAX_RETIME_S = 3.0
 #: fleet-clock seconds from our release instant to the autopilot acting on it (threads, link,
@@ -456,6 +463,35 @@ def _schedule(
 
     with ThreadPoolExecutor(max_workers=len(ready)) as workers:
         list(workers.map(observe, ready))
+    # Every aircraft must be circling its hold, not still joining it: a prediction round the
+    # circle from an aircraft crossing it is wrong by tens of seconds (seen in SITL). Re-read
+    # the ones that are not, for up to about a loiter turn.
+    waited = 0.0
+    while True:
+        todo = [
+            v
+            for v in ready
+            if v.id not in results
+            and not _circling(prepared[v.id], local[v.id], observations.get(v.id))
+        ]
+        if not todo or waited >= CIRCLING_WAIT_S:
+            break
+        clock.sleep(CIRCLING_POLL_S / time_scale)
+        waited += CIRCLING_POLL_S
+        with ThreadPoolExecutor(max_workers=len(todo)) as workers:
+            list(workers.map(observe, todo))
+    for v in todo:
+        obs = observations.get(v.id)
+        if obs is not None:
+            results[v.id] = ReleaseResult(
+                v.id,
+                prepared[v.id].seq,
+                False,
+                error=f"is not circling its hold (still {CIRCLING_WAIT_S:.0f} s after the first "
+                "reading: off the circle or not flying round it), so its release cannot be "
+                "timed; wait until it circles, or `start --simultaneous`",
+                sysid=prepared[v.id].sysid,
+            )
     now = clock.time()
     origin = now  # curves in fleet-clock seconds after `origin`
     curves: dict[str, ArrivalCurve] = {}
@@ -545,6 +581,24 @@ def _schedule(
         row = PlannedRelease(v.id, s.release_s, s.arrival_s, s.time_to_a_s * time_scale)
         plans[v.id] = _Plan(row, origin + t0, hold, frame, target, tables.get(v.id))
     return plans
+
+
+def _circling(
+    p: _Prepared, local: tuple[EnuFrame, Hold, tuple[float, float]], obs: Observation | None
+) -> bool:
+    """Whether an observation shows the aircraft on its hold circle, flying round it (no
+    observation counts as circling here: it gets its own error)."""
+    if obs is None or p.geometry is None:
+        return True
+    frame, hold, _ = local
+    state = p.geometry.state(frame, obs)
+    re, rn = state.east_m - hold.east_m, state.north_m - hold.north_m
+    radius = math.hypot(re, rn)
+    if abs(radius - hold.radius_m) > CIRCLING_RADIUS_TOLERANCE * hold.radius_m:
+        return False
+    speed = max(state.speed_ms, 0.1)
+    radial = (re * state.ve_ms + rn * state.vn_ms) / max(radius, 1.0)
+    return abs(radial) < CIRCLING_RADIAL_TOLERANCE * speed and state.speed_ms > 3.0
 
 
 def _speed(p: _Prepared, state: FlightState | None, alt_amsl_m: float | None = None) -> float:
