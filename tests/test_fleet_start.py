@@ -429,3 +429,31 @@ def test_an_aircraft_not_yet_circling_its_hold_is_not_timed(tmp_path: Path):
     assert "is not circling its hold" in (by_id["uav66"].error or "")
     assert not by_id["uav65"].acknowledged and 4 not in current
     assert len([s for s, _ in circling.reads if s == 66]) > 10  # it was re-read, then given up
+
+
+def test_cli_passes_the_aircraft_navigation_tuning_to_the_release_model(tmp_path, monkeypatch):
+    seen = {}
+
+    def fake_release(config, missions, **kwargs):
+        seen.update(kwargs)
+        return []
+
+    monkeypatch.setattr(start_cmd, "load_fleet", lambda _path: None)
+    monkeypatch.setattr(start_cmd, "load_missions", lambda _config: {})
+    monkeypatch.setattr(start_cmd, "release_fleet", fake_release)
+    parser = argparse.ArgumentParser()
+    start_cmd.register(parser.add_subparsers())
+    args = parser.parse_args(
+        [
+            "start",
+            "--fleet",
+            str(tmp_path / "f.yaml"),
+            "--l1-period",
+            "17",
+            "--roll-limit-deg",
+            "45",
+        ]
+    )
+    assert args.func(args) == 1  # nothing released
+    model = seen["model"]
+    assert (model.l1_period_s, model.l1_damping, model.bank_max_deg) == (17.0, 0.75, 45.0)

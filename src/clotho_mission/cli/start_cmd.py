@@ -32,6 +32,7 @@ from clotho_mission.errors import InputError
 from clotho_mission.fleet.clock import Clock
 from clotho_mission.fleet.config import load_fleet
 from clotho_mission.fleet.release import PlannedRelease, ReleaseResult, release_fleet
+from clotho_mission.fleet.release_timing import PursuitModel
 
 
 def register(subparsers: Any) -> None:
@@ -64,6 +65,30 @@ def register(subparsers: Any) -> None:
         "--partial",
         action="store_true",
         help="release the vehicles that are ready even if some are not",
+    )
+    # The timed release predicts ArduPlane's L1 flight from the hold to A: it must know the
+    # aircraft's navigation tuning (defaults: ArduPlane SITL's plane.parm, where it was calibrated).
+    model = PursuitModel()
+    parser.add_argument(
+        "--l1-period",
+        type=float,
+        default=model.l1_period_s,
+        metavar="S",
+        help=f"the aircraft's NAVL1_PERIOD (default {model.l1_period_s:g}, SITL; firmware default 17)",
+    )
+    parser.add_argument(
+        "--l1-damping",
+        type=float,
+        default=model.l1_damping,
+        metavar="Z",
+        help=f"the aircraft's NAVL1_DAMPING (default {model.l1_damping:g})",
+    )
+    parser.add_argument(
+        "--roll-limit-deg",
+        type=float,
+        default=model.bank_max_deg,
+        metavar="DEG",
+        help=f"the aircraft's ROLL_LIMIT_DEG (default {model.bank_max_deg:g}, SITL; firmware default 45)",
     )
     parser.set_defaults(func=run)
 
@@ -102,6 +127,9 @@ def run(args: argparse.Namespace, clock: Clock | None = None) -> int:
         allow_partial=args.partial,
         simultaneous=args.simultaneous,
         time_scale=args.time_scale,
+        model=PursuitModel(
+            l1_period_s=args.l1_period, l1_damping=args.l1_damping, bank_max_deg=args.roll_limit_deg
+        ),
         on_schedule=None if args.json else print_schedule,
     )
     print_results(results, as_json=args.json)
