@@ -541,37 +541,31 @@ def _schedule(
     ready_at = clock.time() + SCHEDULE_LEAD_S + REFINE_LEAD_S / time_scale - origin
     curves = {k: c.trimmed(ready_at) for k, c in curves.items()}
     not_before = -math.inf if at_utc_s is None else at_utc_s - origin
+
+    def refuse_all(error: str) -> dict[str, _Plan]:
+        """No schedule: every ready vehicle stays in its hold, with the reason."""
+        for v in ready:
+            if v.id not in results:
+                results[v.id] = ReleaseResult(
+                    v.id, prepared[v.id].seq, False, error=error, sysid=prepared[v.id].sysid
+                )
+        return {}
+
     try:
         t0 = earliest_common_arrival(list(curves.values()), not_before)
         if at_utc_s is None:
             # a loiter turn later at most, if that spares an aircraft a turn-round after release
             t0 = best_common_arrival(list(curves.values()), t0, max(periods.values()) / time_scale)
     except ValueError:
-        for v in ready:
-            if v.id in results:
-                continue
-            results[v.id] = ReleaseResult(
-                v.id,
-                prepared[v.id].seq,
-                False,
-                error="no common passage time over the start points within the prediction "
-                "horizon (are all aircraft circling their holds?)",
-                sysid=prepared[v.id].sysid,
-            )
-        return {}
+        return refuse_all(
+            "no common passage time over the start points within the prediction "
+            "horizon (are all aircraft circling their holds?)"
+        )
     if at_utc_s is not None and t0 > not_before + 1e-6:
-        for v in ready:
-            if v.id in results:
-                continue
-            results[v.id] = ReleaseResult(
-                v.id,
-                prepared[v.id].seq,
-                False,
-                error=f"--at is too early: the fleet can pass its start points at "
-                f"{_iso(origin + t0)} at the earliest",
-                sysid=prepared[v.id].sysid,
-            )
-        return {}
+        return refuse_all(
+            f"--at is too early: the fleet can pass its start points at "
+            f"{_iso(origin + t0)} at the earliest"
+        )
     plans = {}
     for v in ready:
         if v.id not in curves:
