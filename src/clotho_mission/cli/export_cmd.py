@@ -14,8 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from clotho_mission.errors import VerificationError
-from clotho_mission.formats.fleet_plan import read_fleet_plan
-from clotho_mission.formats.outputs import KINDS, write_outputs
+from clotho_mission.formats import OUTPUT_KINDS
 
 
 def register(subparsers: Any) -> None:
@@ -35,7 +34,7 @@ def register(subparsers: Any) -> None:
         "--format",
         dest="formats",
         action="append",
-        choices=KINDS,
+        choices=OUTPUT_KINDS,
         help="file format to write; repeat for several (default: all three)",
     )
     parser.add_argument(
@@ -51,6 +50,10 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # the fleet plan pulls in the timing stage (OR-Tools): imported when the command runs
+    from clotho_mission.formats.fleet_plan import read_fleet_plan
+    from clotho_mission.formats.outputs import write_outputs
+
     plan = read_fleet_plan(args.plan)
     if plan.verification and not args.unverified:
         raise VerificationError(
@@ -59,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
             "\n  " + "\n  ".join(plan.verification)
         )
     out_dir = Path(args.output) if args.output else Path(args.plan).resolve().parent
-    kinds = tuple(dict.fromkeys(args.formats or KINDS))
+    kinds = tuple(dict.fromkeys(args.formats or OUTPUT_KINDS))
     written = write_outputs(out_dir, plan, kinds, source=str(args.plan))
     if args.json:
         print(json.dumps({"files": [str(p) for p in written]}, indent=2))

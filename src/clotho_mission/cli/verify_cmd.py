@@ -13,14 +13,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
 from rich.table import Table
 
 from clotho_mission.errors import VerificationError
-from clotho_mission.formats.fleet_plan import FleetPlan, read_fleet_plan
-from clotho_mission.timing.verify import VerificationReport, VerifyVehicle, Violation, verify_fleet
+
+# The fleet plan and the verification pull in the timing stage (OR-Tools): imported when the
+# command runs, so that `clotho-mission --help` starts quickly.
+if TYPE_CHECKING:
+    from clotho_mission.formats.fleet_plan import FleetPlan
+    from clotho_mission.timing.verify import VerificationReport, Violation
 
 
 def register(subparsers: Any) -> None:
@@ -121,6 +125,8 @@ def verify_plan(
     plan: FleetPlan, max_step_s: float = 0.05
 ) -> tuple[VerificationReport, list[Violation]]:
     """Verify a read fleet plan; vehicles without a trajectory are violations of their own."""
+    from clotho_mission.timing.verify import VerifyVehicle, Violation, verify_fleet
+
     missing = [
         Violation("trajectory", (v.id,), f"{v.id}: the plan has no timed trajectory")
         for v in plan.vehicles
@@ -188,6 +194,8 @@ def run(args: argparse.Namespace) -> int:
     target = FsPath(args.plan)
     if target.is_dir():
         target = target / "fleet_plan.json"
+    from clotho_mission.formats.fleet_plan import read_fleet_plan
+
     plan = read_fleet_plan(target)
     report, extra = verify_plan(plan, args.step)
     violations = extra + list(report.violations)

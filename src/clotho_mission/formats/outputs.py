@@ -12,12 +12,13 @@ from pathlib import Path
 import numpy as np
 
 from clotho_mission.errors import FormatError, Problem
+from clotho_mission.formats import OUTPUT_KINDS
 from clotho_mission.formats.fleet_plan import PATH_POINT_STEP_M, FleetPlan, VehiclePlan
 from clotho_mission.formats.geojson import GeoJsonVehicle, write_fleet_geojson
 from clotho_mission.formats.qgc_plan import write_plan
 from clotho_mission.formats.waypoints import write_waypoints
 
-KINDS = ("plan", "waypoints", "geojson")
+KINDS = OUTPUT_KINDS
 
 
 def _mission_of(plan_name: str, v: VehiclePlan):  # type: ignore[no-untyped-def]
