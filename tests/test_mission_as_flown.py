@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from clotho_mission.geo.frame import EnuFrame
-from clotho_mission.geometry.limits import TurnLimits, bank_from_kappa, sigma_from_roll_rate
+from clotho_mission.geometry.limits import turn_limits
 from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.segments import Segment
 from clotho_mission.geometry.turns import make_turn
@@ -51,6 +51,23 @@ def _speed(v: float) -> MissionItem:
 
 def _numbered(items: list[MissionItem]) -> list[MissionItem]:
     return [i.with_seq(k) for k, i in enumerate(items)]
+
+
+def _turn_flight(
+    straight_m: float, speed: SpeedLimits, accel: AccelLimits
+) -> tuple[Path, Aircraft]:
+    """A straight of ``straight_m``, a 90 deg clothoid / arc / clothoid turn (R = 260 m at
+    25 m/s, roll rate 10 deg/s) and another straight, with the aircraft that flies it."""
+    limits = turn_limits(speed_ms=25.0, bank_rate_max_deg_s=10.0, min_turn_radius_m=R)
+    turn = make_turn(0.0, math.pi / 2, limits)
+    segments = [
+        Segment.line(-turn.offset_m - straight_m, 0.0, 0.0, straight_m),
+        *turn.placed_at(0.0, 0.0),
+    ]
+    e, n, h, _ = segments[-1].end
+    segments.append(Segment.line(e, n, h, straight_m))
+    aircraft = Aircraft(limits.kappa_max, limits.sigma_max, R, 30.0, 10.0, speed, accel)
+    return Path.from_segments(segments), aircraft
 
 
 def test_constant_speed_legs_take_length_over_speed():
@@ -117,24 +134,7 @@ def test_route_starts_after_hold_and_stops_at_the_end_items():
 
 
 def test_built_mission_flies_close_to_the_planned_trajectory():
-    kappa = 1.0 / R
-    limits = TurnLimits(
-        kappa, sigma_from_roll_rate(bank_from_kappa(kappa, 25.0), math.radians(10.0), 25.0)
-    )
-    turn = make_turn(0.0, math.pi / 2, limits)
-    segments = [Segment.line(-turn.offset_m - 1000.0, 0.0, 0.0, 1000.0), *turn.placed_at(0.0, 0.0)]
-    e, n, h, _ = segments[-1].end
-    segments.append(Segment.line(e, n, h, 1000.0))
-    path = Path.from_segments(segments)
-    aircraft = Aircraft(
-        kappa,
-        limits.sigma_max,
-        R,
-        30.0,
-        10.0,
-        SpeedLimits(12.0, 25.0, 18.0),
-        AccelLimits(-1.0, 1.0),
-    )
+    path, aircraft = _turn_flight(1000.0, SpeedLimits(12.0, 25.0, 18.0), AccelLimits(-1.0, 1.0))
     t = np.arange(0.0, 200.0, 0.1)
     v = np.interp(t, [0, 30, 50, 200], [18, 18, 21, 21])
     s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * 0.1)])
@@ -177,24 +177,7 @@ def test_min_pairwise_distance_over_the_common_time():
 def test_fast_speed_change_inside_a_turn_is_not_averaged_away():
     # the plan brakes from 17 to 9.5 m/s in 1.5 s in the middle of the turn (as deconfliction
     # does); speed boundaries must not be moved onto a waypoint inside that change
-    kappa = 1.0 / R
-    limits = TurnLimits(
-        kappa, sigma_from_roll_rate(bank_from_kappa(kappa, 25.0), math.radians(10.0), 25.0)
-    )
-    turn = make_turn(0.0, math.pi / 2, limits)
-    segments = [Segment.line(-turn.offset_m - 500.0, 0.0, 0.0, 500.0), *turn.placed_at(0.0, 0.0)]
-    e, n, h, _ = segments[-1].end
-    segments.append(Segment.line(e, n, h, 500.0))
-    path = Path.from_segments(segments)
-    aircraft = Aircraft(
-        kappa,
-        limits.sigma_max,
-        R,
-        30.0,
-        10.0,
-        SpeedLimits(9.0, 25.0, 17.0),
-        AccelLimits(-10.0, 10.0),
-    )
+    path, aircraft = _turn_flight(500.0, SpeedLimits(9.0, 25.0, 17.0), AccelLimits(-10.0, 10.0))
     t = np.arange(0.0, 300.0, 0.05)
     t_brake = (500.0 + 150.0) / 17.0
     v = np.interp(

@@ -11,7 +11,7 @@ import shapely
 
 from clotho_mission.errors import MissionError
 from clotho_mission.geo.frame import EnuFrame
-from clotho_mission.geometry.limits import TurnLimits, bank_from_kappa, sigma_from_roll_rate
+from clotho_mission.geometry.limits import TurnLimits, turn_limits
 from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.segments import Segment
 from clotho_mission.geometry.turns import make_turn
@@ -48,9 +48,7 @@ FRAME = EnuFrame(Origin(41.1155, 14.1781, 50.0))
 
 
 def _limits(radius: float = R) -> TurnLimits:
-    kappa = 1.0 / radius
-    bank = bank_from_kappa(kappa, 25.0)
-    return TurnLimits(kappa, sigma_from_roll_rate(bank, math.radians(10.0), 25.0))
+    return turn_limits(speed_ms=25.0, bank_rate_max_deg_s=10.0, min_turn_radius_m=radius)
 
 
 AIRCRAFT = Aircraft(
