@@ -21,6 +21,8 @@ LEVELS = {
     "planning": 4,
     "timing": 5,
     "mission": 6,
+    "flight": 6,  # models of how the autopilot flies a mission (pure, needs nothing of mission)
+    "safety": 6.5,  # whole-flight occupancy and separation: reads missions
     "formats": 7,
     "mavlink": 7,
     "scenario": 7,  # scenario.loader and the rest of the package: the file edge
@@ -31,7 +33,7 @@ LEVELS = {
     "daemon": 10,
     "cli": 11,
 }
-CORE = {"scenario.model", "geo", "geometry", "planning", "timing", "mission"}
+CORE = {"scenario.model", "geo", "geometry", "planning", "timing", "mission", "flight", "safety"}
 IMPURE_MODULES = {"socket", "subprocess", "matplotlib", "yaml", "threading", "rich"}
 
 
@@ -72,8 +74,7 @@ MODULES = list(_modules())
 @pytest.mark.parametrize(("name", "path"), MODULES, ids=[m for m, _ in MODULES])
 def test_module_imports_only_its_own_or_lower_stages(name, path):
     own = _unit(name)
-    if own == "__init__":
-        return
+    assert own != "__init__", f"{name} belongs to no stage: give its package a level in LEVELS"
     for imported in _imports(path):
         if not imported.startswith("clotho_mission."):
             continue

@@ -13,7 +13,7 @@ from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.segments import Segment
 from clotho_mission.geometry.turns import make_turn
 from clotho_mission.mission import as_commanded_trajectory, build_mission
-from clotho_mission.mission.as_flown import commanded_route, min_pairwise_distance
+from clotho_mission.mission.as_flown import commanded_route
 from clotho_mission.mission.items import (
     CMD_DO_CHANGE_SPEED,
     CMD_NAV_LOITER_UNLIM,
@@ -24,6 +24,7 @@ from clotho_mission.mission.items import (
     MissionItem,
     deg_to_e7,
 )
+from clotho_mission.safety.separation import closest_approaches
 from clotho_mission.scenario.model import (
     AccelLimits,
     Aircraft,
@@ -170,8 +171,8 @@ def test_min_pairwise_distance_over_the_common_time():
     b = as_commanded_trajectory(
         _numbered([_speed(20.0), _wp(1000, -1000), _wp(1000, 1000)]), FRAME, ACCEL
     )
-    best, pairs = min_pairwise_distance({"a": a, "b": b})
-    assert best == pytest.approx(0.0, abs=0.5) and pairs[0]["t_s"] == pytest.approx(50.0, abs=0.1)
+    (pair,) = closest_approaches({"a": a, "b": b})
+    assert pair.min_m == pytest.approx(0.0, abs=0.5) and pair.t_s == pytest.approx(50.0, abs=0.1)
 
 
 def test_fast_speed_change_inside_a_turn_is_not_averaged_away():

@@ -415,55 +415,32 @@ def test_a_vanishing_last_segment_does_not_double_the_last_waypoint():
     assert np.all(np.diff(d.s_m) > 1e-2) and d.s_m[-1] == path.length_m
 
 
-def test_neighbouring_holds_are_found_and_can_be_stacked():
-    from clotho_mission.mission.build import hold_conflicts, hold_layers
+def test_hold_altitude_and_end_loiter_placement_are_written_as_given():
+    from clotho_mission.mission.build import EndLoiter
 
     path = turn_path()
     traj = constant_speed(path.length_m, 18.0)
     settings = MissionSettings(hold_distance_m=400.0, loiter_radius_m=80.0)
-    missions = []
-    for k, north in enumerate((0.0, 150.0, 300.0, 2000.0)):
-        shifted = Path.from_segments(
-            [
-                Segment(
-                    s.kind, s.east0, s.north0 + north, s.heading0, s.kappa0, s.sigma, s.length_m
-                )
-                for s in path.segments
-            ]
-        )
-        missions.append(
-            build_mission(f"uav{k}", shifted, traj, 100.0, settings, FRAME, [], AIRCRAFT)
-        )
-    conflicts = hold_conflicts(missions, FRAME, 20.0)
-    pairs = {(a, b): gap for a, b, gap in conflicts}
-    assert set(pairs) == {("uav0", "uav1"), ("uav1", "uav2")}
-    assert pairs[("uav0", "uav1")] == pytest.approx(150.0 - 160.0, abs=0.05)
-    layers = hold_layers([m.vehicle_id for m in missions], conflicts)
-    assert layers == {"uav0": 0, "uav1": 1, "uav2": 0, "uav3": 0}
-    stacked = [
-        build_mission(
-            m.vehicle_id,
-            Path.from_segments(
-                [
-                    Segment(
-                        s.kind, s.east0, s.north0 + north, s.heading0, s.kappa0, s.sigma, s.length_m
-                    )
-                    for s in path.segments
-                ]
-            ),
-            traj,
-            100.0,
-            settings,
-            FRAME,
-            [],
-            AIRCRAFT,
-            hold_altitude_m=100.0 + 30.0 * layers[m.vehicle_id],
-        )
-        for m, north in zip(missions, (0.0, 150.0, 300.0, 2000.0))
-    ]
-    assert stacked[1].items[stacked[1].stats.hold_seq].z == 130.0
-    assert stacked[1].items[stacked[1].stats.start_seq].z == 100.0
-    assert hold_conflicts(stacked, FRAME, 20.0) == []
+    ge, gn, gh = path.end_pose
+    runout = (ge + 300.0 * math.cos(gh), gn + 300.0 * math.sin(gh))
+    centre = (runout[0] + 80.0 * math.sin(gh), runout[1] - 80.0 * math.cos(gh))
+    m = build_mission(
+        "uav", path, traj, 100.0, settings, FRAME, [], AIRCRAFT,
+        hold_altitude_m=130.0, end_loiter=EndLoiter(centre, 80.0, 160.0, runout),
+    )
+    assert m.items[m.stats.hold_seq].z == 130.0
+    assert m.items[m.stats.start_seq].z == 100.0
+    last_wp, loiter = m.items[-2], m.items[-1]
+    assert last_wp.command == CMD_NAV_WAYPOINT and last_wp.z == 160.0
+    assert loiter.command == CMD_NAV_LOITER_UNLIM and loiter.param3 == 80.0 and loiter.z == 160.0
+    alt0 = FRAME.origin.alt_m
+    for item, (e, n) in ((last_wp, runout), (loiter, centre)):
+        got_e, got_n, _ = FRAME.to_enu(item.lat_deg, item.lon_deg, alt0 + item.z)
+        assert math.hypot(got_e - e, got_n - n) < 0.05
+    # the goal B stays the route's last waypoint: the run-out comes after it
+    b = m.items[m.stats.end_seq]
+    got_e, got_n, _ = FRAME.to_enu(b.lat_deg, b.lon_deg, alt0 + b.z)
+    assert math.hypot(got_e - ge, got_n - gn) < 0.05
 
 
 def test_a_hold_or_end_loiter_inside_a_zone_is_refused():

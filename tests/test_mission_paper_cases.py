@@ -17,13 +17,10 @@ import numpy as np
 import shapely
 
 from clotho_mission.geo.frame import EnuFrame
-from clotho_mission.mission.as_flown import (
-    AsCommanded,
-    as_commanded_trajectory,
-    min_pairwise_distance,
-)
+from clotho_mission.mission.as_flown import AsCommanded, as_commanded_trajectory
 from clotho_mission.mission.densify import grown_zone_union
 from clotho_mission.pipeline import run_pipeline
+from clotho_mission.safety.separation import closest_approaches
 from clotho_mission.scenario.loader import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,8 +61,8 @@ def mission_figures(scenario_path: str | Path) -> dict[str, Any]:
         }
     return {
         "vehicles": rows,
-        "planned_min_distance_m": min_pairwise_distance(planned)[0],
-        "commanded_min_distance_m": min_pairwise_distance(commanded)[0],
+        "planned_min_distance_m": min(p.min_m for p in closest_approaches(planned)),
+        "commanded_min_distance_m": min(p.min_m for p in closest_approaches(commanded)),
         "safety_distance_m": scenario.deconfliction.safety_distance_m,
         "max_items": scenario.mission.max_items,
         "max_deviation_m": scenario.mission.max_deviation_m,

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
+
+import numpy as np
 
 from clotho_mission.errors import VerificationError
 from clotho_mission.formats.fleet_plan import (
@@ -21,8 +23,13 @@ from clotho_mission.formats.fleet_plan import (
 )
 from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.geometry.limits import TurnLimits
-from clotho_mission.mission.build import Mission, build_mission, hold_conflicts, hold_layers
+from clotho_mission.mission.build import Mission, build_mission
+from clotho_mission.mission.densify import grown_zone_union
 from clotho_mission.planning import PlannedPath, PlannerConfig, plan_path
+from clotho_mission.safety.fleet import Flight, WholeFlightReport, check_whole_flight
+from clotho_mission.safety.occupancy import SAMPLE_DT_S, Track
+from clotho_mission.safety.placement import Aircraft as PlacedAircraft
+from clotho_mission.safety.placement import Placement, place_fleet
 from clotho_mission.scenario.model import Scenario
 from clotho_mission.timing import (
     FleetTiming,
@@ -32,9 +39,7 @@ from clotho_mission.timing import (
     deconflict,
     verify_fleet,
 )
-
-#: vertical spacing of stacked hold loiters beyond R_safe (m): room for altitude-keeping error
-HOLD_LAYER_MARGIN_M = 10.0
+from clotho_mission.timing.verify import Violation
 
 #: progress(stage, done, total, message): stage is "planning", "deconfliction" or "missions"
 Progress = Callable[[str, int, int, str], None]
@@ -50,6 +55,10 @@ class PlanRun:
     missions: dict[str, Mission]
     verification: VerificationReport
     stage_times_s: dict[str, float] = field(default_factory=dict)
+    #: the whole-flight separation (every phase), as planned and as the items command it
+    whole_flight: tuple[WholeFlightReport, ...] = ()
+    #: what the hold and end-loiter placement moved or could not separate
+    placement_notes: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -104,35 +113,39 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
 
     t0 = time.perf_counter()
 
-    def mission(vid: str, hold_altitude_m: float | None = None) -> Mission:
+    safety = scenario.deconfliction.safety_distance_m
+    placements, notes = place_fleet(
+        [_placed_aircraft(scenario, vid, paths[vid], timing) for vid in scenario.deconfliction.priority],
+        safety,
+        grown_zone_union(scenario.zones, scenario.planner.margin_m),
+    )
+
+    def mission(vid: str, placement: Placement) -> Mission:
         vt = timing.vehicle(vid)
         v = scenario.vehicle(vid)
+        settings = scenario.mission_for(vid)
+        hold_altitude_m = None
+        if placement.hold is not None:
+            settings = replace(settings, hold_distance_m=placement.hold.distance_m)
+            hold_altitude_m = placement.hold.altitude_m
         return build_mission(
             vid,
             paths[vid].path,
             vt.trajectory,
             vt.altitude_m,
-            scenario.mission_for(vid),
+            settings,
             frame,
             scenario.zones,
             v.aircraft,
             zone_margin_m=scenario.planner.margin_m,
             hold_altitude_m=hold_altitude_m,
+            end_loiter=placement.end,
         )
 
     missions: dict[str, Mission] = {}
     for k, v in enumerate(vehicles):
         tell("missions", k, len(vehicles), v.id)
-        missions[v.id] = mission(v.id)
-    # Holding aircraft circle before t = 0, outside the timed plan: stack hold loiters that come
-    # closer than R_safe into altitude layers (a greedy colouring, priority order first).
-    safety = scenario.deconfliction.safety_distance_m
-    conflicts = hold_conflicts(list(missions.values()), frame, safety)
-    layers = hold_layers(list(scenario.deconfliction.priority), conflicts) if conflicts else {}
-    spacing = safety + HOLD_LAYER_MARGIN_M
-    for vid, layer in layers.items():
-        if layer:
-            missions[vid] = mission(vid, timing.vehicle(vid).altitude_m + layer * spacing)
+        missions[v.id] = mission(v.id, placements[v.id])
     tell("missions", len(vehicles), len(vehicles))
     times["missions"] = time.perf_counter() - t0
 
@@ -152,6 +165,33 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
         scenario.deconfliction.safety_distance_m,
         start_tolerance_s=scenario.deconfliction.start_tolerance_s,
     )
+    flights = [
+        Flight(
+            v.id,
+            missions[v.id].items,
+            paths[v.id].path,
+            timing.vehicle(v.id).trajectory,
+            timing.vehicle(v.id).altitude_m,
+            v.aircraft,
+        )
+        for v in vehicles
+    ]
+    whole = tuple(
+        check_whole_flight(flights, frame, safety, model) for model in ("planned", "commanded")
+    )
+    extra = [
+        Violation(
+            "whole-flight",
+            (hit.a, hit.b),
+            f"{hit.message(safety)}, {w.model}{_hint(hit.phases)}",
+            hit.t_s,
+            hit.place_en_m,
+        )
+        for w in whole
+        for hit in w.losses
+    ]
+    if extra:
+        report = replace(report, violations=report.violations + tuple(extra))
     times["verification"] = time.perf_counter() - t0
 
     plan = FleetPlan(
@@ -184,7 +224,7 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
         verification=tuple(v.message for v in report.violations),
         scenario_echo=scenario.echo,
     )
-    return PlanRun(plan, paths, timing, missions, report, times)
+    return PlanRun(plan, paths, timing, missions, report, times, whole, tuple(notes))
 
 
 def plan_scenario(scenario: Scenario, progress: Progress | None = None) -> FleetPlan:
@@ -232,3 +272,38 @@ def _metrics(
 def _finite(x: float) -> float | None:
     """JSON has no infinity: no zones means no clearance figure."""
     return None if x == float("inf") else x
+
+
+def _placed_aircraft(
+    scenario: Scenario, vid: str, planned: PlannedPath, timing: FleetTiming
+) -> PlacedAircraft:
+    """What hold and end-loiter placement needs of one aircraft."""
+    vt = timing.vehicle(vid)
+    settings = scenario.mission_for(vid)
+    traj = vt.trajectory
+    t = traj.times(SAMPLE_DT_S)
+    xy = traj.positions(planned.path, t).xy
+    route = Track(t, xy[:, 0], xy[:, 1], np.full(len(t), float(vt.altitude_m)))
+    return PlacedAircraft(
+        vid,
+        route,
+        planned.path.start_pose,
+        planned.path.end_pose,
+        vt.altitude_m,
+        settings.loiter_radius_m,
+        settings.hold_distance_m if settings.start == "hold" else None,
+        settings.end == "loiter",
+        float(traj.v_ms[0]),
+        float(traj.v_ms[-1]),
+    )
+
+
+def _hint(phases: str) -> str:
+    if "rtl" in phases:
+        return (
+            "; aircraft that end in RTL all return to one home at one RTL altitude: end them in "
+            "placed loiters (mission.end: loiter) or land them one at a time"
+        )
+    if "takeoff" in phases:
+        return "; the climb after takeoff crosses another aircraft's hold: launch it earlier or elsewhere"
+    return ""

@@ -15,6 +15,7 @@ import json
 import math
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from rich.console import Console
 from rich.table import Table
 
@@ -24,6 +25,7 @@ from clotho_mission.errors import VerificationError
 # command runs, so that `clotho-mission --help` starts quickly.
 if TYPE_CHECKING:
     from clotho_mission.formats.fleet_plan import FleetPlan
+    from clotho_mission.safety.fleet import WholeFlightReport
     from clotho_mission.timing.verify import VerificationReport, Violation
 
 
@@ -65,8 +67,9 @@ def as_commanded_check(plan: FleetPlan) -> dict[str, Any]:
     cuts into one. Both are computed the same way for the planned curve (sampled every 1 m) and
     for the commanded legs, so the two columns compare like with like.
     """
-    from clotho_mission.mission.as_flown import as_commanded_trajectory, min_pairwise_distance
+    from clotho_mission.mission.as_flown import as_commanded_trajectory
     from clotho_mission.mission.densify import grown_zone_union, leg_clearances
+    from clotho_mission.safety.separation import closest_approaches
 
     frame = plan.frame
     union = grown_zone_union(plan.zones)
@@ -76,6 +79,10 @@ def as_commanded_check(plan: FleetPlan) -> dict[str, Any]:
         if v.mission is None:
             raise VerificationError(f"{v.id}: the plan has no mission items to check as flown")
         track = as_commanded_trajectory(v.mission.items, frame, v.aircraft.accel)
+        # the route ends at the goal B: a run-out waypoint beyond it belongs to the end phase
+        goal_e, goal_n, _ = v.path.end_pose
+        at_goal = int(np.argmin(np.hypot(track.east_m - goal_e, track.north_m - goal_n)))
+        track = type(track)(*(np.asarray(x)[: at_goal + 1] for x in track))
         tracks[v.id] = track
         curve = v.path.sample_spacing(1.0)
         vehicles.append(
@@ -91,7 +98,11 @@ def as_commanded_check(plan: FleetPlan) -> dict[str, Any]:
                 "planned_arrival_s": None if v.trajectory is None else v.trajectory.arrival_s,
             }
         )
-    commanded_min, commanded_pairs = min_pairwise_distance(tracks)
+    approaches = closest_approaches(tracks)
+    commanded_pairs: list[dict[str, Any]] = [
+        {"a": p.a, "b": p.b, "min_m": p.min_m, "t_s": p.t_s} for p in approaches
+    ]
+    commanded_min = min((p.min_m for p in approaches), default=math.inf)
     planned = {(p.a, p.b): p.min_m for p in plan.separation.pairs} if plan.separation else {}
     pairs: list[dict[str, Any]] = [
         {**p, "planned_min_m": planned.get((p["a"], p["b"]), planned.get((p["b"], p["a"])))}
@@ -121,13 +132,41 @@ def _min_or_none(values: Any) -> float | None:
     return min(finite) if finite else None
 
 
+def whole_flight_check(plan: FleetPlan) -> list[WholeFlightReport]:
+    """Every phase of every pair (hold, run-in, route, end), as planned and as the items command
+    it (clotho_mission.safety)."""
+    from clotho_mission.safety.fleet import Flight, check_whole_flight
+
+    flights = [
+        Flight(v.id, tuple(v.mission.items), v.path, v.trajectory, v.altitude_m, v.aircraft)
+        for v in plan.vehicles
+        if v.mission is not None and v.trajectory is not None
+    ]
+    safety = plan.deconfliction.safety_distance_m
+    return [check_whole_flight(flights, plan.frame, safety, m) for m in ("planned", "commanded")]
+
+
 def verify_plan(
-    plan: FleetPlan, max_step_s: float = 0.05
+    plan: FleetPlan,
+    max_step_s: float = 0.05,
+    whole: list[WholeFlightReport] | None = None,
 ) -> tuple[VerificationReport, list[Violation]]:
-    """Verify a read fleet plan; vehicles without a trajectory are violations of their own."""
+    """Verify a read fleet plan; vehicles without a trajectory are violations of their own, and
+    so is every loss of separation in any phase of the whole flight."""
     from clotho_mission.timing.verify import VerifyVehicle, Violation, verify_fleet
 
-    missing = [
+    missing: list[Violation] = []
+    safety = plan.deconfliction.safety_distance_m
+    for model in whole if whole is not None else whole_flight_check(plan):
+        missing += [
+            Violation(
+                "whole-flight", (hit.a, hit.b), f"{hit.message(safety)}, {model.model}",
+                hit.t_s, hit.place_en_m,
+            )
+            for hit in model.losses
+        ]
+
+    missing += [
         Violation("trajectory", (v.id,), f"{v.id}: the plan has no timed trajectory")
         for v in plan.vehicles
         if v.trajectory is None
@@ -197,12 +236,15 @@ def run(args: argparse.Namespace) -> int:
     from clotho_mission.formats.fleet_plan import read_fleet_plan
 
     plan = read_fleet_plan(target)
-    report, extra = verify_plan(plan, args.step)
+    whole = whole_flight_check(plan)
+    report, extra = verify_plan(plan, args.step, whole)
     violations = extra + list(report.violations)
     flown = as_commanded_check(plan) if args.as_flown else None
     failed = bool(violations) or bool(flown and flown["violations"])
     if args.json:
         doc = report_to_json(plan, report, extra)
+        doc["whole_flight"] = [w.to_dict() for w in whole]
+        doc["whole_flight_unchecked"] = [v.id for v in plan.vehicles if v.mission is None]
         if flown is not None:
             doc["as_commanded"] = flown
             doc["ok"] = not failed
@@ -221,6 +263,7 @@ def run(args: argparse.Namespace) -> int:
         "sharpness": ("segments", "|sigma| <= sigma_max"),
         "continuity": ("segments", "position, heading and curvature continuous at joins"),
         "zone": ("zones", "clear of every no-fly zone"),
+        "whole-flight": ("pairs", "every phase (hold, run-in, route, end) >= safety distance"),
         "tolerance": (
             "tolerance",
             f"pairs survive start-time errors of {plan.deconfliction.start_tolerance_s:g} s",
@@ -230,13 +273,13 @@ def run(args: argparse.Namespace) -> int:
     table.add_column("check")
     table.add_column("items", justify="right")
     table.add_column("result")
+    unchecked = [v.id for v in plan.vehicles if v.mission is None]
     for kind, (count_key, label) in kinds.items():
         n_bad = sum(1 for v in violations if v.kind == kind)
-        table.add_row(
-            label,
-            str(report.checks.get(count_key, 0)),
-            "[red]FAIL[/] " + str(n_bad) if n_bad else "[green]ok[/]",
-        )
+        result = "[red]FAIL[/] " + str(n_bad) if n_bad else "[green]ok[/]"
+        if kind == "whole-flight" and unchecked and not n_bad:
+            result = "[yellow]not checked[/]"
+        table.add_row(label, str(report.checks.get(count_key, 0)), result)
     console.print(table)
     if report.pairs:
         worst = min(report.pairs, key=lambda p: p.min_m)
@@ -250,6 +293,13 @@ def run(args: argparse.Namespace) -> int:
         console.print(
             f"start-time tolerance: {report.start_tolerance_s:.2f} s ({worst_tol.a} / "
             f"{worst_tol.b}); required {plan.deconfliction.start_tolerance_s:g} s"
+        )
+    _print_whole_flight(console, whole)
+    if unchecked:
+        console.print(
+            f"[yellow]note[/] the whole flight of {', '.join(unchecked)} is not checked: the plan "
+            "has no mission items for it (holds, run-ins and ends come from the items)",
+            highlight=False,
         )
     for v in violations:
         console.print(f"[red]violation[/] {v.kind}: {v.message}", highlight=False)
@@ -292,3 +342,30 @@ def _print_as_commanded(console: Console, plan: FleetPlan, flown: dict[str, Any]
         )
     for line in flown["violations"]:
         console.print(f"[red]violation[/] as-flown: {line}", highlight=False)
+
+
+def _print_whole_flight(console: Console, whole: list[WholeFlightReport]) -> None:
+    """The closest approach per pair of phases, planned beside as commanded."""
+    if not whole:
+        return
+    table = Table(title="whole flight: closest approach per pair of phases")
+    table.add_column("phases")
+    for w in whole:
+        table.add_column(f"{w.model} m", justify="right")
+        table.add_column("pair / when")
+    for key in sorted({k for w in whole for k in w.per_phase}):
+        row = [key]
+        for w in whole:
+            a = w.per_phase.get(key)
+            if a is None:
+                row += ["-", ""]
+                continue
+            when = f" t = {a.t_s:.0f} s" if a.t_s is not None else ""
+            colour = "red" if a.min_m < w.safety_distance_m and not a.advisory else "green"
+            row += [f"[{colour}]{a.min_m:.1f}[/]", f"{a.a} / {a.b}{when}"]
+        table.add_row(*row)
+    console.print(table)
+    for w in whole:
+        for a in w.advice:
+            console.print(f"[yellow]advice[/] {a.message(w.safety_distance_m)}: launch them one "
+                          "at a time", highlight=False)

@@ -14,7 +14,7 @@ zone clearance the mission itself guarantees.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
 
@@ -218,27 +218,3 @@ def as_commanded_trajectory(
         np.interp(s, d, route.north_m),
         np.interp(s, d, route.up_m),
     )
-
-
-def min_pairwise_distance(
-    tracks: Mapping[str, AsCommanded], dt_s: float = 0.1
-) -> tuple[float, list[dict[str, Any]]]:
-    """Smallest 3-D distance of every pair while both are on their routes (t from 0 to the
-    earlier arrival); returns (overall minimum, [{"a", "b", "min_m", "t_s"}, ...])."""
-    ids = list(tracks)
-    pairs = []
-    best = math.inf
-    for i, a_id in enumerate(ids):
-        for b_id in ids[i + 1 :]:
-            a, b = tracks[a_id], tracks[b_id]
-            end = min(float(a.t_s[-1]), float(b.t_s[-1]))
-            t = np.linspace(0.0, end, max(2, int(math.ceil(end / dt_s)) + 1))
-            dist = np.sqrt(
-                (np.interp(t, a.t_s, a.east_m) - np.interp(t, b.t_s, b.east_m)) ** 2
-                + (np.interp(t, a.t_s, a.north_m) - np.interp(t, b.t_s, b.north_m)) ** 2
-                + (np.interp(t, a.t_s, a.up_m) - np.interp(t, b.t_s, b.up_m)) ** 2
-            )
-            j = int(np.argmin(dist))
-            pairs.append({"a": a_id, "b": b_id, "min_m": float(dist[j]), "t_s": float(t[j])})
-            best = min(best, float(dist[j]))
-    return best, pairs

@@ -49,8 +49,9 @@ distance from the curve and the along-track lag of the speed stretches — grows
 
 Safety checks: a hold loiter (with its leg into A), an end loiter or landing legs that enter a
 (grown) zone are refused; the RTL line home is only reported (the autopilot flies RTL its own way).
-Holds of different vehicles may overlap each other: :func:`hold_conflicts` finds such pairs and
-:func:`hold_layers` stacks them (pass ``hold_altitude_m``).
+Where holds and end loiters go so that the fleet stays apart in every phase is decided by
+:mod:`clotho_mission.safety.placement` (pass ``hold_altitude_m``, ``mission.hold_distance`` and
+``end_loiter``); this module only writes what it is given.
 """
 
 from __future__ import annotations
@@ -127,6 +128,18 @@ class MissionStats:
     start_seq: int  # seq of the route's first waypoint A (the release target of a hold)
     hold_seq: int | None  # seq of the hold loiter
     end_seq: int  # seq of the route's last waypoint B
+
+
+@dataclass(frozen=True)
+class EndLoiter:
+    """Where the end loiter goes (ENU m, altitude above home): its centre, signed radius (ArduPilot:
+    + = clockwise), altitude, and an optional run-out waypoint flown from B first (see
+    :mod:`clotho_mission.safety.placement`)."""
+
+    centre_en_m: tuple[float, float]
+    signed_radius_m: float
+    altitude_m: float
+    runout_en_m: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -248,6 +261,7 @@ def build_mission(
     zone_margin_m: float = 0.0,
     home: Home | None = None,
     hold_altitude_m: float | None = None,
+    end_loiter: EndLoiter | None = None,
 ) -> Mission:
     """The mission for one vehicle (see the module docstring for its shape and rules).
 
@@ -255,7 +269,8 @@ def build_mission(
     scenario's ENU zones, grown by ``zone_margin_m`` like the planner grows them. ``home``
     defaults to the frame's origin. ``hold_altitude_m`` puts the hold loiter at another altitude
     than the route (the aircraft then climbs or descends to ``altitude_m`` on its leg into A), so
-    neighbouring holds can be stacked (see :func:`hold_conflicts`, :func:`hold_layers`). Raises :class:`MissionError` when a speed is outside the
+    neighbouring holds can be stacked; ``end_loiter`` places the end loiter (and a run-out waypoint
+before it) elsewhere than centred on B. Raises :class:`MissionError` when a speed is outside the
     aircraft's range or the mission cannot fit ``settings.max_items``.
     """
     autopilot = settings.autopilot
@@ -312,6 +327,7 @@ def build_mission(
             union,
             tol,
             altitude_m if hold_altitude_m is None else hold_altitude_m,
+            end_loiter,
         )
         mission_stats = mission.stats
         count = mission_stats.item_count
@@ -351,6 +367,7 @@ def _assemble(
     union: Any | None,
     tol: float,
     hold_altitude_m: float,
+    end_loiter: EndLoiter | None = None,
 ) -> Mission:
     autopilot = settings.autopilot
     east = np.asarray(dense.east_m, dtype=float)
@@ -400,6 +417,14 @@ def _assemble(
         for p in land_pts:
             extra_e.append(p[0])
             extra_n.append(p[1])
+    place = end_loiter if settings.end == "loiter" else None
+    end_pts = [] if place is None else [place.centre_en_m]
+    if place is not None and place.runout_en_m is not None:
+        end_pts.append(place.runout_en_m)
+    end_first = len(extra_e) + len(east)
+    for p in end_pts:
+        extra_e.append(p[0])
+        extra_n.append(p[1])
     # one vectorised conversion for every position, each at the height it is flown at (the
     # touchdown point at 0): a topocentric frame's vertical tilts with distance from the origin
     all_e = np.concatenate([east, np.array(extra_e)])
@@ -407,6 +432,8 @@ def _assemble(
     all_u = np.full(len(all_e), float(altitude_m))
     if land_pts:
         all_u[-1] = 0.0
+    if place is not None:
+        all_u[end_first:] = float(place.altitude_m)
     if settings.start == "hold":
         all_u[len(east)] = float(hold_altitude_m)
     lat, lon, _ = frame.to_geodetic(all_e, all_n, all_u)
@@ -468,17 +495,24 @@ def _assemble(
     end_index = len(items) - 1
     end_clear = math.inf
     if settings.end == "loiter":
+        centre = (x[n_route - 1], y[n_route - 1], goal_e, goal_n, float(settings.loiter_radius_m))
+        loiter_alt, runout = float(altitude_m), None
+        if place is not None:
+            centre = (x[end_first], y[end_first], *place.centre_en_m, place.signed_radius_m)
+            loiter_alt = float(place.altitude_m)
+            if place.runout_en_m is not None:
+                runout = place.runout_en_m
+                items.append(
+                    _item(CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT, param2=float(radii[-1]),
+                          x=x[end_first + 1], y=y[end_first + 1], z=loiter_alt)
+                )
         items.append(
-            _item(
-                CMD_NAV_LOITER_UNLIM,
-                FRAME_GLOBAL_RELATIVE_ALT,
-                param3=float(settings.loiter_radius_m),
-                x=x[n_route - 1],
-                y=y[n_route - 1],
-                z=float(altitude_m),
-            )
+            _item(CMD_NAV_LOITER_UNLIM, FRAME_GLOBAL_RELATIVE_ALT, param3=centre[4],
+                  x=centre[0], y=centre[1], z=loiter_alt)
         )
-        end_clear = _circle_clearance(union, goal_e, goal_n, settings.loiter_radius_m, None)
+        end_clear = _circle_clearance(union, centre[2], centre[3], abs(centre[4]), None)
+        if runout is not None:
+            end_clear = min(end_clear, _polyline_clearance(union, [(goal_e, goal_n), runout]))
         if end_clear < 0:
             raise MissionError(
                 vehicle_id,
@@ -534,48 +568,3 @@ def _assemble(
         end_seq=end_index,
     )
     return Mission(vehicle_id, autopilot, numbered, home, stats)
-
-
-def hold_conflicts(
-    missions: Sequence[Mission], frame: Any, min_gap_m: float
-) -> list[tuple[str, str, float]]:
-    """Pairs of vehicles whose hold loiters come closer than ``min_gap_m`` (e.g. R_safe).
-
-    The timing deconflicts the fleet from the start points on; while holding, aircraft circle
-    their own loiter. Two circles at altitudes less than ``min_gap_m`` apart are a conflict when
-    the horizontal gap between them, |c1 - c2| - r1 - r2, is below ``min_gap_m``. Returns
-    (vehicle a, vehicle b, gap m) for every such pair (negative gap: the circles intersect).
-    """
-    holds = []
-    for m in missions:
-        if m.stats.hold_seq is None:
-            continue
-        item = m.items[m.stats.hold_seq]
-        e, n, _ = frame.to_enu(item.lat_deg, item.lon_deg, 0.0)
-        holds.append((m.vehicle_id, float(e), float(n), abs(item.param3), float(item.z)))
-    out = []
-    for i, (a, ea, na, ra, za) in enumerate(holds):
-        for b, eb, nb, rb, zb in holds[i + 1 :]:
-            if abs(za - zb) >= min_gap_m:
-                continue
-            gap = math.hypot(ea - eb, na - nb) - ra - rb
-            if gap < min_gap_m:
-                out.append((a, b, gap))
-    return out
-
-
-def hold_layers(
-    vehicle_ids: Sequence[str], conflicts: Sequence[tuple[str, str, float]]
-) -> dict[str, int]:
-    """A layer index per vehicle such that no two conflicting holds share a layer (greedy graph
-    colouring in ``vehicle_ids`` order: each takes the lowest layer its conflicting neighbours
-    have not taken). Multiply by a vertical spacing >= R_safe to get hold altitude offsets."""
-    neighbours: dict[str, set[str]] = {v: set() for v in vehicle_ids}
-    for a, b, _ in conflicts:
-        neighbours.setdefault(a, set()).add(b)
-        neighbours.setdefault(b, set()).add(a)
-    layer: dict[str, int] = {}
-    for v in vehicle_ids:
-        taken = {layer[u] for u in neighbours.get(v, ()) if u in layer}
-        layer[v] = next(k for k in range(len(vehicle_ids) + 1) if k not in taken)
-    return layer

@@ -1,0 +1,459 @@
+"""When to release each aircraft from its hold so that the fleet passes its start points together.
+
+Pure (no I/O, no clock): values in, values out. ENU metres, seconds of *vehicle* time, radians.
+
+Why: the deconflicted timing has t = 0 at every aircraft's start point A. Releasing the fleet at
+one moment (MAV_CMD_DO_SET_MISSION_CURRENT to A) does not make it pass A together, because the time
+from the hold circle into A depends on where on the circle each aircraft is (17-25 s spread
+measured in ArduPlane SITL). Instead each vehicle i gets its own release time r_i such that
+``r_i + t_to_A_i(r_i) = T0``, one common instant T0.
+
+How ArduPlane flies a release (ArduPlane commands.cpp / GCS_MAVLink_Plane.cpp, AP_L1_Control):
+DO_SET_MISSION_CURRENT starts the leg to A *before* Plane's handler clears
+``next_wp_crosstrack``, so ``set_next_WP(A)`` still copies the loiter centre into ``prev_WP``: the
+leg is flown as L1 track following of the line from the hold centre to A (the start route
+extended backwards), ``update_waypoint(centre, A)``. Measured in SITL: a release from the far side
+of the circle rejoins that line, it does not aim straight at A. The L1 law demands a lateral
+acceleration ``K_L1 V^2 / L1 sin(Nu)`` with ``K_L1 = 4 zeta^2``, ``L1 = zeta P V / pi`` and ``Nu``
+the L1 angle (Nu1 from the cross-track error over L1, clamped to +-45 deg, plus Nu2 from the
+velocity to the track; towards the centre itself when more than 45 deg behind it and farther than
+L1), clamped to +-90 deg; so the turn rate is ``omega = (4 zeta pi / P) sin(Nu)``, independent of
+the speed (0.63 rad/s for NAVL1_PERIOD P = 15 s, NAVL1_DAMPING zeta = 0.75), capped by the roll
+limit ``g tan(phi_max) / V``; when the target is behind, ``_prevent_indecision`` keeps the side
+of the turn once chosen. The roll controller follows with a lag (``roll_tau_s``). This model
+integrates exactly that (vectorised over many start states at once), from the state at release —
+the aircraft is already banked into its loiter — until the closest approach to A.
+
+Where the aircraft will be at a later release: it keeps circling its hold, so its state is the
+observed one rotated about the hold centre at ``omega = V / |p - c|`` in the observed sense. A
+schedule is made from one observation per vehicle and is re-timed from fresh observations
+shortly before each release (:class:`PhaseTable`, :func:`retime_release`), which removes most of
+that prediction error.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+G_MS2 = 9.80665
+#: AP_L1_Control's indecision limit on |Nu| (0.9 pi)
+INDECISION_NU = 0.9 * math.pi
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PursuitModel:
+    """ArduPlane's release flight: L1 pure pursuit of A (see the module docstring).
+
+    Defaults are ArduPlane SITL's plane.parm (NAVL1_PERIOD 15, ROLL_LIMIT_DEG 65); a real airframe
+    passes its own NAVL1_PERIOD / NAVL1_DAMPING / ROLL_LIMIT_DEG (ArduPlane's firmware defaults are
+    17 s, 0.75, 45 deg). ``lag_s`` is a constant added to every prediction (vehicle seconds);
+    ``roll_tau_s`` the first-order lag of the turn rate. Calibrated against 45 releases flown in
+    ArduPlane SITL (4.7-dev, speedup 3 and 10, sitl_tests/), each predicted from its recorded
+    release state with the flown mean speed: with ``roll_tau_s`` = 1 s the error was -0.9 to
+    +1.3 s, mean +0.07 s, std 0.5 s (pure pursuit instead: mean -0.7 s). A constant lag shifts
+    every vehicle's passage alike, so it does not change the fleet's spread over A.
+    """
+
+    l1_period_s: float = 15.0
+    l1_damping: float = 0.75
+    bank_max_deg: float = 65.0
+    roll_tau_s: float = 1.0
+    lag_s: float = 0.0
+    dt_s: float = 0.05
+    max_time_s: float = 600.0
+
+    @property
+    def max_pursuit_rate(self) -> float:
+        """omega at |Nu| = 90 deg: 4 zeta pi / P (rad/s)."""
+        return 4.0 * self.l1_damping * math.pi / self.l1_period_s
+
+
+#: ArduPlane SITL's tuning (plane.parm), the default wherever a vehicle's own is not known
+SITL_MODEL = PursuitModel()
+
+
+@dataclass(frozen=True)
+class FlightState:
+    """Position (ENU m) and ground velocity (m/s) of an aircraft at one instant."""
+
+    east_m: float
+    north_m: float
+    ve_ms: float
+    vn_ms: float
+
+    @property
+    def speed_ms(self) -> float:
+        return math.hypot(self.ve_ms, self.vn_ms)
+
+
+@dataclass(frozen=True)
+class Hold:
+    """A hold loiter: centre (ENU m), radius (m), sense, and the airspeed flown in it (m/s)."""
+
+    east_m: float
+    north_m: float
+    radius_m: float
+    clockwise: bool
+    airspeed_ms: float
+
+
+def time_to_pass(
+    east_m: FloatArray | float,
+    north_m: FloatArray | float,
+    heading_rad: FloatArray | float,
+    speed_ms: FloatArray | float,
+    target: tuple[float, float],
+    model: PursuitModel = PursuitModel(),
+    turn_rate0: FloatArray | float = 0.0,
+    track_from: tuple[float, float] | None = None,
+) -> FloatArray:
+    """Seconds from a release until the closest approach to ``target`` (ArduPlane's L1 law).
+
+    ``track_from`` None: pure pursuit of the target. Given (the hold centre, as ArduPlane flies a
+    release): L1 track following of the line from ``track_from`` to the target, flying first to
+    ``track_from`` when more than 45 deg behind it and farther than L1 (AP_L1_Control::
+    update_waypoint).
+
+    All state arguments broadcast together (vectorised over many release states). ``heading_rad``
+    is the ENU course (0 = east, counter-clockwise); ``turn_rate0`` the turn rate at release
+    (rad/s, + = counter-clockwise), e.g. the loiter's. Speed is held constant (the hold's
+    DO_CHANGE_SPEED is still in force). The closest approach is located to sub-step accuracy by a
+    parabola through the last three distances. ``model.lag_s`` is added.
+    """
+    return _fly(east_m, north_m, heading_rad, speed_ms, target, model, turn_rate0, track_from)[0]
+
+
+def release_tracks(
+    east_m: FloatArray | float,
+    north_m: FloatArray | float,
+    heading_rad: FloatArray | float,
+    speed_ms: FloatArray | float,
+    target: tuple[float, float],
+    model: PursuitModel = PursuitModel(),
+    turn_rate0: FloatArray | float = 0.0,
+    track_from: tuple[float, float] | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """The flown release legs themselves: (times to pass ``target`` (K,), positions (steps, K, 2)
+    every ``model.dt_s`` from the release on). Same model and arguments as :func:`time_to_pass`
+    (``model.lag_s`` is not added: the positions are the model's own); the whole-flight safety check
+    uses it to know where a released aircraft can be on its way into A."""
+    result, track = _fly(
+        east_m, north_m, heading_rad, speed_ms, target, model, turn_rate0, track_from, record=True
+    )
+    return result - model.lag_s, np.stack(track, axis=0)
+
+
+def _fly(
+    east_m: FloatArray | float,
+    north_m: FloatArray | float,
+    heading_rad: FloatArray | float,
+    speed_ms: FloatArray | float,
+    target: tuple[float, float],
+    model: PursuitModel,
+    turn_rate0: FloatArray | float,
+    track_from: tuple[float, float] | None,
+    record: bool = False,
+) -> tuple[FloatArray, list[FloatArray]]:
+    """The L1 integration behind :func:`time_to_pass` and :func:`release_tracks`."""
+    e, n, psi, v, w = np.broadcast_arrays(
+        *(np.asarray(x, dtype=float) for x in (east_m, north_m, heading_rad, speed_ms, turn_rate0))
+    )
+    e, n, psi, v, w = (x.astype(float).ravel().copy() for x in (e, n, psi, v, w))
+    te, tn = target
+    ab = (0.0, 0.0)
+    if track_from is not None:
+        length = math.hypot(te - track_from[0], tn - track_from[1])
+        ab = ((te - track_from[0]) / length, (tn - track_from[1]) / length)
+    dt = model.dt_s
+    w_pursuit = model.max_pursuit_rate
+    w_bank = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / np.maximum(v, 0.1)
+    # a passage is a local minimum closer than the pursuit's turn radius (three times that when
+    # tracking a line, which the aircraft may still be joining when it passes A)
+    capture = np.maximum(v / w_pursuit, 5.0) * (1.0 if track_from is None else 3.0)
+    # the loiter's own Nu is about +-90 deg (tangent to the circle): no latch at the first step
+    last_nu = np.zeros(e.shape)
+    alpha = 1.0 if model.roll_tau_s <= 0 else 1.0 - math.exp(-dt / model.roll_tau_s)
+    result = np.full(e.shape, np.nan)
+    d_prev2 = np.full(e.shape, np.inf)
+    d_prev = np.hypot(te - e, tn - n)
+    track: list[FloatArray] = [np.stack([e, n], axis=1)] if record else []
+    active = np.ones(e.shape, dtype=bool)
+    steps = int(model.max_time_s / dt)
+    for k in range(1, steps + 1):
+        if track_from is None:
+            bearing = np.arctan2(tn - n, te - e)
+            nu = (bearing - psi + math.pi) % (2 * math.pi) - math.pi
+        else:
+            nu = _track_nu(e, n, psi, v, track_from, ab, model)
+        # AP_L1_Control::_prevent_indecision: pointing away (|Nu| > 0.9 pi now and before) and
+        # Nu changed sign: keep turning the way it was decided (the roll lag would otherwise
+        # carry the aircraft across the flip and the turn would reverse)
+        flip = (np.abs(nu) > INDECISION_NU) & (np.abs(last_nu) > INDECISION_NU) & (nu * last_nu < 0)
+        nu = np.where(flip, last_nu, nu)
+        last_nu = nu
+        nu = np.clip(nu, -math.pi / 2, math.pi / 2)
+        w_cmd = np.clip(w_pursuit * np.sin(nu), -w_bank, w_bank)
+        w = w + alpha * (w_cmd - w)
+        # midpoint step of the unicycle (exact for a constant turn rate over dt, to O(dt^3))
+        mid = psi + 0.5 * w * dt
+        e = e + v * np.cos(mid) * dt
+        n = n + v * np.sin(mid) * dt
+        psi = psi + w * dt
+        d = np.hypot(te - e, tn - n)
+        if record:
+            track.append(np.stack([e, n], axis=1))
+        # the passage is the local minimum of the distance reached *on the way in* (closer than
+        # the pursuit's own turn radius): moving away at first, before the turn, is not one
+        passed = active & (d > d_prev) & (d_prev < d_prev2) & (d_prev < capture)
+        if passed.any():
+            # parabola through (k-2, k-1, k) distances: vertex offset from step k-1
+            d0, d1, d2 = d_prev2[passed], d_prev[passed], d[passed]
+            curvature = d0 - 2 * d1 + d2
+            offset = np.where(
+                curvature > 1e-12, 0.5 * (d0 - d2) / np.maximum(curvature, 1e-12), 0.0
+            )
+            result[passed] = (k - 1 + np.clip(offset, -1.0, 1.0)) * dt
+            active &= ~passed
+            if not active.any():
+                break
+        d_prev2, d_prev = d_prev, d
+    return result + model.lag_s, track
+
+
+def _track_nu(
+    e: FloatArray,
+    n: FloatArray,
+    psi: FloatArray,
+    v: FloatArray,
+    start: tuple[float, float],
+    ab: tuple[float, float],
+    model: PursuitModel,
+) -> FloatArray:
+    """L1's Nu (ENU: + = turn counter-clockwise) for the leg from ``start`` along unit ``ab``."""
+    l1 = model.l1_damping * model.l1_period_s * v / math.pi
+    ae, an = e - start[0], n - start[1]
+    wpa = np.hypot(ae, an)
+    along = ae * ab[0] + an * ab[1]
+    # behind the leg's start by more than 45 deg and farther than L1: fly to the start first
+    to_start = (wpa > l1) & (along < -0.7071 * np.maximum(wpa, 1.0))
+    nu_start = (np.arctan2(-an, -ae) - psi + math.pi) % (2 * math.pi) - math.pi
+    ve, vn = np.cos(psi), np.sin(psi)
+    nu2 = np.arctan2(ve * ab[1] - vn * ab[0], ve * ab[0] + vn * ab[1])  # velocity to track
+    xtrack = ae * ab[1] - an * ab[0]  # > 0: right of the track, turn left
+    nu1 = np.arcsin(np.clip(xtrack / np.maximum(l1, 0.1), -0.7071, 0.7071))
+    nu_track = (nu1 + nu2 + math.pi) % (2 * math.pi) - math.pi
+    return np.where(to_start, nu_start, nu_track)
+
+
+def circle_states(
+    state: FlightState, hold: Hold, after_s: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
+    """The observed state carried round the hold circle ``after_s`` seconds later.
+
+    Returns (east, north, course, speed, turn_rate): the position rotated about the centre at
+    ``V / |p - c|`` (V the hold's airspeed, else the observed speed) in the observed sense of motion (the hold's sense when the velocity says
+    nothing), the course rotated with it (so an observed crab or radial drift is kept).
+    """
+    re, rn = state.east_m - hold.east_m, state.north_m - hold.north_m
+    radius = math.hypot(re, rn)
+    speed = hold.airspeed_ms if hold.airspeed_ms > 0.5 else state.speed_ms
+    cross = re * state.vn_ms - rn * state.ve_ms  # > 0: counter-clockwise
+    if abs(cross) > 1e-6 * max(radius, 1.0):
+        sense = 1.0 if cross > 0 else -1.0
+    else:
+        sense = -1.0 if hold.clockwise else 1.0
+    if state.speed_ms > 0.5:
+        course0 = math.atan2(state.vn_ms, state.ve_ms)
+    else:
+        course0 = math.atan2(rn, re) + sense * math.pi / 2
+    rate = sense * speed / max(radius, 1.0)
+    angle = rate * np.asarray(after_s, dtype=float)
+    cos, sin = np.cos(angle), np.sin(angle)
+    east = hold.east_m + re * cos - rn * sin
+    north = hold.north_m + re * sin + rn * cos
+    return east, north, course0 + angle, speed, rate
+
+
+def loiter_period_s(state: FlightState, hold: Hold) -> float:
+    """Time for one turn of the hold at the observed radius and speed."""
+    radius = math.hypot(state.east_m - hold.east_m, state.north_m - hold.north_m)
+    speed = hold.airspeed_ms if hold.airspeed_ms > 0.5 else state.speed_ms
+    return 2 * math.pi * max(radius, 1.0) / speed
+
+
+@dataclass(frozen=True)
+class ArrivalCurve:
+    """For releases ``release_s`` (vehicle seconds after the observation): passage of A at
+    ``arrival_s = release_s + time_to_A`` (same origin)."""
+
+    release_s: FloatArray
+    arrival_s: FloatArray
+    step_s: float
+
+    def roots(self, arrival: float) -> FloatArray:
+        """Release offsets whose predicted passage of A is ``arrival`` (linear interpolation).
+
+        Steps where the curve jumps (the turn flips side when the aircraft heads straight away
+        from A) are not roots: no release there flies that arrival.
+        """
+        a, r = self.arrival_s, self.release_s
+        a0, a1 = a[:-1], a[1:]
+        jump = np.abs(a1 - a0) > 4.0 * self.step_s
+        between = ((a0 - arrival) * (a1 - arrival) <= 0) & ~jump & (a0 != a1)
+        idx = np.nonzero(between)[0]
+        frac = (arrival - a0[idx]) / (a1[idx] - a0[idx])
+        return np.sort(r[idx] + frac * self.step_s)
+
+    def slope_at(self, release: float) -> float:
+        """d arrival / d release at ``release``: how much a release-time error moves the
+        passage of A (about 0 heading for A, up to about 2.6 heading away, turning round)."""
+        slopes = np.diff(self.arrival_s) / np.diff(self.release_s)
+        k = int(np.clip(np.searchsorted(self.release_s, release) - 1, 0, len(slopes) - 1))
+        return float(slopes[k])
+
+    def trimmed(self, not_before: float) -> ArrivalCurve:
+        """The curve without releases before ``not_before``."""
+        keep = self.release_s >= not_before
+        return ArrivalCurve(self.release_s[keep], self.arrival_s[keep], self.step_s)
+
+
+def arrival_curve(
+    state: FlightState,
+    hold: Hold,
+    target: tuple[float, float],
+    *,
+    earliest_s: float,
+    latest_s: float,
+    model: PursuitModel = PursuitModel(),
+    step_s: float = 0.1,
+) -> ArrivalCurve:
+    """Predicted passage of A for every release offset in [earliest_s, latest_s] (step ``step_s``)."""
+    count = max(2, int(math.ceil((latest_s - earliest_s) / step_s)) + 1)
+    release = earliest_s + step_s * np.arange(count, dtype=np.float64)
+    east, north, course, speed, rate = circle_states(state, hold, release)
+    # ArduPlane flies the release leg from the hold centre (the previous waypoint) to A: the
+    # DO_SET_MISSION_CURRENT handler clears next_wp_crosstrack only after starting the new
+    # leg, so the leg to A is cross-tracked on the start route extended back through the centre
+    t_a = time_to_pass(
+        east,
+        north,
+        course,
+        speed,
+        target,
+        model,
+        turn_rate0=rate,
+        track_from=(hold.east_m, hold.north_m),
+    )
+    return ArrivalCurve(release, release + t_a, step_s)
+
+
+@dataclass(frozen=True)
+class VehicleSchedule:
+    """One vehicle's release: at ``release_s``, predicted over A at ``arrival_s`` (fleet clock)."""
+
+    release_s: float
+    arrival_s: float
+    time_to_a_s: float
+
+
+def earliest_common_arrival(curves: Sequence[ArrivalCurve], not_before: float = -math.inf) -> float:
+    """The earliest instant every curve can make (shared origin), at or after ``not_before``.
+
+    Candidates are the curves' own arrival samples; the first one that every curve has a root for
+    wins. Raises ValueError when none does within the curves' horizons.
+    """
+    floor = max(not_before, max(float(np.nanmin(c.arrival_s)) for c in curves))
+    candidates = np.unique(np.concatenate([c.arrival_s[np.isfinite(c.arrival_s)] for c in curves]))
+    candidates = candidates[candidates >= floor]
+    if math.isfinite(not_before) and not_before >= floor:
+        candidates = np.concatenate([[not_before], candidates])
+    for t0 in candidates:
+        if all(len(c.roots(float(t0))) for c in curves):
+            return float(t0)
+    raise ValueError("no common passage time within the prediction horizon")
+
+
+def best_common_arrival(
+    curves: Sequence[ArrivalCurve], earliest: float, search_s: float, step_s: float = 0.2
+) -> float:
+    """Within ``search_s`` after ``earliest``, the common instant whose worst release is the least
+    sensitive (smallest max |slope|, see :meth:`ArrivalCurve.slope_at`): each aircraft then
+    turns least after its release, where the model is best; ties go to the earliest."""
+    best_t, best_cost = earliest, math.inf
+    for t0 in earliest + step_s * np.arange(int(search_s / step_s) + 1):
+        cost = 0.0
+        for c in curves:
+            roots = c.roots(float(t0))
+            if not len(roots):
+                cost = math.inf
+                break
+            cost = max(cost, abs(c.slope_at(float(roots[0]))))
+        if cost < best_cost - 0.05:
+            best_t, best_cost = float(t0), cost
+    return best_t
+
+
+@dataclass(frozen=True)
+class PhaseTable:
+    """Time from a release to A as a function of where on the hold circle the release happens
+    (the angle about the centre): it depends on the point only, so one prediction serves every
+    later release, and a fresh position is re-timed by interpolation (microseconds, no
+    re-simulation that would make the release late)."""
+
+    angle_rad: FloatArray
+    time_to_a_s: FloatArray
+
+    @classmethod
+    def from_curve(cls, state: FlightState, hold: Hold, curve: ArrivalCurve) -> PhaseTable:
+        """From a curve computed with :func:`arrival_curve` from ``state`` (vehicle seconds)."""
+        e, n, _, _, _ = circle_states(state, hold, curve.release_s)
+        angle = np.arctan2(n - hold.north_m, e - hold.east_m)
+        return cls(angle, curve.arrival_s - curve.release_s)
+
+    def time_to_a(self, angle_rad: FloatArray) -> FloatArray:
+        return np.interp(angle_rad, self.angle_rad, self.time_to_a_s, period=2 * math.pi)
+
+
+def retime_release(
+    table: PhaseTable,
+    observed: FlightState,
+    hold: Hold,
+    arrival_s: float,
+    planned_release_s: float,
+    *,
+    window_s: float,
+    step_s: float = 0.05,
+) -> float | None:
+    """From a fresh observation (time origin = it), the release in [0, window_s] closest to the
+    planned one whose predicted passage of A is ``arrival_s``; None if none in the window.
+
+    The aircraft's motion from the fresh position is predicted at the local angular rate
+    (:func:`circle_states`); the time to A of each candidate point comes from ``table``.
+    """
+    tau = step_s * np.arange(int(window_s / step_s) + 1, dtype=np.float64)
+    e, n, _, _, _ = circle_states(observed, hold, tau)
+    angle = np.arctan2(n - hold.north_m, e - hold.east_m)
+    curve = ArrivalCurve(tau, tau + table.time_to_a(angle), step_s)
+    roots = curve.roots(arrival_s)
+    if not len(roots):
+        return None
+    return float(roots[np.argmin(np.abs(roots - planned_release_s))])
+
+
+def schedule_for(curve: ArrivalCurve, t0: float, offset: float = 0.0) -> VehicleSchedule:
+    """The earliest release on ``curve`` that passes A at ``t0`` (times shifted by ``offset``).
+
+    The earliest root keeps the circle prediction short; :func:`retime_release` corrects it.
+    """
+    roots = curve.roots(t0)
+    if not len(roots):
+        raise ValueError(f"no release on this curve passes A at {t0:.2f} s")
+    r = float(roots[0])
+    return VehicleSchedule(r + offset, t0 + offset, t0 - r)

@@ -1,0 +1,1 @@
+"""Whole-flight safety: where each aircraft can be in every phase, and one separation check over it."""

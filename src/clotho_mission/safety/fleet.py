@@ -1,0 +1,143 @@
+"""The whole-flight check of a fleet: occupancies as planned and as commanded, and the verdict.
+
+``planned``: the route is the planned trajectory on the planned curve (continued straight to the
+mission's last route waypoint when the end is placed beyond B). ``commanded``: the route is what
+the items command (:func:`clotho_mission.mission.as_flown.as_commanded_trajectory`: the legs at
+the commanded speeds). Everything else (holds, run-ins, ends) is read from the items in both.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel
+from clotho_mission.geometry.path import Path
+from clotho_mission.mission.as_flown import as_commanded_trajectory
+from clotho_mission.mission.items import MissionItem
+from clotho_mission.safety.occupancy import (
+    SAMPLE_DT_S,
+    Occupancy,
+    Track,
+    extend_track,
+    mission_shape,
+    occupancy,
+)
+from clotho_mission.safety.separation import (
+    PhaseApproach,
+    losses,
+    per_phase_minimum,
+    whole_flight_separation,
+)
+from clotho_mission.scenario.model import Aircraft
+from clotho_mission.timing.trajectory import Trajectory
+
+Model = Literal["planned", "commanded"]
+
+
+@dataclass(frozen=True)
+class Flight:
+    """What the check needs of one vehicle."""
+
+    id: str
+    items: tuple[MissionItem, ...]
+    path: Path
+    trajectory: Trajectory
+    altitude_m: float
+    aircraft: Aircraft
+    rtl_altitude_m: float = 100.0
+
+
+@dataclass(frozen=True)
+class WholeFlightReport:
+    """Every pair's closest approach per pair of phases, for one model of the flight."""
+
+    model: Model
+    safety_distance_m: float
+    approaches: tuple[PhaseApproach, ...]
+    per_phase: dict[str, PhaseApproach] = field(default_factory=dict)
+
+    @property
+    def losses(self) -> list[PhaseApproach]:
+        return losses(self.approaches, self.safety_distance_m)
+
+    @property
+    def advice(self) -> list[PhaseApproach]:
+        return [a for a in self.approaches if a.advisory and a.min_m < self.safety_distance_m]
+
+    @property
+    def min_m(self) -> float:
+        return min((a.min_m for a in self.approaches if not a.advisory), default=math.inf)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "model": self.model,
+            "min_m": None if math.isinf(self.min_m) else self.min_m,
+            "phases": [
+                {
+                    "phases": key,
+                    "a": a.a,
+                    "phase_a": a.phase_a,
+                    "b": a.b,
+                    "phase_b": a.phase_b,
+                    "min_m": a.min_m,
+                    "t_s": a.t_s,
+                    "place_en_m": list(a.place_en_m) if a.place_en_m is not None else None,
+                }
+                for key, a in self.per_phase.items()
+            ],
+            "losses": [a.message(self.safety_distance_m) for a in self.losses],
+            "advice": [a.message(self.safety_distance_m) for a in self.advice],
+        }
+
+
+def route_track(flight: Flight, frame: Any, model: Model) -> Track:
+    """The timed route from A to the mission's last route waypoint (t = 0 at A)."""
+    if model == "commanded":
+        c = as_commanded_trajectory(flight.items, frame, flight.aircraft.accel)
+        return Track(c.t_s, c.east_m, c.north_m, c.up_m)
+    traj = flight.trajectory
+    t = traj.times(SAMPLE_DT_S)
+    xy = traj.positions(flight.path, t).xy
+    track = Track(t, xy[:, 0], xy[:, 1], np.full(len(t), float(flight.altitude_m)))
+    shape = mission_shape(flight.items, frame)
+    last = flight.items[shape.route_last]
+    origin = getattr(frame, "origin", None)
+    home_alt = float(origin.alt_m) if origin is not None else 0.0
+    e, n, _ = frame.to_enu(last.lat_deg, last.lon_deg, home_alt + last.z)
+    return extend_track(track, (float(e), float(n), float(last.z)), float(traj.v_ms[-1]))
+
+
+def flight_occupancy(
+    flight: Flight, frame: Any, model: Model, release_model: PursuitModel = SITL_MODEL
+) -> Occupancy:
+    track = route_track(flight, frame, model)
+    return occupancy(
+        flight.id,
+        flight.items,
+        frame,
+        track,
+        turn_radius_m=flight.aircraft.min_turn_radius_m,
+        runin_speed_ms=float(flight.trajectory.v_ms[0]),
+        release_model=release_model,
+        rtl_altitude_m=flight.rtl_altitude_m,
+    )
+
+
+def check_whole_flight(
+    flights: Sequence[Flight],
+    frame: Any,
+    safety_distance_m: float,
+    model: Model = "planned",
+    release_model: PursuitModel = SITL_MODEL,
+) -> WholeFlightReport:
+    """The whole-flight separation of a fleet under one model (module docstring)."""
+    occupancies = [flight_occupancy(f, frame, model, release_model) for f in flights]
+    approaches = whole_flight_separation(occupancies)
+    return WholeFlightReport(
+        model, safety_distance_m, tuple(approaches), per_phase_minimum(approaches)
+    )

@@ -1,0 +1,270 @@
+"""Place each aircraft's hold and end loiter so that no two occupied volumes meet (pure).
+
+The rules, in priority order (the fleet's ``deconfliction.priority``), each aircraft taking the
+first candidate that keeps every pair at least R_safe apart against the aircraft already placed
+(all their phases) and the routes of the others:
+
+* hold: on the start route extended backwards (the release model and the lined-up arrival at A
+  need that), at ``mission.hold_distance``, then farther back in steps of one hold diameter plus
+  R_safe; at the route's altitude, then in altitude layers ``R_safe + 10 m`` apart (above first).
+  The run-in from each hold is flown from every point of its circle (``run-in`` in
+  :mod:`clotho_mission.safety.occupancy`), so a layer that another aircraft descends through while
+  this one still circles is refused.
+* end loiter: tangent to the arrival at B (centre one radius to the right, flown clockwise, or to
+  the left, counter-clockwise), so the aircraft enters it without crossing it; then after a
+  run-out waypoint straight ahead of B (one loiter diameter plus R_safe per step), at the route's
+  altitude or an altitude layer reached on the run-out leg.
+
+A candidate must keep its circle and run-out leg out of every grown zone. When no candidate keeps
+R_safe, the default placement is kept and the whole-flight check names the pair: a plan is never
+made to look separated.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import shapely
+
+from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel
+from clotho_mission.mission.build import EndLoiter
+from clotho_mission.safety.occupancy import (
+    ALTITUDE_BAND_M,
+    Occupancy,
+    TimedPhase,
+    Track,
+    Volume,
+    annulus,
+    end_loiter_volume,
+    extend_track,
+    loiter_band_m,
+    runin_phase,
+)
+from clotho_mission.safety.separation import losses, pair_separation
+
+#: vertical spacing of stacked holds and loiters beyond R_safe (m): room for altitude-keeping error
+LAYER_MARGIN_M = 10.0
+#: the lowest altitude (m above home) a hold or loiter is moved down to
+MIN_LAYER_ALTITUDE_M = 30.0
+MAX_STEPS = 3
+MAX_LAYERS = 4
+
+
+@dataclass(frozen=True)
+class HoldChoice:
+    distance_m: float
+    altitude_m: float
+
+
+@dataclass(frozen=True)
+class Placement:
+    hold: HoldChoice | None
+    end: EndLoiter | None
+
+
+@dataclass(frozen=True)
+class Aircraft:
+    """What placement needs of one aircraft: its timed route (t = 0 at A, ending at B), poses of A
+    and B (ENU m, rad), route altitude, loiter radius, hold distance, speeds at A and B."""
+
+    id: str
+    route: Track
+    start: tuple[float, float, float]
+    goal: tuple[float, float, float]
+    altitude_m: float
+    loiter_radius_m: float
+    hold_distance_m: float | None  # None: no hold (start: immediate)
+    end_loiter: bool
+    speed_at_a_ms: float
+    speed_at_b_ms: float
+
+
+def layers(altitude_m: float, spacing_m: float) -> list[float]:
+    """The route's altitude, then layers above and below it alternately (above first)."""
+    out = [altitude_m]
+    for k in range(1, MAX_LAYERS + 1):
+        out.append(altitude_m + k * spacing_m)
+        if altitude_m - k * spacing_m >= MIN_LAYER_ALTITUDE_M:
+            out.append(altitude_m - k * spacing_m)
+    return out
+
+
+def hold_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[HoldChoice]:
+    assert a.hold_distance_m is not None
+    step = 2 * (a.loiter_radius_m + loiter_band_m(a.loiter_radius_m)) + safety_m
+    out = []
+    for rank, alt in enumerate(layers(a.altitude_m, spacing_m)):
+        for k in range(MAX_STEPS + 1):
+            out.append((rank + k, HoldChoice(a.hold_distance_m + k * step, alt)))
+    return [c for _, c in sorted(out, key=lambda x: x[0])]
+
+
+def end_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[EndLoiter]:
+    e, n, psi = a.goal
+    r = a.loiter_radius_m
+    step = 2 * (r + loiter_band_m(r)) + safety_m
+    ranked = []
+    for rank, alt in enumerate(layers(a.altitude_m, spacing_m)):
+        for k in range(MAX_STEPS + 1):
+            d = k * step
+            if k == 0 and rank > 0:
+                continue  # a layer is reached on a run-out leg, not by climbing in the circle
+            w = (e + d * math.cos(psi), n + d * math.sin(psi))
+            for side in (1.0, -1.0):  # right of the heading (clockwise), then left
+                centre = (w[0] + side * r * math.sin(psi), w[1] - side * r * math.cos(psi))
+                ranked.append(
+                    (rank + k, EndLoiter(centre, side * r, alt, w if d > 0 else None))
+                )
+    return [c for _, c in sorted(ranked, key=lambda x: x[0])]
+
+
+def hold_pieces(
+    a: Aircraft, choice: HoldChoice, model: PursuitModel
+) -> tuple[TimedPhase, Volume]:
+    e, n, psi = a.start
+    ce, cn = e - choice.distance_m * math.cos(psi), n - choice.distance_m * math.sin(psi)
+    hold = (ce, cn, choice.altitude_m, a.loiter_radius_m)
+    runin = runin_phase(a.id, hold, (e, n), a.altitude_m, a.speed_at_a_ms, model)
+    release_by = float(max(runin.t_s[np.argmax(row)] for row in runin.valid))
+    volume = Volume(
+        a.id,
+        "hold",
+        (annulus(ce, cn, a.loiter_radius_m, loiter_band_m(a.loiter_radius_m)),),
+        choice.altitude_m - ALTITUDE_BAND_M,
+        choice.altitude_m + ALTITUDE_BAND_M,
+        -math.inf,
+        release_by,
+    )
+    return runin, volume
+
+
+def end_pieces(a: Aircraft, choice: EndLoiter) -> tuple[Track, Volume]:
+    track = a.route
+    entry = (float(track.east_m[-1]), float(track.north_m[-1]))
+    entry_up = a.altitude_m
+    if choice.runout_en_m is not None:
+        track = extend_track(track, (*choice.runout_en_m, choice.altitude_m), a.speed_at_b_ms)
+        entry, entry_up = choice.runout_en_m, choice.altitude_m
+    volume = end_loiter_volume(
+        a.id,
+        choice.centre_en_m,
+        choice.signed_radius_m,
+        choice.altitude_m,
+        entry,
+        entry_up,
+        float(track.t_s[-1]),
+    )
+    return track, volume
+
+
+def _route_phase(vid: str, track: Track) -> TimedPhase:
+    t = np.asarray(track.t_s, dtype=float)
+    return TimedPhase(
+        vid, "route", t, track.east_m[None, :], track.north_m[None, :], track.up_m[None, :],
+        np.ones((1, len(t)), dtype=bool),
+    )
+
+
+def _clear(union: Any | None, shapes: Sequence[Any]) -> bool:
+    return union is None or all(not shapely.intersects(s, union) for s in shapes)
+
+
+def place_fleet(
+    fleet: Sequence[Aircraft],
+    safety_distance_m: float,
+    zones_union: Any | None = None,
+    model: PursuitModel = SITL_MODEL,
+) -> tuple[dict[str, Placement], list[str]]:
+    """A placement per aircraft (in ``fleet`` order, the priority) and notes on what moved or could
+    not be separated."""
+    spacing = safety_distance_m + LAYER_MARGIN_M
+    routes = {a.id: Occupancy(a.id, (_route_phase(a.id, a.route),), ()) for a in fleet}
+    placed: dict[str, Occupancy] = {}
+    out: dict[str, Placement] = {}
+    notes: list[str] = []
+
+    def conflicts(mine: Occupancy) -> float:
+        """The closest approach (m) of ``mine`` to everyone else; inf when clear."""
+        worst = math.inf
+        for other in fleet:
+            if other.id == mine.vehicle:
+                continue
+            against = placed.get(other.id, routes[other.id])
+            for hit in losses(pair_separation(mine, against), safety_distance_m):
+                worst = min(worst, hit.min_m)
+        return worst
+
+    for a in fleet:
+        hold = None
+        hold_parts: tuple[TimedPhase, ...] = ()
+        hold_volumes: tuple[Volume, ...] = ()
+        route_only = (_route_phase(a.id, a.route),)
+        if a.hold_distance_m is not None:
+            options = hold_candidates(a, spacing, safety_distance_m)
+            best: tuple[float, HoldChoice] | None = None
+            for choice in options:
+                runin, volume = hold_pieces(a, choice, model)
+                e, n, psi = a.start
+                ce = e - choice.distance_m * math.cos(psi)
+                cn = n - choice.distance_m * math.sin(psi)
+                circle = shapely.buffer(shapely.Point(ce, cn), a.loiter_radius_m).exterior
+                if not _clear(zones_union, [circle, shapely.LineString([(ce, cn), (e, n)])]):
+                    continue
+                worst = conflicts(Occupancy(a.id, (runin, *route_only), (volume,)))
+                if math.isinf(worst):
+                    best = (math.inf, choice)
+                    break
+                if best is None or worst > best[0]:
+                    best = (worst, choice)
+            if best is None:
+                best = (0.0, options[0])
+            hold = best[1]
+            if not math.isinf(best[0]):
+                notes.append(
+                    f"{a.id}: no hold placement keeps {safety_distance_m:g} m from the others "
+                    f"(best {best[0]:.1f} m)"
+                )
+            runin, volume = hold_pieces(a, hold, model)
+            hold_parts, hold_volumes = (runin,), (volume,)
+        end = None
+        end_track = a.route
+        end_volumes: tuple[Volume, ...] = ()
+        if a.end_loiter:
+            best_end: tuple[float, EndLoiter] | None = None
+            for cand in end_candidates(a, spacing, safety_distance_m):
+                track, volume = end_pieces(a, cand)
+                circle = shapely.buffer(shapely.Point(*cand.centre_en_m), a.loiter_radius_m)
+                shapes = [circle.exterior]
+                if cand.runout_en_m is not None:
+                    shapes.append(shapely.LineString([a.goal[:2], cand.runout_en_m]))
+                if not _clear(zones_union, shapes):
+                    continue
+                mine = Occupancy(
+                    a.id, (*hold_parts, _route_phase(a.id, track)), (*hold_volumes, volume)
+                )
+                worst = conflicts(mine)
+                if math.isinf(worst):
+                    best_end = (math.inf, cand)
+                    break
+                if best_end is None or worst > best_end[0]:
+                    best_end = (worst, cand)
+            if best_end is not None:
+                end = best_end[1]
+                end_track, volume = end_pieces(a, end)
+                end_volumes = (volume,)
+                if not math.isinf(best_end[0]):
+                    notes.append(
+                        f"{a.id}: no end-loiter placement keeps {safety_distance_m:g} m from the "
+                        f"others (best {best_end[0]:.1f} m)"
+                    )
+            else:
+                notes.append(f"{a.id}: every end-loiter placement enters a no-fly zone")
+        placed[a.id] = Occupancy(
+            a.id, (*hold_parts, _route_phase(a.id, end_track)), (*hold_volumes, *end_volumes)
+        )
+        out[a.id] = Placement(hold, end)
+    return out, notes
