@@ -28,7 +28,8 @@ deconfliction:
   altitude_layers: [100, 130]     # m above home, offered as a fallback when speed cannot separate
   time_limit_s: 10                # s, solver time limit per aircraft (default 10)
   start_tolerance_s: 2            # s, start-time error between aircraft the plan must survive (default 2; 0 = exact timing, as the paper)
-mission:                          # how missions are written; a vehicle may override any key
+mission:                          # how missions are written; a vehicle's own `mission:` overrides any
+                                  # key (merged key by key with these)
   autopilot: ardupilot            # ardupilot (default) | px4
   start: hold                     # hold (default: loiter upstream of A until released) | immediate
   end: land                       # loiter (default: loiter at B) | rtl | land (needs `land:`)
@@ -41,6 +42,16 @@ mission:                          # how missions are written; a vehicle may over
   max_items: 300                  # mission item budget per vehicle (default 300)
   loiter_radius: 320              # m, hold and end loiters; >= min_turn_radius (default 1.2 x it, >= 80)
   hold_distance: 960              # m, the hold loiter's centre is this far before A (default 3 x loiter_radius, >= 400)
+site:                             # optional: the site's weather
+  temperature_c: 15               # deg C in [-60, 60], at the origin's elevation (default: ISA there);
+                                  # turns planned true airspeed into the autopilot's equivalent airspeed
+wind:                             # optional (default: still air). One wind at every altitude:
+                                  #   wind: {speed: 6, from_deg: 270}
+                                  # or, as here, bands from the ground up, altitudes in m above home:
+  - {below_m: 150, speed: 5, from_deg: 250}   # below 150 m; below_m ascending, one per band but the last
+  - {speed: 8, from_deg: 270}     # from 150 m up (the last band has no below_m)
+                                  # speed in m/s >= 0; from_deg: compass degrees in [0, 360) the wind
+                                  # blows FROM (270: a west wind, the air moves east)
 vehicles:                         # required, at least one
   - id: uav1                      # letters, digits, '_', '-', '.': it names the output files
     start: {east: 0, north: 0}    # A

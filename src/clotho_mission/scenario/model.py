@@ -209,10 +209,61 @@ class DeconflictionSettings:
 
 
 @dataclass(frozen=True)
+class Site:
+    """The site's weather. ``temperature_c`` None means the ISA temperature at the origin's
+    elevation (used to turn true airspeed into the autopilot's equivalent airspeed)."""
+
+    temperature_c: float | None = None
+
+
+@dataclass(frozen=True)
+class WindBand:
+    """A steady wind from the top of the band below up to ``below_m`` (m above home; None: all
+    the way up). ``from_deg`` is the compass direction it blows FROM (meteorological)."""
+
+    speed_ms: float
+    from_deg: float
+    below_m: float | None = None
+
+    @property
+    def vector_ms(self) -> Point2:
+        """(east, north) velocity of the air in m/s: it moves toward ``from_deg + 180``."""
+        toward = math.radians(self.from_deg + 180.0)
+        return (self.speed_ms * math.sin(toward), self.speed_ms * math.cos(toward))
+
+
+@dataclass(frozen=True)
+class Wind:
+    """The scenario's wind by altitude band, lowest first; no bands is still air.
+
+    An altitude exactly at a band's ``below_m`` belongs to the band above it.
+    """
+
+    bands: tuple[WindBand, ...] = ()
+
+    @property
+    def is_still(self) -> bool:
+        return all(b.speed_ms == 0.0 for b in self.bands)
+
+    def band_at(self, altitude_m: float) -> WindBand | None:
+        """The band that holds ``altitude_m`` (m above home), None in still air."""
+        for band in self.bands:
+            if band.below_m is None or altitude_m < band.below_m:
+                return band
+        return self.bands[-1] if self.bands else None
+
+    def vector_at(self, altitude_m: float) -> Point2:
+        """(east, north) air velocity in m/s at ``altitude_m`` above home; (0, 0) in still air."""
+        band = self.band_at(altitude_m)
+        return band.vector_ms if band is not None else (0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole validated scenario.
 
-    ``source`` is the scenario file's path as given; ``echo`` the validated scenario as a JSON-able
+    ``site`` and ``wind`` are the weather (defaults: ISA, still air). ``source`` is the scenario
+    file's path as given; ``echo`` the validated scenario as a JSON-able
     dict (defaults filled, GeoJSON zones inlined as lat/lon polygons) for fleet_plan.json; it is
     itself a valid scenario document. Treat it as read-only.
     """
@@ -225,6 +276,8 @@ class Scenario:
     planner: PlannerSettings
     deconfliction: DeconflictionSettings
     mission: MissionSettings
+    site: Site = Site()
+    wind: Wind = Wind()
     echo: dict[str, Any] = field(default_factory=dict, compare=False, hash=False, repr=False)
 
     def vehicle(self, vehicle_id: str) -> Vehicle:
