@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import textwrap
 from pathlib import Path
 
@@ -30,10 +31,11 @@ def write(folder: Path, text: str) -> Path:
 
 
 def problems_of(path: Path) -> list[str]:
+    """Each problem as "key: message", without the "(line N)" that test_problems_carry_lines checks."""
     with pytest.raises(FleetFileError) as caught:
         load_fleet(path)
     assert caught.value.exit_status == 2
-    return [f"{p.key}: {p.message}" for p in caught.value.problems]
+    return [re.sub(r" \(line \d+\)$", "", f"{p.key}: {p.message}") for p in caught.value.problems]
 
 
 def test_good_fleet_file_loads_with_defaults_overrides_and_absolute_paths(folder):
@@ -86,24 +88,22 @@ BAD_FILES = [
     pytest.param(
         "scenario: case.yaml\nvehicles:\n  uav1: {connection: 'tcp:127.0.0.1:5760', autopilt: px4}\n",
         [
-            "vehicles.uav1.autopilt: unknown key; did you mean 'autopilot'? (expected one of: "
-            "connection, sysid, compid, autopilot, mission, timeout_s, retries)"
+            'vehicles.uav1.autopilt: unknown key "autopilt"; did you mean "autopilot"?'
         ],
         id="unknown-vehicle-key",
     ),
     pytest.param(
         "scenaro: case.yaml\nvehicles:\n  uav1: {connection: 'tcp:127.0.0.1:5760'}\n",
         [
-            "scenaro: unknown key; did you mean 'scenario'? (expected one of: version, scenario, "
-            "plan, vehicles, link, signing)",
-            "vehicles.uav1.mission: no mission for this vehicle: give `scenario:` or `plan:` at "
-            "the top, or a .plan / .waypoints file here",
+            'scenaro: unknown key "scenaro"; did you mean "scenario"?',
+            "vehicles.uav1.mission: required key is missing: this vehicle has no mission; give "
+            "`scenario:` or `plan:` at the top, or a .plan / .waypoints file here",
         ],
         id="unknown-top-key-and-no-mission",
     ),
     pytest.param(
         "scenario: case.yaml\nvehicles:\n  uav1: {connection: 'tcp:127.0.0.1:5760', autopilot: px5}\n",
-        ["vehicles.uav1.autopilot: expected 'ardupilot' or 'px4', got \"px5\""],
+        ['vehicles.uav1.autopilot: expected one of ardupilot, px4, got "px5"; did you mean "px4"?'],
         id="autopilot-literal",
     ),
     pytest.param(
@@ -117,7 +117,10 @@ BAD_FILES = [
     ),
     pytest.param(
         "scenario: case.yaml\nvehicles:\n  uav1: {connection: 'tpc:127.0.0.1:5760'}\n",
-        ["vehicles.uav1.connection: unknown link type 'tpc'; did you mean 'tcp'?"],
+        [
+            "vehicles.uav1.connection: expected a link type of tcp, tcpin, udp, udpin, udpout, "
+            'udpbcast, got "tpc"; did you mean "tcp"?'
+        ],
         id="connection-typo",
     ),
     pytest.param(
@@ -140,16 +143,18 @@ BAD_FILES = [
     ),
     pytest.param(
         "scenario: case.yaml\nplan: case.yaml\nvehicles:\n  uav1: {connection: 'udp:h:1'}\n",
-        ["plan: give either `scenario:` or `plan:`, not both"],
+        ["plan: expected either `scenario:` or `plan:`, got both"],
         id="scenario-and-plan",
     ),
     pytest.param(
         "plan: out/fleet_plan.json\nvehicles:\n  uav1: {connection: 'udp:h:1', mission: uav1.mission}\n"
         "  uav2: {connection: 'udp:h:2', mission: nothere.waypoints}\n",
         [
-            "plan: file not found: {folder}/out/fleet_plan.json",
-            "vehicles.uav1.mission: expected a .plan or .waypoints file, got 'uav1.mission'",
-            "vehicles.uav2.mission: file not found: {folder}/nothere.waypoints",
+            'plan: expected an existing file, got "out/fleet_plan.json" '
+            "(no file {folder}/out/fleet_plan.json)",
+            'vehicles.uav1.mission: expected a .plan or .waypoints file, got "uav1.mission"',
+            'vehicles.uav2.mission: expected an existing file, got "nothere.waypoints" '
+            "(no file {folder}/nothere.waypoints)",
         ],
         id="missing-files",
     ),
@@ -158,10 +163,10 @@ BAD_FILES = [
         "  uav2: {connection: 'udpin:0.0.0.0:14551', sysid: 2}\n"
         "  uav3: {connection: 'udpin:0.0.0.0:14551'}\n",
         [
-            "vehicles.uav2.sysid: system id 2 is also used by uav1 on connection "
-            "'udpin:0.0.0.0:14551': vehicles behind one link need distinct system ids",
-            "vehicles.uav3.sysid: required: uav3 shares connection 'udpin:0.0.0.0:14551' with "
-            "uav1, uav2, so its system id must be given",
+            'vehicles.uav2.sysid: expected a system id of its own on connection "udpin:0.0.0.0:14551" '
+            "(vehicles behind one link need distinct ones), got 2 again (also uav1)",
+            'vehicles.uav3.sysid: required key is missing: uav3 shares connection "udpin:0.0.0.0:14551" '
+            "with uav1, uav2, so its system id must be given",
         ],
         id="shared-link-sysids",
     ),
@@ -181,27 +186,27 @@ BAD_FILES = [
     ),
     pytest.param(
         "scenario: case.yaml\nvehicles: {}\n",
-        ["vehicles: expected at least one vehicle"],
+        ["vehicles: expected at least one vehicle, got {}"],
         id="no-vehicles",
     ),
     pytest.param(
         "scenario: case.yaml\nvehicles:\n  uav1:\n  2: {connection: 'udp:h:1'}\n",
         [
-            "vehicles.uav1: expected a mapping, got nothing (null)",
-            "vehicles.2: expected a vehicle id (a string), got 2",
+            "vehicles.uav1: expected a mapping of keys to values, got null",
+            "vehicles: expected a key that is a name, got 2",
         ],
         id="vehicle-null-and-int-id",
     ),
     pytest.param(
         "scenario: case.yaml\nvehicles: [uav1, uav2]\n",
-        ["vehicles: expected a mapping, got a list"],
+        ['vehicles: expected a mapping of keys to values, got ["uav1", "uav2"]'],
         id="vehicles-list",
     ),
     pytest.param(
         "version: 2\nscenario: case.yaml\nvehicles:\n  'uav 1': {connection: 'udp:h:1'}\n",
         [
-            "version: expected 1, got 2",
-            "vehicles.uav 1: expected a vehicle id of letters, digits, '_', '-' or '.', got 'uav 1'",
+            "version: expected 1 (the fleet file format this tool reads), got 2",
+            "vehicles.uav 1: expected a vehicle id of letters, digits, '_', '-' or '.', got \"uav 1\"",
         ],
         id="version-and-id-chars",
     ),
@@ -221,8 +226,8 @@ def test_problems_name_the_file(folder):
     )
     with pytest.raises(FleetFileError) as caught:
         load_fleet(path)
-    assert (
-        str(caught.value) == f"{path}: vehicles.uav1.sysid: expected an integer in [1, 255], got 0"
+    assert str(caught.value) == (
+        f"{path}: vehicles.uav1.sysid: expected an integer in [1, 255], got 0 (line 3)"
     )
 
 
@@ -232,12 +237,10 @@ def test_problems_name_the_file(folder):
         ("", "expected a mapping with `vehicles:` (and `scenario:` or `plan:`), got an empty file"),
         (
             "- a\n- b\n",
-            "expected a mapping with `vehicles:` (and `scenario:` or `plan:`), got a list",
+            'expected a mapping with `vehicles:` (and `scenario:` or `plan:`), got ["a", "b"]',
         ),
-        (
-            "vehicles: {a: [}\n",
-            "not valid YAML: line 1, column 16: expected the node content, but found '}'",
-        ),
+        # the reason is libyaml's or PyYAML's wording, whichever parses
+        ("vehicles: {a: [}\n", "not valid YAML at column 16: "),
     ],
 )
 def test_unreadable_documents(folder, text, message):
@@ -245,7 +248,26 @@ def test_unreadable_documents(folder, text, message):
     path.write_text(text)
     with pytest.raises(FleetFileError) as caught:
         load_fleet(path)
-    assert [p.message for p in caught.value.problems] == [message]
+    (problem,) = caught.value.problems
+    assert problem.message.startswith(message), problem.message
+    assert problem.message == message or problem.file == f"{path}:1"
+
+
+def test_problems_carry_lines_and_duplicate_keys_are_refused(folder):
+    # the same reader as the scenario's: a problem names its line, a repeated key is an error
+    # (YAML would silently keep the last vehicle of that id)
+    path = write(
+        folder,
+        "scenario: case.yaml\nvehicles:\n  uav1: {connection: 'udp:h:1'}\n"
+        "  uav1: {connection: 'udp:h:2', sysid: 0}\n",
+    )
+    with pytest.raises(FleetFileError) as caught:
+        load_fleet(path)
+    assert [str(p) for p in caught.value.problems] == [
+        f"{path}: vehicles.uav1: duplicate key (first on line 3); YAML would silently keep only "
+        "the last one (line 4)",
+        f"{path}: vehicles.uav1.sysid: expected an integer in [1, 255], got 0 (line 4)",
+    ]
 
 
 def test_missing_fleet_file(tmp_path):

@@ -42,11 +42,13 @@ def number(
     return PlainValidator(check)
 
 
-def integer(expect: str, minimum: int, maximum: int | None = None) -> PlainValidator:
+def integer(
+    expect: str, minimum: int, maximum: int | None = None, *, optional: bool = True
+) -> PlainValidator:
     """An integer (never a bool or a float) in [minimum, maximum]."""
 
     def check(value: Any) -> int | None:
-        if value is None:
+        if value is None and optional:
             return None
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
             raise fail(expect)
@@ -134,7 +136,20 @@ WindFrom = Annotated[
 Celsius = Annotated[
     float | None, number("a temperature in degrees Celsius in [-60, 60]", lambda x: -60 <= x <= 60)
 ]
+def required(check: Callable[[Any], Any], expect: str) -> PlainValidator:
+    """``check`` for a key that may be left out but not given as null."""
+
+    def strict(value: Any) -> Any:
+        if value is None:
+            raise fail(expect)
+        return check(value)
+
+    return PlainValidator(strict)
+
+
 Flag = Annotated[bool | None, PlainValidator(boolean)]
+Bool = Annotated[bool, required(boolean, "true or false")]
+RequiredText = Annotated[str, required(text, "a non-empty string")]
 VehicleId = Annotated[str, PlainValidator(vehicle_id)]
 ZoneId = Annotated[str | None, PlainValidator(zone_id)]
 Text = Annotated[str | None, PlainValidator(text)]

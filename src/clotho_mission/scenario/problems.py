@@ -14,7 +14,7 @@ from typing import Any, TypeVar
 from pydantic import BaseModel, ValidationError
 
 from clotho_mission.errors import InputError, Problem
-from clotho_mission.scenario.messages import Loc, describe, key_path
+from clotho_mission.scenario.messages import DICT_KEY, Loc, describe, key_path
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -63,7 +63,7 @@ class Problems:
             return model.model_validate(data)
         except ValidationError as exc:
             for err in exc.errors(include_url=False):
-                if err["type"] == "invalid_key":
+                if err["type"] == "invalid_key" or (self.lines and _dict_key_not_a_name(err)):
                     continue  # a key that is not a name: reported with its line by parse_yaml
                 sub, message = describe(model, err)
                 self.at(loc + sub, message)
@@ -73,3 +73,10 @@ class Problems:
         """All problems as one error of ``cls``, in file order."""
         order = sorted(range(len(self.found)), key=lambda i: (self._rank[i], i))
         return cls([self.found[i] for i in order])
+
+
+
+def _dict_key_not_a_name(err: Any) -> bool:
+    """A mapping's key (``[key]`` in the location) that YAML gave as no string (``2:``)."""
+    loc = tuple(err["loc"])
+    return DICT_KEY in loc and not isinstance(loc[loc.index(DICT_KEY) - 1], str)

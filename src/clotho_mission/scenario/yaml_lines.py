@@ -6,12 +6,17 @@ from typing import Any
 
 import yaml
 
-from clotho_mission.errors import Problem, ScenarioError
+from clotho_mission.errors import InputError, Problem, ScenarioError
 from clotho_mission.scenario.messages import Loc, key_path
 
 
-def parse_yaml(text: str, name: str) -> tuple[Any, dict[Loc, int], list[tuple[Problem, int]]]:
-    """The document, a map from key path to line (1-based), and duplicate-key problems."""
+def parse_yaml(
+    text: str, name: str, error: type[InputError] = ScenarioError
+) -> tuple[Any, dict[Loc, int], list[tuple[Problem, int]]]:
+    """The document, a map from key path to line (1-based), and duplicate-key problems.
+
+    A document that is not YAML raises ``error`` naming ``file:line`` and the column.
+    """
     loader_cls = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     try:
         loader = loader_cls(text)
@@ -33,7 +38,7 @@ def parse_yaml(text: str, name: str) -> tuple[Any, dict[Loc, int], list[tuple[Pr
             reason = f"{reason} ({context})"
         where = f"{name}:{mark.line + 1}" if mark is not None else name
         column = f" at column {mark.column + 1}" if mark is not None else ""
-        raise ScenarioError([Problem(where, "", f"not valid YAML{column}: {reason}")]) from None
+        raise error([Problem(where, "", f"not valid YAML{column}: {reason}")]) from None
     return data, lines, duplicates
 
 
