@@ -87,9 +87,7 @@ BAD_FILES = [
     ),
     pytest.param(
         "scenario: case.yaml\nvehicles:\n  uav1: {connection: 'tcp:127.0.0.1:5760', autopilt: px4}\n",
-        [
-            'vehicles.uav1.autopilt: unknown key "autopilt"; did you mean "autopilot"?'
-        ],
+        ['vehicles.uav1.autopilt: unknown key "autopilt"; did you mean "autopilot"?'],
         id="unknown-vehicle-key",
     ),
     pytest.param(

@@ -7,7 +7,6 @@ ScenarioError (the CLI turns that into `error: ...` and exit status 2, never a t
 
 from __future__ import annotations
 
-import copy
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -15,55 +14,14 @@ from typing import Any
 
 import pytest
 import yaml
+from tests.scenario_doc import SQUARE, scenario_doc, write_doc
 
 from clotho_mission.errors import Problem, ScenarioError
 from clotho_mission.scenario.loader import load_scenario
 
-SQUARE = [
-    {"east": 600, "north": 600},
-    {"east": 1200, "north": 600},
-    {"east": 1200, "north": 1600},
-    {"east": 600, "north": 1600},
-]
-
-
-def base() -> dict[str, Any]:
-    return {
-        "version": 1,
-        "name": "test",
-        "origin": {"lat": 41.1155, "lon": 14.1781, "alt": 50},
-        "aircraft": {
-            "min_turn_radius": 260,
-            "bank_rate_max_deg_s": 10,
-            "speed": {"min": 5, "max": 25, "cruise": 18},
-            "accel": {"min": -10, "max": 10},
-        },
-        "planner": {"grid_points": 16, "directions": 6, "margin": 0},
-        "deconfliction": {"safety_distance": 20, "priority": ["uav1", "uav2"]},
-        "vehicles": [
-            {
-                "id": "uav1",
-                "start": {"east": 0, "north": 0},
-                "start_heading": 45,
-                "goal": {"east": 2000, "north": 2000},
-                "goal_heading": 67.5,
-                "altitude": 100,
-            },
-            {
-                "id": "uav2",
-                "start": {"east": 0, "north": 300},
-                "start_heading": 45,
-                "goal": {"east": 2000, "north": 1800},
-                "goal_heading": 67.5,
-                "altitude": 100,
-            },
-        ],
-        "no_fly_zones": [{"id": "P1", "polygon": copy.deepcopy(SQUARE)}],
-    }
-
 
 def edit(fn: Callable[[dict[str, Any]], None]) -> dict[str, Any]:
-    doc = base()
+    doc = scenario_doc()
     fn(doc)
     return doc
 
@@ -225,12 +183,6 @@ CASES: list[tuple[str, Callable[[dict[str, Any]], None], str, list[str]]] = [
 ]  # fmt: skip
 
 
-def _write(tmp_path: Path, doc: Any, name: str = "case.yaml") -> Path:
-    path = tmp_path / name
-    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
-    return path
-
-
 def _problems(path: Path) -> tuple[Problem, ...]:
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
@@ -239,7 +191,7 @@ def _problems(path: Path) -> tuple[Problem, ...]:
 
 
 def test_the_base_scenario_is_valid(tmp_path: Path) -> None:
-    scenario = load_scenario(_write(tmp_path, base()))
+    scenario = load_scenario(write_doc(tmp_path, scenario_doc()))
     assert [v.id for v in scenario.vehicles] == ["uav1", "uav2"]
 
 
@@ -251,7 +203,7 @@ def test_there_are_enough_distinct_bad_inputs() -> None:
 def test_bad_input_names_file_key_and_expectation(
     tmp_path: Path, case: str, change: Callable[[dict[str, Any]], None], key: str, words: list[str]
 ) -> None:
-    path = _write(tmp_path, edit(change))
+    path = write_doc(tmp_path, edit(change))
     problems = _problems(path)
     # one mistake, one message: no follow-on noise
     assert [p.key for p in problems] == [key], [str(p) for p in problems]
@@ -264,13 +216,13 @@ def test_bad_input_names_file_key_and_expectation(
 
 
 def test_all_problems_are_reported_at_once_in_file_order(tmp_path: Path) -> None:
-    doc = base()
+    doc = scenario_doc()
     doc["vehicles"][0]["start_heading"] = "north"
     doc["vehicles"][1]["altitude"] = -5
     doc["aircraft"]["speed"]["cruise"] = 30
     doc["planner"]["grid_point"] = 16
     doc["no_fly_zones"][0]["polygon"] = SQUARE[:2]
-    keys = [p.key for p in _problems(_write(tmp_path, doc))]
+    keys = [p.key for p in _problems(write_doc(tmp_path, doc))]
     assert keys == [
         "aircraft.speed.cruise",
         "planner.grid_point",
@@ -282,7 +234,7 @@ def test_all_problems_are_reported_at_once_in_file_order(tmp_path: Path) -> None
 
 def test_message_carries_the_line_of_the_key(tmp_path: Path) -> None:
     path = tmp_path / "lines.yaml"
-    text = yaml.safe_dump(base(), sort_keys=False).replace(
+    text = yaml.safe_dump(scenario_doc(), sort_keys=False).replace(
         "start_heading: 45", "start_heading: east", 1
     )
     path.write_text(text, encoding="utf-8")
@@ -304,7 +256,7 @@ def test_yaml_syntax_error_gives_file_and_line(tmp_path: Path) -> None:
 
 def test_duplicate_yaml_key_is_an_error(tmp_path: Path) -> None:
     path = tmp_path / "dup.yaml"
-    text = yaml.safe_dump(base(), sort_keys=False).replace(
+    text = yaml.safe_dump(scenario_doc(), sort_keys=False).replace(
         "name: test\n", "name: test\nname: again\n"
     )
     path.write_text(text, encoding="utf-8")
@@ -337,9 +289,9 @@ def test_missing_and_unreadable_files(tmp_path: Path) -> None:
 
 def _write_geojson(tmp_path: Path, doc: Any) -> Path:
     (tmp_path / "z.geojson").write_text(json.dumps(doc), encoding="utf-8")
-    scenario = base()
+    scenario = scenario_doc()
     scenario["no_fly_zones"] = [{"geojson": "z.geojson"}]
-    return _write(tmp_path, scenario)
+    return write_doc(tmp_path, scenario)
 
 
 def _polygon_feature(coords: Any) -> dict[str, Any]:
@@ -405,18 +357,18 @@ def test_garbage_never_raises_anything_but_scenario_error(tmp_path: Path) -> Non
                 out += keys(v, f"{prefix}{i}.")
         return out
 
-    for key in keys(base()):
+    for key in keys(scenario_doc()):
         for junk in (None, "x", -1, [1], {"a": 1}, True):
             doc = edit(_set(key, junk))
             try:
-                load_scenario(_write(tmp_path, doc))
+                load_scenario(write_doc(tmp_path, doc))
             except ScenarioError as exc:
                 assert exc.problems
 
 
 def test_a_key_that_is_not_a_name_is_reported_with_its_line(tmp_path: Path) -> None:
     path = tmp_path / "keys.yaml"
-    text = yaml.safe_dump(base(), sort_keys=False).replace(
+    text = yaml.safe_dump(scenario_doc(), sort_keys=False).replace(
         "  grid_points: 16\n", "  grid_points: 16\n  7: 3\n"
     )
     path.write_text(text, encoding="utf-8")

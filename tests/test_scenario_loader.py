@@ -10,6 +10,7 @@ from typing import Any
 import pytest
 import shapely
 import yaml
+from tests.scenario_doc import scenario_doc, write_doc
 
 from clotho_mission.errors import ScenarioError
 from clotho_mission.geo.frame import EnuFrame
@@ -30,37 +31,6 @@ PAPER_FILES = [
     "paper_case3.yaml",
     "paper_case4_10uav.yaml",
 ]
-
-
-def _write(tmp_path: Path, doc: dict[str, Any], name: str = "s.yaml") -> Path:
-    path = tmp_path / name
-    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
-    return path
-
-
-def _doc(**changes: Any) -> dict[str, Any]:
-    doc: dict[str, Any] = {
-        "version": 1,
-        "origin": {"lat": 41.1155, "lon": 14.1781, "alt": 50},
-        "aircraft": {
-            "min_turn_radius": 260,
-            "bank_rate_max_deg_s": 10,
-            "speed": {"min": 5, "max": 25, "cruise": 18},
-            "accel": {"min": -10, "max": 10},
-        },
-        "vehicles": [
-            {
-                "id": "a",
-                "start": {"east": 0, "north": 0},
-                "start_heading": 45,
-                "goal": {"east": 2000, "north": 2000},
-                "goal_heading": 67.5,
-                "altitude": 100,
-            }
-        ],
-    }
-    doc.update(changes)
-    return doc
 
 
 @pytest.mark.parametrize(
@@ -163,8 +133,8 @@ def test_lat_lon_and_east_north_give_the_same_enu_within_a_millimetre() -> None:
 
 def test_origin_defaults_to_the_centroid_of_the_starts(tmp_path: Path) -> None:
     frame = EnuFrame(Origin(41.1155, 14.1781, 0.0))
-    doc = _doc()
-    del doc["origin"]
+    doc = scenario_doc()
+    del doc["origin"], doc["no_fly_zones"]  # the zone is given in ENU metres: it needs an origin
     starts = [(0.0, 0.0), (0.0, 600.0)]
     doc["vehicles"] = []
     for k, (e, n) in enumerate(starts):
@@ -174,7 +144,7 @@ def test_origin_defaults_to_the_centroid_of_the_starts(tmp_path: Path) -> None:
             {"id": f"v{k}", "start": {"lat": lat, "lon": lon}, "start_heading": 90,
              "goal": {"lat": glat, "lon": glon}, "goal_heading": 90, "altitude": 80}
         )  # fmt: skip
-    s = load_scenario(_write(tmp_path, doc))
+    s = load_scenario(write_doc(tmp_path, doc))
     assert s.origin.alt_m == 0.0
     centre = frame.point_to_enu(s.origin.lat_deg, s.origin.lon_deg)
     assert math.dist(centre[:2], (0.0, 300.0)) < 0.05
@@ -183,11 +153,11 @@ def test_origin_defaults_to_the_centroid_of_the_starts(tmp_path: Path) -> None:
 
 
 def test_vehicle_overrides_merge_key_by_key(tmp_path: Path) -> None:
-    doc = _doc()
+    doc = scenario_doc()
     second = dict(doc["vehicles"][0], id="b", aircraft={"speed": {"max": 30}})
     third = dict(doc["vehicles"][0], id="c", aircraft={"bank_max_deg": 30, "accel": {"min": -3}})
-    doc["vehicles"] += [second, third]
-    s = load_scenario(_write(tmp_path, doc))
+    doc["vehicles"] = [doc["vehicles"][0], second, third]
+    s = load_scenario(write_doc(tmp_path, doc))
     a, b, c = (v.aircraft for v in s.vehicles)
     assert a.speed.max_ms == 25 and b.speed.max_ms == 30
     assert b.speed.min_ms == 5 and b.speed.cruise_ms == 18  # the rest of speed is inherited
@@ -206,11 +176,13 @@ def test_vehicle_overrides_merge_key_by_key(tmp_path: Path) -> None:
 
 
 def test_defaults_may_be_partial_when_every_vehicle_completes_them(tmp_path: Path) -> None:
-    doc = _doc()
+    doc = scenario_doc()
     del doc["aircraft"]["min_turn_radius"]
     doc["vehicles"][0]["aircraft"] = {"min_turn_radius": 300}
-    s = load_scenario(_write(tmp_path, doc))
+    doc["vehicles"][1]["aircraft"] = {"bank_max_deg": 30}
+    s = load_scenario(write_doc(tmp_path, doc))
     assert s.vehicles[0].aircraft.min_turn_radius_m == pytest.approx(300)
+    assert s.vehicles[1].aircraft.bank_max_deg == pytest.approx(30)
 
 
 def test_geojson_zones_polygons_multipolygons_holes_and_ids(tmp_path: Path) -> None:
@@ -246,10 +218,10 @@ def test_geojson_zones_polygons_multipolygons_holes_and_ids(tmp_path: Path) -> N
     (sub / "nfz.geojson").write_text(
         json.dumps({"type": "FeatureCollection", "features": features}), encoding="utf-8"
     )
-    doc = _doc(no_fly_zones=[{"geojson": "zones/nfz.geojson"}, {"id": "inline1", "polygon": [
+    doc = scenario_doc(no_fly_zones=[{"geojson": "zones/nfz.geojson"}, {"id": "inline1", "polygon": [
         {"east": 600, "north": 600}, {"east": 600, "north": 1600}, {"east": 1200, "north": 1600},
         {"east": 1200, "north": 600}]}])  # fmt: skip
-    s = load_scenario(_write(tmp_path, doc))
+    s = load_scenario(write_doc(tmp_path, doc))
     ids = [z.id for z in s.zones]
     assert ids == ["lake", "twin-1", "twin-2", "zones/nfz.geojson#2", "inline1"]
     lake = s.zones[0]
@@ -267,19 +239,24 @@ def test_geojson_zones_polygons_multipolygons_holes_and_ids(tmp_path: Path) -> N
 
 
 def test_priority_defaults_and_completion(tmp_path: Path) -> None:
-    doc = _doc()
+    doc = scenario_doc()
     doc["vehicles"] += [dict(doc["vehicles"][0], id=i) for i in ("b", "c")]
-    assert load_scenario(_write(tmp_path, doc)).deconfliction.priority == ("a", "b", "c")
+    assert load_scenario(write_doc(tmp_path, doc)).deconfliction.priority == (
+        "uav1",
+        "uav2",
+        "b",
+        "c",
+    )
     doc["deconfliction"] = {"priority": ["c"], "altitude_layers": [100, 130], "arrival": "cruise"}
-    s = load_scenario(_write(tmp_path, doc))
-    assert s.deconfliction.priority == ("c", "a", "b")
-    assert [v.id for v in s.vehicles_by_priority] == ["c", "a", "b"]
+    s = load_scenario(write_doc(tmp_path, doc))
+    assert s.deconfliction.priority == ("c", "uav1", "uav2", "b")
+    assert [v.id for v in s.vehicles_by_priority] == ["c", "uav1", "uav2", "b"]
     assert s.deconfliction.altitude_layers_m == (100.0, 130.0)
     assert s.deconfliction.arrival == "cruise"
 
 
 def test_mission_settings_defaults_and_per_vehicle_overrides(tmp_path: Path) -> None:
-    doc = _doc(
+    doc = scenario_doc(
         mission={
             "autopilot": "px4",
             "end": "land",
@@ -290,14 +267,14 @@ def test_mission_settings_defaults_and_per_vehicle_overrides(tmp_path: Path) -> 
     doc["vehicles"].append(
         dict(doc["vehicles"][0], id="b", mission={"end": "rtl", "max_items": 120})
     )
-    s = load_scenario(_write(tmp_path, doc))
+    s = load_scenario(write_doc(tmp_path, doc))
     m = s.mission
     assert m.autopilot == "px4" and m.end == "land" and m.start == "hold"
     assert m.land is not None and (m.land.east_m, m.land.north_m) == (-500, 0)
     assert m.land.approach_heading_rad == pytest.approx(math.pi)
     assert m.takeoff is not None and (m.takeoff.pitch_deg, m.takeoff.altitude_m) == (15.0, 40.0)
     assert (m.max_deviation_m, m.speed_step_ms, m.max_items) == (3.0, 0.5, 300)
-    assert s.mission_for("a") is m
+    assert s.mission_for("uav1") is m
     own = s.mission_for("b")
     assert own.end == "rtl" and own.max_items == 120 and own.autopilot == "px4"
     assert own.takeoff == m.takeoff
@@ -306,9 +283,9 @@ def test_mission_settings_defaults_and_per_vehicle_overrides(tmp_path: Path) -> 
 def test_start_clear_of_a_grown_zone_is_accepted(tmp_path: Path) -> None:
     square = [{"east": 600, "north": 600}, {"east": 1200, "north": 600},
               {"east": 1200, "north": 1600}, {"east": 600, "north": 1600}]  # fmt: skip
-    doc = _doc(no_fly_zones=[{"id": "P1", "polygon": square}], planner={"margin": 50})
+    doc = scenario_doc(no_fly_zones=[{"id": "P1", "polygon": square}], planner={"margin": 50})
     doc["vehicles"][0]["start"] = {"east": 540, "north": 900}  # 60 m from the zone
-    assert load_scenario(_write(tmp_path, doc)).planner.margin_m == 50
+    assert load_scenario(write_doc(tmp_path, doc)).planner.margin_m == 50
 
 
 def test_echo_is_itself_a_scenario_that_loads_to_the_same_values(tmp_path: Path) -> None:
@@ -452,7 +429,7 @@ def test_geojson_file_may_hold_a_single_feature_or_a_bare_geometry(
     if wrap == "feature":
         doc = {"type": "Feature", "properties": {"id": 7}, "geometry": geometry}
     (tmp_path / "one.geojson").write_text(json.dumps(doc), encoding="utf-8")
-    s = load_scenario(_write(tmp_path, _doc(no_fly_zones=[{"geojson": "one.geojson"}])))
+    s = load_scenario(write_doc(tmp_path, scenario_doc(no_fly_zones=[{"geojson": "one.geojson"}])))
     (zone,) = s.zones
     assert zone.id == ("7" if wrap == "feature" else "one.geojson#0")
     assert zone.bounds == pytest.approx((600, 600, 1200, 1600), abs=1e-6)
