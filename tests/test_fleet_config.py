@@ -8,9 +8,11 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from tests.scenario_doc import scenario_doc, write_doc
 
-from clotho_mission.errors import FleetFileError
+from clotho_mission.errors import FleetFileError, ScenarioError
 from clotho_mission.fleet.config import LinkSettings, load_fleet
+from clotho_mission.scenario.loader import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -277,3 +279,27 @@ def test_bundled_fleet_files_load():
     for path in sorted((REPO / "missions").glob("*fleet*.yaml")):
         fleet = load_fleet(path)
         assert fleet.vehicles, path
+
+
+def test_a_fleet_file_and_a_scenario_word_the_same_mistake_the_same(folder):
+    # one formatter for every file the tool reads: same expectation, same value shown, same hint
+    fleet = write(
+        folder,
+        "scenario: case.yaml\nvehicles:\n  uav1: {connection: 'udp:h:1', autopilot: px5, sysid: 1}\n"
+        "  uav2: {connection: 'udp:h:2', tiemout_s: 2}\n",
+    )
+    with pytest.raises(ScenarioError) as caught:
+        load_scenario(
+            write_doc(
+                folder,
+                scenario_doc(mission={"autopilot": "px5"}, planner={"marign": 0}),
+                "scenario.yaml",
+            )
+        )
+    scenario = {p.key.split(".")[-1]: p.message for p in caught.value.problems}
+    ours = {k.split(": ")[0].split(".")[-1]: k.split(": ", 1)[1] for k in problems_of(fleet)}
+    strip = re.compile(r" \(line \d+\)$")
+    assert strip.sub("", scenario["autopilot"]) == ours["autopilot"]
+    assert ours["autopilot"] == 'expected one of ardupilot, px4, got "px5"; did you mean "px4"?'
+    assert strip.sub("", scenario["marign"]) == 'unknown key "marign"; did you mean "margin"?'
+    assert ours["tiemout_s"] == 'unknown key "tiemout_s"; did you mean "timeout_s"?'

@@ -164,7 +164,7 @@ def test_closed_form_positions_match_numerical_integration(segment):
 
         x = quad(lambda z: math.cos(heading(z)), 0, s, epsabs=1e-13, epsrel=1e-13)[0]
         y = quad(lambda z: math.sin(heading(z)), 0, s, epsabs=1e-13, epsrel=1e-13)[0]
-        (e, n), = segment.position_at(np.array([s]))
+        ((e, n),) = segment.position_at(np.array([s]))
         assert e == pytest.approx(segment.east0 + x, abs=1e-9)
         assert n == pytest.approx(segment.north0 + y, abs=1e-9)
 

@@ -70,7 +70,9 @@ def test_missing_scenario_file_is_a_clean_error(tmp_path):
     assert "Traceback" not in done.stderr and "nope.yaml" in done.stderr
 
 
-@pytest.mark.parametrize("command", ["plan", "verify", "export", "upload", "start", "signing", "bench"])
+@pytest.mark.parametrize(
+    "command", ["plan", "verify", "export", "upload", "start", "signing", "bench"]
+)
 def test_every_command_has_help(command):
     done = _cli(command, "--help")
     assert done.returncode == 0, done.stderr

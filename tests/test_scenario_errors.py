@@ -180,6 +180,36 @@ CASES: list[tuple[str, Callable[[dict[str, Any]], None], str, list[str]]] = [
      "mission.land.point", ['expected a landing point outside every no-fly zone, got one inside zone "P1"']),
     ("vehicle_mission_end_land", _set("vehicles.1.mission", {"end": "land"}), "vehicles[1].mission.land",
      ["`end: land` needs"]),
+    ("wind_speed_negative", _set("wind", {"speed": -1, "from_deg": 270}), "wind.speed",
+     ["expected a wind speed in m/s >= 0, got -1"]),
+    ("wind_speed_quoted", _set("wind", {"speed": "6", "from_deg": 270}), "wind.speed",
+     ['expected a wind speed in m/s >= 0, got "6"']),
+    ("wind_from_360", _set("wind", {"speed": 6, "from_deg": 360}), "wind.from_deg",
+     ["expected compass degrees in [0, 360) (where the wind blows from), got 360"]),
+    ("wind_missing_direction", _set("wind", {"speed": 6}), "wind.from_deg", ["required key is missing"]),
+    ("wind_unknown_key", _set("wind", {"speed": 6, "from_deg": 270, "gust": 3}), "wind.gust",
+     ['unknown key "gust"', "expected one of: below_m, speed, from_deg"]),
+    ("wind_single_with_top", _set("wind", {"below_m": 150, "speed": 6, "from_deg": 270}), "wind.below_m",
+     ["expected no below_m in a single wind (winds by altitude are a list of bands), got 150"]),
+    ("wind_not_mapping", _set("wind", 6), "wind",
+     ["expected a wind {speed: .., from_deg: ..} or a list of altitude bands, got 6"]),
+    ("wind_no_bands", _set("wind", []), "wind", ["expected at least one wind band, got []"]),
+    ("wind_band_without_top", _set("wind", [{"speed": 5, "from_deg": 250}, {"speed": 8, "from_deg": 270}]),
+     "wind[0].below_m", ["required key is missing: every band but the last gives its top, below_m"]),
+    ("wind_last_band_with_top", _set("wind", [{"below_m": 150, "speed": 5, "from_deg": 250},
+                                              {"below_m": 300, "speed": 8, "from_deg": 270}]),
+     "wind[1].below_m", ["expected no below_m on the last band (it reaches all the way up), got 300"]),
+    ("wind_bands_descending", _set("wind", [{"below_m": 200, "speed": 5, "from_deg": 250},
+                                            {"below_m": 150, "speed": 6, "from_deg": 260},
+                                            {"speed": 8, "from_deg": 270}]),
+     "wind[1].below_m", ["expected below_m above the band before (200 m), got 150"]),
+    ("wind_band_top_zero", _set("wind", [{"below_m": 0, "speed": 5, "from_deg": 250}, {"speed": 8, "from_deg": 270}]),
+     "wind[0].below_m", ["expected an altitude above home in metres > 0, got 0"]),
+    ("site_temperature_range", _set("site", {"temperature_c": 120}), "site.temperature_c",
+     ["expected a temperature in degrees Celsius in [-60, 60], got 120"]),
+    ("site_temperature_alias", _set("site", {"temperature": 15}), "site.temperature",
+     ['unknown key "temperature"', 'did you mean "temperature_c"?']),
+    ("site_not_mapping", _set("site", 15), "site", ["expected a mapping of keys to values, got 15"]),
 ]  # fmt: skip
 
 
@@ -230,6 +260,28 @@ def test_all_problems_are_reported_at_once_in_file_order(tmp_path: Path) -> None
         "vehicles[1].altitude",
         "no_fly_zones[0].polygon",
     ]
+
+
+def test_a_merged_aircraft_reports_every_rule_it_breaks_at_once(tmp_path: Path) -> None:
+    doc = scenario_doc()
+    doc["aircraft"].update(bank_max_deg=30, speed={"min": 30, "max": 25, "cruise": 18})
+    del doc["aircraft"]["bank_rate_max_deg_s"]
+    problems = _problems(write_doc(tmp_path, doc))
+    messages = {p.key: p.message.rsplit(" (line", 1)[0] for p in problems}
+    assert messages == {
+        "aircraft": "expected one of min_turn_radius and bank_max_deg, got both",
+        "aircraft.bank_rate_max_deg_s": "required key is missing (the roll rate, deg/s)",
+        "aircraft.speed.max": "expected max >= min = 30 m/s, got 25",
+    }
+
+
+def test_a_default_some_vehicle_lacks_is_reported_once_at_the_defaults(tmp_path: Path) -> None:
+    doc = scenario_doc()
+    del doc["aircraft"]["bank_rate_max_deg_s"]
+    doc["vehicles"][0]["aircraft"] = {"bank_rate_max_deg_s": 12}
+    (problem,) = _problems(write_doc(tmp_path, doc))  # uav2 lacks it; uav1 gives its own
+    assert problem.key == "aircraft.bank_rate_max_deg_s"
+    assert problem.message.startswith("required key is missing (the roll rate, deg/s)")
 
 
 def test_message_carries_the_line_of_the_key(tmp_path: Path) -> None:

@@ -451,3 +451,47 @@ def test_a_loiter_tighter_than_the_turn_radius_is_refused(tmp_path):
     (problem,) = err.value.problems
     assert problem.key == "mission.loiter_radius"
     assert "minimum turn radius 260 m" in problem.message and "got 100" in problem.message
+
+
+def test_still_air_and_isa_when_the_file_gives_no_weather(tmp_path: Path) -> None:
+    s = load_scenario(write_doc(tmp_path, scenario_doc()))
+    assert s.wind.is_still and s.wind.bands == ()
+    assert s.wind.vector_at(0.0) == (0.0, 0.0) and s.wind.vector_at(5000.0) == (0.0, 0.0)
+    assert s.site.temperature_c is None
+    # nothing is echoed that the file did not give: fleet plans without weather stay as they were
+    assert "wind" not in s.echo and "site" not in s.echo
+
+
+def test_a_wind_from_the_west_moves_the_air_east(tmp_path: Path) -> None:
+    s = load_scenario(write_doc(tmp_path, scenario_doc(wind={"speed": 6, "from_deg": 270})))
+    east, north = s.wind.vector_at(100.0)
+    assert (east, north) == pytest.approx((6.0, 0.0), abs=1e-12)
+    # from 45 deg (north-east): toward the south-west, both components negative, 6 m/s in all
+    s = load_scenario(write_doc(tmp_path, scenario_doc(wind={"speed": 6, "from_deg": 45})))
+    east, north = s.wind.vector_at(100.0)
+    assert east == pytest.approx(-6 / math.sqrt(2)) and north == pytest.approx(-6 / math.sqrt(2))
+
+
+def test_wind_bands_hold_up_to_their_top_and_the_last_reaches_all_the_way_up(
+    tmp_path: Path,
+) -> None:
+    bands = [
+        {"below_m": 150, "speed": 5, "from_deg": 0},
+        {"below_m": 400, "speed": 7, "from_deg": 180},
+        {"speed": 8, "from_deg": 90},
+    ]
+    s = load_scenario(write_doc(tmp_path, scenario_doc(wind=bands, site={"temperature_c": -5})))
+    assert s.wind.vector_at(0.0) == pytest.approx((0.0, -5.0), abs=1e-12)  # from north: south
+    assert s.wind.vector_at(149.9) == pytest.approx((0.0, -5.0), abs=1e-12)
+    assert s.wind.vector_at(150.0) == pytest.approx((0.0, 7.0), abs=1e-12)  # the band above
+    assert s.wind.vector_at(2000.0) == pytest.approx((-8.0, 0.0), abs=1e-12)  # from east: west
+    assert s.site.temperature_c == -5.0
+    # the echo is a scenario that loads to the same weather
+    again = load_scenario(write_doc(tmp_path, s.echo, "echo.yaml"))
+    assert again.wind == s.wind and again.site == s.site
+
+
+def test_a_single_wind_echoes_as_one_band_and_loads_again(tmp_path: Path) -> None:
+    s = load_scenario(write_doc(tmp_path, scenario_doc(wind={"speed": 6, "from_deg": 270})))
+    assert s.echo["wind"] == [{"speed": 6.0, "from_deg": 270.0}]
+    assert load_scenario(write_doc(tmp_path, s.echo, "echo.yaml")).wind == s.wind
