@@ -41,7 +41,7 @@ from clotho_mission.scenario.fields import (
 )
 from clotho_mission.scenario.messages import fail, show, suggest
 from clotho_mission.scenario.problems import Problems
-from clotho_mission.scenario.yaml_lines import parse_yaml
+from clotho_mission.scenario.yaml_lines import read_yaml_file
 
 #: length of a MAVLink 2 signing secret key (SETUP_SIGNING.secret_key is uint8[32])
 SIGNING_KEY_BYTES = 32
@@ -199,25 +199,14 @@ class _FleetModel(_Model):
 
 def load_fleet(path: str | Path) -> FleetConfig:
     """Read and validate a fleet file; raise :class:`FleetFileError` listing every problem."""
-    source = Path(path)
-    name = str(path)
-    try:
-        text = source.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise FleetFileError.single(name, "", "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FleetFileError.single(name, "", f"cannot read: {exc}") from None
-    raw, lines, duplicates = parse_yaml(text, name, FleetFileError)
-    problems = Problems(name, lines)
-    for problem, line in duplicates:
-        problems.add(problem, line)
+    raw, problems = read_yaml_file(path, FleetFileError, "a fleet file")
     if not isinstance(raw, dict):
         got = "an empty file" if raw is None else show(raw)
         problems.at(
             (), f"expected a mapping with `vehicles:` (and `scenario:` or `plan:`), got {got}"
         )
         raise problems.error(FleetFileError)
-    return _parse(problems, raw, source)
+    return _parse(problems, raw, Path(path))
 
 
 def parse_fleet(raw: Mapping[str, Any], source: Path) -> FleetConfig:

@@ -65,7 +65,9 @@ class Path:
     def sample(self, s_m: ArrayLike) -> PathSamples:
         """Evaluate the path at arc lengths ``s_m`` (clipped to [0, length])."""
         s = np.clip(np.asarray(s_m, dtype=float).ravel(), 0.0, self.length_m)
-        index = np.clip(np.searchsorted(self.starts_m, s, side="right") - 1, 0, len(self.segments) - 1)
+        index = np.clip(
+            np.searchsorted(self.starts_m, s, side="right") - 1, 0, len(self.segments) - 1
+        )
         east = np.empty_like(s)
         north = np.empty_like(s)
         heading = np.empty_like(s)

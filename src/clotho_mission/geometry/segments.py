@@ -66,7 +66,7 @@ class Segment:
     @property
     def end(self) -> tuple[float, float, float, float]:
         """(east, north, heading, curvature) at the end of the segment."""
-        (e, n), = self.position_at(np.array([self.length_m]))
+        ((e, n),) = self.position_at(np.array([self.length_m]))
         return (
             float(e),
             float(n),

@@ -85,15 +85,8 @@ def vehicle_id(value: Any) -> str:
     raise fail(VEHICLE_ID_EXPECT)
 
 
-def zone_id(value: Any) -> str | None:
-    if value is None:
-        return None
-    if isinstance(value, str) and value.strip():
-        return value
-    raise fail("a non-empty string")
-
-
 def text(value: Any) -> str | None:
+    """A string with something in it (names, ids, paths)."""
     if value is None:
         return None
     if isinstance(value, str) and value.strip():
@@ -136,6 +129,8 @@ WindFrom = Annotated[
 Celsius = Annotated[
     float | None, number("a temperature in degrees Celsius in [-60, 60]", lambda x: -60 <= x <= 60)
 ]
+
+
 def required(check: Callable[[Any], Any], expect: str) -> PlainValidator:
     """``check`` for a key that may be left out but not given as null."""
 
@@ -151,5 +146,5 @@ Flag = Annotated[bool | None, PlainValidator(boolean)]
 Bool = Annotated[bool, required(boolean, "true or false")]
 RequiredText = Annotated[str, required(text, "a non-empty string")]
 VehicleId = Annotated[str, PlainValidator(vehicle_id)]
-ZoneId = Annotated[str | None, PlainValidator(zone_id)]
 Text = Annotated[str | None, PlainValidator(text)]
+ZoneId = Text

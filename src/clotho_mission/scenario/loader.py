@@ -29,7 +29,7 @@ from clotho_mission.scenario.echo import EchoParts, echo
 from clotho_mission.scenario.messages import show
 from clotho_mission.scenario.model import Scenario, Vehicle
 from clotho_mission.scenario.problems import Problems
-from clotho_mission.scenario.yaml_lines import parse_yaml
+from clotho_mission.scenario.yaml_lines import read_yaml_file
 from clotho_mission.scenario.zones import build_zones
 
 #: the sections validated as one mapping each (vehicles and zones are validated item by item)
@@ -38,21 +38,8 @@ _SECTIONS = ("origin", "aircraft", "planner", "deconfliction", "mission", "site"
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read, validate and convert a scenario file; raise :class:`ScenarioError` with all problems."""
-    source = Path(path)
-    name = str(path)
-    try:
-        text = source.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError.single(name, "", "file not found") from None
-    except IsADirectoryError:
-        raise ScenarioError.single(name, "", "expected a scenario file, got a directory") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError.single(name, "", f"cannot read: {exc}") from None
-    raw, lines, duplicates = parse_yaml(text, name)
-    problems = Problems(name, lines)
-    for problem, line in duplicates:
-        problems.add(problem, line)
-    return _read(problems, source, raw)
+    raw, problems = read_yaml_file(path, ScenarioError, "a scenario file")
+    return _read(problems, Path(path), raw)
 
 
 def _read(problems: Problems, source: Path, raw: Any) -> Scenario:

@@ -75,7 +75,6 @@ class Problems:
         return cls([self.found[i] for i in order])
 
 
-
 def _dict_key_not_a_name(err: Any) -> bool:
     """A mapping's key (``[key]`` in the location) that YAML gave as no string (``2:``)."""
     loc = tuple(err["loc"])

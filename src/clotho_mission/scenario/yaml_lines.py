@@ -2,12 +2,36 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import yaml
 
 from clotho_mission.errors import InputError, Problem, ScenarioError
 from clotho_mission.scenario.messages import Loc, key_path
+from clotho_mission.scenario.problems import Problems
+
+
+def read_yaml_file(path: str | Path, error: type[InputError], what: str) -> tuple[Any, Problems]:
+    """The document in ``path`` and its problems so far (duplicate keys), lines known.
+
+    A file that cannot be read or is not YAML raises ``error`` at once; ``what`` names the kind
+    of file expected (``"a scenario file"``).
+    """
+    name = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error.single(name, "", "file not found") from None
+    except IsADirectoryError:
+        raise error.single(name, "", f"expected {what}, got a directory") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error.single(name, "", f"cannot read: {exc}") from None
+    raw, lines, duplicates = parse_yaml(text, name, error)
+    problems = Problems(name, lines)
+    for problem, line in duplicates:
+        problems.add(problem, line)
+    return raw, problems
 
 
 def parse_yaml(
