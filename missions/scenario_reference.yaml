@@ -50,7 +50,8 @@ wind:                             # optional (default: still air). One wind at e
                                   # or, as here, bands from the ground up, altitudes in m above home:
   - {below_m: 150, speed: 5, from_deg: 250}   # below 150 m; below_m ascending, one per band but the last
   - {speed: 8, from_deg: 270}     # from 150 m up (the last band has no below_m)
-                                  # speed in m/s >= 0; from_deg: compass degrees in [0, 360) the wind
+                                  # speed in m/s >= 0, below the speed.max of every aircraft that flies
+                                  # through the band; from_deg: compass degrees in [0, 360) the wind
                                   # blows FROM (270: a west wind, the air moves east)
 vehicles:                         # required, at least one
   - id: uav1                      # letters, digits, '_', '-', '.': it names the output files

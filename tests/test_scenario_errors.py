@@ -205,6 +205,13 @@ CASES: list[tuple[str, Callable[[dict[str, Any]], None], str, list[str]]] = [
      "wind[1].below_m", ["expected below_m above the band before (200 m), got 150"]),
     ("wind_band_top_zero", _set("wind", [{"below_m": 0, "speed": 5, "from_deg": 250}, {"speed": 8, "from_deg": 270}]),
      "wind[0].below_m", ["expected an altitude above home in metres > 0, got 0"]),
+    ("wind_as_fast_as_the_aircraft", _set("wind", {"speed": 25, "from_deg": 270}), "wind.speed",
+     ["expected a wind slower than the top airspeed (speed.max) of every aircraft that flies through it, "
+      "uav1 (25 m/s), uav2 (25 m/s), got 25 m/s (no headway upwind)"]),
+    ("wind_band_too_fast", _both(_set("vehicles.1.altitude", 200),
+                                 _set("wind", [{"below_m": 150, "speed": 5, "from_deg": 250},
+                                               {"speed": 30, "from_deg": 270}])),
+     "wind[1].speed", ["flies through it, uav2 (25 m/s), got 30 m/s"]),
     ("site_temperature_range", _set("site", {"temperature_c": 120}), "site.temperature_c",
      ["expected a temperature in degrees Celsius in [-60, 60], got 120"]),
     ("site_temperature_alias", _set("site", {"temperature": 15}), "site.temperature",

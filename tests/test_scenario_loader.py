@@ -495,3 +495,10 @@ def test_a_single_wind_echoes_as_one_band_and_loads_again(tmp_path: Path) -> Non
     s = load_scenario(write_doc(tmp_path, scenario_doc(wind={"speed": 6, "from_deg": 270})))
     assert s.echo["wind"] == [{"speed": 6.0, "from_deg": 270.0}]
     assert load_scenario(write_doc(tmp_path, s.echo, "echo.yaml")).wind == s.wind
+
+
+def test_a_strong_wind_above_every_aircraft_is_no_obstacle(tmp_path: Path) -> None:
+    # both aircraft fly at 100 m, below the band of 40 m/s: they never meet it
+    bands = [{"below_m": 300, "speed": 6, "from_deg": 270}, {"speed": 40, "from_deg": 270}]
+    s = load_scenario(write_doc(tmp_path, scenario_doc(wind=bands)))
+    assert s.wind.vector_at(1000.0) == pytest.approx((40.0, 0.0), abs=1e-12)

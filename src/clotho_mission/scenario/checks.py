@@ -3,7 +3,8 @@
 - vehicle ids unique across ``vehicles`` (also of vehicles with other mistakes);
 - ``deconfliction.priority`` names only known vehicles;
 - start, goal and landing points outside every no-fly zone grown by ``planner.margin``;
-- loiter circles no tighter than the aircraft can turn.
+- loiter circles no tighter than the aircraft can turn;
+- no wind an aircraft flies through as fast as its top airspeed (it could not fly upwind).
 
 Whether a goal can be reached, and whether the speed range can meet the schedule, is decided
 by planning and timing themselves (a :class:`~clotho_mission.errors.PlanningError` or
@@ -12,6 +13,7 @@ by planning and timing themselves (a :class:`~clotho_mission.errors.PlanningErro
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -21,6 +23,7 @@ from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.scenario import schema
 from clotho_mission.scenario.fields import VEHICLE_ID_PATTERN
 from clotho_mission.scenario.messages import Loc, show, suggest
+from clotho_mission.scenario.model import Vehicle, Wind
 from clotho_mission.scenario.positions import to_enu
 from clotho_mission.scenario.problems import Problems
 from clotho_mission.scenario.zones import ZonePolygon
@@ -123,3 +126,25 @@ def clearance(
                     f"expected a {what} farther than planner.margin = {show(margin)} m from "
                     f'every no-fly zone, got {d:.1f} m from zone "{zone.id}"',
                 )
+
+
+def wind_within_reach(
+    problems: Problems, wind: Wind, vehicles: list[Vehicle | None], single: bool
+) -> None:
+    """Every wind band a vehicle flies through (from the ground to its altitude) blows slower
+    than the vehicle's ``speed.max``: against a wind as fast as that it makes no headway."""
+    bottom = 0.0
+    for i, band in enumerate(wind.bands):
+        blocked = [
+            v
+            for v in vehicles
+            if v is not None and v.altitude_m > bottom and band.speed_ms >= v.aircraft.speed.max_ms
+        ]
+        if blocked:
+            names = ", ".join(f"{v.id} ({show(v.aircraft.speed.max_ms)} m/s)" for v in blocked)
+            problems.at(
+                ("wind", "speed") if single else ("wind", i, "speed"),
+                f"expected a wind slower than the top airspeed (speed.max) of every aircraft that "
+                f"flies through it, {names}, got {show(band.speed_ms)} m/s (no headway upwind)",
+            )
+        bottom = band.below_m if band.below_m is not None else math.inf

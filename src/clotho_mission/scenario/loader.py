@@ -76,6 +76,8 @@ def _read(problems: Problems, source: Path, raw: Any) -> Scenario:
     checks.priority_known(problems, sections["deconfliction"], raw_ids)
     deconfliction = settings.deconfliction(sections["deconfliction"], raw_ids)
     wind = settings.wind(problems, raw.get("wind"))
+    if wind is not None:
+        checks.wind_within_reach(problems, wind, vehicles, isinstance(raw.get("wind"), dict))
     if frame is not None:
         checks.clearance(problems, vehicles_in, mission_in, zones, margin, frame)
 
