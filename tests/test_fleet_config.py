@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import re
 import textwrap
 from pathlib import Path
 
 import pytest
+import yaml
 from tests.scenario_doc import scenario_doc, write_doc
 
 from clotho_mission.errors import FleetFileError, ScenarioError
@@ -303,3 +305,35 @@ def test_a_fleet_file_and_a_scenario_word_the_same_mistake_the_same(folder):
     assert ours["autopilot"] == 'expected one of ardupilot, px4, got "px5"; did you mean "px4"?'
     assert strip.sub("", scenario["marign"]) == 'unknown key "marign"; did you mean "margin"?'
     assert ours["tiemout_s"] == 'unknown key "tiemout_s"; did you mean "timeout_s"?'
+
+
+def test_garbage_never_raises_anything_but_fleet_file_error(folder):
+    # a sweep of wrong types into every key of a good fleet file
+    good = {
+        "scenario": "case.yaml",
+        "vehicles": {
+            "uav1": {"connection": "udpin:0.0.0.0:14551", "sysid": 1, "compid": 1},
+            "uav2": {"connection": "udpin:0.0.0.0:14551", "sysid": 2, "mission": "uav3.plan"},
+        },
+        "link": {"timeout_s": 1.5, "retries": 5},
+        "signing": {"key_file": "fleet.key", "allow_unsigned": False},
+    }
+    path = folder / "fleet.yaml"
+    path.write_text(yaml.safe_dump(good))
+    assert load_fleet(path).ids == ("uav1", "uav2")
+    spots = [(k,) for k in good] + [
+        (k, sub) for k, v in good.items() if isinstance(v, dict) for sub in v
+    ]
+    spots += [("vehicles", vid, key) for vid, v in good["vehicles"].items() for key in v]
+    for spot in spots:
+        for junk in (None, "x", -1, 0, 3.5, [1], {"a": 1}, True):
+            doc = copy.deepcopy(good)
+            node = doc
+            for part in spot[:-1]:
+                node = node[part]
+            node[spot[-1]] = junk
+            path.write_text(yaml.safe_dump(doc))
+            try:
+                load_fleet(path)
+            except FleetFileError as exc:
+                assert exc.problems and all(p.message for p in exc.problems)

@@ -402,23 +402,44 @@ def test_geojson_not_json_and_without_polygons(tmp_path: Path) -> None:
     assert "expected at least one Polygon or MultiPolygon" in problem.message
 
 
+def _keys(node: Any, prefix: str = "") -> list[str]:
+    """Every dotted key path in a document (list indices as numbers)."""
+    out = []
+    if isinstance(node, dict):
+        for k, v in node.items():
+            out.append(f"{prefix}{k}")
+            out += _keys(v, f"{prefix}{k}.")
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            out.append(f"{prefix}{i}")
+            out += _keys(v, f"{prefix}{i}.")
+    return out
+
+
+JUNK = (None, "x", -1, [1], {"a": 1}, True)
+
+
 def test_garbage_never_raises_anything_but_scenario_error(tmp_path: Path) -> None:
     # a sweep of wrong types into every key of the base scenario
-    def keys(node: Any, prefix: str = "") -> list[str]:
-        out = []
-        if isinstance(node, dict):
-            for k, v in node.items():
-                out.append(f"{prefix}{k}")
-                out += keys(v, f"{prefix}{k}.")
-        elif isinstance(node, list):
-            for i, v in enumerate(node):
-                out.append(f"{prefix}{i}")
-                out += keys(v, f"{prefix}{i}.")
-        return out
-
-    for key in keys(scenario_doc()):
-        for junk in (None, "x", -1, [1], {"a": 1}, True):
+    for key in _keys(scenario_doc()):
+        for junk in JUNK:
             doc = edit(_set(key, junk))
+            try:
+                load_scenario(write_doc(tmp_path, doc))
+            except ScenarioError as exc:
+                assert exc.problems
+
+
+def test_garbage_in_the_weather_never_raises_anything_but_scenario_error(tmp_path: Path) -> None:
+    weather = {
+        "site": {"temperature_c": 15},
+        "wind": [{"below_m": 150, "speed": 5, "from_deg": 250}, {"speed": 8, "from_deg": 270}],
+    }
+    load_scenario(write_doc(tmp_path, scenario_doc(**weather)))  # valid as it stands
+    for key in _keys(weather):
+        for junk in JUNK:
+            doc = scenario_doc(**weather)
+            _set(key, junk)(doc)
             try:
                 load_scenario(write_doc(tmp_path, doc))
             except ScenarioError as exc:

@@ -346,7 +346,7 @@ def _cross_checks(problems: Problems, raw: Mapping[str, Any], base: Path) -> Non
     for connection, members in by_connection.items():
         if len(members) < 2:
             continue
-        seen: dict[Any, str] = {}
+        seen: dict[int, str] = {}
         for vehicle_id, sysid in members:
             where = ("vehicles", vehicle_id, "sysid")
             others = ", ".join(v for v, _ in members if v != vehicle_id)
@@ -356,6 +356,8 @@ def _cross_checks(problems: Problems, raw: Mapping[str, Any], base: Path) -> Non
                     f"required key is missing: {vehicle_id} shares connection {show(connection)} "
                     f"with {others}, so its system id must be given",
                 )
+            elif not isinstance(sysid, int) or isinstance(sysid, bool):
+                continue  # not a system id at all: the schema says so
             elif sysid in seen:
                 problems.at(
                     where,
