@@ -16,7 +16,7 @@ import json
 from collections.abc import Iterable, Sequence
 from typing import Any, get_args
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, RootModel, ValidationError
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 Loc = tuple[str | int, ...]
@@ -172,16 +172,23 @@ def fields_at(model: type[BaseModel], loc: Sequence[str | int]) -> list[str]:
     A part that is not a field of the model at hand is a list index or a mapping key (a vehicle
     id in a fleet file) and stays at that model.
     """
-    cls = model
+    cls: type[BaseModel] | None = _unwrap(model)
     for part in loc:
+        assert cls is not None
         info = cls.model_fields.get(part) if isinstance(part, str) else None
         if info is None:
             continue
-        sub = model_in(info.annotation)
-        if sub is None:
+        cls = _unwrap(model_in(info.annotation))
+        if cls is None:
             return []
-        cls = sub
-    return list(cls.model_fields)
+    return list(cls.model_fields) if cls is not None else []
+
+
+def _unwrap(model: type[BaseModel] | None) -> type[BaseModel] | None:
+    """A RootModel's item model (a list of bands: the band), else the model itself."""
+    if model is not None and issubclass(model, RootModel):
+        return model_in(model.model_fields["root"].annotation)
+    return model
 
 
 def suggest(word: str, options: Sequence[str]) -> str | None:
