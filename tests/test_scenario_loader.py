@@ -460,6 +460,10 @@ def test_still_air_and_isa_when_the_file_gives_no_weather(tmp_path: Path) -> Non
     assert s.site.temperature_c is None
     # nothing is echoed that the file did not give: fleet plans without weather stay as they were
     assert "wind" not in s.echo and "site" not in s.echo
+    # and `wind:` / `site:` left empty mean the same
+    s = load_scenario(write_doc(tmp_path, scenario_doc(wind=None, site=None)))
+    assert s.wind.is_still and s.site.temperature_c is None
+    assert "wind" not in s.echo and "site" not in s.echo
 
 
 def test_a_wind_from_the_west_moves_the_air_east(tmp_path: Path) -> None:

@@ -91,7 +91,7 @@ def _read(problems: Problems, source: Path, raw: Any) -> Scenario:
         name=scenario_name, origin=origin, aircraft_in=sections["aircraft"],
         mission_in=mission_in, vehicles_in=vehicles_in, aircraft=aircraft, zones=zones,
         planner=planner, deconfliction=deconfliction, mission=mission,
-        site=site if "site" in raw else None, wind=wind if "wind" in raw else None,
+        site=site if raw.get("site") is not None else None, wind=wind if wind.bands else None,
     )  # fmt: skip
     return Scenario(
         name=scenario_name,
