@@ -7,7 +7,6 @@ ScenarioError (the CLI turns that into `error: ...` and exit status 2, never a t
 
 from __future__ import annotations
 
-import copy
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -15,55 +14,14 @@ from typing import Any
 
 import pytest
 import yaml
+from tests.scenario_doc import SQUARE, scenario_doc, write_doc
 
 from clotho_mission.errors import Problem, ScenarioError
 from clotho_mission.scenario.loader import load_scenario
 
-SQUARE = [
-    {"east": 600, "north": 600},
-    {"east": 1200, "north": 600},
-    {"east": 1200, "north": 1600},
-    {"east": 600, "north": 1600},
-]
-
-
-def base() -> dict[str, Any]:
-    return {
-        "version": 1,
-        "name": "test",
-        "origin": {"lat": 41.1155, "lon": 14.1781, "alt": 50},
-        "aircraft": {
-            "min_turn_radius": 260,
-            "bank_rate_max_deg_s": 10,
-            "speed": {"min": 5, "max": 25, "cruise": 18},
-            "accel": {"min": -10, "max": 10},
-        },
-        "planner": {"grid_points": 16, "directions": 6, "margin": 0},
-        "deconfliction": {"safety_distance": 20, "priority": ["uav1", "uav2"]},
-        "vehicles": [
-            {
-                "id": "uav1",
-                "start": {"east": 0, "north": 0},
-                "start_heading": 45,
-                "goal": {"east": 2000, "north": 2000},
-                "goal_heading": 67.5,
-                "altitude": 100,
-            },
-            {
-                "id": "uav2",
-                "start": {"east": 0, "north": 300},
-                "start_heading": 45,
-                "goal": {"east": 2000, "north": 1800},
-                "goal_heading": 67.5,
-                "altitude": 100,
-            },
-        ],
-        "no_fly_zones": [{"id": "P1", "polygon": copy.deepcopy(SQUARE)}],
-    }
-
 
 def edit(fn: Callable[[dict[str, Any]], None]) -> dict[str, Any]:
-    doc = base()
+    doc = scenario_doc()
     fn(doc)
     return doc
 
@@ -222,13 +180,47 @@ CASES: list[tuple[str, Callable[[dict[str, Any]], None], str, list[str]]] = [
      "mission.land.point", ['expected a landing point outside every no-fly zone, got one inside zone "P1"']),
     ("vehicle_mission_end_land", _set("vehicles.1.mission", {"end": "land"}), "vehicles[1].mission.land",
      ["`end: land` needs"]),
+    ("wind_speed_negative", _set("wind", {"speed": -1, "from_deg": 270}), "wind.speed",
+     ["expected a wind speed in m/s >= 0, got -1"]),
+    ("wind_speed_quoted", _set("wind", {"speed": "6", "from_deg": 270}), "wind.speed",
+     ['expected a wind speed in m/s >= 0, got "6"']),
+    ("wind_from_360", _set("wind", {"speed": 6, "from_deg": 360}), "wind.from_deg",
+     ["expected compass degrees in [0, 360) (where the wind blows from), got 360"]),
+    ("wind_missing_direction", _set("wind", {"speed": 6}), "wind.from_deg", ["required key is missing"]),
+    ("wind_unknown_key", _set("wind", {"speed": 6, "from_deg": 270, "gust": 3}), "wind.gust",
+     ['unknown key "gust"', "expected one of: below_m, speed, from_deg"]),
+    ("wind_band_unknown_key", _set("wind", [{"below_m": 150, "speed": 5, "from_deg": 250},
+                                            {"speed": 8, "from_deg": 270, "gust": 3}]),
+     "wind[1].gust", ['unknown key "gust"', "expected one of: below_m, speed, from_deg"]),
+    ("wind_single_with_top", _set("wind", {"below_m": 150, "speed": 6, "from_deg": 270}), "wind.below_m",
+     ["expected no below_m in a single wind (winds by altitude are a list of bands), got 150"]),
+    ("wind_not_mapping", _set("wind", 6), "wind",
+     ["expected a wind {speed: .., from_deg: ..} or a list of altitude bands, got 6"]),
+    ("wind_no_bands", _set("wind", []), "wind", ["expected at least one wind band, got []"]),
+    ("wind_band_without_top", _set("wind", [{"speed": 5, "from_deg": 250}, {"speed": 8, "from_deg": 270}]),
+     "wind[0].below_m", ["required key is missing: every band but the last gives its top, below_m"]),
+    ("wind_last_band_with_top", _set("wind", [{"below_m": 150, "speed": 5, "from_deg": 250},
+                                              {"below_m": 300, "speed": 8, "from_deg": 270}]),
+     "wind[1].below_m", ["expected no below_m on the last band (it reaches all the way up), got 300"]),
+    ("wind_bands_descending", _set("wind", [{"below_m": 200, "speed": 5, "from_deg": 250},
+                                            {"below_m": 150, "speed": 6, "from_deg": 260},
+                                            {"speed": 8, "from_deg": 270}]),
+     "wind[1].below_m", ["expected below_m above the band before (200 m), got 150"]),
+    ("wind_band_top_zero", _set("wind", [{"below_m": 0, "speed": 5, "from_deg": 250}, {"speed": 8, "from_deg": 270}]),
+     "wind[0].below_m", ["expected an altitude above home in metres > 0, got 0"]),
+    ("wind_as_fast_as_the_aircraft", _set("wind", {"speed": 25, "from_deg": 270}), "wind.speed",
+     ["expected a wind slower than the top airspeed (speed.max) of every aircraft that flies through it, "
+      "uav1 (25 m/s), uav2 (25 m/s), got 25 m/s (no headway upwind)"]),
+    ("wind_band_too_fast", _both(_set("vehicles.1.altitude", 200),
+                                 _set("wind", [{"below_m": 150, "speed": 5, "from_deg": 250},
+                                               {"speed": 30, "from_deg": 270}])),
+     "wind[1].speed", ["flies through it, uav2 (25 m/s), got 30 m/s"]),
+    ("site_temperature_range", _set("site", {"temperature_c": 120}), "site.temperature_c",
+     ["expected a temperature in degrees Celsius in [-60, 60], got 120"]),
+    ("site_temperature_alias", _set("site", {"temperature": 15}), "site.temperature",
+     ['unknown key "temperature"', 'did you mean "temperature_c"?']),
+    ("site_not_mapping", _set("site", 15), "site", ["expected a mapping of keys to values, got 15"]),
 ]  # fmt: skip
-
-
-def _write(tmp_path: Path, doc: Any, name: str = "case.yaml") -> Path:
-    path = tmp_path / name
-    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
-    return path
 
 
 def _problems(path: Path) -> tuple[Problem, ...]:
@@ -239,7 +231,7 @@ def _problems(path: Path) -> tuple[Problem, ...]:
 
 
 def test_the_base_scenario_is_valid(tmp_path: Path) -> None:
-    scenario = load_scenario(_write(tmp_path, base()))
+    scenario = load_scenario(write_doc(tmp_path, scenario_doc()))
     assert [v.id for v in scenario.vehicles] == ["uav1", "uav2"]
 
 
@@ -251,7 +243,7 @@ def test_there_are_enough_distinct_bad_inputs() -> None:
 def test_bad_input_names_file_key_and_expectation(
     tmp_path: Path, case: str, change: Callable[[dict[str, Any]], None], key: str, words: list[str]
 ) -> None:
-    path = _write(tmp_path, edit(change))
+    path = write_doc(tmp_path, edit(change))
     problems = _problems(path)
     # one mistake, one message: no follow-on noise
     assert [p.key for p in problems] == [key], [str(p) for p in problems]
@@ -264,13 +256,13 @@ def test_bad_input_names_file_key_and_expectation(
 
 
 def test_all_problems_are_reported_at_once_in_file_order(tmp_path: Path) -> None:
-    doc = base()
+    doc = scenario_doc()
     doc["vehicles"][0]["start_heading"] = "north"
     doc["vehicles"][1]["altitude"] = -5
     doc["aircraft"]["speed"]["cruise"] = 30
     doc["planner"]["grid_point"] = 16
     doc["no_fly_zones"][0]["polygon"] = SQUARE[:2]
-    keys = [p.key for p in _problems(_write(tmp_path, doc))]
+    keys = [p.key for p in _problems(write_doc(tmp_path, doc))]
     assert keys == [
         "aircraft.speed.cruise",
         "planner.grid_point",
@@ -280,9 +272,31 @@ def test_all_problems_are_reported_at_once_in_file_order(tmp_path: Path) -> None
     ]
 
 
+def test_a_merged_aircraft_reports_every_rule_it_breaks_at_once(tmp_path: Path) -> None:
+    doc = scenario_doc()
+    doc["aircraft"].update(bank_max_deg=30, speed={"min": 30, "max": 25, "cruise": 18})
+    del doc["aircraft"]["bank_rate_max_deg_s"]
+    problems = _problems(write_doc(tmp_path, doc))
+    messages = {p.key: p.message.rsplit(" (line", 1)[0] for p in problems}
+    assert messages == {
+        "aircraft": "expected one of min_turn_radius and bank_max_deg, got both",
+        "aircraft.bank_rate_max_deg_s": "required key is missing (the roll rate, deg/s)",
+        "aircraft.speed.max": "expected max >= min = 30 m/s, got 25",
+    }
+
+
+def test_a_default_some_vehicle_lacks_is_reported_once_at_the_defaults(tmp_path: Path) -> None:
+    doc = scenario_doc()
+    del doc["aircraft"]["bank_rate_max_deg_s"]
+    doc["vehicles"][0]["aircraft"] = {"bank_rate_max_deg_s": 12}
+    (problem,) = _problems(write_doc(tmp_path, doc))  # uav2 lacks it; uav1 gives its own
+    assert problem.key == "aircraft.bank_rate_max_deg_s"
+    assert problem.message.startswith("required key is missing (the roll rate, deg/s)")
+
+
 def test_message_carries_the_line_of_the_key(tmp_path: Path) -> None:
     path = tmp_path / "lines.yaml"
-    text = yaml.safe_dump(base(), sort_keys=False).replace(
+    text = yaml.safe_dump(scenario_doc(), sort_keys=False).replace(
         "start_heading: 45", "start_heading: east", 1
     )
     path.write_text(text, encoding="utf-8")
@@ -304,7 +318,7 @@ def test_yaml_syntax_error_gives_file_and_line(tmp_path: Path) -> None:
 
 def test_duplicate_yaml_key_is_an_error(tmp_path: Path) -> None:
     path = tmp_path / "dup.yaml"
-    text = yaml.safe_dump(base(), sort_keys=False).replace(
+    text = yaml.safe_dump(scenario_doc(), sort_keys=False).replace(
         "name: test\n", "name: test\nname: again\n"
     )
     path.write_text(text, encoding="utf-8")
@@ -337,9 +351,9 @@ def test_missing_and_unreadable_files(tmp_path: Path) -> None:
 
 def _write_geojson(tmp_path: Path, doc: Any) -> Path:
     (tmp_path / "z.geojson").write_text(json.dumps(doc), encoding="utf-8")
-    scenario = base()
+    scenario = scenario_doc()
     scenario["no_fly_zones"] = [{"geojson": "z.geojson"}]
-    return _write(tmp_path, scenario)
+    return write_doc(tmp_path, scenario)
 
 
 def _polygon_feature(coords: Any) -> dict[str, Any]:
@@ -391,32 +405,53 @@ def test_geojson_not_json_and_without_polygons(tmp_path: Path) -> None:
     assert "expected at least one Polygon or MultiPolygon" in problem.message
 
 
+def _keys(node: Any, prefix: str = "") -> list[str]:
+    """Every dotted key path in a document (list indices as numbers)."""
+    out = []
+    if isinstance(node, dict):
+        for k, v in node.items():
+            out.append(f"{prefix}{k}")
+            out += _keys(v, f"{prefix}{k}.")
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            out.append(f"{prefix}{i}")
+            out += _keys(v, f"{prefix}{i}.")
+    return out
+
+
+JUNK = (None, "x", -1, [1], {"a": 1}, True)
+
+
 def test_garbage_never_raises_anything_but_scenario_error(tmp_path: Path) -> None:
     # a sweep of wrong types into every key of the base scenario
-    def keys(node: Any, prefix: str = "") -> list[str]:
-        out = []
-        if isinstance(node, dict):
-            for k, v in node.items():
-                out.append(f"{prefix}{k}")
-                out += keys(v, f"{prefix}{k}.")
-        elif isinstance(node, list):
-            for i, v in enumerate(node):
-                out.append(f"{prefix}{i}")
-                out += keys(v, f"{prefix}{i}.")
-        return out
-
-    for key in keys(base()):
-        for junk in (None, "x", -1, [1], {"a": 1}, True):
+    for key in _keys(scenario_doc()):
+        for junk in JUNK:
             doc = edit(_set(key, junk))
             try:
-                load_scenario(_write(tmp_path, doc))
+                load_scenario(write_doc(tmp_path, doc))
+            except ScenarioError as exc:
+                assert exc.problems
+
+
+def test_garbage_in_the_weather_never_raises_anything_but_scenario_error(tmp_path: Path) -> None:
+    weather = {
+        "site": {"temperature_c": 15},
+        "wind": [{"below_m": 150, "speed": 5, "from_deg": 250}, {"speed": 8, "from_deg": 270}],
+    }
+    load_scenario(write_doc(tmp_path, scenario_doc(**weather)))  # valid as it stands
+    for key in _keys(weather):
+        for junk in JUNK:
+            doc = scenario_doc(**weather)
+            _set(key, junk)(doc)
+            try:
+                load_scenario(write_doc(tmp_path, doc))
             except ScenarioError as exc:
                 assert exc.problems
 
 
 def test_a_key_that_is_not_a_name_is_reported_with_its_line(tmp_path: Path) -> None:
     path = tmp_path / "keys.yaml"
-    text = yaml.safe_dump(base(), sort_keys=False).replace(
+    text = yaml.safe_dump(scenario_doc(), sort_keys=False).replace(
         "  grid_points: 16\n", "  grid_points: 16\n  7: 3\n"
     )
     path.write_text(text, encoding="utf-8")

@@ -2,16 +2,45 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import yaml
 
-from clotho_mission.errors import Problem, ScenarioError
+from clotho_mission.errors import InputError, Problem, ScenarioError
 from clotho_mission.scenario.messages import Loc, key_path
+from clotho_mission.scenario.problems import Problems
 
 
-def parse_yaml(text: str, name: str) -> tuple[Any, dict[Loc, int], list[tuple[Problem, int]]]:
-    """The document, a map from key path to line (1-based), and duplicate-key problems."""
+def read_yaml_file(path: str | Path, error: type[InputError], what: str) -> tuple[Any, Problems]:
+    """The document in ``path`` and its problems so far (duplicate keys), lines known.
+
+    A file that cannot be read or is not YAML raises ``error`` at once; ``what`` names the kind
+    of file expected (``"a scenario file"``).
+    """
+    name = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error.single(name, "", "file not found") from None
+    except IsADirectoryError:
+        raise error.single(name, "", f"expected {what}, got a directory") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error.single(name, "", f"cannot read: {exc}") from None
+    raw, lines, duplicates = parse_yaml(text, name, error)
+    problems = Problems(name, lines)
+    for problem, line in duplicates:
+        problems.add(problem, line)
+    return raw, problems
+
+
+def parse_yaml(
+    text: str, name: str, error: type[InputError] = ScenarioError
+) -> tuple[Any, dict[Loc, int], list[tuple[Problem, int]]]:
+    """The document, a map from key path to line (1-based), and duplicate-key problems.
+
+    A document that is not YAML raises ``error`` naming ``file:line`` and the column.
+    """
     loader_cls = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     try:
         loader = loader_cls(text)
@@ -33,7 +62,7 @@ def parse_yaml(text: str, name: str) -> tuple[Any, dict[Loc, int], list[tuple[Pr
             reason = f"{reason} ({context})"
         where = f"{name}:{mark.line + 1}" if mark is not None else name
         column = f" at column {mark.column + 1}" if mark is not None else ""
-        raise ScenarioError([Problem(where, "", f"not valid YAML{column}: {reason}")]) from None
+        raise error([Problem(where, "", f"not valid YAML{column}: {reason}")]) from None
     return data, lines, duplicates
 
 
