@@ -48,6 +48,7 @@ from clotho_mission.fleet.release_timing import (
 )
 from clotho_mission.fleet.runner import _mission_client, check_autopilot, heartbeat_timeout_for
 from clotho_mission.geo.frame import EnuFrame
+from clotho_mission.mission.airspeed import eas_to_tas_factor
 from clotho_mission.mission.items import MissionItem
 from clotho_mission.scenario.model import Origin
 
@@ -612,8 +613,9 @@ def _speed(p: _Prepared, state: FlightState | None, alt_amsl_m: float | None = N
 
 
 def eas_to_tas(alt_amsl_m: float) -> float:
-    """True over equivalent airspeed in the ISA troposphere: sqrt(rho0 / rho(h))."""
-    return float((1.0 - 2.25577e-5 * max(-500.0, min(alt_amsl_m, 11000.0))) ** (-4.2559 / 2))
+    """True over equivalent airspeed in the ISA troposphere, sqrt(rho0 / rho(h))
+    (:func:`clotho_mission.mission.airspeed.eas_to_tas_factor`; altitudes clipped to it)."""
+    return eas_to_tas_factor(max(-500.0, min(alt_amsl_m, 11000.0)))
 
 
 def _release_timed(
