@@ -45,8 +45,15 @@ def _wp(e: float, n: float, alt: float = 100.0) -> MissionItem:
     )
 
 
+def _eas(tas_ms: float, alt_amsl_m: float = 150.0) -> float:
+    """ArduPlane's DO_CHANGE_SPEED (EAS) for a true airspeed, from the ISA closed form
+    sigma = (1 - 2.25577e-5 h)^4.2559 (the route flies at 100 m above a 50 m home)."""
+    return tas_ms * math.sqrt((1.0 - 2.25577e-5 * alt_amsl_m) ** 4.2559)
+
+
 def _speed(v: float) -> MissionItem:
-    return MissionItem(0, FRAME_MISSION, CMD_DO_CHANGE_SPEED, param2=v, param3=-1.0)
+    """DO_CHANGE_SPEED for a true airspeed ``v`` at the test routes' 150 m AMSL."""
+    return MissionItem(0, FRAME_MISSION, CMD_DO_CHANGE_SPEED, param2=_eas(v), param3=-1.0)
 
 
 def _numbered(items: list[MissionItem]) -> list[MissionItem]:
@@ -80,7 +87,7 @@ def test_constant_speed_legs_take_length_over_speed():
             _wp(1000, 600),
         ]
     )
-    track = as_commanded_trajectory(items, FRAME, ACCEL, dt_s=0.1)
+    track = as_commanded_trajectory(items, FRAME, ACCEL, dt_s=0.1, response=None)
     assert track.t_s[0] == 0.0 and track.t_s[-1] == pytest.approx(1600.0 / 20.0, abs=2e-3)
     assert (track.east_m[0], track.north_m[0]) == pytest.approx((0.0, 0.0), abs=0.01)
     assert (track.east_m[-1], track.north_m[-1]) == pytest.approx((1000.0, 600.0), abs=0.01)
@@ -93,7 +100,7 @@ def test_constant_speed_legs_take_length_over_speed():
 def test_speed_change_runs_at_the_waypoint_before_it_and_respects_acceleration():
     # 20 m/s, at (1000, 0) command 24 m/s: 4 s at +1 m/s^2 over 88 m, then 24 m/s
     items = _numbered([_speed(20.0), _wp(0, 0), _wp(1000, 0), _speed(24.0), _wp(2000, 0)])
-    track = as_commanded_trajectory(items, FRAME, ACCEL, dt_s=0.01)
+    track = as_commanded_trajectory(items, FRAME, ACCEL, dt_s=0.01, response=None)
     expected = 1000.0 / 20.0 + 4.0 + (1000.0 - 88.0) / 24.0
     assert track.t_s[-1] == pytest.approx(expected, abs=2e-3)
     k = int(round((50.0 + 2.0) / 0.01))  # half way through the acceleration
@@ -105,8 +112,9 @@ def test_deceleration_that_does_not_finish_on_a_short_leg_carries_on():
         [_speed(24.0), _wp(0, 0), _wp(100, 0), _speed(12.0), _wp(130, 0), _wp(1130, 0)]
     )
     route = commanded_route(items, FRAME)
-    assert route.initial_speed_ms == 24.0 and route.speed_from_vertex_ms[1] == 12.0
-    track = as_commanded_trajectory(items, FRAME, ACCEL, dt_s=0.01)
+    assert route.initial_speed_ms == pytest.approx(24.0, abs=1e-3)
+    assert route.speed_from_vertex_ms[1] == pytest.approx(12.0, abs=1e-3)
+    track = as_commanded_trajectory(items, FRAME, ACCEL, dt_s=0.01, response=None)
     # 24 -> 12 at -2 m/s^2 needs 108 m: 30 m on the short leg, the rest on the next one
     t_dec = 6.0
     expected = 100.0 / 24.0 + t_dec + (1030.0 - 108.0) / 12.0
@@ -128,7 +136,7 @@ def test_route_starts_after_hold_and_stops_at_the_end_items():
         ]
     )
     route = commanded_route(items, FRAME)
-    assert len(route.east_m) == 2 and route.initial_speed_ms == 18.0
+    assert len(route.east_m) == 2 and route.initial_speed_ms == pytest.approx(18.0, abs=1e-3)
     with pytest.raises(ValueError, match="no DO_CHANGE_SPEED"):
         commanded_route(_numbered([_wp(0, 0), _wp(10, 0)]), FRAME)
 
@@ -166,10 +174,8 @@ def test_built_mission_flies_close_to_the_planned_trajectory():
 
 
 def test_min_pairwise_distance_over_the_common_time():
-    a = as_commanded_trajectory(_numbered([_speed(20.0), _wp(0, 0), _wp(2000, 0)]), FRAME, ACCEL)
-    b = as_commanded_trajectory(
-        _numbered([_speed(20.0), _wp(1000, -1000), _wp(1000, 1000)]), FRAME, ACCEL
-    )
+    a = as_commanded_trajectory(_numbered([_speed(20.0), _wp(0, 0), _wp(2000, 0)]), FRAME)
+    b = as_commanded_trajectory(_numbered([_speed(20.0), _wp(1000, -1000), _wp(1000, 1000)]), FRAME)
     best, pairs = min_pairwise_distance({"a": a, "b": b})
     assert best == pytest.approx(0.0, abs=0.5) and pairs[0]["t_s"] == pytest.approx(50.0, abs=0.1)
 
@@ -189,7 +195,9 @@ def test_fast_speed_change_inside_a_turn_is_not_averaged_away():
     end = int(np.searchsorted(s, path.length_m)) + 1
     plan = Trajectory(t[:end], s[:end], v[:end], np.gradient(v, t)[:end])
     mission = build_mission("uav1", path, plan, 100.0, MissionSettings(), FRAME, [], aircraft)
-    track = as_commanded_trajectory(mission.items, FRAME, aircraft.accel)
+    # the plan's own (instant-ish) acceleration: this measures where the speed boundaries sit,
+    # not the airframe (which needs about 10 s for that braking)
+    track = as_commanded_trajectory(mission.items, FRAME, aircraft.accel, response=None)
     planned = path.sample(plan.s_at(np.minimum(track.t_s, plan.t_s[-1])))
     gap = np.hypot(track.east_m - planned.east_m, track.north_m - planned.north_m)
     assert gap.max() < 4.5

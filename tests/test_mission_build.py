@@ -172,6 +172,19 @@ def test_acceptance_radius_rule():
 
 
 # -- speeds ----------------------------------------------------------------------------------
+def _sigma(alt_amsl_m: float = 150.0) -> float:
+    """ISA density ratio, closed form (1 - 2.25577e-5 h)^4.2559 (independent of the code)."""
+    return (1.0 - 2.25577e-5 * alt_amsl_m) ** 4.2559
+
+
+def _eas(tas_ms: float) -> float:
+    return tas_ms * math.sqrt(_sigma())
+
+
+def _tas(eas_ms: float) -> float:
+    return eas_ms / math.sqrt(_sigma())
+
+
 def test_constant_speed_gives_one_speed_command():
     path = turn_path()
     m = build_mission(
@@ -185,7 +198,8 @@ def test_constant_speed_gives_one_speed_command():
         AIRCRAFT,
     )
     speeds = [i for i in m.items if i.command == CMD_DO_CHANGE_SPEED]
-    assert len(speeds) == 1 and speeds[0].param2 == 18.0
+    # 18 m/s true at 150 m AMSL (home 50 m + 100 m) is ArduPlane's EAS 18 * sqrt(sigma)
+    assert len(speeds) == 1 and speeds[0].param2 == pytest.approx(_eas(18.0), abs=0.006)
     assert (
         m.items.index(speeds[0]) < m.stats.hold_seq
     )  # set before the hold, not skipped by a release
@@ -211,7 +225,7 @@ def test_speed_changes_follow_the_waypoint_where_the_new_speed_starts(autopilot:
     # the commanded speed of each stretch stays within speed_step of the planned speed there
     route = _route(m)
     s_of = {id(w): s for w, s in zip(route, m.route_s_m)}
-    commanded = items[changes[0]].param2
+    commanded = _tas(items[changes[0]].param2)
     t_plan, s_plan = traj.t_s, traj.s_m
     last_s = 0.0
     for k in range(m.stats.start_seq, m.stats.end_seq + 1):
@@ -223,7 +237,7 @@ def test_speed_changes_follow_the_waypoint_where_the_new_speed_starts(autopilot:
                 assert np.all(np.abs(traj.v_ms[mask] - commanded) <= settings.speed_step_ms + 0.02)
             last_s = s
         elif item.command == CMD_DO_CHANGE_SPEED:
-            commanded = item.param2
+            commanded = _tas(item.param2)
     del t_plan
 
 

@@ -25,8 +25,8 @@ reports on download, and what Mission Planner reads as "relative" (it treats 6 a
 items and RTL MAV_FRAME_MISSION (2), which PX4 requires and ArduPilot ignores.
 
 DO_CHANGE_SPEED: param1 = 0 (airspeed; PX4's fixed-wing controller acts only on this type and
-ArduPlane's type 1 sets a minimum groundspeed instead), param2 = the speed in m/s (always > 0:
-PX4 resets to its default on param2 <= 0, ArduPlane ignores values outside AIRSPEED_MIN..MAX, so
+ArduPlane's type 1 sets a minimum groundspeed instead), param2 = the planned true airspeed as
+the autopilot's airspeed, EAS or CAS (:mod:`clotho_mission.mission.airspeed`; > 0: PX4 resets to its default on param2 <= 0, ArduPlane ignores values outside AIRSPEED_MIN..MAX, so
 speeds outside the aircraft's range are refused here), param3 = throttle: -1 "no change" for
 ArduPilot, 0 for PX4 (it resets the throttle on param3 <= 0 either way; we never write -1 to PX4).
 
@@ -66,6 +66,9 @@ from numpy.typing import NDArray
 
 from clotho_mission.errors import MissionError
 from clotho_mission.geometry.path import Path
+from clotho_mission.mission.airspeed import commanded_airspeed_ms
+from clotho_mission.mission.as_flown import sequencing_violations
+from clotho_mission.mission.autopilot_speed import ARDUPLANE_NAV_PERIOD_S
 from clotho_mission.mission.densify import Densified, curve_samples, densify, grown_zone_union
 from clotho_mission.mission.items import (
     CMD_DO_CHANGE_SPEED,
@@ -82,13 +85,18 @@ from clotho_mission.mission.items import (
     MissionItem,
     deg_to_e7,
 )
-from clotho_mission.mission.speeds import schedule, speed_at, stretch_speeds
+from clotho_mission.mission.sequencing import densify_min_leg_m
+from clotho_mission.mission.speeds import (
+    MIN_STRETCH_S,
+    checked_speeds,
+    schedule,
+    snap_boundaries,
+    stretch_speeds,
+)
 from clotho_mission.scenario.model import Aircraft, MissionSettings
 
 FloatArray = NDArray[np.float64]
 
-#: a speed-change boundary moves to an existing waypoint this close to it (m) instead of adding one
-SNAP_M = 30.0
 #: the item budget grows the deviation tolerance by this factor per attempt ...
 TOLERANCE_GROWTH = 1.25
 #: ... up to this multiple of mission.max_deviation
@@ -104,6 +112,8 @@ class GeoFrame(Protocol):
     """What the mission needs of geo.frame.EnuFrame."""
 
     def to_geodetic(self, east_m: Any, north_m: Any, up_m: Any = 0.0) -> tuple[Any, Any, Any]: ...
+
+    def to_enu(self, lat_deg: Any, lon_deg: Any, alt_m: Any = 0.0) -> tuple[Any, Any, Any]: ...
 
 
 @dataclass(frozen=True)
@@ -176,23 +186,6 @@ def _speed_item(speed_ms: float, autopilot: str) -> MissionItem:
     )
 
 
-def _checked_speeds(
-    vehicle_id: str, speeds: FloatArray, bounds_s: FloatArray, aircraft: Aircraft
-) -> FloatArray:
-    lo, hi = aircraft.speed.min_ms, aircraft.speed.max_ms
-    out = np.round(speeds, SPEED_DECIMALS)
-    for k, (raw, v) in enumerate(zip(speeds, out)):
-        if not (lo - 1e-6 <= raw <= hi + 1e-6) or not math.isfinite(raw):
-            raise MissionError(
-                vehicle_id,
-                f"the planned speed {raw:.2f} m/s on s = {bounds_s[k]:.0f}..{bounds_s[k + 1]:.0f} m is "
-                f"outside the aircraft's airspeed range {lo:g}..{hi:g} m/s; ArduPlane would ignore "
-                "such a DO_CHANGE_SPEED and PX4 clamp it, so no mission is written",
-            )
-        out[k] = min(max(float(v), lo), hi)
-    return out
-
-
 def _circle_clearance(
     union: Any | None, east: float, north: float, radius: float, leg_to: tuple[float, float] | None
 ) -> float:
@@ -218,23 +211,6 @@ def _polyline_clearance(union: Any | None, points: Sequence[tuple[float, float]]
     return _signed_clearance(shapely.LineString(points), union)
 
 
-def _snap(
-    boundaries: FloatArray, stations: FloatArray, length_m: float, trajectory: Any, step_ms: float
-) -> FloatArray:
-    """Move interior speed boundaries onto existing waypoints within :data:`SNAP_M`, but only where
-    the planned speed there is within a quarter speed step of the speed at the boundary: moving a
-    boundary into a fast speed change would average the change away."""
-    if len(boundaries) == 0:
-        return boundaries
-    nearest = np.abs(stations[None, :] - boundaries[:, None]).argmin(axis=1)
-    candidates = stations[nearest]
-    v_b = speed_at(trajectory, boundaries)
-    v_c = speed_at(trajectory, candidates)
-    ok = (np.abs(candidates - boundaries) <= SNAP_M) & (np.abs(v_c - v_b) <= 0.25 * step_ms)
-    snapped = np.unique(np.where(ok, candidates, boundaries))
-    return snapped[(snapped > 1e-6) & (snapped < length_m - 1e-6)]
-
-
 def build_mission(
     vehicle_id: str,
     path: Path,
@@ -248,6 +224,7 @@ def build_mission(
     zone_margin_m: float = 0.0,
     home: Home | None = None,
     hold_altitude_m: float | None = None,
+    site_temperature_c: float | None = None,
 ) -> Mission:
     """The mission for one vehicle (see the module docstring for its shape and rules).
 
@@ -255,8 +232,12 @@ def build_mission(
     scenario's ENU zones, grown by ``zone_margin_m`` like the planner grows them. ``home``
     defaults to the frame's origin. ``hold_altitude_m`` puts the hold loiter at another altitude
     than the route (the aircraft then climbs or descends to ``altitude_m`` on its leg into A), so
-    neighbouring holds can be stacked (see :func:`hold_conflicts`, :func:`hold_layers`). Raises :class:`MissionError` when a speed is outside the
-    aircraft's range or the mission cannot fit ``settings.max_items``.
+    neighbouring holds can be stacked (see :func:`hold_conflicts`, :func:`hold_layers`).
+    DO_CHANGE_SPEED carries each autopilot's airspeed (:mod:`clotho_mission.mission.airspeed`) for
+    the planned true airspeed at the route's altitude AMSL (home + ``altitude_m``), in ISA or at
+    ``site_temperature_c`` (measured at the home's elevation). Raises :class:`MissionError` when a
+    speed is outside the aircraft's range, the autopilot could not sequence the waypoints
+    (:mod:`clotho_mission.mission.sequencing`) or the mission cannot fit ``settings.max_items``.
     """
     autopilot = settings.autopilot
     if autopilot not in ("ardupilot", "px4"):
@@ -285,25 +266,38 @@ def build_mission(
 
     tol = settings.max_deviation_m
     limit = settings.max_deviation_m * MAX_TOLERANCE_FACTOR
+    v_top = float(np.max(np.asarray(trajectory.v_ms, dtype=float)))
+    min_leg = densify_min_leg_m(v_top, ARDUPLANE_NAV_PERIOD_S)
+    alt_amsl = home.alt_m + altitude_m
     while True:
         # the tolerance bounds the along-track lag of the speed stretches too
-        interior = schedule(trajectory, settings.speed_step_ms, tol).s_m[1:-1]
-        first = densify(path, tol, zones_union=union, samples=samples)
-        boundaries = _snap(interior, first.s_m, path.length_m, trajectory, settings.speed_step_ms)
-        dense = densify(path, tol, zones_union=union, required_s=boundaries, samples=samples)
+        interior = schedule(trajectory, settings.speed_step_ms, tol, MIN_STRETCH_S).s_m[1:-1]
+        first = densify(path, tol, zones_union=union, samples=samples, min_leg_m=min_leg)
+        boundaries = snap_boundaries(
+            interior, first.s_m, path.length_m, trajectory, settings.speed_step_ms
+        )
+        dense = densify(
+            path, tol, zones_union=union, required_s=boundaries, samples=samples, min_leg_m=min_leg
+        )
         bounds_s = np.concatenate([[0.0], boundaries, [path.length_m]])
-        speeds = _checked_speeds(
-            vehicle_id, stretch_speeds(trajectory, bounds_s), bounds_s, aircraft
+        speeds = checked_speeds(
+            vehicle_id, stretch_speeds(trajectory, bounds_s), bounds_s, aircraft, SPEED_DECIMALS
         )
         # drop boundaries whose rounded speed does not change
         keep = np.concatenate([[True], np.abs(np.diff(speeds)) >= SPEED_RESOLUTION_MS / 2])
         bounds_s = np.concatenate([bounds_s[:-1][keep], [path.length_m]])
         speeds = speeds[keep]
+        commanded = np.round(
+            commanded_airspeed_ms(
+                speeds, autopilot, alt_amsl, site_temperature_c, temperature_alt_amsl_m=home.alt_m
+            ),
+            SPEED_DECIMALS,
+        )
         mission = _assemble(
             vehicle_id,
             dense,
             bounds_s,
-            speeds,
+            commanded,
             altitude_m,
             settings,
             frame,
@@ -316,13 +310,19 @@ def build_mission(
         mission_stats = mission.stats
         count = mission_stats.item_count
         if count <= settings.max_items:
+            skipped = sequencing_violations(
+                mission.items, frame, autopilot=autopilot, site_temperature_c=site_temperature_c
+            )
+            if skipped:
+                raise MissionError(vehicle_id, skipped[0].describe())
+            stats = replace(
+                mission_stats,
+                planned_min_zone_clearance_m=planned_clearance,
+                min_speed_ms=float(np.min(speeds)),
+                max_speed_ms=float(np.max(speeds)),
+            )
             return Mission(
-                vehicle_id,
-                autopilot,
-                mission.items,
-                home,
-                replace(mission_stats, planned_min_zone_clearance_m=planned_clearance),
-                tuple(float(s) for s in dense.s_m),
+                vehicle_id, autopilot, mission.items, home, stats, tuple(float(s) for s in dense.s_m)
             )
         if tol >= limit - 1e-9:
             raise MissionError(

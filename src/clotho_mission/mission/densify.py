@@ -17,6 +17,13 @@ stays within a tolerance ``tol`` of the planned curve and clear of the (grown) n
    its middle (by arc length) until none is.
 4. Zones: a leg whose intersection with the grown zones is longer than :data:`CUT_TOL_M` (chords
    inside a turn that wraps a zone corner) is split the same way, down to :data:`MIN_LEG_M`.
+5. Spacing: no leg is split below ``min_leg_m`` (the caller's minimum waypoint spacing at the
+   vehicle's top planned speed, :func:`clotho_mission.mission.sequencing.densify_min_leg_m`:
+   the autopilot completes one waypoint per navigation update, so shorter legs are skipped, not
+   flown), and a waypoint closer than that to its neighbour is dropped unless the caller requires
+   it (A, B, speed changes). Dropping a station within ``min_leg_m`` (15 m at 25 m/s) of another
+   on a curve of radius R adds about ``min_leg_m^2 / 2R`` to a leg's deviation (0.4 m at R = 260 m);
+   the deviations reported are those of the final legs.
 """
 
 from __future__ import annotations
@@ -191,6 +198,26 @@ def leg_clearances(east: FloatArray, north: FloatArray, union: Any | None) -> Fl
     return clearance
 
 
+def enforce_spacing(stations: FloatArray, required: FloatArray, min_leg_m: float) -> FloatArray:
+    """``stations`` without those closer than ``min_leg_m`` to a neighbour; the first, the last
+    and ``required`` ones are kept (two required stations closer than that both stay)."""
+    if min_leg_m <= 0 or len(stations) < 3:
+        return stations
+    must = np.isin(stations, required) | (np.arange(len(stations)) == 0)
+    must[-1] = True
+    kept: list[float] = [float(stations[0])]
+    kept_must: list[bool] = [True]
+    for value, needed in zip(stations[1:], must[1:]):
+        if not needed and value - kept[-1] < min_leg_m:
+            continue
+        while needed and len(kept) > 1 and not kept_must[-1] and value - kept[-1] < min_leg_m:
+            kept.pop()
+            kept_must.pop()
+        kept.append(float(value))
+        kept_must.append(bool(needed))
+    return np.array(kept)
+
+
 def densify(
     path: Path,
     tol_m: float,
@@ -198,8 +225,10 @@ def densify(
     zones_union: Any | None = None,
     required_s: Sequence[float] | FloatArray = (),
     samples: PathSamples | None = None,
+    min_leg_m: float = MIN_LEG_M,
 ) -> Densified:
-    """Waypoint stations along ``path`` whose legs stay within ``tol_m`` of it and out of the zones.
+    """Waypoint stations along ``path`` whose legs stay within ``tol_m`` of it and out of the zones,
+    none shorter than ``min_leg_m`` unless required stations force it.
 
     ``required_s`` are extra arc lengths that must carry a waypoint (e.g. speed changes).
     """
@@ -219,11 +248,14 @@ def densify(
         _interval_stations(samples, int(lo), int(hi), tol_m)
         for lo, hi in zip(index[:-1], index[1:])
     ]
+    min_leg_m = max(min_leg_m, MIN_LEG_M)
+    required = _dedupe(np.clip(np.asarray(required_s, float), 0, path.length_m), path.length_m)
     stations = _dedupe(np.concatenate([fixed, *interior]), path.length_m)
-    # exact check and split, then the zones
+    stations = enforce_spacing(stations, required, min_leg_m)
+    # exact check and split, then the zones (never below the minimum leg)
     for _ in range(60):
         dev = leg_deviations(samples, stations)
-        bad = dev > tol_m
+        bad = (dev > tol_m) & (np.diff(stations) >= 2 * min_leg_m)
         if not np.any(bad):
             break
         stations = _split(stations, bad)
@@ -231,7 +263,7 @@ def densify(
         east = np.interp(stations, samples.s_m, samples.east_m)
         north = np.interp(stations, samples.s_m, samples.north_m)
         clearance = leg_clearances(east, north, zones_union)
-        bad = (clearance < 0) & (np.diff(stations) > 2 * MIN_LEG_M)
+        bad = (clearance < 0) & (np.diff(stations) >= 2 * min_leg_m)
         if not np.any(bad):
             break
         stations = _split(stations, bad)

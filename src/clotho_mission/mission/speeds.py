@@ -10,6 +10,13 @@ Each stretch's commanded speed is its *time-mean* planned speed, (s1 - s0) / (t(
 an aircraft flying the commanded speeds passes every stretch boundary at the planned time (up to
 the short acceleration transients the as-commanded check measures).
 
+Ramps are not micro-legs: a stretch lasts at least ``min_stretch_s`` (:data:`MIN_STRETCH_S` in
+missions) even where the planned speed changes faster than ``speed_step`` in that time, so a
+speed ramp becomes a few DO_CHANGE_SPEED steps the airframe's own rate limit (TECS) turns back
+into a ramp, not one waypoint and one DO item every metre or two (which the autopilot cannot
+sequence: :mod:`clotho_mission.mission.sequencing`). Within a ramp at acceleration a, a stretch of
+duration tau lags the plan by at most a tau^2 / 8 (0.5 m for tau = 2 s at 1 m/s^2).
+
 Where a change executes: a DO_CHANGE_SPEED between waypoints k and k+1 runs when waypoint k is
 reached (ArduPilot and PX4 both execute the DO items that follow a NAV item as soon as that NAV
 item completes, then start the next NAV item). So the boundary of a stretch gets a waypoint of
@@ -25,10 +32,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from clotho_mission.errors import MissionError
+from clotho_mission.scenario.model import Aircraft
+
 FloatArray = NDArray[np.float64]
 
 #: resolution of the planned profile when segmenting it (s)
 PROFILE_STEP_S = 0.1
+#: shortest commanded-speed stretch in a mission (s of flight; see the module docstring)
+MIN_STRETCH_S = 2.0
+#: a speed-change boundary moves to an existing waypoint this close to it (m) instead of adding one
+SNAP_M = 30.0
 
 
 @dataclass(frozen=True)
@@ -68,11 +82,17 @@ def _lag(t: FloatArray, s: FloatArray, i: int, j: int) -> float:
 
 
 def segment_profile(
-    t: FloatArray, s: FloatArray, v: FloatArray, step_ms: float, max_lag_m: float = math.inf
+    t: FloatArray,
+    s: FloatArray,
+    v: FloatArray,
+    step_ms: float,
+    max_lag_m: float = math.inf,
+    min_stretch_s: float = 0.0,
 ) -> FloatArray:
     """Boundary sample indices of stretches within which the planned speed varies by at most
     ``step_ms`` (max - min, so it stays within ``step_ms`` of the stretch's mean) and flying the
-    stretch's mean speed stays within ``max_lag_m`` ahead of or behind the plan.
+    stretch's mean speed stays within ``max_lag_m`` ahead of or behind the plan, each lasting
+    at least ``min_stretch_s`` (which wins over both; a short last stretch joins the one before).
 
     The speed condition only gets harder as a stretch grows, so it is found with one vectorised
     pass; the lag then shortens the stretch by bisection where it is exceeded.
@@ -84,9 +104,11 @@ def segment_profile(
         hi = np.maximum.accumulate(v[i:])
         lo = np.minimum.accumulate(v[i:])
         fails = np.nonzero(hi - lo > step_ms)[0]
+        shortest = min(last, max(i + 1, int(np.searchsorted(t, t[i] + min_stretch_s))))
         j = last if len(fails) == 0 else i + max(1, int(fails[0]) - 1)
-        if j > i + 1 and _lag(t, s, i, j) > max_lag_m:
-            good, bad = i + 1, j
+        j = max(j, shortest)
+        if j > shortest and _lag(t, s, i, j) > max_lag_m:
+            good, bad = shortest, j
             while bad - good > 1:
                 mid = (good + bad) // 2
                 if _lag(t, s, i, mid) <= max_lag_m:
@@ -96,13 +118,17 @@ def segment_profile(
             j = good
         bounds.append(j)
         i = j
+    if len(bounds) > 2 and t[bounds[-1]] - t[bounds[-2]] < min_stretch_s:
+        del bounds[-2]
     return np.array(bounds, dtype=int)
 
 
-def schedule(trajectory: Any, step_ms: float, max_lag_m: float = math.inf) -> SpeedSchedule:
+def schedule(
+    trajectory: Any, step_ms: float, max_lag_m: float = math.inf, min_stretch_s: float = 0.0
+) -> SpeedSchedule:
     """The commanded-speed stretches of a planned trajectory (see the module docstring)."""
     t, s, v = profile(trajectory)
-    idx = segment_profile(t, s, v, step_ms, max_lag_m)
+    idx = segment_profile(t, s, v, step_ms, max_lag_m, min_stretch_s)
     s_b = s[idx]
     speeds = np.diff(s_b) / np.diff(t[idx])
     return SpeedSchedule(s_b, speeds)
@@ -121,3 +147,38 @@ def speed_at(trajectory: Any, s_m: FloatArray) -> FloatArray:
     if hasattr(trajectory, "v_at"):
         return np.asarray(trajectory.v_at(t), dtype=float)
     return np.interp(t, np.asarray(trajectory.t_s, float), np.asarray(trajectory.v_ms, float))
+
+
+def snap_boundaries(
+    boundaries: FloatArray, stations: FloatArray, length_m: float, trajectory: Any, step_ms: float
+) -> FloatArray:
+    """Move interior speed boundaries onto existing waypoints within :data:`SNAP_M`, but only where
+    the planned speed there is within a quarter speed step of the speed at the boundary: moving a
+    boundary into a fast speed change would average the change away."""
+    if len(boundaries) == 0:
+        return boundaries
+    nearest = np.abs(stations[None, :] - boundaries[:, None]).argmin(axis=1)
+    candidates = stations[nearest]
+    v_b = speed_at(trajectory, boundaries)
+    v_c = speed_at(trajectory, candidates)
+    ok = (np.abs(candidates - boundaries) <= SNAP_M) & (np.abs(v_c - v_b) <= 0.25 * step_ms)
+    snapped = np.unique(np.where(ok, candidates, boundaries))
+    return snapped[(snapped > 1e-6) & (snapped < length_m - 1e-6)]
+
+
+def checked_speeds(
+    vehicle_id: str, speeds: FloatArray, bounds_s: FloatArray, aircraft: Aircraft, decimals: int
+) -> FloatArray:
+    """Stretch speeds rounded to ``decimals``, refused (MissionError) outside the aircraft's range."""
+    lo, hi = aircraft.speed.min_ms, aircraft.speed.max_ms
+    out = np.round(speeds, decimals)
+    for k, (raw, v) in enumerate(zip(speeds, out)):
+        if not (lo - 1e-6 <= raw <= hi + 1e-6) or not math.isfinite(raw):
+            raise MissionError(
+                vehicle_id,
+                f"the planned speed {raw:.2f} m/s on s = {bounds_s[k]:.0f}..{bounds_s[k + 1]:.0f} m is "
+                f"outside the aircraft's airspeed range {lo:g}..{hi:g} m/s; ArduPlane would ignore "
+                "such a DO_CHANGE_SPEED and PX4 clamp it, so no mission is written",
+            )
+        out[k] = min(max(float(v), lo), hi)
+    return out
