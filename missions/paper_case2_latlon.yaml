@@ -8,7 +8,11 @@ aircraft:
   min_turn_radius: 260
   bank_rate_max_deg_s: 10
   speed: {min: 5, max: 25, cruise: 18}
-  accel: {min: -10, max: 10}
+  # What ArduPlane flies (libraries/AP_TECS/AP_TECS.cpp _update_speed_demand): the airspeed demand
+  # changes at most 0.5 * TECS_CLMB_MAX * g / v up and 0.5 * TECS_SINK_MIN * g / v down (defaults
+  # 5 and 2 m/s): 0.98 / 0.39 m/s^2 at speed.max (25 m/s), 1.36 / 0.54 at cruise. The bounds hold
+  # at every speed of the range, with a little margin (the paper's +-10 m/s^2 is not flyable).
+  accel: {min: -0.35, max: 0.9}
 planner: {grid_points: 16, directions: 6, margin: 0}
 vehicles:
   - id: uav1

@@ -15,7 +15,8 @@ aircraft:                         # defaults for every vehicle; a vehicle's own 
   min_turn_radius: 260            # m; kappa_max = 1 / R (paper eq. 3 gives the bank at speed.max)
   bank_rate_max_deg_s: 10         # deg/s, roll rate: sigma_max = g phi_dot sec^2(phi) / v^3 (per metre)
   speed: {min: 5, max: 25, cruise: 18}   # m/s, min > 0, min <= cruise <= max; limits use speed.max
-  accel: {min: -10, max: 10}      # m/s^2, min < 0 < max
+  accel: {min: -0.35, max: 0.9}   # m/s^2, min < 0 < max; ArduPlane's TECS flies about 0.5 CLMB_MAX g / v
+                                  # up and 0.5 SINK_MIN g / v down (0.98 / 0.39 at 25 m/s, defaults)
 planner:
   grid_points: 16                 # the paper's m (default 16)
   directions: 6                   # the paper's n, spread over 180 deg (default 6)

@@ -98,7 +98,8 @@ def test_paper_case2_values() -> None:
     sigma = G0 * math.radians(10.0) / (math.cos(bank) ** 2 * 25.0**3)
     assert a.sigma_max_per_m2 == pytest.approx(sigma, rel=1e-12)
     assert (a.speed.min_ms, a.speed.cruise_ms, a.speed.max_ms) == (5.0, 18.0, 25.0)
-    assert (a.accel.min_ms2, a.accel.max_ms2) == (-10.0, 10.0)
+    # what ArduPlane's TECS flies at speed.max (the file's comment derives it)
+    assert (a.accel.min_ms2, a.accel.max_ms2) == (-0.35, 0.9)
     (zone,) = s.zones
     assert zone.id == "P1" and zone.holes == () and zone.source == "inline"
     assert set(zone.exterior) == {

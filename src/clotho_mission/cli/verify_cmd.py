@@ -63,19 +63,29 @@ def as_commanded_check(plan: FleetPlan) -> dict[str, Any]:
     Separation is the minimum 3-D distance of every pair while both are on their routes (t = 0 at
     A for all, as planned); clearance is the distance from the raw zones, negative when a leg
     cuts into one. Both are computed the same way for the planned curve (sampled every 1 m) and
-    for the commanded legs, so the two columns compare like with like.
+    for the commanded legs, so the two columns compare like with like. Speeds are read in each
+    autopilot's airspeed convention and flown at ArduPlane's TECS rate limits; a waypoint the
+    autopilot could not sequence (shorter than the minimum spacing at its speed) is a violation.
     """
-    from clotho_mission.mission.as_flown import as_commanded_trajectory, min_pairwise_distance
+    from clotho_mission.mission.as_flown import (
+        as_commanded_trajectory,
+        min_pairwise_distance,
+        sequencing_violations,
+    )
     from clotho_mission.mission.densify import grown_zone_union, leg_clearances
 
     frame = plan.frame
     union = grown_zone_union(plan.zones)
     tracks = {}
     vehicles: list[dict[str, Any]] = []
+    sequencing: list[str] = []
     for v in plan.vehicles:
         if v.mission is None:
             raise VerificationError(f"{v.id}: the plan has no mission items to check as flown")
-        track = as_commanded_trajectory(v.mission.items, frame, v.aircraft.accel)
+        autopilot = v.mission.autopilot
+        track = as_commanded_trajectory(v.mission.items, frame, autopilot=autopilot)
+        skipped = sequencing_violations(v.mission.items, frame, autopilot=autopilot)
+        sequencing += [f"as commanded, {v.id}: {w.describe()}" for w in skipped]
         tracks[v.id] = track
         curve = v.path.sample_spacing(1.0)
         vehicles.append(
@@ -107,7 +117,7 @@ def as_commanded_check(plan: FleetPlan) -> dict[str, Any]:
         f"as commanded, a leg of {v['id']} cuts {-v['commanded_zone_clearance_m']:.2f} m into a zone"
         for v in vehicles
         if v["commanded_zone_clearance_m"] is not None and v["commanded_zone_clearance_m"] < 0
-    ]
+    ] + sequencing
     return {
         "min_separation_m": None if math.isinf(commanded_min) else commanded_min,
         "pairs": pairs,

@@ -3,7 +3,8 @@
 One FeatureCollection. Per vehicle: a LineString ``kind: "path"`` (the planned curve), a
 LineString ``kind: "legs"`` (the straight legs the autopilot flies between the mission's
 positional items) and one Point ``kind: "waypoint"`` per positional item with its ``seq``,
-``command``, ``speed_ms`` (the airspeed commanded on the leg that leaves it) and
+``command``, ``speed_ms`` (the DO_CHANGE_SPEED airspeed commanded on the leg that leaves it, in the
+autopilot's convention: EAS for ArduPlane, CAS for PX4, not the planned true airspeed) and
 ``acceptance_radius_m``. Per zone: a Polygon ``kind: "zone"``. Positions are [lon, lat] (RFC 7946
 §3.1.1) rounded to 1e-7 degree; altitudes relative to home go in the properties
 (``alt_rel_m``), not in the coordinates (RFC 7946 heights are ellipsoidal). Polygon rings are

@@ -35,14 +35,14 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
-#: ISA sea-level temperature (K), pressure (Pa), density (kg/m^3)
-T0_K = 288.15
-P0_PA = 101325.0
-RHO0_KGM3 = 1.225
 #: ISA tropospheric lapse rate (K/m), gravity (m/s^2), specific gas constant of air (J/(kg K))
 LAPSE_K_PER_M = 0.0065
 G0_MS2 = 9.80665
 R_AIR = 287.05287
+#: ISA sea-level temperature (K), pressure (Pa), density (kg/m^3: p0 / (R T0) = 1.2250)
+T0_K = 288.15
+P0_PA = 101325.0
+RHO0_KGM3 = P0_PA / (R_AIR * T0_K)
 #: the ISA troposphere's top (m); the model refuses altitudes outside -500 .. this
 TROPOPAUSE_M = 11000.0
 #: autopilots whose DO_CHANGE_SPEED airspeed is EAS (ArduPlane) or CAS ~ EAS (PX4)
@@ -82,7 +82,7 @@ def density_kgm3(alt_amsl_m: Any, offset_k: float = 0.0) -> Any:
 
 
 def density_ratio(alt_amsl_m: Any, offset_k: float = 0.0) -> Any:
-    """sigma = rho / rho0 (rho0 = 1.225 kg/m^3, ISA sea level)."""
+    """sigma = rho / rho0 (rho0 = 1.2250 kg/m^3, ISA sea level)."""
     return density_kgm3(alt_amsl_m, offset_k) / RHO0_KGM3
 
 

@@ -24,16 +24,21 @@ later. If the aircraft is already inside k's radius (or past its line) by then, 
 without the aircraft ever steering along the leg to it; a chain of such legs leaves the
 autopilot behind its own mission (one waypoint per update while the aircraft flies past several)
 and steering back to a target it has passed (in SITL, 25 waypoints 1.5-2 m apart at 20 m/s:
-20 passed in 2 s, then an overshoot and a full loop). The minimum spacing that avoids it:
+20 passed in 2 s, then an overshoot and a full loop). The aircraft enters k's radius
+d_k - r_k - (d_{k-1} - r_{k-1}) after k - 1's, so a leg d_k is sequenced in time, whatever the
+phase of the updates, when
 
-    d_min(v) = 3 v T + r        (T = navigation period, r = the waypoint's acceptance radius)
+    d_k > 2 v T + r_k - r_{k-1}        (T = navigation period, r = acceptance radius)
 
-two periods for the late completion of k - 1 and the first check of k, one more so that the
-guidance steers along the leg for at least one update. At T = 0.1 s: 6 m + r at 20 m/s, 7.5 m + r
-at 25 m/s. Our missions set r <= half the shorter adjacent leg, so a leg of 6 v T is always
-enough (densification keeps legs at least that long at the vehicle's top planned speed).
-:func:`sequence_waypoints` replays the rules above on the commanded flight; a waypoint reached
-before its first check is a :class:`SequencingViolation`.
+The minimum spacing this project states and generates adds one period of steering along the
+leg and takes the worst case r_{k-1} = 0:
+
+    d_min(v) = 3 v T + r_k
+
+At T = 0.1 s: 6 m + r at 20 m/s, 7.5 m + r at 25 m/s. Our missions set r <= half the shorter
+adjacent leg, so a leg of 6 v T is always enough (densification keeps legs at least that long
+at the vehicle's top planned speed). :func:`sequence_waypoints` replays the rules above on the
+commanded flight; a waypoint reached before its first check is a :class:`SequencingViolation`.
 """
 
 from __future__ import annotations
@@ -68,7 +73,7 @@ class SequencingViolation:
         return (
             f"waypoint seq {self.seq}: leg {self.leg_m:.1f} m at {self.speed_ms:.1f} m/s is shorter "
             f"than the {self.min_spacing_m:.1f} m the autopilot needs to sequence it (one waypoint "
-            f"per update); it is reached {self.early_s:.2f} s before its first check and would be "
+            f"per update); it is reached {self.early_s:.3f} s before its first check and would be "
             "skipped, leaving the autopilot behind its mission"
         )
 
