@@ -37,8 +37,8 @@ distance r before a vertex cuts the corner by about r * delta, so this keeps the
 tolerance and well inside the leg; an explicit p2 > 0 replaces ArduPlane's
 ``turn_distance`` = min(WP_RADIUS, L1) * angle / 90 (formats.md §4.7), which would accept dense
 curve waypoints tens of metres early; ArduPlane still completes a waypoint it misses by crossing
-its finish line, so a small radius cannot make it circle. PX4 takes the larger of p2 and its
-controller's switch distance (§5.4), so there the radius is a lower bound we cannot shrink.
+its finish line, so a small radius alone cannot make it circle (too short legs can: see
+mission.sequencing). PX4 fixed-wing uses NAV_ACC_RAD (or its guidance's switch distance) instead.
 
 Item budget: when the mission has more than ``mission.max_items`` items (home included for
 ArduPilot, as the autopilot counts), the deviation tolerance — which bounds both the legs'
