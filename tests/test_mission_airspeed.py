@@ -81,3 +81,67 @@ def test_unknown_autopilot_and_altitudes_out_of_the_troposphere_are_refused():
         commanded_airspeed_ms(20.0, "inav", 100.0)
     with pytest.raises(ValueError, match="troposphere"):
         commanded_airspeed_ms(20.0, "ardupilot", 12000.0)
+
+
+# -- missions: what DO_CHANGE_SPEED carries, and what the as-commanded check reads back ----------
+def _straight_mission(origin_alt_m: float, autopilot: str, temperature_c: float | None = None):
+    from clotho_mission.geo.frame import EnuFrame
+    from clotho_mission.geometry.path import Path
+    from clotho_mission.geometry.segments import Segment
+    from clotho_mission.mission import build_mission
+    from clotho_mission.scenario.model import (
+        AccelLimits,
+        Aircraft,
+        MissionSettings,
+        Origin,
+        SpeedLimits,
+    )
+    from clotho_mission.timing.trajectory import constant_speed
+
+    frame = EnuFrame(Origin(41.1155, 14.1781, origin_alt_m))
+    path = Path.from_segments([Segment.line(0.0, 0.0, 0.0, 2000.0)])
+    aircraft = Aircraft(
+        1 / 260, 1e-4, 260.0, 30.0, 10.0, SpeedLimits(12.0, 25.0, 18.0), AccelLimits(-0.35, 0.9)
+    )
+    mission = build_mission(
+        "uav1",
+        path,
+        constant_speed(path.length_m, 20.0),
+        100.0,
+        MissionSettings(autopilot=autopilot),
+        frame,
+        [],
+        aircraft,
+        site_temperature_c=temperature_c,
+    )
+    return frame, mission
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+@pytest.mark.parametrize(
+    ("origin_alt_m", "rho_route"),
+    [(-100.0, 1.2250), (1400.0, 1.0581)],  # the route flies 100 m above home: 0 m / 1500 m AMSL
+)
+def test_mission_commands_the_autopilots_airspeed_at_the_site(autopilot, origin_alt_m, rho_route):
+    from clotho_mission.mission.as_flown import as_commanded_trajectory
+    from clotho_mission.mission.items import CMD_DO_CHANGE_SPEED
+
+    frame, mission = _straight_mission(origin_alt_m, autopilot)
+    speeds = [i.param2 for i in mission.items if i.command == CMD_DO_CHANGE_SPEED]
+    # a planned 20 m/s true airspeed; at 1500 m AMSL ArduPlane must get ~18.59 m/s EAS (sending
+    # 20 would fly 7.6 % fast), PX4 the same as CAS
+    assert speeds == [pytest.approx(20.0 * math.sqrt(rho_route / 1.2250), abs=0.006)]
+    # read back in the same convention, the commanded flight takes the planned 100 s
+    track = as_commanded_trajectory(mission.items, frame, autopilot=autopilot)
+    assert track.t_s[-1] == pytest.approx(2000.0 / 20.0, abs=0.05)
+
+
+def test_mission_at_a_hot_site_commands_less_equivalent_airspeed():
+    from clotho_mission.mission.items import CMD_DO_CHANGE_SPEED
+
+    _, mission = _straight_mission(1400.0, "ardupilot", temperature_c=35.0)
+    (speed,) = [i.param2 for i in mission.items if i.command == CMD_DO_CHANGE_SPEED]
+    # 35 degC measured at the 1400 m home: ISA + 29.6 K; at the route (1500 m, table p 84556 Pa)
+    t_route = 35.0 + 273.15 - 0.0065 * 100.0
+    rho = 84556.0 / (287.05287 * t_route)
+    assert speed == pytest.approx(20.0 * math.sqrt(rho / 1.2250), abs=0.006)

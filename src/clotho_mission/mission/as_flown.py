@@ -34,7 +34,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clotho_mission.mission.airspeed import true_airspeed_ms
-from clotho_mission.mission.autopilot_speed import ARDUPLANE, AutopilotSpeedModel
+from clotho_mission.mission.autopilot_speed import (
+    ARDUPLANE,
+    AutopilotSpeedModel,
+    SpeedResponseLike,
+)
 from clotho_mission.mission.items import (
     CMD_DO_CHANGE_SPEED,
     CMD_DO_LAND_START,
@@ -196,7 +200,7 @@ def commanded_route(
 class _Rates:
     """Acceleration limits as a function of speed: TECS's k / v, or constant bounds."""
 
-    def __init__(self, accel: AccelLike | None, response: AutopilotSpeedModel | None) -> None:
+    def __init__(self, accel: AccelLike | None, response: SpeedResponseLike | None) -> None:
         self.accel = accel
         self.response = response
 
@@ -253,7 +257,7 @@ def _advance(
 def speed_profile(
     route: CommandedRoute,
     accel: AccelLike | None,
-    response: AutopilotSpeedModel | None = None,
+    response: SpeedResponseLike | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Constant-acceleration pieces (t0, s0, v0, a) covering the route, plus its end time last.
 
@@ -335,12 +339,13 @@ def as_commanded_trajectory(
     start_seq: int | None = None,
     autopilot: str = "ardupilot",
     site_temperature_c: float | None = None,
-    response: AutopilotSpeedModel | None = ARDUPLANE,
+    response: SpeedResponseLike | None = ARDUPLANE,
 ) -> AsCommanded:
     """Timed ENU positions (``dt_s`` apart, arrival included) of what ``items`` command.
 
-    ``response`` is the autopilot's speed response (ArduPlane's TECS by default); None flies
-    speed changes at the constant ``accel`` bounds instead (the plan's own model).
+    ``response`` is the autopilot's speed response (ArduPlane's TECS by default, or any
+    :class:`~clotho_mission.mission.autopilot_speed.SpeedResponseLike`, e.g. one measured in
+    SITL); None flies speed changes at the constant ``accel`` bounds instead (the plan's model).
     """
     route = commanded_route(
         items,

@@ -34,11 +34,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 #: standard gravity (m/s^2), as AP_TECS's GRAVITY_MSS
 G_MS2 = 9.80665
 #: ArduPlane's navigation / mission update period (s): SCHED_TASK(navigate, 10 Hz)
 ARDUPLANE_NAV_PERIOD_S = 0.1
+
+
+class SpeedResponseLike(Protocol):
+    """What the as-commanded check needs of a speed-response model (this module's, or one
+    measured in SITL): the rate limits at a true airspeed and the delay before a change starts."""
+
+    @property
+    def delay_s(self) -> float: ...
+
+    def accel_max_ms2(self, tas_ms: float) -> float: ...
+
+    def decel_max_ms2(self, tas_ms: float) -> float: ...
 
 
 @dataclass(frozen=True)
