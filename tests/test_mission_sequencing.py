@@ -9,6 +9,7 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -117,3 +118,12 @@ def test_bundled_accel_bounds_are_within_what_tecs_flies():
         speed_max = doc["aircraft"]["speed"]["max"]
         lo, hi = flyable_accel_bounds(ARDUPLANE, speed_max)
         assert lo <= accel["min"] < 0 < accel["max"] <= hi, name
+
+
+def test_densify_spacing_drops_close_stations_but_keeps_required_ones():
+    from clotho_mission.mission.densify import enforce_spacing
+
+    stations = np.array([0.0, 3.0, 10.0, 12.0, 30.0, 31.0, 50.0])
+    kept = enforce_spacing(stations, np.array([31.0]), 8.0)
+    assert kept.tolist() == [0.0, 10.0, 31.0, 50.0]
+    assert np.all(np.diff(kept) >= 8.0)
