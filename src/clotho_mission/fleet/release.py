@@ -613,8 +613,7 @@ def _speed(p: _Prepared, state: FlightState | None, alt_amsl_m: float | None = N
 
 
 def eas_to_tas(alt_amsl_m: float) -> float:
-    """True over equivalent airspeed in the ISA troposphere, sqrt(rho0 / rho(h))
-    (:func:`clotho_mission.mission.airspeed.eas_to_tas_factor`; altitudes clipped to it)."""
+    """TAS / EAS in ISA (mission.airspeed.eas_to_tas_factor), altitude clipped to the troposphere."""
     return eas_to_tas_factor(max(-500.0, min(alt_amsl_m, 11000.0)))
 
 
