@@ -57,7 +57,7 @@ def test_bad_fleet_file_exits_2_with_messages_and_no_traceback(tmp_path):
     assert done.stderr.startswith(
         f"error: {path}: vehicles.uav1.sysid: expected an integer in [1, 255]"
     )
-    assert "vehicles.uav1.mision: unknown key; did you mean 'mission'?" in done.stderr
+    assert 'vehicles.uav1.mision: unknown key "mision"; did you mean "mission"?' in done.stderr
 
 
 def test_dry_run_shows_what_would_be_sent_and_opens_no_link(tmp_path, capsys):

@@ -140,6 +140,7 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
             zone_margin_m=scenario.planner.margin_m,
             hold_altitude_m=hold_altitude_m,
             end_loiter=placement.end,
+            site_temperature_c=scenario.site.temperature_c,
         )
 
     missions: dict[str, Mission] = {}
@@ -173,6 +174,8 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
             timing.vehicle(v.id).trajectory,
             timing.vehicle(v.id).altitude_m,
             v.aircraft,
+            autopilot=missions[v.id].autopilot,
+            site_temperature_c=scenario.site.temperature_c,
         )
         for v in vehicles
     ]

@@ -65,9 +65,11 @@ def as_commanded_check(plan: FleetPlan) -> dict[str, Any]:
     Separation is the minimum 3-D distance of every pair while both are on their routes (t = 0 at
     A for all, as planned); clearance is the distance from the raw zones, negative when a leg
     cuts into one. Both are computed the same way for the planned curve (sampled every 1 m) and
-    for the commanded legs, so the two columns compare like with like.
+    for the commanded legs, so the two columns compare like with like. Speeds are read in each
+    autopilot's airspeed convention and flown at ArduPlane's TECS rate limits; a waypoint the
+    autopilot could not sequence (shorter than the minimum spacing at its speed) is a violation.
     """
-    from clotho_mission.mission.as_flown import as_commanded_trajectory
+    from clotho_mission.mission.as_flown import as_commanded_trajectory, sequencing_violations
     from clotho_mission.mission.densify import grown_zone_union, leg_clearances
     from clotho_mission.safety.separation import closest_approaches
 
@@ -75,10 +77,19 @@ def as_commanded_check(plan: FleetPlan) -> dict[str, Any]:
     union = grown_zone_union(plan.zones)
     tracks = {}
     vehicles: list[dict[str, Any]] = []
+    sequencing: list[str] = []
     for v in plan.vehicles:
         if v.mission is None:
             raise VerificationError(f"{v.id}: the plan has no mission items to check as flown")
-        track = as_commanded_trajectory(v.mission.items, frame, v.aircraft.accel)
+        autopilot = v.mission.autopilot
+        temp = (plan.scenario_echo.get("site") or {}).get("temperature_c")
+        track = as_commanded_trajectory(
+            v.mission.items, frame, autopilot=autopilot, site_temperature_c=temp
+        )
+        skipped = sequencing_violations(
+            v.mission.items, frame, autopilot=autopilot, site_temperature_c=temp
+        )
+        sequencing += [f"as commanded, {v.id}: {w.describe()}" for w in skipped]
         # the route ends at the goal B: a run-out waypoint beyond it belongs to the end phase
         goal_e, goal_n, _ = v.path.end_pose
         at_goal = int(np.argmin(np.hypot(track.east_m - goal_e, track.north_m - goal_n)))
@@ -118,7 +129,7 @@ def as_commanded_check(plan: FleetPlan) -> dict[str, Any]:
         f"as commanded, a leg of {v['id']} cuts {-v['commanded_zone_clearance_m']:.2f} m into a zone"
         for v in vehicles
         if v["commanded_zone_clearance_m"] is not None and v["commanded_zone_clearance_m"] < 0
-    ]
+    ] + sequencing
     return {
         "min_separation_m": None if math.isinf(commanded_min) else commanded_min,
         "pairs": pairs,
@@ -137,8 +148,18 @@ def whole_flight_check(plan: FleetPlan) -> list[WholeFlightReport]:
     it (clotho_mission.safety)."""
     from clotho_mission.safety.fleet import Flight, check_whole_flight
 
+    site = plan.scenario_echo.get("site") or {}
     flights = [
-        Flight(v.id, tuple(v.mission.items), v.path, v.trajectory, v.altitude_m, v.aircraft)
+        Flight(
+            v.id,
+            tuple(v.mission.items),
+            v.path,
+            v.trajectory,
+            v.altitude_m,
+            v.aircraft,
+            autopilot=v.mission.autopilot,
+            site_temperature_c=site.get("temperature_c"),
+        )
         for v in plan.vehicles
         if v.mission is not None and v.trajectory is not None
     ]

@@ -50,6 +50,9 @@ class Flight:
     altitude_m: float
     aircraft: Aircraft
     rtl_altitude_m: float = 100.0
+    autopilot: str = "ardupilot"
+    #: the site temperature the speeds were converted at (None: ISA)
+    site_temperature_c: float | None = None
 
 
 @dataclass(frozen=True)
@@ -98,7 +101,12 @@ class WholeFlightReport:
 def route_track(flight: Flight, frame: Any, model: Model) -> Track:
     """The timed route from A to the mission's last route waypoint (t = 0 at A)."""
     if model == "commanded":
-        c = as_commanded_trajectory(flight.items, frame, flight.aircraft.accel)
+        c = as_commanded_trajectory(
+            flight.items,
+            frame,
+            autopilot=flight.autopilot,
+            site_temperature_c=flight.site_temperature_c,
+        )
         return Track(c.t_s, c.east_m, c.north_m, c.up_m)
     traj = flight.trajectory
     t = traj.times(SAMPLE_DT_S)
