@@ -62,7 +62,7 @@ ALTITUDE_BAND_M = 5.0
 #: release points spread round a hold circle for the run-in
 RUNIN_PHASES = 16
 #: integration step of the run-in model here (s): positions, not the release's sub-second timing
-RUNIN_DT_S = 0.1
+RUNIN_DT_S = 0.2
 #: sampling of timed phases (s)
 SAMPLE_DT_S = 0.1
 #: ArduPlane's defaults: ALT_HOLD_RTL 100 m (RTL_ALTITUDE in 4.7), WP_LOITER_RAD 80 m (plane.parm)

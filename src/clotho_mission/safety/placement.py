@@ -50,8 +50,10 @@ from clotho_mission.safety.separation import losses, pair_separation
 LAYER_MARGIN_M = 10.0
 #: the lowest altitude (m above home) a hold or loiter is moved down to
 MIN_LAYER_ALTITUDE_M = 30.0
-MAX_STEPS = 3
+MAX_STEPS = 5
 MAX_LAYERS = 4
+#: the straight flight into A and out of B that every placement of an aircraft shares (m)
+LEAD_M = 150.0
 
 
 @dataclass(frozen=True)
@@ -169,6 +171,26 @@ def _route_phase(vid: str, track: Track) -> TimedPhase:
     )
 
 
+def _committed(a: Aircraft) -> Track:
+    """The route with :data:`LEAD_M` of straight flight before A and after B."""
+    e0, n0, h0 = a.start
+    t_in = LEAD_M / a.speed_at_a_ms
+    before = np.linspace(-t_in, 0.0, 21)[:-1]
+    back = (before / t_in) * LEAD_M  # negative: metres before A
+    out = extend_track(
+        a.route,
+        (a.goal[0] + LEAD_M * math.cos(a.goal[2]), a.goal[1] + LEAD_M * math.sin(a.goal[2]),
+         a.altitude_m),
+        a.speed_at_b_ms,
+    )
+    return Track(
+        np.concatenate([before, out.t_s]),
+        np.concatenate([e0 + back * math.cos(h0), out.east_m]),
+        np.concatenate([n0 + back * math.sin(h0), out.north_m]),
+        np.concatenate([np.full(len(before), a.altitude_m), out.up_m]),
+    )
+
+
 def _clear(union: Any | None, shapes: Sequence[Any]) -> bool:
     return union is None or all(not shapely.intersects(s, union) for s in shapes)
 
@@ -182,7 +204,9 @@ def place_fleet(
     """A placement per aircraft (in ``fleet`` order, the priority) and notes on what moved or could
     not be separated."""
     spacing = safety_distance_m + LAYER_MARGIN_M
-    routes = {a.id: Occupancy(a.id, (_route_phase(a.id, a.route),), ()) for a in fleet}
+    # an aircraft not placed yet is at least on its route, plus the straight stretch into A and
+    # out of B that every hold and end of its own will use: nobody may be placed on those
+    routes = {a.id: Occupancy(a.id, (_route_phase(a.id, _committed(a)),), ()) for a in fleet}
     placed: dict[str, Occupancy] = {}
     out: dict[str, Placement] = {}
     notes: list[str] = []
@@ -194,7 +218,8 @@ def place_fleet(
             if other.id == mine.vehicle:
                 continue
             against = placed.get(other.id, routes[other.id])
-            for hit in losses(pair_separation(mine, against), safety_distance_m):
+            hits = pair_separation(mine, against, cutoff_m=safety_distance_m)
+            for hit in losses(hits, safety_distance_m):
                 worst = min(worst, hit.min_m)
         return worst
 

@@ -26,7 +26,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from clotho_mission.safety.occupancy import SAMPLE_DT_S, Occupancy, TimedPhase, Volume
+from clotho_mission.safety.occupancy import SAMPLE_DT_S, Occupancy, Ring, TimedPhase, Volume
 
 FloatArray = NDArray[np.float64]
 
@@ -75,19 +75,29 @@ def whole_flight_separation(occupancies: Sequence[Occupancy]) -> list[PhaseAppro
     return out
 
 
-def pair_separation(oa: Occupancy, ob: Occupancy) -> list[PhaseApproach]:
+def pair_separation(
+    oa: Occupancy, ob: Occupancy, cutoff_m: float = math.inf
+) -> list[PhaseApproach]:
+    """Every pair of phases of two aircraft. Pairs of phases whose bounding boxes are farther than
+    ``cutoff_m`` apart are skipped (a search for losses passes R_safe; reports keep every one)."""
     out: list[PhaseApproach] = []
     for pa in oa.timed:
         for pb in ob.timed:
+            if _box_gap(_box(pa), _box(pb)) > cutoff_m:
+                continue
             hit = _timed_timed(pa, pb)
             if hit is not None:
                 out.append(hit)
         for vb in ob.volumes:
+            if _box_gap(_box(pa), _volume_box(vb)) > cutoff_m:
+                continue
             hit = _timed_volume(pa, vb, flip=False)
             if hit is not None:
                 out.append(hit)
     for va in oa.volumes:
         for pb in ob.timed:
+            if _box_gap(_box(pb), _volume_box(va)) > cutoff_m:
+                continue
             hit = _timed_volume(pb, va, flip=True)
             if hit is not None:
                 out.append(hit)
@@ -126,6 +136,37 @@ def closest_approaches(
     return out
 
 
+Box = tuple[float, float, float, float, float, float]
+
+
+def _box(p: TimedPhase) -> Box:
+    """East, north and up extent of a timed phase (every alternative)."""
+    return (
+        float(p.east_m.min()), float(p.east_m.max()), float(p.north_m.min()),
+        float(p.north_m.max()), float(p.up_m.min()), float(p.up_m.max()),
+    )
+
+
+def _volume_box(v: Volume) -> Box:
+    e0, n0, e1, n1 = math.inf, math.inf, -math.inf, -math.inf
+    for part in v.parts:
+        xs: tuple[float, ...]
+        ys: tuple[float, ...]
+        if isinstance(part, Ring):
+            xs, ys, pad = (part.east_m,), (part.north_m,), part.outer_m
+        else:
+            xs, ys, pad = part.east_m, part.north_m, part.half_width_m
+        e0, e1 = min(e0, min(xs) - pad), max(e1, max(xs) + pad)
+        n0, n1 = min(n0, min(ys) - pad), max(n1, max(ys) + pad)
+    return (e0, e1, n0, n1, v.floor_m, v.ceiling_m)
+
+
+def _box_gap(a: Box, b: Box) -> float:
+    """A lower bound of the distance between anything in two boxes (m)."""
+    gaps = [max(0.0, b[2 * k] - a[2 * k + 1], a[2 * k] - b[2 * k + 1]) for k in range(3)]
+    return math.sqrt(sum(g * g for g in gaps))
+
+
 def _timed_timed(
     pa: TimedPhase, pb: TimedPhase, dt_s: float = SAMPLE_DT_S
 ) -> PhaseApproach | None:
@@ -162,18 +203,20 @@ def _timed_timed(
 def _resample(
     p: TimedPhase, grid: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
-    k = p.east_m.shape[0]
-    e = np.empty((k, len(grid)))
-    n = np.empty((k, len(grid)))
-    u = np.empty((k, len(grid)))
-    m = np.empty((k, len(grid)), dtype=bool)
-    idx = np.clip(np.searchsorted(p.t_s, grid, side="left"), 0, len(p.t_s) - 1)
-    for row in range(k):
-        e[row] = np.interp(grid, p.t_s, p.east_m[row])
-        n[row] = np.interp(grid, p.t_s, p.north_m[row])
-        u[row] = np.interp(grid, p.t_s, p.up_m[row])
-        m[row] = p.valid[row, idx]
-    return e, n, u, m
+    """Every alternative of ``p`` linearly interpolated at ``grid`` (clamped at the ends)."""
+    t = p.t_s
+    hi = np.clip(np.searchsorted(t, grid, side="left"), 1, max(len(t) - 1, 1))
+    lo = hi - 1
+    span = np.where(t[hi] > t[lo], t[hi] - t[lo], 1.0)
+    w = np.clip((grid - t[lo]) / span, 0.0, 1.0) if len(t) > 1 else np.zeros(len(grid))
+    if len(t) == 1:
+        lo = hi = np.zeros(len(grid), dtype=int)
+
+    def at(x: FloatArray) -> FloatArray:
+        return x[:, lo] * (1.0 - w) + x[:, hi] * w
+
+    valid = p.valid[:, np.where(w < 0.5, lo, hi)]
+    return at(p.east_m), at(p.north_m), at(p.up_m), valid
 
 
 def _timed_volume(p: TimedPhase, v: Volume, *, flip: bool) -> PhaseApproach | None:
