@@ -26,8 +26,8 @@ from clotho_mission.fleet.release import (
     release_item,
     wait_until,
 )
-from clotho_mission.fleet.release_timing import PursuitModel, time_to_pass
 from clotho_mission.fleet.runner import upload_fleet
+from clotho_mission.flight.release_model import PursuitModel, time_to_pass
 from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.mavlink.sim import SimulatedFleet
 from clotho_mission.mission.items import MissionItem, deg_to_e7

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from clotho_mission.fleet.release_timing import (
+from clotho_mission.flight.release_model import (
     G_MS2,
     ArrivalCurve,
     FlightState,

@@ -32,7 +32,7 @@ from clotho_mission.errors import InputError
 from clotho_mission.fleet.clock import Clock
 from clotho_mission.fleet.config import load_fleet
 from clotho_mission.fleet.release import PlannedRelease, ReleaseResult, release_fleet
-from clotho_mission.fleet.release_timing import PursuitModel
+from clotho_mission.flight.release_model import PursuitModel
 
 
 def register(subparsers: Any) -> None:

@@ -8,7 +8,7 @@ vehicle is connected and its on-board mission checked first.
 Timed release (the default): the plan's t = 0 is every aircraft's passage of A, and the flight
 from the hold circle into A takes a time that depends on where on the circle the aircraft is. So
 each vehicle's position is read (GLOBAL_POSITION_INT, asked for with MAV_CMD_REQUEST_MESSAGE), the
-pursuit model of :mod:`clotho_mission.fleet.release_timing` predicts its passage of A for every
+pursuit model of :mod:`clotho_mission.flight.release_model` predicts its passage of A for every
 release instant over the next loiter turns, and the earliest common passage instant T0 (or
 ``at_utc_s``, which then means T0) fixes each vehicle's own release time. Shortly before its
 release each vehicle's position is read again and its release instant corrected. A vehicle that
@@ -33,7 +33,8 @@ from clotho_mission.fleet.clock import Clock, SystemClock
 from clotho_mission.fleet.config import FleetConfig, VehicleConfig
 from clotho_mission.fleet.links import LinkOpener, LinkPool, confirm_target
 from clotho_mission.fleet.missions import VehicleMission
-from clotho_mission.fleet.release_timing import (
+from clotho_mission.fleet.runner import _mission_client, check_autopilot, heartbeat_timeout_for
+from clotho_mission.flight.release_model import (
     ArrivalCurve,
     FlightState,
     Hold,
@@ -46,7 +47,6 @@ from clotho_mission.fleet.release_timing import (
     retime_release,
     schedule_for,
 )
-from clotho_mission.fleet.runner import _mission_client, check_autopilot, heartbeat_timeout_for
 from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.mission.airspeed import eas_to_tas_factor
 from clotho_mission.mission.items import MissionItem
