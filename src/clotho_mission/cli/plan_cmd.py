@@ -131,6 +131,7 @@ def _report(out: Path, result: PlanRun, summary: dict[str, Any]) -> Path:
         lines += ["## Verification FAILED", ""] + [f"- {v}" for v in summary["violations"]] + [""]
     else:
         lines += ["Verification: every check passed.", ""]
+    lines += _whole_flight_lines(result)
     body = render_markdown(
         result.timing, result.verification.pairs, result.plan.deconfliction.safety_distance_m
     )
@@ -140,6 +141,39 @@ def _report(out: Path, result: PlanRun, summary: dict[str, Any]) -> Path:
         "\n".join(lines) + "\n" + body.replace("# Time deconfliction", "## Time deconfliction", 1),
     )
     return target
+
+
+def _whole_flight_lines(result: PlanRun) -> list[str]:
+    """report.md: the closest approach per pair of phases, planned and as commanded, and where
+    the holds and end loiters went."""
+    from clotho_mission.mission.items import CMD_NAV_LOITER_UNLIM
+
+    if not result.whole_flight:
+        return []
+    lines = ["## Whole flight: closest approach per pair of phases", ""]
+    lines.append("| phases | " + " | ".join(f"{w.model} m | pair" for w in result.whole_flight) + " |")
+    lines.append("|---|" + "---:|---|" * len(result.whole_flight))
+    for key in sorted({k for w in result.whole_flight for k in w.per_phase}):
+        cells = []
+        for w in result.whole_flight:
+            a = w.per_phase.get(key)
+            cells += ["-", ""] if a is None else [f"{a.min_m:.1f}", f"{a.a} / {a.b}"]
+        lines.append(f"| {key} | " + " | ".join(cells) + " |")
+    lines.append("")
+    rows = []
+    for vid, m in result.missions.items():
+        hold = m.items[m.stats.hold_seq] if m.stats.hold_seq is not None else None
+        end = m.items[-1]
+        loiter = end.command == CMD_NAV_LOITER_UNLIM
+        runouts = len(m.items) - m.stats.end_seq - 2 if loiter else 0
+        rows.append(
+            f"| {vid} | {'-' if hold is None else f'{hold.z:g}'} | "
+            f"{f'{end.z:g}' if loiter else '-'} | {runouts} |"
+        )
+    lines += ["| vehicle | hold altitude m | end loiter altitude m | run-out waypoints |",
+              "|---|---:|---:|---:|", *rows, ""]
+    lines += [f"- placement: {n}" for n in result.placement_notes]
+    return lines
 
 
 def _finite(x: float) -> float | None:
