@@ -31,6 +31,7 @@ import numpy as np
 
 from clotho_mission.errors import ClothoError
 from clotho_mission.mavlink.link import Link, mavlink, open_link
+from clotho_mission.safety.separation import closest_approaches
 
 #: ArduPlane's built-in copy of Tools/autotest/models/plane.parm
 ROMFS_PLANE_DEFAULTS = "@ROMFS/models/plane.parm"
@@ -521,17 +522,13 @@ def min_pairwise_distance(
     if end <= start:
         raise ValueError("the tracks do not overlap in time")
     grid = np.arange(start, end, step_s)
-    pos = np.stack(
-        [np.column_stack([np.interp(grid, t, xyz[:, k]) for k in range(3)]) for t, xyz in tracks]
-    )  # (n_tracks, n_times, 3)
-    best = (np.inf, start, (0, 0))
-    for i in range(len(tracks)):
-        for j in range(i + 1, len(tracks)):
-            d = np.linalg.norm(pos[i] - pos[j], axis=1)
-            k = int(np.argmin(d))
-            if d[k] < best[0]:
-                best = (float(d[k]), float(grid[k]), (i, j))
-    return best
+    common = {
+        str(i): (grid, *(np.interp(grid, t, xyz[:, k]) for k in range(3)))
+        for i, (t, xyz) in enumerate(tracks)
+    }
+    # the project's one pairwise-distance implementation (clotho_mission.safety.separation)
+    best = min(closest_approaches(common, dt_s=step_s), key=lambda hit: hit.min_m)
+    return best.min_m, float(best.t_s or start), (int(best.a), int(best.b))
 
 
 def summary(values: Any) -> dict[str, float]:
