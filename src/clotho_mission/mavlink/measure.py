@@ -21,7 +21,8 @@ from clotho_mission.errors import ClothoError, UploadError
 from clotho_mission.mission.items import MissionItem
 
 from .link import open_link
-from .mission_client import MissionClient, as_transmitted
+from .mission_client import MissionClient
+from .readback import as_transmitted
 from .sim import LossyProxy, SimulatedFleet
 
 

@@ -2,128 +2,87 @@
 
 One :class:`MissionClient` per vehicle; several may share one :class:`~.link.Link`. Everything it
 sends names the vehicle's system and component, and everything it reads comes from that source
-only (the Link demultiplexes). The protocol follows the MAVLink mission service
-(formats.md §3) and copes with the quirks of real vehicles (§4.6, autopilot-sitl.md):
+only (the Link demultiplexes). The client is the thin driver of two pure state machines,
+:class:`~.mission_upload.UploadProtocol` and :class:`~.mission_download.DownloadProtocol`: it turns
+the vehicle's messages and the passing of time into their events, and carries out what they ask
+(send, forget queued messages, read back, report progress). The protocol and the quirks of real
+vehicles it copes with (ArduPilot's legacy MISSION_REQUEST, duplicate requests, INVALID_SEQUENCE,
+NO_SPACE after boot, MAVSDK's silent give-up, lost datagrams and a lost final ACK) are described
+there, after the MAVLink mission service (shared/reference/formats.md §3, §4.6) and
+shared/reference/autopilot-sitl.md.
 
-* ArduPilot requests items with MISSION_REQUEST (40), MAVSDK and PX4 with MISSION_REQUEST_INT
-  (51): both are answered with MISSION_ITEM_INT;
-* a request for a seq lower than the highest one seen is a stale duplicate and is skipped;
-  ArduPilot's MISSION_ACK INVALID_SEQUENCE (after a duplicate item) is not final;
-* MISSION_ACK NO_SPACE right after a vehicle's boot ("Only 0 items are supported") is retried;
-* lost datagrams: MISSION_COUNT is re-sent until the first request, the last item is re-sent once
-  when the next request is slow, and the transfer restarts (a new MISSION_COUNT) when the vehicle
-  has gone quiet mid-transfer; a lost final ACK is settled by reading the mission back;
-* ArduPilot truncates its stored mission on MISSION_COUNT, so a failed upload says loudly that
-  the vehicle now holds an incomplete mission.
+ArduPilot truncates its stored mission on MISSION_COUNT, so a failed upload says loudly that the
+vehicle now holds an incomplete mission.
 """
 
 from __future__ import annotations
 
-import math
-import struct
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 from clotho_mission.errors import UploadError
 from clotho_mission.mission.items import MissionItem
 
 from .link import Link, mavlink
+from .mission_download import DownloadProtocol
+from .mission_protocol import (
+    ACCEPTED,
+    RESULT_SENTENCES,
+    AckReceived,
+    CountReceived,
+    Discard,
+    DiscardReplies,
+    Downloaded,
+    Failed,
+    ItemReceived,
+    ItemRequested,
+    Progress,
+    ReadBack,
+    ReadBackResult,
+    SendAck,
+    SendCount,
+    SendItem,
+    SendRequest,
+    SendRequestList,
+    Step,
+    Timeout,
+    Uploaded,
+    result_name,
+    result_sentence,
+)
+from .mission_upload import UploadProtocol
+from .readback import (
+    POSITIONAL_COMMANDS,
+    Difference,
+    as_transmitted,
+    item_from_message,
+    verify_mission,
+)
 
-Progress = Callable[[int, int], None]
+__all__ = [
+    "POSITIONAL_COMMANDS",
+    "RESULT_SENTENCES",
+    "Difference",
+    "MissionClient",
+    "TransferReport",
+    "as_transmitted",
+    "item_from_message",
+    "result_name",
+    "result_sentence",
+    "verify_mission",
+]
+
+ProgressCallback = Callable[[int, int], None]
 Clock = Callable[[], float]
 
-MISSION_TYPE_MISSION = 0
+MISSION_TYPE_MISSION: int = mavlink.MAV_MISSION_TYPE_MISSION
 _REQUESTS = ("MISSION_REQUEST_INT", "MISSION_REQUEST")
-_MAX_RESTARTS = 2  # whole-transfer restarts after the vehicle went quiet mid-upload
-
-#: every MAV_MISSION_RESULT as a sentence for the person at the ground station
-RESULT_SENTENCES: dict[int, str] = {
-    0: "the vehicle accepted the mission",
-    1: "the vehicle reported a generic error (see its messages)",
-    2: "the vehicle does not support a coordinate frame used by an item",
-    3: "the vehicle does not support a command used by an item",
-    4: "the mission has more items than the vehicle can store",
-    5: "an item has an invalid parameter",
-    6: "param1 of an item is invalid for its command",
-    7: "param2 of an item is invalid for its command",
-    8: "param3 of an item is invalid for its command",
-    9: "param4 of an item is invalid for its command",
-    10: "x (param5, latitude) of an item is invalid",
-    11: "y (param6, longitude) of an item is invalid",
-    12: "z (param7, altitude) of an item is invalid",
-    13: "an item arrived out of sequence",
-    14: "the vehicle refused the transfer (another transfer in progress, or not allowed now)",
-    15: "the transfer was cancelled",
-}
-
-_NO_SPACE = mavlink.MAV_MISSION_NO_SPACE
-_INVALID_SEQUENCE = mavlink.MAV_MISSION_INVALID_SEQUENCE
-_ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
+_UPLOAD_TYPES = (*_REQUESTS, "MISSION_ACK")
+_DOWNLOAD_TYPES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK")
+_TIMEOUT = Timeout()
 _INCOMPLETE = "now holds an incomplete mission: do not fly it; re-run upload"
-
-#: commands whose x/y/z are a position (ArduPilot stores them as a Location: AP_Mission
-#: ``stored_in_location``); for every other command the frame is meaningless to ArduPilot
-POSITIONAL_COMMANDS = frozenset(
-    {16, 17, 18, 19, 21, 22, 30, 31, 82, 84, 85, 92, 94, 179, 189, 191, 201}
-)
-#: MAV_FRAME *_INT variants and their non-INT meaning (same semantics)
-_FRAME_CANON = {5: 0, 6: 3, 11: 10}
-#: commands whose param4 may be NaN ("unset") and which ArduPilot may hand back as 0
-_NAN_P4_COMMANDS = frozenset({16, 17, 21, 22, 84})
-
-
-def result_name(result: int) -> str:
-    """MAV_MISSION_RESULT name without the MAV_MISSION_ prefix (``NO_SPACE``)."""
-    entry = mavlink.enums["MAV_MISSION_RESULT"].get(result)
-    return entry.name.removeprefix("MAV_MISSION_") if entry is not None else f"RESULT_{result}"
-
-
-def result_sentence(result: int) -> str:
-    return RESULT_SENTENCES.get(result, f"the vehicle answered with unknown result {result}")
-
-
-def _f32(value: float) -> float:
-    """The float32 a MAVLink float field carries (NaN kept)."""
-    return float(struct.unpack("<f", struct.pack("<f", value))[0])
-
-
-def as_transmitted(item: MissionItem) -> MissionItem:
-    """The item as it is after a trip through MISSION_ITEM_INT (params and z are float32)."""
-    return replace(
-        item,
-        param1=_f32(item.param1),
-        param2=_f32(item.param2),
-        param3=_f32(item.param3),
-        param4=_f32(item.param4),
-        z=_f32(item.z),
-        autocontinue=bool(item.autocontinue),
-        current=bool(item.current),
-    )
-
-
-def item_from_message(msg: Any) -> MissionItem:
-    """A MissionItem from a received MISSION_ITEM_INT (or legacy float MISSION_ITEM)."""
-    if msg.get_type() == "MISSION_ITEM":
-        x, y = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
-    else:
-        x, y = int(msg.x), int(msg.y)
-    return MissionItem(
-        seq=int(msg.seq),
-        frame=int(msg.frame),
-        command=int(msg.command),
-        param1=float(msg.param1),
-        param2=float(msg.param2),
-        param3=float(msg.param3),
-        param4=float(msg.param4),
-        x=x,
-        y=y,
-        z=float(msg.z),
-        autocontinue=bool(msg.autocontinue),
-        current=bool(msg.current),
-        mission_type=int(getattr(msg, "mission_type", 0)),
-    )
 
 
 @dataclass(frozen=True)
@@ -142,99 +101,6 @@ class TransferReport:
     acknowledged: bool = True
     restarts: int = 0
     warnings: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class Difference:
-    """One way the vehicle's stored mission differs from the one sent."""
-
-    seq: int | None
-    field: str
-    sent: object
-    received: object
-
-    def __str__(self) -> str:
-        where = f"item {self.seq}" if self.seq is not None else "mission"
-        return f"{where}: {self.field} sent {self.sent!r}, vehicle has {self.received!r}"
-
-
-def _same_float(a: float, b: float, tol: float) -> bool:
-    if math.isnan(a) or math.isnan(b):
-        return math.isnan(a) and math.isnan(b)
-    a32, b32 = _f32(a), _f32(b)
-    return abs(a32 - b32) <= tol * max(1.0, abs(a32), abs(b32))
-
-
-def verify_mission(
-    sent: Sequence[MissionItem],
-    received: Sequence[MissionItem],
-    autopilot: str = "generic",
-    *,
-    param_tol: float = 1e-6,
-    z_tol_m: float = 0.011,
-) -> list[Difference]:
-    """Compare a sent mission with the one read back; empty list = identical as stored.
-
-    Floats are compared as the float32 they travel as, within ``param_tol`` (relative) and
-    ``z_tol_m`` (ArduPilot stores altitudes in integer cm). Known autopilot rewrites are not
-    differences:
-
-    * ``ardupilot``: item 0 is the vehicle's own home (not compared); positional items come back in
-      the non-INT frame (6 -> 3, 5 -> 0, 11 -> 10); for non-positional (DO_) items the frame is
-      ignored (sent 2, read back 0) and autocontinue is not stored; an unset (NaN) param4 of a
-      waypoint-like item may come back as 0.
-    * ``px4``: frames compared by meaning (6 == 3 ...).
-    * ``generic`` (MAVSDK and other exact stores): everything compared exactly (as float32).
-    """
-    if autopilot not in ("ardupilot", "px4", "generic"):
-        raise ValueError(f"unknown autopilot {autopilot!r}")
-    diffs: list[Difference] = []
-    if len(sent) != len(received):
-        diffs.append(Difference(None, "item count", len(sent), len(received)))
-    for s, r in zip(sent, received, strict=False):
-        seq = s.seq
-        if r.seq != s.seq:
-            diffs.append(Difference(seq, "seq", s.seq, r.seq))
-        if autopilot == "ardupilot" and seq == 0:
-            continue  # the vehicle's home, whatever was sent
-        if r.command != s.command:
-            diffs.append(Difference(seq, "command", s.command_name, r.command_name))
-            continue  # other fields mean different things now
-        positional = s.command in POSITIONAL_COMMANDS
-        if autopilot == "generic":
-            frames_equal = s.frame == r.frame
-        elif autopilot == "ardupilot" and not positional:
-            frames_equal = True
-        else:
-            frames_equal = _FRAME_CANON.get(s.frame, s.frame) == _FRAME_CANON.get(r.frame, r.frame)
-        if not frames_equal:
-            diffs.append(Difference(seq, "frame", s.frame_name, r.frame_name))
-        if autopilot != "ardupilot" and bool(s.autocontinue) != bool(r.autocontinue):
-            diffs.append(
-                Difference(seq, "autocontinue", bool(s.autocontinue), bool(r.autocontinue))
-            )
-        for i, (a, b) in enumerate(zip(s.params, r.params, strict=True), start=1):
-            if (
-                autopilot == "ardupilot"
-                and i == 4
-                and s.command in _NAN_P4_COMMANDS
-                and math.isnan(a)
-                and (b == 0.0 or math.isnan(b))
-            ):
-                continue
-            if not _same_float(a, b, param_tol):
-                diffs.append(Difference(seq, f"param{i}", a, b))
-        if s.x != r.x:
-            diffs.append(Difference(seq, "x", s.x, r.x))
-        if s.y != r.y:
-            diffs.append(Difference(seq, "y", s.y, r.y))
-        ztol = z_tol_m if autopilot != "generic" else 0.0
-        if math.isnan(s.z) or math.isnan(r.z):
-            if not (math.isnan(s.z) and math.isnan(r.z)):
-                diffs.append(Difference(seq, "z", s.z, r.z))
-        elif abs(_f32(s.z) - _f32(r.z)) > ztol:
-            diffs.append(Difference(seq, "z", s.z, r.z))
-    return diffs
 
 
 class MissionClient:
@@ -309,19 +175,13 @@ class MissionClient:
     def _vehicle_says(self) -> str:
         return f'; the vehicle said "{self._statustext[-1]}"' if self._statustext else ""
 
-    def _wait(self, seconds: float) -> None:
-        """Let time pass on our clock while the link keeps reading (used before a retry)."""
-        end = self._clock() + seconds
-        while (left := end - self._clock()) > 0:
-            self.link.wait_activity(min(left, 0.1))
-
     def _ack_ours(self, msg: Any) -> bool:
         return int(getattr(msg, "mission_type", 0)) == self.mission_type
 
     # ---- upload -------------------------------------------------------------------------------
 
     def upload(
-        self, items: Sequence[MissionItem], progress: Progress | None = None
+        self, items: Sequence[MissionItem], progress: ProgressCallback | None = None
     ) -> TransferReport:
         """Send a mission; returns when the vehicle has acknowledged it (MISSION_ACK ACCEPTED).
 
@@ -337,146 +197,70 @@ class MissionClient:
         if not items:
             self.clear()
             return TransferReport(items=0, seconds=self._clock() - start, retries=0)
-        n = len(items)
-        ts, tc = self.target_system, self.target_component
+        machine = UploadProtocol(
+            len(items),
+            timeout_s=self.timeout_s,
+            retries=self.retries,
+            item_timeout_s=self.item_timeout_s,
+            boot_retries=self.boot_retries,
+            boot_retry_delay_s=self.boot_retry_delay_s,
+        )
         self._drain()
-        self.link.send_mission_count(ts, tc, n, self.mission_type)
-        retries = 0
-        restarts = 0
-        boot_retries = 0
-        warnings: list[str] = []
-        highest = -1  # highest seq requested (and answered) in this transfer
-        restart_pending = False
-        quiet = 0  # consecutive timeouts without progress
-        deadline = self._clock() + self.timeout_s
-        quick_resend_at: float | None = None
-        reported = 0
-
-        def fail(result: str, why: str, incomplete: bool = True) -> UploadError:
-            msg = why + self._vehicle_says()
-            if incomplete:
-                msg += f"; {self.vehicle} {_INCOMPLETE}"
-            return UploadError(self.vehicle, result, "upload", msg)
-
+        step = machine.start(self._clock())
         while True:
-            now = self._clock()
-            wake = deadline if quick_resend_at is None else min(deadline, quick_resend_at)
-            msg = self._recv((*_REQUESTS, "MISSION_ACK"), max(0.0, wake - now))
+            outcome = self._carry_out_upload(machine, step, items, progress)
+            if isinstance(outcome, Uploaded):
+                return TransferReport(
+                    items=len(items),
+                    seconds=self._clock() - start,
+                    retries=outcome.resent,
+                    opaque_id=outcome.opaque_id,
+                    acknowledged=outcome.acknowledged,
+                    restarts=outcome.restarts,
+                    warnings=outcome.warnings,
+                )
+            if isinstance(outcome, Failed):
+                raise self._error(outcome, "upload")
+            msg = self._recv(_UPLOAD_TYPES, max(0.0, machine.wake_at - self._clock()))
             now = self._clock()
             if msg is None:
-                if quick_resend_at is not None and now >= quick_resend_at:
-                    # the item (or the next request) may have been lost: one quick re-send
-                    quick_resend_at = None
-                    if now < deadline and highest >= 0:
-                        self.link.send_mission_item_int(ts, tc, items[highest])
-                        retries += 1
-                        continue
-                if now < deadline:
-                    continue
-                quiet += 1
-                if quiet > self.retries:
-                    if highest < 0:
-                        raise fail(
-                            "TIMEOUT",
-                            f"no item request after {quiet} x {self.timeout_s:g} s "
-                            "(is the vehicle connected, and is its system id right?)",
-                        )
-                    raise fail(
-                        "TIMEOUT",
-                        f"the vehicle stopped answering after requesting item {highest} of {n}",
-                    )
-                retries += 1
-                deadline = now + self.timeout_s
-                if highest < 0 or restart_pending:
-                    self.link.send_mission_count(ts, tc, n, self.mission_type)
-                elif highest == n - 1:
-                    # every item went out: the final ACK may have been lost. Settle it by
-                    # reading the mission back rather than by a full restart.
-                    confirmed = self._confirm_by_download(items)
-                    if confirmed:
-                        return TransferReport(
-                            items=n,
-                            seconds=self._clock() - start,
-                            retries=retries,
-                            acknowledged=False,
-                            restarts=restarts,
-                            warnings=(*warnings, "final MISSION_ACK lost; confirmed by read-back"),
-                        )
-                    deadline = self._clock() + self.timeout_s
-                    restart_pending, restarts = True, restarts + 1
-                    self.link.send_mission_count(ts, tc, n, self.mission_type)
-                elif quiet == 1:
-                    self.link.send_mission_item_int(ts, tc, items[highest])
+                step = machine.handle(_TIMEOUT, now)
+            elif self._ack_ours(msg):
+                if msg.get_type() == "MISSION_ACK":
+                    event = AckReceived(int(msg.type), int(getattr(msg, "opaque_id", 0) or 0))
+                    step = machine.handle(event, now)
                 else:
-                    # the vehicle has given up on this transfer (MAVSDK does so silently): restart
-                    if restarts >= _MAX_RESTARTS:
-                        raise fail(
-                            "TIMEOUT",
-                            f"the vehicle stopped requesting at item {highest} of {n}, "
-                            f"{restarts} restarts",
-                        )
-                    restarts += 1
-                    restart_pending, quick_resend_at = True, None
-                    self.link.send_mission_count(ts, tc, n, self.mission_type)
-                continue
+                    step = machine.handle(ItemRequested(int(msg.seq)), now)
+            # else fence / rally traffic is not ours
 
-            mtype = msg.get_type()
-            if not self._ack_ours(msg):
-                continue  # fence / rally traffic is not ours
-            if mtype == "MISSION_ACK":
-                result = int(msg.type)
-                if result == _ACCEPTED:
-                    if highest == n - 1 and not restart_pending:
-                        return TransferReport(
-                            items=n,
-                            seconds=self._clock() - start,
-                            retries=retries,
-                            opaque_id=int(getattr(msg, "opaque_id", 0) or 0),
-                            restarts=restarts,
-                            warnings=tuple(warnings),
-                        )
-                    continue  # a stale or duplicated ACK from an earlier transfer
-                if result == _INVALID_SEQUENCE:
-                    # ArduPilot after a duplicate item: not final while requests keep coming
-                    warnings.append(f"vehicle reported INVALID_SEQUENCE after item {highest}")
-                    continue
-                if result == _NO_SPACE and highest < 0 and boot_retries < self.boot_retries:
-                    # ArduPilot refuses uploads right after boot ("Only 0 items are supported")
-                    boot_retries += 1
-                    retries += 1
-                    self._wait(self.boot_retry_delay_s)
+    def _carry_out_upload(
+        self,
+        machine: UploadProtocol,
+        step: Step,
+        items: tuple[MissionItem, ...],
+        progress: ProgressCallback | None,
+    ) -> Failed | Uploaded | Downloaded | None:
+        """Do what the machine asked (a read-back feeds its result straight back); its outcome."""
+        ts, tc = self.target_system, self.target_component
+        while True:
+            then: Step | None = None
+            for command in step.send:
+                if isinstance(command, SendItem):
+                    self.link.send_mission_item_int(ts, tc, items[command.seq])
+                elif isinstance(command, Progress):
+                    if progress is not None:
+                        progress(command.done, command.total)
+                elif isinstance(command, SendCount):
+                    self.link.send_mission_count(ts, tc, command.count, self.mission_type)
+                elif isinstance(command, Discard):
                     self._drain()
-                    self.link.send_mission_count(ts, tc, n, self.mission_type)
-                    deadline = self._clock() + self.timeout_s
-                    continue
-                raise fail(
-                    result_name(result),
-                    f"{result_sentence(result)} (after item {highest} of {n})",
-                    incomplete=highest >= 0
-                    or result not in (_NO_SPACE, mavlink.MAV_MISSION_DENIED),
-                )
-
-            seq = int(msg.seq)
-            if restart_pending:
-                if seq == 0:
-                    highest = -1  # the vehicle took the new MISSION_COUNT: a fresh transfer
-                elif seq < highest:
-                    continue  # a late request of the abandoned transfer
-                # else the old transfer is alive after all (MAVSDK ignores a second COUNT
-                # while it receives): carry on with it
-                restart_pending = False
-            if seq >= n or seq < highest:
-                continue  # beyond the mission, or a stale duplicate: answering twice confuses ArduPilot
-            self.link.send_mission_item_int(ts, tc, items[seq])
-            if seq == highest:
-                retries += 1  # the vehicle re-requested: our item was lost or late
-            highest = seq
-            quiet = 0
-            deadline = now + self.timeout_s
-            quick_resend_at = now + self.item_timeout_s
-            if progress is not None and seq + 1 > reported:
-                reported = seq + 1
-                progress(reported, n)
+                elif isinstance(command, ReadBack):
+                    then = machine.handle(
+                        ReadBackResult(self._confirm_by_download(items)), self._clock()
+                    )
+            if then is None:
+                return step.outcome
+            step = then
 
     def _confirm_by_download(self, items: Sequence[MissionItem]) -> bool:
         try:
@@ -487,98 +271,67 @@ class MissionClient:
 
     # ---- download -----------------------------------------------------------------------------
 
-    def download(self, progress: Progress | None = None) -> tuple[MissionItem, ...]:
+    def download(self, progress: ProgressCallback | None = None) -> tuple[MissionItem, ...]:
         """Read the vehicle's stored mission (MISSION_REQUEST_LIST, then MISSION_REQUEST_INT).
 
         Requests go out in bursts of ``download_window`` (ArduPilot answers any order; MAVSDK only
         its next seq, which the bursts follow); what does not arrive within ``item_timeout_s`` is
         asked for again; fails after ``retries`` x ``timeout_s`` without progress.
         """
-        ts, tc = self.target_system, self.target_component
+        machine = DownloadProtocol(
+            timeout_s=self.timeout_s,
+            retries=self.retries,
+            item_timeout_s=self.item_timeout_s,
+            window=self.download_window,
+        )
         self._drain()
-
-        def fail(result: str, why: str) -> UploadError:
-            return UploadError(self.vehicle, result, "download", why + self._vehicle_says())
-
-        count = self._request_count(fail)
-        received: list[MissionItem | None] = [None] * count
-        done = 0
-        last_seen = -1  # seq of the latest item that arrived (duplicates included)
-        last_progress = last_heard = self._clock()
-        while done < count:
-            lowest = received.index(None)
-            # A strictly sequential server (MAVSDK) answers only its next seq or an earlier one
-            # (which rewinds it); a stale duplicate request rewinds it behind what we have. Start
-            # the burst where it stands, walking it forward over items we already have.
-            start = min(lowest, last_seen + 1)
-            burst = list(range(start, lowest))[:64]
-            burst += [i for i in range(lowest, count) if received[i] is None][
-                : self.download_window
-            ]
-            for seq in burst:
-                self.link.send_mission_request_int(ts, tc, seq, self.mission_type)
-            wanted = {i for i in burst if received[i] is None}
-            burst_deadline = self._clock() + self.item_timeout_s
-            new_items = 0
-            while wanted and (left := burst_deadline - self._clock()) > 0:
-                msg = self._recv(("MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK"), left)
-                if msg is None:
-                    break
-                if not self._ack_ours(msg):
-                    continue
-                if msg.get_type() == "MISSION_ACK":
-                    if int(msg.type) in (_ACCEPTED, _INVALID_SEQUENCE):
-                        continue
-                    raise fail(result_name(int(msg.type)), result_sentence(int(msg.type)))
-                seq = int(msg.seq)
-                if not 0 <= seq < count:
-                    continue
-                last_seen, last_heard = seq, self._clock()
-                if received[seq] is None:
-                    received[seq] = item_from_message(msg)
-                    wanted.discard(seq)
-                    done += 1
-                    new_items += 1
-                    if progress is not None:
-                        progress(done, count)
+        step = machine.start(self._clock())
+        while True:
+            self._carry_out_download(step, progress)
+            if isinstance(step.outcome, Downloaded):
+                self.last_download_opaque_id = step.outcome.opaque_id
+                return step.outcome.items
+            if isinstance(step.outcome, Failed):
+                raise self._error(step.outcome, "download")
+            msg = self._recv(_DOWNLOAD_TYPES, max(0.0, machine.wake_at - self._clock()))
             now = self._clock()
-            if new_items:
-                last_progress = now
-            elif now - last_progress > self.timeout_s * max(1, self.retries):
-                raise fail("TIMEOUT", f"read {done} of {count} items, then nothing")
-            elif now - last_heard > self.timeout_s:
-                # no item at all for a while: the vehicle has given up this transfer (MAVSDK
-                # does so silently after 2.5 s); open a new one and walk it from the start
-                if self._request_count(fail) != count:
-                    raise fail("CHANGED", "the vehicle's mission changed during the download")
-                last_seen, last_heard = -1, self._clock()
-        # the vehicle waits for this ACK (MAVSDK blocks its transfers for 2.5 s without it):
-        # sent twice, as a lost one costs more than a duplicate
-        for _ in range(2):
-            self.link.send_mission_ack(ts, tc, _ACCEPTED, self.mission_type)
-        return tuple(item for item in received if item is not None)
+            if msg is None:
+                step = machine.handle(_TIMEOUT, now)
+            elif self._ack_ours(msg):
+                mtype = msg.get_type()
+                if mtype == "MISSION_ACK":
+                    step = machine.handle(AckReceived(int(msg.type)), now)
+                elif mtype == "MISSION_COUNT":
+                    opaque_id = int(getattr(msg, "opaque_id", 0) or 0)
+                    step = machine.handle(CountReceived(int(msg.count), opaque_id), now)
+                else:
+                    event = ItemReceived(int(msg.seq), item_from_message(msg))
+                    step = machine.handle(event, now)
 
-    def _request_count(self, fail: Callable[[str, str], UploadError]) -> int:
-        """MISSION_REQUEST_LIST until MISSION_COUNT arrives; returns the count."""
+    def _carry_out_download(self, step: Step, progress: ProgressCallback | None) -> None:
         ts, tc = self.target_system, self.target_component
-        for _attempt in range(self.retries + 1):
-            self.link.drain(
-                source_system=ts, source_component=tc, types=("MISSION_COUNT", "MISSION_ITEM_INT")
-            )
-            self.link.send_mission_request_list(ts, tc, self.mission_type)
-            deadline = self._clock() + self.timeout_s
-            while (left := deadline - self._clock()) > 0:
-                msg = self._recv(("MISSION_COUNT", "MISSION_ACK"), left)
-                if msg is None:
-                    break
-                if not self._ack_ours(msg):
-                    continue
-                if msg.get_type() == "MISSION_COUNT":
-                    self.last_download_opaque_id = int(getattr(msg, "opaque_id", 0) or 0)
-                    return int(msg.count)
-                if int(msg.type) not in (_ACCEPTED, _INVALID_SEQUENCE):
-                    raise fail(result_name(int(msg.type)), result_sentence(int(msg.type)))
-        raise fail("TIMEOUT", f"no MISSION_COUNT after {self.retries + 1} requests")
+        for command in step.send:
+            if isinstance(command, SendRequest):
+                self.link.send_mission_request_int(ts, tc, command.seq, self.mission_type)
+            elif isinstance(command, Progress):
+                if progress is not None:
+                    progress(command.done, command.total)
+            elif isinstance(command, SendAck):
+                self.link.send_mission_ack(ts, tc, command.result, self.mission_type)
+            elif isinstance(command, SendRequestList):
+                self.link.send_mission_request_list(ts, tc, self.mission_type)
+            elif isinstance(command, DiscardReplies):
+                self.link.drain(
+                    source_system=ts,
+                    source_component=tc,
+                    types=("MISSION_COUNT", "MISSION_ITEM_INT"),
+                )
+
+    def _error(self, failed: Failed, operation: str) -> UploadError:
+        message = failed.reason + self._vehicle_says()
+        if failed.incomplete:
+            message += f"; {self.vehicle} {_INCOMPLETE}"
+        return UploadError(self.vehicle, failed.result, operation, message)
 
     # ---- clear and set current ------------------------------------------------------------------
 
@@ -591,7 +344,7 @@ class MissionClient:
             msg = self._recv(("MISSION_ACK",), self.timeout_s)
             if msg is None or not self._ack_ours(msg):
                 continue
-            if int(msg.type) == _ACCEPTED:
+            if int(msg.type) == ACCEPTED:
                 return
             raise UploadError(
                 self.vehicle,
@@ -661,7 +414,7 @@ class MissionClient:
     verify = staticmethod(verify_mission)
 
     def upload_verified(
-        self, items: Sequence[MissionItem], progress: Progress | None = None
+        self, items: Sequence[MissionItem], progress: ProgressCallback | None = None
     ) -> TransferReport:
         """Upload, read back and compare (rules of ``self.autopilot``); only then return.
 
