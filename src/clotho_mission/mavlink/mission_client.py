@@ -78,9 +78,12 @@ ProgressCallback = Callable[[int, int], None]
 Clock = Callable[[], float]
 
 MISSION_TYPE_MISSION: int = mavlink.MAV_MISSION_TYPE_MISSION
-_REQUESTS = ("MISSION_REQUEST_INT", "MISSION_REQUEST")
-_UPLOAD_TYPES = (*_REQUESTS, "MISSION_ACK")
-_DOWNLOAD_TYPES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK")
+#: what each operation reads; STATUSTEXT always, to quote the vehicle's words in an error
+_UPLOAD_TYPES = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "STATUSTEXT")
+_DOWNLOAD_TYPES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK", "STATUSTEXT")
+_CLEAR_TYPES = ("MISSION_ACK", "STATUSTEXT")
+_SET_CURRENT_TYPES = ("COMMAND_ACK", "MISSION_CURRENT", "STATUSTEXT")
+_CURRENT_TYPES = ("MISSION_CURRENT", "STATUSTEXT")
 _TIMEOUT = Timeout()
 _INCOMPLETE = "now holds an incomplete mission: do not fly it; re-run upload"
 
@@ -153,12 +156,13 @@ class MissionClient:
 
     # ---- helpers ------------------------------------------------------------------------------
 
-    def _recv(self, types: Sequence[str], timeout_s: float) -> Any:
-        """Next message of ``types`` from our vehicle; STATUSTEXTs on the way are remembered."""
+    def _recv(self, types: tuple[str, ...], timeout_s: float) -> Any:
+        """Next message of ``types`` (one of the tuples above, STATUSTEXT among them) from our
+        vehicle; STATUSTEXTs on the way are remembered."""
         deadline = self._clock() + timeout_s
         while True:
             msg = self.link.recv(
-                (*types, "STATUSTEXT"),
+                types,
                 source_system=self.target_system,
                 source_component=self.target_component,
                 timeout_s=max(0.0, deadline - self._clock()),
@@ -341,7 +345,7 @@ class MissionClient:
         self._drain()
         for _attempt in range(self.retries + 1):
             self.link.send_mission_clear_all(ts, tc, self.mission_type)
-            msg = self._recv(("MISSION_ACK",), self.timeout_s)
+            msg = self._recv(_CLEAR_TYPES, self.timeout_s)
             if msg is None or not self._ack_ours(msg):
                 continue
             if int(msg.type) == ACCEPTED:
@@ -369,7 +373,7 @@ class MissionClient:
         self.link.send_command_long(ts, tc, command, (float(seq),))
         deadline = self._clock() + self.timeout_s
         while (left := deadline - self._clock()) > 0:
-            msg = self._recv(("COMMAND_ACK", "MISSION_CURRENT"), left)
+            msg = self._recv(_SET_CURRENT_TYPES, left)
             if msg is None:
                 break
             if msg.get_type() == "MISSION_CURRENT":
@@ -397,7 +401,7 @@ class MissionClient:
             self.link.send_mission_set_current(ts, tc, seq)
             deadline = self._clock() + self.timeout_s
             while (left := deadline - self._clock()) > 0:
-                msg = self._recv(("MISSION_CURRENT",), left)
+                msg = self._recv(_CURRENT_TYPES, left)
                 if msg is None:
                     break
                 if int(msg.seq) == seq:

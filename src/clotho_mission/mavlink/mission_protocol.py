@@ -16,6 +16,7 @@ MAV_MISSION_RESULT sentences.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -213,9 +214,11 @@ class Downloaded:
     opaque_id: int = 0
 
 
-@dataclass(frozen=True, slots=True)
-class Step:
-    """What one event asks for: ``send`` in order, then ``outcome`` when the transfer is over."""
+class Step(NamedTuple):
+    """What one event asks for: ``send`` in order, then ``outcome`` when the transfer is over.
+
+    (A named tuple rather than a dataclass: one is made for every message, and it is a pair.)
+    """
 
     send: tuple[Command, ...] = ()
     outcome: Failed | Uploaded | Downloaded | None = None

@@ -70,6 +70,17 @@ class UploadPhase(enum.Enum):
     FAILED = "failed"
 
 
+#: the phases that take the vehicle's messages and timeouts (CONFIRMING takes a read-back result)
+_LISTENING = frozenset(
+    {
+        UploadPhase.COUNTING,
+        UploadPhase.SENDING,
+        UploadPhase.BOOT_BACKOFF,
+        UploadPhase.RESTARTING,
+    }
+)
+
+
 class UploadProtocol:
     """Ground side of one mission upload of ``count`` items (see the module's table).
 
@@ -128,17 +139,16 @@ class UploadProtocol:
 
     def handle(self, event: UploadEvent, now: float) -> Step:
         phase = self.phase
-        if phase in (UploadPhase.IDLE, UploadPhase.DONE, UploadPhase.FAILED) or (
-            (phase is UploadPhase.CONFIRMING) != isinstance(event, ReadBackResult)
-        ):
-            raise ProtocolStateError(f"upload {phase.value}: {event!r} not allowed")
-        if isinstance(event, ItemRequested):
-            return self._on_request(event.seq, now)
-        if isinstance(event, AckReceived):
-            return self._on_ack(event, now)
-        if isinstance(event, Timeout):
-            return self._on_timeout(now)
-        return self._on_read_back(event.matches, now)
+        if phase in _LISTENING:
+            if isinstance(event, ItemRequested):
+                return self._on_request(event.seq, now)
+            if isinstance(event, AckReceived):
+                return self._on_ack(event, now)
+            if isinstance(event, Timeout):
+                return self._on_timeout(now)
+        elif phase is UploadPhase.CONFIRMING and isinstance(event, ReadBackResult):
+            return self._on_read_back(event.matches, now)
+        raise ProtocolStateError(f"upload {phase.value}: {event!r} not allowed")
 
     def _fail(self, result: str, reason: str, incomplete: bool = True) -> Step:
         self.phase = UploadPhase.FAILED
