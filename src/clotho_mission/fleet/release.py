@@ -28,6 +28,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Any
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from clotho_mission.errors import ClothoError, MissionError
 from clotho_mission.fleet.clock import Clock, SystemClock
 from clotho_mission.fleet.config import FleetConfig, VehicleConfig
@@ -51,12 +53,6 @@ from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.mission.airspeed import eas_to_tas_factor
 from clotho_mission.mission.items import MissionItem
 from clotho_mission.scenario.model import Origin
-
-MAV_CMD_NAV_WAYPOINT = 16
-MAV_CMD_NAV_LOITER_UNLIM = 17
-MAV_CMD_DO_CHANGE_SPEED = 178
-MAV_CMD_REQUEST_MESSAGE = 512
-MSG_ID_GLOBAL_POSITION_INT = 33
 
 #: how long to wait for a GLOBAL_POSITION_INT after asking for one
 POSITION_TIMEOUT_S = 2.0
@@ -170,7 +166,10 @@ def read_global_position(link: Any, sysid: int, compid: int, clock: Clock) -> Ob
     """
     link.drain(source_system=sysid, source_component=compid, types=("GLOBAL_POSITION_INT",))
     link.send_command_long(
-        sysid, compid, MAV_CMD_REQUEST_MESSAGE, (float(MSG_ID_GLOBAL_POSITION_INT),)
+        sysid,
+        compid,
+        mavlink.MAV_CMD_REQUEST_MESSAGE,
+        (float(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT),),
     )
     msg = link.recv(
         ("GLOBAL_POSITION_INT",),
@@ -197,14 +196,15 @@ def release_geometry(
     """The hold (the last NAV_LOITER_UNLIM before ``seq``), its airspeed (the last
     DO_CHANGE_SPEED airspeed before the hold, None if none) and A (item ``seq``)."""
     hold_index = max(
-        (i for i in range(seq) if items[i].command == MAV_CMD_NAV_LOITER_UNLIM), default=None
+        (i for i in range(seq) if items[i].command == mavlink.MAV_CMD_NAV_LOITER_UNLIM),
+        default=None,
     )
     if hold_index is None:
         raise MissionError(vehicle, f"no NAV_LOITER_UNLIM hold before item {seq}")
     hold = items[hold_index]
     speed = None
     for it in items[:hold_index]:
-        if it.command == MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0 and it.param1 == 0:
+        if it.command == mavlink.MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0 and it.param1 == 0:
             speed = float(it.param2)
     radius = float(hold.param3)
     if radius == 0:
@@ -221,7 +221,9 @@ def release_item(items: Sequence[MissionItem], vehicle: str = "vehicle") -> int:
     Raises MissionError when the mission has no hold (it would start on its own) or nothing after
     the hold to release to.
     """
-    hold = next((i for i, it in enumerate(items) if it.command == MAV_CMD_NAV_LOITER_UNLIM), None)
+    hold = next(
+        (i for i, it in enumerate(items) if it.command == mavlink.MAV_CMD_NAV_LOITER_UNLIM), None
+    )
     if hold is None:
         raise MissionError(
             vehicle,
@@ -229,7 +231,7 @@ def release_item(items: Sequence[MissionItem], vehicle: str = "vehicle") -> int:
             "(plan with `mission: {start: hold}`)",
         )
     for index in range(hold + 1, len(items)):
-        if items[index].command == MAV_CMD_NAV_WAYPOINT:
+        if items[index].command == mavlink.MAV_CMD_NAV_WAYPOINT:
             return index
     raise MissionError(vehicle, f"its mission has no NAV_WAYPOINT after the hold (item {hold})")
 

@@ -38,8 +38,8 @@ from pymavlink import mavutil  # noqa: E402
 mavutil.set_dialect("common")
 mavlink: Any = mavutil.mavlink
 
-#: MAV_COMP_ID_MISSIONPLANNER: the component id ground stations use
-DEFAULT_SOURCE_COMPONENT = 190
+#: the component id ground stations use
+DEFAULT_SOURCE_COMPONENT: int = mavlink.MAV_COMP_ID_MISSIONPLANNER
 DEFAULT_SOURCE_SYSTEM = 255
 
 _INBOX_LEN = 512  # messages kept per source before the oldest fall off
