@@ -1,7 +1,8 @@
 """The pipeline's direction: lower stages never import higher ones, and the core stays pure.
 
-scenario.model -> geo -> geometry -> planning -> timing -> mission -> edges (formats, mavlink,
-scenario.loader, report) -> fleet -> pipeline -> faces (bench, daemon, cli).
+geo -> scenario.model -> geometry -> planning -> timing -> mission -> edges (formats, mavlink,
+scenario.loader, report) -> fleet -> pipeline -> faces (bench, daemon, cli). geo (the ENU frame)
+is a library that knows nothing of scenarios; scenario.model is the vocabulary the core shares.
 """
 
 from __future__ import annotations
@@ -15,8 +16,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "clotho_mission"
 
 LEVELS = {
     "errors": 0,
-    "scenario.model": 1,
-    "geo": 2,
+    "geo": 1,
+    "scenario.model": 2,
     "geometry": 3,
     "planning": 4,
     "timing": 5,

@@ -14,14 +14,28 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pyproj import Transformer
 
-from clotho_mission.scenario.model import Origin
-
 FloatArray = NDArray[np.float64]
+
+
+class FrameOrigin(Protocol):
+    """What a frame needs of its origin: WGS84 latitude and longitude (degrees) and the height
+    (m) of the topocentric origin. :class:`clotho_mission.scenario.model.Origin` is one; geo
+    knows nothing of scenarios."""
+
+    @property
+    def lat_deg(self) -> float: ...
+
+    @property
+    def lon_deg(self) -> float: ...
+
+    @property
+    def alt_m(self) -> float: ...
 
 
 def _flat(a: FloatArray) -> FloatArray:
@@ -33,7 +47,7 @@ def _shaped(a: object, shape: tuple[int, ...]) -> FloatArray:
     return np.asarray(a, dtype=np.float64).reshape(shape)
 
 
-def _pipeline(origin: Origin) -> str:
+def _pipeline(origin: FrameOrigin) -> str:
     return (
         "+proj=pipeline"
         " +step +proj=cart +ellps=WGS84"
@@ -46,13 +60,13 @@ def _pipeline(origin: Origin) -> str:
 class EnuFrame:
     """The local ENU frame (metres) whose origin is ``origin``; conversions are vectorised."""
 
-    origin: Origin
+    origin: FrameOrigin
 
-    def __getstate__(self) -> dict[str, Origin]:
+    def __getstate__(self) -> dict[str, FrameOrigin]:
         # the cached transformer is rebuilt on demand, never pickled
         return {"origin": self.origin}
 
-    def __setstate__(self, state: dict[str, Origin]) -> None:
+    def __setstate__(self, state: dict[str, FrameOrigin]) -> None:
         object.__setattr__(self, "origin", state["origin"])
 
     @cached_property
