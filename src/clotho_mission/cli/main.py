@@ -1,7 +1,10 @@
 """The one entry point, ``clotho-mission``: a thin face over the pipeline.
 
 Each sub-command lives in its own module under ``clotho_mission.cli`` with ``register(subparsers)``
-(adds its parser and sets ``func``) so commands can grow without touching each other.
+(adds its parser and sets ``func``) so commands can grow without touching each other. They are
+listed here by name, imported plainly: a command module that cannot be imported is an error,
+never a command that silently disappears. The modules import their heavy dependencies only when
+their command runs, so ``--help`` stays fast.
 Errors from the tool (:class:`ClothoError`) become a message on stderr and their exit status,
 never a traceback.
 """
@@ -9,23 +12,30 @@ never a traceback.
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from collections.abc import Sequence
 
 from clotho_mission import __version__
+from clotho_mission.cli import (
+    bench_cmd,
+    export_cmd,
+    plan_cmd,
+    signing_cmd,
+    start_cmd,
+    upload_cmd,
+    verify_cmd,
+)
 from clotho_mission.errors import ClothoError
 
 #: sub-command modules, in the order ``--help`` lists them
 COMMAND_MODULES = (
-    "plan_cmd",
-    "verify_cmd",
-    "export_cmd",
-    "upload_cmd",
-    "start_cmd",
-    "signing_cmd",
-    "daemon_cmd",
-    "bench_cmd",
+    plan_cmd,
+    verify_cmd,
+    export_cmd,
+    upload_cmd,
+    start_cmd,
+    signing_cmd,
+    bench_cmd,
 )
 
 
@@ -36,13 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"clotho-mission {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(f"clotho_mission.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"clotho_mission.cli.{name}":
-                continue  # command not built yet
-            raise
+    for module in COMMAND_MODULES:
         module.register(sub)
     return parser
 
