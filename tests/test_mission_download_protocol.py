@@ -14,7 +14,6 @@ from clotho_mission.mavlink.mission_protocol import (
     Downloaded,
     Failed,
     ItemReceived,
-    Progress,
     ProtocolStateError,
     SendAck,
     SendRequest,
@@ -50,7 +49,7 @@ def test_several_requests_are_kept_in_flight_and_any_order_is_taken():
     for seq in (1, 0, 2):
         assert requested(down.handle(item(seq), 0.12)) == []  # the burst is not in yet
     step = down.handle(item(3), 0.13)
-    assert Progress(4, 10) in step.send and requested(step) == [4, 5, 6, 7]
+    assert down.done == 4 and requested(step) == [4, 5, 6, 7]
     for seq in (4, 5, 6):
         down.handle(item(seq), 0.14)
     step = down.handle(item(7), 0.15)

@@ -12,7 +12,6 @@ from clotho_mission.mavlink.mission_protocol import (
     Discard,
     Failed,
     ItemRequested,
-    Progress,
     ProtocolStateError,
     ReadBack,
     ReadBackResult,
@@ -36,8 +35,8 @@ def machine(n: int = 5, **kwargs) -> UploadProtocol:
 
 
 def sent(step) -> list:
-    """What a step sends on the wire (progress reports left out)."""
-    return [c for c in step.send if not isinstance(c, Progress)]
+    """What a step sends on the wire."""
+    return list(step.send)
 
 
 def answer_all(up: UploadProtocol, seqs, t0: float = 0.01, dt: float = 0.02) -> float:
@@ -51,12 +50,11 @@ def answer_all(up: UploadProtocol, seqs, t0: float = 0.01, dt: float = 0.02) -> 
 
 def test_each_request_gets_its_item_and_accepted_ends_the_upload():
     up = machine(3)
-    steps = [up.handle(ItemRequested(seq), 0.1 * (seq + 1)) for seq in range(3)]
-    assert [s.send for s in steps] == [
-        (SendItem(0), Progress(1, 3)),
-        (SendItem(1), Progress(2, 3)),
-        (SendItem(2), Progress(3, 3)),
-    ]
+    progress = []
+    for seq in range(3):
+        assert up.handle(ItemRequested(seq), 0.1 * (seq + 1)).send == (SendItem(seq),)
+        progress.append(up.items_sent)
+    assert progress == [1, 2, 3]
     done = up.handle(AckReceived(mavlink.MAV_MISSION_ACCEPTED, opaque_id=77), 0.4)
     assert done.outcome == Uploaded(resent=0, restarts=0, opaque_id=77)
     assert up.phase is UploadPhase.DONE

@@ -29,6 +29,7 @@ from .link import Link, mavlink
 from .mission_download import DownloadProtocol
 from .mission_protocol import (
     ACCEPTED,
+    NOTHING,
     RESULT_SENTENCES,
     AckReceived,
     CountReceived,
@@ -38,7 +39,6 @@ from .mission_protocol import (
     Failed,
     ItemReceived,
     ItemRequested,
-    Progress,
     ReadBack,
     ReadBackResult,
     SendAck,
@@ -158,14 +158,17 @@ class MissionClient:
 
     def _recv(self, types: tuple[str, ...], timeout_s: float) -> Any:
         """Next message of ``types`` (one of the tuples above, STATUSTEXT among them) from our
-        vehicle; STATUSTEXTs on the way are remembered."""
-        deadline = self._clock() + timeout_s
+        vehicle, within ``timeout_s``; STATUSTEXTs on the way are remembered."""
+        return self._recv_until(types, self._clock() + timeout_s)
+
+    def _recv_until(self, types: tuple[str, ...], deadline: float) -> Any:
+        """:meth:`_recv` until ``deadline`` on our clock."""
         while True:
             msg = self.link.recv(
                 types,
                 source_system=self.target_system,
                 source_component=self.target_component,
-                timeout_s=max(0.0, deadline - self._clock()),
+                timeout_s=deadline - self._clock(),
             )
             if msg is None or msg.get_type() != "STATUSTEXT":
                 return msg
@@ -211,9 +214,18 @@ class MissionClient:
         )
         self._drain()
         step = machine.start(self._clock())
+        reported = 0
         while True:
-            outcome = self._carry_out_upload(machine, step, items, progress)
-            if isinstance(outcome, Uploaded):
+            if step.send:
+                step = self._carry_out_upload(machine, step, items)
+            if progress is not None and machine.items_sent > reported:
+                reported = machine.items_sent
+                progress(reported, len(items))
+            outcome = step.outcome
+            if outcome is not None:
+                if isinstance(outcome, Failed):
+                    raise self._error(outcome, "upload")
+                assert isinstance(outcome, Uploaded)
                 return TransferReport(
                     items=len(items),
                     seconds=self._clock() - start,
@@ -223,9 +235,7 @@ class MissionClient:
                     restarts=outcome.restarts,
                     warnings=outcome.warnings,
                 )
-            if isinstance(outcome, Failed):
-                raise self._error(outcome, "upload")
-            msg = self._recv(_UPLOAD_TYPES, max(0.0, machine.wake_at - self._clock()))
+            msg = self._recv_until(_UPLOAD_TYPES, machine.wake_at)
             now = self._clock()
             if msg is None:
                 step = machine.handle(_TIMEOUT, now)
@@ -235,25 +245,19 @@ class MissionClient:
                     step = machine.handle(event, now)
                 else:
                     step = machine.handle(ItemRequested(int(msg.seq)), now)
-            # else fence / rally traffic is not ours
+            else:
+                step = NOTHING  # fence / rally traffic is not ours
 
     def _carry_out_upload(
-        self,
-        machine: UploadProtocol,
-        step: Step,
-        items: tuple[MissionItem, ...],
-        progress: ProgressCallback | None,
-    ) -> Failed | Uploaded | Downloaded | None:
-        """Do what the machine asked (a read-back feeds its result straight back); its outcome."""
+        self, machine: UploadProtocol, step: Step, items: tuple[MissionItem, ...]
+    ) -> Step:
+        """Do what the machine asked (a read-back hands its result straight back); the last step."""
         ts, tc = self.target_system, self.target_component
         while True:
             then: Step | None = None
             for command in step.send:
                 if isinstance(command, SendItem):
                     self.link.send_mission_item_int(ts, tc, items[command.seq])
-                elif isinstance(command, Progress):
-                    if progress is not None:
-                        progress(command.done, command.total)
                 elif isinstance(command, SendCount):
                     self.link.send_mission_count(ts, tc, command.count, self.mission_type)
                 elif isinstance(command, Discard):
@@ -263,7 +267,7 @@ class MissionClient:
                         ReadBackResult(self._confirm_by_download(items)), self._clock()
                     )
             if then is None:
-                return step.outcome
+                return step
             step = then
 
     def _confirm_by_download(self, items: Sequence[MissionItem]) -> bool:
@@ -290,36 +294,42 @@ class MissionClient:
         )
         self._drain()
         step = machine.start(self._clock())
+        reported = 0
         while True:
-            self._carry_out_download(step, progress)
-            if isinstance(step.outcome, Downloaded):
-                self.last_download_opaque_id = step.outcome.opaque_id
-                return step.outcome.items
-            if isinstance(step.outcome, Failed):
-                raise self._error(step.outcome, "download")
-            msg = self._recv(_DOWNLOAD_TYPES, max(0.0, machine.wake_at - self._clock()))
+            if step.send:
+                self._carry_out_download(step)
+            if progress is not None and machine.done > reported:
+                reported = machine.done
+                progress(reported, machine.count)
+            outcome = step.outcome
+            if outcome is not None:
+                if isinstance(outcome, Failed):
+                    raise self._error(outcome, "download")
+                assert isinstance(outcome, Downloaded)
+                self.last_download_opaque_id = outcome.opaque_id
+                return outcome.items
+            msg = self._recv_until(_DOWNLOAD_TYPES, machine.wake_at)
             now = self._clock()
             if msg is None:
                 step = machine.handle(_TIMEOUT, now)
             elif self._ack_ours(msg):
                 mtype = msg.get_type()
-                if mtype == "MISSION_ACK":
-                    step = machine.handle(AckReceived(int(msg.type)), now)
+                if mtype == "MISSION_ITEM_INT" or mtype == "MISSION_ITEM":
+                    event = ItemReceived(int(msg.seq), item_from_message(msg))
+                    step = machine.handle(event, now)
                 elif mtype == "MISSION_COUNT":
                     opaque_id = int(getattr(msg, "opaque_id", 0) or 0)
                     step = machine.handle(CountReceived(int(msg.count), opaque_id), now)
                 else:
-                    event = ItemReceived(int(msg.seq), item_from_message(msg))
-                    step = machine.handle(event, now)
+                    step = machine.handle(AckReceived(int(msg.type)), now)
+            else:
+                step = NOTHING
 
-    def _carry_out_download(self, step: Step, progress: ProgressCallback | None) -> None:
+    def _carry_out_download(self, step: Step) -> None:
         ts, tc = self.target_system, self.target_component
         for command in step.send:
             if isinstance(command, SendRequest):
                 self.link.send_mission_request_int(ts, tc, command.seq, self.mission_type)
-            elif isinstance(command, Progress):
-                if progress is not None:
-                    progress(command.done, command.total)
             elif isinstance(command, SendAck):
                 self.link.send_mission_ack(ts, tc, command.result, self.mission_type)
             elif isinstance(command, SendRequestList):

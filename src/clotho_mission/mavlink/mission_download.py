@@ -29,14 +29,12 @@ from .mission_protocol import (
     INVALID_SEQUENCE,
     NOTHING,
     AckReceived,
-    Command,
     CountReceived,
     DiscardReplies,
     Downloaded,
     DownloadEvent,
     Failed,
     ItemReceived,
-    Progress,
     ProtocolStateError,
     SendAck,
     SendRequest,
@@ -84,7 +82,9 @@ class DownloadProtocol:
         self.count = 0
         self.opaque_id = 0
         self.received: list[MissionItem | None] = []
+        #: items received so far, of ``count`` (for progress reports)
         self.done = 0
+        self._lowest = 0  # every seq below it has arrived
         self._attempts = 0  # MISSION_REQUEST_LISTs sent in this listing
         self._deadline = math.inf
         self._wanted: set[int] = set()
@@ -105,26 +105,28 @@ class DownloadProtocol:
 
     def handle(self, event: DownloadEvent, now: float) -> Step:
         phase = self.phase
-        if phase in (DownloadPhase.IDLE, DownloadPhase.DONE, DownloadPhase.FAILED):
+        if phase is DownloadPhase.RECEIVING:
+            if isinstance(event, ItemReceived):
+                return self._on_item(event, now)
+            if isinstance(event, Timeout):
+                return self._end_burst(now) if now >= self._deadline else NOTHING
+        elif phase is DownloadPhase.LISTING or phase is DownloadPhase.RELISTING:
+            if isinstance(event, CountReceived):
+                return self._on_count(event, now)
+            if isinstance(event, Timeout):
+                if now < self._deadline:
+                    return NOTHING
+                if self._attempts > self.retries:
+                    reason = f"no MISSION_COUNT after {self._attempts} requests"
+                    return self._fail("TIMEOUT", reason)
+                return self._list(phase, now)
+        else:
             raise ProtocolStateError(f"download {phase.value}: {event!r} not allowed")
         if isinstance(event, AckReceived):
             if event.result in (ACCEPTED, INVALID_SEQUENCE):
                 return NOTHING
             return self._fail(result_name(event.result), result_sentence(event.result))
-        if phase is DownloadPhase.RECEIVING:
-            if isinstance(event, ItemReceived):
-                return self._on_item(event, now)
-            if isinstance(event, Timeout) and now >= self._deadline:
-                return self._end_burst(now)
-            return NOTHING  # a late MISSION_COUNT, or an early wake-up
-        # LISTING or RELISTING
-        if isinstance(event, CountReceived):
-            return self._on_count(event, now)
-        if isinstance(event, Timeout) and now >= self._deadline:
-            if self._attempts > self.retries:
-                return self._fail("TIMEOUT", f"no MISSION_COUNT after {self._attempts} requests")
-            return self._list(phase, now)
-        return NOTHING  # an item of an earlier burst
+        return NOTHING  # a late MISSION_COUNT while receiving, an item of an earlier burst
 
     def _fail(self, result: str, reason: str) -> Step:
         self.phase = DownloadPhase.FAILED
@@ -153,17 +155,12 @@ class DownloadProtocol:
         if not 0 <= seq < self.count:
             return NOTHING
         self._last_seen, self._last_heard = seq, now
-        send: tuple[Command, ...] = ()
         if self.received[seq] is None:
             self.received[seq] = event.item
             self._wanted.discard(seq)
             self.done += 1
             self._new_items += 1
-            send = (Progress(self.done, self.count),)
-        if self._wanted:
-            return Step(send)
-        step = self._end_burst(now)
-        return Step(send + step.send, step.outcome)
+        return NOTHING if self._wanted else self._end_burst(now)
 
     def _end_burst(self, now: float) -> Step:
         if self._new_items:
@@ -186,7 +183,10 @@ class DownloadProtocol:
             ack = SendAck(ACCEPTED)
             return Step((ack, ack), Downloaded(items, self.opaque_id))
         self.phase = DownloadPhase.RECEIVING
-        lowest = received.index(None)
+        lowest = self._lowest
+        while received[lowest] is not None:
+            lowest += 1
+        self._lowest = lowest
         # A strictly sequential server (MAVSDK) answers only its next seq or an earlier one (which
         # rewinds it); a stale duplicate request rewinds it behind what we have. Start the burst
         # where it stands, walking it forward over items we already have.

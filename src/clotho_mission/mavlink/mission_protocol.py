@@ -161,12 +161,6 @@ class SendAck:
     result: int
 
 
-@dataclass(frozen=True, slots=True)
-class Progress:
-    done: int
-    total: int
-
-
 Command = (
     SendCount
     | SendItem
@@ -176,7 +170,6 @@ Command = (
     | SendRequestList
     | SendRequest
     | SendAck
-    | Progress
 )
 
 

@@ -41,7 +41,6 @@ from .mission_protocol import (
     Discard,
     Failed,
     ItemRequested,
-    Progress,
     ProtocolStateError,
     ReadBack,
     ReadBackResult,
@@ -71,13 +70,12 @@ class UploadPhase(enum.Enum):
 
 
 #: the phases that take the vehicle's messages and timeouts (CONFIRMING takes a read-back result)
-_LISTENING = frozenset(
-    {
-        UploadPhase.COUNTING,
-        UploadPhase.SENDING,
-        UploadPhase.BOOT_BACKOFF,
-        UploadPhase.RESTARTING,
-    }
+#: (a tuple: membership is by identity, cheaper than hashing an enum for every message)
+_LISTENING = (
+    UploadPhase.SENDING,
+    UploadPhase.COUNTING,
+    UploadPhase.RESTARTING,
+    UploadPhase.BOOT_BACKOFF,
 )
 
 
@@ -115,11 +113,12 @@ class UploadProtocol:
         self.resent = 0
         self.restarts = 0
         self.boot_retries_used = 0
+        #: items 0 .. items_sent - 1 have gone out at least once (for progress reports)
+        self.items_sent = 0
         self.warnings: list[str] = []
         self._deadline = math.inf
         self._quick_resend_at: float | None = None
         self._resume_at = math.inf
-        self._reported = 0
 
     @property
     def wake_at(self) -> float:
@@ -182,9 +181,8 @@ class UploadProtocol:
         self.quiet = 0
         self._deadline = now + self.timeout_s
         self._quick_resend_at = now + self.item_timeout_s
-        if seq + 1 > self._reported:
-            self._reported = seq + 1
-            return Step((SendItem(seq), Progress(seq + 1, self.count)))
+        if seq >= self.items_sent:
+            self.items_sent = seq + 1
         return Step((SendItem(seq),))
 
     def _on_ack(self, ack: AckReceived, now: float) -> Step:
