@@ -1,0 +1,1 @@
+"""Human-readable results: path and deconfliction plots (PNG) and the timing report tables."""
