@@ -225,8 +225,8 @@ class SitlInstance:
     def start(self, heartbeat_timeout_s: float = 20.0, attempts: int = 3) -> None:
         """Launch and wait for the first heartbeat; relaunch after a silent exit or silence.
 
-        About 1 launch in 60 exits silently during start-up (autopilot-sitl.md), so a launch
-        that gives no heartbeat within ``heartbeat_timeout_s`` (wall) is retried.
+        About 1 launch in 60 exits silently during start-up (shared/reference/autopilot-sitl.md), so
+        a launch that gives no heartbeat within ``heartbeat_timeout_s`` (wall) is retried.
         """
         problems: list[str] = []
         for _ in range(attempts):

@@ -1,9 +1,9 @@
 """The project's MissionClient against a real ArduPlane (SITL): upload, read back, rewrites.
 
-ArduPlane rewrites a mission as it stores it (autopilot-sitl.md): item 0 becomes the vehicle's own
-home, frame 6 (GLOBAL_RELATIVE_ALT_INT) comes back as 3, a DO item sent in frame 2 comes back in
-frame 0; everything else comes back exactly. The ArduPilot read-back rules must accept exactly
-these and nothing else.
+ArduPlane rewrites a mission as it stores it (shared/reference/autopilot-sitl.md): item 0 becomes
+the vehicle's own home, frame 6 (GLOBAL_RELATIVE_ALT_INT) comes back as 3, a DO item sent in frame
+2 comes back in frame 0; everything else comes back exactly. The ArduPilot read-back rules must
+accept exactly these and nothing else.
 """
 
 from __future__ import annotations

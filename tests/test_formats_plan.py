@@ -1,5 +1,5 @@
-"""QGroundControl .plan files: QGC's loader rules (formats.md §1) one by one, every sample, and
-exact round trips of our own items."""
+"""QGroundControl .plan files: QGC's loader rules (shared/reference/formats.md §1) one by one,
+every sample, and exact round trips of our own items."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
-"""QGroundControl ``.plan`` files (JSON), written exactly as formats.md §1 describes and read with
-QGC's own loader rules.
+"""QGroundControl ``.plan`` files (JSON), written as QGC writes them and read with QGC's own loader
+rules (QGC ``PlanMasterController`` / ``MissionController``, summarised with sources in the
+project's reference shared/reference/formats.md §1).
 
 Writer: the top level ``fileType: "Plan"``, ``groundStation: "QGroundControl"``, ``version: 1``
 and all three sections — ``mission`` (version 2, ``firmwareType`` 3 for ArduPilot / 12 for PX4,
@@ -13,9 +14,9 @@ to an altitude also carry ``Altitude`` (a number), ``AltitudeMode`` (a number, f
 ``AMSLAltAboveTerrain`` (null). ``null`` appears only where QGC allows it: in ``params`` (a NaN)
 and ``AMSLAltAboveTerrain``.
 
-Reader: :func:`plan_problems` checks a document against QGC's loader rules (numbered below and
-in formats.md §1.1-1.5) and :func:`read_plan` refuses a file that breaks any of them, naming each
-problem; legacy items (``coordinate`` + 4 ``params``, QGC's "V2" item format, e.g. the
+Reader: :func:`plan_problems` checks a document against QGC's loader rules (numbered below and in
+shared/reference/formats.md §1.1-1.5) and :func:`read_plan` refuses a file that breaks any of them,
+naming each problem; legacy items (``coordinate`` + 4 ``params``, QGC's "V2" item format, e.g. the
 SectionTest sample) are converted as QGC converts them, and version-1 fence / rally sections are
 ignored as QGC ignores them.
 """
@@ -360,7 +361,9 @@ def _rally_problems(rally: dict[str, Any]) -> list[str]:
 
 
 def plan_problems(document: object) -> list[str]:
-    """Everything QGroundControl's ``.plan`` loader would refuse in ``document`` (formats.md §1).
+    """Everything QGroundControl's ``.plan`` loader would refuse in ``document``.
+
+    (QGC's loader rules, shared/reference/formats.md §1.)
 
     1. the root is a JSON object;
     2. ``groundStation`` is required and a string (its value is not checked);

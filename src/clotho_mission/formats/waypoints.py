@@ -1,13 +1,15 @@
 """``QGC WPL 110`` text missions (``.waypoints`` / ``.txt``): Mission Planner, MAVProxy, QGC.
 
-Writer (formats.md §2.2, "writer recommendation"): the header ``QGC WPL 110``, one row per item
-with exactly 12 TAB-separated fields, integers for seq/current/frame/command/autocontinue,
-param1..4 with 8 decimals (as Mission Planner writes), latitude/longitude as the exact decimal of
-their 1e-7 degree integers (7 decimals, so a round trip is exact), altitude with 6 decimals, LF
-line endings (what pymavlink's ``mavwp.save`` writes; QGC's ``readLine`` and Mission Planner's
-reader accept LF and CRLF alike), a newline after the last row and no blank line, no comments
-(QGC rejects them). Row 0 is home: ArduPilot's item 0 as is; for PX4 missions (no home item) the
-writer adds it and shifts every seq (and DO_JUMP target) by one, as QGC does on export.
+Writer (what QGC's, pymavlink's and Mission Planner's readers all accept; the "writer
+recommendation" of the project's reference shared/reference/formats.md §2.2, taken from those
+readers' code): the header ``QGC WPL 110``, one row per item with exactly 12 TAB-separated fields,
+integers for seq/current/frame/command/autocontinue, param1..4 with 8 decimals (as Mission Planner
+writes), latitude/longitude as the exact decimal of their 1e-7 degree integers (7 decimals, so a
+round trip is exact), altitude with 6 decimals, LF line endings (what pymavlink's ``mavwp.save``
+writes; QGC's ``readLine`` and Mission Planner's reader accept LF and CRLF alike), a newline after
+the last row and no blank line, no comments (QGC rejects them). Row 0 is home: ArduPilot's item 0
+as is; for PX4 missions (no home item) the writer adds it and shifts every seq (and DO_JUMP target)
+by one, as QGC does on export.
 
 Reader: tolerant where pymavlink's ``MAVWPLoader`` is (any whitespace between fields, ``#``
 comment lines and blank lines skipped, CRLF), strict where it and QGC are (the header must be
@@ -272,8 +274,8 @@ def _qt_lines(text: str) -> list[str]:
 def qgc_text_problems(text: str) -> list[str]:
     """What QGroundControl's text loader would reject or silently misread in ``text``.
 
-    Rules (formats.md §2.2, QGC ``MissionController::_loadTextMissionFile`` and
-    ``MissionItem::load(QTextStream&)``):
+    Rules (QGC ``MissionController::_loadTextMissionFile`` and ``MissionItem::load(QTextStream&)``,
+    as summarised in shared/reference/formats.md §2.2):
 
     1. the first line ``split(" ")`` is exactly ``["QGC", "WPL", "110"]`` (or ``"120"``);
     2. every following line, blank ones included, ``split("\\t")`` has exactly 12 fields, else
@@ -323,7 +325,10 @@ def qgc_text_problems(text: str) -> list[str]:
 
 
 def home_item_problems(items: tuple[MissionItem, ...] | list[MissionItem]) -> list[str]:
-    """ArduPilot's item 0 convention (formats.md §4.1): NAV_WAYPOINT, frame GLOBAL, valid lat/lon."""
+    """ArduPilot's item 0 convention: NAV_WAYPOINT, frame GLOBAL, valid lat/lon.
+
+    (ArduPilot ``AP_Mission``: item 0 holds home; shared/reference/formats.md §4.1.)
+    """
     if not items:
         return ["no items"]
     home = items[0]

@@ -16,7 +16,7 @@ Upload (``n`` items)::
     SENDING      --request < highest seen--------> SENDING       nothing (a stale duplicate)
     SENDING      --item_timeout_s, no request----> SENDING       send the last item once more
     SENDING      --timeout, all items sent-------> CONFIRMING    read the mission back
-    SENDING      --timeout, 2nd in a row---------> RESTARTING    send MISSION_COUNT (<= 2 restarts)
+    SENDING      --timeout, 2nd in a row---------> RESTARTING    send MISSION_COUNT (<= 2 times)
     CONFIRMING   --read-back matches-------------> DONE          (acknowledged=False)
     CONFIRMING   --read-back differs-------------> RESTARTING    send MISSION_COUNT
     RESTARTING   --request 0 / >= highest seen---> SENDING       a fresh transfer / the old one lives
