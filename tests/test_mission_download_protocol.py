@@ -19,6 +19,7 @@ from clotho_mission.mavlink.mission_protocol import (
     SendRequest,
     SendRequestList,
     Timeout,
+    TransferTiming,
 )
 from clotho_mission.mission.items import MissionItem
 
@@ -31,9 +32,9 @@ def item(seq: int) -> ItemReceived:
     return ItemReceived(seq, MissionItem(seq, 3, 16, x=seq, y=-seq, z=100.0))
 
 
-def machine(**kwargs) -> DownloadProtocol:
-    args = {"timeout_s": 1.5, "retries": 5, "item_timeout_s": 0.25, "window": 4} | kwargs
-    down = DownloadProtocol(**args)
+def machine(window: int = 4, **timing) -> DownloadProtocol:
+    args = {"timeout_s": 1.5, "retries": 5, "item_timeout_s": 0.25} | timing
+    down = DownloadProtocol(TransferTiming(**args), window=window)
     assert down.start(0.0).send == LIST
     return down
 

@@ -18,6 +18,7 @@ from clotho_mission.mavlink.mission_protocol import (
     SendCount,
     SendItem,
     Timeout,
+    TransferTiming,
     Uploaded,
 )
 from clotho_mission.mavlink.mission_upload import UploadPhase, UploadProtocol
@@ -28,8 +29,9 @@ INVALID_SEQUENCE = AckReceived(mavlink.MAV_MISSION_INVALID_SEQUENCE)
 TIMEOUT = Timeout()
 
 
-def machine(n: int = 5, **kwargs) -> UploadProtocol:
-    up = UploadProtocol(n, timeout_s=1.5, retries=5, item_timeout_s=0.25, **kwargs)
+def machine(n: int = 5, max_restarts: int = 2, **timing) -> UploadProtocol:
+    args = {"timeout_s": 1.5, "retries": 5, "item_timeout_s": 0.25} | timing
+    up = UploadProtocol(n, TransferTiming(**args), max_restarts=max_restarts)
     assert up.start(0.0).send == (SendCount(n),)
     return up
 
@@ -218,7 +220,8 @@ def test_restarts_are_bounded():
 
 
 def test_a_vehicle_silent_for_retries_timeouts_fails_naming_the_item():
-    up = UploadProtocol(5, timeout_s=0.1, retries=2, item_timeout_s=0.1, max_restarts=5)
+    timing = TransferTiming(timeout_s=0.1, retries=2, item_timeout_s=0.1)
+    up = UploadProtocol(5, timing, max_restarts=5)
     up.start(0.0)
     up.handle(ItemRequested(0), 0.0)
     outcome = None

@@ -48,6 +48,7 @@ from .mission_protocol import (
     SendRequestList,
     Step,
     Timeout,
+    TransferTiming,
     Uploaded,
     result_name,
     result_sentence,
@@ -134,17 +135,13 @@ class MissionClient:
         autopilot: str = "generic",
         mission_type: int = MISSION_TYPE_MISSION,
     ) -> None:
-        if timeout_s <= 0 or retries < 0:
-            raise ValueError("timeout_s must be > 0 and retries >= 0")
         self.link = link
         self.target_system = target_system
         self.target_component = target_component
-        self.timeout_s = timeout_s
-        self.retries = retries
-        self.item_timeout_s = min(item_timeout_s, timeout_s)
+        self.timing = TransferTiming(
+            timeout_s, retries, item_timeout_s, boot_retries, boot_retry_delay_s
+        )
         self.download_window = max(1, download_window)
-        self.boot_retries = boot_retries
-        self.boot_retry_delay_s = boot_retry_delay_s
         self.autopilot = autopilot
         self.mission_type = mission_type
         self.vehicle = vehicle_name or f"system {target_system}"
@@ -204,14 +201,7 @@ class MissionClient:
         if not items:
             self.clear()
             return TransferReport(items=0, seconds=self._clock() - start, retries=0)
-        machine = UploadProtocol(
-            len(items),
-            timeout_s=self.timeout_s,
-            retries=self.retries,
-            item_timeout_s=self.item_timeout_s,
-            boot_retries=self.boot_retries,
-            boot_retry_delay_s=self.boot_retry_delay_s,
-        )
+        machine = UploadProtocol(len(items), self.timing)
         self._drain()
         step = machine.start(self._clock())
         reported = 0
@@ -286,12 +276,7 @@ class MissionClient:
         its next seq, which the bursts follow); what does not arrive within ``item_timeout_s`` is
         asked for again; fails after ``retries`` x ``timeout_s`` without progress.
         """
-        machine = DownloadProtocol(
-            timeout_s=self.timeout_s,
-            retries=self.retries,
-            item_timeout_s=self.item_timeout_s,
-            window=self.download_window,
-        )
+        machine = DownloadProtocol(self.timing, window=self.download_window)
         self._drain()
         step = machine.start(self._clock())
         reported = 0
@@ -353,9 +338,9 @@ class MissionClient:
         """Delete the vehicle's mission (MISSION_CLEAR_ALL, acknowledged)."""
         ts, tc = self.target_system, self.target_component
         self._drain()
-        for _attempt in range(self.retries + 1):
+        for _attempt in range(self.timing.retries + 1):
             self.link.send_mission_clear_all(ts, tc, self.mission_type)
-            msg = self._recv(_CLEAR_TYPES, self.timeout_s)
+            msg = self._recv(_CLEAR_TYPES, self.timing.timeout_s)
             if msg is None or not self._ack_ours(msg):
                 continue
             if int(msg.type) == ACCEPTED:
@@ -381,7 +366,7 @@ class MissionClient:
         # (MAVSDK) or says UNSUPPORTED gets the older message instead, so a fleet release is not
         # held up for several timeouts.
         self.link.send_command_long(ts, tc, command, (float(seq),))
-        deadline = self._clock() + self.timeout_s
+        deadline = self._clock() + self.timing.timeout_s
         while (left := deadline - self._clock()) > 0:
             msg = self._recv(_SET_CURRENT_TYPES, left)
             if msg is None:
@@ -407,9 +392,9 @@ class MissionClient:
                 "set_current",
                 f"the vehicle refused to make item {seq} current" + self._vehicle_says(),
             )
-        for _attempt in range(self.retries + 1):
+        for _attempt in range(self.timing.retries + 1):
             self.link.send_mission_set_current(ts, tc, seq)
-            deadline = self._clock() + self.timeout_s
+            deadline = self._clock() + self.timing.timeout_s
             while (left := deadline - self._clock()) > 0:
                 msg = self._recv(_CURRENT_TYPES, left)
                 if msg is None:

@@ -26,6 +26,7 @@ from clotho_mission.mission.items import MissionItem
 
 from .mission_protocol import (
     ACCEPTED,
+    DEFAULT_TIMING,
     INVALID_SEQUENCE,
     NOTHING,
     AckReceived,
@@ -41,6 +42,7 @@ from .mission_protocol import (
     SendRequestList,
     Step,
     Timeout,
+    TransferTiming,
     result_name,
     result_sentence,
 )
@@ -63,20 +65,18 @@ class DownloadProtocol:
 
     Requests go out in bursts of ``window`` (ArduPilot answers any order; MAVSDK only its next seq,
     which the bursts follow); what does not arrive within ``item_timeout_s`` is asked for again;
-    the download fails after ``retries`` x ``timeout_s`` without a new item.
+    the download fails after ``retries`` x ``timeout_s`` without a new item (from ``timing``).
     """
 
     def __init__(
         self,
+        timing: TransferTiming = DEFAULT_TIMING,
         *,
-        timeout_s: float = 1.5,
-        retries: int = 5,
-        item_timeout_s: float = 0.25,
         window: int = 8,
     ) -> None:
-        self.timeout_s = timeout_s
-        self.retries = retries
-        self.item_timeout_s = min(item_timeout_s, timeout_s)
+        self.timeout_s = timing.timeout_s
+        self.retries = timing.retries
+        self.item_timeout_s = timing.resend_s
         self.window = max(1, window)
         self.phase = DownloadPhase.IDLE
         self.count = 0

@@ -62,6 +62,36 @@ def result_sentence(result: int) -> str:
     return RESULT_SENTENCES.get(result, f"the vehicle answered with unknown result {result}")
 
 
+@dataclass(frozen=True)
+class TransferTiming:
+    """How long a transfer waits, and how often it tries again.
+
+    ``timeout_s``: how long the vehicle may stay silent (MAVLink recommends 1.5 s); ``retries``:
+    such silences in a row before the transfer fails (5); ``item_timeout_s``: the quicker re-send
+    of the last item, and of download requests, on a lossy link (at most ``timeout_s``);
+    ``boot_retries`` / ``boot_retry_delay_s``: NO_SPACE answers retried right after a boot.
+    """
+
+    timeout_s: float = 1.5
+    retries: int = 5
+    item_timeout_s: float = 0.25
+    boot_retries: int = 3
+    boot_retry_delay_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.timeout_s <= 0 or self.retries < 0:
+            raise ValueError("timeout_s must be > 0 and retries >= 0")
+
+    @property
+    def resend_s(self) -> float:
+        """``item_timeout_s``, never longer than ``timeout_s``."""
+        return min(self.item_timeout_s, self.timeout_s)
+
+
+#: MAVLink's recommended waits and retries
+DEFAULT_TIMING = TransferTiming()
+
+
 class ProtocolStateError(RuntimeError):
     """An event the machine's phase does not allow: a fault of the driver, not of the vehicle."""
 

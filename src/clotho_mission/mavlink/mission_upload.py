@@ -33,6 +33,7 @@ import math
 
 from .mission_protocol import (
     ACCEPTED,
+    DEFAULT_TIMING,
     DENIED,
     INVALID_SEQUENCE,
     NO_SPACE,
@@ -48,6 +49,7 @@ from .mission_protocol import (
     SendItem,
     Step,
     Timeout,
+    TransferTiming,
     Uploaded,
     UploadEvent,
     result_name,
@@ -80,32 +82,24 @@ _LISTENING = (
 
 
 class UploadProtocol:
-    """Ground side of one mission upload of ``count`` items (see the module's table).
-
-    ``timeout_s``: how long the vehicle may stay silent; ``retries``: such silences in a row before
-    the upload fails; ``item_timeout_s``: the quicker single re-send of the last item;
-    ``boot_retries`` / ``boot_retry_delay_s``: NO_SPACE answers retried right after boot.
-    """
+    """Ground side of one mission upload of ``count`` items (see the module's table), with the
+    waits and retries of ``timing``, and at most ``max_restarts`` whole-transfer restarts."""
 
     def __init__(
         self,
         count: int,
+        timing: TransferTiming = DEFAULT_TIMING,
         *,
-        timeout_s: float = 1.5,
-        retries: int = 5,
-        item_timeout_s: float = 0.25,
-        boot_retries: int = 3,
-        boot_retry_delay_s: float = 1.0,
         max_restarts: int = MAX_RESTARTS,
     ) -> None:
         if count < 1:
             raise ValueError("an upload has at least one item (an empty mission is a clear)")
         self.count = count
-        self.timeout_s = timeout_s
-        self.retries = retries
-        self.item_timeout_s = min(item_timeout_s, timeout_s)
-        self.boot_retries = boot_retries
-        self.boot_retry_delay_s = boot_retry_delay_s
+        self.timeout_s = timing.timeout_s
+        self.retries = timing.retries
+        self.item_timeout_s = timing.resend_s
+        self.boot_retries = timing.boot_retries
+        self.boot_retry_delay_s = timing.boot_retry_delay_s
         self.max_restarts = max_restarts
         self.phase = UploadPhase.IDLE
         self.highest = -1  # highest seq requested (and answered) in this transfer
