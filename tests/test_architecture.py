@@ -1,7 +1,8 @@
 """The pipeline's direction: lower stages never import higher ones, and the core stays pure.
 
-scenario.model -> geo -> geometry -> planning -> timing -> mission -> edges (formats, mavlink,
-scenario.loader, report) -> fleet -> pipeline -> faces (bench, daemon, cli).
+geo -> scenario.model -> geometry -> planning -> timing -> mission -> edges (formats, mavlink,
+scenario.loader, report) -> fleet -> pipeline -> faces (bench, daemon, cli). geo (the ENU frame)
+is a library that knows nothing of scenarios; scenario.model is the vocabulary the core shares.
 """
 
 from __future__ import annotations
@@ -15,8 +16,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "clotho_mission"
 
 LEVELS = {
     "errors": 0,
-    "scenario.model": 1,
-    "geo": 2,
+    "geo": 1,
+    "scenario.model": 2,
     "geometry": 3,
     "planning": 4,
     "timing": 5,
@@ -96,3 +97,12 @@ def test_core_is_pure(name, path):
     for node in ast.walk(tree):
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
             assert node.func.id not in ("print", "open", "input"), f"{name} calls {node.func.id}()"
+
+
+PACKAGES = sorted(p.parent for p in PACKAGE.rglob("__init__.py"))
+
+
+@pytest.mark.parametrize("package", PACKAGES, ids=[p.name for p in PACKAGES])
+def test_every_package_says_what_it_is_for(package):
+    doc = ast.get_docstring(ast.parse((package / "__init__.py").read_text(encoding="utf-8")))
+    assert doc and doc.splitlines()[0].strip(), f"{package.name}/__init__.py has no docstring"
