@@ -42,6 +42,7 @@ from clotho_mission.mission.autopilot_speed import (
 from clotho_mission.mission.items import (
     CMD_DO_CHANGE_SPEED,
     CMD_DO_LAND_START,
+    CMD_NAV_LAST,
     CMD_NAV_WAYPOINT,
     FRAME_GLOBAL,
     FRAME_GLOBAL_INT,
@@ -53,8 +54,6 @@ from clotho_mission.mission.sequencing import SequencingViolation, sequence_wayp
 
 FloatArray = NDArray[np.float64]
 
-#: MAV_CMD values below this are NAV commands (MAV_CMD_NAV_LAST = 95)
-_NAV_LAST = 95
 #: a rate-limited ramp is integrated in constant-acceleration pieces of this speed change (m/s)
 RAMP_STEP_MS = 0.05
 
@@ -163,7 +162,7 @@ def commanded_route(
                     initial = float(item.param2)
                 else:
                     changes[-1] = float(item.param2)
-        elif item.command < _NAV_LAST or item.command == CMD_DO_LAND_START:
+        elif item.command < CMD_NAV_LAST or item.command == CMD_DO_LAND_START:
             break  # the end items (loiter, RTL, landing) are not part of the timed route
     if math.isnan(initial):
         initial = next((c for c in changes if not math.isnan(c)), math.nan)

@@ -1,6 +1,7 @@
 """One vehicle's MAVLink mission from its planned path and timed trajectory (pure).
 
-Skeleton, in item order (formats.md §4, §5, §6):
+Skeleton, in item order (shared/reference/formats.md §4, §5, §6: ArduPilot's and PX4's mission
+conventions):
 
 * ArduPilot only: item 0 = home (NAV_WAYPOINT, frame GLOBAL, altitude AMSL). PX4 has no home
   item: its first item is seq 0.
@@ -35,7 +36,7 @@ adjacent leg, 255)``, at least 1 m, an integer (ArduPlane stores it in one byte)
 is the heading change at the waypoint (rad) and ``tol`` the deviation tolerance. Switching a
 distance r before a vertex cuts the corner by about r * delta, so this keeps the cut within the
 tolerance and well inside the leg; an explicit p2 > 0 replaces ArduPlane's
-``turn_distance`` = min(WP_RADIUS, L1) * angle / 90 (formats.md §4.7), which would accept dense
+``turn_distance`` = min(WP_RADIUS, L1) * angle / 90 (ArduPlane ``AP_L1_Control::turn_distance``; shared/reference/formats.md §4.7), which would accept dense
 curve waypoints tens of metres early; ArduPlane still completes a waypoint it misses by crossing
 its finish line, so a small radius alone cannot make it circle (too short legs can: see
 mission.sequencing). PX4 fixed-wing uses NAV_ACC_RAD (or its guidance's switch distance) instead.

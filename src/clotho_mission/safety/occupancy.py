@@ -40,6 +40,7 @@ from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel, releas
 from clotho_mission.mission.items import (
     CMD_DO_LAND_START,
     CMD_NAV_LAND,
+    CMD_NAV_LAST,
     CMD_NAV_LOITER_UNLIM,
     CMD_NAV_RETURN_TO_LAUNCH,
     CMD_NAV_TAKEOFF,
@@ -260,7 +261,7 @@ def mission_shape(items: Sequence[MissionItem], frame: EnuFrameLike) -> MissionS
         it = items[i]
         if it.command == CMD_NAV_WAYPOINT:
             last = i
-        elif it.command < 95 or it.command == CMD_DO_LAND_START:  # a NAV command, or a landing
+        elif it.command < CMD_NAV_LAST or it.command == CMD_DO_LAND_START:  # a NAV command, or a landing
             end = it
             break
     landing: list[tuple[float, float, float]] = []
