@@ -14,8 +14,9 @@ from clotho_mission.geometry.turns import make_turn
 from clotho_mission.planning import PlannerConfig, grown_zones, plan_path
 from clotho_mission.planning.clearance import ZoneChecker
 from clotho_mission.planning.directions import admissible_directions, build_turn_table
+from clotho_mission.planning.graph import search_graph as _search
 from clotho_mission.planning.grid import grid_points, workspace_box
-from clotho_mission.planning.planner import _search, _Stopwatch
+from clotho_mission.planning.result import Stopwatch as _Stopwatch
 from clotho_mission.scenario.model import Pose, Zone
 
 LIMITS = turn_limits(speed_ms=25, bank_rate_max_deg_s=10, min_turn_radius_m=260)

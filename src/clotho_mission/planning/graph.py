@@ -1,0 +1,386 @@
+"""The route graph of one aircraft and its search (paper Algorithm 1): routes, crossings, turn
+clearance, the sparse graph, Dijkstra, and the path assembled from the node sequence; the stages
+are described in :mod:`clotho_mission.planning.planner`."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from clotho_mission.geometry.limits import TurnLimits
+from clotho_mission.geometry.path import Path
+from clotho_mission.geometry.segments import Segment
+from clotho_mission.planning.clearance import ZoneChecker
+from clotho_mission.planning.config import PlannerConfig
+from clotho_mission.planning.directions import (
+    TurnTable,
+    admissible_directions,
+    build_turn_table,
+)
+from clotho_mission.planning.grid import grid_points, workspace_box
+from clotho_mission.planning.result import (
+    ROUTE_ARRIVE,
+    ROUTE_DEPART,
+    ROUTE_GOAL,
+    ROUTE_GRID,
+    ROUTE_KINDS,
+    ROUTE_START,
+    ROUTE_VERTEX,
+    PlannedPath,
+    Route,
+    Stopwatch,
+)
+
+#: corner routes leave A / join B this far beyond the turn's own offset (m), so the turn's T_in
+#: never lands a rounding error before A
+_CORNER_NUDGE_M = 1e-6
+#: Dijkstra treats a zero weight as "no edge" in some code paths; coincident nodes get this (m)
+_ZERO_EDGE_M = 1e-12
+
+
+
+def _edge_headings(zones: Sequence[Any]) -> list[float]:
+    out = []
+    for z in zones:
+        for ring in (z.exterior, *z.holes):
+            pts = np.asarray(ring, dtype=float)
+            d = np.roll(pts, -1, axis=0) - pts
+            keep = np.hypot(d[:, 0], d[:, 1]) > 1e-9
+            out += [math.atan2(float(dy), float(dx)) for dx, dy in d[keep]]
+    return out
+
+
+def _turns_clear(
+    checker: ZoneChecker,
+    table: TurnTable,
+    ka: NDArray[np.int64],
+    kb: NDArray[np.int64],
+    q: NDArray[np.float64],
+    p_in: NDArray[np.float64],
+    p_out: NDArray[np.float64],
+) -> NDArray[np.bool_]:
+    """Which turns stay out of every grown zone, cheapest test first: the turn lies inside its
+    triangle (T_in, Q, T_out), so a triangle whose box misses the zones' box is clear; a few points
+    of the curve strictly inside a zone block it; otherwise triangles are queried against an STRtree
+    of the zones and only the turns whose triangle meets a zone get the exact outline test."""
+    n = ka.size
+    ok = np.ones(n, dtype=bool)
+    if checker.empty or n == 0:
+        return ok
+    tri = np.stack([p_in, q, p_out], axis=1)
+    near = checker.near_box(tri.min(axis=1), tri.max(axis=1))
+    if near.size == 0:
+        return ok
+    n_dirs = table.headings.size
+    types, slot = np.unique(ka[near] * n_dirs + kb[near], return_inverse=True)
+    outlines = [table.outline(int(t // n_dirs), int(t % n_dirs)) for t in types]
+    probe = np.stack([o[np.linspace(0, len(o) - 1, 5).round().astype(int)] for o in outlines])
+    pts = probe[slot] + q[near][:, None, :]
+    inside = checker.points_inside(pts.reshape(-1, 2)).reshape(-1, probe.shape[1]).any(axis=1)
+    ok[near[inside]] = False
+    rest, rest_slot = near[~inside], slot[~inside]
+    hit_tri, zone_idx = checker.triangles_meeting_zones(tri[rest])
+    if hit_tri.size == 0:
+        return ok
+    cand, cand_slot = rest[hit_tri], rest_slot[hit_tri]
+    counts = np.array([len(o) for o in outlines])
+    flat = np.concatenate(outlines)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    n_pts = counts[cand_slot]
+    first = np.concatenate([[0], np.cumsum(n_pts)[:-1]])
+    which = np.repeat(np.arange(cand.size), n_pts)
+    local = np.arange(which.size) - first[which]
+    coords = flat[starts[cand_slot][which] + local] + q[cand][which]
+    hit = checker.outlines_hit(coords, which, zone_idx)
+    ok[cand[hit]] = False
+    return ok
+
+
+def search_graph(
+    start: Any,
+    goal: Any,
+    limits: TurnLimits,
+    cfg: PlannerConfig,
+    checker: ZoneChecker,
+    watch: Stopwatch,
+    bound: float | None,
+) -> PlannedPath | None:
+    """Build the graph of ``cfg`` (turns with a lower bound above ``bound`` left out) and search
+    it; None when B is unreachable."""
+    a_xy = np.array([start.east_m, start.north_m], dtype=float)
+    b_xy = np.array([goal.east_m, goal.north_m], dtype=float)
+
+    # -- turns: D~ and the turn table ---------------------------------------------------------
+    dirs = admissible_directions(
+        cfg.directions,
+        _edge_headings(checker.zones),
+        float(start.heading_rad),
+        float(goal.heading_rad),
+        math.radians(cfg.direction_tol_deg),
+    )
+    table = build_turn_table(dirs, limits, math.radians(cfg.max_turn_deg))
+    heads = dirs.headings
+    unit_k = np.stack([np.cos(heads), np.sin(heads)], axis=-1)
+    watch.lap("turns")
+
+    # -- routes -------------------------------------------------------------------------------
+    # Routes are stored as lines: line L (a point and a line direction c, whose two orientations
+    # are headings 2c and 2c + 1 of D~) carries route 2L + o for each orientation o it has.
+    radius = limits.min_turn_radius_m
+    box = workspace_box(
+        [tuple(a_xy), tuple(b_xy)],
+        [tuple(g.bounds) for g in checker.grown],
+        cfg.margin_m,
+        4.0 * radius,
+    )
+    n_classes = dirs.count // 2
+    goal_o = dirs.goal % 2
+    pts_list = [a_xy[None, :], b_xy[None, :]]
+    cls_list = [np.array([0]), np.array([dirs.goal // 2])]
+    mask_list = [np.array([1]), np.array([1 << goal_o])]
+    kind_list = [np.array([ROUTE_START]), np.array([ROUTE_GOAL])]
+
+    def lines_through(points: NDArray[np.float64], kind: int) -> None:
+        if len(points) == 0:
+            return
+        pts_list.append(np.repeat(points, n_classes, axis=0))
+        cls_list.append(np.tile(np.arange(n_classes), len(points)))
+        mask_list.append(np.full(len(points) * n_classes, 3))
+        kind_list.append(np.full(len(points) * n_classes, kind))
+
+    lines_through(grid_points(box, cfg.grid_points), ROUTE_GRID)
+    if cfg.corner_routes:
+        lines_through(checker.vertices(), ROUTE_VERTEX)
+        ks = np.flatnonzero(table.valid[dirs.start])
+        d = table.offset_m[dirs.start, ks] + _CORNER_NUDGE_M
+        pts_list.append(a_xy + d[:, None] * unit_k[dirs.start])
+        cls_list.append(ks // 2)
+        mask_list.append(1 << (ks % 2))
+        kind_list.append(np.full(ks.size, ROUTE_DEPART))
+        ks = np.flatnonzero(table.valid[:, dirs.goal])
+        d = table.offset_m[ks, dirs.goal] + _CORNER_NUDGE_M
+        pts_list.append(b_xy - d[:, None] * unit_k[dirs.goal])
+        cls_list.append(ks // 2)
+        mask_list.append(1 << (ks % 2))
+        kind_list.append(np.full(ks.size, ROUTE_ARRIVE))
+    l_pt = np.concatenate(pts_list)
+    l_cls = np.concatenate(cls_list)
+    l_mask = np.concatenate(mask_list)
+    l_kind = np.concatenate(kind_list)
+    l_unit = unit_k[2 * l_cls]
+    n_lines = len(l_pt)
+    # per route (2L + o)
+    r_pt = np.repeat(l_pt, 2, axis=0)
+    r_dir = (2 * l_cls[:, None] + np.arange(2)).ravel()
+    r_unit = unit_k[r_dir]
+    r_kind = np.repeat(l_kind, 2)
+    goal_route = 2 + goal_o
+    n_routes = 2 * n_lines
+    watch.lap("routes")
+
+    # -- crossings and turns at them ----------------------------------------------------------
+    ii, jj = np.triu_indices(n_lines, 1)
+    keep = l_cls[ii] != l_cls[jj]
+    ii, jj = ii[keep], jj[keep]
+    ui, uj = l_unit[ii], l_unit[jj]
+    cross = ui[:, 0] * uj[:, 1] - ui[:, 1] * uj[:, 0]
+    dp = l_pt[jj] - l_pt[ii]
+    t_i = (dp[:, 0] * uj[:, 1] - dp[:, 1] * uj[:, 0]) / cross
+    t_j = (dp[:, 0] * ui[:, 1] - dp[:, 1] * ui[:, 0]) / cross
+    q = l_pt[ii] + t_i[:, None] * ui
+    grow_m = 2.0 * radius
+    keep = (
+        (q[:, 0] >= box[0] - grow_m)
+        & (q[:, 0] <= box[2] + grow_m)
+        & (q[:, 1] >= box[1] - grow_m)
+        & (q[:, 1] <= box[3] + grow_m)
+    )
+    # ordered turns of the full graph (before any bound), for the reports: per pair of line
+    # directions and orientation masks, how many of the 8 turns exist
+    v4 = table.valid.reshape(n_classes, 2, n_classes, 2).astype(np.int64)  # [c1, o1, c2, o2]
+    both_ways = v4 + np.transpose(v4, (2, 3, 0, 1))
+    bits = np.array([[0, 0], [1, 0], [0, 1], [1, 1]], dtype=np.int64)  # mask -> orientations
+    count = np.einsum("aobp,mo,np->ambn", both_ways, bits, bits)
+    full_turns = int(
+        count[l_cls[ii[keep]], l_mask[ii[keep]], l_cls[jj[keep]], l_mask[jj[keep]]].sum()
+    )
+    if bound is not None:
+        # |A - T_in| + L + |T_out - B| >= |AQ| + |QB| - (2 offset - L): drop whole crossings
+        # whose every turn is bounded out before expanding them
+        slack = table.slack()
+        s4 = slack.reshape(n_classes, 2, n_classes, 2).max(axis=(1, 3))
+        pair_slack = np.maximum(s4, s4.T)[l_cls[ii], l_cls[jj]]
+        reach = np.hypot(q[:, 0] - a_xy[0], q[:, 1] - a_xy[1]) + np.hypot(
+            q[:, 0] - b_xy[0], q[:, 1] - b_xy[1]
+        )
+        keep &= reach - pair_slack <= bound
+        reach = reach[keep]
+    ii, jj, t_i, t_j, q = ii[keep], jj[keep], t_i[keep], t_j[keep], q[keep]
+    # the 8 ordered turns at a crossing of lines i and j: orientations o_i, o_j and i->j or j->i;
+    # validity is decided on (P, 8) arrays built from per-pair gathers, the rest only for the
+    # turns that exist
+    o_i = np.array([0, 0, 1, 1, 0, 0, 1, 1])
+    o_j = np.array([0, 1, 0, 1, 0, 1, 0, 1])
+    forward = np.array([True] * 4 + [False] * 4)
+    head_i = 2 * l_cls[ii][:, None] + o_i
+    head_j = 2 * l_cls[jj][:, None] + o_j
+    has = ((l_mask[ii][:, None] >> o_i) & (l_mask[jj][:, None] >> o_j) & 1).astype(bool)
+    ka8 = np.where(forward, head_i, head_j)
+    kb8 = np.where(forward, head_j, head_i)
+    exists = has & table.valid[ka8, kb8]
+    if bound is not None:
+        # the same bound per turn, from the crossing alone (one gather of its slack)
+        exists &= reach[:, None] - table.slack()[ka8, kb8] <= bound
+    sel = np.flatnonzero(exists)
+    pair, variant = np.divmod(sel, 8)
+    ka, kb = ka8.ravel()[sel], kb8.ravel()[sel]
+    fwd = forward[variant]
+    route_i = 2 * ii[pair] + o_i[variant]
+    route_j = 2 * jj[pair] + o_j[variant]
+    src = np.where(fwd, route_i, route_j)
+    dst = np.where(fwd, route_j, route_i)
+    ti = t_i[pair] * (1.0 - 2.0 * o_i[variant])
+    tj = t_j[pair] * (1.0 - 2.0 * o_j[variant])
+    off = table.offset_m[ka, kb]
+    t_in = np.where(fwd, ti, tj) - off
+    t_out = np.where(fwd, tj, ti) + off
+    # A turn that would have to start before A on the start route, or end after B on the goal
+    # route, can never be on a path from A to B.
+    ok = ~((src == 0) & (t_in < 0.0)) & ~((dst == goal_route) & (t_out > 0.0))
+    qx, qy = q[:, 0][pair], q[:, 1][pair]
+    cos_k, sin_k = unit_k[:, 0], unit_k[:, 1]
+    in_x, in_y = qx - off * cos_k[ka], qy - off * sin_k[ka]
+    out_x, out_y = qx + off * cos_k[kb], qy + off * sin_k[kb]
+    if bound is not None:
+        lower = (
+            np.hypot(in_x - a_xy[0], in_y - a_xy[1])
+            + table.length_m[ka, kb]
+            + np.hypot(out_x - b_xy[0], out_y - b_xy[1])
+        )
+        ok &= lower <= bound
+    keep_t = np.flatnonzero(ok)
+    src, dst, t_in, t_out, ka, kb = (x[keep_t] for x in (src, dst, t_in, t_out, ka, kb))
+    q = np.stack([qx[keep_t], qy[keep_t]], axis=-1)
+    p_in = np.stack([in_x[keep_t], in_y[keep_t]], axis=-1)
+    p_out = np.stack([out_x[keep_t], out_y[keep_t]], axis=-1)
+    n_turns = src.size
+    watch.lap("crossings")
+
+    # -- clearance ----------------------------------------------------------------------------
+    turn_ok = _turns_clear(checker, table, ka, kb, q, p_in, p_out)
+    watch.lap("clearance")
+
+    # -- graph: nodes on routes, straight chains, turn edges ----------------------------------
+    # node ids: 0 = A, 1 = B, 2 .. 2+T-1 = T_in of turn k, 2+T .. 2+2T-1 = T_out of turn k
+    node_route = np.concatenate([[0, goal_route], src, dst])
+    node_t = np.concatenate([[0.0, 0.0], t_in, t_out])
+    ab = b_xy - a_xy
+    u_a = r_unit[0]
+    if dirs.goal == dirs.start and abs(u_a[0] * ab[1] - u_a[1] * ab[0]) < 1e-6:
+        # B lies on the start route with the start heading: the goal route is the start route,
+        # so B goes on route 0 (the duplicate route 1 then carries nothing useful).
+        node_route[1] = 0
+        node_t[1] = float(u_a @ ab)
+    n_nodes = node_route.size
+    order = np.lexsort((node_t, node_route))
+    r_sorted = node_route[order]
+    t_sorted = node_t[order]
+    same = r_sorted[1:] == r_sorted[:-1]
+    c_src = order[:-1][same]
+    c_dst = order[1:][same]
+    c_route = r_sorted[:-1][same]
+    c_t0 = t_sorted[:-1][same]
+    c_t1 = t_sorted[1:][same]
+    chain_ok = np.ones(c_src.size, dtype=bool)
+    if not checker.empty and c_src.size:
+        lo = np.full(n_routes, np.inf)
+        hi = np.full(n_routes, -np.inf)
+        np.minimum.at(lo, node_route, node_t)
+        np.maximum.at(hi, node_route, node_t)
+        used = np.flatnonzero(np.isfinite(lo) & (hi > lo))
+        b_route, b_t0, b_t1 = checker.blocked_intervals(
+            r_pt[used], r_unit[used], lo[used], hi[used]
+        )
+        b_route = used[b_route]
+        # per blocked route: the interval with the largest start before an edge's end is the only
+        # one that can overlap it (intervals are disjoint and sorted)
+        for r in np.unique(b_route):
+            b_sel = slice(*np.searchsorted(b_route, [r, r + 1]))
+            s0, s1 = b_t0[b_sel], b_t1[b_sel]
+            e_sel = slice(*np.searchsorted(c_route, [r, r + 1]))
+            e0, e1 = c_t0[e_sel], c_t1[e_sel]
+            k = np.searchsorted(s0, e1, side="left") - 1
+            blocked = (k >= 0) & (s1[np.maximum(k, 0)] > e0)
+            chain_ok[e_sel] &= ~blocked
+    t_ids = np.flatnonzero(turn_ok)
+    e_src = np.concatenate([c_src[chain_ok], 2 + t_ids])
+    e_dst = np.concatenate([c_dst[chain_ok], 2 + n_turns + t_ids])
+    e_w = np.concatenate([(c_t1 - c_t0)[chain_ok], table.length_m[ka[t_ids], kb[t_ids]]])
+    e_w = np.maximum(e_w, _ZERO_EDGE_M)
+    graph = csr_matrix((e_w, (e_src, e_dst)), shape=(n_nodes, n_nodes))
+    watch.lap("graph")
+
+    # -- search -------------------------------------------------------------------------------
+    dist, pred = dijkstra(
+        graph,
+        directed=True,
+        indices=0,
+        return_predecessors=True,
+        limit=np.inf if bound is None else bound,
+    )
+    watch.lap("search")
+    if not np.isfinite(dist[1]):
+        return None
+
+    # -- assemble -----------------------------------------------------------------------------
+    nodes = [1]
+    while nodes[-1] != 0:
+        nodes.append(int(pred[nodes[-1]]))
+    nodes.reverse()
+    segments: list[Segment] = []
+    pos = a_xy.copy()
+    heading = float(heads[dirs.start])
+    run = 0.0
+    used_routes = [0]
+    for u, v in zip(nodes[:-1], nodes[1:], strict=True):
+        k = u - 2
+        if 0 <= k < n_turns and v == u + n_turns:
+            if run > 0:
+                segments.append(Segment.line(float(pos[0]), float(pos[1]), heading, run))
+                pos = pos + run * np.array([math.cos(heading), math.sin(heading)])
+                run = 0.0
+            prim = table.primitive(int(ka[k]), int(kb[k]))
+            placed = prim.placed_at(float(q[k, 0]), float(q[k, 1]))
+            segments += placed
+            e, n, h, _ = placed[-1].end
+            pos = np.array([e, n])
+            heading = float(heads[kb[k]])
+            used_routes.append(int(dst[k]))
+        else:
+            run += float(node_t[v] - node_t[u])
+    if run > 0:
+        segments.append(Segment.line(float(pos[0]), float(pos[1]), heading, run))
+    if used_routes[-1] != goal_route:
+        used_routes.append(goal_route)
+    path = Path.from_segments(segments)
+    routes_used = tuple(
+        Route(float(r_pt[r, 0]), float(r_pt[r, 1]), float(heads[r_dir[r]]), ROUTE_KINDS[r_kind[r]])
+        for r in used_routes
+    )
+    watch.lap("assemble")
+    return PlannedPath(
+        path=path,
+        routes_used=routes_used,
+        graph_nodes=int(n_nodes),
+        graph_edges=int(e_w.size),
+        stage_times_s=dict(watch.times),
+        graph_length_m=float(dist[1]),
+        routes=int(((l_mask & 1) + (l_mask >> 1)).sum()),
+        full_turns=full_turns,
+    )
