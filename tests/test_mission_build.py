@@ -430,7 +430,7 @@ def test_a_vanishing_last_segment_does_not_double_the_last_waypoint():
 
 
 def test_hold_altitude_and_end_loiter_placement_are_written_as_given():
-    from clotho_mission.mission.build import EndLoiter
+    from clotho_mission.mission.values import EndLoiter
 
     path = turn_path()
     traj = constant_speed(path.length_m, 18.0)

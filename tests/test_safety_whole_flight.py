@@ -24,12 +24,12 @@ from clotho_mission.mission.items import (
     MissionItem,
     deg_to_e7,
 )
+from clotho_mission.safety.footprint import annulus
 from clotho_mission.safety.occupancy import (
     ALTITUDE_BAND_M,
     Occupancy,
     Track,
     Volume,
-    annulus,
     loiter_band_m,
     occupancy,
 )

@@ -23,8 +23,9 @@ from clotho_mission.formats.fleet_plan import (
 )
 from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.geometry.limits import TurnLimits
-from clotho_mission.mission.build import Mission, build_mission
+from clotho_mission.mission.build import build_mission
 from clotho_mission.mission.densify import grown_zone_union
+from clotho_mission.mission.values import Mission
 from clotho_mission.planning import PlannedPath, PlannerConfig, plan_path
 from clotho_mission.safety.fleet import Flight, WholeFlightReport, check_whole_flight
 from clotho_mission.safety.occupancy import SAMPLE_DT_S, Track

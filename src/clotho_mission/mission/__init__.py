@@ -5,8 +5,9 @@
 """
 
 from clotho_mission.mission.as_flown import AsCommanded, as_commanded_trajectory
-from clotho_mission.mission.build import Mission, MissionStats, build_mission
+from clotho_mission.mission.build import build_mission
 from clotho_mission.mission.items import Home, MissionItem
+from clotho_mission.mission.values import Mission, MissionStats
 
 __all__ = [
     "AsCommanded",

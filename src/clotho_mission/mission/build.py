@@ -59,8 +59,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
-from typing import Any, Protocol
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import shapely
@@ -71,7 +71,14 @@ from clotho_mission.geometry.path import Path
 from clotho_mission.mission.airspeed import commanded_airspeed_ms
 from clotho_mission.mission.as_flown import sequencing_violations
 from clotho_mission.mission.autopilot_speed import ARDUPLANE_NAV_PERIOD_S
-from clotho_mission.mission.densify import Densified, curve_samples, densify, grown_zone_union
+from clotho_mission.mission.densify import (
+    Densified,
+    circle_clearance_m,
+    curve_samples,
+    densify,
+    grown_zone_union,
+    polyline_clearance_m,
+)
 from clotho_mission.mission.items import (
     CMD_DO_CHANGE_SPEED,
     CMD_DO_LAND_START,
@@ -95,6 +102,7 @@ from clotho_mission.mission.speeds import (
     snap_boundaries,
     stretch_speeds,
 )
+from clotho_mission.mission.values import EndLoiter, GeoFrame, Mission, MissionStats
 from clotho_mission.scenario.model import Aircraft, MissionSettings
 
 FloatArray = NDArray[np.float64]
@@ -108,62 +116,6 @@ APPROACH_GLIDE_RATIO = 10.0
 #: commanded speeds are written to this resolution (m/s)
 SPEED_RESOLUTION_MS = 0.01
 SPEED_DECIMALS = 2
-
-
-class GeoFrame(Protocol):
-    """What the mission needs of geo.frame.EnuFrame."""
-
-    def to_geodetic(self, east_m: Any, north_m: Any, up_m: Any = 0.0) -> tuple[Any, Any, Any]: ...
-
-    def to_enu(self, lat_deg: Any, lon_deg: Any, alt_m: Any = 0.0) -> tuple[Any, Any, Any]: ...
-
-
-@dataclass(frozen=True)
-class MissionStats:
-    """Figures of one generated mission (lengths m, speeds m/s)."""
-
-    item_count: int
-    waypoint_count: int  # route waypoints A..B
-    speed_change_count: int  # DO_CHANGE_SPEED items, the initial one included
-    deviation_tolerance_m: float  # tolerance used (mission.max_deviation, grown to fit the budget)
-    max_leg_deviation_m: float  # largest distance of the planned curve from its legs
-    min_zone_clearance_m: float  # legs vs grown zones (inf without zones; < 0 = a cut)
-    planned_min_zone_clearance_m: float  # the planned curve vs grown zones
-    hold_clearance_m: float  # hold loiter circle and its leg into A vs grown zones (inf: none)
-    #: end loiter circle / landing legs / the straight goal-to-home line of RTL vs grown zones; a
-    #: hold, end loiter or landing that enters a zone is refused, RTL (flown by the autopilot's
-    #: own logic) is only reported
-    end_clearance_m: float
-    min_speed_ms: float
-    max_speed_ms: float
-    start_seq: int  # seq of the route's first waypoint A (the release target of a hold)
-    hold_seq: int | None  # seq of the hold loiter
-    end_seq: int  # seq of the route's last waypoint B
-
-
-@dataclass(frozen=True)
-class EndLoiter:
-    """Where the end loiter goes (ENU m, altitude above home): its centre, signed radius (ArduPilot:
-    + = clockwise), altitude, and an optional run-out waypoint flown from B first (see
-    :mod:`clotho_mission.safety.placement`)."""
-
-    centre_en_m: tuple[float, float]
-    signed_radius_m: float
-    altitude_m: float
-    runout_en_m: tuple[float, float] | None = None
-
-
-@dataclass(frozen=True)
-class Mission:
-    """A vehicle's mission: items numbered for its autopilot, its home, figures."""
-
-    vehicle_id: str
-    autopilot: str
-    items: tuple[MissionItem, ...]
-    home: Home
-    stats: MissionStats
-    #: route waypoint positions (ENU m) and arc lengths on the planned path, for checks and plots
-    route_s_m: tuple[float, ...] = ()
 
 
 def acceptance_radii(east: FloatArray, north: FloatArray, tol_m: float) -> FloatArray:
@@ -198,31 +150,6 @@ def _speed_item(speed_ms: float, autopilot: str) -> MissionItem:
         param2=float(speed_ms),
         param3=-1.0 if autopilot == "ardupilot" else 0.0,
     )
-
-
-def _circle_clearance(
-    union: Any | None, east: float, north: float, radius: float, leg_to: tuple[float, float] | None
-) -> float:
-    if union is None:
-        return math.inf
-    shapes = [shapely.buffer(shapely.Point(east, north), radius).exterior]
-    if leg_to is not None:
-        shapes.append(shapely.LineString([(east, north), leg_to]))
-    return float(min(_signed_clearance(g, union) for g in shapes))
-
-
-def _signed_clearance(geom: Any, union: Any) -> float:
-    inside = shapely.intersection(geom, union)
-    if shapely.length(inside) > 1e-3:
-        pts = shapely.points(shapely.get_coordinates(shapely.segmentize(inside, 1.0)))
-        return -float(np.max(shapely.distance(pts, shapely.boundary(union))))
-    return float(shapely.distance(geom, union))
-
-
-def _polyline_clearance(union: Any | None, points: Sequence[tuple[float, float]]) -> float:
-    if union is None or len(points) < 2:
-        return math.inf
-    return _signed_clearance(shapely.LineString(points), union)
 
 
 def build_mission(
@@ -391,7 +318,7 @@ def _assemble(
         hold_n = start_n - settings.hold_distance_m * math.sin(start_h)
         extra_e.append(hold_e)
         extra_n.append(hold_n)
-        hold_clear = _circle_clearance(
+        hold_clear = circle_clearance_m(
             union, hold_e, hold_n, settings.loiter_radius_m, (start_e, start_n)
         )
         if hold_clear < 0:
@@ -511,9 +438,9 @@ def _assemble(
             _item(CMD_NAV_LOITER_UNLIM, FRAME_GLOBAL_RELATIVE_ALT, param3=centre[4],
                   x=centre[0], y=centre[1], z=loiter_alt)
         )
-        end_clear = _circle_clearance(union, centre[2], centre[3], abs(centre[4]), None)
+        end_clear = circle_clearance_m(union, centre[2], centre[3], abs(centre[4]), None)
         if runout is not None:
-            end_clear = min(end_clear, _polyline_clearance(union, [(goal_e, goal_n), runout]))
+            end_clear = min(end_clear, polyline_clearance_m(union, [(goal_e, goal_n), runout]))
         if end_clear < 0:
             raise MissionError(
                 vehicle_id,
@@ -523,7 +450,7 @@ def _assemble(
             )
     elif settings.end == "rtl":
         items.append(_item(CMD_NAV_RETURN_TO_LAUNCH, FRAME_MISSION))
-        end_clear = _polyline_clearance(union, [(goal_e, goal_n), (0.0, 0.0)])
+        end_clear = polyline_clearance_m(union, [(goal_e, goal_n), (0.0, 0.0)])
     elif settings.end == "land":
         a, t = extra, extra + 1
         items.append(_item(CMD_DO_LAND_START, FRAME_MISSION, x=x[a], y=y[a]))
@@ -538,7 +465,7 @@ def _assemble(
             )
         )
         items.append(_item(CMD_NAV_LAND, FRAME_GLOBAL_RELATIVE_ALT, x=x[t], y=y[t], z=0.0))
-        end_clear = _polyline_clearance(union, [(goal_e, goal_n), *land_pts])
+        end_clear = polyline_clearance_m(union, [(goal_e, goal_n), *land_pts])
         if end_clear < 0:
             raise MissionError(
                 vehicle_id,

@@ -28,6 +28,7 @@ stays within a tolerance ``tol`` of the planned curve and clear of the (grown) n
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -276,3 +277,32 @@ def densify(
         leg_deviation_m=leg_deviations(samples, stations),
         leg_clearance_m=leg_clearances(east, north, zones_union),
     )
+
+
+def circle_clearance_m(
+    union: Any | None, east: float, north: float, radius: float, leg_to: tuple[float, float] | None
+) -> float:
+    """Clearance (m, < 0 = how deep it cuts in) of a loiter circle, and its leg to ``leg_to``, from
+    the zones' union (inf without zones)."""
+    if union is None:
+        return math.inf
+    shapes = [shapely.buffer(shapely.Point(east, north), radius).exterior]
+    if leg_to is not None:
+        shapes.append(shapely.LineString([(east, north), leg_to]))
+    return float(min(signed_clearance_m(g, union) for g in shapes))
+
+
+def signed_clearance_m(geom: Any, union: Any) -> float:
+    """Distance of ``geom`` from the union, or minus the depth of the deepest cut into it."""
+    inside = shapely.intersection(geom, union)
+    if shapely.length(inside) > 1e-3:
+        pts = shapely.points(shapely.get_coordinates(shapely.segmentize(inside, 1.0)))
+        return -float(np.max(shapely.distance(pts, shapely.boundary(union))))
+    return float(shapely.distance(geom, union))
+
+
+def polyline_clearance_m(union: Any | None, points: Sequence[tuple[float, float]]) -> float:
+    """:func:`signed_clearance_m` of the polyline through ``points`` (inf without zones)."""
+    if union is None or len(points) < 2:
+        return math.inf
+    return signed_clearance_m(shapely.LineString(points), union)

@@ -33,7 +33,6 @@ from functools import lru_cache
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
-import shapely
 from numpy.typing import NDArray
 
 from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel, release_tracks
@@ -48,6 +47,13 @@ from clotho_mission.mission.items import (
     FRAME_GLOBAL,
     FRAME_GLOBAL_INT,
     MissionItem,
+)
+from clotho_mission.safety.footprint import (
+    Part,
+    annulus,
+    footprint_geometry,
+    lane,
+    part_distance_m,
 )
 
 FloatArray = NDArray[np.float64]
@@ -98,28 +104,6 @@ class TimedPhase:
 
 
 @dataclass(frozen=True)
-class Ring:
-    """The ring between two radii round a centre (ENU m): a loiter flown within its band."""
-
-    east_m: float
-    north_m: float
-    inner_m: float
-    outer_m: float
-
-
-@dataclass(frozen=True)
-class Lane:
-    """A polyline (ENU m) widened by ``half_width_m`` either side: a corridor."""
-
-    east_m: tuple[float, ...]
-    north_m: tuple[float, ...]
-    half_width_m: float
-
-
-Part = Ring | Lane
-
-
-@dataclass(frozen=True)
 class Volume:
     """A footprint (rings and lanes, ENU m) between two altitudes, occupied from ``t_from_s`` to
     ``t_to_s`` (either may be infinite). ``operator_timed``: when it is flown is the operator's
@@ -137,53 +121,11 @@ class Volume:
     @property
     def footprint(self) -> Any:
         """The footprint as one shapely geometry."""
-        return _footprint(self.parts)
+        return footprint_geometry(self.parts)
 
     def horizontal_distance_m(self, east_m: FloatArray, north_m: FloatArray) -> FloatArray:
         """Distance (m) of points from the footprint, 0 inside (closed form, vectorised)."""
-        return np.min([_part_distance(p, east_m, north_m) for p in self.parts], axis=0)
-
-
-def _part_distance(part: Part, e: FloatArray, n: FloatArray) -> FloatArray:
-    if isinstance(part, Ring):
-        r = np.hypot(e - part.east_m, n - part.north_m)
-        return np.maximum(0.0, np.maximum(r - part.outer_m, part.inner_m - r))
-    xs, ys = np.asarray(part.east_m), np.asarray(part.north_m)
-    if len(xs) == 1:
-        return np.maximum(0.0, np.hypot(e - xs[0], n - ys[0]) - part.half_width_m)
-    x0, y0, dx, dy = xs[:-1], ys[:-1], np.diff(xs), np.diff(ys)
-    length2 = np.maximum(dx * dx + dy * dy, 1e-12)
-    f = np.clip(((e[:, None] - x0) * dx + (n[:, None] - y0) * dy) / length2, 0.0, 1.0)
-    d = np.hypot(e[:, None] - (x0 + f * dx), n[:, None] - (y0 + f * dy)).min(axis=1)
-    return np.maximum(0.0, d - part.half_width_m)
-
-
-@lru_cache(maxsize=1024)
-def _footprint(parts: tuple[Part, ...]) -> Any:
-    shapes = []
-    for p in parts:
-        if isinstance(p, Ring):
-            centre = shapely.Point(p.east_m, p.north_m)
-            outer = shapely.buffer(centre, p.outer_m, quad_segs=32)
-            shapes.append(
-                outer
-                if p.inner_m <= 0
-                else shapely.difference(outer, shapely.buffer(centre, p.inner_m, quad_segs=32))
-            )
-        else:
-            line = (
-                shapely.Point(p.east_m[0], p.north_m[0])
-                if len(p.east_m) == 1
-                else shapely.LineString(list(zip(p.east_m, p.north_m)))
-            )
-            shapes.append(shapely.buffer(line, p.half_width_m))
-    return shapely.union_all(shapes)
-
-
-def lane(points: Sequence[tuple[float, float]], half_width_m: float) -> Lane:
-    return Lane(
-        tuple(float(p[0]) for p in points), tuple(float(p[1]) for p in points), half_width_m
-    )
+        return np.min([part_distance_m(p, east_m, north_m) for p in self.parts], axis=0)
 
 
 @dataclass(frozen=True)
@@ -212,12 +154,6 @@ class MissionShape:
 def loiter_band_m(radius_m: float) -> float:
     """How far either side of its radius a loiter is taken to be flown (m)."""
     return max(LOITER_BAND_FRACTION * abs(radius_m), LOITER_BAND_MIN_M)
-
-
-def annulus(east_m: float, north_m: float, radius_m: float, band_m: float) -> Ring:
-    """The ring ``radius +- band`` around a centre (a disc when the band reaches the centre)."""
-    return Ring(float(east_m), float(north_m), max(abs(radius_m) - band_m, 0.0),
-                abs(radius_m) + band_m)
 
 
 def mission_shape(items: Sequence[MissionItem], frame: EnuFrameLike) -> MissionShape:

@@ -31,14 +31,14 @@ import numpy as np
 import shapely
 
 from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel
-from clotho_mission.mission.build import EndLoiter
+from clotho_mission.mission.values import EndLoiter
+from clotho_mission.safety.footprint import annulus
 from clotho_mission.safety.occupancy import (
     ALTITUDE_BAND_M,
     Occupancy,
     TimedPhase,
     Track,
     Volume,
-    annulus,
     end_loiter_volume,
     extend_track,
     loiter_band_m,

@@ -26,7 +26,8 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from clotho_mission.safety.occupancy import SAMPLE_DT_S, Occupancy, Ring, TimedPhase, Volume
+from clotho_mission.safety.footprint import Ring
+from clotho_mission.safety.occupancy import SAMPLE_DT_S, Occupancy, TimedPhase, Volume
 
 FloatArray = NDArray[np.float64]
 
