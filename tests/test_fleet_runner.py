@@ -19,7 +19,8 @@ FAST = {"timeout_s": 0.3, "retries": 3}
 
 
 def make_mission(count: int, lat_deg: float) -> tuple[MissionItem, ...]:
-    """home, takeoff, hold loiter, then waypoints: distinct per vehicle through ``lat_deg``."""
+    """home, takeoff, hold loiter, then waypoints (acceptance radius 2 m, so that the vehicle's
+    WP_RADIUS does not replace it): distinct per vehicle through ``lat_deg``."""
     lat = int(lat_deg * 1e7)
     lon = 141781000
     items = [
@@ -28,10 +29,16 @@ def make_mission(count: int, lat_deg: float) -> tuple[MissionItem, ...]:
         MissionItem(2, 3, 17, param3=80.0, x=lat + 1000, y=lon, z=100.0),
     ]
     items += [
-        MissionItem(i, 3, 16, x=lat + 200 * i, y=lon + 150 * i, z=100.0 + i % 7)
+        MissionItem(i, 3, 16, param2=2.0, x=lat + 200 * i, y=lon + 150 * i, z=100.0 + i % 7)
         for i in range(3, count)
     ]
     return tuple(items)
+
+
+def at_home(vehicle, mission) -> None:
+    """Put a simulated vehicle's home where the mission's item 0 (the plan's home) says."""
+    home = mission[0]
+    vehicle.set_truth(home=[home.lat_deg, home.lon_deg, home.z])
 
 
 def fleet_config(tmp_path: Path, vehicles: dict[str, dict]) -> FleetConfig:
@@ -64,6 +71,8 @@ def test_every_vehicle_gets_its_own_mission_verified_in_parallel(sim, tmp_path):
         f"uav{v.sysid}": make_mission(40 + 10 * v.sysid, 41.0 + 0.01 * v.sysid)
         for v in sim.vehicles
     }
+    for v in sim.vehicles:
+        at_home(v, missions[f"uav{v.sysid}"])
     events: list[VehicleProgress] = []
     results = upload_fleet(fleet_config(tmp_path, vehicles), missions, progress=events.append)
     assert [r.id for r in results] == list(vehicles)
@@ -73,7 +82,7 @@ def test_every_vehicle_gets_its_own_mission_verified_in_parallel(sim, tmp_path):
     for r in results:
         assert r.items == len(missions[r.id]) and r.sysid == int(r.id[3:])
         phases = [e.phase for e in events if e.vehicle == r.id]
-        assert phases[0] == "connecting" and phases[-1] == "verified"
+        assert phases[0] == "connecting" and phases[1] == "checking" and phases[-1] == "verified"
         assert {"uploading", "downloading", "verifying"} <= set(phases)
         uploaded = [e.done for e in events if e.vehicle == r.id and e.phase == "uploading"]
         assert uploaded == sorted(uploaded) and uploaded[-1] == r.items
@@ -87,6 +96,8 @@ def test_a_vehicle_that_is_not_there_fails_clearly_and_the_others_verify(sim, tm
         "uav2": {"connection": sim.vehicles[1].connection, "sysid": 2},
     }
     missions = {name: make_mission(30, 42.0 + i) for i, name in enumerate(vehicles)}
+    at_home(sim.vehicles[0], missions["uav1"])
+    at_home(sim.vehicles[1], missions["uav2"])
     results = upload_fleet(fleet_config(tmp_path, vehicles), missions, heartbeat_timeout_s=1.0)
     by_id = {r.id: r for r in results}
     assert by_id["uav1"].verified and by_id["uav2"].verified
@@ -113,6 +124,7 @@ def test_wrong_sysid_names_what_was_heard(sim, tmp_path):
 def test_sysid_is_discovered_from_heartbeats_when_not_given(sim, tmp_path):
     vehicles = {"solo": {"connection": sim.vehicles[3].connection}}
     mission = make_mission(25, 44.0)
+    at_home(sim.vehicles[3], mission)
     results = upload_fleet(fleet_config(tmp_path, vehicles), {"solo": mission})
     assert results[0].verified and results[0].sysid == 4
     assert same_mission(sim.vehicles[3].stored_mission(), mission)
@@ -129,6 +141,8 @@ def test_two_vehicles_behind_one_udp_port_get_their_own_missions(tmp_path):
                 "right": {"connection": radio.connection, "sysid": 12},
             }
             missions = {"left": make_mission(60, 45.0), "right": make_mission(35, 46.0)}
+            at_home(pair.vehicles[0], missions["left"])
+            at_home(pair.vehicles[1], missions["right"])
             results = upload_fleet(fleet_config(tmp_path, vehicles), missions)
             assert all(r.verified for r in results), results
             left, right = (v.stored_mission() for v in pair.vehicles)
@@ -145,6 +159,8 @@ def test_vehicle_silent_mid_upload_is_reported_as_holding_an_incomplete_mission(
             "fine": {"connection": fine.connection, "sysid": 22},
         }
         missions = {"quiet": make_mission(50, 47.0), "fine": make_mission(50, 48.0)}
+        at_home(quiet, missions["quiet"])
+        at_home(fine, missions["fine"])
         results = upload_fleet(
             fleet_config(tmp_path, vehicles), missions, policy=RetryPolicy(attempts=1)
         )

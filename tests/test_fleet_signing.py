@@ -17,7 +17,7 @@ from clotho_mission.cli.signing_cmd import setup_signing, signing_timestamp  # n
 from clotho_mission.fleet.config import parse_fleet  # noqa: E402
 from clotho_mission.fleet.runner import upload_fleet  # noqa: E402
 from clotho_mission.mavlink.sim import SimulatedFleet  # noqa: E402
-from test_fleet_runner import make_mission  # noqa: E402
+from test_fleet_runner import at_home, make_mission  # noqa: E402
 
 KEY = bytes(range(100, 132))
 
@@ -111,7 +111,10 @@ def test_signed_link_refuses_unsigned_replies_unless_allowed(tmp_path):
         mission = {"uav51": make_mission(20, 41.5)}
         strict = upload_fleet(signed_fleet(tmp_path, vehicles), mission, heartbeat_timeout_s=1.0)
         assert not strict[0].verified
-        assert "no heartbeat from system 51" in (strict[0].error or "")
+        # named as a vehicle that does not sign, not as one that is off
+        assert "system 51 component 1 does not sign" in (strict[0].error or "")
+        assert "signing setup" in (strict[0].error or "")
         assert vehicle.state().uploads == 0  # nothing reached the vehicle's mission store
+        at_home(vehicle, mission["uav51"])
         lenient = upload_fleet(signed_fleet(tmp_path, vehicles, allow_unsigned=True), mission)
         assert lenient[0].verified, lenient

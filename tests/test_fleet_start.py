@@ -32,7 +32,7 @@ from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.mavlink.sim import SimulatedFleet
 from clotho_mission.mission.items import MissionItem, deg_to_e7
 from clotho_mission.scenario.model import Origin
-from test_fleet_runner import fleet_config, make_mission
+from test_fleet_runner import at_home, fleet_config, make_mission
 
 
 class WallClock:
@@ -111,6 +111,8 @@ def test_simultaneous_start_at_a_moment_releases_every_vehicle_to_its_first_rout
             name: VehicleMission(name, make_mission(20 + i, 41.0 + i), "ardupilot", "test")
             for i, name in enumerate(vehicles)
         }
+        for v, name in zip(sim.vehicles, vehicles, strict=True):
+            at_home(v, missions[name].items)
         assert all(r.verified for r in upload_fleet(config, missions))
         clock = WallClock(1_800_000_000.0)
         at = clock.time() + 3600.0
@@ -134,6 +136,8 @@ def test_no_vehicle_is_released_when_one_is_not_ready(tmp_path: Path):
         uploaded = {
             n: VehicleMission(n, make_mission(15, 44.0), "ardupilot", "t") for n in vehicles
         }
+        at_home(ready, uploaded["ready"].items)
+        at_home(stale, uploaded["stale"].items)
         assert all(r.verified for r in upload_fleet(config, uploaded))
         # the plan for "stale" has changed since its upload: its mission on board is outdated
         planned = dict(

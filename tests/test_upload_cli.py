@@ -20,6 +20,12 @@ from test_fleet_runner import make_mission, same_mission
 REPO = Path(__file__).resolve().parents[1]
 
 
+def home(i: int) -> list[float]:
+    """The home of the i-th vehicle's mission written by write_fleet (its item 0)."""
+    first = make_mission(3, 41.0 + i)[0]
+    return [first.lat_deg, first.lon_deg, first.z]
+
+
 def write_fleet(folder: Path, vehicles: dict[str, tuple[str, int]], *, points: int = 30) -> Path:
     """A fleet file whose vehicles each have their own .waypoints mission."""
     lines = ["vehicles:"]
@@ -87,7 +93,7 @@ def test_upload_exit_status_and_table_with_one_dead_vehicle(tmp_path, capsys):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as placeholder:
         placeholder.bind(("127.0.0.1", 0))
         dead = placeholder.getsockname()[1]
-    with SimulatedFleet.start(sysids=[1, 2]) as sim:
+    with SimulatedFleet.start(sysids=[1, 2], homes={1: home(0), 2: home(2)}) as sim:
         a, b = sim.vehicles
         path = write_fleet(
             tmp_path,
@@ -110,7 +116,7 @@ def test_upload_exit_status_and_table_with_one_dead_vehicle(tmp_path, capsys):
 
 
 def test_upload_json_reports_every_vehicle(tmp_path, capsys):
-    with SimulatedFleet.start(sysids=[3, 4]) as sim:
+    with SimulatedFleet.start(sysids=[3, 4], homes={3: home(0), 4: home(1)}) as sim:
         path = write_fleet(
             tmp_path, {f"uav{v.sysid}": (v.connection, v.sysid) for v in sim.vehicles}
         )

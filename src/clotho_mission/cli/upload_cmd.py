@@ -3,6 +3,11 @@
 Missions come from the fleet file's scenario (planned now), its fleet_plan.json, or each vehicle's
 own .plan / .waypoints file. All vehicles upload in parallel with one progress bar each; a final
 table says per vehicle what happened. Exit status 0 only when every vehicle verified.
+Before anything is sent, each vehicle's parameters and HOME_POSITION are read, and a vehicle
+that would not fly its mission as planned (a speed outside its airspeed range, a loiter radius or
+acceptance radius its parameters replace, a home that is not the plan's) is refused by name,
+with the parameter, its value and the plan's; the other vehicles go on
+(:mod:`clotho_mission.mission.vehicle_checks`).
 ``--dry-run`` shows what would be sent without opening a link; ``--simulate`` runs the whole chain
 against simulated vehicles (MAVSDK MissionRawServer) on loopback.
 """
@@ -58,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     missions = load_missions(config)
     if args.dry_run:
         return _dry_run(config, missions, as_json=args.json)
-    with simulated_fleet(config, enabled=args.simulate) as fleet:
+    with simulated_fleet(config, enabled=args.simulate, missions=missions) as fleet:
         results = upload_with_progress(fleet, missions, show=not args.json)
     print_results(results, as_json=args.json)
     return 0 if results and all(r.verified for r in results) else 1
@@ -86,12 +91,16 @@ def plan_fleet(config: FleetConfig) -> Any:
 
 
 @contextlib.contextmanager
-def simulated_fleet(config: FleetConfig, *, enabled: bool) -> Iterator[FleetConfig]:
+def simulated_fleet(
+    config: FleetConfig, *, enabled: bool, missions: dict[str, VehicleMission] | None = None
+) -> Iterator[FleetConfig]:
     """The fleet itself, or (``enabled``) a copy pointed at simulated vehicles on loopback.
 
     Each vehicle gets its own simulated vehicle (MAVSDK MissionRawServer, hosted in child
     processes by :mod:`clotho_mission.mavlink.sim`) with the fleet file's system id, or the lowest
-    free one, on its own loopback UDP port. Simulated vehicles do not sign, so signing is off.
+    free one, on its own loopback UDP port, at its mission's planned home and with ArduPlane
+    SITL's parameters (:mod:`clotho_mission.mavlink.sim_truth`). Simulated vehicles do not sign,
+    so signing is off.
     """
     if not enabled:
         yield config
@@ -104,7 +113,11 @@ def simulated_fleet(config: FleetConfig, *, enabled: bool) -> Iterator[FleetConf
     Console(stderr=True).print(
         f"simulating {len(sysids)} vehicle(s) (MAVSDK MissionRawServer) on loopback"
     )
-    with SimulatedFleet.start(sysids=sysids) as simulated:
+    homes: dict[int, list[float] | None] = {}
+    for v, s in zip(config.vehicles, sysids, strict=True):
+        home = missions[v.id].planned_home if missions and v.id in missions else None
+        homes[s] = None if home is None else [home.lat_deg, home.lon_deg, home.alt_m]
+    with SimulatedFleet.start(sysids=sysids, homes=homes) as simulated:
         by_sysid = {v.sysid: v for v in simulated.vehicles}
         vehicles = tuple(
             replace(v, connection=by_sysid[s].connection, sysid=s, compid=by_sysid[s].compid)
@@ -170,6 +183,8 @@ def print_results(results: list[VehicleResult], *, as_json: bool) -> None:
         Console(width=max(120, Console().width)).print(table)
     errors = Console(stderr=True)
     for r in results:
+        for note in r.notes:
+            errors.print(f"note: {note}", highlight=False)
         if r.warning:
             errors.print(f"[bold red]WARNING: {r.warning}[/bold red]")
     failed = [r.id for r in results if not r.verified]

@@ -126,7 +126,33 @@ def confirm_target(link: Any, vehicle: VehicleConfig, timeout_s: float, clock: C
         if vehicle.sysid is not None
         else "any vehicle"
     )
+    signing = _signing_hint(link, vehicle)
+    if signing:
+        raise LinkError(f"{vehicle.id}: {signing} (on {vehicle.connection}, {timeout_s:g} s)")
     raise LinkError(
         f"{vehicle.id}: no heartbeat from {wanted} on {vehicle.connection} within "
         f"{timeout_s:g} s{others}; is the vehicle on, and the connection right?"
     )
+
+
+def _signing_hint(link: Any, vehicle: VehicleConfig) -> str | None:
+    """Why the vehicle's messages were refused, if our signing refused them (else None)."""
+    refusals = getattr(link, "signature_refusals", None)
+    if refusals is None:
+        return None
+    for r in refusals():
+        if vehicle.sysid is not None and (r.sysid, r.compid) != (vehicle.sysid, vehicle.compid):
+            continue
+        source = f"system {r.sysid} component {r.compid}"
+        if r.wrong_signature:
+            return (
+                f"{source} answers with signatures from another key ({r.wrong_signature} "
+                "message(s) refused; or its signing clock is more than a minute behind): give it "
+                "the fleet's key with `clotho-mission signing setup`, or fix signing.key_file"
+            )
+        if r.unsigned:
+            return (
+                f"{source} does not sign ({r.unsigned} unsigned message(s) refused: it has no "
+                "key): run `clotho-mission signing setup`, or set `signing: {allow_unsigned: true}`"
+            )
+    return None

@@ -9,14 +9,14 @@ the vehicle (known id, same autopilot convention).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from clotho_mission.errors import FleetFileError, Problem, VerificationError
 from clotho_mission.fleet.config import FleetConfig, VehicleConfig
-from clotho_mission.mission.items import MissionItem
+from clotho_mission.mission.items import CMD_NAV_WAYPOINT, FRAME_GLOBAL, Home, MissionItem
 
 #: the autopilot a mission is assumed to be for when nothing says otherwise
 DEFAULT_AUTOPILOT = "ardupilot"
@@ -30,6 +30,24 @@ class VehicleMission:
     items: tuple[MissionItem, ...]
     autopilot: str
     source: str
+    #: the home the plan assumes (None: take an ArduPilot mission's item 0)
+    home: Home | None = None
+    #: the plan's mission.max_deviation (None: not known, e.g. a mission file)
+    max_deviation_m: float | None = None
+
+    @property
+    def planned_home(self) -> Home | None:
+        """The plan's home: given, or an ArduPilot mission's item 0 (a global NAV_WAYPOINT)."""
+        if self.home is not None or self.autopilot != "ardupilot" or not self.items:
+            return self.home
+        first = self.items[0]
+        if (
+            first.command == CMD_NAV_WAYPOINT
+            and first.frame == FRAME_GLOBAL
+            and (first.x or first.y)
+        ):
+            return Home.from_item(first)
+        return None
 
 
 def needs_fleet_plan(config: FleetConfig) -> bool:
@@ -72,6 +90,7 @@ def resolve_missions(
         plan_vehicles = {str(v.id): v for v in plan.vehicles}
     for vehicle in config.vehicles:
         key = f"vehicles.{vehicle.id}"
+        home, max_deviation = None, None
         if vehicle.mission is not None:
             items, autopilot = _read_mission_file(vehicle.mission, vehicle.autopilot)
             source = str(vehicle.mission)
@@ -80,6 +99,8 @@ def resolve_missions(
             items = tuple(entry.items)
             autopilot = getattr(entry, "autopilot", None)
             source = plan_name
+            home = getattr(entry, "home", None)
+            max_deviation = _max_deviation(getattr(plan, "scenario_echo", None), vehicle.id)
         else:
             known = ", ".join(plan_vehicles) or "none"
             problems.append(
@@ -100,10 +121,29 @@ def resolve_missions(
             items=tuple(item.with_seq(seq) for seq, item in enumerate(items)),
             autopilot=vehicle.autopilot or autopilot or DEFAULT_AUTOPILOT,
             source=source,
+            home=home if isinstance(home, Home) else None,
+            max_deviation_m=max_deviation,
         )
     if problems:
         raise FleetFileError(problems)
     return missions
+
+
+def _max_deviation(echo: Mapping[str, Any] | None, vehicle_id: str) -> float | None:
+    """mission.max_deviation of one vehicle from a fleet plan's scenario echo (None: absent)."""
+    if not isinstance(echo, Mapping):
+        return None
+    sections = [
+        v.get("mission")
+        for v in echo.get("vehicles") or ()
+        if isinstance(v, Mapping) and v.get("id") == vehicle_id
+    ]
+    for section in [*sections, echo.get("mission")]:
+        if isinstance(section, Mapping):
+            for key in ("max_deviation", "max_deviation_m"):
+                if isinstance(section.get(key), int | float):
+                    return float(section[key])
+    return None
 
 
 def _fit_problem(

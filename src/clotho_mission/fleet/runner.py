@@ -3,7 +3,8 @@
 One thread per vehicle (a fleet is tens of vehicles, each waiting on its own radio, so threads
 are the simple right tool); vehicles that share a connection share one link (see
 :mod:`clotho_mission.fleet.links`). Per vehicle: open/get its link, confirm its system id from a
-heartbeat, upload, download, compare with the autopilot's known rewrites
+heartbeat, read its parameters and home and refuse a mission it would not fly as planned
+(:mod:`clotho_mission.fleet.truth`), upload, download, compare with the autopilot's known rewrites
 (``MissionClient.verify``). A whole upload that failed for a transient reason is repeated under
 :class:`~clotho_mission.fleet.retry.RetryPolicy`. One vehicle's failure never stops the others,
 and a vehicle whose upload got past MISSION_COUNT but did not verify is reported as holding an
@@ -24,13 +25,23 @@ from clotho_mission.fleet.config import FleetConfig, VehicleConfig
 from clotho_mission.fleet.links import LinkOpener, LinkPool, confirm_target
 from clotho_mission.fleet.missions import VehicleMission
 from clotho_mission.fleet.retry import RetryPolicy
+from clotho_mission.fleet.truth import TruthSource, VehicleRefused, judge, read_vehicle_truth
 from clotho_mission.mission.items import MissionItem
 
 #: the sentence MissionClient adds to an error when the vehicle may hold a partial mission
 _INCOMPLETE = "now holds an incomplete mission: do not fly it; re-run upload"
 
 #: phases a vehicle goes through, in order ("retrying" may repeat upload/download/verify)
-PHASES = ("connecting", "uploading", "downloading", "verifying", "verified", "failed", "retrying")
+PHASES = (
+    "connecting",
+    "checking",
+    "uploading",
+    "downloading",
+    "verifying",
+    "verified",
+    "failed",
+    "retrying",
+)
 
 
 @dataclass(frozen=True)
@@ -83,6 +94,8 @@ class VehicleResult:
     connection: str = ""
     #: seconds of the last attempt's upload + read-back + compare (no link opening, no heartbeat wait)
     transfer_seconds: float = 0.0
+    #: what the vehicle's parameters say without refusing (airspeed sensor, L1 tuning, RTL altitude)
+    notes: tuple[str, ...] = ()
 
     @property
     def warning(self) -> str | None:
@@ -105,6 +118,7 @@ class VehicleResult:
             "error": self.error,
             "incomplete_on_board": self.incomplete_on_board,
             "warning": self.warning,
+            "notes": list(self.notes),
         }
 
 
@@ -116,6 +130,7 @@ class _Attempts:
     transfer_started: float = 0.0
     transfer_seconds: float = 0.0
     reports: list[Any] = field(default_factory=list)
+    notes: tuple[str, ...] = ()
 
 
 def heartbeat_timeout_for(vehicle: VehicleConfig) -> float:
@@ -132,11 +147,13 @@ def upload_fleet(
     policy: RetryPolicy | None = None,
     open_link: LinkOpener | None = None,
     heartbeat_timeout_s: float | None = None,
+    truth_source: TruthSource | None = None,
 ) -> list[VehicleResult]:
     """Upload and verify every vehicle of ``config`` that has a mission in ``missions``.
 
     Returns one result per vehicle, in fleet-file order. Never raises for a vehicle's failure:
-    that vehicle's result carries the error.
+    that vehicle's result carries the error. ``truth_source`` reads a vehicle's parameters and
+    home (default :func:`~clotho_mission.fleet.truth.read_vehicle_truth`, over its link).
     """
     clock = clock or SystemClock()
     policy = policy or RetryPolicy()
@@ -158,6 +175,7 @@ def upload_fleet(
                     policy,
                     notify,
                     heartbeat_timeout_s,
+                    truth_source or read_vehicle_truth,
                 )
                 for vehicle in vehicles
             ]
@@ -178,6 +196,7 @@ def _upload_vehicle(
     policy: RetryPolicy,
     notify: ProgressCallback,
     heartbeat_timeout_s: float | None,
+    read_truth: TruthSource = read_vehicle_truth,
 ) -> VehicleResult:
     items = mission.items
     total = len(items)
@@ -203,6 +222,7 @@ def _upload_vehicle(
             opaque_id=opaque_id,
             connection=vehicle.connection,
             transfer_seconds=state.transfer_seconds,
+            notes=state.notes,
         )
         notify(
             VehicleProgress(
@@ -222,6 +242,14 @@ def _upload_vehicle(
         peer = confirm_target(link, vehicle, timeout, clock)
         sysid = int(peer.sysid)
         rules = check_autopilot(vehicle, mission, peer)
+        # the vehicle's own parameters and home first: a refusal sends nothing (no MISSION_COUNT)
+        notify(VehicleProgress(vehicle.id, "checking", 0, total))
+        refusals, notes = judge(
+            vehicle, mission, read_truth(link, vehicle, peer, mission.autopilot, clock)
+        )
+        state.notes = tuple(n.message for n in notes)
+        if refusals:
+            raise VehicleRefused(vehicle.id, refusals)
         client = _mission_client(link, vehicle, sysid, clock, rules)
 
         def attempt(number: int) -> Any:

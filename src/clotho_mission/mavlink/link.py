@@ -23,11 +23,12 @@ import threading
 import time
 from collections.abc import Callable, Collection, Iterable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from clotho_mission.errors import LinkError
 from clotho_mission.mission.items import MissionItem
+
+from .signing import SignatureRefusals, SigningConfig
 
 # pymavlink picks the wire protocol from this variable when it loads a dialect: MAVLink 2 is needed
 # for mission_type and signing, so it is forced before mavutil is imported. set_dialect() below
@@ -48,45 +49,7 @@ _SCHEMES = ("tcp:", "tcpin:", "udp:", "udpin:", "udpout:", "udpbcast:")
 
 Clock = Callable[[], float]
 Message = Any  # a pymavlink MAVLink_message (untyped upstream)
-
-
-@dataclass(frozen=True)
-class SigningConfig:
-    """MAVLink 2 signing for one link.
-
-    ``key`` is the 32-byte secret; every outgoing message is signed, and incoming unsigned (or
-    badly signed) messages are refused unless ``allow_unsigned`` is set. ``link_id`` tells the
-    streams of one key apart (one per physical link). ``initial_timestamp`` is in 10 us units since
-    2015-01-01 (None: now).
-    """
-
-    key: bytes
-    allow_unsigned: bool = False
-    link_id: int = 0
-    initial_timestamp: int | None = None
-
-    def __post_init__(self) -> None:
-        if len(self.key) != 32:
-            raise ValueError(f"a MAVLink 2 signing key has 32 bytes, got {len(self.key)}")
-        if not 0 <= self.link_id <= 255:
-            raise ValueError(f"signing link_id must be in 0..255, got {self.link_id}")
-
-    @classmethod
-    def from_key_file(cls, path: str | Path, **kwargs: Any) -> SigningConfig:
-        """Read a key file: 32 raw bytes, or 64 hexadecimal digits (whitespace ignored)."""
-        data = Path(path).read_bytes()
-        if len(data) == 32:
-            return cls(key=data, **kwargs)
-        text = data.decode("ascii", errors="replace").strip()
-        try:
-            key = bytes.fromhex(text)
-        except ValueError:
-            key = b""
-        if len(key) != 32:
-            raise ValueError(
-                f"{path}: expected 32 raw bytes or 64 hexadecimal digits, got {len(data)} bytes"
-            )
-        return cls(key=key, **kwargs)
+__all__ = ["Link", "Peer", "SignatureRefusals", "SigningConfig", "discover", "mavlink", "open_link"]
 
 
 @dataclass(frozen=True)
@@ -97,6 +60,7 @@ class Peer:
     compid: int
     autopilot: int  # MAV_AUTOPILOT
     vehicle_type: int  # MAV_TYPE
+    signed: bool = False  # its last heartbeat carried a MAVLink 2 signature
 
     @property
     def autopilot_name(self) -> str:
@@ -153,6 +117,7 @@ class Link:
         self._cond = threading.Condition()
         self._inboxes: dict[tuple[int, int], collections.deque[Message]] = {}
         self._peers: dict[tuple[int, int], Peer] = {}
+        self._refused: dict[tuple[int, int], SignatureRefusals] = {}
         self._stats = LinkStats()
         self._closed = False
         self._failure: BaseException | None = None
@@ -201,6 +166,16 @@ class Link:
             return LinkStats(**vars(self._stats))
 
     @property
+    def signs_outgoing(self) -> bool:
+        """Whether this link signs what it sends (MAVLink 2 signing set up)."""
+        return bool(getattr(self._conn.mav.signing, "sign_outgoing", False))
+
+    def signature_refusals(self) -> list[SignatureRefusals]:
+        """Per source, the messages refused for their signature (see :meth:`_refuse`)."""
+        with self._cond:
+            return [self._refused[k] for k in sorted(self._refused)]
+
+    @property
     def signing_counters(self) -> dict[str, int]:
         """pymavlink's signing counters (good/bad signatures, unsigned accepted, rejected)."""
         s = self._conn.mav.signing
@@ -237,6 +212,7 @@ class Link:
         with self._cond:
             if mtype == "BAD_DATA":
                 self._stats.bad_data += 1
+                self._refuse(msg)
                 return
             self._stats.received += 1
             # Drop what is addressed to another party: 0 is broadcast.
@@ -250,12 +226,26 @@ class Link:
                 return
             key = (msg.get_srcSystem(), msg.get_srcComponent())
             if mtype == "HEARTBEAT":
-                self._peers[key] = Peer(key[0], key[1], msg.autopilot, msg.type)
+                signed = bool(getattr(msg, "_signed", False))
+                self._peers[key] = Peer(key[0], key[1], msg.autopilot, msg.type, signed)
             inbox = self._inboxes.get(key)
             if inbox is None:
                 inbox = self._inboxes[key] = collections.deque(maxlen=_INBOX_LEN)
             inbox.append(msg)
             self._cond.notify_all()
+
+    def _refuse(self, msg: Message) -> None:
+        """Count a frame pymavlink refused as "Invalid signature" under its source (the MAVLink 2
+        header: 0xFD, len, incompat flags (bit 0: signed), compat, seq, sysid, compid)."""
+        data = bytes(getattr(msg, "data", b""))
+        if getattr(msg, "reason", "") != "Invalid signature" or len(data) < 7 or data[0] != 0xFD:
+            return
+        key = (data[5], data[6])
+        old = self._refused.get(key, SignatureRefusals(*key))
+        signed = bool(data[2] & mavlink.MAVLINK_IFLAG_SIGNED)
+        self._refused[key] = SignatureRefusals(
+            key[0], key[1], old.wrong_signature + signed, old.unsigned + (not signed)
+        )
 
     def recv(
         self,
@@ -409,6 +399,10 @@ class Link:
         if len(p) != 7:
             raise ValueError("COMMAND_LONG takes at most 7 params")
         self._send("command_long", target_system, target_component, command, confirmation, *p)
+
+    def send_param_request_read(self, target_system: int, target_component: int, name: str) -> None:
+        """PARAM_REQUEST_READ of one parameter by name (param_index -1)."""
+        self._send("param_request_read", target_system, target_component, name.encode(), -1)
 
     def send_setup_signing(
         self, target_system: int, target_component: int, key: bytes, initial_timestamp: int

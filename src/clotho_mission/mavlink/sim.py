@@ -26,19 +26,22 @@ import argparse
 import json
 import math
 import os
-import random
 import select
 import socket
 import subprocess
 import sys
 import threading
-import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import IO, Any
 
 from clotho_mission.errors import LinkError
 from clotho_mission.mission.items import MissionItem
+
+from .lossy_proxy import LossyProxy, ProxyStats
+from .sim_truth import DEFAULT_PARAMS, TruthResponder
+
+__all__ = ["LossyProxy", "ProxyStats", "SimulatedFleet", "SimulatedVehicle", "StoredMission"]
 
 MAX_VEHICLES_PER_PROCESS = 16
 _READY_TIMEOUT_S = 20.0
@@ -98,7 +101,7 @@ class StoredMission:
 class _Host:
     """One child process hosting up to 16 vehicles, and its control channel."""
 
-    def __init__(self, sysids: Sequence[int], compid: int) -> None:
+    def __init__(self, sysids: Sequence[int], compid: int, truth: dict[str, Any]) -> None:
         cmd = [
             sys.executable,
             "-m",
@@ -108,6 +111,8 @@ class _Host:
             ",".join(str(s) for s in sysids),
             "--compid",
             str(compid),
+            "--truth",
+            json.dumps(truth),
         ]
         self.proc = subprocess.Popen(
             cmd,
@@ -203,6 +208,10 @@ class SimulatedVehicle:
     def resume(self) -> None:
         self._host.request("resume", sysid=self.sysid)
 
+    def set_truth(self, params: dict[str, float] | None = None, home: Any = "keep") -> None:
+        """Change parameters (by name) and/or the home ([lat, lon, alt AMSL] or None: no home)."""
+        self._host.request("truth", sysid=self.sysid, params=params or {}, home=home)
+
 
 class SimulatedFleet:
     """N simulated vehicles in child processes. Close it (or use ``with``) to stop them."""
@@ -219,8 +228,15 @@ class SimulatedFleet:
         sysids: Sequence[int] | None = None,
         compid: int = 1,
         per_process: int = MAX_VEHICLES_PER_PROCESS,
+        params: Mapping[int, Mapping[str, float]] | None = None,
+        homes: Mapping[int, Sequence[float] | None] | None = None,
     ) -> SimulatedFleet:
-        """Start ``count`` vehicles with system ids 1..count, or exactly ``sysids``."""
+        """Start ``count`` vehicles with system ids 1..count, or exactly ``sysids``.
+
+        Each answers parameter requests (ArduPlane SITL's values, :mod:`.sim_truth`, updated by
+        ``params[sysid]``) and HOME_POSITION requests (``homes[sysid]``: lat, lon, alt AMSL; none
+        given: no home, as before a GPS fix). :meth:`SimulatedVehicle.set_truth` changes both.
+        """
         ids = list(sysids) if sysids is not None else list(range(1, (count or 0) + 1))
         if not ids:
             raise ValueError("no simulated vehicles asked for")
@@ -231,7 +247,12 @@ class SimulatedFleet:
         vehicles: list[SimulatedVehicle] = []
         try:
             for i in range(0, len(ids), per_process):
-                host = _Host(ids[i : i + per_process], compid)
+                chunk = ids[i : i + per_process]
+                truth: dict[str, Any] = {
+                    str(s): {"params": (params or {}).get(s, {}), "home": (homes or {}).get(s)}
+                    for s in chunk
+                }
+                host = _Host(chunk, compid, truth)
                 hosts.append(host)
                 vehicles += [
                     SimulatedVehicle(v["sysid"], v["compid"], v["port"], host)
@@ -259,136 +280,11 @@ class SimulatedFleet:
         self.close()
 
 
-# ---- lossy loopback UDP proxy ----------------------------------------------------------------
-
-
-@dataclass
-class ProxyStats:
-    forwarded: int = 0
-    dropped: int = 0
-    duplicated: int = 0
-    reordered: int = 0
-
-
-class LossyProxy:
-    """A loopback UDP proxy that loses, duplicates and reorders datagrams (seeded), both ways.
-
-    Datagrams from the ground go to *every* upstream (a shared radio channel: each vehicle hears
-    all traffic); datagrams from any upstream go to the ground address learned from its first
-    datagram. With ``loss=0`` and several upstreams it is the "several vehicles behind one UDP
-    port" router. With ``record`` every ground-to-vehicle datagram is kept in ``ground_datagrams``.
-    """
-
-    def __init__(
-        self,
-        upstream_ports: list[int],
-        *,
-        loss: float = 0.0,
-        duplicate: float = 0.0,
-        reorder: float = 0.0,
-        seed: int = 0,
-        hold_s: float = 0.01,
-        record: bool = False,
-    ) -> None:
-        self.loss, self.duplicate, self.reorder, self.hold_s = loss, duplicate, reorder, hold_s
-        self.stats = ProxyStats()
-        self.record = record
-        self.ground_datagrams: list[bytes] = []
-        self._rng = random.Random(seed)
-        self._ground = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._ground.bind(("127.0.0.1", 0))
-        self.port = self._ground.getsockname()[1]
-        self._ground_addr: tuple[str, int] | None = None
-        self._ups: list[tuple[socket.socket, tuple[str, int]]] = []
-        for port in upstream_ports:
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            s.bind(("127.0.0.1", 0))
-            self._ups.append((s, ("127.0.0.1", port)))
-        # one held datagram per direction and destination, released after the next one or hold_s
-        self._held: dict[tuple[int, int], tuple[float, bytes]] = {}
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="lossy-proxy", daemon=True)
-        self._thread.start()
-
-    @property
-    def connection(self) -> str:
-        return f"udpout:127.0.0.1:{self.port}"
-
-    def _emit(
-        self, key: tuple[int, int], sock: socket.socket, addr: tuple[str, int], data: bytes
-    ) -> None:
-        rng = self._rng
-        if rng.random() < self.loss:
-            self.stats.dropped += 1
-            return
-        copies = 2 if rng.random() < self.duplicate else 1
-        self.stats.duplicated += copies - 1
-        if key not in self._held and rng.random() < self.reorder:
-            self.stats.reordered += 1
-            self._held[key] = (time.monotonic() + self.hold_s, data)
-            return
-        for _ in range(copies):
-            sock.sendto(data, addr)
-            self.stats.forwarded += 1
-        held = self._held.pop(key, None)
-        if held is not None:  # the held one goes out after a later one: reordered
-            sock.sendto(held[1], addr)
-            self.stats.forwarded += 1
-
-    def _flush(self, now: float) -> None:
-        for key, (due, data) in list(self._held.items()):
-            if now >= due:
-                del self._held[key]
-                sock, addr = self._dest(key)
-                if addr is not None:
-                    sock.sendto(data, addr)
-                    self.stats.forwarded += 1
-
-    def _dest(self, key: tuple[int, int]) -> tuple[socket.socket, tuple[str, int] | None]:
-        direction, index = key
-        if direction == 0:
-            return self._ups[index]
-        return self._ground, self._ground_addr
-
-    def _run(self) -> None:
-        socks = [self._ground] + [s for s, _ in self._ups]
-        while not self._stop.is_set():
-            ready, _, _ = select.select(socks, [], [], 0.005)
-            for sock in ready:
-                try:
-                    data, addr = sock.recvfrom(65535)
-                except OSError:
-                    continue
-                if sock is self._ground:
-                    self._ground_addr = addr
-                    if self.record:
-                        self.ground_datagrams.append(data)
-                    for i, (up, up_addr) in enumerate(self._ups):
-                        self._emit((0, i), up, up_addr, data)
-                elif self._ground_addr is not None:
-                    i = next(k for k, (s, _) in enumerate(self._ups) if s is sock)
-                    self._emit((1, i), self._ground, self._ground_addr, data)
-            self._flush(time.monotonic())
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2.0)
-        for s in [self._ground] + [s for s, _ in self._ups]:
-            s.close()
-
-    def __enter__(self) -> LossyProxy:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
 # ---- child side ---------------------------------------------------------------------------------
 
 
 class _ServedVehicle:  # pragma: no cover - runs in the child process
-    def __init__(self, sysid: int, compid: int) -> None:
-        import socket
+    def __init__(self, sysid: int, compid: int, truth: dict[str, Any]) -> None:
 
         from mavsdk import ComponentType, Configuration, Mavsdk
         from mavsdk.plugins.mission_raw_server.mission_raw_server import MissionRawServer
@@ -419,6 +315,9 @@ class _ServedVehicle:  # pragma: no cover - runs in the child process
         self.server.subscribe_incoming_mission(self._on_mission)
         self.server.subscribe_clear_all(self._on_clear)
         self.server.subscribe_current_item_changed(self._on_current)
+        component = self.mavsdk.server_component_by_type(ComponentType.AUTOPILOT)
+        self.truth = TruthResponder(component, sysid, self.compid)
+        self.truth.update({**DEFAULT_PARAMS, **truth.get("params", {})}, truth.get("home"))
 
     def _outgoing(self, data: bytes) -> None:
         with self.lock:
@@ -445,7 +344,11 @@ class _ServedVehicle:  # pragma: no cover - runs in the child process
                 if self.silence_after < 0:
                     self.silent = True
                     return
-        self.mavsdk.pass_received_raw_bytes(data)
+        replies = self.truth.intercept(data)
+        for reply in replies or ():
+            self.sock.sendto(reply, addr)
+        if replies is None:
+            self.mavsdk.pass_received_raw_bytes(data)
 
     def _on_mission(self, result: Any, plan: Any, _ud: Any) -> None:
         rows = [[getattr(it, f) for f in _FIELDS] for it in plan.mission_items]
@@ -481,12 +384,12 @@ def _json_safe(rows: list[list[Any]]) -> list[list[Any]]:
     ]
 
 
-def _serve(sysids: list[int], compid: int) -> int:  # pragma: no cover - child process
+def _serve(sysids: list[int], compid: int, truth: dict[str, Any]) -> int:  # pragma: no cover
     # Our control channel keeps the real stdout; MAVSDK's console logging goes to /dev/null.
     control: IO[str] = os.fdopen(os.dup(1), "w", buffering=1)
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
-    vehicles = {s: _ServedVehicle(s, compid) for s in sysids}
+    vehicles = {s: _ServedVehicle(s, compid, truth.get(str(s), {})) for s in sysids}
     by_fd = {v.sock.fileno(): v for v in vehicles.values()}
     stop = threading.Event()
 
@@ -534,6 +437,9 @@ def _serve(sysids: list[int], compid: int) -> int:  # pragma: no cover - child p
                     v.silent = after <= 0
                     v.silence_after = after - 1 if after > 0 else None
                 reply({"ok": True})
+            elif op == "truth":
+                v.truth.update(req.get("params"), req.get("home", "keep"))
+                reply({"ok": True})
             elif op == "resume":
                 with v.lock:
                     v.silent, v.silence_after = False, None
@@ -553,11 +459,12 @@ def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - child 
     parser.add_argument("--serve", action="store_true", required=True)
     parser.add_argument("--sysids", required=True, help="comma-separated system ids")
     parser.add_argument("--compid", type=int, default=1)
+    parser.add_argument("--truth", default="{}", help="JSON: per sysid, params and home")
     args = parser.parse_args(argv)
     sysids = [int(s) for s in args.sysids.split(",") if s]
     if len(sysids) > MAX_VEHICLES_PER_PROCESS:
         parser.error(f"at most {MAX_VEHICLES_PER_PROCESS} vehicles per process")
-    return _serve(sysids, args.compid)
+    return _serve(sysids, args.compid, json.loads(args.truth))
 
 
 if __name__ == "__main__":  # pragma: no cover
