@@ -459,5 +459,5 @@ def test_cli_passes_the_aircraft_navigation_tuning_to_the_release_model(tmp_path
         ]
     )
     assert args.func(args) == 1  # nothing released
-    model = seen["model"]
-    assert (model.l1_period_s, model.l1_damping, model.bank_max_deg) == (17.0, 0.75, 45.0)
+    # the flags given override what each vehicle reports; the damping is left to the vehicles
+    assert seen["tuning"].overrides == {"l1_period": 17.0, "roll_limit": 45.0}

@@ -7,7 +7,9 @@ NAV_LOITER_UNLIM hold) with MAV_CMD_DO_SET_MISSION_CURRENT, acknowledged per veh
 Default, timed: the plan's t = 0 is every aircraft's passage of its start point A, so each
 vehicle is released at its own instant, computed from its position on its hold circle (read from
 GLOBAL_POSITION_INT) and a model of how ArduPlane flies from there into A, so that the whole fleet
-passes A at one instant T0. ``--at`` then means T0, the moment the fleet passes its start points
+passes A at one instant T0. Each aircraft's NAVL1_PERIOD, NAVL1_DAMPING and ROLL_LIMIT_DEG
+(PX4: NPFG_PERIOD, NPFG_DAMPING, FW_R_LIM) are read from it for that model; --l1-period,
+--l1-damping and --roll-limit-deg override them for every aircraft. ``--at`` then means T0, the moment the fleet passes its start points
 (default: the earliest the fleet can make). The schedule (vehicle, release at, predicted A at) is
 printed before the first release. A vehicle that reports no position is not released, and says so.
 
@@ -32,6 +34,7 @@ from clotho_mission.errors import InputError
 from clotho_mission.fleet.clock import Clock
 from clotho_mission.fleet.config import load_fleet
 from clotho_mission.fleet.release import PlannedRelease, ReleaseResult, release_fleet
+from clotho_mission.fleet.truth import Tuning
 from clotho_mission.flight.release_model import PursuitModel
 
 
@@ -66,29 +69,25 @@ def register(subparsers: Any) -> None:
         action="store_true",
         help="release the vehicles that are ready even if some are not",
     )
-    # The timed release predicts ArduPlane's L1 flight from the hold to A: it must know the
-    # aircraft's navigation tuning (defaults: ArduPlane SITL's plane.parm, where it was calibrated).
-    model = PursuitModel()
+    # The timed release predicts ArduPlane's L1 flight from the hold to A: it must know each
+    # aircraft's navigation tuning, read from the vehicle (PARAM_REQUEST_READ); the flags override.
     parser.add_argument(
         "--l1-period",
         type=float,
-        default=model.l1_period_s,
         metavar="S",
-        help=f"the aircraft's NAVL1_PERIOD (default {model.l1_period_s:g}, SITL; firmware default 17)",
+        help="override every aircraft's NAVL1_PERIOD (default: read from each vehicle)",
     )
     parser.add_argument(
         "--l1-damping",
         type=float,
-        default=model.l1_damping,
         metavar="Z",
-        help=f"the aircraft's NAVL1_DAMPING (default {model.l1_damping:g})",
+        help="override every aircraft's NAVL1_DAMPING (default: read from each vehicle)",
     )
     parser.add_argument(
         "--roll-limit-deg",
         type=float,
-        default=model.bank_max_deg,
         metavar="DEG",
-        help=f"the aircraft's ROLL_LIMIT_DEG (default {model.bank_max_deg:g}, SITL; firmware default 45)",
+        help="override every aircraft's ROLL_LIMIT_DEG (default: read from each vehicle)",
     )
     parser.set_defaults(func=run)
 
@@ -127,13 +126,28 @@ def run(args: argparse.Namespace, clock: Clock | None = None) -> int:
         allow_partial=args.partial,
         simultaneous=args.simultaneous,
         time_scale=args.time_scale,
-        model=PursuitModel(
-            l1_period_s=args.l1_period, l1_damping=args.l1_damping, bank_max_deg=args.roll_limit_deg
-        ),
+        model=PursuitModel(),
+        tuning=Tuning(overrides=tuning_overrides(args)),
         on_schedule=None if args.json else print_schedule,
     )
     print_results(results, as_json=args.json)
     return 0 if results and all(r.acknowledged for r in results) else 1
+
+
+def tuning_overrides(args: argparse.Namespace) -> dict[str, float]:
+    """The tuning flags given (by setting key), each checked to be positive."""
+    given = {
+        "l1_period": args.l1_period,
+        "l1_damping": args.l1_damping,
+        "roll_limit": args.roll_limit_deg,
+    }
+    for key, value in given.items():
+        if value is not None and not value > 0:
+            flag = {"l1_period": "--l1-period", "l1_damping": "--l1-damping"}.get(
+                key, "--roll-limit-deg"
+            )
+            raise InputError.single(flag, "", f"expected a positive number, got {value}")
+    return {k: float(v) for k, v in given.items() if v is not None}
 
 
 def _utc(seconds: float | None) -> str:

@@ -36,6 +36,8 @@ from clotho_mission.fleet.config import FleetConfig, VehicleConfig
 from clotho_mission.fleet.links import LinkOpener, LinkPool, confirm_target
 from clotho_mission.fleet.missions import VehicleMission
 from clotho_mission.fleet.runner import _mission_client, check_autopilot, heartbeat_timeout_for
+from clotho_mission.fleet.runner import _strip_vehicle as _strip
+from clotho_mission.fleet.truth import Tuning, release_model
 from clotho_mission.flight.release_model import (
     ArrivalCurve,
     FlightState,
@@ -250,6 +252,7 @@ def release_fleet(
     position_source: PositionSource | None = None,
     time_scale: float = 1.0,
     on_schedule: Callable[[list[PlannedRelease]], None] | None = None,
+    tuning: Tuning | None = None,
 ) -> list[ReleaseResult]:
     """Release every vehicle to its first route item A; see the module docstring.
 
@@ -295,7 +298,8 @@ def release_fleet(
                         )
                 seq = release_item(on_board, vehicle.id)
                 geometry = None if simultaneous else release_geometry(on_board, seq, vehicle.id)
-                prepared[vehicle.id] = _Prepared(client, seq, sysid, link, vehicle, geometry)
+                own = None if simultaneous else release_model(model, link, vehicle, peer, planned, clock, tuning)  # fmt: skip
+                prepared[vehicle.id] = _Prepared(client, seq, sysid, link, vehicle, geometry, own)
             except ClothoError as exc:
                 results[vehicle.id] = ReleaseResult(
                     vehicle.id, None, False, error=_strip(str(exc), vehicle.id), sysid=sysid
@@ -348,6 +352,7 @@ class _Prepared:
     link: Any
     vehicle: VehicleConfig
     geometry: ReleaseGeometry | None
+    model: PursuitModel | None = None  # the vehicle's own tuning (timed release)
 
 
 @dataclass(frozen=True)
@@ -527,7 +532,7 @@ def _schedule(
         if at_utc_s is not None:
             last = max(last, (at_utc_s - obs.clock_s) * time_scale)
         curve = arrival_curve(
-            state, hold, target, earliest_s=first, latest_s=last, model=model, step_s=0.1
+            state, hold, target, earliest_s=first, latest_s=last, model=p.model or model, step_s=0.1
         )
         tables[v.id] = PhaseTable.from_curve(state, hold, curve)
         shift = obs.clock_s - origin
@@ -679,8 +684,3 @@ def wait_until(at_utc_s: float | None, clock: Clock) -> None:
         if remaining <= 0:
             return
         clock.sleep(min(remaining, _WAIT_STEP_S))
-
-
-def _strip(message: str, vehicle_id: str) -> str:
-    prefix = f"{vehicle_id}: "
-    return message[len(prefix) :] if message.startswith(prefix) else message

@@ -8,15 +8,17 @@ heartbeats are signed and this link does not sign is named as such: it ignores u
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
-from clotho_mission.errors import ClothoError, LinkError
+from clotho_mission.errors import ClothoError, LinkError, MissionError
 from clotho_mission.fleet.clock import Clock
 from clotho_mission.fleet.config import VehicleConfig
 from clotho_mission.fleet.missions import VehicleMission
+from clotho_mission.flight.release_model import PursuitModel
 from clotho_mission.mission.items import Home
 from clotho_mission.mission.vehicle_checks import (
+    TUNING_KEYS,
     Finding,
     check_vehicle,
     enough,
@@ -123,7 +125,7 @@ def judge(
 
 def tuning_of(autopilot: str, params: Mapping[str, float]) -> dict[str, float]:
     """L1 period (s), damping and roll limit (deg) among what was read, by setting key."""
-    from clotho_mission.mission.vehicle_checks import TUNING_KEYS, resolve
+    from clotho_mission.mission.vehicle_checks import resolve
 
     rules = autopilot if autopilot in ("ardupilot", "px4") else "ardupilot"
     return {k: s.value for k, s in resolve(rules, params, TUNING_KEYS).items()}
@@ -132,3 +134,58 @@ def tuning_of(autopilot: str, params: Mapping[str, float]) -> dict[str, float]:
 def tuning_names(autopilot: str, key: str) -> str:
     """The names a tuning setting goes by (for messages)."""
     return " / ".join(n for s in specs_for(autopilot) if s.key == key for n, _ in s.names)
+
+
+#: PursuitModel field for each tuning setting, and the `start` flag that overrides it
+_MODEL_FIELDS = {
+    "l1_period": ("l1_period_s", "--l1-period"),
+    "l1_damping": ("l1_damping", "--l1-damping"),
+    "roll_limit": ("bank_max_deg", "--roll-limit-deg"),
+}
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """Where a timed release takes each vehicle's L1 tuning and roll limit from.
+
+    ``overrides`` (by setting key: l1_period, l1_damping, roll_limit; the `start` flags) win over
+    what is read from the vehicle by ``source`` (default :func:`read_vehicle_truth`).
+    """
+
+    overrides: Mapping[str, float] = field(default_factory=dict)
+    source: TruthSource | None = None
+
+
+def release_model(
+    base: PursuitModel,
+    link: Any,
+    vehicle: VehicleConfig,
+    peer: Any,
+    mission: VehicleMission | None,
+    clock: Clock,
+    tuning: Tuning | None = None,
+) -> PursuitModel:
+    """``base`` with this vehicle's L1 period, damping and roll limit (see :class:`Tuning`).
+
+    A setting neither read nor overridden refuses the timed release of that vehicle (MissionError).
+    """
+    tuning = tuning or Tuning()
+    autopilot = mission.autopilot if mission is not None else "ardupilot"
+    given = dict(tuning.overrides)
+    values: dict[str, float] = {}
+    if any(k not in given for k in _MODEL_FIELDS):
+        read = tuning.source or read_vehicle_truth
+        truth = read(link, vehicle, peer, autopilot, clock, TUNING_KEYS, with_home=False)
+        values = tuning_of(autopilot, truth.params)
+    values.update(given)
+    missing = [k for k in _MODEL_FIELDS if k not in values]
+    if missing:
+        rules = autopilot if autopilot in ("ardupilot", "px4") else "ardupilot"
+        names = ", ".join(f"{tuning_names(rules, k)} ({_MODEL_FIELDS[k][1]})" for k in missing)
+        raise MissionError(
+            vehicle.id,
+            f"did not report {names}, which the timed release's model needs; give the flag, or "
+            "`start --simultaneous`",
+        )
+    fields = {_MODEL_FIELDS[k][0]: float(v) for k, v in values.items() if k in _MODEL_FIELDS}
+    return replace(base, **fields)
