@@ -60,7 +60,7 @@ class Peer:
     compid: int
     autopilot: int  # MAV_AUTOPILOT
     vehicle_type: int  # MAV_TYPE
-    signed: bool = False  # its last heartbeat carried a MAVLink 2 signature
+    signed: bool = False  # its last heartbeat carried a MAVLink 2 signature (of any key)
 
     @property
     def autopilot_name(self) -> str:
@@ -226,7 +226,8 @@ class Link:
                 return
             key = (msg.get_srcSystem(), msg.get_srcComponent())
             if mtype == "HEARTBEAT":
-                signed = bool(getattr(msg, "_signed", False))
+                raw = bytes(msg.get_msgbuf()[:3])  # signed on the wire, verified by us or not
+                signed = len(raw) == 3 and raw[0] == 0xFD and bool(raw[2] & 1)
                 self._peers[key] = Peer(key[0], key[1], msg.autopilot, msg.type, signed)
             inbox = self._inboxes.get(key)
             if inbox is None:

@@ -340,8 +340,8 @@ def check_acceptance(
             continue  # ArduPlane uses the plan's own radius (or flies past by param3)
         prev = items[nav[j - 1]] if j > 0 else None
         nxt = items[nav[j + 1]] if j + 1 < len(nav) else None
-        if nxt is None:
-            continue  # the last waypoint: nothing is cut after it
+        if prev is None or nxt is None:
+            continue  # the first or last waypoint: no planned corner to cut
         delta = _turn_angle_rad(prev, wp, nxt)
         if "wp_radius" not in s:
             return [
