@@ -28,7 +28,7 @@ from typing import Any
 from clotho_mission.errors import LinkError
 from clotho_mission.mission.items import MissionItem
 
-from .signing import SignatureRefusals, SigningConfig
+from .signing import SignatureRefusals, SigningConfig, refused_frame
 
 # pymavlink picks the wire protocol from this variable when it loads a dialect: MAVLink 2 is needed
 # for mission_type and signing, so it is forced before mavutil is imported. set_dialect() below
@@ -43,6 +43,7 @@ mavlink: Any = mavutil.mavlink
 DEFAULT_SOURCE_COMPONENT: int = mavlink.MAV_COMP_ID_MISSIONPLANNER
 DEFAULT_SOURCE_SYSTEM = 255
 
+_REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 _INBOX_LEN = 512  # messages kept per source before the oldest fall off
 _POLL_S = 0.02  # reader thread select() timeout
 _SCHEMES = ("tcp:", "tcpin:", "udp:", "udpin:", "udpout:", "udpbcast:")
@@ -236,17 +237,11 @@ class Link:
             self._cond.notify_all()
 
     def _refuse(self, msg: Message) -> None:
-        """Count a frame pymavlink refused as "Invalid signature" under its source (the MAVLink 2
-        header: 0xFD, len, incompat flags (bit 0: signed), compat, seq, sysid, compid)."""
-        data = bytes(getattr(msg, "data", b""))
-        if getattr(msg, "reason", "") != "Invalid signature" or len(data) < 7 or data[0] != 0xFD:
-            return
-        key = (data[5], data[6])
-        old = self._refused.get(key, SignatureRefusals(*key))
-        signed = bool(data[2] & mavlink.MAVLINK_IFLAG_SIGNED)
-        self._refused[key] = SignatureRefusals(
-            key[0], key[1], old.wrong_signature + signed, old.unsigned + (not signed)
-        )
+        """Count a frame refused for its signature under its source (see :func:`refused_frame`)."""
+        frame = refused_frame(msg)
+        if frame is not None:
+            old = self._refused.get(frame[:2], SignatureRefusals(*frame[:2]))
+            self._refused[frame[:2]] = old.plus(signed=frame[2])
 
     def recv(
         self,
@@ -404,6 +399,12 @@ class Link:
     def send_param_request_read(self, target_system: int, target_component: int, name: str) -> None:
         """PARAM_REQUEST_READ of one parameter by name (param_index -1)."""
         self._send("param_request_read", target_system, target_component, name.encode(), -1)
+
+    def send_param_set(
+        self, target_system: int, target_component: int, name: str, value: float
+    ) -> None:
+        """PARAM_SET of one REAL32 parameter (ArduPilot converts to the parameter's own type)."""
+        self._send("param_set", target_system, target_component, name.encode(), value, _REAL32)
 
     def send_setup_signing(
         self, target_system: int, target_component: int, key: bytes, initial_timestamp: int

@@ -58,3 +58,19 @@ class SignatureRefusals:
     compid: int
     wrong_signature: int = 0  # signed, but not with our key (or an old timestamp)
     unsigned: int = 0  # not signed at all, while we require signatures
+
+    def plus(self, *, signed: bool) -> SignatureRefusals:
+        """These counts with one more refused message (signed with another key, or unsigned)."""
+        return SignatureRefusals(
+            self.sysid, self.compid, self.wrong_signature + signed, self.unsigned + (not signed)
+        )
+
+
+def refused_frame(msg: Any) -> tuple[int, int, bool] | None:
+    """(sysid, compid, signed) of a BAD_DATA that pymavlink refused as "Invalid signature", from
+    its MAVLink 2 header (0xFD, len, incompat flags with bit 0 = signed, compat, seq, sysid,
+    compid); None for anything else."""
+    data = bytes(getattr(msg, "data", b""))
+    if getattr(msg, "reason", "") != "Invalid signature" or len(data) < 7 or data[0] != 0xFD:
+        return None
+    return data[5], data[6], bool(data[2] & 0x01)  # MAVLINK_IFLAG_SIGNED
