@@ -31,7 +31,7 @@ from clotho_mission.bench import BenchOptions, BenchTable, register
 from clotho_mission.fleet.config import parse_fleet
 from clotho_mission.fleet.runner import upload_fleet
 from clotho_mission.mavlink.sim import SimulatedFleet
-from clotho_mission.mission.items import MissionItem
+from clotho_mission.mission.items import Home, MissionItem
 
 NAME = "upload"
 _MAVPROXY_DONE = re.compile(r"Loaded (\d+) waypoints in ([0-9.]+)s")
@@ -41,7 +41,7 @@ def bench_mission(
     count: int, lat_deg: float = 41.1155, lon_deg: float = 14.1781
 ) -> tuple[MissionItem, ...]:
     """A representative mission of ``count`` items: home, takeoff, hold, dense waypoints with a
-    speed change every 20 items (the shape our missions have)."""
+    speed change every 20 items (the shape our missions have: acceptance radius >= 1 m)."""
     lat, lon = int(lat_deg * 1e7), int(lon_deg * 1e7)
     items = [
         MissionItem(0, 0, 16, x=lat, y=lon, z=50.0),
@@ -52,14 +52,18 @@ def bench_mission(
         if seq % 20 == 0:
             items.append(MissionItem(seq, 2, 178, param1=0.0, param2=18.0 + seq % 5, param3=-1.0))
         else:
-            items.append(MissionItem(seq, 3, 16, x=lat + 90 * seq, y=lon + 70 * seq, z=100.0))
+            items.append(
+                MissionItem(seq, 3, 16, param2=1.0, x=lat + 90 * seq, y=lon + 70 * seq, z=100.0)
+            )
     return tuple(items)
 
 
 def run_ours(vehicles: int, items: int, workdir: Path) -> dict[str, Any]:
     """One fleet upload+verify of ``vehicles`` x ``items`` against fresh simulated vehicles."""
     mission = bench_mission(items)
-    with SimulatedFleet.start(vehicles) as sim:
+    home = Home.from_item(mission[0])  # the simulated vehicles sit at the mission's home
+    homes = {s: [home.lat_deg, home.lon_deg, home.alt_m] for s in range(1, vehicles + 1)}
+    with SimulatedFleet.start(vehicles, homes=homes) as sim:
         (workdir / "plan.json").write_text("{}")
         raw = {
             "plan": "plan.json",
