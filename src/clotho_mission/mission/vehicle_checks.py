@@ -30,8 +30,9 @@ ArduPlane
   Older names are read too: ARSPD_FBW_MIN/MAX (Plane <= 4.4), LIM_ROLL_CD (cdeg).
 
 PX4 (fixed wing)
-* DO_CHANGE_SPEED airspeed is constrained to FW_AIRSPD_MIN..FW_AIRSPD_MAX by the fixed-wing
-  position controller, so a planned speed outside it is not flown. Refused.
+* DO_CHANGE_SPEED airspeed is constrained to FW_AIRSPD_MIN..FW_AIRSPD_MAX: the fixed-wing
+  position controller hands both to TECS (``set_equivalent_airspeed_min/max``), which clamps its
+  airspeed setpoint to them, so a planned speed outside the range is not flown. Refused.
 * NAV_WAYPOINT param2 is not used by a fixed wing: ``MissionBlock::is_mission_item_reached_or_
   completed`` (navigator/mission_block.cpp) takes the item's radius only for rotary wings, and
   ``Navigator::get_acceptance_radius`` = max(NAV_ACC_RAD, the controller's switch distance). So
