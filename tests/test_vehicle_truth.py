@@ -231,3 +231,31 @@ def test_a_vehicle_ignoring_unsigned_commands_is_named_as_such(tmp_path: Path):
     assert not result.verified and not result.incomplete_on_board
     assert "its messages are signed" in (result.error or "")
     assert "it ignores unsigned commands" in (result.error or "")
+
+
+def test_start_refuses_to_time_a_vehicle_that_reports_no_tuning_unless_flags_give_it(tmp_path):
+    import pytest
+
+    from clotho_mission.errors import MissionError
+    from clotho_mission.fleet.truth import VehicleTruth
+
+    config = fleet_config(tmp_path, {"uav1": {"connection": "udpout:127.0.0.1:9", "sysid": 1}})
+    silent = Tuning(source=lambda *args, **kwargs: VehicleTruth({}))
+    with pytest.raises(MissionError) as err:
+        release_model(PursuitModel(), None, config.vehicles[0], None, None, SystemClock(), silent)
+    assert str(err.value) == (
+        "uav1: did not report NAVL1_PERIOD (--l1-period), NAVL1_DAMPING (--l1-damping), "
+        "ROLL_LIMIT_DEG / LIM_ROLL_CD (--roll-limit-deg), which the timed release's model needs; "
+        "give the flag, or `start --simultaneous`"
+    )
+    given = {"l1_period": 17.0, "l1_damping": 0.75, "roll_limit": 45.0}
+    model = release_model(
+        PursuitModel(),
+        None,
+        config.vehicles[0],
+        None,
+        None,
+        SystemClock(),
+        Tuning(given, silent.source),
+    )
+    assert (model.l1_period_s, model.l1_damping, model.bank_max_deg) == (17.0, 0.75, 45.0)
