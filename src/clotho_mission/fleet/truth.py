@@ -25,9 +25,10 @@ from clotho_mission.mission.vehicle_checks import (
     parameter_names,
     specs_for,
 )
+from clotho_mission.scenario.model import MissionSettings
 
-#: mission.max_deviation when the plan does not say (scenario.model.MissionSettings' default)
-DEFAULT_MAX_DEVIATION_M = 3.0
+#: mission.max_deviation when the plan does not say (a mission file): the scenario's default
+DEFAULT_MAX_DEVIATION_M = MissionSettings().max_deviation_m
 
 
 @dataclass(frozen=True)

@@ -124,7 +124,6 @@ def read_home(
     *,
     timeout_s: float = 1.5,
     retries: int = 5,
-    clock: Clock = time.monotonic,
 ) -> HomePosition | None:
     """The vehicle's HOME_POSITION, or None when it sent none after ``retries`` + 1 requests."""
     link.drain(
