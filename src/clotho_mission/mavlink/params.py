@@ -4,11 +4,12 @@ Parameters: one PARAM_REQUEST_READ per name (``param_index`` -1, the name in ``p
 in flight at once; the answer is the PARAM_VALUE from that vehicle (the Link filters by source
 system and component) whose ``param_id`` is the name. Names still unanswered are asked again
 after each ``timeout_s``, at most ``retries`` times. A vehicle does not answer a name it does not
-have (ArduPilot, MAVSDK's ParamServer), so a missing name costs the full wait: callers ask for
-every alternative name of a parameter in one batch.
+have (ArduPilot: ``GCS_MAVLINK::param_io_timer`` returns without a reply; MAVSDK's ParamServer
+likewise), so a missing name costs the full wait unless ``enough`` ends it: callers ask for every
+alternative name of a parameter in one batch.
 
 Decoding: PARAM_VALUE.param_value is a float. ArduPilot sends integer parameters converted to
-float (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST; GCS_Param.cpp); PX4 and MAVSDK put the int32
+float (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST; ``vp->cast_to_float`` in GCS_Param.cpp); PX4 and MAVSDK put the int32
 bits in the float's bytes (PARAM_ENCODE_BYTEWISE; MAVSDK 4.1 answers an int 1 as 1.4e-45).
 So integer types are decoded by the vehicle's convention (``bytewise``).
 
