@@ -9,8 +9,8 @@ likewise), so a missing name costs the full wait unless ``enough`` ends it: call
 alternative name of a parameter in one batch.
 
 Decoding: PARAM_VALUE.param_value is a float. ArduPilot sends integer parameters converted to
-float (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST; ``vp->cast_to_float`` in GCS_Param.cpp); PX4 and MAVSDK put the int32
-bits in the float's bytes (PARAM_ENCODE_BYTEWISE; MAVSDK 4.1 answers an int 1 as 1.4e-45).
+float (PARAM_ENCODE_C_CAST: ``vp->cast_to_float`` in GCS_Param.cpp); PX4 and MAVSDK put the
+int32 bits in the float's bytes (PARAM_ENCODE_BYTEWISE; MAVSDK 4.1 answers an int 1 as 1.4e-45).
 So integer types are decoded by the vehicle's convention (``bytewise``).
 
 Home: MAV_CMD_REQUEST_MESSAGE for HOME_POSITION (the current way), then the deprecated
