@@ -24,9 +24,9 @@ from clotho_mission.cli.signing_cmd import signing_timestamp  # noqa: E402
 from clotho_mission.fleet.clock import SystemClock  # noqa: E402
 from clotho_mission.fleet.config import parse_fleet  # noqa: E402
 from clotho_mission.fleet.links import LinkPool, confirm_target  # noqa: E402
-from clotho_mission.fleet.release_timing import PursuitModel  # noqa: E402
 from clotho_mission.fleet.runner import upload_fleet  # noqa: E402
 from clotho_mission.fleet.truth import Tuning, read_vehicle_truth, release_model  # noqa: E402
+from clotho_mission.flight.release_model import PursuitModel  # noqa: E402
 from clotho_mission.formats.waypoints import write_waypoints  # noqa: E402
 from clotho_mission.mavlink.sim import SimulatedFleet  # noqa: E402
 from clotho_mission.mission.items import MissionItem  # noqa: E402
