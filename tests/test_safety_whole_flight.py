@@ -284,3 +284,24 @@ def test_verify_fails_a_plan_whose_end_loiters_overlap(tmp_path, capsys):
     assert any("end loiter" in v["message"] and v["kind"] == "whole-flight" for v in doc["violations"])
     assert read_fleet_plan(tmp_path / "fleet_plan.json").vehicles[0].id == "uav1"
     assert frame is not None
+
+
+def test_a_takeoff_that_climbs_through_another_hold_is_advice_not_a_refusal(tmp_path):
+    # case 3 launched from one home: the climbs to the holds cross the others' holds. When each
+    # aircraft is launched is the operator's choice, so plan writes the missions and says so.
+    import yaml
+
+    from clotho_mission.pipeline import run_pipeline
+    from clotho_mission.scenario.loader import load_scenario
+
+    raw = yaml.safe_load((ROOT / "missions" / "paper_case3.yaml").read_text())
+    raw["mission"]["takeoff"] = {"pitch_deg": 12, "altitude": 50}
+    path = tmp_path / "case3_takeoff.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    run = run_pipeline(load_scenario(path))
+    assert run.ok, run.plan.verification
+    planned = next(w for w in run.whole_flight if w.model == "planned")
+    advice = planned.advice
+    assert advice and all("takeoff" in (a.phase_a, a.phase_b) for a in advice)
+    # and a takeoff phase is really modelled: a corridor from home, from the ground up
+    assert any("takeoff" in a.phases for a in planned.approaches)

@@ -210,7 +210,22 @@ def _summary(result: PlanRun) -> dict[str, Any]:
         "arrival_spread_s": result.timing.arrival_spread_s,
         "stage_times_s": result.stage_times_s,
         "violations": list(result.plan.verification),
+        "advice": _advice(result),
     }
+
+
+def _advice(result: PlanRun) -> list[str]:
+    """Takeoff and climb conflicts (the operator sequences launches), and placement notes."""
+    out = list(result.placement_notes)
+    planned = next((w for w in result.whole_flight if w.model == "planned"), None)
+    if planned is not None:
+        safety = planned.safety_distance_m
+        out += [
+            f"{a.message(safety)}: the takeoff and climb are flown when the operator launches; "
+            "launch so that they do not meet (e.g. one at a time, each clear of the others' holds)"
+            for a in planned.advice
+        ]
+    return out
 
 
 def _print_summary(console: Console, result: PlanRun, summary: dict[str, Any]) -> None:
@@ -251,6 +266,8 @@ def _print_summary(console: Console, result: PlanRun, summary: dict[str, Any]) -
         f"{summary['arrival_spread_s']:.1f} s; deconfliction: {summary['strategy']}"
     )
     console.print(f"stages: {times}")
+    for line in summary.get("advice", []):
+        console.print(f"[yellow]advice[/]: {line}", highlight=False)
     tol = summary["start_tolerance_s"]
     if tol is not None:
         console.print(

@@ -37,8 +37,9 @@ class PhaseApproach:
     """The closest two aircraft come while ``a`` is in ``phase_a`` and ``b`` in ``phase_b``.
 
     ``t_s`` and ``place_en_m`` (midpoint, ENU) are known where at least one phase is timed.
-    ``advisory``: both phases are flown when the operator decides (two takeoffs), so a small
-    distance asks for sequencing rather than proving a loss of separation."""
+    ``advisory``: one of the phases is flown when the operator decides (a takeoff and the climb
+    to the hold), so a small distance asks for the launches to be sequenced rather than proving a
+    loss of separation."""
 
     a: str
     phase_a: str
@@ -232,9 +233,14 @@ def _timed_volume(p: TimedPhase, v: Volume, *, flip: bool) -> PhaseApproach | No
     d = np.hypot(horizontal, vertical)
     k = int(np.argmin(d))
     place = (float(e[k]), float(n[k]))
+    advice = v.operator_timed
     if flip:
-        return PhaseApproach(v.vehicle, v.phase, p.vehicle, p.phase, float(d[k]), float(t[k]), place)
-    return PhaseApproach(p.vehicle, p.phase, v.vehicle, v.phase, float(d[k]), float(t[k]), place)
+        return PhaseApproach(
+            v.vehicle, v.phase, p.vehicle, p.phase, float(d[k]), float(t[k]), place, advice
+        )
+    return PhaseApproach(
+        p.vehicle, p.phase, v.vehicle, v.phase, float(d[k]), float(t[k]), place, advice
+    )
 
 
 def _volume_volume(va: Volume, vb: Volume) -> PhaseApproach | None:
@@ -256,7 +262,7 @@ def _volume_volume(va: Volume, vb: Volume) -> PhaseApproach | None:
         math.hypot(horizontal, vertical),
         None,
         place,
-        advisory=va.operator_timed and vb.operator_timed,
+        advisory=va.operator_timed or vb.operator_timed,
     )
 
 
