@@ -17,6 +17,10 @@ second port (SERIAL2, GLOBAL_POSITION_INT at 10 Hz of sim time) and are compared
 * minimum pairwise distance: on the common clock, each vehicle's sim time since one wall instant
   (the predicted T0, or the common release moment); the instances run their own sim clocks.
 
+With ARDUPILOT_SITL_POST_ARRIVAL_S (sim seconds, default 5) the recording goes on that long
+after the last aircraft has made its final item current (its end loiter); the closest approach of
+every pair is reported per pair of phases (hold, run-in, route, end; sitl_tests/flight_phases.py).
+
 Assertions are loose where the airframe's own L1/TECS controllers set the figure; the figures
 are printed, and written as JSON (flight_<case>.json, with the flown tracks) into the folder
 ARDUPILOT_SITL_REPORT when that is set.
@@ -44,6 +48,7 @@ from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.mission.items import CMD_NAV_LOITER_UNLIM
 from clotho_mission.pipeline import plan_scenario
 from clotho_mission.scenario.loader import load_scenario
+from flight_phases import phase_minima
 from sitl_harness import (
     MSG_GLOBAL_POSITION_INT,
     MSG_MISSION_CURRENT,
@@ -80,6 +85,11 @@ TIMED_A_SPREAD_S = {"paper_case3": 3.0, "crossing": 12.0}
 TIMED_A_ERROR_S = {"paper_case3": 3.0, "crossing": 12.0}
 #: how close the aircraft must be to its hold circle (and altitude) before the release
 HOLD_TOLERANCE_M = 40.0
+
+
+def post_arrival_s() -> float:
+    """Sim seconds recorded after the last arrival (ARDUPILOT_SITL_POST_ARRIVAL_S, default 5)."""
+    return float(os.environ.get("ARDUPILOT_SITL_POST_ARRIVAL_S", "5"))
 
 
 def _hold_item(vp: VehiclePlan) -> tuple[int, Any]:
@@ -182,7 +192,10 @@ def _measure(
         xy = np.column_stack([e, n])
         after = t_rel >= 0.0
         t_a, d_a = closest_approach(t_rel[after], xy[after], (vp.start.east_m, vp.start.north_m))
-        later = t_rel >= t_a
+        assert vp.trajectory is not None
+        # B's passage: the first closest approach, not a later pass of the end loiter's circle
+        # when the recording goes on after the arrival (ARDUPILOT_SITL_POST_ARRIVAL_S)
+        later = (t_rel >= t_a) & (t_rel <= t_a + 2.0 * float(vp.trajectory.t_s[-1]) + 60.0)
         t_b, d_b = closest_approach(t_rel[later], xy[later], (vp.goal.east_m, vp.goal.north_m))
         samples = vp.path.sample_spacing(2.0)
         polyline = np.column_stack([samples.east_m, samples.north_m])
@@ -238,6 +251,42 @@ def _measure(
     }
 
 
+def _phases(
+    plan: FleetPlan,
+    recorders: list[PositionRecorder],
+    released_at: dict[str, float],
+    settled_at: dict[str, float],
+    frame: EnuFrame,
+    common_wall_s: float,
+    report: dict[str, Any],
+) -> dict[str, Any]:
+    """Closest approach per pair of phases on the common clock, over the whole recording."""
+    tracks, phases = [], []
+    for vp, recorder in zip(plan.vehicles, recorders, strict=True):
+        track = recorder.snapshot()
+        a = track.arrays()
+        zero = track.sim_at_wall(common_wall_s)
+        e, n, _ = frame.to_enu(a["lat_deg"], a["lon_deg"])
+        tracks.append((a["sim_s"] - zero, np.column_stack([e, n, a["alt_rel_m"]])))
+        m = report["vehicles"][vp.id]
+        release = track.sim_at_wall(released_at[vp.id]) - zero
+        at_a = m["A_passage_common_s"]
+        at_b = at_a + m["A_to_B_flown_s"]
+        phases.append(
+            {
+                "hold": (track.sim_at_wall(settled_at[vp.id]) - zero, release),
+                "run-in": (release, at_a),
+                "route": (at_a, at_b),
+                "end": (at_b, float(a["sim_s"][-1] - zero)),
+            }
+        )
+    last_arrival = max(p["route"][1] for p in phases)
+    return {
+        "post_arrival_recorded_s": min(float(t[-1]) for t, _ in tracks) - last_arrival,
+        "by_phase": phase_minima([v.id for v in plan.vehicles], tracks, phases),
+    }
+
+
 def _sim_rate(track: Any, wall_from: float, sim_to: float) -> float:
     """Mean sim seconds per wall second from a wall instant to a sim instant."""
     wall_to = float(np.interp(sim_to, track.sim_s, track.wall_s))
@@ -267,6 +316,15 @@ def _print_report(report: dict[str, Any]) -> None:
         "  min pairwise distance with each track timed from its own passage of A: "
         "{min_pairwise_aligned_at_A_m:.1f} m ({min_pairwise_aligned_pair}, "
         "t = {min_pairwise_aligned_t_s:.1f} s)".format(**report)
+    )
+    phases = report["phases"]
+    print(
+        f"  closest approach by phases (recorded {phases['post_arrival_recorded_s']:.0f} s "
+        "after the last arrival): "
+        + ", ".join(
+            f"{label} {m['min_m']:.1f} m {m['pair']} t = {m['t_s']:.1f} s"
+            for label, m in phases["by_phase"].items()
+        )
     )
     target = os.environ.get("ARDUPILOT_SITL_REPORT")
     if target:
@@ -322,7 +380,9 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, 
             for instance in fleet:
                 instance.set_mode(PLANE_MODE_AUTO)
                 instance.arm()
+            waiting_since = time.time()
             holds = _wait_for_holds(plan, fleet, recorders, frame)
+            settled_at = {vid: waiting_since + s for vid, s in holds.items()}
             print(f"SITL holds reached after {holds} s wall")
 
             released = release_fleet(
@@ -337,13 +397,15 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, 
                 assert len(predicted) == 1, released  # one T0 for the fleet
                 common = predicted.pop()
             ends = _wait_for_ends(plan, fleet)
-            _record_on(recorders, 5.0)
+            post_s = post_arrival_s()
+            _record_on(recorders, post_s, timeout_s=30.0 + 3.0 * post_s / speedup())
             print(f"SITL routes finished after {ends} s wall")
         finally:
             for recorder in recorders:
                 recorder.stop()
 
         report = _measure(plan, recorders, released_at, frame, common)
+        report["phases"] = _phases(plan, recorders, released_at, settled_at, frame, common, report)
     report["upload_verify_s"] = upload_s
     report["case"] = case
     report["release"] = "simultaneous" if simultaneous else "timed"
