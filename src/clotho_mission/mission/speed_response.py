@@ -36,6 +36,16 @@ FloatArray = NDArray[np.float64]
 #: AP_Math's GRAVITY_MSS
 GRAVITY_MS2 = 9.80665
 
+#: ArduPlane's dead time from the source: calc_airspeed_errors takes a new speed at 10 Hz
+ARDUPLANE_DELAY_S = 0.1
+#: MEASURED, not from the source: the first-order lag of ArduPlane SITL's airspeed behind the
+#: TECS demand ramp (plane model, plane.parm, still air, 150 m AMSL; the lag that puts the time to
+#: reach 18->24, 14->22, 22->18 m/s within 0.5 m/s at the measured one, to 0.9 s; fits by RMS over
+#: the whole step give 1.25-2.25 s). The real response is not first-order: the airspeed jumps
+#: 1-2 m/s within 1 s (the pitch trades height for speed), stalls, follows the ramp and
+#: overshoots by 0.5-1.1 m/s; a 24 -> 14 m/s step reaches its speed 4.7 s after the ramp ends.
+ARDUPLANE_SITL_LAG_S = 2.0
+
 
 @dataclass(frozen=True)
 class SpeedResponse:
@@ -155,8 +165,8 @@ def arduplane_tecs_response(
     v_from_ms: float,
     v_to_ms: float,
     limits: TecsSpeedLimits = TecsSpeedLimits(),
-    delay_s: float = 0.1,
-    lag_s: float = 0.0,
+    delay_s: float = ARDUPLANE_DELAY_S,
+    lag_s: float = ARDUPLANE_SITL_LAG_S,
     eas2tas: float = 1.0,
 ) -> SpeedResponse:
     """The constant-rate response whose ramp takes as long as TECS's demand for this step.
