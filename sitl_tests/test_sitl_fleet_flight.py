@@ -19,7 +19,8 @@ second port (SERIAL2, GLOBAL_POSITION_INT at 10 Hz of sim time) and are compared
 
 With ARDUPILOT_SITL_POST_ARRIVAL_S (sim seconds, default 5) the recording goes on that long
 after the last aircraft has made its final item current (its end loiter); the closest approach of
-every pair is reported per pair of phases (hold, run-in, route, end; sitl_tests/flight_phases.py).
+every pair is reported per pair of phases (hold, run-in, route, end loiter; with the project's one
+separation check, through sitl_tests/flight_phases.py).
 
 Assertions are loose where the airframe's own L1/TECS controllers set the figure; the figures
 are printed, and written as JSON (flight_<case>.json, with the flown tracks) into the folder
@@ -277,7 +278,7 @@ def _phases(
                 "hold": (track.sim_at_wall(settled_at[vp.id]) - zero, release),
                 "run-in": (release, at_a),
                 "route": (at_a, at_b),
-                "end": (at_b, float(a["sim_s"][-1] - zero)),
+                "end loiter": (at_b, float(a["sim_s"][-1] - zero)),
             }
         )
     last_arrival = max(p["route"][1] for p in phases)
