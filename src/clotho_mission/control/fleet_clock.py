@@ -1,0 +1,135 @@
+"""One schedule clock for the fleet (time-critical cooperative path following), pure.
+
+Every vehicle i tracks ``s_i(tau)``, its planned arc length at the fleet's schedule time tau, not
+at the wall-clock time t. The clock runs at a rate ``r = dtau/dt`` in [rate_min, rate_max]:
+r = 1 while every vehicle can keep its schedule, so the flight is the plan; when a wind the plan
+did not expect leaves one of them unable to (its airspeed range cannot give the planned ground
+speed), r drops (or rises) for everybody, so all vehicles stay where the plan puts them *relative
+to each other* and the planned separation holds while the arrival moves.
+
+The rate, at each update: vehicle i needs the ground speed ``r v_i(tau) + k e_i`` along its path
+(keeping up with the moving reference and closing its error e_i at rate k), and can fly ground
+speeds in [g_min_i, g_max_i] = [tas_min + margin, tas_max - margin] - deficit_i (the deficit as
+the speed law measures it: TAS minus the along-path ground speed). So r must lie in
+``[(g_min_i - k e_i) / v_i, (g_max_i - k e_i) / v_i]`` for every i. The clock takes the value of
+that intersection nearest ``1 + lag / restore_s`` (1, or a little faster while the fleet is
+late, so a lag built up where the wind forbade keeping time is made up where it allows), clipped to [rate_min, rate_max]; when the intervals do not
+intersect it takes the midpoint of the conflict (both sides equally short) and says so. The
+rate changes at most ``rate_accel_per_s`` per second, slow against the vehicles' speed response,
+so a vehicle following it is never asked for a jump in speed. ``margin_ms`` keeps a little of
+each vehicle's range for its own PI correction.
+
+The report: ``lag_s = t - tau`` (how late the fleet is against the plan now) and the predicted
+arrival deviation ``t + (T_arrival - tau) / r - T_arrival``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ClockParams:
+    rate_min: float = 0.5
+    rate_max: float = 1.5
+    rate_accel_per_s: float = 0.02  # <= a_down / v: 0.5 m/s^2 at 20 m/s is 0.025 /s
+    catch_up_per_s: float = 0.05  # k: errors are closed at this rate (1/s)
+    margin_ms: float = 0.5
+    restore_s: float = 30.0  # a lag t - tau is made up over about this long when feasible
+
+    def __post_init__(self) -> None:
+        if not 0 < self.rate_min <= 1.0 <= self.rate_max:
+            raise ValueError("fleet clock: need 0 < rate_min <= 1 <= rate_max")
+        if self.rate_accel_per_s <= 0:
+            raise ValueError("fleet clock: rate_accel_per_s must be positive")
+
+
+@dataclass(frozen=True)
+class ClockState:
+    t_s: float  # wall-clock (vehicle) seconds since the fleet passed A
+    tau_s: float  # schedule seconds
+    rate: float
+
+    @staticmethod
+    def start(t_s: float = 0.0) -> ClockState:
+        return ClockState(t_s, t_s, 1.0)
+
+
+@dataclass(frozen=True)
+class ClockReport:
+    state: ClockState
+    wanted_rate: float  # before the rate-of-change limit
+    feasible: bool  # the vehicles' intervals intersect inside [rate_min, rate_max]
+    limiting: int  # index of the vehicle that bounds the rate (-1: none, the nominal rate)
+    lag_s: float
+    arrival_deviation_s: float
+
+
+def advance(state: ClockState, t_s: float) -> ClockState:
+    """The clock at ``t_s`` at its present rate (between updates)."""
+    dt = max(t_s - state.t_s, 0.0)
+    return ClockState(t_s, state.tau_s + state.rate * dt, state.rate)
+
+
+def update(
+    p: ClockParams,
+    state: ClockState,
+    t_s: float,
+    error_m: ArrayLike,
+    v_planned_ms: ArrayLike,
+    deficit_ms: ArrayLike,
+    tas_min_ms: ArrayLike,
+    tas_max_ms: ArrayLike,
+    arrival_s: float,
+    active: ArrayLike | None = None,
+) -> ClockReport:
+    """Advance to ``t_s`` and choose the rate from every vehicle's progress (arrays (vehicles,)).
+
+    ``active`` masks vehicles still on their route (arrived ones no longer bound the rate).
+    """
+    now = advance(state, t_s)
+    dt = max(t_s - state.t_s, 0.0)
+    e = np.atleast_1d(np.asarray(error_m, dtype=float))
+    v = np.maximum(np.broadcast_to(np.asarray(v_planned_ms, dtype=float), e.shape), 0.1)
+    d = np.broadcast_to(np.asarray(deficit_ms, dtype=float), e.shape)
+    lo_tas = np.broadcast_to(np.asarray(tas_min_ms, dtype=float), e.shape)
+    hi_tas = np.broadcast_to(np.asarray(tas_max_ms, dtype=float), e.shape)
+    on = np.ones(e.shape, bool) if active is None else np.asarray(active, bool)
+    k = p.catch_up_per_s
+    r_lo = np.where(on, (lo_tas + p.margin_ms - d - k * e) / v, -np.inf)
+    r_hi = np.where(on, (hi_tas - p.margin_ms - d - k * e) / v, np.inf)
+    low, high = float(np.max(r_lo)), float(np.min(r_hi))
+    feasible = low <= high and high >= p.rate_min and low <= p.rate_max
+    lag = state.t_s - state.tau_s
+    nominal = min(max(1.0 + lag / p.restore_s, p.rate_min), p.rate_max)
+    if low <= high:
+        wanted = min(max(nominal, low), high)
+    else:
+        wanted = 0.5 * (low + high)
+    wanted = min(max(wanted, p.rate_min), p.rate_max)
+    if wanted < nominal - 1e-12:
+        limiting = int(np.argmin(r_hi))
+    elif wanted > nominal + 1e-12:
+        limiting = int(np.argmax(r_lo))
+    else:
+        limiting = -1
+    step = p.rate_accel_per_s * dt
+    rate = min(max(wanted, state.rate - step), state.rate + step)
+    new = ClockState(now.t_s, now.tau_s, rate)
+    remaining = max(arrival_s - new.tau_s, 0.0)
+    deviation = new.t_s + remaining / rate - arrival_s
+    return ClockReport(new, wanted, feasible, limiting, new.t_s - new.tau_s, deviation)
+
+
+def schedule_reference(
+    clock: ClockState, s_at: ArrayLike, v_at: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """(s_ref, v_ref) for a vehicle from its planned (s, v) at tau: the reference moves at r v."""
+    s = np.asarray(s_at, dtype=float)
+    v = np.asarray(v_at, dtype=float)
+    return s, v * clock.rate

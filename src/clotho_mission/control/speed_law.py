@@ -1,0 +1,233 @@
+"""The time-keeping airspeed controller: a pure function of (state, measurement, reference, t).
+
+The law (per vehicle; arrays of shape (runs,) work as well as floats)::
+
+    e    = s_ref - s                      schedule error along the path (m, + = behind)
+    d    = lowpass(TAS - v_ground_along)  the "wind deficit": headwind plus crab losses (m/s)
+    u    = v_ref + d + kp e + ki I        feed-forward + PI,  I = integral of e dt
+    c    = clip(u, tas_min, tas_max)      saturation at the vehicle's airspeed range
+    cmd  = c rate-limited to +accel_up / -accel_down (m/s^2) from the previous command
+    send cmd only if it moved >= min_change_ms from the last sent value, or refresh_s passed
+
+Why each part:
+
+- Feed-forward ``v_ref + d``: the plan's speed is a ground speed along the path (``v_ref`` is
+  ds_ref/dt, the planned speed times the fleet clock's rate); the airspeed that gives it is that
+  plus the deficit, measured as TAS minus the ground velocity's along-path component (VFR_HUD /
+  GLOBAL_POSITION_INT). To first order this is the headwind component plus the crab-angle loss in
+  a crosswind, with no wind vector needed. Low-passed (``deficit_tau_s``) so gusts and turn
+  transients do not reach the command.
+- PI on ``e``: with the feed-forward, the along-track error obeys e' = -(TAS - TAS_ff), the
+  airspeed loop is nearly a unit gain, and the closed loop is e'' + kp e' + ki e = 0:
+  ``omega_n = sqrt(ki)``, ``zeta = kp / (2 omega_n)``. Gains: omega_n = 0.1 rad/s, zeta = 0.9
+  (kp = 0.18 1/s, ki = 0.01 1/s^2). The airspeed response (TECS ramp, a 1-2 s lag, a few tenths
+  of a second of command latency) has a bandwidth of about 0.5 rad/s; keeping the position loop
+  five times slower leaves it ~10 deg of phase, so the lag barely matters. A 1 s schedule error
+  at 18 m/s asks for kp * 18 = 3.2 m/s, which the ramp delivers in 3-7 s, faster than the loop's
+  time constant 1 / (zeta omega_n) = 11 s, so the rate limit rarely binds in normal tracking. The
+  integral removes what the feed-forward misses (a deficit that changes along the path, a
+  commanded-vs-flown airspeed bias).
+- Saturation: never command outside [tas_min, tas_max] (ArduPlane ignores a DO_CHANGE_SPEED
+  outside AIRSPEED_MIN..MAX; the plan's own range is usually narrower).
+- Rate limit: the airframe cannot follow faster (TECS ramps its demand at about +1.2 / -0.5
+  m/s^2 near 20 m/s); limiting the command the same way keeps the controller's idea of the
+  command equal to what the aircraft is doing, so a big error does not produce a step the
+  aircraft overshoots with, and a deadbanded send is never far ahead of the aircraft.
+- Anti-windup by conditional integration (clamping): the integral stops whenever the command is
+  held by the saturation *or* the rate limit and the error pushes further the same way; it
+  resumes as soon as the error turns. Chosen over back-calculation because the limits are known
+  exactly here (they are ours, not measured), so clamping is exact and needs no extra tracking
+  gain to tune; the integral is also bounded to what the whole airspeed range could use
+  (``|ki I| <= tas_max - tas_min``). A vehicle that was held saturated for minutes comes off the
+  limit as soon as it catches up, without an overshoot from a stored integral.
+- A wind floor: with an airspeed below the wind speed an aircraft cannot hold every track
+  direction (in a turn or a crosswind it is blown off its path: seen in the simulation, a
+  vehicle ahead of schedule in a 10 m/s tailwind slowed to 6 m/s and drifted 70 m off its final
+  turn). When the wind speed is known the lower bound is ``max(tas_min, wind + 1 m/s)``.
+- Deadband: DO_CHANGE_SPEED is a COMMAND_LONG each (acknowledged, over a shared radio); a value is
+  sent only when it moved by ``min_change_ms`` (0.25 m/s: below ArduPlane's airspeed sensor
+  noise, and at 18 m/s a 0.25 m/s bias drifts 1 s in 72 s, which the next send corrects), or,
+  if it moved at all, after ``refresh_s``. At most one command per ``min_interval_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SpeedLawParams:
+    """Limits (true airspeed, m/s; accelerations m/s^2) and gains of the controller."""
+
+    tas_min_ms: float
+    tas_max_ms: float
+    kp_per_s: float = 0.18
+    ki_per_s2: float = 0.01
+    accel_up_ms2: float = 1.2
+    accel_down_ms2: float = 0.5
+    deficit_tau_s: float = 5.0
+    min_change_ms: float = 0.25
+    refresh_s: float = 5.0
+    min_interval_s: float = 0.5
+    wind_floor_margin_ms: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.tas_min_ms < self.tas_max_ms:
+            raise ValueError("speed law: need 0 < tas_min_ms < tas_max_ms")
+        if self.kp_per_s < 0 or self.ki_per_s2 < 0:
+            raise ValueError("speed law: gains must be >= 0")
+        if self.accel_up_ms2 <= 0 or self.accel_down_ms2 <= 0:
+            raise ValueError("speed law: acceleration bounds must be positive")
+
+    @staticmethod
+    def for_bandwidth(
+        tas_min_ms: float, tas_max_ms: float, omega_rad_s: float = 0.1, zeta: float = 0.9, **kw: Any
+    ) -> SpeedLawParams:
+        """Gains from the closed loop's natural frequency and damping (see the module doc)."""
+        return SpeedLawParams(
+            tas_min_ms, tas_max_ms, kp_per_s=2 * zeta * omega_rad_s, ki_per_s2=omega_rad_s**2, **kw
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class SpeedLawState:
+    """What the controller remembers (arrays of shape (runs,); NaN ``t_s`` = never updated)."""
+
+    t_s: FloatArray
+    integral_ms: FloatArray  # integral of e dt (m s)
+    deficit_ms: FloatArray
+    command_ms: FloatArray  # the rate-limited command (what the aircraft is being led to)
+    sent_ms: FloatArray  # last value sent (NaN: none yet)
+    sent_t_s: FloatArray
+
+    @staticmethod
+    def initial(runs: int = 1) -> SpeedLawState:
+        nan = np.full(runs, np.nan)
+        return SpeedLawState(nan.copy(), np.zeros(runs), nan.copy(), nan.copy(), nan.copy(), nan)
+
+
+@dataclass(frozen=True, eq=False)
+class Measurement:
+    """Per run: arc length along the path (m), ground velocity along the path and TAS (m/s);
+    optionally the wind speed (m/s, e.g. ArduPlane's WIND message), which raises the floor."""
+
+    s_m: ArrayLike
+    ground_along_ms: ArrayLike
+    tas_ms: ArrayLike
+    wind_speed_ms: ArrayLike | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """Per run: where the schedule says the vehicle is (m) and how fast that point moves (m/s)."""
+
+    s_m: ArrayLike
+    v_ms: ArrayLike
+
+
+@dataclass(frozen=True, eq=False)
+class Output:
+    """The new state, the command to send now (NaN: none) and figures for a status table."""
+
+    state: SpeedLawState
+    send_ms: FloatArray
+    error_m: FloatArray
+    saturated: NDArray[np.bool_]  # the unsaturated law is outside the airspeed range
+    floor_ms: FloatArray  # the lower bound used: tas_min, or raised by the wind
+
+
+def step(
+    p: SpeedLawParams, st: SpeedLawState, meas: Measurement, ref: Reference, t_s: float
+) -> Output:
+    """One update at time ``t_s`` (any rate; the law integrates over the elapsed time)."""
+    s = np.atleast_1d(np.asarray(meas.s_m, dtype=float))
+    runs = len(st.t_s)
+    s = np.broadcast_to(s, (runs,))
+    g_along = np.broadcast_to(np.asarray(meas.ground_along_ms, dtype=float), (runs,))
+    tas = np.broadcast_to(np.asarray(meas.tas_ms, dtype=float), (runs,))
+    s_ref = np.broadcast_to(np.asarray(ref.s_m, dtype=float), (runs,))
+    v_ref = np.broadcast_to(np.asarray(ref.v_ms, dtype=float), (runs,))
+
+    floor = np.full(runs, p.tas_min_ms)
+    if meas.wind_speed_ms is not None:
+        wind = np.broadcast_to(np.asarray(meas.wind_speed_ms, dtype=float), (runs,))
+        floor = np.minimum(np.maximum(floor, wind + p.wind_floor_margin_ms), p.tas_max_ms)
+    first = ~np.isfinite(st.t_s)
+    dt = np.where(first, 0.0, np.maximum(t_s - np.where(first, t_s, st.t_s), 0.0))
+    error = s_ref - s
+
+    raw_deficit = tas - g_along
+    alpha = 1.0 - np.exp(-dt / p.deficit_tau_s)
+    deficit = np.where(first, raw_deficit, st.deficit_ms + (raw_deficit - st.deficit_ms) * alpha)
+    previous = np.where(first | ~np.isfinite(st.command_ms), tas, st.command_ms)
+
+    def law(integral: FloatArray) -> FloatArray:
+        return v_ref + deficit + p.kp_per_s * error + p.ki_per_s2 * integral
+
+    trial_i = st.integral_ms + error * dt
+    span = p.tas_max_ms - p.tas_min_ms
+    if p.ki_per_s2 > 0:
+        trial_i = np.clip(trial_i, -span / p.ki_per_s2, span / p.ki_per_s2)
+    u_trial = law(trial_i)
+    lo = np.maximum(floor, previous - p.accel_down_ms2 * dt)
+    hi = np.minimum(p.tas_max_ms, previous + p.accel_up_ms2 * dt)
+    held_up = (u_trial > hi) & (error > 0)
+    held_down = (u_trial < lo) & (error < 0)
+    integral = np.where(held_up | held_down, st.integral_ms, trial_i)
+    u = law(integral)
+    saturated = (u > p.tas_max_ms) | (u < floor)
+    command = np.clip(np.clip(u, lo, hi), floor, p.tas_max_ms)
+
+    never = ~np.isfinite(st.sent_ms)
+    since = np.where(never, np.inf, t_s - np.where(never, 0.0, st.sent_t_s))
+    change = np.where(never, np.inf, np.abs(command - np.where(never, 0.0, st.sent_ms)))
+    send = (since >= p.min_interval_s) & (
+        (change >= p.min_change_ms) | ((since >= p.refresh_s) & (change >= 0.01))
+    )
+    send_ms = np.where(send, command, np.nan)
+    new = SpeedLawState(
+        t_s=np.full(runs, float(t_s)),
+        integral_ms=integral,
+        deficit_ms=deficit,
+        command_ms=command,
+        sent_ms=np.where(send, command, st.sent_ms),
+        sent_t_s=np.where(send, float(t_s), st.sent_t_s),
+    )
+    return Output(new, send_ms, error, saturated, floor)
+
+
+def forget_sent(st: SpeedLawState, mask: ArrayLike) -> SpeedLawState:
+    """Where ``mask``: the vehicle's demand was changed by someone else (a DO_CHANGE_SPEED item
+    of its mission, a pilot); the next step sends the command whatever the deadband says."""
+    m = np.broadcast_to(np.asarray(mask, dtype=bool), st.sent_ms.shape)
+    return SpeedLawState(
+        st.t_s,
+        st.integral_ms,
+        st.deficit_ms,
+        st.command_ms,
+        np.where(m, np.nan, st.sent_ms),
+        np.where(m, np.nan, st.sent_t_s),
+    )
+
+
+def update(
+    p: SpeedLawParams,
+    st: SpeedLawState,
+    s_m: float,
+    ground_along_ms: float,
+    tas_ms: float,
+    s_ref_m: float,
+    v_ref_ms: float,
+    t_s: float,
+) -> tuple[SpeedLawState, float | None]:
+    """The single-vehicle form: (new state, the true airspeed to command now, or None)."""
+    out = step(p, st, Measurement(s_m, ground_along_ms, tas_ms), Reference(s_ref_m, v_ref_ms), t_s)
+    value = float(out.send_ms[0])
+    return out.state, (value if math.isfinite(value) else None)

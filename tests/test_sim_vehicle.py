@@ -1,0 +1,332 @@
+"""The simulated fixed-wing vehicle against facts that do not come from it: coordinated-turn
+kinematics, wind triangles, the airframe's acceleration limits, ArduPlane's waypoint rules and
+what ArduPlane SITL did with micro-legs (shared/reference/autopilot-sitl.md)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from clotho_mission.geo.frame import EnuFrame
+from clotho_mission.mission.items import (
+    CMD_DO_CHANGE_SPEED,
+    CMD_NAV_LOITER_UNLIM,
+    CMD_NAV_RETURN_TO_LAUNCH,
+    CMD_NAV_WAYPOINT,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_MISSION,
+    Home,
+    MissionItem,
+    deg_to_e7,
+)
+from clotho_mission.scenario.model import Origin
+from clotho_mission.sim import vehicle as V
+from clotho_mission.sim.airframe import G_MS2, Airframe
+from clotho_mission.sim.executor import compile_missions
+from clotho_mission.sim.wind import Wind, WindBand
+
+ORIGIN = Origin(41.1155, 14.1781, 50.0)
+FRAME = EnuFrame(ORIGIN)
+AIRFRAME = Airframe()
+
+
+class Mission:
+    """Builds a mission from ENU positions (home is item 0, at the origin)."""
+
+    def __init__(self) -> None:
+        self.items: list[MissionItem] = [Home(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m).as_item()]
+
+    def _pos(self, east: float, north: float) -> tuple[int, int]:
+        lat, lon, _ = FRAME.to_geodetic(east, north, 0.0)
+        return deg_to_e7(float(lat)), deg_to_e7(float(lon))
+
+    def wp(self, east: float, north: float, accept_m: float = 0.0, alt: float = 100.0) -> int:
+        x, y = self._pos(east, north)
+        seq = len(self.items)
+        self.items.append(
+            MissionItem(seq, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_WAYPOINT, param2=accept_m, x=x, y=y, z=alt)
+        )
+        return seq
+
+    def speed(self, tas: float) -> int:
+        seq = len(self.items)
+        self.items.append(
+            MissionItem(seq, FRAME_MISSION, CMD_DO_CHANGE_SPEED, param1=0.0, param2=tas, param3=-1.0)
+        )
+        return seq
+
+    def loiter(self, east: float, north: float, radius: float, alt: float = 100.0) -> int:
+        x, y = self._pos(east, north)
+        seq = len(self.items)
+        self.items.append(
+            MissionItem(seq, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_LOITER_UNLIM, param3=radius, x=x, y=y, z=alt)
+        )
+        return seq
+
+    def rtl(self) -> int:
+        seq = len(self.items)
+        self.items.append(MissionItem(seq, FRAME_MISSION, CMD_NAV_RETURN_TO_LAUNCH))
+        return seq
+
+
+def fly(mission, state, seconds, airframe=AIRFRAME, wind=Wind(), rng=None, each=None):
+    cm = compile_missions([mission.items], FRAME)
+    rows = []
+    for _ in range(int(round(seconds / airframe.dt_s))):
+        state = V.step(state, cm, airframe, wind, rng)
+        rows.append(
+            (state.t_s, state.east_m[0], state.north_m[0], state.psi_rad[0], state.tas_ms[0],
+             state.roll_rad[0], state.item[0])
+        )  # fmt: skip
+        if each is not None:
+            state = each(state, cm)
+    return state, np.array(rows)
+
+
+def unwrap_turned(psi):
+    return np.abs(np.unwrap(psi)[-1] - np.unwrap(psi)[0])
+
+
+@pytest.mark.parametrize(("tas", "radius"), [(18.0, 150.0), (25.0, 320.0)])
+def test_steady_loiter_has_the_radius_and_period_of_a_coordinated_turn(tas, radius):
+    m = Mission()
+    seq = m.loiter(0.0, 0.0, radius)
+    start = V.initial_state(1, east_m=radius + 100, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=tas, item=seq)
+    _, rows = fly(m, start, 400.0)
+    steady = rows[rows[:, 0] > 250.0]
+    r = np.hypot(steady[:, 1], steady[:, 2])
+    assert np.max(np.abs(r - radius)) < 0.01 * radius
+    # bank of a coordinated turn: tan(phi) = v^2 / (g r)
+    phi = math.atan(tas * tas / (G_MS2 * radius))
+    assert np.mean(np.abs(steady[:, 5])) == pytest.approx(phi, rel=0.01)
+    # one revolution takes 2 pi r / v
+    turned = unwrap_turned(steady[:, 3])
+    period = (steady[-1, 0] - steady[0, 0]) * 2 * math.pi / turned
+    assert period == pytest.approx(2 * math.pi * radius / tas, rel=0.01)
+    # clockwise for a positive radius (ENU heading decreases)
+    assert np.unwrap(steady[:, 3])[-1] < np.unwrap(steady[:, 3])[0]
+
+
+def test_negative_loiter_radius_circles_counter_clockwise():
+    m = Mission()
+    seq = m.loiter(0.0, 0.0, -150.0)
+    start = V.initial_state(1, east_m=250, north_m=0, up_m=100, psi_rad=-math.pi / 2, tas_ms=18, item=seq)
+    _, rows = fly(m, start, 300.0)
+    steady = rows[rows[:, 0] > 200.0]
+    assert np.unwrap(steady[:, 3])[-1] > np.unwrap(steady[:, 3])[0] + math.pi
+    assert np.max(np.abs(np.hypot(steady[:, 1], steady[:, 2]) - 150.0)) < 2.0
+
+
+def test_a_loiter_tighter_than_the_roll_limit_allows_is_flown_at_the_roll_limit():
+    frame = Airframe(roll_limit_deg=30.0)
+    tas = 20.0
+    r_min = tas * tas / (G_MS2 * math.tan(math.radians(30.0)))  # 70.6 m
+    m = Mission()
+    seq = m.loiter(0.0, 0.0, 30.0)
+    start = V.initial_state(1, east_m=200, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=tas, item=seq)
+    _, rows = fly(m, start, 300.0, airframe=frame)
+    assert np.max(np.abs(rows[:, 5])) <= math.radians(30.0) + 1e-9
+    steady = rows[rows[:, 0] > 200.0]
+    turned = unwrap_turned(steady[:, 3])
+    rate = turned / (steady[-1, 0] - steady[0, 0])
+    # the heading rate of a coordinated turn at the roll limit, g tan(phi) / v (never more)
+    assert rate <= G_MS2 * math.tan(math.radians(30.0)) / tas * 1.001
+    assert rate == pytest.approx(tas / r_min, rel=0.02)
+
+
+@pytest.mark.parametrize("wind_from", [0.0, 90.0, 200.0])
+def test_straight_leg_into_the_wind_flies_at_tas_minus_wind(wind_from):
+    tas, w = 20.0, 7.0
+    a = math.radians(wind_from)  # fly towards where the wind comes from
+    far = 20000.0
+    m = Mission()
+    seq = m.wp(far * math.sin(a), far * math.cos(a))
+    psi = math.pi / 2 - a
+    start = V.initial_state(1, east_m=0, north_m=0, up_m=100, psi_rad=psi, tas_ms=tas, item=seq)
+    _, rows = fly(m, start, 120.0, wind=Wind.constant(w, wind_from))
+    late = rows[rows[:, 0] > 60.0]
+    gs = np.hypot(np.diff(late[:, 1]), np.diff(late[:, 2])) / np.diff(late[:, 0])
+    assert np.mean(gs) == pytest.approx(tas - w, abs=0.01)
+
+
+def test_crosswind_leg_is_held_with_the_crab_angle_of_the_wind_triangle():
+    tas, w = 20.0, 8.0
+    m = Mission()
+    seq = m.wp(0.0, 30000.0)  # due north, wind from the west
+    start = V.initial_state(1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=tas, item=seq)
+    _, rows = fly(m, start, 200.0, wind=Wind.constant(w, 270.0))
+    late = rows[rows[:, 0] > 120.0]
+    assert np.max(np.abs(late[:, 1])) < 0.5  # on the line (east = 0)
+    gs = np.diff(late[:, 2]) / np.diff(late[:, 0])
+    assert np.mean(gs) == pytest.approx(math.sqrt(tas * tas - w * w), abs=0.02)
+    crab = math.degrees(math.pi / 2 - np.mean(late[:, 3]))  # heading left of north, into the wind
+    assert crab == pytest.approx(-math.degrees(math.asin(w / tas)), abs=0.1)
+
+
+def test_wind_bands_apply_by_altitude():
+    wind = Wind((WindBand(5.0, 270.0, below_m=150.0), WindBand(9.0, 0.0)))
+    e, n = wind.mean_at(np.array([100.0, 200.0]))
+    assert e[0] == pytest.approx(5.0) and n[0] == pytest.approx(0.0, abs=1e-12)
+    assert e[1] == pytest.approx(0.0, abs=1e-12) and n[1] == pytest.approx(-9.0)
+
+
+def _commanded_step(frame, start, command, seconds):
+    m = Mission()
+    seq = m.wp(0.0, 50000.0)
+    state = V.initial_state(1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=start, item=seq)
+    state = V.command_airspeed(state, frame, command)
+    _, rows = fly(m, state, seconds, airframe=frame)
+    return rows
+
+
+def test_airspeed_follows_a_command_within_the_airframe_acceleration_limits():
+    frame = Airframe(accel_up_ms2=1.2, accel_down_ms2=0.5, speed_tau_s=1.5, command_delay_s=0.3)
+    up = _commanded_step(frame, 16.0, 24.0, 30.0)
+    rate = np.diff(up[:, 4]) / frame.dt_s
+    assert np.max(rate) <= 1.2 + 1e-9
+    assert up[up[:, 0] <= 0.3 + 1e-9, 4] == pytest.approx(16.0)  # nothing before the latency
+    assert up[-1, 4] == pytest.approx(24.0, abs=0.05)
+    # 8 m/s at 1.2 m/s^2 takes 6.7 s of ramp, plus the lag: not done in 6 s, done in 15 s
+    assert up[np.searchsorted(up[:, 0], 6.0), 4] < 23.0
+    assert up[np.searchsorted(up[:, 0], 15.0), 4] > 23.9
+    down = _commanded_step(frame, 24.0, 16.0, 40.0)
+    assert np.min(np.diff(down[:, 4]) / frame.dt_s) >= -0.5 - 1e-9
+    assert down[-1, 4] == pytest.approx(16.0, abs=0.05)
+
+
+def test_commands_outside_the_airspeed_range_are_ignored_as_arduplane_does():
+    frame = Airframe(airspeed_min_ms=10.0, airspeed_max_ms=25.0)
+    rows = _commanded_step(frame, 18.0, 27.0, 10.0)
+    assert np.allclose(rows[:, 4], 18.0)
+
+
+def test_mission_speed_items_set_the_demand():
+    m = Mission()
+    first = m.speed(22.0)
+    m.wp(0.0, 50000.0)
+    state = V.initial_state(1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=18.0, item=first)
+    _, rows = fly(m, state, 30.0)
+    assert rows[-1, 4] == pytest.approx(22.0, abs=0.05)
+
+
+def test_waypoints_with_sane_spacing_are_flown_in_order_none_skipped():
+    m = Mission()
+    # a zig-zag of 12 waypoints 300 m apart with 60 deg turns, each with a speed item after it
+    pts = []
+    e = n = 0.0
+    for i in range(12):
+        e += 300.0 * math.cos(math.radians(60 if i % 2 else 120))
+        n += 300.0 * math.sin(math.radians(60 if i % 2 else 120))
+        pts.append((e, n))
+    seqs = []
+    for i, (e, n) in enumerate(pts):
+        seqs.append(m.wp(e, n, accept_m=10.0))
+        m.speed(18.0 + (i % 3))
+    end = m.loiter(pts[-1][0] + 400, pts[-1][1], 150.0)
+    state = V.initial_state(1, east_m=0, north_m=-100, up_m=100, psi_rad=math.pi / 2, tas_ms=18, item=seqs[0])
+    closest = {s: math.inf for s in seqs}
+
+    def watch(st, cm):
+        for k, (e, n) in zip(seqs, pts):
+            closest[k] = min(closest[k], math.hypot(st.east_m[0] - e, st.north_m[0] - n))
+        return st
+
+    _, rows = fly(m, state, 300.0, each=watch)
+    items = rows[:, 6].astype(int)
+    assert np.all(np.diff(items) >= 0) and np.all(np.diff(items) <= 1)  # one item per tick at most
+    assert set(range(seqs[0], end + 1)) <= set(items.tolist())  # every item was current
+    assert items[-1] == end
+    # each waypoint passed near it: L1 cuts a 60 deg corner by ~ L1 (1 - cos 30) / 2 -> tens of m
+    assert max(closest.values()) < 40.0
+
+
+def test_micro_legs_outrun_the_executor_and_loop_as_arduplane_sitl_did():
+    """SITL: ~25 waypoints 1.5-2 m apart, each with a DO_CHANGE_SPEED, at 20 m/s: the aircraft
+    advanced one item per tick, got ahead of its mission and flew a 360-degree loop back."""
+    m = Mission()
+    first = m.wp(0.0, 500.0, accept_m=1.0)
+    rng = np.random.default_rng(3)
+    n = 500.0
+    for _ in range(25):
+        n += float(rng.uniform(1.5, 2.0))
+        m.wp(0.0, n, accept_m=1.0)
+        m.speed(20.0)
+    m.wp(0.0, n + 1500.0, accept_m=1.0)
+    state = V.initial_state(1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=20.0, item=first)
+    _, rows = fly(m, state, 90.0)
+    assert unwrap_turned(rows[:, 3]) > 1.8 * math.pi  # a full loop
+    assert np.max(np.abs(rows[:, 1])) > 40.0  # far off the straight path
+    # the same legs 40 m apart are flown straight
+    m2 = Mission()
+    first = m2.wp(0.0, 500.0, accept_m=1.0)
+    for k in range(1, 26):
+        m2.wp(0.0, 500.0 + 40.0 * k, accept_m=1.0)
+        m2.speed(20.0)
+    m2.wp(0.0, 500.0 + 40.0 * 26 + 1500.0, accept_m=1.0)
+    _, rows2 = fly(m2, state, 90.0)
+    assert np.max(np.abs(rows2[:, 1])) < 0.5
+
+
+def test_release_from_the_hold_flies_the_line_from_the_hold_centre_to_a():
+    m = Mission()
+    hold = m.loiter(0.0, -1000.0, 200.0)
+    a = m.wp(0.0, 0.0, accept_m=5.0)
+    m.wp(0.0, 3000.0, accept_m=5.0)
+    state = V.initial_state(1, east_m=200, north_m=-1000, up_m=100, psi_rad=-math.pi / 2, tas_ms=18, item=hold)
+    cm = compile_missions([m.items], FRAME)
+    for _ in range(int(120 / AIRFRAME.dt_s)):
+        state = V.step(state, cm, AIRFRAME, Wind())
+    assert state.item[0] == hold
+    state = V.set_current(state, cm, a)
+    assert state.prev_e_m[0] == pytest.approx(0.0, abs=0.01)
+    assert state.prev_n_m[0] == pytest.approx(-1000.0, abs=0.01)
+    _, rows = fly(m, state, 150.0)
+    on_a = rows[rows[:, 6] > a]
+    assert len(on_a) > 0  # A was passed
+    # after A, on the route line
+    assert np.max(np.abs(on_a[on_a[:, 0] > on_a[0, 0] + 30.0, 1])) < 2.0
+
+
+def test_rtl_and_the_end_of_the_mission_circle_home():
+    for with_rtl in (True, False):
+        m = Mission()
+        first = m.wp(500.0, 500.0, accept_m=10.0)
+        if with_rtl:
+            m.rtl()
+        state = V.initial_state(1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 4, tas_ms=18, item=first)
+        _, rows = fly(m, state, 400.0)
+        late = rows[rows[:, 0] > 300.0]
+        r = np.hypot(late[:, 1], late[:, 2])
+        assert np.max(np.abs(r - AIRFRAME.loiter_radius_m)) < 3.0
+
+
+def test_runs_are_independent_and_a_seed_replays_bit_for_bit():
+    m = Mission()
+    seq = m.loiter(0.0, 0.0, 200.0)
+    cm = compile_missions([m.items], FRAME)
+    wind = Wind((WindBand(6.0, 250.0),), gust_sigma_ms=1.5, gust_tau_s=4.0)
+    starts = dict(east_m=[300.0, 0.0, -400.0], north_m=[0.0, 300.0, 50.0], up_m=100.0,
+                  psi_rad=[1.0, 0.0, -2.0], tas_ms=[17.0, 19.0, 21.0], item=seq)  # fmt: skip
+
+    def run(seed, runs=3, **override):
+        args = {**starts, **override}
+        st = V.initial_state(runs, **args)
+        rng = np.random.default_rng(seed)
+        for _ in range(600):
+            st = V.step(st, cm, AIRFRAME, wind, rng)
+        return st
+
+    a, b, c = run(7), run(7), run(8)
+    assert np.array_equal(a.east_m, b.east_m) and np.array_equal(a.north_m, b.north_m)
+    assert not np.array_equal(a.east_m, c.east_m)
+    # without gusts each run of a vectorised step equals the same run flown alone
+    calm = Wind((WindBand(6.0, 250.0),))
+    st = V.initial_state(3, **starts)
+    alone = V.initial_state(1, **{k: (v[1] if isinstance(v, list) else v) for k, v in starts.items()})
+    for _ in range(600):
+        st = V.step(st, cm, AIRFRAME, calm)
+        alone = V.step(alone, cm, AIRFRAME, calm)
+    assert st.east_m[1] == pytest.approx(alone.east_m[0], abs=1e-9)
+    assert st.north_m[1] == pytest.approx(alone.north_m[0], abs=1e-9)
