@@ -36,7 +36,9 @@ class Mission:
     """Builds a mission from ENU positions (home is item 0, at the origin)."""
 
     def __init__(self) -> None:
-        self.items: list[MissionItem] = [Home(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m).as_item()]
+        self.items: list[MissionItem] = [
+            Home(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m).as_item()
+        ]
 
     def _pos(self, east: float, north: float) -> tuple[int, int]:
         lat, lon, _ = FRAME.to_geodetic(east, north, 0.0)
@@ -46,14 +48,18 @@ class Mission:
         x, y = self._pos(east, north)
         seq = len(self.items)
         self.items.append(
-            MissionItem(seq, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_WAYPOINT, param2=accept_m, x=x, y=y, z=alt)
+            MissionItem(
+                seq, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_WAYPOINT, param2=accept_m, x=x, y=y, z=alt
+            )
         )
         return seq
 
     def speed(self, tas: float) -> int:
         seq = len(self.items)
         self.items.append(
-            MissionItem(seq, FRAME_MISSION, CMD_DO_CHANGE_SPEED, param1=0.0, param2=tas, param3=-1.0)
+            MissionItem(
+                seq, FRAME_MISSION, CMD_DO_CHANGE_SPEED, param1=0.0, param2=tas, param3=-1.0
+            )
         )
         return seq
 
@@ -61,7 +67,9 @@ class Mission:
         x, y = self._pos(east, north)
         seq = len(self.items)
         self.items.append(
-            MissionItem(seq, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_LOITER_UNLIM, param3=radius, x=x, y=y, z=alt)
+            MissionItem(
+                seq, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_LOITER_UNLIM, param3=radius, x=x, y=y, z=alt
+            )
         )
         return seq
 
@@ -71,7 +79,10 @@ class Mission:
         return seq
 
 
-def fly(mission, state, seconds, airframe=AIRFRAME, wind=Wind(), rng=None, each=None):
+CALM = Wind()
+
+
+def fly(mission, state, seconds, airframe=AIRFRAME, wind=CALM, rng=None, each=None):
     cm = compile_missions([mission.items], FRAME)
     rows = []
     for _ in range(int(round(seconds / airframe.dt_s))):
@@ -93,7 +104,9 @@ def unwrap_turned(psi):
 def test_steady_loiter_has_the_radius_and_period_of_a_coordinated_turn(tas, radius):
     m = Mission()
     seq = m.loiter(0.0, 0.0, radius)
-    start = V.initial_state(1, east_m=radius + 100, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=tas, item=seq)
+    start = V.initial_state(
+        1, east_m=radius + 100, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=tas, item=seq
+    )
     _, rows = fly(m, start, 400.0)
     steady = rows[rows[:, 0] > 250.0]
     r = np.hypot(steady[:, 1], steady[:, 2])
@@ -112,7 +125,9 @@ def test_steady_loiter_has_the_radius_and_period_of_a_coordinated_turn(tas, radi
 def test_negative_loiter_radius_circles_counter_clockwise():
     m = Mission()
     seq = m.loiter(0.0, 0.0, -150.0)
-    start = V.initial_state(1, east_m=250, north_m=0, up_m=100, psi_rad=-math.pi / 2, tas_ms=18, item=seq)
+    start = V.initial_state(
+        1, east_m=250, north_m=0, up_m=100, psi_rad=-math.pi / 2, tas_ms=18, item=seq
+    )
     _, rows = fly(m, start, 300.0)
     steady = rows[rows[:, 0] > 200.0]
     assert np.unwrap(steady[:, 3])[-1] > np.unwrap(steady[:, 3])[0] + math.pi
@@ -125,7 +140,9 @@ def test_a_loiter_tighter_than_the_roll_limit_allows_is_flown_at_the_roll_limit(
     r_min = tas * tas / (G_MS2 * math.tan(math.radians(30.0)))  # 70.6 m
     m = Mission()
     seq = m.loiter(0.0, 0.0, 30.0)
-    start = V.initial_state(1, east_m=200, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=tas, item=seq)
+    start = V.initial_state(
+        1, east_m=200, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=tas, item=seq
+    )
     _, rows = fly(m, start, 300.0, airframe=frame)
     assert np.max(np.abs(rows[:, 5])) <= math.radians(30.0) + 1e-9
     steady = rows[rows[:, 0] > 200.0]
@@ -155,7 +172,9 @@ def test_crosswind_leg_is_held_with_the_crab_angle_of_the_wind_triangle():
     tas, w = 20.0, 8.0
     m = Mission()
     seq = m.wp(0.0, 30000.0)  # due north, wind from the west
-    start = V.initial_state(1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=tas, item=seq)
+    start = V.initial_state(
+        1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=tas, item=seq
+    )
     _, rows = fly(m, start, 200.0, wind=Wind.constant(w, 270.0))
     late = rows[rows[:, 0] > 120.0]
     assert np.max(np.abs(late[:, 1])) < 0.5  # on the line (east = 0)
@@ -175,7 +194,9 @@ def test_wind_bands_apply_by_altitude():
 def _commanded_step(frame, start, command, seconds):
     m = Mission()
     seq = m.wp(0.0, 50000.0)
-    state = V.initial_state(1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=start, item=seq)
+    state = V.initial_state(
+        1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=start, item=seq
+    )
     state = V.command_airspeed(state, frame, command)
     _, rows = fly(m, state, seconds, airframe=frame)
     return rows
@@ -206,7 +227,9 @@ def test_mission_speed_items_set_the_demand():
     m = Mission()
     first = m.speed(22.0)
     m.wp(0.0, 50000.0)
-    state = V.initial_state(1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=18.0, item=first)
+    state = V.initial_state(
+        1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=18.0, item=first
+    )
     _, rows = fly(m, state, 30.0)
     assert rows[-1, 4] == pytest.approx(22.0, abs=0.05)
 
@@ -225,7 +248,9 @@ def test_waypoints_with_sane_spacing_are_flown_in_order_none_skipped():
         seqs.append(m.wp(e, n, accept_m=10.0))
         m.speed(18.0 + (i % 3))
     end = m.loiter(pts[-1][0] + 400, pts[-1][1], 150.0)
-    state = V.initial_state(1, east_m=0, north_m=-100, up_m=100, psi_rad=math.pi / 2, tas_ms=18, item=seqs[0])
+    state = V.initial_state(
+        1, east_m=0, north_m=-100, up_m=100, psi_rad=math.pi / 2, tas_ms=18, item=seqs[0]
+    )
     closest = {s: math.inf for s in seqs}
 
     def watch(st, cm):
@@ -254,7 +279,9 @@ def test_micro_legs_outrun_the_executor_and_loop_as_arduplane_sitl_did():
         m.wp(0.0, n, accept_m=1.0)
         m.speed(20.0)
     m.wp(0.0, n + 1500.0, accept_m=1.0)
-    state = V.initial_state(1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=20.0, item=first)
+    state = V.initial_state(
+        1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=20.0, item=first
+    )
     _, rows = fly(m, state, 90.0)
     assert unwrap_turned(rows[:, 3]) > 1.8 * math.pi  # a full loop
     assert np.max(np.abs(rows[:, 1])) > 40.0  # far off the straight path
@@ -274,7 +301,9 @@ def test_release_from_the_hold_flies_the_line_from_the_hold_centre_to_a():
     hold = m.loiter(0.0, -1000.0, 200.0)
     a = m.wp(0.0, 0.0, accept_m=5.0)
     m.wp(0.0, 3000.0, accept_m=5.0)
-    state = V.initial_state(1, east_m=200, north_m=-1000, up_m=100, psi_rad=-math.pi / 2, tas_ms=18, item=hold)
+    state = V.initial_state(
+        1, east_m=200, north_m=-1000, up_m=100, psi_rad=-math.pi / 2, tas_ms=18, item=hold
+    )
     cm = compile_missions([m.items], FRAME)
     for _ in range(int(120 / AIRFRAME.dt_s)):
         state = V.step(state, cm, AIRFRAME, Wind())
@@ -290,16 +319,25 @@ def test_release_from_the_hold_flies_the_line_from_the_hold_centre_to_a():
 
 
 def test_rtl_and_the_end_of_the_mission_circle_home():
+    """Two missions flown as two runs of one vectorised step: one ends in NAV_RETURN_TO_LAUNCH,
+    the other just ends (Plane switches to RTL); both circle home at WP_LOITER_RAD."""
+    missions = []
     for with_rtl in (True, False):
         m = Mission()
-        first = m.wp(500.0, 500.0, accept_m=10.0)
+        m.wp(500.0, 500.0, accept_m=10.0)
         if with_rtl:
             m.rtl()
-        state = V.initial_state(1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 4, tas_ms=18, item=first)
-        _, rows = fly(m, state, 400.0)
-        late = rows[rows[:, 0] > 300.0]
-        r = np.hypot(late[:, 1], late[:, 2])
-        assert np.max(np.abs(r - AIRFRAME.loiter_radius_m)) < 3.0
+        missions.append(m.items)
+    cm = compile_missions(missions, FRAME)
+    state = V.initial_state(2, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 4, tas_ms=18, item=1,
+                            mission=[0, 1])  # fmt: skip
+    radii = []
+    for k in range(int(400 / AIRFRAME.dt_s)):
+        state = V.step(state, cm, AIRFRAME, Wind())
+        if k * AIRFRAME.dt_s > 300.0:
+            radii.append(np.hypot(state.east_m, state.north_m))
+    assert np.max(np.abs(np.array(radii) - AIRFRAME.loiter_radius_m)) < 3.0
+    assert state.item.tolist() == [2, 2]
 
 
 def test_runs_are_independent_and_a_seed_replays_bit_for_bit():
@@ -324,7 +362,9 @@ def test_runs_are_independent_and_a_seed_replays_bit_for_bit():
     # without gusts each run of a vectorised step equals the same run flown alone
     calm = Wind((WindBand(6.0, 250.0),))
     st = V.initial_state(3, **starts)
-    alone = V.initial_state(1, **{k: (v[1] if isinstance(v, list) else v) for k, v in starts.items()})
+    alone = V.initial_state(
+        1, **{k: (v[1] if isinstance(v, list) else v) for k, v in starts.items()}
+    )
     for _ in range(600):
         st = V.step(st, cm, AIRFRAME, calm)
         alone = V.step(alone, cm, AIRFRAME, calm)

@@ -107,10 +107,16 @@ def estimate(
 
 
 def estimate_latlon(
-    track: PathTrack, frame: ToEnu, lat_deg: ArrayLike, lon_deg: ArrayLike, s_prev_m: ArrayLike
+    track: PathTrack,
+    frame: ToEnu,
+    lat_deg: ArrayLike,
+    lon_deg: ArrayLike,
+    s_prev_m: ArrayLike,
+    alt_m: ArrayLike = 0.0,
 ) -> Progress:
-    """:func:`estimate` from WGS84 positions (GLOBAL_POSITION_INT), through the plan's frame."""
-    e, n, _ = frame.to_enu(lat_deg, lon_deg, 0.0)
+    """:func:`estimate` from WGS84 positions (GLOBAL_POSITION_INT, ``alt_m`` its altitude),
+    through the plan's frame."""
+    e, n, _ = frame.to_enu(lat_deg, lon_deg, alt_m)
     return estimate(track, e, n, s_prev_m)
 
 

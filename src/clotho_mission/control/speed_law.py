@@ -33,8 +33,15 @@ Why each part:
   m/s^2 near 20 m/s); limiting the command the same way keeps the controller's idea of the
   command equal to what the aircraft is doing, so a big error does not produce a step the
   aircraft overshoots with, and a deadbanded send is never far ahead of the aircraft.
+- A braking bound: a speed excess dv over the feed-forward must be taken back before the error
+  closes; slowing at ``accel_down`` after the response lag tau covers ``dv tau + dv^2/(2 a)``,
+  so ``dv <= a (sqrt(tau^2 + 2 e / a) - tau)`` (and the same for a deficit with
+  ``accel_up``), plus 0.5 m/s of room for the integral's steady corrections. Without it the
+  asymmetric airframe (it speeds up 2.4 times faster than it slows down) overshoots: 40 m
+  behind became 15 m ahead; with it the overshoot is a few metres.
 - Anti-windup by conditional integration (clamping): the integral stops whenever the command is
-  held by the saturation *or* the rate limit and the error pushes further the same way; it
+  held by the saturation, the rate limit or the braking bound and the error pushes further
+  the same way; it
   resumes as soon as the error turns. Chosen over back-calculation because the limits are known
   exactly here (they are ours, not measured), so clamping is exact and needs no extra tracking
   gain to tune; the integral is also bounded to what the whole airspeed range could use
@@ -77,6 +84,7 @@ class SpeedLawParams:
     refresh_s: float = 5.0
     min_interval_s: float = 0.5
     wind_floor_margin_ms: float = 1.0
+    response_lag_s: float = 2.0  # the airframe's airspeed lag plus the command latency
 
     def __post_init__(self) -> None:
         if not 0 < self.tas_min_ms < self.tas_max_ms:
@@ -168,8 +176,20 @@ def step(
     deficit = np.where(first, raw_deficit, st.deficit_ms + (raw_deficit - st.deficit_ms) * alpha)
     previous = np.where(first | ~np.isfinite(st.command_ms), tas, st.command_ms)
 
+    feed = v_ref + deficit
+    # what the airframe can take back before the error closes: an excess dv, removed at the
+    # opposite acceleration after the response lag, covers dv tau + dv^2 / (2 a) <= |e|
+    tau = p.response_lag_s
+    excess_up = p.accel_down_ms2 * (
+        np.sqrt(tau * tau + 2.0 * np.maximum(error, 0.0) / p.accel_down_ms2) - tau
+    )
+    excess_down = p.accel_up_ms2 * (
+        np.sqrt(tau * tau + 2.0 * np.maximum(-error, 0.0) / p.accel_up_ms2) - tau
+    )
+
     def law(integral: FloatArray) -> FloatArray:
-        return v_ref + deficit + p.kp_per_s * error + p.ki_per_s2 * integral
+        u = feed + p.kp_per_s * error + p.ki_per_s2 * integral
+        return np.clip(u, feed - excess_down - 0.5, feed + excess_up + 0.5)
 
     trial_i = st.integral_ms + error * dt
     span = p.tas_max_ms - p.tas_min_ms
@@ -178,8 +198,9 @@ def step(
     u_trial = law(trial_i)
     lo = np.maximum(floor, previous - p.accel_down_ms2 * dt)
     hi = np.minimum(p.tas_max_ms, previous + p.accel_up_ms2 * dt)
-    held_up = (u_trial > hi) & (error > 0)
-    held_down = (u_trial < lo) & (error < 0)
+    pi_trial = feed + p.kp_per_s * error + p.ki_per_s2 * trial_i
+    held_up = ((u_trial > hi) | (pi_trial > u_trial)) & (error > 0)
+    held_down = ((u_trial < lo) | (pi_trial < u_trial)) & (error < 0)
     integral = np.where(held_up | held_down, st.integral_ms, trial_i)
     u = law(integral)
     saturated = (u > p.tas_max_ms) | (u < floor)
