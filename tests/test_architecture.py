@@ -24,6 +24,8 @@ LEVELS = {
     "mission": 6,
     "flight": 6,  # models of how the autopilot flies a mission (pure, needs nothing of mission)
     "safety": 6.5,  # whole-flight occupancy and separation: reads missions
+    "control": 6.6,  # closed-loop time-keeping core: progress, speed law, fleet clock (pure)
+    "sim": 6.7,  # the simulated fixed-wing vehicle (pure, vectorised); may use control
     "formats": 7,
     "mavlink": 7,
     "scenario": 7,  # scenario.loader and the rest of the package: the file edge
@@ -34,7 +36,10 @@ LEVELS = {
     "daemon": 10,
     "cli": 11,
 }
-CORE = {"scenario.model", "geo", "geometry", "planning", "timing", "mission", "flight", "safety"}
+CORE = {
+    "scenario.model", "geo", "geometry", "planning", "timing", "mission", "flight", "safety",
+    "control", "sim",
+}  # fmt: skip
 IMPURE_MODULES = {"socket", "subprocess", "matplotlib", "yaml", "threading", "rich"}
 
 
