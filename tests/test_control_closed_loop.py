@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from clotho_mission.mission.airspeed import eas_to_tas
 from clotho_mission.pipeline import plan_scenario
 from clotho_mission.scenario.loader import load_scenario
 from clotho_mission.sim.airframe import Airframe
@@ -41,7 +42,9 @@ def case3():
     ]  # fmt: skip
     lo, hi = specs[0].tas_min_ms, specs[0].tas_max_ms
     airframe = Airframe(airspeed_min_ms=lo, airspeed_max_ms=hi, **SITL_LIKE)
-    return plan, specs, airframe
+    home_amsl = plan.origin.alt_m
+    # the missions' DO_CHANGE_SPEED values are EAS (ArduPlane's convention), ISA at the site
+    return plan, specs, airframe, lambda eas, up: eas_to_tas(eas, home_amsl + up)
 
 
 def range_allows(specs, speed, from_deg) -> bool:
@@ -69,9 +72,9 @@ def wind_id(w):
 
 @pytest.mark.parametrize("wind", WITHIN, ids=wind_id)
 def test_time_keeping_arrives_within_1s_where_the_airspeed_range_allows(case3, wind):
-    plan, specs, airframe = case3
+    plan, specs, airframe, to_tas = case3
     assert range_allows(specs, *wind)
-    flown = fly(specs, plan.frame, airframe, Wind.constant(*wind), KeepTime())
+    flown = fly(specs, plan.frame, airframe, Wind.constant(*wind), KeepTime(), eas_to_tas=to_tas)
     assert np.all(np.isfinite(flown.arrival_s))
     assert np.max(np.abs(flown.arrival_error_s)) <= 1.0
     assert flown.closest_pair[2] >= plan.deconfliction.safety_distance_m
@@ -79,8 +82,15 @@ def test_time_keeping_arrives_within_1s_where_the_airspeed_range_allows(case3, w
 
 
 def test_the_shared_clock_stays_at_rate_one_when_nobody_needs_it(case3):
-    plan, specs, airframe = case3
-    flown = fly(specs, plan.frame, airframe, Wind.constant(6.0, 180.0), KeepTime(shared_clock=True))
+    plan, specs, airframe, to_tas = case3
+    flown = fly(
+        specs,
+        plan.frame,
+        airframe,
+        Wind.constant(6.0, 180.0),
+        KeepTime(shared_clock=True),
+        eas_to_tas=to_tas,
+    )
     assert np.max(np.abs(flown.arrival_error_s)) <= 1.0
     assert np.min(flown.rate) > 0.99
 
@@ -88,25 +98,22 @@ def test_the_shared_clock_stays_at_rate_one_when_nobody_needs_it(case3):
 BEYOND = [
     pytest.param((10.0, 0.0), id="10ms_from0"),
     pytest.param((10.0, 90.0), id="10ms_from90"),
-    pytest.param(
-        (10.0, 270.0),
-        id="10ms_from270",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="issue 9: uav3's mission encodes its speed ramps as micro-legs 1-3 m apart, "
-            "each with a DO_CHANGE_SPEED; at 20+ m/s over ground the executor (one item per "
-            "tick, as ArduPlane) falls behind and the aircraft loops back, as in SITL: 17 m "
-            "from uav2 (the mission generator must not emit such legs)",
-        ),
-    ),
+    pytest.param((10.0, 270.0), id="10ms_from270"),
 ]
 
 
 @pytest.mark.parametrize("wind", BEYOND)
 def test_the_shared_clock_keeps_separation_when_the_wind_is_beyond_the_range(case3, wind):
-    plan, specs, airframe = case3
+    plan, specs, airframe, to_tas = case3
     assert not range_allows(specs, *wind)
-    flown = fly(specs, plan.frame, airframe, Wind.constant(*wind), KeepTime(shared_clock=True))
+    flown = fly(
+        specs,
+        plan.frame,
+        airframe,
+        Wind.constant(*wind),
+        KeepTime(shared_clock=True),
+        eas_to_tas=to_tas,
+    )
     assert np.all(np.isfinite(flown.arrival_s))
     assert flown.closest_pair[2] >= plan.deconfliction.safety_distance_m
     clock = KeepTime().clock
@@ -114,8 +121,15 @@ def test_the_shared_clock_keeps_separation_when_the_wind_is_beyond_the_range(cas
 
 
 def test_a_headwind_the_range_cannot_absorb_slows_the_whole_fleet_together(case3):
-    plan, specs, airframe = case3
-    flown = fly(specs, plan.frame, airframe, Wind.constant(10.0, 45.0), KeepTime(shared_clock=True))
+    plan, specs, airframe, to_tas = case3
+    flown = fly(
+        specs,
+        plan.frame,
+        airframe,
+        Wind.constant(10.0, 45.0),
+        KeepTime(shared_clock=True),
+        eas_to_tas=to_tas,
+    )
     assert np.min(flown.rate) < 0.9  # the clock slowed
     late = flown.arrival_error_s
     assert np.all(late > 5.0)  # the arrival moved ...
@@ -126,8 +140,8 @@ def test_a_headwind_the_range_cannot_absorb_slows_the_whole_fleet_together(case3
 
 def test_without_time_keeping_a_wind_ruins_the_schedule(case3):
     """The problem issue 9 measured in SITL (6 m/s: A->B 20-24 % off), reproduced in the sim."""
-    plan, specs, airframe = case3
-    flown = fly(specs, plan.frame, airframe, Wind.constant(6.0, 45.0), None)
+    plan, specs, airframe, to_tas = case3
+    flown = fly(specs, plan.frame, airframe, Wind.constant(6.0, 45.0), None, eas_to_tas=to_tas)
     # 6 m/s of headwind on a ~17.6 m/s plan: ~L/(v-w) - L/v, over 60 s late
     assert np.all(flown.arrival_error_s > 40.0)
     assert np.all(flown.commands_sent == 0)

@@ -34,7 +34,7 @@ from clotho_mission.mission.items import (
 )
 from clotho_mission.sim import vehicle
 from clotho_mission.sim.airframe import Airframe
-from clotho_mission.sim.executor import ToEnu, compile_missions
+from clotho_mission.sim.executor import EasToTas, ToEnu, compile_missions, identity_eas_to_tas
 from clotho_mission.sim.wind import Wind
 from clotho_mission.timing.trajectory import Trajectory
 
@@ -123,9 +123,11 @@ def fly(
     *,
     seed: int = 0,
     extra_s: float = 120.0,
+    eas_to_tas: EasToTas = identity_eas_to_tas,
 ) -> Flown:
     """Fly every vehicle from A at t = 0 until all have passed B (or the plan's last arrival +
-    ``extra_s``)."""
+    ``extra_s``). ``eas_to_tas`` converts the missions' DO_CHANGE_SPEED values (ArduPlane's are
+    EAS) at an altitude above home; the controller's commands are true airspeed."""
     n = len(specs)
     cm = compile_missions([s.items for s in specs], frame)
     starts = [start_item(s.items) for s in specs]
@@ -249,7 +251,7 @@ def fly(
         finish_prev = np.where(near_end, f, -np.inf)
         if (not np.any(np.isnan(arrival))) or t > horizon:
             break
-        state = vehicle.step(state, cm, airframe, wind, rng)
+        state = vehicle.step(state, cm, airframe, wind, rng, eas_to_tas)
 
     t_arr = np.asarray(log_t)
     e_arr, n_arr, u_arr = (np.asarray(x) for x in (log_e, log_n, log_u))
