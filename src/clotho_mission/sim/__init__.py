@@ -11,5 +11,11 @@ Monte-Carlo runs (and several vehicles, each run flying its own mission) advance
   AP_L1_Control, written anew);
 - :mod:`.executor` the mission executor for the project's items (waypoints with acceptance
   radius and finish line, loiters, DO_CHANGE_SPEED, a release by setting the current item, RTL);
-- :mod:`.vehicle` the state and the step.
+- :mod:`.vehicle` the state and the step;
+- :mod:`.fleet_flight` a fleet's missions flown from A at t = 0, with or without time-keeping
+  (:mod:`clotho_mission.control`), and the figures of issue 9 (arrival error, closest pair).
+
+Not calibrated against ArduPlane SITL yet (issue 9 asks for it). Airspeeds are true airspeeds;
+mission DO_CHANGE_SPEED values go through an ``eas_to_tas`` callable (the identity by default;
+:func:`clotho_mission.mission.airspeed.eas_to_tas` for ArduPlane's EAS).
 """

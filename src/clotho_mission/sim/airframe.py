@@ -4,7 +4,8 @@ Airspeed: a commanded true airspeed takes effect after ``command_delay_s`` (link
 latency); the autopilot's internal demand then ramps towards it no faster than
 ``accel_up_ms2`` / ``accel_down_ms2`` (ArduPlane's TECS limits the rate of its speed demand to
 0.5 g TECS_CLMB_MAX / TAS up and 0.5 g TECS_SINK_MIN / TAS down: with the defaults, 5 and 2 m/s,
-about +1.2 and -0.5 m/s^2 near 20 m/s; here they are constants, the values at the cruise speed),
+about +1.2 and -0.5 m/s^2 near 20 m/s; here they are constants, the values at the cruise speed;
+:mod:`clotho_mission.mission.autopilot_speed` has the 1/TAS law from the source),
 and the airspeed follows the ramped demand as a first-order lag of ``speed_tau_s``.
 
 Lateral: the L1 law (see :mod:`.guidance`) gives a lateral acceleration; the bank demand is
