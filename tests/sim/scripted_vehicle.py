@@ -13,6 +13,7 @@ import select
 import socket
 import threading
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import Any
 
 os.environ["MAVLINK20"] = "1"
@@ -42,6 +43,11 @@ class Script:
     drop_final_ack: bool = False  # store the mission but never send the final ACK (a lost ACK)
     give_up_after_item: int | None = None  # once: stop requesting after this seq (like MAVSDK)
     stale_request_before: int | None = None  # before requesting this seq, re-send an older request
+    heartbeat: bool = False  # answer each ground heartbeat with an ArduPlane one
+    # MAV_CMD_REQUEST_MESSAGE: MISSION_CURRENT from current_seq, SYSTEM_TIME from this (None: ignored)
+    system_time_us: Callable[[], int] | None = None
+    answer_request_message: bool = False
+    ack_commands: tuple[int, ...] = ()  # COMMAND_LONGs answered ACCEPTED (recorded in events)
 
 
 @dataclass
@@ -52,6 +58,8 @@ class Events:
     acks_sent: list[int] = field(default_factory=list)
     foreign: int = 0  # messages addressed to another system
     mission_set_current: int = 0  # legacy MISSION_SET_CURRENT messages received
+    requests_for: list[int] = field(default_factory=list)  # MAV_CMD_REQUEST_MESSAGE ids asked
+    commands: list[tuple[int, list[float]]] = field(default_factory=list)  # ack_commands received
 
 
 class ScriptedVehicle:
@@ -123,7 +131,32 @@ class ScriptedVehicle:
             return
         t = msg.get_type()
         s = self.script
-        if t == "MISSION_COUNT":
+        if t == "HEARTBEAT" and s.heartbeat:
+            self.send(
+                mavlink.MAVLink_heartbeat_message(
+                    mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 4, 3
+                )
+            )
+        elif (
+            t == "COMMAND_LONG"
+            and msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE
+            and s.answer_request_message
+        ):
+            self.events.requests_for.append(int(msg.param1))
+            if int(msg.param1) == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
+                self.send(
+                    mavlink.MAVLink_mission_current_message(self.current_seq, len(self.stored), 0, 0)
+                )
+            elif int(msg.param1) == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME and s.system_time_us:
+                self.send(mavlink.MAVLink_system_time_message(s.system_time_us(), 0))
+        elif t == "COMMAND_LONG" and msg.command in s.ack_commands:
+            self.events.commands.append((int(msg.command), [msg.param1, msg.param2, msg.param3]))
+            self.send(
+                mavlink.MAVLink_command_ack_message(
+                    msg.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0, 255, 190
+                )
+            )
+        elif t == "MISSION_COUNT":
             self.events.counts += 1
             if s.no_space_first > 0:
                 s.no_space_first -= 1

@@ -1,0 +1,64 @@
+"""``clotho-mission daemon --config daemon.yaml``: the companion-computer service beside one autopilot.
+
+It takes up a plan from its inbox folder or ``POST /plan``, uploads it with the verified client,
+waits for ``POST /start {"t0_utc": ...}`` (refused unless the vehicle's GPS time and the host
+clock agree), releases the vehicle from its hold so that it passes A at T0, watches its progress
+(and keeps time when a controller is plugged in), serves ``GET /status`` and ``POST /abort``, and
+logs every command it sends as JSONL. It never arms and never changes mode; the release and an
+abort are jumps in the mission (DO_SET_MISSION_CURRENT). State persists; a restart resumes.
+See README "Deploying the daemon".
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+from typing import Any
+
+from clotho_mission.daemon.api import ApiServer
+from clotho_mission.daemon.config import load_daemon_config
+from clotho_mission.daemon.inbox import Inbox
+from clotho_mission.daemon.service import Daemon
+from clotho_mission.daemon.store import CommandLog
+from clotho_mission.daemon.vehicle import MavlinkVehicle
+from clotho_mission.fleet.clock import SystemClock
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "daemon",
+        help="companion-computer service beside one autopilot (inbox, HTTP API, release, time-keeping)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--config", required=True, metavar="DAEMON.yaml", help="the daemon file")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    config = load_daemon_config(args.config)
+    logging.basicConfig(
+        level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s", stream=sys.stderr
+    )
+    clock = SystemClock()
+    vehicle = MavlinkVehicle(config, CommandLog(config.log), clock)
+    daemon = Daemon(config, vehicle, clock)
+    status = daemon.resume()
+    logging.getLogger("clotho_mission.daemon").info(
+        "%s: %s (state %s)", config.vehicle.id, config.vehicle.connection, status.state.value
+    )
+    inbox = Inbox(config.inbox)
+
+    def stop(_signum: int, _frame: Any) -> None:
+        daemon.stop()
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    with ApiServer(daemon, config.api.bind, config.api.port, config.api.token):
+        try:
+            daemon.run(inbox)
+        finally:
+            vehicle.close()
+    return 0

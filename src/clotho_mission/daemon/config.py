@@ -1,0 +1,224 @@
+"""daemon.yaml: the one vehicle beside the companion computer, and where the daemon keeps things.
+
+    vehicle: {id: uav1, connection: "/dev/ttyAMA0,921600", sysid: 1, autopilot: ardupilot}
+    inbox: /var/lib/clotho-mission/inbox        # a fleet_plan.json dropped here is taken up
+    state: /var/lib/clotho-mission/state.json   # written atomically; a restart resumes from it
+    api: {bind: 127.0.0.1, port: 8765, token_file: /etc/clotho-mission/token}
+    log: /var/log/clotho-mission/commands.jsonl # every command sent, one JSON line each
+    time_keeping: {enabled: true, period_s: 1.0}
+    release: {mode: timed}                      # or simultaneous: released at T0 itself
+    clock: {max_offset_s: 0.25}                 # GPS time vs host clock, refused beyond
+
+Read like the fleet file (line numbers, duplicate keys, strict types, unknown keys refused), every
+problem worded by the project's one formatter (``daemon.yaml: api.port: expected an integer in
+[1, 65535], got 0 (line 4)``) and raised together as :class:`DaemonConfigError` (exit status 2).
+Relative paths are relative to the file. The token file must exist and hold a token of at least
+:data:`MIN_TOKEN_CHARS` characters.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+from pydantic import BaseModel, ConfigDict
+
+from clotho_mission.errors import InputError
+from clotho_mission.fleet.config import (
+    DEFAULT_COMPID,
+    FleetConfig,
+    LinkSettings,
+    VehicleConfig,
+    connection_problem,
+)
+from clotho_mission.scenario.fields import Bool, RequiredText, VehicleId, choice, integer, number
+from clotho_mission.scenario.messages import show
+from clotho_mission.scenario.problems import Problems
+from clotho_mission.scenario.yaml_lines import read_yaml_file
+
+#: a bearer token shorter than this is refused (guessable)
+MIN_TOKEN_CHARS = 16
+#: default bound on |GPS time - host clock|: two daemons each this far off keep the fleet's
+#: A-passages within 2 x 0.25 = 0.5 s of each other, inside the 1 s goal of issue 9
+DEFAULT_MAX_OFFSET_S = 0.25
+
+
+def bind_is_loopback(bind: str) -> bool:
+    """Whether an address to listen on is this computer only (127.0.0.0/8, ::1, localhost)."""
+    try:
+        return ipaddress.ip_address(bind).is_loopback
+    except ValueError:
+        return bind == "localhost"
+
+
+class DaemonConfigError(InputError):
+    """daemon.yaml is wrong."""
+
+
+@dataclass(frozen=True)
+class ApiConfig:
+    bind: str
+    port: int
+    token: str
+    token_file: Path
+
+    @property
+    def loopback(self) -> bool:
+        return bind_is_loopback(self.bind)
+
+    def __repr__(self) -> str:  # never print the token
+        return (
+            f"ApiConfig(bind={self.bind!r}, port={self.port}, token_file={str(self.token_file)!r})"
+        )
+
+
+@dataclass(frozen=True)
+class DaemonConfig:
+    source: Path
+    vehicle: VehicleConfig
+    inbox: Path
+    state: Path
+    log: Path
+    api: ApiConfig
+    time_keeping: bool = True
+    period_s: float = 1.0
+    release_mode: str = "timed"
+    max_offset_s: float = DEFAULT_MAX_OFFSET_S
+
+    def fleet(self) -> FleetConfig:
+        """A one-vehicle fleet, so the fleet's verified upload and release serve the daemon."""
+        return FleetConfig(
+            source=self.source,
+            scenario=None,
+            plan=None,
+            vehicles=(self.vehicle,),
+            link=self.vehicle.link,
+            signing=None,
+        )
+
+
+Seconds = Annotated[
+    float, number("a number of seconds in (0, 60]", lambda x: 0 < x <= 60, optional=False)
+]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+class _VehicleModel(_Model):
+    id: VehicleId
+    connection: RequiredText
+    sysid: Annotated[int, integer("an integer in [1, 255]", 1, 255, optional=False)]
+    compid: Annotated[int, integer("an integer in [0, 255]", 0, 255, optional=False)] = (
+        DEFAULT_COMPID
+    )
+    autopilot: Annotated[str | None, choice("ardupilot", "px4")] = None
+    timeout_s: Seconds = 1.5
+    retries: Annotated[int, integer("an integer in [0, 100]", 0, 100, optional=False)] = 5
+
+
+class _ApiModel(_Model):
+    bind: RequiredText = "127.0.0.1"
+    port: Annotated[int, integer("an integer in [1, 65535]", 1, 65535, optional=False)] = 8765
+    token_file: RequiredText
+
+
+class _TimeKeepingModel(_Model):
+    enabled: Bool = True
+    period_s: Annotated[
+        float, number("a number of seconds in [0.1, 10]", lambda x: 0.1 <= x <= 10, optional=False)
+    ] = 1.0
+
+
+class _ReleaseModel(_Model):
+    mode: Annotated[str, choice("timed", "simultaneous")] = "timed"
+
+
+class _ClockModel(_Model):
+    max_offset_s: Annotated[
+        float, number("a number of seconds in (0, 3600]", lambda x: 0 < x <= 3600, optional=False)
+    ] = DEFAULT_MAX_OFFSET_S
+
+
+class _DaemonModel(_Model):
+    vehicle: _VehicleModel
+    inbox: RequiredText
+    state: RequiredText
+    api: _ApiModel
+    log: RequiredText
+    time_keeping: _TimeKeepingModel = _TimeKeepingModel()
+    release: _ReleaseModel = _ReleaseModel()
+    clock: _ClockModel = _ClockModel()
+
+
+def load_daemon_config(path: str | Path) -> DaemonConfig:
+    """Read and validate daemon.yaml; raise :class:`DaemonConfigError` listing every problem."""
+    raw, problems = read_yaml_file(path, DaemonConfigError, "a daemon file")
+    if not isinstance(raw, dict):
+        got = "an empty file" if raw is None else show(raw)
+        problems.at(
+            (), f"expected a mapping with `vehicle:`, `inbox:`, `state:`, `api:`, `log:`, got {got}"
+        )
+        raise problems.error(DaemonConfigError)
+    return _parse(problems, raw, Path(path))
+
+
+def _parse(problems: Problems, raw: dict[str, Any], source: Path) -> DaemonConfig:
+    base = source.resolve().parent
+    model = problems.validate(_DaemonModel, raw)
+    vehicle = raw.get("vehicle")
+    if isinstance(vehicle, dict) and isinstance(vehicle.get("connection"), str):
+        reason = connection_problem(vehicle["connection"])
+        if reason and vehicle["connection"]:
+            problems.at(("vehicle", "connection"), reason)
+    token = None
+    if model is not None:
+        token = _read_token(problems, base / model.api.token_file, model.api.token_file)
+    if problems or model is None or token is None:
+        if not problems:
+            problems.at((), "invalid daemon file")
+        raise problems.error(DaemonConfigError)
+    v = model.vehicle
+    return DaemonConfig(
+        source=source,
+        vehicle=VehicleConfig(
+            id=v.id,
+            connection=v.connection,
+            sysid=v.sysid,
+            compid=v.compid,
+            autopilot=v.autopilot,
+            mission=None,
+            link=LinkSettings(timeout_s=v.timeout_s, retries=v.retries),
+        ),
+        inbox=base / model.inbox,
+        state=base / model.state,
+        log=base / model.log,
+        api=ApiConfig(model.api.bind, model.api.port, token, base / model.api.token_file),
+        time_keeping=model.time_keeping.enabled,
+        period_s=model.time_keeping.period_s,
+        release_mode=model.release.mode,
+        max_offset_s=model.clock.max_offset_s,
+    )
+
+
+def _read_token(problems: Problems, path: Path, given: str) -> str | None:
+    where = ("api", "token_file")
+    try:
+        token = path.read_text(encoding="utf-8").strip()
+    except FileNotFoundError:
+        problems.at(where, f"expected an existing token file, got {show(given)} (no file {path})")
+        return None
+    except (OSError, UnicodeDecodeError) as exc:
+        problems.at(where, f"cannot read {path}: {exc}")
+        return None
+    if len(token) < MIN_TOKEN_CHARS or any(c.isspace() for c in token):
+        problems.at(
+            where,
+            f"expected a token of at least {MIN_TOKEN_CHARS} characters without spaces in {path}, "
+            f"got {len(token)} characters (make one with `openssl rand -hex 32 > {given}`)",
+        )
+        return None
+    return token

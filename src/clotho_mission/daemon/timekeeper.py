@@ -1,0 +1,78 @@
+"""The seam for closed-loop time-keeping: what the daemon hands a controller, and what it gets back.
+
+The controller itself (pure, in ``clotho_mission.control``) is written apart; the daemon only needs
+this narrow interface. Its default, :class:`KeepPlannedSpeeds`, commands nothing: the vehicle flies
+the DO_CHANGE_SPEED items of its mission, i.e. the plan's open-loop speeds.
+
+To plug a controller in, give :class:`~clotho_mission.daemon.service.Daemon` a ``keeper_factory``:
+a callable ``(vehicle_plan, t0_utc_s) -> TimeKeeper``. Every ``time_keeping.period_s`` while the
+vehicle flies its route, the daemon calls ``step(state, telemetry, t_s)`` with ``t_s`` the plan
+time (seconds since T0, the planned passage of A) and sends the returned airspeed, if any, as
+MAV_CMD_DO_CHANGE_SPEED (speed type airspeed, param2 exactly as returned: the autopilot's own
+convention, ArduPlane's equivalent airspeed; converting from true airspeed is the controller's
+job), acknowledged and logged as one JSON line. A step that raises is logged and skipped: the last
+command stays in force.
+``state`` is the controller's own immutable value, first from ``initial()``; after a daemon
+restart a fresh ``initial()`` is used (the controller must cope with a cold start mid-route).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """One sample of what the vehicle reports, as received (None where it sent nothing).
+
+    ``t_utc_s``: host UTC seconds at reception. Positions WGS84 degrees, altitude above home (m);
+    velocities north/east m/s (GLOBAL_POSITION_INT); airspeed and ground speed m/s (VFR_HUD);
+    wind speed m/s and the compass direction it blows FROM (WIND, where the autopilot sends it);
+    ``mission_seq`` the current mission item (MISSION_CURRENT).
+    """
+
+    t_utc_s: float
+    mission_seq: int | None = None
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    alt_rel_m: float | None = None
+    vn_ms: float | None = None
+    ve_ms: float | None = None
+    airspeed_ms: float | None = None
+    groundspeed_ms: float | None = None
+    wind_speed_ms: float | None = None
+    wind_from_deg: float | None = None
+
+
+class TimeKeeper(Protocol):
+    """A pure schedule controller for one vehicle (no I/O, no clock: time comes in ``t_s``)."""
+
+    def initial(self) -> Any:
+        """The controller's state before the first step (also after a daemon restart)."""
+        ...
+
+    def step(self, state: Any, telemetry: Telemetry, t_s: float) -> tuple[Any, float | None]:
+        """The next state and the airspeed to command (m/s, within the vehicle's bounds), or
+        None to leave the current command as it is."""
+        ...
+
+
+#: builds a vehicle's keeper from its plan (formats.fleet_plan.VehiclePlan) and T0 (UTC seconds)
+KeeperFactory = Callable[[Any, float], TimeKeeper]
+
+
+class KeepPlannedSpeeds:
+    """The default keeper: never commands anything, so the mission's planned speeds are flown."""
+
+    def initial(self) -> None:
+        return None
+
+    def step(self, state: Any, telemetry: Telemetry, t_s: float) -> tuple[Any, float | None]:
+        return state, None
+
+
+def keep_planned_speeds(vehicle_plan: Any, t0_utc_s: float) -> TimeKeeper:
+    """:data:`KeeperFactory` of :class:`KeepPlannedSpeeds`."""
+    return KeepPlannedSpeeds()

@@ -1,0 +1,264 @@
+"""The daemon's one vehicle over MAVLink: the only place where commands leave, each one logged.
+
+One link is opened and kept for the daemon's life (a serial port cannot be opened twice); the
+fleet's verified upload (:func:`~clotho_mission.fleet.runner.upload_fleet`) and release
+(:func:`~clotho_mission.fleet.release.release_fleet`) borrow it through a one-vehicle fleet. A link
+that failed is reopened on the next use. Every command sent is one JSON line in the command log:
+the upload (with its verification), the release, airspeed changes, an abort's jump to the end
+item, and the MAV_CMD_REQUEST_MESSAGE requests for MISSION_CURRENT / SYSTEM_TIME when the vehicle
+does not stream them (ArduPlane streams both with SRn_EXT_STAT > 0).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Protocol
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from clotho_mission.daemon.config import DaemonConfig
+from clotho_mission.daemon.store import CommandLog
+from clotho_mission.daemon.timekeeper import Telemetry
+from clotho_mission.errors import ClothoError, LinkError
+from clotho_mission.fleet.clock import Clock
+from clotho_mission.fleet.missions import VehicleMission
+from clotho_mission.fleet.release import PositionSource, ReleaseResult, release_fleet
+from clotho_mission.fleet.runner import _mission_client, upload_fleet
+
+#: how long to listen for a streamed message before asking for it
+STREAM_WAIT_S = 1.2
+
+
+class VehiclePort(Protocol):
+    """What the daemon does with its vehicle (the MAVLink one below; fakes in tests)."""
+
+    def upload(self, mission: VehicleMission) -> str | None:
+        """Upload, read back, compare. None when verified, else the reason."""
+        ...
+
+    def release(self, mission: VehicleMission, t0_utc_s: float, clock: Clock) -> ReleaseResult: ...
+
+    def jump_to(self, seq: int, why: str) -> None:
+        """DO_SET_MISSION_CURRENT ``seq`` (acknowledged); raises ClothoError when refused."""
+        ...
+
+    def change_airspeed(self, airspeed_ms: float) -> None: ...
+
+    def current_seq(self) -> int | None:
+        """The vehicle's current mission item (MISSION_CURRENT), None when it says nothing."""
+        ...
+
+    def gps_time(self) -> tuple[float, float] | None:
+        """(GPS UTC seconds from SYSTEM_TIME, host UTC seconds at reception), None without GPS time."""
+        ...
+
+    def telemetry(self) -> Telemetry: ...
+
+    def close(self) -> None: ...
+
+
+class _Borrowed:
+    """The daemon's link lent to a fleet function: everything but close() is passed through."""
+
+    def __init__(self, link: Any):
+        self._link = link
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._link, name)
+
+    def close(self) -> None:
+        pass
+
+
+class MavlinkVehicle:
+    def __init__(
+        self,
+        config: DaemonConfig,
+        log: CommandLog,
+        clock: Clock,
+        *,
+        open_link: Callable[..., Any] | None = None,
+        position_source: PositionSource | None = None,
+        stream_wait_s: float = STREAM_WAIT_S,
+    ):
+        self.stream_wait_s = stream_wait_s
+        self.config = config
+        self.vehicle = config.vehicle
+        self.log = log
+        self.clock = clock
+        self._open = open_link
+        self._link: Any = None
+        self._position_source = position_source
+
+    # ---- the link -----------------------------------------------------------------------------
+
+    def link(self) -> Any:
+        if self._link is not None and not self._link.closed:
+            return self._link
+        if self._open is None:
+            from clotho_mission.mavlink.link import open_link
+
+            self._open = open_link
+        self._link = self._open(self.vehicle.connection, clock=self.clock.monotonic)
+        return self._link
+
+    def _lend(self, *_args: Any, **_kwargs: Any) -> Any:
+        return _Borrowed(self.link())
+
+    def _record(self, command: str, **fields: Any) -> None:
+        self.log.record(self.clock.time(), self.vehicle.id, command, **fields)
+
+    def close(self) -> None:
+        if self._link is not None:
+            self._link.close()
+            self._link = None
+
+    # ---- commands -----------------------------------------------------------------------------
+
+    def upload(self, mission: VehicleMission) -> str | None:
+        (result,) = upload_fleet(
+            self.config.fleet(), {self.vehicle.id: mission}, clock=self.clock, open_link=self._lend
+        )
+        self._record(
+            "MISSION_UPLOAD",
+            items=len(mission.items),
+            verified=result.verified,
+            error=result.error,
+            incomplete_on_board=result.incomplete_on_board,
+        )
+        return None if result.verified else (result.error or "not verified")
+
+    def release(self, mission: VehicleMission, t0_utc_s: float, clock: Clock) -> ReleaseResult:
+        simultaneous = self.config.release_mode == "simultaneous"
+        try:
+            (result,) = release_fleet(
+                self.config.fleet(),
+                {self.vehicle.id: mission},
+                at_utc_s=t0_utc_s,
+                clock=clock,
+                open_link=self._lend,
+                simultaneous=simultaneous,
+                position_source=self._position_source,
+            )
+        except BaseException:
+            self._record("DO_SET_MISSION_CURRENT", purpose="release", cancelled=True)
+            raise
+        self._record(
+            "DO_SET_MISSION_CURRENT",
+            purpose="release",
+            mode=self.config.release_mode,
+            seq=result.seq,
+            t0_utc_s=t0_utc_s,
+            sent_at_utc_s=result.sent_at_utc_s,
+            predicted_a_utc_s=result.predicted_a_utc_s,
+            acknowledged=result.acknowledged,
+            error=result.error,
+        )
+        return result
+
+    def jump_to(self, seq: int, why: str) -> None:
+        error = None
+        try:
+            self._client().set_current(seq)
+        except ClothoError as exc:
+            error = str(exc)
+            raise
+        finally:
+            self._record(
+                "DO_SET_MISSION_CURRENT",
+                purpose=why,
+                seq=seq,
+                acknowledged=error is None,
+                error=error,
+            )
+
+    def change_airspeed(self, airspeed_ms: float) -> None:
+        params = (0.0, float(airspeed_ms), -1.0, 0.0)  # airspeed, throttle unchanged, absolute
+        result = self._command(mavlink.MAV_CMD_DO_CHANGE_SPEED, params)
+        self._record("DO_CHANGE_SPEED", params=list(params), airspeed_ms=airspeed_ms, result=result)
+        if result != "ACCEPTED":
+            raise LinkError(f"{self.vehicle.id}: DO_CHANGE_SPEED {airspeed_ms:g} m/s: {result}")
+
+    def _client(self) -> Any:
+        return _mission_client(
+            self.link(), self.vehicle, int(self.vehicle.sysid or 1), self.clock, "generic"
+        )
+
+    def _command(self, command: int, params: tuple[float, ...]) -> str:
+        link = self.link()
+        sysid, compid = int(self.vehicle.sysid or 1), self.vehicle.compid
+        link.drain(source_system=sysid, source_component=compid, types=("COMMAND_ACK",))
+        link.send_command_long(sysid, compid, command, params)
+        msg = link.recv(
+            ("COMMAND_ACK",),
+            source_system=sysid,
+            source_component=compid,
+            timeout_s=self.vehicle.link.timeout_s,
+            condition=lambda m: int(m.command) == command,
+        )
+        if msg is None:
+            return "TIMEOUT"
+        entry = mavlink.enums["MAV_RESULT"].get(int(msg.result))
+        return entry.name.removeprefix("MAV_RESULT_") if entry else str(msg.result)
+
+    # ---- reading ------------------------------------------------------------------------------
+
+    def _read(self, name: str, message_id: int) -> Any:
+        """The next ``name`` from the vehicle: streamed, else asked for once (and logged)."""
+        link = self.link()
+        sysid, compid = int(self.vehicle.sysid or 1), self.vehicle.compid
+        link.drain(source_system=sysid, source_component=compid, types=(name,))
+        msg = link.recv(
+            (name,), source_system=sysid, source_component=compid, timeout_s=self.stream_wait_s
+        )
+        if msg is not None:
+            return msg
+        link.send_command_long(sysid, compid, mavlink.MAV_CMD_REQUEST_MESSAGE, (float(message_id),))
+        self._record("REQUEST_MESSAGE", message=name)
+        return link.recv(
+            (name,),
+            source_system=sysid,
+            source_component=compid,
+            timeout_s=self.vehicle.link.timeout_s,
+        )
+
+    def current_seq(self) -> int | None:
+        msg = self._read("MISSION_CURRENT", mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
+        return None if msg is None else int(msg.seq)
+
+    def gps_time(self) -> tuple[float, float] | None:
+        msg = self._read("SYSTEM_TIME", mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)
+        received = self.clock.time()
+        if msg is None or int(msg.time_unix_usec) == 0:
+            return None  # no SYSTEM_TIME, or no GPS fix yet (ArduPilot sends 0)
+        return int(msg.time_unix_usec) / 1e6, received
+
+    def telemetry(self) -> Telemetry:
+        link = self.link()
+        sysid, compid = int(self.vehicle.sysid or 1), self.vehicle.compid
+
+        def latest(name: str) -> Any:
+            last = None
+            while True:
+                msg = link.recv((name,), source_system=sysid, source_component=compid, timeout_s=0)
+                if msg is None:
+                    return last
+                last = msg
+
+        pos, hud, wind, current = (
+            latest(n) for n in ("GLOBAL_POSITION_INT", "VFR_HUD", "WIND", "MISSION_CURRENT")
+        )
+        return Telemetry(
+            t_utc_s=self.clock.time(),
+            mission_seq=None if current is None else int(current.seq),
+            lat_deg=None if pos is None else pos.lat / 1e7,
+            lon_deg=None if pos is None else pos.lon / 1e7,
+            alt_rel_m=None if pos is None else pos.relative_alt / 1000.0,
+            vn_ms=None if pos is None else pos.vx / 100.0,
+            ve_ms=None if pos is None else pos.vy / 100.0,
+            airspeed_ms=None if hud is None else float(hud.airspeed),
+            groundspeed_ms=None if hud is None else float(hud.groundspeed),
+            wind_speed_ms=None if wind is None else float(wind.speed),
+            # ArduPilot's WIND.direction is where the wind comes from, in degrees
+            wind_from_deg=None if wind is None else float(wind.direction) % 360.0,
+        )
