@@ -32,7 +32,13 @@ def case1_plan() -> dict:
 def write_config(folder: Path, connection: str, sysid: int, **extra) -> Path:
     (folder / "token").write_text(TOKEN + "\n")
     doc = {
-        "vehicle": {"id": "uav1", "connection": connection, "sysid": sysid, "timeout_s": 0.5, "retries": 3},
+        "vehicle": {
+            "id": "uav1",
+            "connection": connection,
+            "sysid": sysid,
+            "timeout_s": 0.5,
+            "retries": 3,
+        },
         "inbox": "inbox",
         "state": "state/state.json",
         "api": {"port": 8765, "token_file": "token"},
@@ -44,7 +50,9 @@ def write_config(folder: Path, connection: str, sysid: int, **extra) -> Path:
     return path
 
 
-def config(folder: Path, connection: str = "udpout:127.0.0.1:9", sysid: int = 1, **extra) -> DaemonConfig:
+def config(
+    folder: Path, connection: str = "udpout:127.0.0.1:9", sysid: int = 1, **extra
+) -> DaemonConfig:
     return load_daemon_config(write_config(folder, connection, sysid, **extra))
 
 

@@ -27,7 +27,9 @@ class NoVehicle:
 
 def request(address, method: str, path: str, body=None, token: str | None = TOKEN):
     data = None if body is None else json.dumps(body).encode()
-    req = urllib.request.Request(f"http://{address[0]}:{address[1]}{path}", data=data, method=method)
+    req = urllib.request.Request(
+        f"http://{address[0]}:{address[1]}{path}", data=data, method=method
+    )
     if token is not None:
         req.add_header("Authorization", f"Bearer {token}")
     try:
@@ -47,7 +49,8 @@ def served(tmp_path: Path):
 
 @pytest.mark.parametrize("token", [None, "", "wrong-token-wrong-token", TOKEN + "x", TOKEN[:-1]])
 @pytest.mark.parametrize(
-    ("method", "path"), [("GET", "/status"), ("POST", "/plan"), ("POST", "/start"), ("POST", "/abort")]
+    ("method", "path"),
+    [("GET", "/status"), ("POST", "/plan"), ("POST", "/start"), ("POST", "/abort")],
 )
 def test_every_request_without_the_right_token_is_refused_401(served, method, path, token):
     daemon, server = served

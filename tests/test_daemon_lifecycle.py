@@ -120,7 +120,9 @@ def test_abort_in_flight_leaves_a_command_to_send_abort_before_release_sends_not
 
 def test_link_loss_changes_only_the_link_flag():
     lost = apply(status_in(S.KEEPING_TIME), Event(K.LINK_LOST))
-    assert lost == Status(S.KEEPING_TIME, "p1", RELEASE_SEQ, END_SEQ, 1.8e9, RELEASE_SEQ, link_up=False)
+    assert lost == Status(
+        S.KEEPING_TIME, "p1", RELEASE_SEQ, END_SEQ, 1.8e9, RELEASE_SEQ, link_up=False
+    )
     assert apply(lost, Event(K.LINK_REGAINED)).link_up
 
 

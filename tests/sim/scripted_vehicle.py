@@ -12,8 +12,8 @@ import os
 import select
 import socket
 import threading
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 os.environ["MAVLINK20"] = "1"

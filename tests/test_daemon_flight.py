@@ -1,0 +1,149 @@
+"""The daemon against real MAVLink peers: upload verified on a MAVSDK vehicle; release, restart
+mid-route, abort and the command log on a scripted ArduPlane-like vehicle. Time is injected."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from clotho_mission.daemon.lifecycle import State
+from clotho_mission.daemon.service import Daemon, Refused
+from clotho_mission.daemon.store import CommandLog
+from clotho_mission.daemon.timekeeper import Telemetry
+from clotho_mission.daemon.vehicle import MavlinkVehicle
+from clotho_mission.mavlink.sim import SimulatedFleet
+from daemon_support import TestClock, case1_plan, config
+from sim.scripted_vehicle import Script, ScriptedVehicle
+
+#: an hour after the test clock's start (1.8e9 s is 2027-01-15T08:00:00Z)
+T0_ISO = "2027-01-15T09:00:00Z"
+
+
+def make_daemon(tmp_path: Path, connection: str, sysid: int, clock: TestClock, **kw) -> Daemon:
+    cfg = config(tmp_path, connection, sysid, release={"mode": "simultaneous"})
+    vehicle = MavlinkVehicle(cfg, CommandLog(cfg.log), clock, stream_wait_s=0.2)
+    return Daemon(cfg, vehicle, clock, **kw)
+
+
+def test_a_posted_plan_is_uploaded_and_verified_on_a_simulated_vehicle(tmp_path: Path):
+    clock = TestClock()
+    with SimulatedFleet.start(sysids=[61]) as sim:
+        (simulated,) = sim.vehicles
+        daemon = make_daemon(tmp_path, simulated.connection, 61, clock)
+        plan = case1_plan()
+        daemon.post_plan(plan, "POST /plan")
+        assert daemon.step().state is State.UPLOADED
+        stored = simulated.stored_mission()
+        daemon.vehicle.close()
+    expected = daemon.plan.mission.items
+    assert len(stored) == len(expected) == len(plan["vehicles"][0]["mission"]["items"])
+    assert all(a.same_as(b) for a, b in zip(stored, expected))  # what MAVSDK holds is the plan
+    (entry,) = CommandLog(daemon.config.log).entries()
+    assert entry["command"] == "MISSION_UPLOAD" and entry["verified"] is True
+    assert entry["items"] == len(expected) and entry["vehicle"] == "uav1"
+
+
+class OneSpeed:
+    """A stand-in time keeper: asks for 16 m/s once, remembers what it was given."""
+
+    def __init__(self, plan, t0):
+        self.t0 = t0
+        self.seen: list[tuple[Telemetry, float]] = []
+
+    def initial(self):
+        return 0
+
+    def step(self, state, telemetry, t_s):
+        self.seen.append((telemetry, t_s))
+        return state + 1, (16.0 if state == 0 else None)
+
+
+def scripted(clock: TestClock, offset_s: float = 0.0) -> ScriptedVehicle:
+    script = Script(
+        heartbeat=True,
+        answer_request_message=True,
+        set_current_result=mavlink.MAV_RESULT_ACCEPTED,
+        system_time_us=lambda: int((clock.time() + offset_s) * 1e6),
+        ack_commands=(mavlink.MAV_CMD_DO_CHANGE_SPEED,),
+    )
+    return ScriptedVehicle(script, sysid=7)
+
+
+def test_release_restart_mid_route_resume_and_abort_with_every_command_logged(tmp_path: Path):
+    clock = TestClock()
+    keepers: list[OneSpeed] = []
+
+    def factory(plan, t0):
+        keepers.append(OneSpeed(plan, t0))
+        return keepers[-1]
+
+    with scripted(clock) as vehicle:
+        daemon = make_daemon(tmp_path, vehicle.connection, 7, clock, keeper_factory=factory)
+        daemon.post_plan(case1_plan(), "inbox/plan.json")
+        assert daemon.step().state is State.UPLOADED
+        t0 = clock.time() + 3600.0
+        daemon.start(T0_ISO)
+        assert daemon.status.state is State.WAITING_T0
+        assert daemon.step().state is State.WAITING_T0  # an hour ahead: nothing sent yet
+        assert vehicle.current_seq == 0
+        clock.advance(3300.0)
+        status = daemon.step()  # the release window: waits on the clock for T0, then releases
+        assert status.state is State.RELEASED, status
+        assert vehicle.current_seq == 3 and clock.time() >= t0
+        vehicle.current_seq = 6  # the aircraft flies its route
+        clock.advance(30.0)
+        status = daemon.step()
+        assert status.state is State.KEEPING_TIME and status.current_seq == 6
+        assert vehicle.events.commands == [(mavlink.MAV_CMD_DO_CHANGE_SPEED, [0.0, 16.0, -1.0])]
+        assert keepers[0].t0 == t0 and keepers[0].seen[0][1] == pytest.approx(30.0, abs=0.5)
+
+        # the daemon is killed: only the state file and the plan survive; the vehicle flies on
+        daemon.vehicle.close()
+        del daemon
+        vehicle.current_seq = 9
+        again = make_daemon(tmp_path, vehicle.connection, 7, clock, keeper_factory=factory)
+        resumed = again.resume()
+        assert resumed.state is State.KEEPING_TIME and resumed.current_seq == 9
+        assert resumed.t0_utc_s == t0 and again.plan is not None
+        assert mavlink.MAVLINK_MSG_ID_MISSION_CURRENT in vehicle.events.requests_for
+        with pytest.raises(Refused, match="POST /abort first"):
+            again.post_plan(case1_plan(), "POST /plan")
+
+        again.abort()
+        assert again.status.state is State.ABORTED and not again.status.abort_pending
+        assert vehicle.current_seq == again.plan.end_seq == 13  # sent to its end loiter
+        again.vehicle.close()
+    log = CommandLog(again.config.log).entries()
+    acting = [
+        (e["command"], e.get("purpose"), e.get("seq"))
+        for e in log
+        if e["command"] != "REQUEST_MESSAGE"
+    ]
+    assert acting == [
+        ("MISSION_UPLOAD", None, None),
+        ("DO_SET_MISSION_CURRENT", "release", 3),
+        ("DO_CHANGE_SPEED", None, None),
+        ("DO_SET_MISSION_CURRENT", "abort", 13),
+    ]
+    assert all(e["vehicle"] == "uav1" and e["t_utc"].endswith("+00:00") for e in log)
+    release = log[[e["command"] for e in log].index("DO_SET_MISSION_CURRENT")]
+    assert release["acknowledged"] is True and release["sent_at_utc_s"] >= t0
+
+
+@pytest.mark.parametrize(
+    ("offset_s", "match"), [(2.0, r"host clock is -2\.000 s from"), (None, "no GPS time")]
+)
+def test_start_is_refused_when_gps_time_and_host_clock_disagree(tmp_path: Path, offset_s, match):
+    clock = TestClock()
+    with scripted(clock, offset_s or 0.0) as vehicle:
+        if offset_s is None:
+            vehicle.script.system_time_us = lambda: 0  # no GPS fix yet
+        daemon = make_daemon(tmp_path, vehicle.connection, 7, clock)
+        daemon.post_plan(case1_plan(), "POST /plan")
+        daemon.step()
+        with pytest.raises(Refused, match=match):
+            daemon.start(T0_ISO)
+        assert daemon.status.state is State.UPLOADED
+        daemon.vehicle.close()
