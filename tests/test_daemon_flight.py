@@ -147,3 +147,135 @@ def test_start_is_refused_when_gps_time_and_host_clock_disagree(tmp_path: Path, 
             daemon.start(T0_ISO)
         assert daemon.status.state is State.UPLOADED
         daemon.vehicle.close()
+
+
+def test_the_daemon_command_serves_uploads_and_stops_on_sigterm(tmp_path: Path):
+    """The whole face: `clotho-mission daemon` as its own process, a MAVSDK vehicle, the API."""
+    import json
+    import os
+    import select
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    from daemon_support import write_config
+    from test_daemon_api import request
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with SimulatedFleet.start(sysids=[62]) as sim:
+        (simulated,) = sim.vehicles
+        path = write_config(
+            tmp_path,
+            simulated.connection,
+            62,
+            api={"port": port, "token_file": "token"},
+            time_keeping={"enabled": True, "period_s": 0.1},
+        )
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "clotho_mission", "daemon", "--config", str(path)],
+            env=env,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        lines: list[str] = []
+
+        def wait_for(text: str) -> None:
+            """Read the daemon's log until ``text`` (select on its stderr: no sleeping)."""
+            deadline = time.monotonic() + 60.0
+            while not any(text in line for line in lines):
+                left = deadline - time.monotonic()
+                ready, _, _ = select.select([proc.stderr], [], [], max(left, 0))
+                assert ready and left > 0, f"no {text!r} in {lines}"
+                line = proc.stderr.readline()
+                assert line, f"the daemon exited: {lines}"
+                lines.append(line)
+
+        try:
+            wait_for("API listening on 127.0.0.1:")
+            code, answer = request(("127.0.0.1", port), "POST", "/plan", case1_plan())
+            assert code == 202, answer
+            wait_for("plan_received -> uploaded")
+            _, answer = request(("127.0.0.1", port), "GET", "/status")
+            assert answer["state"] == "uploaded", answer
+            assert len(simulated.stored_mission()) == 14
+        finally:
+            proc.send_signal(signal.SIGTERM)
+            _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, lines + [err]
+    saved = json.loads((tmp_path / "state" / "state.json").read_text())
+    assert saved["status"]["state"] == "uploaded"
+
+
+def test_link_loss_in_flight_keeps_the_state_and_resumes(tmp_path: Path):
+    clock = TestClock()
+    with scripted(clock) as vehicle:
+        daemon = make_daemon(tmp_path, vehicle.connection, 7, clock)
+        daemon.post_plan(case1_plan(), "POST /plan")
+        daemon.step()
+        daemon.start(T0_ISO)
+        clock.advance(3300.0)
+        assert daemon.step().state is State.RELEASED
+        vehicle.current_seq = 5
+        assert daemon.step().state is State.KEEPING_TIME
+        vehicle._silent = True  # the radio link goes quiet
+        status = daemon.step()
+        assert status.state is State.KEEPING_TIME and not status.link_up
+        vehicle._silent = False
+        vehicle.current_seq = 7
+        status = daemon.step()
+        assert status.link_up and status.current_seq == 7
+        daemon.vehicle.close()
+    sent = [e["command"] for e in CommandLog(daemon.config.log).entries()]
+    assert sent.count("DO_SET_MISSION_CURRENT") == 1  # the release only: nothing re-sent
+
+
+def test_a_t0_that_passed_while_the_daemon_was_down_is_refused_not_flown_late(tmp_path: Path):
+    clock = TestClock()
+    with scripted(clock) as vehicle:
+        daemon = make_daemon(tmp_path, vehicle.connection, 7, clock)
+        daemon.post_plan(case1_plan(), "POST /plan")
+        daemon.step()
+        daemon.start(T0_ISO)
+        daemon.vehicle.close()
+        clock.advance(7200.0)  # down for two hours, past T0
+        again = make_daemon(tmp_path, vehicle.connection, 7, clock)
+        assert again.resume().state is State.WAITING_T0
+        status = again.step()
+        assert status.state is State.RELEASE_FAILED and "T0 passed" in (status.reason or "")
+        assert vehicle.current_seq == 0  # still in its hold
+        again.vehicle.close()
+    sent = [e["command"] for e in CommandLog(again.config.log).entries()]
+    assert "DO_SET_MISSION_CURRENT" not in sent
+
+
+def test_an_abort_while_the_release_waits_for_t0_sends_nothing(tmp_path: Path):
+    class AbortingClock(TestClock):
+        """Calls ``hook`` on the first sleep: an abort arriving while the release waits."""
+
+        hook = None
+
+        def sleep(self, seconds: float) -> None:
+            hook, self.hook = self.hook, None
+            if hook is not None:
+                hook()
+            super().sleep(seconds)
+
+    clock = AbortingClock()
+    with scripted(clock) as vehicle:
+        daemon = make_daemon(tmp_path, vehicle.connection, 7, clock)
+        daemon.post_plan(case1_plan(), "POST /plan")
+        daemon.step()
+        daemon.start(T0_ISO)
+        clock.advance(3300.0)
+        clock.hook = daemon.abort
+        status = daemon.step()
+        assert status.state is State.UPLOADED and "cancelled" in (status.reason or "")
+        assert vehicle.current_seq == 0  # never released
+        daemon.vehicle.close()
+    sent = [e["command"] for e in CommandLog(daemon.config.log).entries()]
+    assert "DO_SET_MISSION_CURRENT" not in sent

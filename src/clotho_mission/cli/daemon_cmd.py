@@ -17,14 +17,6 @@ import signal
 import sys
 from typing import Any
 
-from clotho_mission.daemon.api import ApiServer
-from clotho_mission.daemon.config import load_daemon_config
-from clotho_mission.daemon.inbox import Inbox
-from clotho_mission.daemon.service import Daemon
-from clotho_mission.daemon.store import CommandLog
-from clotho_mission.daemon.vehicle import MavlinkVehicle
-from clotho_mission.fleet.clock import SystemClock
-
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
@@ -38,6 +30,15 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # imported here, when the command runs: `clotho-mission --help` stays fast
+    from clotho_mission.daemon.api import ApiServer
+    from clotho_mission.daemon.config import load_daemon_config
+    from clotho_mission.daemon.inbox import Inbox
+    from clotho_mission.daemon.service import Daemon
+    from clotho_mission.daemon.store import CommandLog
+    from clotho_mission.daemon.vehicle import MavlinkVehicle
+    from clotho_mission.fleet.clock import SystemClock
+
     config = load_daemon_config(args.config)
     logging.basicConfig(
         level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s", stream=sys.stderr
@@ -56,7 +57,10 @@ def run(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
-    with ApiServer(daemon, config.api.bind, config.api.port, config.api.token):
+    with ApiServer(daemon, config.api.bind, config.api.port, config.api.token) as server:
+        logging.getLogger("clotho_mission.daemon").info(
+            "API listening on %s:%d; inbox %s", *server.address, config.inbox
+        )
         try:
             daemon.run(inbox)
         finally:

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from clotho_mission import __version__
 from clotho_mission.cli import (
     bench_cmd,
+    daemon_cmd,
     export_cmd,
     plan_cmd,
     signing_cmd,
@@ -35,6 +36,7 @@ COMMAND_MODULES = (
     upload_cmd,
     start_cmd,
     signing_cmd,
+    daemon_cmd,
     bench_cmd,
 )
 

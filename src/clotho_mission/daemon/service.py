@@ -173,6 +173,7 @@ class Daemon:
             seq = self.vehicle.current_seq()
         except ClothoError as exc:
             LOG.warning("cannot read the current mission item: %s", exc)
+            self.vehicle.close()  # a failed link is reopened on the next use
             seq = None
         self._apply(Event(Kind.LINK_REGAINED if seq is not None else Kind.LINK_LOST))
         return seq
@@ -346,6 +347,7 @@ class Daemon:
                 seq = self.vehicle.current_seq()
         except ClothoError as exc:
             LOG.warning("link: %s", exc)
+            self.vehicle.close()  # a failed link is reopened on the next use
             seq, telemetry = None, None
         if seq is None:
             # link lost: the vehicle keeps flying its mission and its last commanded airspeed

@@ -130,19 +130,16 @@ class MavlinkVehicle:
 
     def release(self, mission: VehicleMission, t0_utc_s: float, clock: Clock) -> ReleaseResult:
         simultaneous = self.config.release_mode == "simultaneous"
-        try:
-            (result,) = release_fleet(
-                self.config.fleet(),
-                {self.vehicle.id: mission},
-                at_utc_s=t0_utc_s,
-                clock=clock,
-                open_link=self._lend,
-                simultaneous=simultaneous,
-                position_source=self._position_source,
-            )
-        except BaseException:
-            self._record("DO_SET_MISSION_CURRENT", purpose="release", cancelled=True)
-            raise
+        # a cancellation (abort) is raised out of the clock's sleep, before anything is sent
+        (result,) = release_fleet(
+            self.config.fleet(),
+            {self.vehicle.id: mission},
+            at_utc_s=t0_utc_s,
+            clock=clock,
+            open_link=self._lend,
+            simultaneous=simultaneous,
+            position_source=self._position_source,
+        )
         self._record(
             "DO_SET_MISSION_CURRENT",
             purpose="release",
