@@ -151,6 +151,11 @@ class Daemon:
         if self.plan is None and saved.state is not State.IDLE:
             # a state that needs a plan, without it: refuse to fly on a guess
             raise Refused(f"{self.store.path}: the accepted plan {self.store.plan_path} is missing")
+        if self.plan is not None and self.plan.plan_id != saved.plan_id:
+            # killed between writing a newly posted plan and its status (the table had accepted
+            # it, so no flight was in progress): take that plan up again
+            p = self.plan
+            self._try(Event(Kind.PLAN_POSTED, p.plan_id, p.release_seq, p.end_seq))
         seq = self._read_current()
         status = self._apply(Event(Kind.RESTART, seq=seq))
         if saved.state is State.RELEASING:
