@@ -253,7 +253,12 @@ def test_a_t0_that_passed_while_the_daemon_was_down_is_refused_not_flown_late(tm
     assert "DO_SET_MISSION_CURRENT" not in sent
 
 
-def test_an_abort_while_the_release_waits_for_t0_sends_nothing(tmp_path: Path):
+@pytest.mark.parametrize(
+    ("request_", "expected"), [("abort", State.UPLOADED), ("stop", State.WAITING_T0)]
+)
+def test_an_abort_or_a_stop_while_the_release_waits_for_t0_sends_nothing(
+    tmp_path: Path, request_, expected
+):
     class AbortingClock(TestClock):
         """Calls ``hook`` on the first sleep: an abort arriving while the release waits."""
 
@@ -272,10 +277,72 @@ def test_an_abort_while_the_release_waits_for_t0_sends_nothing(tmp_path: Path):
         daemon.step()
         daemon.start(T0_ISO)
         clock.advance(3300.0)
-        clock.hook = daemon.abort
+        clock.hook = getattr(daemon, request_)
         status = daemon.step()
-        assert status.state is State.UPLOADED and "cancelled" in (status.reason or "")
+        assert status.state is expected  # a stop (SIGTERM) keeps the start for the restart
+        assert daemon.store.load().state is expected
+        if request_ == "abort":
+            assert "cancelled" in (status.reason or "")
         assert vehicle.current_seq == 0  # never released
         daemon.vehicle.close()
     sent = [e["command"] for e in CommandLog(daemon.config.log).entries()]
     assert "DO_SET_MISSION_CURRENT" not in sent
+
+
+class CirclingHold:
+    """GLOBAL_POSITION_INT of an aircraft circling case 1's hold clockwise (the scripted vehicle
+    publishes no position): a function of the injected wall clock."""
+
+    def __init__(self, plan: dict, clock: TestClock, speed_ms: float = 17.87):
+        import math
+
+        from clotho_mission.geo.frame import EnuFrame
+        from clotho_mission.scenario.model import Origin
+
+        items = plan["vehicles"][0]["mission"]["items"]
+        hold = next(it for it in items if it["command"] == mavlink.MAV_CMD_NAV_LOITER_UNLIM)
+        self.frame = EnuFrame(Origin(hold["params"][4], hold["params"][5], 0.0))
+        self.radius_m = abs(hold["params"][2])
+        self.speed_ms = speed_ms
+        self.start_s = clock.time()
+        self.math = math
+
+    def __call__(self, link, sysid, compid, clock):
+        from clotho_mission.fleet.release import Observation
+
+        m = self.math
+        phase = 1.0 - self.speed_ms / self.radius_m * (clock.time() - self.start_s)
+        e, n = self.radius_m * m.cos(phase), self.radius_m * m.sin(phase)
+        course = phase - m.pi / 2  # clockwise
+        lat, lon, _ = self.frame.to_geodetic(e, n)
+        vn, ve = self.speed_ms * m.sin(course), self.speed_ms * m.cos(course)
+        return Observation(clock.time(), float(lat), float(lon), vn, ve)
+
+
+def test_the_default_timed_release_aims_the_passage_of_a_at_t0(tmp_path: Path):
+    clock = TestClock()
+    plan = case1_plan()
+    with scripted(clock) as vehicle:
+        cfg = config(tmp_path, vehicle.connection, 7)  # release: timed (the default)
+        port = MavlinkVehicle(
+            cfg,
+            CommandLog(cfg.log),
+            clock,
+            position_source=CirclingHold(plan, clock),
+            stream_wait_s=0.2,
+        )
+        daemon = Daemon(cfg, port, clock)
+        daemon.post_plan(plan, "POST /plan")
+        daemon.step()
+        daemon.start(T0_ISO)
+        t0 = clock.time() + 3600.0
+        clock.advance(3000.0)
+        status = daemon.step()
+        assert status.state is State.RELEASED, status
+        assert vehicle.current_seq == 3
+        port.close()
+    (release,) = [e for e in CommandLog(cfg.log).entries() if e.get("purpose") == "release"]
+    assert release["mode"] == "timed" and release["acknowledged"] is True
+    assert release["predicted_a_utc_s"] == pytest.approx(t0, abs=1e-6)
+    # sent before T0, by the run-in from the hold to A (at most one loiter turn and the way in)
+    assert t0 - 400.0 < release["sent_at_utc_s"] < t0

@@ -44,7 +44,7 @@ def persisted(tmp_path: Path, state: State) -> Daemon:
 
 @pytest.mark.parametrize(
     ("seq", "expected"),
-    [(3, State.RELEASED), (5, State.RELEASED), (2, State.RELEASE_FAILED), (None, State.RELEASING)],
+    [(3, State.RELEASED), (5, State.RELEASED), (2, State.WAITING_T0), (None, State.RELEASING)],
 )
 def test_killed_during_the_release_the_vehicle_item_decides_and_nothing_is_resent(
     tmp_path: Path, seq, expected

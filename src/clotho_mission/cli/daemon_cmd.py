@@ -43,13 +43,14 @@ def run(args: argparse.Namespace) -> int:
     logging.basicConfig(
         level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s", stream=sys.stderr
     )
+    log = logging.getLogger("clotho_mission.daemon")
+    if config.api.token_file.stat().st_mode & 0o077:
+        log.warning("WARNING: %s is readable by others: chmod 600 it", config.api.token_file)
     clock = SystemClock()
     vehicle = MavlinkVehicle(config, CommandLog(config.log), clock)
     daemon = Daemon(config, vehicle, clock)
     status = daemon.resume()
-    logging.getLogger("clotho_mission.daemon").info(
-        "%s: %s (state %s)", config.vehicle.id, config.vehicle.connection, status.state.value
-    )
+    log.info("%s: %s (state %s)", config.vehicle.id, config.vehicle.connection, status.state.value)
     inbox = Inbox(config.inbox)
 
     def stop(_signum: int, _frame: Any) -> None:
@@ -58,9 +59,7 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     with ApiServer(daemon, config.api.bind, config.api.port, config.api.token) as server:
-        logging.getLogger("clotho_mission.daemon").info(
-            "API listening on %s:%d; inbox %s", *server.address, config.inbox
-        )
+        log.info("API listening on %s:%d; inbox %s", *server.address, config.inbox)
         try:
             daemon.run(inbox)
         finally:

@@ -20,7 +20,8 @@ What each state obliges the loop to do (and nothing else is ever sent to the veh
 * ``aborted`` after a release: DO_SET_MISSION_CURRENT to the end item (see :mod:`.vehicle`).
 
 An abort before the release sends nothing: the start is cancelled and the vehicle keeps circling
-its hold (back to ``uploaded``). Link loss and regain change only ``link_up``: the vehicle keeps
+its hold (back to ``uploaded``). A daemon stopped (or killed) before its release went out waits
+for T0 again after its restart (RELEASE_INTERRUPTED: back to ``waiting_t0``). Link loss and regain change only ``link_up``: the vehicle keeps
 flying its mission and its last commanded airspeed, and the loop resumes when the link returns.
 """
 
@@ -53,6 +54,7 @@ class Kind(str, enum.Enum):
     RELEASE_DUE = "release_due"  # the release window opened
     RELEASED_OK = "released_ok"
     RELEASE_FAILED = "release_failed"  # reason
+    RELEASE_INTERRUPTED = "release_interrupted"  # the daemon stopped before the release went out
     PROGRESS = "progress"  # seq: the vehicle's current mission item (MISSION_CURRENT)
     ARRIVAL = "arrival"  # the time keeper (or the loop) says B is passed
     ABORT = "abort"  # POST /abort
@@ -162,6 +164,7 @@ TABLE: dict[tuple[State, Kind], State] = {
     (S.RELEASING, K.ABORT): S.UPLOADED,  # the release was cancelled before it was sent
     (S.RELEASING, K.RELEASED_OK): S.RELEASED,
     (S.RELEASING, K.RELEASE_FAILED): S.RELEASE_FAILED,
+    (S.RELEASING, K.RELEASE_INTERRUPTED): S.WAITING_T0,  # waits for T0 again (if still ahead)
     (S.RELEASED, K.PROGRESS): S.KEEPING_TIME,  # or ARRIVED: see apply()
     (S.KEEPING_TIME, K.PROGRESS): S.KEEPING_TIME,
     (S.RELEASED, K.ARRIVAL): S.ARRIVED,

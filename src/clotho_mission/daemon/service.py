@@ -169,9 +169,8 @@ class Daemon:
             return self.status
         if seq >= self.plan.release_seq:
             return self._apply(Event(Kind.RELEASED_OK))
-        return self._apply(
-            Event(Kind.RELEASE_FAILED, reason="the daemon restarted before the release went out")
-        )
+        # not released: wait for T0 again (a T0 that has passed meanwhile is then refused)
+        return self._apply(Event(Kind.RELEASE_INTERRUPTED))
 
     def _read_current(self) -> int | None:
         try:
@@ -317,8 +316,11 @@ class Daemon:
                 self.plan.mission, self.status.t0_utc_s, _CancellableClock(self.clock, self._cancel)
             )
         except ReleaseCancelled:
-            self._apply(Event(Kind.ABORT, reason="start cancelled before the release was sent"))
             self._cancel.clear()
+            if self._stop.is_set():  # the daemon is stopping, not aborting: resume after restart
+                self._apply(Event(Kind.RELEASE_INTERRUPTED))
+            else:
+                self._apply(Event(Kind.ABORT, reason="start cancelled before the release was sent"))
             return
         except ClothoError as exc:
             self._apply(Event(Kind.RELEASE_FAILED, reason=str(exc)))
