@@ -14,6 +14,7 @@ from clotho_mission.daemon.store import CommandLog
 from clotho_mission.daemon.timekeeper import Telemetry
 from clotho_mission.daemon.vehicle import MavlinkVehicle
 from clotho_mission.mavlink.sim import SimulatedFleet
+from clotho_mission.mavlink.sim_truth import DEFAULT_PARAMS, INTEGER_PARAMS
 from daemon_support import TestClock, case1_plan, config
 from sim.scripted_vehicle import Script, ScriptedVehicle
 
@@ -29,7 +30,10 @@ def make_daemon(tmp_path: Path, connection: str, sysid: int, clock: TestClock, *
 
 def test_a_posted_plan_is_uploaded_and_verified_on_a_simulated_vehicle(tmp_path: Path):
     clock = TestClock()
-    with SimulatedFleet.start(sysids=[61]) as sim:
+    home = case1_plan()["vehicles"][0]["mission"]["home"]
+    with SimulatedFleet.start(
+        sysids=[61], homes={61: [home["lat"], home["lon"], home["alt"]]}
+    ) as sim:
         (simulated,) = sim.vehicles
         daemon = make_daemon(tmp_path, simulated.connection, 61, clock)
         plan = case1_plan()
@@ -61,7 +65,12 @@ class OneSpeed:
 
 
 def scripted(clock: TestClock, offset_s: float = 0.0) -> ScriptedVehicle:
+    """An ArduPlane-like peer at case 1's home with SITL's parameters."""
+    home = case1_plan()["vehicles"][0]["mission"]["home"]
     script = Script(
+        home=(round(home["lat"] * 1e7), round(home["lon"] * 1e7), home["alt"]),
+        params=dict(DEFAULT_PARAMS),
+        integer_params=INTEGER_PARAMS,
         heartbeat=True,
         answer_request_message=True,
         set_current_result=mavlink.MAV_RESULT_ACCEPTED,
@@ -166,7 +175,10 @@ def test_the_daemon_command_serves_uploads_and_stops_on_sigterm(tmp_path: Path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    with SimulatedFleet.start(sysids=[62]) as sim:
+    home = case1_plan()["vehicles"][0]["mission"]["home"]
+    with SimulatedFleet.start(
+        sysids=[62], homes={62: [home["lat"], home["lon"], home["alt"]]}
+    ) as sim:
         (simulated,) = sim.vehicles
         path = write_config(
             tmp_path,

@@ -47,6 +47,9 @@ class Script:
     # MAV_CMD_REQUEST_MESSAGE: MISSION_CURRENT from current_seq, SYSTEM_TIME from this (None: ignored)
     system_time_us: Callable[[], int] | None = None
     answer_request_message: bool = False
+    # PARAM_REQUEST_READ by name answered ArduPilot-style (integers cast to float); None: ignored
+    params: dict[str, float] | None = None
+    integer_params: frozenset[str] = frozenset()
     ack_commands: tuple[int, ...] = ()  # COMMAND_LONGs answered ACCEPTED (recorded in events)
 
 
@@ -145,10 +148,34 @@ class ScriptedVehicle:
             self.events.requests_for.append(int(msg.param1))
             if int(msg.param1) == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
                 self.send(
-                    mavlink.MAVLink_mission_current_message(self.current_seq, len(self.stored), 0, 0)
+                    mavlink.MAVLink_mission_current_message(
+                        self.current_seq, len(self.stored), 0, 0
+                    )
                 )
             elif int(msg.param1) == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME and s.system_time_us:
                 self.send(mavlink.MAVLink_system_time_message(s.system_time_us(), 0))
+            elif int(msg.param1) == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
+                lat, lon, alt = s.home
+                q = [1.0, 0.0, 0.0, 0.0]
+                self.send(
+                    mavlink.MAVLink_home_position_message(
+                        lat, lon, int(alt * 1000), 0, 0, 0, q, 0, 0, 0
+                    )
+                )
+        elif t == "PARAM_REQUEST_READ" and s.params is not None:
+            name = msg.param_id.decode() if isinstance(msg.param_id, bytes) else msg.param_id
+            name = name.rstrip("\x00")
+            if name in s.params:
+                kind = (
+                    mavlink.MAV_PARAM_TYPE_INT16
+                    if name in s.integer_params
+                    else mavlink.MAV_PARAM_TYPE_REAL32
+                )
+                self.send(
+                    mavlink.MAVLink_param_value_message(
+                        name.encode(), float(s.params[name]), kind, len(s.params), 65535
+                    )
+                )
         elif t == "COMMAND_LONG" and msg.command in s.ack_commands:
             self.events.commands.append((int(msg.command), [msg.param1, msg.param2, msg.param3]))
             self.send(

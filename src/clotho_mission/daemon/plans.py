@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from clotho_mission.errors import FormatError, MissionError, Problem
-from clotho_mission.fleet.missions import VehicleMission
+from clotho_mission.fleet.config import FleetConfig
+from clotho_mission.fleet.missions import VehicleMission, resolve_missions
 from clotho_mission.fleet.release import release_item
 from clotho_mission.formats.fleet_plan import VehiclePlan, fleet_plan_from_dict
 
@@ -57,12 +58,15 @@ def end_item(items: Any, release_seq: int, vehicle: str) -> int:
     )
 
 
-def accept_plan(data: Any, vehicle_id: str, autopilot: str | None, source: str) -> AcceptedPlan:
-    """The plan in ``data`` (JSON bytes / text, or a parsed document) for ``vehicle_id``.
+def accept_plan(data: Any, fleet: FleetConfig, source: str) -> AcceptedPlan:
+    """The plan in ``data`` (JSON bytes / text, or a parsed document) for the one vehicle of
+    ``fleet`` (the daemon's one-vehicle fleet), its mission picked as ``upload`` picks it.
 
     Raises FormatError (not a fleet plan, another vehicle's, failed verification) or MissionError
     (no hold, no end item), naming ``source``.
     """
+    (config,) = fleet.vehicles
+    vehicle_id, autopilot = config.id, config.autopilot
     if isinstance(data, (bytes, str)):
         try:
             data = json.loads(data)
@@ -108,7 +112,10 @@ def accept_plan(data: Any, vehicle_id: str, autopilot: str | None, source: str) 
                 )
             ]
         )
-    items = tuple(item.with_seq(seq) for seq, item in enumerate(vehicle.mission.items))
+    # the mission as `upload` takes it from a fleet plan: numbered, with the plan's home and
+    # max_deviation for the vehicle checks before upload
+    mission = resolve_missions(fleet, plan)[vehicle_id]
+    items = mission.items
     release_seq = release_item(items, vehicle_id)
     end_seq = end_item(items, release_seq, vehicle_id)
     canonical = json.dumps(part, sort_keys=True, separators=(",", ":")).encode()
@@ -116,7 +123,7 @@ def accept_plan(data: Any, vehicle_id: str, autopilot: str | None, source: str) 
         plan_id=hashlib.sha256(canonical).hexdigest()[:16],
         document=part,
         vehicle=vehicle,
-        mission=VehicleMission(vehicle_id, items, vehicle.mission.autopilot, source),
+        mission=replace(mission, source=source),
         release_seq=release_seq,
         end_seq=end_seq,
     )

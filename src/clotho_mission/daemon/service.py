@@ -140,12 +140,7 @@ class Daemon:
             return self.status
         document = self.store.load_plan()
         if document is not None and saved.plan_id is not None:
-            self.plan = accept_plan(
-                document,
-                self.config.vehicle.id,
-                self.config.vehicle.autopilot,
-                str(self.store.plan_path),
-            )
+            self.plan = accept_plan(document, self.config.fleet(), str(self.store.plan_path))
         with self._lock:
             self.status = saved
         if self.plan is None and saved.state is not State.IDLE:
@@ -187,7 +182,7 @@ class Daemon:
     def post_plan(self, data: Any, source: str) -> Status:
         """Take up a plan; Refused(400) when it is not a plan for this vehicle, 409 when now is no time."""
         try:
-            plan = accept_plan(data, self.config.vehicle.id, self.config.vehicle.autopilot, source)
+            plan = accept_plan(data, self.config.fleet(), source)
         except ClothoError as exc:
             raise Refused(str(exc), 400) from None
         with self._lock:
