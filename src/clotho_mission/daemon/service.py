@@ -106,6 +106,8 @@ class Daemon:
         self.store = StateStore(config.state)
         self.keeper_factory = keeper_factory
         self._lock = threading.RLock()
+        #: one conversation with the vehicle at a time (the loop, an abort, a start's clock check)
+        self._io = threading.RLock()
         self._cancel = threading.Event()
         self._stop = threading.Event()
         self.status = Status()
@@ -221,7 +223,8 @@ class Daemon:
     def check_clock(self) -> float:
         """|GPS time - host clock| within the bound, else Refused naming both; returns the offset."""
         try:
-            reading = self.vehicle.gps_time()
+            with self._io:
+                reading = self.vehicle.gps_time()
         except ClothoError as exc:
             raise Refused(f"cannot read the vehicle's GPS time (SYSTEM_TIME): {exc}") from None
         if reading is None:
@@ -249,7 +252,8 @@ class Daemon:
                 return self.status
             status = self._try(Event(Kind.ABORT, reason="aborted by request"))
         if status.abort_pending:
-            self._send_abort()
+            with self._io:
+                self._send_abort()
         return self.status
 
     def stop(self) -> None:
@@ -271,6 +275,10 @@ class Daemon:
 
     def step(self) -> Status:
         """Do the vehicle I/O the current state calls for (once)."""
+        with self._io:
+            return self._step()
+
+    def _step(self) -> Status:
         state = self.status.state
         if state is State.PLAN_RECEIVED:
             self._upload()
