@@ -7,7 +7,8 @@ the DO_CHANGE_SPEED items of its mission, i.e. the plan's open-loop speeds.
 To plug a controller in, give :class:`~clotho_mission.daemon.service.Daemon` a ``keeper_factory``:
 a callable ``(vehicle_plan, t0_utc_s) -> TimeKeeper``. Every ``time_keeping.period_s`` while the
 vehicle flies its route, the daemon calls ``step(state, telemetry, t_s)`` with ``t_s`` the plan
-time (seconds since T0, the planned passage of A) and sends the returned airspeed, if any, as
+time (seconds since T0: the planned passage of A with the default timed release; with
+``release: {mode: simultaneous}`` T0 is the release itself) and sends the returned airspeed, if any, as
 MAV_CMD_DO_CHANGE_SPEED (speed type airspeed, param2 exactly as returned: the autopilot's own
 convention, ArduPlane's equivalent airspeed; converting from true airspeed is the controller's
 job), acknowledged and logged as one JSON line. A step that raises is logged and skipped: the last
