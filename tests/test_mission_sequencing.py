@@ -96,19 +96,18 @@ def test_a_larger_radius_after_a_small_one_needs_a_longer_leg():
 
 
 def test_tecs_rate_limits_from_the_source():
-    # 0.5 * TECS_CLMB_MAX (5 m/s) * g / v and 0.5 * TECS_SINK_MIN (2 m/s) * g / v
+    # ArduPlane 4.7 AP_TECS::_update_speed_demand with plane.parm: up 0.5 * TECS_CLMB_MAX (5 m/s)
+    # * g / v; down 0.9 * TECS_SINK_MIN (2 m/s) * g / AIRSPEED_CRUISE (22) below cruise, rising
+    # linearly to 0.9 * TECS_SINK_MAX (5 m/s) * g / AIRSPEED_MAX (30) at the top
     g = 9.80665
     assert ARDUPLANE.accel_max_ms2(18.0) == pytest.approx(0.5 * 5.0 * g / 18.0)
-    assert ARDUPLANE.decel_max_ms2(18.0) == pytest.approx(0.5 * 2.0 * g / 18.0)
+    assert ARDUPLANE.decel_max_ms2(18.0) == pytest.approx(0.9 * 2.0 * g / 22.0)
+    at_25 = 0.9 * 2.0 * g / 22.0 + (25 - 22) / (30 - 22) * (0.9 * 5.0 * g / 30 - 0.9 * 2.0 * g / 22)
     lo, hi = flyable_accel_bounds(ARDUPLANE, 25.0)
-    assert (lo, hi) == pytest.approx((-0.3923, 0.9807), abs=1e-4)
-    # a step 18 -> 22 m/s is a ramp with v^2 linear in time: (22^2 - 18^2) / (2 * 0.5 * 5 * g)
-    duration, distance = ARDUPLANE.ramp(18.0, 22.0)
-    assert duration == pytest.approx((22**2 - 18**2) / (5.0 * g))
-    assert distance == pytest.approx((22**3 - 18**3) / (3 * 2.5 * g))
-    assert ARDUPLANE.speed_after(18.0, 22.0, duration / 2) == pytest.approx(
-        math.sqrt((18**2 + 22**2) / 2)
-    )
+    assert (lo, hi) == pytest.approx((-at_25, 0.5 * 5.0 * g / 25.0), abs=1e-9)
+    # a change starts 0.1 s after its waypoint (one navigation update) and the airspeed follows
+    # the demand ramp about 2 s behind (measured in SITL)
+    assert ARDUPLANE.delay_s == pytest.approx(2.1)
 
 
 def test_bundled_accel_bounds_are_within_what_tecs_flies():

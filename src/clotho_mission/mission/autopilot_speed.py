@@ -1,26 +1,15 @@
-"""How an autopilot turns a DO_CHANGE_SPEED into airspeed, and how often it sequences waypoints,
-from its source (pure). The as-commanded check (:mod:`clotho_mission.mission.as_flown`) uses it.
+"""How an autopilot turns a DO_CHANGE_SPEED into airspeed, and how often it sequences waypoints
+(pure). The as-commanded check (:mod:`clotho_mission.mission.as_flown`) uses it.
 
-Speed response (ArduPlane, libraries/AP_TECS/AP_TECS.cpp): ``AP_TECS::_update_speed_demand``
-rate-limits the true-airspeed demand by the energy the airframe can trade,
-
-    velRateMax = 0.5 * _STEdot_max / _TAS_state,   _STEdot_max =  TECS_CLMB_MAX * g
-    velRateMin = 0.5 * _STEdot_min / _TAS_state,   _STEdot_min = -TECS_SINK_MIN * g
-
-(``_update_STE_rate_lim``; "use 50% of maximum energy rate to allow margin for total energy
-controller"). Defaults TECS_CLMB_MAX = 5 m/s, TECS_SINK_MIN = 2 m/s, so at 18 m/s the demand
-rises at most 1.36 m/s^2 and falls at most 0.54 m/s^2 (0.98 / 0.39 m/s^2 at 25 m/s): an
-airspeed step is flown as a ramp whose rate falls with speed, dv/dt = k / v, i.e. v^2 changes
-linearly in time. Newer ArduPlane (2025) decelerates faster: it interpolates the limit between
-0.9 * TECS_SINK_MIN * g / TAS_cruise and 0.9 * TECS_SINK_MAX * g / TAS_max; the slower, older
-limit is used here. There is no TECS_ACC_MAX parameter in either version.
-
-Delay: a DO_CHANGE_SPEED after waypoint k runs in the mission update that completes k
-(``AP_Mission::update`` starts the DO items up to the next NAV item right after the NAV item
-is verified), i.e. up to one navigation period late. TECS's energy loop then follows the
-rate-limited demand with its own lag (TECS_TIME_CONST, 5 s), which the source does not turn into
-a number; a measured model (mission/speed_response.py, from SITL) replaces :data:`ARDUPLANE`
-where it exists.
+Speed response (ArduPlane 4.7, libraries/AP_TECS/AP_TECS.cpp ``_update_speed_demand``): the
+airspeed demand ramps up at ``0.5 * TECS_CLMB_MAX * g / TAS`` and down at
+``0.9 * TECS_SINK_MIN * g / TAS_cruise`` below cruise, rising linearly to
+``0.9 * TECS_SINK_MAX * g / TAS_max`` at AIRSPEED_MAX — the law of
+:class:`clotho_mission.mission.speed_response.TecsSpeedLimits`, which matched TECS's logged demand
+in SITL to 0.01 m/s^2 (sitl_tests/test_sitl_speed_response.py). The airspeed follows that ramp
+about 2 s behind (measured in SITL, ``ARDUPLANE_SITL_LAG_S``), after the 0.1 s it takes a new
+demand to reach TECS; the model here puts both into ``delay_s``: a ramp followed with a lag
+arrives one lag later. (Older ArduPlane, before 2025, slowed at 0.5 * TECS_SINK_MIN * g / TAS.)
 
 Sequencing: ArduPlane runs ``Plane::navigate`` (hence ``ModeAuto::navigate`` ->
 ``AP_Mission::update``) at 10 Hz (ArduPlane/Plane.cpp scheduler table, ``SCHED_TASK(navigate,
@@ -32,12 +21,15 @@ used for both.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol
 
-#: standard gravity (m/s^2), as AP_TECS's GRAVITY_MSS
-G_MS2 = 9.80665
+from clotho_mission.mission.speed_response import (
+    ARDUPLANE_DELAY_S,
+    ARDUPLANE_SITL_LAG_S,
+    TecsSpeedLimits,
+)
+
 #: ArduPlane's navigation / mission update period (s): SCHED_TASK(navigate, 10 Hz)
 ARDUPLANE_NAV_PERIOD_S = 0.1
 
@@ -56,48 +48,20 @@ class SpeedResponseLike(Protocol):
 
 @dataclass(frozen=True)
 class AutopilotSpeedModel:
-    """Rate-limited airspeed response to a step (TECS), after a fixed delay.
+    """TECS's rate-limited airspeed response to a step, after ``delay_s`` (module docstring);
+    ``nav_period_s`` is the mission update period."""
 
-    ``climb_max_ms`` / ``sink_min_ms`` are TECS_CLMB_MAX / TECS_SINK_MIN; ``energy_margin`` the
-    0.5 of ``_update_speed_demand``; ``delay_s`` the time from the waypoint to the start of
-    the speed change; ``nav_period_s`` the mission update period.
-    """
-
-    climb_max_ms: float = 5.0
-    sink_min_ms: float = 2.0
-    energy_margin: float = 0.5
-    delay_s: float = ARDUPLANE_NAV_PERIOD_S
+    limits: TecsSpeedLimits = TecsSpeedLimits()
+    delay_s: float = ARDUPLANE_DELAY_S + ARDUPLANE_SITL_LAG_S
     nav_period_s: float = ARDUPLANE_NAV_PERIOD_S
-
-    @property
-    def accel_k(self) -> float:
-        """k of dv/dt = k / v when speeding up (m^2/s^3)."""
-        return self.energy_margin * self.climb_max_ms * G_MS2
-
-    @property
-    def decel_k(self) -> float:
-        """k of dv/dt = -k / v when slowing down (m^2/s^3)."""
-        return self.energy_margin * self.sink_min_ms * G_MS2
 
     def accel_max_ms2(self, tas_ms: float) -> float:
         """Largest rate of airspeed increase at ``tas_ms`` (m/s^2)."""
-        return self.accel_k / max(tas_ms, 1.0)
+        return self.limits.accel_up_ms2(max(tas_ms, 1.0))
 
     def decel_max_ms2(self, tas_ms: float) -> float:
         """Largest rate of airspeed decrease at ``tas_ms`` (m/s^2, positive)."""
-        return self.decel_k / max(tas_ms, 1.0)
-
-    def ramp(self, v0_ms: float, v1_ms: float) -> tuple[float, float]:
-        """(duration s, distance m) of the ramp from ``v0_ms`` to ``v1_ms``: with
-        d(v^2)/dt = 2k it takes |v1^2 - v0^2| / 2k and covers |v1^3 - v0^3| / 3k."""
-        k = self.accel_k if v1_ms > v0_ms else self.decel_k
-        return abs(v1_ms**2 - v0_ms**2) / (2 * k), abs(v1_ms**3 - v0_ms**3) / (3 * k)
-
-    def speed_after(self, v0_ms: float, v1_ms: float, t_s: float) -> float:
-        """Airspeed ``t_s`` into the ramp from ``v0_ms`` towards ``v1_ms``."""
-        k = self.accel_k if v1_ms > v0_ms else -self.decel_k
-        v = math.sqrt(max(v0_ms * v0_ms + 2 * k * t_s, 0.0))
-        return min(v, v1_ms) if v1_ms > v0_ms else max(v, v1_ms)
+        return self.limits.accel_down_ms2(max(tas_ms, 1.0))
 
     def min_waypoint_spacing_m(self, speed_ms: float, acceptance_radius_m: float) -> float:
         """Shortest leg into a waypoint the autopilot still flies as a leg at ``speed_ms``:
@@ -110,7 +74,7 @@ class AutopilotSpeedModel:
 #: this one, one to steer along it before it is reached)
 SPACING_UPDATES = 3
 
-#: ArduPlane with default TECS parameters, as read from the source
+#: ArduPlane with plane.parm's TECS parameters (the law from the source, the lag from SITL)
 ARDUPLANE = AutopilotSpeedModel()
 
 
