@@ -28,7 +28,7 @@ from typing import Any
 from clotho_mission.errors import LinkError
 from clotho_mission.mission.items import MissionItem
 
-from .signing import SignatureRefusals, SigningConfig, refused_frame
+from .signing import SignatureRefusals, SigningConfig, allow_all_unsigned, refused_frame
 
 # pymavlink picks the wire protocol from this variable when it loads a dialect: MAVLink 2 is needed
 # for mission_type and signing, so it is forced before mavutil is imported. set_dialect() below
@@ -415,10 +415,6 @@ class Link:
         self._send("setup_signing", target_system, target_component, key, initial_timestamp)
 
 
-def _allow_all_unsigned(_mav: Any, _msg_id: int) -> bool:
-    return True
-
-
 def open_link(
     connection: str,
     *,
@@ -474,7 +470,7 @@ def open_link(
         conn.setup_signing(
             signing.key,
             sign_outgoing=True,
-            allow_unsigned_callback=_allow_all_unsigned if signing.allow_unsigned else None,
+            allow_unsigned_callback=allow_all_unsigned if signing.allow_unsigned else None,
             initial_timestamp=signing.initial_timestamp,
             link_id=signing.link_id,
         )

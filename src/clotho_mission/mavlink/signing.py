@@ -74,3 +74,8 @@ def refused_frame(msg: Any) -> tuple[int, int, bool] | None:
     if getattr(msg, "reason", "") != "Invalid signature" or len(data) < 7 or data[0] != 0xFD:
         return None
     return data[5], data[6], bool(data[2] & 0x01)  # MAVLINK_IFLAG_SIGNED
+
+
+def allow_all_unsigned(_mav: Any, _msg_id: int) -> bool:
+    """pymavlink's allow_unsigned_callback for ``allow_unsigned``: accept every unsigned frame."""
+    return True
