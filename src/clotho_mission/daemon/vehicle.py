@@ -23,7 +23,7 @@ from clotho_mission.errors import ClothoError, LinkError
 from clotho_mission.fleet.clock import Clock
 from clotho_mission.fleet.missions import VehicleMission
 from clotho_mission.fleet.release import PositionSource, ReleaseResult, release_fleet
-from clotho_mission.fleet.runner import _mission_client, upload_fleet
+from clotho_mission.fleet.runner import mission_client, upload_fleet
 
 #: how long to listen for a streamed message before asking for it
 STREAM_WAIT_S = 1.2
@@ -177,7 +177,7 @@ class MavlinkVehicle:
             raise LinkError(f"{self.vehicle.id}: DO_CHANGE_SPEED {airspeed_ms:g} m/s: {result}")
 
     def _client(self) -> Any:
-        return _mission_client(
+        return mission_client(
             self.link(), self.vehicle, int(self.vehicle.sysid or 1), self.clock, "generic"
         )
 

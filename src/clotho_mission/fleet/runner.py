@@ -208,7 +208,7 @@ def _upload_vehicle(
         verified: bool, error: str | None, opaque_id: int = 0, incomplete: bool = False
     ) -> VehicleResult:
         if error:
-            error = _strip_incomplete(_strip_vehicle(error, vehicle.id), vehicle.id)
+            error = _strip_incomplete(strip_vehicle(error, vehicle.id), vehicle.id)
         result = VehicleResult(
             id=vehicle.id,
             items=total,
@@ -250,7 +250,7 @@ def _upload_vehicle(
         state.notes = tuple(n.message for n in notes)
         if refusals:
             raise VehicleRefused(vehicle.id, refusals)
-        client = _mission_client(link, vehicle, sysid, clock, rules)
+        client = mission_client(link, vehicle, sysid, clock, rules)
 
         def attempt(number: int) -> Any:
             state.count = number
@@ -317,14 +317,16 @@ def _strip_incomplete(message: str, vehicle_id: str) -> str:
     return re.sub(r";\s*[^;]*" + re.escape(_INCOMPLETE), "", message)
 
 
-def _strip_vehicle(message: str, vehicle_id: str) -> str:
+def strip_vehicle(message: str, vehicle_id: str) -> str:
+    """The message without its leading ``"<vehicle>: "`` (results are reported per vehicle)."""
     prefix = f"{vehicle_id}: "
     return message[len(prefix) :] if message.startswith(prefix) else message
 
 
-def _mission_client(
+def mission_client(
     link: Any, vehicle: VehicleConfig, sysid: int, clock: Clock, autopilot: str = "generic"
 ) -> Any:
+    """A mission client for one vehicle, with the fleet file's link timeout and retries."""
     from clotho_mission.mavlink.mission_client import MissionClient
 
     return MissionClient(
