@@ -1,1 +1,1 @@
-"""Fleet upload: the fleet file, and uploading + verifying every vehicle's mission in parallel."""
+"""The fleet: its file, parallel upload + verify of every mission, and the release from the holds."""
