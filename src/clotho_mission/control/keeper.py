@@ -1,0 +1,152 @@
+"""One vehicle's time keeper: telemetry in, the DO_CHANGE_SPEED airspeed out (pure).
+
+It joins :mod:`.progress` and :mod:`.speed_law` behind the daemon's ``TimeKeeper`` seam
+(``initial()`` / ``step(state, telemetry, t_s)``; ``telemetry`` is anything with the fields of
+``daemon.timekeeper.Telemetry``). Each step:
+
+1. nothing before A (``t_s < 0``: the release and run-in fly the mission's own speeds) and nothing
+   after B (the estimate reached the path's end; sticky: the end loiter flies the mission's
+   speed);
+2. progress along the planned path from the reported latitude/longitude, windowed around the
+   previous estimate; on a cold start (first step, or after a daemon restart mid-route) around
+   the planned position with a wide window (``cold_window_m``), since a restart knows nothing
+   else;
+3. the speed law's command (true airspeed, inside the aircraft's range ``[tas_min, tas_max]``
+   by the law's saturation) against the schedule ``s_planned(t_s)``, with the reported airspeed
+   converted to TAS (ArduPlane's VFR_HUD airspeed is EAS, like its demand);
+4. the command converted to the autopilot's convention
+   (:func:`clotho_mission.mission.airspeed.commanded_airspeed_ms`: EAS at the vehicle's altitude
+   AMSL, ISA or ISA + dT from the site temperature) to 0.01 m/s, or None inside the law's
+   deadband.
+
+It refuses rather than guesses: a sample without a position, ground velocity or airspeed, or a
+position farther than ``max_offset_m`` from the planned path (the estimate would be meaningless)
+gives no command, and the last one stays in force. When the vehicle passes a DO_CHANGE_SPEED item
+of its own mission (``mission_seq`` crosses one), the autopilot's demand was just overwritten, so
+the deadband is reset and the next step re-sends.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from clotho_mission.control import progress, speed_law
+from clotho_mission.mission.airspeed import commanded_airspeed_ms, true_airspeed_ms
+from clotho_mission.timing.trajectory import Trajectory
+
+#: the resolution of the commanded airspeed (m/s): ArduPlane keeps it in cm/s
+RESOLUTION_MS = 0.01
+
+
+@dataclass(frozen=True, eq=False)
+class KeeperState:
+    """The keeper's memory: the law's state, the last progress estimate (NaN: not located yet),
+    the last mission item seen (-1: none), whether B is passed, and the last schedule error."""
+
+    law: speed_law.SpeedLawState
+    s_m: float = math.nan
+    seq: int = -1
+    done: bool = False
+    error_m: float = math.nan
+    saturated: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class ScheduleKeeper:
+    """The time keeper of one vehicle over its planned path and trajectory (see the module doc).
+
+    ``frame`` takes WGS84 to the plan's ENU (geo.frame.EnuFrame); ``home_amsl_m`` is the
+    elevation the vehicle's relative altitude counts from (the plan's origin), ``altitude_m`` the
+    planned altitude above it (used when the telemetry has none); ``temperature_c`` the site's
+    temperature measured there (None: ISA). ``speed_item_seqs`` are the seqs of the mission's
+    DO_CHANGE_SPEED items.
+    """
+
+    track: progress.PathTrack
+    trajectory: Trajectory
+    frame: progress.ToEnu
+    params: speed_law.SpeedLawParams
+    autopilot: str
+    home_amsl_m: float
+    altitude_m: float
+    temperature_c: float | None = None
+    speed_item_seqs: frozenset[int] = field(default_factory=frozenset)
+    cold_window_m: float = 400.0
+    max_offset_m: float = 150.0
+    finish_m: float = 1.0
+
+    def initial(self) -> KeeperState:
+        return KeeperState(speed_law.SpeedLawState.initial(1))
+
+    def _tas(self, commanded_ms: float, alt_amsl_m: float) -> float:
+        return float(
+            true_airspeed_ms(
+                commanded_ms, self.autopilot, alt_amsl_m, self.temperature_c,
+                temperature_alt_amsl_m=self.home_amsl_m,
+            )
+        )  # fmt: skip
+
+    def step(self, state: KeeperState, telemetry: Any, t_s: float) -> tuple[KeeperState, float | None]:
+        """The next state and the airspeed to send (autopilot convention), or None."""
+        if state.done or t_s < 0:
+            return state, None
+        tel = telemetry
+        needed = (tel.lat_deg, tel.lon_deg, tel.vn_ms, tel.ve_ms, tel.airspeed_ms)
+        if any(x is None or not math.isfinite(x) for x in needed):
+            return state, None
+        up = self.altitude_m if tel.alt_rel_m is None else float(tel.alt_rel_m)
+        alt_amsl = self.home_amsl_m + up
+        seq = -1 if tel.mission_seq is None else int(tel.mission_seq)
+
+        cold = not math.isfinite(state.s_m)
+        track = self.track
+        s_prev = state.s_m
+        if cold:
+            track = replace(track, back_m=self.cold_window_m, ahead_m=self.cold_window_m)
+            s_prev = float(self.trajectory.s_at(t_s))
+        est = progress.estimate_latlon(
+            track, self.frame, tel.lat_deg, tel.lon_deg, s_prev, alt_amsl
+        )
+        if float(est.offset_m[0]) > self.max_offset_m:
+            return state, None
+        s = float(est.s_m[0])
+        if s >= self.track.length_m - self.finish_m:
+            return replace(state, s_m=s, seq=seq, done=True, error_m=math.nan), None
+
+        law = state.law
+        if state.seq >= 0 and seq > state.seq:
+            passed = any(state.seq < k <= seq for k in self.speed_item_seqs)
+            if passed:
+                law = speed_law.forget_sent(law, True)
+        along = float(est.along(tel.ve_ms, tel.vn_ms)[0])
+        tas = self._tas(float(tel.airspeed_ms), alt_amsl)
+        out = speed_law.step(
+            self.params,
+            law,
+            speed_law.Measurement(s, along, tas, tel.wind_speed_ms),
+            speed_law.Reference(self.trajectory.s_at(t_s), self.trajectory.v_at(t_s)),
+            t_s,
+        )
+        new = KeeperState(
+            out.state, s, seq, False, float(out.error_m[0]), bool(out.saturated[0])
+        )
+        value = float(out.send_ms[0])
+        if not math.isfinite(value):
+            return new, None
+        lo, hi, sent = (
+            float(
+                commanded_airspeed_ms(
+                    x, self.autopilot, alt_amsl, self.temperature_c,
+                    temperature_alt_amsl_m=self.home_amsl_m,
+                )
+            )
+            for x in (self.params.tas_min_ms, self.params.tas_max_ms, value)
+        )  # fmt: skip
+        # to 0.01 m/s, and the bounds rounded inwards: a value at the bound stays inside it after
+        # COMMAND_LONG's float32 and the autopilot's own conversion (an airspeed outside its
+        # range is ignored, not clipped)
+        step = RESOLUTION_MS
+        low, high = math.ceil(lo / step) * step, math.floor(hi / step) * step
+        return new, min(max(round(sent / step) * step, low), high)

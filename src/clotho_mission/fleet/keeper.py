@@ -1,0 +1,44 @@
+"""A vehicle's time keeper from a fleet plan: shared by the daemon and ``start --keep-time``.
+
+:func:`keeper_for` reads what :class:`clotho_mission.control.keeper.ScheduleKeeper` needs from
+the plan: the vehicle's path and trajectory, the plan's ENU frame, the aircraft's airspeed range
+(the law never commands outside it), the mission's autopilot (its DO_CHANGE_SPEED convention),
+the origin's elevation and the site temperature (for the EAS conversion, as the mission's own
+speed items were converted), and the seqs of the mission's speed items.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from clotho_mission.control import progress, speed_law
+from clotho_mission.control.keeper import ScheduleKeeper
+from clotho_mission.errors import MissionError
+from clotho_mission.formats.fleet_plan import FleetPlan
+from clotho_mission.mission.items import CMD_DO_CHANGE_SPEED
+
+
+def keeper_for(plan: FleetPlan, vehicle_id: str, **law: Any) -> ScheduleKeeper:
+    """The keeper of ``vehicle_id`` in ``plan``; ``law`` overrides SpeedLawParams' defaults.
+
+    Raises MissionError when the vehicle has no trajectory or mission (a plan cut short)."""
+    v = plan.vehicle(vehicle_id)
+    if v.trajectory is None or v.mission is None:
+        raise MissionError(vehicle_id, "the plan has no trajectory or mission to keep time on")
+    site = plan.scenario_echo.get("site") or {}
+    temperature = site.get("temperature_c") if isinstance(site, dict) else None
+    return ScheduleKeeper(
+        track=progress.PathTrack.from_path(v.path),
+        trajectory=v.trajectory,
+        frame=plan.frame,
+        params=speed_law.SpeedLawParams(v.aircraft.speed.min_ms, v.aircraft.speed.max_ms, **law),
+        autopilot=v.mission.autopilot,
+        home_amsl_m=plan.origin.alt_m,
+        altitude_m=v.altitude_m,
+        temperature_c=None if temperature is None else float(temperature),
+        speed_item_seqs=frozenset(
+            seq  # as uploaded: the items numbered in order (fleet.missions)
+            for seq, item in enumerate(v.mission.items)
+            if item.command == CMD_DO_CHANGE_SPEED
+        ),
+    )
