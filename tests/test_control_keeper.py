@@ -13,16 +13,19 @@ import math
 
 import numpy as np
 import pytest
-from daemon_support import case1_plan
 
+from clotho_mission.daemon.config import load_daemon_config
+from clotho_mission.daemon.plans import accept_plan
 from clotho_mission.daemon.timekeeper import KeepPlannedSpeeds, Telemetry
-from clotho_mission.fleet.keeper import keeper_for
+from clotho_mission.errors import MissionError
+from clotho_mission.fleet.keeper import keeper_factory, keeper_for
 from clotho_mission.formats.fleet_plan import fleet_plan_from_dict
 from clotho_mission.sim import vehicle
 from clotho_mission.sim.airframe import Airframe
 from clotho_mission.sim.executor import compile_missions
 from clotho_mission.sim.fleet_flight import start_item
 from clotho_mission.sim.wind import Wind
+from daemon_support import case1_plan, write_config
 
 V_MIN, V_MAX = 5.0, 25.0  # paper case 1's aircraft speed range (TAS)
 
@@ -226,3 +229,16 @@ def test_closed_loop_in_a_6ms_wind_arrives_within_1s_where_the_planned_speeds_do
     kept = fly_case1(plan, keeper_for(plan, "uav1"), wind)
     assert abs(open_loop) > 10.0
     assert abs(kept) <= 1.0, (open_loop, kept)
+
+
+def test_the_daemons_factory_keeps_time_on_the_accepted_plan(tmp_path):
+    """What `clotho-mission daemon` plugs in: the keeper made from the plan the daemon accepted
+    (its vehicle's part of the fleet plan) commands a vehicle behind schedule faster."""
+    config = load_daemon_config(write_config(tmp_path, "udpout:127.0.0.1:9", 7))
+    accepted = accept_plan(case1_plan(), config.fleet(), "inbox/plan.json")
+    keeper = keeper_factory(lambda: accepted.document)(accepted.vehicle, 1e9)
+    plan = fleet_plan_from_dict(accepted.document)
+    _, sent = hold_lead(plan, keeper, -40.0)
+    assert sent[-1] > isa_eas(float(plan.vehicles[0].trajectory.v_at(60.0)), alt_amsl(plan)) + 1.0
+    with pytest.raises(MissionError, match="no plan"):
+        keeper_factory(lambda: None)(accepted.vehicle, 1e9)

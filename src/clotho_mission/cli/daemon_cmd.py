@@ -3,8 +3,8 @@
 It takes up a plan from its inbox folder or ``POST /plan``, uploads it with the verified client,
 waits for ``POST /start {"t0_utc": ...}`` (refused unless the vehicle's GPS time and the host
 clock agree), releases the vehicle from its hold so that it passes A at T0, watches its progress
-(and keeps time when a controller is plugged in), serves ``GET /status`` and ``POST /abort``, and
-logs every command it sends as JSONL. It never arms and never changes mode; the release and an
+and keeps time (``time_keeping.enabled``: DO_CHANGE_SPEED to hold its schedule, from the release
+to B), serves ``GET /status`` and ``POST /abort``, and logs every command it sends as JSONL. It never arms and never changes mode; the release and an
 abort are jumps in the mission (DO_SET_MISSION_CURRENT). State persists; a restart resumes.
 See README "Deploying the daemon".
 """
@@ -38,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from clotho_mission.daemon.store import CommandLog
     from clotho_mission.daemon.vehicle import MavlinkVehicle
     from clotho_mission.fleet.clock import SystemClock
+    from clotho_mission.fleet.keeper import keeper_factory
 
     config = load_daemon_config(args.config)
     logging.basicConfig(
@@ -48,7 +49,13 @@ def run(args: argparse.Namespace) -> int:
         log.warning("WARNING: %s is readable by others: chmod 600 it", config.api.token_file)
     clock = SystemClock()
     vehicle = MavlinkVehicle(config, CommandLog(config.log), clock)
-    daemon = Daemon(config, vehicle, clock)
+
+    # time_keeping.enabled: the schedule keeper (control.keeper) on the accepted plan; the daemon
+    # calls the factory only when it is enabled (otherwise the mission's own speeds are flown)
+    def current_plan() -> dict[str, Any] | None:
+        return daemon.plan.document if daemon.plan is not None else None
+
+    daemon = Daemon(config, vehicle, clock, keeper_factory=keeper_factory(current_plan))
     status = daemon.resume()
     log.info("%s: %s (state %s)", config.vehicle.id, config.vehicle.connection, status.state.value)
     inbox = Inbox(config.inbox)

@@ -88,7 +88,9 @@ class ScheduleKeeper:
             )
         )  # fmt: skip
 
-    def step(self, state: KeeperState, telemetry: Any, t_s: float) -> tuple[KeeperState, float | None]:
+    def step(
+        self, state: KeeperState, telemetry: Any, t_s: float
+    ) -> tuple[KeeperState, float | None]:
         """The next state and the airspeed to send (autopilot convention), or None."""
         if state.done or t_s < 0:
             return state, None
@@ -129,9 +131,7 @@ class ScheduleKeeper:
             speed_law.Reference(self.trajectory.s_at(t_s), self.trajectory.v_at(t_s)),
             t_s,
         )
-        new = KeeperState(
-            out.state, s, seq, False, float(out.error_m[0]), bool(out.saturated[0])
-        )
+        new = KeeperState(out.state, s, seq, False, float(out.error_m[0]), bool(out.saturated[0]))
         value = float(out.send_ms[0])
         if not math.isfinite(value):
             return new, None

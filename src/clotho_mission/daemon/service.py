@@ -379,7 +379,9 @@ class Daemon:
             LOG.error("time keeper failed (the last command stays): %s", exc)
             return
         self._keeping.state = state
-        if airspeed is not None and airspeed != self.last_airspeed_ms:
+        # a value is sent even when it equals the last one: the keeper owns the deadband, and
+        # re-sends on purpose after the mission's own speed item overwrote the demand
+        if airspeed is not None:
             try:
                 self.vehicle.change_airspeed(airspeed)
                 self.last_airspeed_ms = airspeed

@@ -9,12 +9,13 @@ speed items were converted), and the seqs of the mission's speed items.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from clotho_mission.control import progress, speed_law
 from clotho_mission.control.keeper import ScheduleKeeper
 from clotho_mission.errors import MissionError
-from clotho_mission.formats.fleet_plan import FleetPlan
+from clotho_mission.formats.fleet_plan import FleetPlan, fleet_plan_from_dict
 from clotho_mission.mission.items import CMD_DO_CHANGE_SPEED
 
 
@@ -42,3 +43,21 @@ def keeper_for(plan: FleetPlan, vehicle_id: str, **law: Any) -> ScheduleKeeper:
             if item.command == CMD_DO_CHANGE_SPEED
         ),
     )
+
+
+def keeper_factory(
+    current_plan: Callable[[], Any], **law: Any
+) -> Callable[[Any, float], ScheduleKeeper]:
+    """A ``KeeperFactory`` (daemon.timekeeper) of schedule keepers: ``current_plan()`` gives the
+    fleet-plan document (a dict) or FleetPlan the vehicle flies, read when a flight's keeper is
+    made (its frame, origin and site are not in the VehiclePlan the daemon hands over)."""
+
+    def make(vehicle_plan: Any, t0_utc_s: float) -> ScheduleKeeper:
+        plan = current_plan()
+        if plan is None:
+            raise MissionError(vehicle_plan.id, "no plan to keep time on")
+        if not isinstance(plan, FleetPlan):
+            plan = fleet_plan_from_dict(plan)
+        return keeper_for(plan, vehicle_plan.id, **law)
+
+    return make
