@@ -16,12 +16,18 @@ printed before the first release. A vehicle that reports no position is not rele
 ``--simultaneous``: every vehicle released at one moment (now, or ``--at``); aircraft then pass A
 up to a loiter turn apart (what the deconfliction does not cover).
 
-Exit status 0 only when every vehicle acknowledged.
+``--keep-time``: after the release, stay connected and keep every released vehicle on its
+schedule (DO_CHANGE_SPEED from its telemetry, the same keeper as the daemon's), with a live table
+of each vehicle's schedule error, until every vehicle passes B or Ctrl-C (the vehicles then keep
+their last commanded airspeed). Needs the fleet's plan (``plan:`` or ``scenario:``).
+
+Exit status 0 only when every vehicle acknowledged (and, keeping time, passed B).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from datetime import datetime, timezone
 from typing import Any
@@ -29,10 +35,12 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from clotho_mission.cli.upload_cmd import add_fleet_arguments, load_missions
+from clotho_mission.cli.upload_cmd import add_fleet_arguments, load_missions, plan_fleet
 from clotho_mission.errors import InputError
-from clotho_mission.fleet.clock import Clock
-from clotho_mission.fleet.config import load_fleet
+from clotho_mission.fleet.clock import Clock, SystemClock
+from clotho_mission.fleet.config import FleetConfig, load_fleet
+from clotho_mission.fleet.keeping import KeepingRow
+from clotho_mission.fleet.missions import resolve_missions
 from clotho_mission.fleet.release import PlannedRelease, ReleaseResult, release_fleet
 from clotho_mission.fleet.truth import Tuning
 from clotho_mission.flight.release_model import PursuitModel
@@ -89,6 +97,11 @@ def register(subparsers: Any) -> None:
         metavar="DEG",
         help="override every aircraft's ROLL_LIMIT_DEG (default: read from each vehicle)",
     )
+    parser.add_argument(
+        "--keep-time",
+        action="store_true",
+        help="after the release, keep every vehicle on its schedule (airspeed commands) until B",
+    )
     parser.set_defaults(func=run)
 
 
@@ -113,11 +126,15 @@ def parse_utc(text: str) -> float:
 def run(args: argparse.Namespace, clock: Clock | None = None) -> int:
     config = load_fleet(args.fleet)
     at = parse_utc(args.at) if args.at else None
-    missions = load_missions(config)
     if args.time_scale <= 0:
         raise InputError.single(
             "--time-scale", "", f"expected a positive number, got {args.time_scale}"
         )
+    plan = kept_plan(config) if getattr(args, "keep_time", False) else None
+    # keeping time, the missions come from the plan kept (a scenario is planned once)
+    missions = (
+        load_missions(config) if plan is None else resolve_missions(config, fleet_plan=lambda: plan)
+    )
     results = release_fleet(
         config,
         missions,
@@ -130,8 +147,105 @@ def run(args: argparse.Namespace, clock: Clock | None = None) -> int:
         tuning=Tuning(overrides=tuning_overrides(args)),
         on_schedule=None if args.json else print_schedule,
     )
-    print_results(results, as_json=args.json)
-    return 0 if results and all(r.acknowledged for r in results) else 1
+    if plan is None or not args.json:
+        print_results(results, as_json=args.json)
+    released = bool(results) and all(r.acknowledged for r in results)
+    if plan is None:
+        return 0 if released else 1
+    rows = keep_time(config, plan, results, clock or SystemClock(), args)
+    if args.json:
+        kept = [dataclasses.asdict(r) for r in rows]
+        print(json.dumps({"vehicles": release_rows(results), "keep_time": kept}, indent=2))
+    return 0 if released and rows and all(r.state == "passed B" for r in rows) else 1
+
+
+def kept_plan(config: FleetConfig) -> Any:
+    """The fleet plan every vehicle keeps time on (refused before any release without one)."""
+    plan = plan_fleet(config)
+    ids = {v.id for v in plan.vehicles} if plan is not None else set()
+    missing = [v.id for v in config.vehicles if v.id not in ids]
+    if plan is None or missing:
+        raise InputError.single(
+            "--keep-time",
+            "",
+            "expected the fleet file to give the fleet's plan (`plan:` or `scenario:`) with "
+            f"every vehicle in it; missing: {', '.join(missing) or 'the plan'}",
+        )
+    return plan
+
+
+def keep_time(
+    config: FleetConfig, plan: Any, results: list[ReleaseResult], clock: Clock, args: Any
+) -> list[KeepingRow]:
+    """Keep the released vehicles' time (see the module doc); the final rows."""
+    from rich.live import Live
+
+    from clotho_mission.fleet.keeping import MavlinkFleetPort, keep_fleet_time
+    from clotho_mission.fleet.links import LinkPool
+
+    by_id = {v.id: v for v in config.vehicles}
+    t0 = {}
+    for r in results:
+        moment = r.release_at_utc_s if args.simultaneous else r.predicted_a_utc_s
+        moment = moment if moment is not None else r.sent_at_utc_s
+        if r.acknowledged and moment is not None:
+            t0[r.id] = moment
+    if not t0:
+        return []
+    rows: list[KeepingRow] = []
+    with LinkPool(config, None, clock) as pool:
+        links = {}
+        for r in results:
+            if r.id in t0:
+                v = by_id[r.id]
+                links[r.id] = (pool.get(v.connection), int(r.sysid or v.sysid or 1), v.compid)
+        timeout = max(by_id[i].link.timeout_s for i in t0)
+        port = MavlinkFleetPort(links, clock, timeout)
+        if args.json:  # no live table: the rows are printed at the end
+
+            def keep(now: list[KeepingRow]) -> None:
+                rows[:] = now
+
+            try:
+                rows = keep_fleet_time(
+                    plan, t0, port, clock, time_scale=args.time_scale, on_rows=keep
+                )
+            except KeyboardInterrupt:
+                pass
+            return rows
+        console = Console(width=max(120, Console().width))
+        with Live(keeping_table([]), console=console, refresh_per_second=2) as live:
+
+            def show(now: list[KeepingRow]) -> None:
+                rows[:] = now
+                live.update(keeping_table(now))
+
+            try:
+                rows = keep_fleet_time(
+                    plan, t0, port, clock, time_scale=args.time_scale, on_rows=show
+                )
+            except KeyboardInterrupt:
+                console.print("stopped (Ctrl-C): each vehicle keeps its last commanded airspeed")
+    return rows
+
+
+def keeping_table(rows: list[KeepingRow]) -> Table:
+    table = Table(title="keeping time (schedule error: + = behind)")
+    for column in ("vehicle", "t (s)", "along path (m)", "error (m)", "error (s)", "airspeed"):
+        table.add_column(column, justify="right")
+    table.add_column("state")
+    table.add_column("commands", justify="right")
+
+    def num(x: float, fmt: str) -> str:
+        return "" if x != x else format(x, fmt)  # NaN: nothing yet
+
+    for r in rows:
+        table.add_row(
+            r.id, num(r.t_s, ".1f"), num(r.s_m, ".0f"), num(r.error_m, "+.1f"),
+            num(r.error_s, "+.2f"), "" if r.airspeed_ms is None else f"{r.airspeed_ms:.2f}",
+            r.state, str(r.commands),
+        )  # fmt: skip
+    return table
 
 
 def tuning_overrides(args: argparse.Namespace) -> dict[str, float]:
@@ -168,18 +282,21 @@ def print_schedule(rows: list[PlannedRelease]) -> None:
     Console(width=max(120, Console().width)).print(table)
 
 
+def release_rows(results: list[ReleaseResult]) -> list[dict[str, Any]]:
+    return [
+        dict(
+            r.to_dict(),
+            sent_at_utc=_utc(r.sent_at_utc_s),
+            release_at_utc=_utc(r.release_at_utc_s),
+            predicted_a_utc=_utc(r.predicted_a_utc_s),
+        )
+        for r in results
+    ]
+
+
 def print_results(results: list[ReleaseResult], *, as_json: bool) -> None:
     if as_json:
-        rows = [
-            dict(
-                r.to_dict(),
-                sent_at_utc=_utc(r.sent_at_utc_s),
-                release_at_utc=_utc(r.release_at_utc_s),
-                predicted_a_utc=_utc(r.predicted_a_utc_s),
-            )
-            for r in results
-        ]
-        print(json.dumps({"vehicles": rows}, indent=2))
+        print(json.dumps({"vehicles": release_rows(results)}, indent=2))
         return
     table = Table(title="start (release from hold)")
     for column in ("vehicle", "item", "sent at (UTC)", "predicted A at (UTC)", "acknowledged"):

@@ -21,6 +21,7 @@ from clotho_mission.daemon.store import CommandLog
 from clotho_mission.daemon.timekeeper import Telemetry
 from clotho_mission.errors import ClothoError, LinkError
 from clotho_mission.fleet.clock import Clock
+from clotho_mission.fleet.keeping import command_result, read_telemetry
 from clotho_mission.fleet.missions import VehicleMission
 from clotho_mission.fleet.release import PositionSource, ReleaseResult, release_fleet
 from clotho_mission.fleet.runner import mission_client, upload_fleet
@@ -182,21 +183,10 @@ class MavlinkVehicle:
         )
 
     def _command(self, command: int, params: tuple[float, ...]) -> str:
-        link = self.link()
         sysid, compid = int(self.vehicle.sysid or 1), self.vehicle.compid
-        link.drain(source_system=sysid, source_component=compid, types=("COMMAND_ACK",))
-        link.send_command_long(sysid, compid, command, params)
-        msg = link.recv(
-            ("COMMAND_ACK",),
-            source_system=sysid,
-            source_component=compid,
-            timeout_s=self.vehicle.link.timeout_s,
-            condition=lambda m: int(m.command) == command,
+        return command_result(
+            self.link(), sysid, compid, command, params, self.vehicle.link.timeout_s
         )
-        if msg is None:
-            return "TIMEOUT"
-        entry = mavlink.enums["MAV_RESULT"].get(int(msg.result))
-        return entry.name.removeprefix("MAV_RESULT_") if entry else str(msg.result)
 
     # ---- reading ------------------------------------------------------------------------------
 
@@ -231,31 +221,5 @@ class MavlinkVehicle:
         return int(msg.time_unix_usec) / 1e6, received
 
     def telemetry(self) -> Telemetry:
-        link = self.link()
         sysid, compid = int(self.vehicle.sysid or 1), self.vehicle.compid
-
-        def latest(name: str) -> Any:
-            last = None
-            while True:
-                msg = link.recv((name,), source_system=sysid, source_component=compid, timeout_s=0)
-                if msg is None:
-                    return last
-                last = msg
-
-        pos, hud, wind, current = (
-            latest(n) for n in ("GLOBAL_POSITION_INT", "VFR_HUD", "WIND", "MISSION_CURRENT")
-        )
-        return Telemetry(
-            t_utc_s=self.clock.time(),
-            mission_seq=None if current is None else int(current.seq),
-            lat_deg=None if pos is None else pos.lat / 1e7,
-            lon_deg=None if pos is None else pos.lon / 1e7,
-            alt_rel_m=None if pos is None else pos.relative_alt / 1000.0,
-            vn_ms=None if pos is None else pos.vx / 100.0,
-            ve_ms=None if pos is None else pos.vy / 100.0,
-            airspeed_ms=None if hud is None else float(hud.airspeed),
-            groundspeed_ms=None if hud is None else float(hud.groundspeed),
-            wind_speed_ms=None if wind is None else float(wind.speed),
-            # ArduPilot's WIND.direction is where the wind comes from, in degrees
-            wind_from_deg=None if wind is None else float(wind.direction) % 360.0,
-        )
+        return read_telemetry(self.link(), sysid, compid, self.clock)

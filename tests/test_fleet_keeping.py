@@ -1,0 +1,210 @@
+"""`start --keep-time`'s loop (issue 9): every vehicle of paper case 3 kept on its schedule from one
+process, against simulated vehicles in a wind the plan did not expect.
+
+The vehicles are the pure simulation (src/clotho_mission/sim) behind the loop's port: each
+telemetry read advances the simulation to the test clock's time and reports what ArduPlane would
+(position, ground velocity, EAS airspeed, wind, current item); each DO_CHANGE_SPEED reaches the
+simulated autopilot as the true airspeed ArduPlane would fly for that EAS. Arrival: the crossing
+of B's finish line.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clotho_mission.control.telemetry import Telemetry
+from clotho_mission.fleet.clock import ManualClock
+from clotho_mission.fleet.keeping import keep_fleet_time
+from clotho_mission.pipeline import plan_scenario
+from clotho_mission.scenario.loader import load_scenario
+from clotho_mission.sim import vehicle
+from clotho_mission.sim.airframe import Airframe
+from clotho_mission.sim.executor import compile_missions
+from clotho_mission.sim.fleet_flight import start_item
+from clotho_mission.sim.wind import Wind
+
+MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+SITL_LIKE = dict(l1_period_s=15.0, roll_limit_deg=65.0, wp_radius_m=50.0, loiter_radius_m=80.0)
+
+
+def isa_sigma(alt_amsl_m):
+    """rho / rho0 in the ISA troposphere, written out independently of the project's module."""
+    t = 288.15 - 0.0065 * np.asarray(alt_amsl_m, dtype=float)
+    return (t / 288.15) ** (9.80665 / (287.05287 * 0.0065) - 1.0)
+
+
+class SimFleet:
+    """The fleet of ``plan`` flying from A at t = 0 (wall ``t0``), behind the loop's port."""
+
+    def __init__(self, plan, wind: Wind, clock: ManualClock, t0: float):
+        self.plan, self.wind, self.clock, self.t0 = plan, wind, clock, t0
+        self.ids = [v.id for v in plan.vehicles]
+        self.home = plan.origin.alt_m
+        lo = plan.vehicles[0].aircraft.speed.min_ms
+        hi = plan.vehicles[0].aircraft.speed.max_ms
+        self.airframe = Airframe(airspeed_min_ms=lo, airspeed_max_ms=hi, **SITL_LIKE)
+        self.cm = compile_missions([v.mission.items for v in plan.vehicles], plan.frame)
+        starts = [start_item(v.mission.items) for v in plan.vehicles]
+        poses = [v.path.start_pose for v in plan.vehicles]
+        self.state = vehicle.initial_state(
+            len(self.ids),
+            east_m=[p[0] for p in poses], north_m=[p[1] for p in poses],
+            up_m=[v.altitude_m for v in plan.vehicles], psi_rad=[p[2] for p in poses],
+            tas_ms=[float(v.trajectory.v_at(0.0)) for v in plan.vehicles],
+            item=[a for a, _ in starts],
+            prev_e_m=[self.cm.east_m[i, h] for i, (_, h) in enumerate(starts)],
+            prev_n_m=[self.cm.north_m[i, h] for i, (_, h) in enumerate(starts)],
+            mission=np.arange(len(self.ids)),
+        )  # fmt: skip
+        self.arrival = {i: math.nan for i in self.ids}
+        self.commands: list[tuple[str, float, float]] = []  # (vehicle, EAS sent, its TAS)
+        self._f_prev = [None] * len(self.ids)
+
+    def _eas_to_tas(self, eas, up):
+        return np.asarray(eas) / np.sqrt(isa_sigma(self.home + np.asarray(up)))
+
+    def _advance(self) -> None:
+        target = self.clock.time() - self.t0
+        dt = self.airframe.dt_s
+        while self.state.t_s + 0.5 * dt < target:
+            self.state = vehicle.step(self.state, self.cm, self.airframe, self.wind, None,
+                                      self._eas_to_tas)  # fmt: skip
+            for i, v in enumerate(self.plan.vehicles):
+                e, n = float(self.state.east_m[i]), float(self.state.north_m[i])
+                be, bn, bh = v.path.end_pose
+                f = (e - be) * math.cos(bh) + (n - bn) * math.sin(bh)
+                prev = self._f_prev[i]
+                if math.hypot(e - be, n - bn) < 150.0:
+                    if prev is not None and prev < 0 <= f and math.isnan(self.arrival[v.id]):
+                        self.arrival[v.id] = self.state.t_s - dt + dt * (-prev / (f - prev))
+                    self._f_prev[i] = f
+                else:
+                    self._f_prev[i] = None
+
+    def telemetry(self, vehicle_id: str) -> Telemetry:
+        self._advance()
+        i = self.ids.index(vehicle_id)
+        st = self.state
+        up = float(st.up_m[i])
+        lat, lon, _ = self.plan.frame.to_geodetic(float(st.east_m[i]), float(st.north_m[i]), up)
+        ge, gn = st.ground_velocity
+        return Telemetry(
+            t_utc_s=self.clock.time(),
+            mission_seq=int(st.item[i]),
+            lat_deg=float(lat),
+            lon_deg=float(lon),
+            alt_rel_m=up,
+            vn_ms=float(gn[i]),
+            ve_ms=float(ge[i]),
+            airspeed_ms=float(st.tas_ms[i] * np.sqrt(isa_sigma(self.home + up))),
+            groundspeed_ms=float(math.hypot(ge[i], gn[i])),
+            wind_speed_ms=float(math.hypot(st.wind_e_ms[i], st.wind_n_ms[i])),
+        )
+
+    def change_airspeed(self, vehicle_id: str, airspeed_ms: float) -> None:
+        i = self.ids.index(vehicle_id)
+        tas = np.full(len(self.ids), np.nan)
+        tas[i] = float(self._eas_to_tas(airspeed_ms, float(self.state.up_m[i])))
+        self.commands.append((vehicle_id, airspeed_ms, float(tas[i])))
+        self.state = vehicle.command_airspeed(self.state, self.airframe, tas)
+
+
+@pytest.fixture(scope="module")
+def case3():
+    return plan_scenario(load_scenario(MISSIONS / "paper_case3.yaml"))
+
+
+def test_the_ground_station_keeps_every_vehicle_on_time_in_a_6ms_wind(case3):
+    clock = ManualClock()
+    t0 = clock.time() + 2.0  # released a little before A: the loop waits for the plan's t = 0
+    fleet = SimFleet(case3, Wind.constant(6.0, 270.0), clock, t0)
+    tables = []
+    rows = keep_fleet_time(
+        case3, {i: t0 for i in fleet.ids}, fleet, clock, period_s=1.0, on_rows=tables.append
+    )
+    assert [r.state for r in rows] == ["passed B"] * len(fleet.ids)
+    planned = {v.id: v.trajectory.arrival_s for v in case3.vehicles}
+    errors = {i: fleet.arrival[i] - planned[i] for i in fleet.ids}
+    assert all(abs(e) <= 1.0 for e in errors.values()), errors
+    # the table showed each vehicle's schedule error while it flew, and no command before A
+    assert tables[0][0].state == "before A" and all(r.commands == 0 for r in tables[0])
+    assert any(abs(r.error_m) > 1.0 for table in tables for r in table if r.state == "keeping")
+    # every command (EAS) is a true airspeed inside the aircraft's range, and is not that TAS
+    speed = case3.vehicles[0].aircraft.speed
+    assert fleet.commands
+    assert all(speed.min_ms <= tas <= speed.max_ms for _, _, tas in fleet.commands)
+    assert all(eas < tas for _, eas, tas in fleet.commands)
+
+
+def test_cli_start_keep_time_keeps_the_released_vehicles_from_their_t0(
+    tmp_path, monkeypatch, capsys
+):
+    """`start --keep-time` hands the loop the plan, each released vehicle's T0 (its predicted
+    passage of A) and the time scale; --json prints the release and the final rows together."""
+    import argparse
+    import json
+
+    from clotho_mission.cli import start_cmd
+    from clotho_mission.fleet import keeping
+    from clotho_mission.fleet.release import ReleaseResult
+    from daemon_support import case1_plan
+
+    (tmp_path / "fleet_plan.json").write_text(json.dumps(case1_plan()))
+    fleet = tmp_path / "fleet.yaml"
+    fleet.write_text(
+        "plan: fleet_plan.json\nvehicles:\n"
+        "  uav1: {connection: 'udpout:127.0.0.1:9', sysid: 7, autopilot: ardupilot}\n"
+    )
+    t0 = 1_800_000_100.0
+    monkeypatch.setattr(
+        start_cmd,
+        "release_fleet",
+        lambda *a, **k: [
+            ReleaseResult("uav1", 3, True, 1_800_000_080.0, sysid=7, predicted_a_utc_s=t0)
+        ],  # fmt: skip
+    )
+    seen = {}
+
+    def fake_keep(plan, t0s, port, clock, *, time_scale, on_rows):
+        seen.update(plan=plan, t0s=t0s, time_scale=time_scale, links=port.links)
+        row = keeping.KeepingRow("uav1", 160.0, 2838.0, math.nan, math.nan, 18.5, "passed B", 12)
+        on_rows([row])
+        return [row]
+
+    monkeypatch.setattr(keeping, "keep_fleet_time", fake_keep)
+    parser = argparse.ArgumentParser()
+    start_cmd.register(parser.add_subparsers())
+    args = parser.parse_args(
+        ["start", "--fleet", str(fleet), "--keep-time", "--time-scale", "10", "--json"]
+    )
+    assert args.func(args, ManualClock()) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert seen["t0s"] == {"uav1": t0} and seen["time_scale"] == 10.0
+    assert [v.id for v in seen["plan"].vehicles] == ["uav1"] and seen["links"]["uav1"][1] == 7
+    assert out["vehicles"][0]["acknowledged"] and out["keep_time"][0]["state"] == "passed B"
+
+
+def test_cli_start_keep_time_is_refused_without_a_plan_before_any_release(tmp_path, monkeypatch):
+    import argparse
+
+    from clotho_mission.cli import start_cmd
+    from clotho_mission.errors import InputError
+
+    fleet = tmp_path / "fleet.yaml"
+    (tmp_path / "uav1.waypoints").write_text("QGC WPL 110\n")
+    fleet.write_text(
+        "vehicles:\n"
+        "  uav1: {connection: 'udpout:127.0.0.1:9', sysid: 7, mission: uav1.waypoints}\n"
+    )
+    released = []
+    monkeypatch.setattr(start_cmd, "release_fleet", lambda *a, **k: released.append(1) or [])
+    parser = argparse.ArgumentParser()
+    start_cmd.register(parser.add_subparsers())
+    args = parser.parse_args(["start", "--fleet", str(fleet), "--keep-time"])
+    with pytest.raises(InputError, match="--keep-time"):
+        args.func(args)
+    assert released == []
