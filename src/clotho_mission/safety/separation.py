@@ -26,6 +26,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from clotho_mission.geometry.proximity import separation_m
 from clotho_mission.safety.footprint import Ring
 from clotho_mission.safety.occupancy import SAMPLE_DT_S, Occupancy, TimedPhase, Volume
 
@@ -180,15 +181,13 @@ def _timed_timed(
     grid = np.linspace(t0, t1, n)
     ea, na, ua, ma = _resample(pa, grid)
     eb, nb, ub, mb = _resample(pb, grid)
-    d2 = (
-        (ea[:, None, :] - eb[None, :, :]) ** 2
-        + (na[:, None, :] - nb[None, :, :]) ** 2
-        + (ua[:, None, :] - ub[None, :, :]) ** 2
+    d = separation_m(
+        np.stack([ea, na], axis=-1)[:, None], np.stack([eb, nb], axis=-1)[None], ua[:, None], ub[None]
     )
-    d2 = np.where(ma[:, None, :] & mb[None, :, :], d2, np.inf)
-    flat = int(np.argmin(d2))
-    ka, kb, k = np.unravel_index(flat, d2.shape)
-    if not math.isfinite(float(d2[ka, kb, k])):
+    d = np.where(ma[:, None, :] & mb[None, :, :], d, np.inf)
+    flat = int(np.argmin(d))
+    ka, kb, k = np.unravel_index(flat, d.shape)
+    if not math.isfinite(float(d[ka, kb, k])):
         return None
     mid = (0.5 * (ea[ka, k] + eb[kb, k]), 0.5 * (na[ka, k] + nb[kb, k]))
     return PhaseApproach(
@@ -196,7 +195,7 @@ def _timed_timed(
         pa.phase,
         pb.vehicle,
         pb.phase,
-        float(math.sqrt(d2[ka, kb, k])),
+        float(d[ka, kb, k]),
         float(grid[k]),
         (float(mid[0]), float(mid[1])),
     )

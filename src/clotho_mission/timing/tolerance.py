@@ -20,6 +20,7 @@ import shapely
 from numpy.typing import NDArray
 
 from clotho_mission.geometry.path import Path
+from clotho_mission.geometry.proximity import separation_m
 from clotho_mission.timing.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
@@ -81,7 +82,6 @@ def _pair_tolerance(
     xa: FloatArray, xb: FloatArray, dz: float, limit_m: float, n_shift: int, step_s: float
 ) -> tuple[float, float | None]:
     """Largest k * step such that every shift in [-k, k] steps keeps min distance >= limit."""
-    limit2 = limit_m * limit_m - dz * dz
     for k in range(n_shift + 1):
         for shift in (k, -k) if k else (0,):
             # b starts ``shift`` steps later: b's sample m is at time (m + shift) * step
@@ -92,7 +92,6 @@ def _pair_tolerance(
             m = min(len(pa), len(pb))
             if m == 0:
                 continue
-            d2 = np.sum((pa[:m] - pb[:m]) ** 2, axis=1)
-            if float(d2.min()) < limit2:
+            if float(separation_m(pa[:m], pb[:m], dz, 0.0).min()) < limit_m:
                 return (max(k - 1, 0) * step_s, shift * step_s)
     return (n_shift * step_s, None)

@@ -30,6 +30,7 @@ import shapely
 from numpy.typing import NDArray
 
 from clotho_mission.geometry.path import Path
+from clotho_mission.geometry.proximity import separation_m
 from clotho_mission.scenario.model import Aircraft, Zone
 from clotho_mission.timing.tolerance import PairTolerance, start_time_tolerance
 from clotho_mission.timing.trajectory import Trajectory
@@ -136,8 +137,7 @@ def separation(
         j = np.arange(i + 1, len(items))
         if len(j) == 0:
             continue
-        diff = pos[j] - pos[i][None]
-        d = np.sqrt(np.einsum("jtk,jtk->jt", diff, diff) + ((alt[j] - alt[i]) ** 2)[:, None])
+        d = separation_m(pos[j], pos[i][None], alt[j][:, None], alt[i])
         valid = grid[None, :] <= np.minimum(arrival[j], arrival[i])[:, None] + 1e-9
         d = np.where(valid, d, np.inf)
         for row, jj_ in enumerate(j):
@@ -162,7 +162,7 @@ def separation(
                 _, pj, tj, _ = items[jj]
                 xi = ti.positions(pi_, fine).xy
                 xj = tj.positions(pj, fine).xy
-                df = np.sqrt(np.sum((xi - xj) ** 2, axis=1) + (alt[jj] - alt[i]) ** 2)
+                df = separation_m(xi, xj, alt[i], alt[jj])
                 m = int(np.argmin(df))
                 if df[m] < best[0]:
                     mid = 0.5 * (xi[m] + xj[m])
