@@ -509,6 +509,25 @@ def closest_approach(
     return float(t_s[i]), float(d[i])
 
 
+def first_passage(
+    t_s: np.ndarray, xy: np.ndarray, target: Sequence[float], capture_m: float
+) -> tuple[float, float]:
+    """(time, distance) of the closest sample of the first visit within ``capture_m`` of
+    ``target``: from the first sample inside that radius to the first one outside it again.
+
+    An end loiter tangent at B brings the aircraft back past B once a lap: that later pass is not
+    the arrival. Without any sample inside the radius, the closest approach of all samples."""
+    d = np.hypot(xy[:, 0] - target[0], xy[:, 1] - target[1])
+    inside = np.flatnonzero(d <= capture_m)
+    if inside.size == 0:
+        return closest_approach(t_s, xy, target)
+    first = int(inside[0])
+    outside = np.flatnonzero(d[first:] > capture_m)
+    last = first + int(outside[0]) if outside.size else d.size
+    i = first + int(np.argmin(d[first:last]))
+    return float(t_s[i]), float(d[i])
+
+
 def min_pairwise_distance(
     tracks: Sequence[tuple[np.ndarray, np.ndarray]], step_s: float = 0.1
 ) -> tuple[float, float, tuple[int, int]]:

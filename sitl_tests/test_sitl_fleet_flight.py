@@ -59,6 +59,7 @@ from sitl_harness import (
     SitlError,
     SitlInstance,
     closest_approach,
+    first_passage,
     min_pairwise_distance,
     mission_current,
     polyline_distance,
@@ -69,7 +70,12 @@ from sitl_harness import (
 )
 
 SCENARIO = Path(__file__).parent / "data" / "sitl_crossing.yaml"
-PAPER_CASE_3 = Path(__file__).parent.parent / "missions" / "paper_case3.yaml"
+MISSIONS = Path(__file__).parent.parent / "missions"
+#: the bundled cases flown with a takeoff added: the paper's case 3 and the 10-aircraft corridor
+PAPER_CASES = {
+    "paper_case3": MISSIONS / "paper_case3.yaml",
+    "paper_case4_10uav": MISSIONS / "paper_case4_10uav.yaml",
+}
 #: what the paper's case needs to be flown from the ground: a NAV_TAKEOFF (its file has none)
 TAKEOFF = {"pitch_deg": 12, "altitude": 50}
 
@@ -82,10 +88,18 @@ ROUTE_WALL_S = 240.0
 #: (released together: 23.1-24.4 s). crossing: uav1 and uav3 within 0.9 s, but uav2 passes A
 #: 6-9.6 s late in 5 of 8 flights (spread 1.2-9.9 s; together: 6.4-8.7 s), a prediction error
 #: of its position round the hold circle not yet understood: the bound says so.
-TIMED_A_SPREAD_S = {"paper_case3": 3.0, "crossing": 12.0}
-TIMED_A_ERROR_S = {"paper_case3": 3.0, "crossing": 12.0}
+TIMED_A_SPREAD_S = {"paper_case3": 3.0, "paper_case4_10uav": 3.0, "crossing": 12.0}
+TIMED_A_ERROR_S = {"paper_case3": 3.0, "paper_case4_10uav": 3.0, "crossing": 12.0}
+#: B's passage is the closest approach of the first visit within this distance of B (the
+#: cross-track bound below)
+B_CAPTURE_M = 80.0
 #: how close the aircraft must be to its hold circle (and altitude) before the release
 HOLD_TOLERANCE_M = 40.0
+
+
+def _wall_scale() -> float:
+    """The wall-clock bounds are for speedup 10; a slower sim (10 instances at 3-5) needs more."""
+    return max(1.0, 10.0 / speedup())
 
 
 def post_arrival_s() -> float:
@@ -112,9 +126,10 @@ def _wait_for_holds(
     settled: dict[str, float] = {}
     current: dict[str, int | None] = {}
     while len(settled) < len(fleet):
-        if time.monotonic() - start > BOOT_AND_HOLD_WALL_S:
+        if time.monotonic() - start > BOOT_AND_HOLD_WALL_S * _wall_scale():
             raise SitlError(
-                f"not every aircraft reached its hold in {BOOT_AND_HOLD_WALL_S} s wall: "
+                f"not every aircraft reached its hold in {BOOT_AND_HOLD_WALL_S * _wall_scale()} s "
+                "wall: "
                 f"settled {sorted(settled)}, mission current {current}"
             )
         for vp, instance, recorder in zip(plan.vehicles, fleet, recorders, strict=True):
@@ -144,9 +159,10 @@ def _wait_for_ends(plan: FleetPlan, fleet: list[SitlInstance]) -> dict[str, floa
     start = time.monotonic()
     done: dict[str, float] = {}
     while len(done) < len(fleet):
-        if time.monotonic() - start > ROUTE_WALL_S:
+        if time.monotonic() - start > ROUTE_WALL_S * _wall_scale():
             raise SitlError(
-                f"not every aircraft finished its route in {ROUTE_WALL_S} s wall: {done}"
+                f"not every aircraft finished its route in {ROUTE_WALL_S * _wall_scale()} s "
+                f"wall: {done}"
             )
         for vp, instance in zip(plan.vehicles, fleet, strict=True):
             assert vp.mission is not None and instance.control is not None
@@ -194,10 +210,13 @@ def _measure(
         after = t_rel >= 0.0
         t_a, d_a = closest_approach(t_rel[after], xy[after], (vp.start.east_m, vp.start.north_m))
         assert vp.trajectory is not None
-        # B's passage: the first closest approach, not a later pass of the end loiter's circle
-        # when the recording goes on after the arrival (ARDUPILOT_SITL_POST_ARRIVAL_S)
-        later = (t_rel >= t_a) & (t_rel <= t_a + 2.0 * float(vp.trajectory.t_s[-1]) + 60.0)
-        t_b, d_b = closest_approach(t_rel[later], xy[later], (vp.goal.east_m, vp.goal.north_m))
+        # B's passage: the closest approach of the first visit, not a later pass of the end
+        # loiter's circle, which is tangent at B, when the recording goes on after the arrival
+        # (ARDUPILOT_SITL_POST_ARRIVAL_S)
+        later = t_rel >= t_a
+        t_b, d_b = first_passage(
+            t_rel[later], xy[later], (vp.goal.east_m, vp.goal.north_m), B_CAPTURE_M
+        )
         samples = vp.path.sample_spacing(2.0)
         polyline = np.column_stack([samples.east_m, samples.north_m])
         on_route = (t_rel >= t_a) & (t_rel <= t_b)
@@ -213,6 +232,10 @@ def _measure(
             # sim seconds per wall second from the release to A: the release schedule assumes
             # the nominal speed-up, and a loaded host runs slower (it shifts the passage)
             "sim_rate_release_to_A": _sim_rate(track, released_at[vp.id], own + t_a),
+            # and over the whole recording (hold, route, end loiter)
+            "sim_rate_recording": float(
+                (track.sim_s[-1] - track.sim_s[0]) / max(track.wall_s[-1] - track.wall_s[0], 1e-9)
+            ),
             "A_to_B_flown_s": t_b - t_a,
             "A_to_B_planned_s": planned_s,
             "arrival_error_s": (t_b - t_a) - planned_s,
@@ -303,7 +326,8 @@ def _print_report(report: dict[str, Any]) -> None:
             f"(error {m['arrival_error_s']:+.1f} s), cross-track max {m['cross_track_m']['max']:.1f} "
             f"/ p95 {m['cross_track_m']['p95']:.1f} / mean {m['cross_track_m']['mean']:.1f} m, "
             f"release->A {m['release_to_A_s']:.1f} s, over A at {m['A_passage_common_s']:+.2f} s "
-            f"(sim rate x{m['sim_rate_release_to_A']:.2f})"
+            f"(sim rate x{m['sim_rate_release_to_A']:.2f}, x{m['sim_rate_recording']:.2f} over "
+            "the recording)"
         )
     print(
         "  min pairwise distance {min_pairwise_m:.1f} m ({min_pairwise_pair}, "
@@ -337,18 +361,29 @@ def _print_report(report: dict[str, Any]) -> None:
 
 
 def _scenario_file(case: str, tmp_path: Path) -> Path:
-    """The bundled crossing scenario, or the paper's case 3 (2.3-2.6 km per aircraft, two zones)
-    with a takeoff added."""
+    """The bundled crossing scenario, or a bundled case (the paper's case 3: 2.3-2.6 km per
+    aircraft, two zones; the 10-aircraft corridor) with a takeoff added."""
     if case == "crossing":
         return SCENARIO
-    raw = yaml.safe_load(PAPER_CASE_3.read_text(encoding="utf-8"))
+    source = PAPER_CASES[case]
+    raw = yaml.safe_load(source.read_text(encoding="utf-8"))
     raw.setdefault("mission", {})["takeoff"] = TAKEOFF
-    path = tmp_path / PAPER_CASE_3.name
+    path = tmp_path / source.name
     path.write_text(yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
     return path
 
 
-@pytest.mark.parametrize("case", ["crossing", "paper_case3"])
+#: ten instances load a host far more than three: flown only when asked for
+TEN_AIRCRAFT = pytest.mark.skipif(
+    os.environ.get("ARDUPILOT_SITL_TEN", "") != "1",
+    reason="10 SITL instances: set ARDUPILOT_SITL_TEN=1 (and ARDUPILOT_SITL_SPEEDUP 3-5)",
+)
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["crossing", "paper_case3", pytest.param("paper_case4_10uav", marks=TEN_AIRCRAFT)],
+)
 def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, case: str) -> None:
     simultaneous = os.environ.get("ARDUPILOT_SITL_RELEASE", "timed") == "simultaneous"
     scenario_file = _scenario_file(case, tmp_path)

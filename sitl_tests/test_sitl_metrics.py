@@ -9,6 +9,7 @@ import pytest
 
 from sitl_harness import (
     closest_approach,
+    first_passage,
     instance_ports,
     min_pairwise_distance,
     non_loopback_listeners,
@@ -74,3 +75,22 @@ def test_wildcard_listeners_are_reported_and_loopback_ones_are_not(tmp_path: Pat
     (tmp_path / "udp").write_text(header + "   0: 0101A8C0:157D 00000000:0000 07 0 0\n")
     found = non_loopback_listeners([5760, 5762, 5763, 5501], proc_net=tmp_path)
     assert found == ["tcp 0.0.0.0:5762", "udp 192.168.1.1:5501"]
+
+
+def test_first_passage_is_the_arrival_not_a_later_closer_pass_of_a_loiter_tangent_there() -> None:
+    # 16 m/s east through B = (0, 0) 5 m off to the north, then round a 320 m circle tangent at B
+    # that brings it back over B itself 126 s later: the arrival is the first pass, at t = 0
+    t = np.arange(-20.0, 140.0, 0.1)
+    east = np.where(t < 0.0, 16.0 * t, 320.0 * np.sin(16.0 * t / 320.0))
+    north = np.where(t < 0.0, 5.0, 5.0 - 320.0 * (1.0 - np.cos(16.0 * t / 320.0)))
+    xy = np.column_stack([east, north])
+    xy[t > 120.0] -= [0.0, 5.0]  # the later lap, right over B
+    when, distance = first_passage(t, xy, (0.0, 0.0), capture_m=80.0)
+    assert when == pytest.approx(0.0, abs=0.1) and distance == pytest.approx(5.0, abs=0.01)
+    assert closest_approach(t, xy, (0.0, 0.0))[1] < 1.0  # what the plain closest approach finds
+
+
+def test_first_passage_without_a_visit_is_the_closest_approach() -> None:
+    t = np.arange(0.0, 10.0, 0.5)
+    xy = np.column_stack([10.0 * t - 50.0, np.full_like(t, 100.0)])
+    assert first_passage(t, xy, (0.0, 0.0), capture_m=80.0) == closest_approach(t, xy, (0.0, 0.0))
