@@ -22,7 +22,12 @@ after the last aircraft has made its final item current (its end loiter); the cl
 every pair is reported per pair of phases (hold, run-in, route, end loiter; with the project's one
 separation check, through sitl_tests/flight_phases.py).
 
-Assertions are loose where the airframe's own L1/TECS controllers set the figure; the figures
+The bundled cases (the paper's case 3; the 10-aircraft corridor missions/paper_case4_10uav.yaml,
+flown only with ARDUPILOT_SITL_TEN=1, at ARDUPILOT_SITL_SPEEDUP 3) are held to issue 8's goals:
+no aircraft more than 10 m from its planned path between A and B and, released on time, every
+pair of phases at least R_safe apart as flown.
+
+Other assertions are loose where the airframe's own L1/TECS controllers set the figure; the figures
 are printed, and written as JSON (flight_<case>.json, with the flown tracks) into the folder
 ARDUPILOT_SITL_REPORT when that is set.
 """
@@ -90,9 +95,15 @@ ROUTE_WALL_S = 240.0
 #: of its position round the hold circle not yet understood: the bound says so.
 TIMED_A_SPREAD_S = {"paper_case3": 3.0, "paper_case4_10uav": 3.0, "crossing": 12.0}
 TIMED_A_ERROR_S = {"paper_case3": 3.0, "paper_case4_10uav": 3.0, "crossing": 12.0}
+#: the slowest true airspeed the 10-aircraft case may plan: the SITL plane's AIRSPEED_MIN
+#: (10 m/s EAS, Tools/autotest/models/plane.parm) is 10.07 m/s TAS at 150 m AMSL, and a plan at
+#: 10.0 m/s TAS commands 9.94 m/s EAS, which `upload` refuses (measured); with a margin
+SITL_AIRSPEED_MIN = 10.5
 #: B's passage is the closest approach of the first visit within this distance of B (the
 #: cross-track bound below)
 B_CAPTURE_M = 80.0
+#: issue 8: no aircraft more than this from its planned path between A and B (the bundled cases)
+PATH_GOAL_M = 10.0
 #: how close the aircraft must be to its hold circle (and altitude) before the release
 HOLD_TOLERANCE_M = 40.0
 
@@ -368,6 +379,11 @@ def _scenario_file(case: str, tmp_path: Path) -> Path:
     source = PAPER_CASES[case]
     raw = yaml.safe_load(source.read_text(encoding="utf-8"))
     raw.setdefault("mission", {})["takeoff"] = TAKEOFF
+    if case == "paper_case4_10uav":
+        # the file allows 5 m/s and its plan commands uav6 down to 8.87 m/s: below the SITL
+        # plane's AIRSPEED_MIN (10, plane.parm), so `upload` refuses it (measured): fly what
+        # a user of these airframes would plan, the vehicle's range
+        raw["aircraft"]["speed"]["min"] = max(raw["aircraft"]["speed"]["min"], SITL_AIRSPEED_MIN)
     path = tmp_path / source.name
     path.write_text(yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
     return path
@@ -382,7 +398,23 @@ TEN_AIRCRAFT = pytest.mark.skipif(
 
 @pytest.mark.parametrize(
     "case",
-    ["crossing", "paper_case3", pytest.param("paper_case4_10uav", marks=TEN_AIRCRAFT)],
+    [
+        "crossing",
+        "paper_case3",
+        pytest.param(
+            "paper_case4_10uav",
+            marks=[
+                TEN_AIRCRAFT,
+                pytest.mark.xfail(
+                    strict=True,
+                    reason="issue 8: the timed release of 10 SITL aircraft (speedup 3) misses "
+                    "T0 by up to 1.8-3.7 s (A spread 3.1-6.0 s in 2 flights, beyond the plan's "
+                    "2 s start-time tolerance); two came 13.0 m apart on their routes (R_safe "
+                    "20 m); 2 of 4 releases found no common passage time",
+                ),
+            ],
+        ),
+    ],
 )
 def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, case: str) -> None:
     simultaneous = os.environ.get("ARDUPILOT_SITL_RELEASE", "timed") == "simultaneous"
@@ -401,7 +433,9 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, 
         t0 = time.monotonic()
         uploads = upload_fleet(config, missions)
         upload_s = time.monotonic() - t0
-        assert all(r.verified for r in uploads), [r.to_dict() for r in uploads]
+        assert all(r.verified for r in uploads), [
+            (r.id, r.error) for r in uploads if not r.verified
+        ]
         print(
             f"\nSITL fleet upload+verify: {upload_s:.2f} s for {[r.items for r in uploads]} items"
         )
@@ -424,7 +458,9 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, 
             released = release_fleet(
                 config, missions, simultaneous=simultaneous, time_scale=float(speedup())
             )
-            assert all(r.acknowledged for r in released), [r.to_dict() for r in released]
+            assert all(r.acknowledged for r in released), [
+                (r.id, r.error) for r in released if not r.acknowledged
+            ]
             released_at = {r.id: float(r.sent_at_utc_s or 0.0) for r in released}
             if simultaneous:
                 common = min(released_at.values())
@@ -453,6 +489,9 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, 
         assert m["pass_A_m"] < 40.0 and m["pass_B_m"] < 40.0, (vid, m)
         assert m["cross_track_m"]["p95"] < 30.0, (vid, m["cross_track_m"])
         assert m["cross_track_m"]["max"] < 80.0, (vid, m["cross_track_m"])
+        if case in PAPER_CASES:
+            # issue 8's goal: no aircraft more than 10 m from its planned path between A and B
+            assert m["cross_track_m"]["max"] <= PATH_GOAL_M, (vid, m["cross_track_m"])
         # ArduPlane holds airspeed (no wind), so A->B takes about the planned time
         assert abs(m["arrival_error_s"]) < 0.15 * m["A_to_B_planned_s"] + 5.0, (vid, m)
         assert m["altitude_error_m"]["p95"] < 15.0, (vid, m["altitude_error_m"])
@@ -475,3 +514,8 @@ def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, 
     # not asserted: where on its hold circle the release finds an aircraft shifts its passage of
     # A by seconds (A_passage_spread_s), more than the plan's deconfliction margins.
     assert report["min_pairwise_aligned_at_A_m"] > 0.5 * safety, report
+    if case in PAPER_CASES and not simultaneous:
+        # issue 8's goal: released on time, every pair keeps R_safe in every pair of phases as
+        # flown on the common clock, the end loiters included (ARDUPILOT_SITL_POST_ARRIVAL_S=600)
+        closest = report["phases"]["by_phase"]
+        assert all(m["min_m"] >= safety for m in closest.values()), closest
