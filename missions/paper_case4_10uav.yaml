@@ -12,7 +12,9 @@ origin: {lat: 41.1155, lon: 14.1781, alt: 50}
 aircraft:
   min_turn_radius: 260
   bank_rate_max_deg_s: 10
-  speed: {min: 5, max: 25, cruise: 18}
+  # min 10.5 m/s true airspeed: ArduPlane's AIRSPEED_MIN (10 m/s, equivalent airspeed) is 10.07 m/s
+  # TAS at this site; `upload` refuses a DO_CHANGE_SPEED below the vehicle's range (flown in SITL)
+  speed: {min: 10.5, max: 25, cruise: 18}
   # What ArduPlane flies (libraries/AP_TECS/AP_TECS.cpp _update_speed_demand): the airspeed demand
   # changes at most 0.5 * TECS_CLMB_MAX * g / v up and 0.5 * TECS_SINK_MIN * g / v down (defaults
   # 5 and 2 m/s): 0.98 / 0.39 m/s^2 at speed.max (25 m/s), 1.36 / 0.54 at cruise. The bounds hold
