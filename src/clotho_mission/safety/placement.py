@@ -96,7 +96,9 @@ def layers(altitude_m: float, spacing_m: float) -> list[float]:
 
 
 def hold_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[HoldChoice]:
-    assert a.hold_distance_m is not None
+    """Hold positions to try, nearest to the given one first (module docstring)."""
+    if a.hold_distance_m is None:
+        raise ValueError(f"{a.id} starts without a hold")
     step = 2 * (a.loiter_radius_m + loiter_band_m(a.loiter_radius_m)) + safety_m
     out = []
     for rank, alt in enumerate(layers(a.altitude_m, spacing_m)):
@@ -106,6 +108,7 @@ def hold_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[Hold
 
 
 def end_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[EndLoiter]:
+    """End loiters to try, tangent at B first, then after longer run-outs and in layers."""
     e, n, psi = a.goal
     r = a.loiter_radius_m
     step = 2 * (r + loiter_band_m(r)) + safety_m
