@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import threading
-import time
 from pathlib import Path
 
 import yaml
 
 from clotho_mission.daemon.config import DaemonConfig, load_daemon_config
+from test_fleet_start import WallClock
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 TOKEN = "0123456789abcdef0123456789abcdef"
@@ -56,27 +55,17 @@ def config(
     return load_daemon_config(write_config(folder, connection, sysid, **extra))
 
 
-class TestClock:
-    """Real monotonic time (links and protocol timeouts run on it), a wall clock that moves only
-    when slept on or advanced: waiting an hour for T0 returns at once."""
+class TestClock(WallClock):
+    """test_fleet_start's wall clock for the daemon's tests: real monotonic time, a wall clock
+    that moves only when slept on or advanced (waiting an hour for T0 returns at once); a
+    negative sleep does not turn it back."""
 
     __test__ = False
 
     def __init__(self, wall_s: float = 1_800_000_000.0) -> None:
-        self._wall = wall_s
-        self._lock = threading.Lock()
-        self.slept = 0.0
-
-    def monotonic(self) -> float:
-        return time.monotonic()
-
-    def time(self) -> float:
-        with self._lock:
-            return self._wall
+        super().__init__(wall_s)
 
     def sleep(self, seconds: float) -> None:
-        with self._lock:
-            self._wall += max(seconds, 0.0)
-            self.slept += max(seconds, 0.0)
+        super().sleep(max(seconds, 0.0))
 
     advance = sleep
