@@ -12,8 +12,6 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
-import numpy as np
-
 from clotho_mission.errors import VerificationError
 from clotho_mission.formats.fleet_plan import (
     FleetPlan,
@@ -28,7 +26,7 @@ from clotho_mission.mission.densify import grown_zone_union
 from clotho_mission.mission.values import Mission
 from clotho_mission.planning import PlannedPath, PlannerConfig, plan_path
 from clotho_mission.safety.fleet import Flight, WholeFlightReport, check_whole_flight
-from clotho_mission.safety.occupancy import SAMPLE_DT_S, Track
+from clotho_mission.safety.occupancy import planned_track
 from clotho_mission.safety.placement import Aircraft as PlacedAircraft
 from clotho_mission.safety.placement import Placement, place_fleet
 from clotho_mission.scenario.model import Scenario
@@ -285,9 +283,7 @@ def _placed_aircraft(
     vt = timing.vehicle(vid)
     settings = scenario.mission_for(vid)
     traj = vt.trajectory
-    t = traj.times(SAMPLE_DT_S)
-    xy = traj.positions(planned.path, t).xy
-    route = Track(t, xy[:, 0], xy[:, 1], np.full(len(t), float(vt.altitude_m)))
+    route = planned_track(planned.path, traj, vt.altitude_m)
     return PlacedAircraft(
         vid,
         route,

@@ -13,19 +13,17 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-import numpy as np
-
 from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel
 from clotho_mission.geometry.path import Path
 from clotho_mission.mission.as_flown import as_commanded_trajectory
 from clotho_mission.mission.items import MissionItem
 from clotho_mission.safety.occupancy import (
-    SAMPLE_DT_S,
     Occupancy,
     Track,
     extend_track,
     mission_shape,
     occupancy,
+    planned_track,
 )
 from clotho_mission.safety.separation import (
     PhaseApproach,
@@ -109,9 +107,7 @@ def route_track(flight: Flight, frame: Any, model: Model) -> Track:
         )
         return Track(c.t_s, c.east_m, c.north_m, c.up_m)
     traj = flight.trajectory
-    t = traj.times(SAMPLE_DT_S)
-    xy = traj.positions(flight.path, t).xy
-    track = Track(t, xy[:, 0], xy[:, 1], np.full(len(t), float(flight.altitude_m)))
+    track = planned_track(flight.path, traj, flight.altitude_m)
     shape = mission_shape(flight.items, frame)
     last = flight.items[shape.route_last]
     origin = getattr(frame, "origin", None)

@@ -419,6 +419,13 @@ def _single(vehicle_id: str, phase: str, track: Track) -> TimedPhase:
     )
 
 
+def planned_track(path: Any, trajectory: Any, altitude_m: float) -> Track:
+    """The planned flight from A (t = 0) to B, sampled every :data:`SAMPLE_DT_S`."""
+    t = trajectory.times(SAMPLE_DT_S)
+    xy = trajectory.positions(path, t).xy
+    return Track(t, xy[:, 0], xy[:, 1], np.full(len(t), float(altitude_m)))
+
+
 def extend_track(track: Track, to: tuple[float, float, float], speed_ms: float) -> Track:
     """``track`` continued in a straight line to ``to`` (ENU m, up) at ``speed_ms``, the altitude
     changing in proportion (a run-out leg past the goal B)."""
