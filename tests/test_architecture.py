@@ -18,6 +18,7 @@ LEVELS = {
     "errors": 0,
     "geo": 1,
     "scenario.model": 2,
+    "synthetic": 2.5,  # seeded synthetic fleets (pure): scenario.model values from a seed
     "geometry": 3,
     "planning": 4,
     "timing": 5,
@@ -37,7 +38,7 @@ LEVELS = {
     "cli": 11,
 }
 CORE = {
-    "scenario.model", "geo", "geometry", "planning", "timing", "mission", "flight", "safety",
+    "scenario.model", "synthetic", "geo", "geometry", "planning", "timing", "mission", "flight", "safety",
     "control", "sim",
 }  # fmt: skip
 IMPURE_MODULES = {"socket", "subprocess", "matplotlib", "yaml", "threading", "rich"}

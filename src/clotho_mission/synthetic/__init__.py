@@ -1,0 +1,5 @@
+"""Seeded synthetic fleets: scenarios generated for benchmarks and scale runs.
+
+Pure: a generator takes a seed and sizes and returns a :class:`~clotho_mission.scenario.model.Scenario`
+(nothing is written; the bench and CLI faces write files). The same seed always gives the same fleet.
+"""
