@@ -9,10 +9,13 @@ airspeed estimate, EAS; tagged with the sim time of the GLOBAL_POSITION_INT befo
 ground velocity of GLOBAL_POSITION_INT (in still air the true airspeed).
 
 For every step the figures of sitl_tests/speed_steps.py are compared with the prediction of
-``clotho_mission.mission.speed_response.arduplane_tecs_response``: the TECS demand ramp derived
-from ArduPlane's source and plane.parm's defaults, and the airspeed's lag behind it measured in an
-earlier flight (ARDUPLANE_SITL_LAG_S; no figure of this flight goes into the prediction). The goal:
-the time to reach the new speed (within 0.5 m/s) predicted within ``REACH_TOLERANCE_S``.
+``clotho_mission.mission.tecs_loop.fly_speed_schedule``: ArduPlane's TECS and pitch controller
+ported from the source, flying SIM_Plane's airframe, with plane.parm's values and nothing fitted
+(no figure of any flight goes into it), fed the same speed steps at the same sim times. The
+prediction of the rate-limit model the as-commanded check uses
+(``speed_response.arduplane_tecs_response``: TECS's demand ramp and the lag ARDUPLANE_SITL_LAG_S
+measured in an earlier flight) is reported beside it. The goal: the time to reach the new speed
+(within 0.5 m/s) predicted within ``REACH_TOLERANCE_S``.
 Figures are printed, and written as speed_response.json into ARDUPILOT_SITL_REPORT when set.
 """
 
@@ -42,6 +45,7 @@ from clotho_mission.mission.items import (
     deg_to_e7,
 )
 from clotho_mission.mission.speed_response import TecsSpeedLimits, arduplane_tecs_response
+from clotho_mission.mission.tecs_loop import fly_speed_schedule, reach_time_s
 from sitl_harness import (
     MSG_GLOBAL_POSITION_INT,
     MSG_MISSION_CURRENT,
@@ -226,6 +230,12 @@ def flight(arduplane: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterato
 def _analyse(flight: dict[str, Any]) -> dict[str, Any]:
     gpi, hud, commands = flight["gpi"], flight["hud"], flight["commands"]
     eas2tas = isa_eas2tas(HOME.alt_m + ALT_M)
+    # the closed loop flies the same commands at the same sim times (from the first one on)
+    schedule = [(t - commands[0], v) for t, v in zip(commands, SPEEDS_MS, strict=True)]
+    loop_t, _, loop_eas = fly_speed_schedule(
+        schedule, schedule[-1][0] + STEP_WINDOW_S, HOME.alt_m + ALT_M
+    )
+    loop_t = loop_t + commands[0]
     steps = []
     for k in range(1, len(SPEEDS_MS)):
         v0, v1, t_cmd = SPEEDS_MS[k - 1], SPEEDS_MS[k], commands[k]
@@ -236,6 +246,8 @@ def _analyse(flight: dict[str, Any]) -> dict[str, Any]:
         eas = step_figures(h[:, 0] - t_cmd, h[:, 1], v0, v1, band_ms=BAND_MS)
         tas = step_figures(g[:, 1] - t_cmd, g[:, 2], v0 * eas2tas, v1 * eas2tas, band_ms=BAND_MS)
         model = arduplane_tecs_response(v0, v1, TecsSpeedLimits(), eas2tas=eas2tas)
+        in_step = (loop_t >= t_cmd) & (loop_t < end)
+        loop = step_figures(loop_t[in_step] - t_cmd, loop_eas[in_step], v0, v1, band_ms=BAND_MS)
         ramp_only = arduplane_tecs_response(v0, v1, TecsSpeedLimits(), lag_s=0.0, eas2tas=eas2tas)
         dt = 1.0 / RECORD_HZ
         inside = (h[:, 0] >= t_cmd) & (h[:, 0] < t_cmd + 25.0)
@@ -265,7 +277,9 @@ def _analyse(flight: dict[str, Any]) -> dict[str, Any]:
                     "t90_s": model.time_to_fraction_s(v0, v1, 0.9),
                     "delay_s": model.delay_s,
                 },
-                "reach_error_s": eas.reach_s - model.time_to_reach_s(v0, v1, BAND_MS),
+                "closed_loop": loop.to_dict(),
+                "reach_error_s": eas.reach_s - reach_time_s(loop_t, loop_eas, t_cmd, v1, BAND_MS),
+                "lag_model_reach_error_s": eas.reach_s - model.time_to_reach_s(v0, v1, BAND_MS),
                 "ramp_only_reach_s": ramp_only.time_to_reach_s(v0, v1, BAND_MS),
                 # distance flown in the 25 s after the command, model minus measured (EAS)
                 "distance_model_minus_flown_m": float(
@@ -314,7 +328,9 @@ def _print(report: dict[str, Any]) -> None:
             f"peak accel EAS {e['peak_accel_ms2']:+.2f} / TAS {s['tas']['peak_accel_ms2']:+.2f} "
             f"m/s2 (TECS limit at start {p['rate_at_start_tas_ms2']:+.2f}, mean "
             f"{p['mean_rate_ms2']:+.2f}), overshoot {e['overshoot_ms']:.2f} m/s, reach "
-            f"{e['reach_s']:.2f} s (pred {p['reach_s']:.2f}, ramp only {s['ramp_only_reach_s']:.2f}), "
+            f"{e['reach_s']:.2f} s (closed loop {s['closed_loop']['reach_s']:.2f}, overshoot "
+            f"{s['closed_loop']['overshoot_ms']:.2f}; lag model {p['reach_s']:.2f}, ramp only "
+            f"{s['ramp_only_reach_s']:.2f}), "
             f"distance model-flown {s['distance_model_minus_flown_m']:+.1f} m (ramp only "
             f"{s['distance_ramp_only_minus_flown_m']:+.1f}), settle {e['settle_s']:.2f} s, "
             f"alt {s['altitude_range_m'][0]:.1f}..{s['altitude_range_m'][1]:.1f} m"
@@ -342,9 +358,9 @@ STEP_CASES = [
         id="24-14",
         marks=pytest.mark.xfail(
             strict=True,
-            reason="issue 8: a 10 m/s slow-down reaches its speed 4.7 s after TECS's demand ramp "
-            "ends (5 s late on the source-derived ramp, 2.4 s on the first-order lag); the "
-            "model's one lag does not fit both",
+            reason="issue 8: the 24 -> 14 m/s slow-down reaches 14 m/s about 2 s after the "
+            "closed loop (TECS + pitch controller + SIM_Plane) predicts: SITL's attitude stays "
+            "~2 deg further below TECS's pitch demand at low speed than the modelled pitch loop",
         ),
     ),
     pytest.param(3, id="14-22"),
