@@ -15,6 +15,7 @@ The metric functions at the end are pure numpy and are tested without a binary
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import signal
 import socket
@@ -396,13 +397,18 @@ def write_fleet_file(
 
 @dataclass
 class Track:
-    """Positions of one vehicle: wall time (time.time), sim time (s since boot), lat/lon, rel alt."""
+    """Positions of one vehicle: wall time (time.time), sim time (s since boot), lat/lon, rel alt,
+    3-D ground speed and vertical speed (down +); with ``hud``, VFR_HUD rows (sim time of the
+    position before it, airspeed, throttle %)."""
 
     wall_s: list[float] = field(default_factory=list)
     sim_s: list[float] = field(default_factory=list)
     lat_deg: list[float] = field(default_factory=list)
     lon_deg: list[float] = field(default_factory=list)
     alt_rel_m: list[float] = field(default_factory=list)
+    speed_ms: list[float] = field(default_factory=list)
+    vz_ms: list[float] = field(default_factory=list)
+    hud: list[tuple[float, float, float]] = field(default_factory=list)
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: np.asarray(v, dtype=float) for k, v in vars(self).items()}
@@ -415,11 +421,13 @@ class Track:
 
 
 class PositionRecorder:
-    """Records GLOBAL_POSITION_INT of one vehicle from its own link (SERIAL2) in a thread."""
+    """Records GLOBAL_POSITION_INT of one vehicle from its own link (SERIAL2) in a thread, and
+    VFR_HUD too when ``hud``."""
 
-    def __init__(self, link: Link, sysid: int) -> None:
+    def __init__(self, link: Link, sysid: int, hud: bool = False) -> None:
         self.link = link
         self.sysid = sysid
+        self.types = ("GLOBAL_POSITION_INT", "VFR_HUD") if hud else ("GLOBAL_POSITION_INT",)
         self.track = Track()
         self._stop = threading.Event()
         self._lock = threading.Lock()
@@ -433,7 +441,7 @@ class PositionRecorder:
         while not self._stop.is_set():
             try:
                 msg = self.link.recv(
-                    ("GLOBAL_POSITION_INT",),
+                    self.types,
                     source_system=self.sysid,
                     source_component=1,
                     timeout_s=0.2,
@@ -444,11 +452,17 @@ class PositionRecorder:
                 continue
             with self._lock:
                 t = self.track
+                if msg.get_type() == "VFR_HUD":
+                    if t.sim_s:
+                        t.hud.append((t.sim_s[-1], float(msg.airspeed), float(msg.throttle)))
+                    continue
                 t.wall_s.append(time.time())
                 t.sim_s.append(msg.time_boot_ms / 1000.0)
                 t.lat_deg.append(msg.lat / 1e7)
                 t.lon_deg.append(msg.lon / 1e7)
                 t.alt_rel_m.append(msg.relative_alt / 1000.0)
+                t.speed_ms.append(math.sqrt(msg.vx**2 + msg.vy**2 + msg.vz**2) / 100.0)
+                t.vz_ms.append(msg.vz / 100.0)
             # other messages stay in the link's bounded per-source queue, whose oldest fall off
 
     def latest(self) -> tuple[float, float, float, float] | None:
@@ -461,10 +475,7 @@ class PositionRecorder:
 
     def snapshot(self) -> Track:
         with self._lock:
-            t = self.track
-            return Track(
-                list(t.wall_s), list(t.sim_s), list(t.lat_deg), list(t.lon_deg), list(t.alt_rel_m)
-            )
+            return Track(**{k: list(v) for k, v in vars(self.track).items()})
 
     def stop(self) -> None:
         self._stop.set()

@@ -24,7 +24,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -33,8 +32,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from clotho_mission.errors import ClothoError
-from clotho_mission.mavlink.link import Link, mavlink
+from clotho_mission.mavlink.link import mavlink
 from clotho_mission.mavlink.mission_client import MissionClient
 from clotho_mission.mission.items import (
     CMD_NAV_TAKEOFF,
@@ -51,6 +49,7 @@ from sitl_harness import (
     MSG_MISSION_CURRENT,
     PLANE_MODE_AUTO,
     HomeLocation,
+    PositionRecorder,
     SitlError,
     SitlInstance,
     mission_current,
@@ -102,76 +101,27 @@ def _mission() -> tuple[MissionItem, ...]:
     )
 
 
-class SpeedRecorder:
-    """GLOBAL_POSITION_INT and VFR_HUD of one vehicle, in a thread, on sim time."""
-
-    def __init__(self, link: Link, sysid: int) -> None:
-        self.link, self.sysid = link, sysid
-        self.gpi: list[tuple[float, float, float, float, float]] = []  # wall, sim, v, alt, vz
-        self.hud: list[tuple[float, float, float]] = []  # sim, airspeed, throttle
-        self._stop = threading.Event()
-        self._lock = threading.Lock()
-        self._thread = threading.Thread(target=self._run, name="speed-record", daemon=True)
-
-    def start(self) -> SpeedRecorder:
-        self._thread.start()
-        return self
-
-    def _run(self) -> None:
-        sim = math.nan
-        while not self._stop.is_set():
-            try:
-                msg = self.link.recv(
-                    ("GLOBAL_POSITION_INT", "VFR_HUD"),
-                    source_system=self.sysid,
-                    source_component=1,
-                    timeout_s=0.2,
-                )
-            except ClothoError:
-                return
-            if msg is None:
-                continue
-            with self._lock:
-                if msg.get_type() == "GLOBAL_POSITION_INT":
-                    sim = msg.time_boot_ms / 1000.0
-                    v = math.sqrt(msg.vx**2 + msg.vy**2 + msg.vz**2) / 100.0
-                    self.gpi.append(
-                        (time.time(), sim, v, msg.relative_alt / 1000.0, msg.vz / 100.0)
-                    )
-                elif not math.isnan(sim):
-                    self.hud.append((sim, float(msg.airspeed), float(msg.throttle)))
-
-    def latest(self) -> tuple[float, float, float, float, float] | None:
-        with self._lock:
-            return self.gpi[-1] if self.gpi else None
-
-    def sim_at_wall(self, wall_s: float) -> float:
-        with self._lock:
-            g = np.asarray(self.gpi)
-        return float(np.interp(wall_s, g[:, 0], g[:, 1]))
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        with self._lock:
-            return np.asarray(self.gpi, dtype=float), np.asarray(self.hud, dtype=float)
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2.0)
+def _arrays(recorder: PositionRecorder) -> tuple[np.ndarray, np.ndarray]:
+    """GLOBAL_POSITION_INT rows (wall, sim, ground speed, rel alt, vz) and VFR_HUD rows (sim,
+    airspeed, throttle) of the recording."""
+    t = recorder.snapshot()
+    gpi = np.column_stack([t.wall_s, t.sim_s, t.speed_ms, t.alt_rel_m, t.vz_ms])
+    return gpi.astype(float), np.asarray(t.hud, dtype=float).reshape(-1, 3)
 
 
-def _wait_sim(recorder: SpeedRecorder, sim_s: float, timeout_s: float = WALL_LIMIT_S) -> None:
+def _wait_sim(recorder: PositionRecorder, sim_s: float, timeout_s: float = WALL_LIMIT_S) -> None:
     """Until the sim clock has advanced ``sim_s`` from now."""
     start = recorder.latest()
     if start is None:
         raise SitlError("no samples")
     deadline = time.monotonic() + timeout_s
-    while (latest := recorder.latest()) is not None and latest[1] < start[1] + sim_s:
+    while (latest := recorder.latest()) is not None and latest[0] < start[0] + sim_s:
         if time.monotonic() > deadline:
             raise SitlError(f"the sim did not advance {sim_s} s in {timeout_s} s wall")
         time.sleep(0.05)
 
 
-def _wait_on_leg(plane: SitlInstance, recorder: SpeedRecorder) -> None:
+def _wait_on_leg(plane: SitlInstance, recorder: PositionRecorder) -> None:
     """Until the straight leg is the current item and the aircraft is level at ALT_M."""
     assert plane.control is not None
     deadline = time.monotonic() + WALL_LIMIT_S
@@ -184,7 +134,7 @@ def _wait_on_leg(plane: SitlInstance, recorder: SpeedRecorder) -> None:
     raise SitlError("the aircraft never reached its leg at altitude")
 
 
-def _command_speed(plane: SitlInstance, recorder: SpeedRecorder, speed_ms: float) -> float:
+def _command_speed(plane: SitlInstance, recorder: PositionRecorder, speed_ms: float) -> float:
     """DO_CHANGE_SPEED (airspeed); returns the sim time of the command (mid send..ack)."""
     sent = time.time()
     result = plane.command_long(mavlink.MAV_CMD_DO_CHANGE_SPEED, (0.0, speed_ms, -1.0))
@@ -192,7 +142,7 @@ def _command_speed(plane: SitlInstance, recorder: SpeedRecorder, speed_ms: float
     if result != mavlink.MAV_RESULT_ACCEPTED:
         raise SitlError(f"DO_CHANGE_SPEED {speed_ms} m/s: result {result}")
     time.sleep(0.2)  # let a sample after the ack arrive before interpolating
-    return recorder.sim_at_wall(0.5 * (sent + acked))
+    return recorder.snapshot().sim_at_wall(0.5 * (sent + acked))
 
 
 @pytest.fixture(scope="module")
@@ -208,7 +158,7 @@ def flight(arduplane: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterato
         plane.set_message_interval(MSG_GLOBAL_POSITION_INT, RECORD_HZ, link=link)
         plane.set_message_interval(mavlink.MAVLINK_MSG_ID_VFR_HUD, RECORD_HZ, link=link)
         plane.set_message_interval(MSG_MISSION_CURRENT, 2.0)
-        recorder = SpeedRecorder(link, plane.sysid).start()
+        recorder = PositionRecorder(link, plane.sysid, hud=True).start()
         try:
             plane.set_mode(PLANE_MODE_AUTO)
             plane.arm()
@@ -222,8 +172,9 @@ def flight(arduplane: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterato
             wall1 = time.time()
         finally:
             recorder.stop()
-        gpi, hud = recorder.arrays()
-    sim_rate = (recorder.sim_at_wall(wall1) - recorder.sim_at_wall(wall0)) / (wall1 - wall0)
+        gpi, hud = _arrays(recorder)
+    track = recorder.snapshot()
+    sim_rate = (track.sim_at_wall(wall1) - track.sim_at_wall(wall0)) / (wall1 - wall0)
     yield {"gpi": gpi, "hud": hud, "commands": commands, "sim_rate": sim_rate}
 
 
