@@ -44,6 +44,8 @@ ARDUPLANE_DELAY_S = 0.1
 #: the whole step give 1.25-2.25 s). The real response is not first-order: the airspeed jumps
 #: 1-2 m/s within 1 s (the pitch trades height for speed), stalls, follows the ramp and
 #: overshoots by 0.5-1.1 m/s; a 24 -> 14 m/s step reaches its speed 4.7 s after the ramp ends.
+#: Why, and a model without the fitted lag: :mod:`clotho_mission.mission.tecs_loop` (TECS's throttle
+#: feed-forward assumes TRIM_THROTTLE at every speed; its integrator carries the difference).
 ARDUPLANE_SITL_LAG_S = 2.0
 
 
