@@ -11,7 +11,9 @@ ground velocity of GLOBAL_POSITION_INT (in still air the true airspeed).
 For every step the figures of sitl_tests/speed_steps.py are compared with the prediction of
 ``clotho_mission.mission.tecs_loop.fly_speed_schedule``: ArduPlane's TECS and pitch controller
 ported from the source, flying SIM_Plane's airframe, with plane.parm's values and nothing fitted
-(no figure of any flight goes into it), fed the same speed steps at the same sim times. The
+(no figure of this flight goes into it; TECS's speed-trim integrator starts at its upper limit,
+where an earlier flight's log had it after the climb-out), fed the same speed steps at the same
+sim times. The
 prediction of the rate-limit model the as-commanded check uses
 (``speed_response.arduplane_tecs_response``: TECS's demand ramp and the lag ARDUPLANE_SITL_LAG_S
 measured in an earlier flight) is reported beside it. The goal: the time to reach the new speed
@@ -304,16 +306,7 @@ def report(flight: dict[str, Any]) -> dict[str, Any]:
 
 STEP_CASES = [
     pytest.param(1, id="18-24"),
-    pytest.param(
-        2,
-        id="24-14",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="issue 8: the 24 -> 14 m/s slow-down reaches 14 m/s about 2 s after the "
-            "closed loop (TECS + pitch controller + SIM_Plane) predicts: SITL's attitude stays "
-            "~2 deg further below TECS's pitch demand at low speed than the modelled pitch loop",
-        ),
-    ),
+    pytest.param(2, id="24-14"),
     pytest.param(3, id="14-22"),
     pytest.param(4, id="22-18"),
 ]

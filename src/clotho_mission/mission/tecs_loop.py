@@ -9,21 +9,28 @@ CL^2 / (pi e AR), thrust = throttle * m g / 0.7). The difference is carried by t
 integrator (TECS_INTEG_GAIN), which winds at ``0.3 * STE_error / (TECS_TIME_CONST * K)``, and in
 the meantime by a total-energy error, i.e. a speed that lags the demand. The slow-down is not
 bounded by idle-throttle drag: in SITL the throttle never went below 16 % (THR_MIN 0). Below
-cruise the pitch trim moves too: SIM_Plane's centre of gravity sits 0.15 m behind the lift, so
-the elevator trim grows as 1/v^2 (-1.5 deg at 24 m/s, +6.2 deg at 14), and the pitch
+cruise the pitch trim moves too: SIM_Plane's centre of lift sits 0.15 m behind the centre of
+gravity, so the elevator trim grows as 1/v^2 (-1.5 deg at 24 m/s, +6.2 deg at 14), and the pitch
 controller's integrator takes seconds to follow (AP_PitchController's rate PID, plane.parm).
+
+And the large slow-down is slower still because of TECS's speed-trim integrator
+(``_integKE``, in the pitch law): after the climb-out it sits near its upper limit,
+``0.25 (pitch_max - pitch_min) TAS g`` (22.5 of 27 logged in SITL before the first step), and as
+the speed falls that limit falls with it, dragging the integrator and the pitch demand down with
+the speed: less kinetic energy goes into height, and the speed follows the demand ramp about
+1.7 m/s behind. Started with that integrator at 0, the same loop reaches 14 m/s 1.3 s sooner.
 
 This module flies a DO_CHANGE_SPEED schedule through those loops: TECS at 50 Hz as in
 libraries/AP_TECS/AP_TECS.cpp (speed demand rate limits, energies, the pitch law on the energy
 balance with its two integrators, the throttle law with its feed-forward, damping, integrator and
 slew limit), the pitch rate PID of APM_Control/AP_FW_Controller.cpp (speed scaler
-SCALING_SPEED / EAS, 3 Hz target and 12 Hz derivative filters), and a longitudinal rigid body with
-SIM_Plane's lift, drag and pitching moment (its unit inertia and CG offset), integrated at 500 Hz.
-The height demand is constant (a level leg); the airspeed measurement is ideal.
-
-What it leaves out, measured in SITL (sitl_tests/test_sitl_speed_response.py): on the
-24 -> 14 m/s slow-down SITL's attitude stays about 2 deg further below TECS's pitch demand than
-here, so it turns less kinetic energy into height and reaches 14 m/s about 2 s later.
+SCALING_SPEED / EAS, 3 Hz target and 12 Hz derivative filters), SITL's servo lag
+(SIM_SERVO_SPEED as a 1-pole filter, libraries/SITL/ServoModel.cpp) and a longitudinal rigid body
+with SIM_Plane's lift, drag and pitching moment (its unit inertia and CG offset), integrated at
+500 Hz. The height demand is constant (a level leg); the airspeed measurement is ideal. Against
+SITL (sitl_tests/test_sitl_speed_response.py) it reaches each new speed within 0.8 s of the flight.
+Where it differs: at 14 m/s both limit-cycle in pitch, SITL's airspeed by +-0.25 m/s and this
+loop's by +-0.5 (without the servo lag it does not, and reaches 14 m/s 1 s later).
 """
 
 from __future__ import annotations
@@ -73,6 +80,7 @@ class TecsTuning:
     rate_imax: float = 0.666  # PTCH_RATE_IMAX
     rate_rmax_deg_s: float = 90.0  # PTCH2SRV_RMAX_UP / _DN
     scaling_speed_ms: float = 15.0  # SCALING_SPEED
+    servo_speed_s: float = 0.14  # SIM_SERVO_SPEED: SITL's servos are a 1-pole lag of this (s)
 
 
 @dataclass(frozen=True)
@@ -143,10 +151,14 @@ def fly_speed_schedule(
     plane: SimPlane = SimPlane(),
     dt_s: float = 0.02,
     substeps: int = 10,
+    ke_integrator_fraction: float = 1.0,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Fly (time s, EAS demand m/s) steps on a level leg from trimmed flight at the first speed.
 
-    Returns (t, TAS, EAS) at the TECS rate. ``schedule`` is sorted by time, its first time 0.
+    TECS's speed-trim integrator (``_integKE``) starts at ``ke_integrator_fraction`` of its upper
+    limit, ``0.25 (pitch_max - pitch_min) TAS g``; the energy-balance integrator holds the rest of
+    the trim pitch (only their sum is fixed in level flight). Returns (t, TAS, EAS) at the TECS
+    rate. ``schedule`` is sorted by time, its first time 0.
     """
     rho = float(density_kgm3(alt_amsl_m))
     e2t = math.sqrt(RHO0_KGM3 / rho)
@@ -156,12 +168,14 @@ def fly_speed_schedule(
     gam = h = q = 0.0
     theta = alpha
     i_thr = throttle - tu.trim_throttle
-    i_seb, i_ke = theta * v * g, 0.0
+    i_ke = ke_integrator_fraction * 0.25 * (tu.pitch_max_rad - tu.pitch_min_rad) * v * g
+    i_seb = theta * v * g - i_ke
     pid_i = math.radians(elevator * 45.0)  # AC_PID's integrator, radians of 45-degree output
     dem_adj, rate_lpf, veldot_lpf, ste_err_last = v, 0.0, 0.0, 0.0
     last_pitch, last_thr = theta, tu.trim_throttle
     vdot_hist = [0.0] * 5
     tgt_f = err_last = d_f = vdot = 0.0
+    elev_out, thr_out = elevator, throttle  # what the servos hold
     ste_max, ste_min, ste_neg = tu.clmb_max_ms * g, -tu.sink_min_ms * g, -tu.sink_max_ms * g
     k_thr = ste_max - ste_min  # K_thr2STE over the 0..1 throttle range
     tas_max, cruise = tu.airspeed_max_ms * e2t, tu.airspeed_cruise_ms * e2t
@@ -238,15 +252,18 @@ def fly_speed_schedule(
         out_deg = math.degrees(tu.rate_ff * tgt_f / (sc2 * e2t) + tu.rate_p * err + pid_i)
         elevator = _clip((out_deg + math.degrees(tu.rate_d * d_f)) / 45.0, -1.0, 1.0)
         # SIM_Plane, longitudinal
-        thrust = throttle * plane.thrust_max_n
         hs = dt / substeps
+        servo = hs / (hs + tu.servo_speed_s) if tu.servo_speed_s > 0 else 1.0
         for _ in range(substeps):
+            elev_out += (elevator - elev_out) * servo
+            thr_out += (throttle - thr_out) * servo
+            thrust = thr_out * plane.thrust_max_n
             alpha = theta - gam
             lift, drag = plane.forces_n(v, alpha, rho)
             vdot = (thrust * math.cos(alpha) - drag) / plane.mass_kg - g * math.sin(gam)
             gdot = (thrust * math.sin(alpha) + lift) / (plane.mass_kg * v)
             gdot -= g * math.cos(gam) / v
-            q += plane.moment(v, alpha, q, elevator, rho) * hs
+            q += plane.moment(v, alpha, q, elev_out, rho) * hs
             theta += q * hs
             v += vdot * hs
             gam += gdot * hs
