@@ -105,9 +105,9 @@ def test_tecs_rate_limits_from_the_source():
     at_25 = 0.9 * 2.0 * g / 22.0 + (25 - 22) / (30 - 22) * (0.9 * 5.0 * g / 30 - 0.9 * 2.0 * g / 22)
     lo, hi = flyable_accel_bounds(ARDUPLANE, 25.0)
     assert (lo, hi) == pytest.approx((-at_25, 0.5 * 5.0 * g / 25.0), abs=1e-9)
-    # a change starts 0.1 s after its waypoint (one navigation update) and the airspeed follows
-    # the demand ramp about 2 s behind (measured in SITL)
-    assert ARDUPLANE.delay_s == pytest.approx(2.1)
+    # the ramp is flown 0.5 s after its waypoint speeding up and 2.7 s slowing down (fitted to the
+    # closed loop that predicts SITL, mission/tecs_loop.py; tests/test_tecs_loop.py checks them)
+    assert (ARDUPLANE.delay_for_s(True), ARDUPLANE.delay_for_s(False)) == (0.5, 2.7)
 
 
 def test_bundled_accel_bounds_are_within_what_tecs_flies():

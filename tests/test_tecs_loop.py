@@ -8,10 +8,14 @@ its new speed within 0.5 m/s (VFR_HUD airspeed). The model takes none of them as
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from clotho_mission.mission.airspeed import density_kgm3, eas_to_tas_factor
+from clotho_mission.mission.as_flown import CommandedRoute, speed_profile, time_at_distance
+from clotho_mission.mission.autopilot_speed import ARDUPLANE
 from clotho_mission.mission.tecs_loop import SimPlane, fly_speed_schedule, reach_time_s
 
 ALT_AMSL_M = 150.0
@@ -63,3 +67,28 @@ def test_each_step_reaches_its_speed_when_sitl_did(
     t, eas = flown
     reach = reach_time_s(t, eas, STEP_S * step, SPEEDS_MS[step])
     assert abs(reach - SITL_REACH_S[step]) <= REACH_TOLERANCE_S, reach
+
+
+@pytest.mark.parametrize(
+    ("v0", "v1"),
+    [(18.0, 24.0), (24.0, 14.0), (14.0, 22.0), (22.0, 18.0), (25.0, 14.0), (14.0, 25.0)],
+)
+def test_the_as_commanded_response_keeps_the_closed_loop_s_distance(v0: float, v1: float) -> None:
+    """The rate-limit model the as-commanded check flies (TECS's ramp after 0.5 s up, 2.7 s
+    down) stays within half the bundled cases' 20 m safety distance along track of the closed
+    loop over 40 s after a speed step (one delay of 2.1 s for both was off by up to 19 m)."""
+    e2t = eas_to_tas_factor(ALT_AMSL_M)
+    t, tas, _ = fly_speed_schedule([(0.0, v0 / e2t), (10.0, v1 / e2t)], 50.0, ALT_AMSL_M)
+    s_loop = np.concatenate([[0.0], np.cumsum(0.5 * (tas[1:] + tas[:-1]) * np.diff(t))])
+    x_step = float(np.interp(10.0, t, s_loop))
+    route = CommandedRoute(
+        east_m=np.array([0.0, x_step, 5000.0]),
+        north_m=np.zeros(3),
+        up_m=np.full(3, 100.0),
+        initial_speed_ms=v0,
+        speed_from_vertex_ms=np.array([math.nan, v1, math.nan]),
+    )
+    profile = speed_profile(route, None, ARDUPLANE)
+    after = t >= 10.0
+    t_model = time_at_distance(profile, s_loop[after])
+    assert np.max(np.abs(t_model - t[after])) * max(v0, v1) <= 10.0

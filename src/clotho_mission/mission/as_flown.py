@@ -210,9 +210,8 @@ class _Rates:
             raise ValueError("either accel bounds or a speed response is needed")
         return self.accel.max_ms2 if up else self.accel.min_ms2
 
-    @property
-    def delay_s(self) -> float:
-        return 0.0 if self.response is None else self.response.delay_s
+    def delay_s(self, up: bool) -> float:
+        return 0.0 if self.response is None else self.response.delay_for_s(up)
 
 
 def _advance(
@@ -260,7 +259,8 @@ def speed_profile(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Constant-acceleration pieces (t0, s0, v0, a) covering the route, plus its end time last.
 
-    A speed change issued at a vertex takes effect ``response.delay_s`` later and is flown at
+    A speed change issued at a vertex takes effect ``response.delay_for_s(up)`` later (a later
+    command that takes effect sooner supersedes an earlier one still pending) and is flown at
     ``response``'s rate limits (constant ``accel`` bounds without a response). Returns arrays of
     piece starts ``t0``, ``s0``, ``v0``, ``a``; the final entry is the arrival (its ``a`` is 0).
     """
@@ -284,9 +284,13 @@ def speed_profile(
         if pending and state[0] >= next_t - 1e-12:
             target = pending.pop(0)[1]
         elif i < len(issue) and state[1] >= next_s - 1e-9:
-            pending.append((state[0] + rates.delay_s, issue[i][1]))
+            speed = issue[i][1]
+            delay = rates.delay_s(speed > (pending[-1][1] if pending else target))
+            at = state[0] + delay
+            pending = [p for p in pending if p[0] < at]
+            pending.append((at, speed))
             i += 1
-            if rates.delay_s == 0.0:
+            if delay == 0.0:
                 target = pending.pop(0)[1]
     t, _, v = state
     pieces.append((t, end, v, 0.0))

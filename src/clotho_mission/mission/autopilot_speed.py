@@ -6,10 +6,15 @@ airspeed demand ramps up at ``0.5 * TECS_CLMB_MAX * g / TAS`` and down at
 ``0.9 * TECS_SINK_MIN * g / TAS_cruise`` below cruise, rising linearly to
 ``0.9 * TECS_SINK_MAX * g / TAS_max`` at AIRSPEED_MAX — the law of
 :class:`clotho_mission.mission.speed_response.TecsSpeedLimits`, which matched TECS's logged demand
-in SITL to 0.01 m/s^2 (sitl_tests/test_sitl_speed_response.py). The airspeed follows that ramp
-about 2 s behind (measured in SITL, ``ARDUPLANE_SITL_LAG_S``), after the 0.1 s it takes a new
-demand to reach TECS; the model here puts both into ``delay_s``: a ramp followed with a lag
-arrives one lag later. (Older ArduPlane, before 2025, slowed at 0.5 * TECS_SINK_MIN * g / TAS.)
+in SITL to 0.01 m/s^2 (sitl_tests/test_sitl_speed_response.py). The airspeed does not follow that
+ramp with one lag: speeding up, the pitch trades height for speed at once and overshoots;
+slowing down, the throttle integrator and TECS's speed-trim integrator hold the speed up
+(:mod:`clotho_mission.mission.tecs_loop`, the closed loop that predicts SITL's steps within
+0.8 s). The model here flies the ramp after a delay per direction, chosen to minimise the worst
+along-track error against the closed loop over 10 steps and 6 ramps (0.9 m/s^2 up, 0.35 down,
+as 2-s DO_CHANGE_SPEED stretches) between 14 and 25 m/s: 0.5 s speeding up, 2.7 s slowing
+down, worst 8.3 m; one delay of 2.1 s for both was off by up to 20.7 m. (Older
+ArduPlane, before 2025, slowed at 0.5 * TECS_SINK_MIN * g / TAS.)
 
 Sequencing: ArduPlane runs ``Plane::navigate`` (hence ``ModeAuto::navigate`` ->
 ``AP_Mission::update``) at 10 Hz (ArduPlane/Plane.cpp scheduler table, ``SCHED_TASK(navigate,
@@ -24,22 +29,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
-from clotho_mission.mission.speed_response import (
-    ARDUPLANE_DELAY_S,
-    ARDUPLANE_SITL_LAG_S,
-    TecsSpeedLimits,
-)
+from clotho_mission.mission.speed_response import TecsSpeedLimits
 
 #: ArduPlane's navigation / mission update period (s): SCHED_TASK(navigate, 10 Hz)
 ARDUPLANE_NAV_PERIOD_S = 0.1
+
+
+#: distance-equivalent delays of ArduPlane's response behind TECS's demand ramp (module docstring)
+ARDUPLANE_DELAY_UP_S = 0.5
+ARDUPLANE_DELAY_DOWN_S = 2.7
 
 
 class SpeedResponseLike(Protocol):
     """What the as-commanded check needs of a speed-response model (this module's, or one
     measured in SITL): the rate limits at a true airspeed and the delay before a change starts."""
 
-    @property
-    def delay_s(self) -> float: ...
+    def delay_for_s(self, up: bool) -> float: ...
 
     def accel_max_ms2(self, tas_ms: float) -> float: ...
 
@@ -48,12 +53,18 @@ class SpeedResponseLike(Protocol):
 
 @dataclass(frozen=True)
 class AutopilotSpeedModel:
-    """TECS's rate-limited airspeed response to a step, after ``delay_s`` (module docstring);
-    ``nav_period_s`` is the mission update period."""
+    """TECS's rate-limited airspeed response to a step, after ``delay_up_s`` speeding up and
+    ``delay_down_s`` slowing down (module docstring); ``nav_period_s`` is the mission update
+    period."""
 
     limits: TecsSpeedLimits = TecsSpeedLimits()
-    delay_s: float = ARDUPLANE_DELAY_S + ARDUPLANE_SITL_LAG_S
+    delay_up_s: float = ARDUPLANE_DELAY_UP_S
+    delay_down_s: float = ARDUPLANE_DELAY_DOWN_S
     nav_period_s: float = ARDUPLANE_NAV_PERIOD_S
+
+    def delay_for_s(self, up: bool) -> float:
+        """From the waypoint that issues a speed change to the start of its ramp (s)."""
+        return self.delay_up_s if up else self.delay_down_s
 
     def accel_max_ms2(self, tas_ms: float) -> float:
         """Largest rate of airspeed increase at ``tas_ms`` (m/s^2)."""
@@ -74,7 +85,8 @@ class AutopilotSpeedModel:
 #: this one, one to steer along it before it is reached)
 SPACING_UPDATES = 3
 
-#: ArduPlane with plane.parm's TECS parameters (the law from the source, the lag from SITL)
+#: ArduPlane with plane.parm's TECS parameters (the law from the source, the delays from the
+#: closed loop that predicts SITL)
 ARDUPLANE = AutopilotSpeedModel()
 
 
