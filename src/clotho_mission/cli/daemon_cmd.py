@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from clotho_mission.daemon.service import Daemon
     from clotho_mission.daemon.store import CommandLog
     from clotho_mission.daemon.vehicle import MavlinkVehicle
-    from clotho_mission.fleet.clock import SystemClock
+    from clotho_mission.fleet.clock import SystemClock, VehicleClock
     from clotho_mission.fleet.keeper import keeper_factory
 
     config = load_daemon_config(args.config)
@@ -47,8 +47,12 @@ def run(args: argparse.Namespace) -> int:
     log = logging.getLogger("clotho_mission.daemon")
     if config.api.token_file.stat().st_mode & 0o077:
         log.warning("WARNING: %s is readable by others: chmod 600 it", config.api.token_file)
-    clock = SystemClock()
+    clock: Any = SystemClock()
+    if config.time_scale != 1.0:
+        clock = VehicleClock(config.time_scale)
     vehicle = MavlinkVehicle(config, CommandLog(config.log), clock)
+    if isinstance(clock, VehicleClock):
+        anchor_on_vehicle(vehicle, clock, log)
 
     # time_keeping.enabled: the schedule keeper (control.keeper) on the accepted plan; the daemon
     # calls the factory only when it is enabled (otherwise the mission's own speeds are flown)
@@ -72,3 +76,26 @@ def run(args: argparse.Namespace) -> int:
         finally:
             vehicle.close()
     return 0
+
+
+def anchor_on_vehicle(vehicle: Any, clock: Any, log: logging.Logger, tries: int = 20) -> None:
+    """Beside a simulator (``clock.time_scale`` != 1) the daemon keeps the vehicle's time: its
+    clock starts from the vehicle's GPS time (SYSTEM_TIME), read here, asked again until it
+    comes. Without it the daemon cannot know the vehicle's time: it stops with that reason."""
+    from clotho_mission.errors import ClothoError, LinkError
+
+    for _ in range(tries):
+        try:
+            got = vehicle.gps_time()
+        except ClothoError:
+            got = None
+        if got is not None:
+            clock.anchor(got[0])
+            log.warning(
+                "time_scale %g: keeping the vehicle's time (GPS time from SYSTEM_TIME, x%g the "
+                "host clock): for simulators only",
+                clock.scale,
+                clock.scale,
+            )
+            return
+    raise LinkError(f"{vehicle.vehicle.id}: no GPS time (SYSTEM_TIME) to keep the vehicle's time")

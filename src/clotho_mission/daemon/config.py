@@ -8,12 +8,16 @@
     time_keeping: {enabled: true, period_s: 1.0}
     release: {mode: timed}                      # or simultaneous: released at T0 itself
     clock: {max_offset_s: 0.25}                 # GPS time vs host clock, refused beyond
+    # clock: {time_scale: 10}                   # beside a simulator at x10 only (see below)
 
 Read like the fleet file (line numbers, duplicate keys, strict types, unknown keys refused), every
 problem worded by the project's one formatter (``daemon.yaml: api.port: expected an integer in
 [1, 65535], got 0 (line 4)``) and raised together as :class:`DaemonConfigError` (exit status 2).
-Relative paths are relative to the file. The token file must exist and hold a token of at least
-:data:`MIN_TOKEN_CHARS` characters.
+``clock.time_scale`` (default 1) is for a simulator that runs faster than the wall clock (SITL's
+``--speedup``, ``clotho-mission simulate``): the daemon then keeps the vehicle's time, its GPS
+time from SYSTEM_TIME advanced at that rate (:class:`clotho_mission.fleet.clock.VehicleClock`),
+so T0 and the schedule are in vehicle seconds. Relative paths are relative to the file. The
+token file must exist and hold a token of at least :data:`MIN_TOKEN_CHARS` characters.
 """
 
 from __future__ import annotations
@@ -86,6 +90,8 @@ class DaemonConfig:
     period_s: float = 1.0
     release_mode: str = "timed"
     max_offset_s: float = DEFAULT_MAX_OFFSET_S
+    #: a simulator's speed-up: the daemon then runs on the vehicle's GPS time (1: aircraft)
+    time_scale: float = 1.0
 
     def fleet(self) -> FleetConfig:
         """A one-vehicle fleet, so the fleet's verified upload and release serve the daemon."""
@@ -141,6 +147,9 @@ class _ClockModel(_Model):
     max_offset_s: Annotated[
         float, number("a number of seconds in (0, 3600]", lambda x: 0 < x <= 3600, optional=False)
     ] = DEFAULT_MAX_OFFSET_S
+    time_scale: Annotated[
+        float, number("a number in (0, 100]", lambda x: 0 < x <= 100, optional=False)
+    ] = 1.0
 
 
 class _DaemonModel(_Model):
@@ -201,6 +210,7 @@ def _parse(problems: Problems, raw: dict[str, Any], source: Path) -> DaemonConfi
         period_s=model.time_keeping.period_s,
         release_mode=model.release.mode,
         max_offset_s=model.clock.max_offset_s,
+        time_scale=model.clock.time_scale,
     )
 
 

@@ -48,6 +48,10 @@ class Airframe:
     loiter_radius_m: float = 60.0  # WP_LOITER_RAD (loiters with radius 0, and RTL)
     climb_rate_ms: float = 5.0  # altitude changes at most this fast
     nav_rate_hz: float = 10.0  # the mission executor's rate: at most one item per tick
+    #: the speed the aircraft moves through the air over the TAS its autopilot believes it flies
+    #: (1: exact). ArduPlane SITL flies ~0.7 % fast for its own airspeed (cause not found): see
+    #: clotho_mission.mavlink.sim_autopilot.SITL_AIRSPEED_SCALE
+    airspeed_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if not 0 < self.airspeed_min_ms <= self.airspeed_max_ms:
@@ -73,7 +77,9 @@ def airspeed_step(
 ) -> tuple[FloatArray, FloatArray]:
     """(new TAS, new ramped demand) after ``dt_s``: the ramp moves towards ``demand`` within the
     rate limits, the TAS follows the ramp as an exact first-order lag over the step."""
-    step = np.clip(demand - ramp, -frame.accel_down_ms2 * dt_s, frame.accel_up_ms2 * dt_s)
+    step = np.minimum(
+        np.maximum(demand - ramp, -frame.accel_down_ms2 * dt_s), frame.accel_up_ms2 * dt_s
+    )
     ramp = ramp + step
     alpha = 1.0 - math.exp(-dt_s / frame.speed_tau_s) if frame.speed_tau_s > 0 else 1.0
     return tas + (ramp - tas) * alpha, ramp
@@ -82,6 +88,6 @@ def airspeed_step(
 def roll_step(frame: Airframe, roll: FloatArray, lat_acc: FloatArray, dt_s: float) -> FloatArray:
     """The bank angle (rad, + = right) after ``dt_s``: demand ``atan(a/g)`` within the limit."""
     limit = math.radians(frame.roll_limit_deg)
-    demand = np.clip(np.arctan(lat_acc / G_MS2), -limit, limit)
+    demand = np.minimum(np.maximum(np.arctan(lat_acc / G_MS2), -limit), limit)
     alpha = 1.0 - math.exp(-dt_s / frame.roll_tau_s) if frame.roll_tau_s > 0 else 1.0
     return roll + (demand - roll) * alpha

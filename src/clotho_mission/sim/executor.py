@@ -163,14 +163,19 @@ def _turn_factors(
     return out
 
 
+def _clip_index(item: IntArray, last: int) -> IntArray:
+    # np.minimum/np.maximum: np.clip costs several times more on the few-element arrays here
+    return np.minimum(np.maximum(item, 0), last)
+
+
 def item_at(cm: CompiledMissions, table: NDArray[Any], mission: IntArray, item: IntArray) -> Any:
     """``table[mission, item]`` with items past the end reading the END slot's default."""
-    k = np.clip(item, 0, cm.item_count - 1)
+    k = _clip_index(item, cm.item_count - 1)
     return table[mission, k]
 
 
 def command_at(cm: CompiledMissions, mission: IntArray, item: IntArray) -> IntArray:
-    cmd = cm.command[mission, np.clip(item, 0, cm.item_count - 1)]
+    cmd = cm.command[mission, _clip_index(item, cm.item_count - 1)]
     return np.where(item >= cm.item_count, END, cmd)
 
 
@@ -222,7 +227,7 @@ def tick(
     demand = np.where(valid, np.asarray(eas_to_tas(p2, up), dtype=float), demand_tas)
 
     # everything that is neither a waiting nav item nor past the end completes at once
-    waiting = np.isin(cmd, (CMD_NAV_LOITER_UNLIM, CMD_NAV_RETURN_TO_LAUNCH)) | (cmd == END)
+    waiting = (cmd == CMD_NAV_LOITER_UNLIM) | (cmd == CMD_NAV_RETURN_TO_LAUNCH) | (cmd == END)
     advance = reached | (~is_wp & ~waiting)
     new_item = np.where(advance, item + 1, item)
     new_e = np.where(reached, tx, prev_e)

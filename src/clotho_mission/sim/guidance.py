@@ -65,7 +65,13 @@ def _bearing_off(
 def _l1_accel(nu: FloatArray, gs: FloatArray, period_s: float, damping: float) -> FloatArray:
     l1 = _L1_OVER * damping * period_s * gs
     k_l1 = 4.0 * damping * damping
-    return k_l1 * gs * gs / np.maximum(l1, 1e-6) * np.sin(np.clip(nu, -math.pi / 2, math.pi / 2))
+    return (
+        k_l1
+        * gs
+        * gs
+        / np.maximum(l1, 1e-6)
+        * np.sin(np.minimum(np.maximum(nu, -math.pi / 2), math.pi / 2))
+    )
 
 
 def waypoint_accel(
@@ -115,7 +121,7 @@ def waypoint_accel(
     nu_b = np.arctan2(_cross(vn, ve, tb_n, tb_e), vn * tb_n + ve * tb_e)
     # track the line
     nu2 = np.arctan2(_cross(vn, ve, un, ue), vn * un + ve * ue)
-    nu1 = np.arcsin(np.clip(xtrack / np.maximum(l1, 0.1), -0.7071, 0.7071))
+    nu1 = np.arcsin(np.minimum(np.maximum(xtrack / np.maximum(l1, 0.1), -0.7071), 0.7071))
     nu = np.where(to_a, nu_a, np.where(past_b, nu_b, nu1 + nu2))
 
     nu = _indecision(nu, last_nu, _bearing_off(pn, pe, bn, be, yaw))

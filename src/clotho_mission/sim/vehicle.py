@@ -60,6 +60,8 @@ class VehicleState:
     mission: IntArray  # which compiled mission each run flies
     wind_e_ms: FloatArray  # the wind each run felt during the last step (for telemetry)
     wind_n_ms: FloatArray
+    #: true air-relative speed over the TAS the autopilot believes (Airframe.airspeed_scale)
+    air_scale: float = 1.0
 
     @property
     def runs(self) -> int:
@@ -69,8 +71,8 @@ class VehicleState:
     def ground_velocity(self) -> tuple[FloatArray, FloatArray]:
         """(east, north) ground velocity, m/s: air velocity plus the wind."""
         return (
-            self.tas_ms * np.cos(self.psi_rad) + self.wind_e_ms,
-            self.tas_ms * np.sin(self.psi_rad) + self.wind_n_ms,
+            self.air_scale * self.tas_ms * np.cos(self.psi_rad) + self.wind_e_ms,
+            self.air_scale * self.tas_ms * np.sin(self.psi_rad) + self.wind_n_ms,
         )
 
 
@@ -139,7 +141,7 @@ def set_current(state: VehicleState, cm: CompiledMissions, seq: ArrayLike) -> Ve
     leg starts at the current nav item's position (the loiter centre), as in ArduPlane."""
     target = _arr(seq, state.runs, np.int64)
     go = target >= 0
-    nav = cm.next_nav[state.mission, np.clip(state.item, 0, cm.item_count)]
+    nav = cm.next_nav[state.mission, np.minimum(np.maximum(state.item, 0), cm.item_count)]
     ce = item_at(cm, cm.east_m, state.mission, nav)
     cn = item_at(cm, cm.north_m, state.mission, nav)
     valid_nav = nav < cm.item_count
@@ -186,8 +188,9 @@ def step(
     we, wn = wind.mean_at(state.up_m)
     we = we + gust[:, 0]
     wn = wn + gust[:, 1]
-    ge = state.tas_ms * np.cos(state.psi_rad) + we
-    gn = state.tas_ms * np.sin(state.psi_rad) + wn
+    k_air = frame.airspeed_scale
+    ge = k_air * state.tas_ms * np.cos(state.psi_rad) + we
+    gn = k_air * state.tas_ms * np.sin(state.psi_rad) + wn
     gs = np.hypot(ge, gn)
 
     # 2. the executor
@@ -209,7 +212,7 @@ def step(
 
     # 3. guidance towards the current nav item
     mission = state.mission
-    nav = cm.next_nav[mission, np.clip(done.item, 0, cm.item_count)]
+    nav = cm.next_nav[mission, np.minimum(np.maximum(done.item, 0), cm.item_count)]
     nav_cmd = command_at(cm, mission, nav)
     te = item_at(cm, cm.east_m, mission, nav)
     tn = item_at(cm, cm.north_m, mission, nav)
@@ -243,9 +246,10 @@ def step(
     roll_mid = 0.5 * (roll + state.roll_rad)
     psi_dot = -G_MS2 * np.tan(roll_mid) / np.maximum(tas_mid, 1.0)  # right bank: clockwise
     psi_mid = state.psi_rad + 0.5 * psi_dot * dt
-    east = state.east_m + (tas_mid * np.cos(psi_mid) + we) * dt
-    north = state.north_m + (tas_mid * np.sin(psi_mid) + wn) * dt
-    climb = np.clip(target_up - state.up_m, -frame.climb_rate_ms * dt, frame.climb_rate_ms * dt)
+    east = state.east_m + (k_air * tas_mid * np.cos(psi_mid) + we) * dt
+    north = state.north_m + (k_air * tas_mid * np.sin(psi_mid) + wn) * dt
+    climb_max = frame.climb_rate_ms * dt
+    climb = np.minimum(np.maximum(target_up - state.up_m, -climb_max), climb_max)
     psi = (state.psi_rad + psi_dot * dt + math.pi) % (2 * math.pi) - math.pi
     return VehicleState(
         t_s=t + dt,
@@ -267,4 +271,5 @@ def step(
         mission=mission,
         wind_e_ms=we,
         wind_n_ms=wn,
+        air_scale=k_air,
     )

@@ -1,0 +1,76 @@
+"""The flying simulated vehicle on loopback: its MAVLink face against the project's ground side
+(a different implementation), and the whole chain flown on paper case 3 (issue 9, item 4).
+
+The vehicle side (:mod:`clotho_mission.mavlink.vehicle_mission`, :mod:`.sim_autopilot`) is written
+apart from the ground client; each test drives it through real UDP datagrams with the project's
+client, parameter reader and commands, through a lossy proxy where the protocol's recovery is
+what is tested.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from clotho_mission.geo.frame import EnuFrame
+from clotho_mission.mavlink.link import open_link
+from clotho_mission.mavlink.lossy_proxy import LossyProxy
+from clotho_mission.mavlink.mission_client import MissionClient
+from clotho_mission.mavlink.params import read_home, read_params
+from clotho_mission.mavlink.sim_autopilot import SimVehicleSpec
+from clotho_mission.mavlink.sim_flight import FlyingFleet
+from clotho_mission.mission.items import Home
+from clotho_mission.scenario.model import Origin
+from sim.missions import make_mission, wire_keys
+
+HOME = Home(41.1155, 14.1781, 50.0)
+
+
+@pytest.fixture
+def fleet():
+    frame = EnuFrame(Origin(HOME.lat_deg, HOME.lon_deg, HOME.alt_m))
+    with FlyingFleet.start([SimVehicleSpec(7, HOME, 30.0)], frame, speedup=5.0) as f:
+        yield f
+
+
+def test_a_mission_uploaded_through_loss_is_stored_and_read_back_as_sent(fleet):
+    """The ground client's verified upload (and its download) against the vehicle side, with
+    10 % of the datagrams dropped and some duplicated or reordered both ways."""
+    (vehicle,) = fleet.vehicles
+    items = make_mission(120, seed=3)
+    with LossyProxy([vehicle.port], loss=0.10, duplicate=0.05, reorder=0.05, seed=4) as proxy:
+        with open_link(proxy.connection) as link:
+            client = MissionClient(link, 7, 1, vehicle_name="sim", item_timeout_s=0.1)
+            client.upload_verified(items)
+            again = client.download()
+    assert wire_keys(again) == wire_keys(items)
+    assert wire_keys(fleet.autopilot.faces[0].store.items) == wire_keys(items)
+
+
+def test_a_cleared_mission_reads_back_empty_and_a_new_one_replaces_it(fleet):
+    (vehicle,) = fleet.vehicles
+    with open_link(vehicle.connection) as link:
+        client = MissionClient(link, 7, 1, vehicle_name="sim")
+        client.upload(make_mission(30))
+        client.clear()
+        assert client.download() == ()
+        client.upload(make_mission(12, seed=1))
+        assert wire_keys(client.download()) == wire_keys(make_mission(12, seed=1))
+
+
+def test_parameters_and_home_are_answered_as_arduplane_sitl_does(fleet):
+    """By name, integers cast to float (ArduPilot's encoding), an unknown name unanswered."""
+    (vehicle,) = fleet.vehicles
+    with open_link(vehicle.connection) as link:
+        peer = link.wait_heartbeat(source_system=7, timeout_s=5.0)
+        assert peer is not None and peer.autopilot_name == "ardupilot"
+        names = ["AIRSPEED_MIN", "AIRSPEED_MAX", "WP_RADIUS", "WP_LOITER_RAD", "NAVL1_PERIOD",
+                 "ROLL_LIMIT_DEG", "NO_SUCH_PARAM"]  # fmt: skip
+        got = read_params(link, 7, 1, names, timeout_s=0.3, retries=1)
+        home = read_home(link, 7, 1, timeout_s=1.0)
+    assert got == {"AIRSPEED_MIN": 10.0, "AIRSPEED_MAX": 30.0, "WP_RADIUS": 50.0,
+                   "WP_LOITER_RAD": 80.0, "NAVL1_PERIOD": 15.0, "ROLL_LIMIT_DEG": 65.0}  # fmt: skip
+    assert home is not None
+    assert math.isclose(home.lat_deg, HOME.lat_deg, abs_tol=1e-7)
+    assert math.isclose(home.alt_m, HOME.alt_m, abs_tol=1e-3)
