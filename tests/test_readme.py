@@ -26,3 +26,13 @@ def test_readme_run_command_names_a_bundled_scenario():
     match = re.search(r"clotho-mission plan (\S+)", command)
     assert match, "the run command must call `clotho-mission plan`"
     assert (ROOT / match.group(1)).is_file(), f"{match.group(1)} is not in the repository"
+
+
+def test_readme_run_command_flies_the_plan_it_made_in_a_wind_keeping_time():
+    """Issue 9 item 6: the run command shows the whole job, not only the planning."""
+    command = _command_after("run-command")
+    planned = re.search(r"clotho-mission plan \S+ -o (\S+)", command)
+    flown = re.search(r"clotho-mission simulate (\S+)(.*)$", command)
+    assert planned and flown, "the run command must plan, then `clotho-mission simulate` the plan"
+    assert flown.group(1).rstrip("/") == planned.group(1).rstrip("/")
+    assert "--keep-time" in flown.group(2) and "--wind-speed" in flown.group(2)

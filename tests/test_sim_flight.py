@@ -74,3 +74,18 @@ def test_parameters_and_home_are_answered_as_arduplane_sitl_does(fleet):
     assert home is not None
     assert math.isclose(home.lat_deg, HOME.lat_deg, abs_tol=1e-7)
     assert math.isclose(home.alt_m, HOME.alt_m, abs_tol=1e-3)
+
+
+def test_the_vehicle_clock_keeps_the_simulators_gps_time_at_its_rate():
+    """Beside a simulator at x10: T0 and sleeps are vehicle seconds, link timeouts host seconds."""
+    from clotho_mission.fleet.clock import ManualClock, VehicleClock
+
+    host = ManualClock(wall_s=1_000.0, monotonic_s=50.0)
+    clock = VehicleClock(10.0, host)
+    assert clock.time() == 1_000.0  # not anchored yet: the host's wall clock
+    clock.anchor(2_000_000.0)  # SYSTEM_TIME said so just now
+    clock.sleep(30.0)  # thirty vehicle seconds ...
+    assert host.sleeps == [3.0]  # ... are three host seconds
+    assert clock.time() == pytest.approx(2_000_030.0)
+    assert clock.monotonic() == host.monotonic() == 53.0
+

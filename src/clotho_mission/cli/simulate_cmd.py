@@ -28,7 +28,7 @@ from rich.table import Table
 from clotho_mission.errors import InputError
 
 #: vehicle seconds flown on after the last planned arrival before the flight is ended
-EXTRA_S = 60.0
+EXTRA_S = 30.0
 #: vehicle seconds the vehicles circle their holds before the release is asked for
 SETTLE_S = 5.0
 
@@ -126,7 +126,10 @@ def run(args: argparse.Namespace) -> int:
             keep_args = argparse.Namespace(
                 json=args.json, simultaneous=False, time_scale=args.speedup
             )
-            kept = keep_time(config, plan, released, SystemClock(), keep_args)
+            kept = keep_time(
+                config, plan, released, SystemClock(), keep_args,
+                should_stop=lambda: fleet.now_s() >= end_s,
+            )  # fmt: skip
         fleet.wait_for(end_s)
         track = fleet.track()
     figures = flown(plan, track, t0_s, from_s)
@@ -238,6 +241,7 @@ def print_flown(f: Any, plan: Any, kept: bool) -> None:
             f"{planned:.1f}", num(f.arrival_error_s[k], "+.2f"),
         )  # fmt: skip
     console = Console(width=max(100, Console().width))
+    console.print()
     console.print(table)
     r_safe = plan.scenario_echo.get("deconfliction", {}).get("safety_distance")
     a, b, d, _t = f.closest

@@ -175,9 +175,16 @@ def kept_plan(config: FleetConfig) -> Any:
 
 
 def keep_time(
-    config: FleetConfig, plan: Any, results: list[ReleaseResult], clock: Clock, args: Any
+    config: FleetConfig,
+    plan: Any,
+    results: list[ReleaseResult],
+    clock: Clock,
+    args: Any,
+    should_stop: Any = None,
 ) -> list[KeepingRow]:
-    """Keep the released vehicles' time (see the module doc); the final rows."""
+    """Keep the released vehicles' time (see the module doc); the final rows. ``should_stop``
+    (a callable) ends it early (``simulate`` at the end of its flight)."""
+    stop = {} if should_stop is None else {"should_stop": should_stop}
     from rich.live import Live
 
     from clotho_mission.fleet.keeping import MavlinkFleetPort, keep_fleet_time
@@ -208,7 +215,7 @@ def keep_time(
 
             try:
                 rows = keep_fleet_time(
-                    plan, t0, port, clock, time_scale=args.time_scale, on_rows=keep
+                    plan, t0, port, clock, time_scale=args.time_scale, on_rows=keep, **stop
                 )
             except KeyboardInterrupt:
                 pass
@@ -222,7 +229,7 @@ def keep_time(
 
             try:
                 rows = keep_fleet_time(
-                    plan, t0, port, clock, time_scale=args.time_scale, on_rows=show
+                    plan, t0, port, clock, time_scale=args.time_scale, on_rows=show, **stop
                 )
             except KeyboardInterrupt:
                 console.print("stopped (Ctrl-C): each vehicle keeps its last commanded airspeed")

@@ -1,0 +1,196 @@
+"""The whole chain flown with no autopilot binary (issue 9, items 4 and 6): paper case 3 planned,
+uploaded to flying simulated ArduPlanes on loopback, released on time and kept on schedule in a
+wind the scenario does not know; and the companion-computer daemon killed and restarted mid-route.
+
+Every figure is measured on the simulated truth (the vehicles' own positions every tick), not on
+what the ground side believes. The bounds are issue 9's goals (A passages within 1 s, arrival
+within 1 s of the plan, every pair at least R_safe apart over the whole flight); a goal the
+flight misses is marked expected-to-fail naming the issue. The simulation runs
+``CLOTHO_SIM_SPEEDUP`` (default 10, as the SITL runs) times faster than the wall clock; the
+ground side keeps time at the same factor (``--time-scale``, the daemon's ``clock.time_scale``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import select
+import signal
+import socket
+import subprocess
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import pytest
+
+from clotho_mission.formats.fleet_plan import fleet_plan_from_dict, write_fleet_plan
+from clotho_mission.mavlink.sim_autopilot import SimVehicleSpec
+from clotho_mission.mavlink.sim_flight import FlyingFleetProcess
+from clotho_mission.mission.items import Home
+from clotho_mission.pipeline import run_pipeline
+from clotho_mission.scenario.loader import load_scenario
+from clotho_mission.scenario.model import WindBand
+from clotho_mission.sim.flown import Pose, flown_figures
+from clotho_mission.sim.wind import Wind
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEEDUP = float(os.environ.get("CLOTHO_SIM_SPEEDUP", "10"))
+ENV = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+R_SAFE_M = 20.0
+GOAL_S = 1.0
+
+
+@pytest.fixture(scope="module")
+def case3_flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """`clotho-mission simulate` on paper case 3, keeping time in 6 m/s from 270 deg (the
+    scenario has no wind), as its own process: its JSON and exit status."""
+    out = tmp_path_factory.mktemp("case3")
+    run = run_pipeline(load_scenario(ROOT / "missions" / "paper_case3.yaml"))
+    assert run.ok
+    write_fleet_plan(out / "fleet_plan.json", run.plan)
+    cmd = [sys.executable, "-m", "clotho_mission", "simulate", str(out), "--keep-time",
+           "--wind-speed", "6", "--wind-from", "270", "--speedup", str(SPEEDUP), "--json"]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=900)
+    assert done.stdout.strip(), done.stderr[-3000:]
+    result = json.loads(done.stdout)
+    result["returncode"], result["stderr"] = done.returncode, done.stderr
+    return result
+
+
+def test_the_chain_uploads_releases_keeps_time_and_every_aircraft_arrives(case3_flight):
+    """Upload verified (the vehicles' parameters and homes judged first), the timed release
+    acknowledged, airspeed commands acknowledged, and all three at B (the simulated truth)."""
+    assert case3_flight["returncode"] == 0, case3_flight["stderr"][-3000:]
+    flown = case3_flight["flown"]
+    assert all(math.isfinite(e) for e in flown["arrival_error_s"]), flown
+    assert sum(r["commands"] for r in case3_flight["keep_time"]) > 0, case3_flight["keep_time"]
+
+
+@pytest.mark.xfail(strict=True, reason="issue 9: an aircraft more than the keeper's cold window "
+                   "(400 m) ahead of its schedule at A is never located, so never commanded "
+                   "(uav3 here, as in SITL)")  # fmt: skip
+def test_the_keeper_keeps_every_aircraft_until_b(case3_flight):
+    rows = case3_flight["keep_time"]
+    assert all(r["commands"] > 0 and r["state"] == "passed B" for r in rows), rows
+
+
+@pytest.mark.xfail(strict=True, reason="issue 9: the run-in from the hold is flown open-loop "
+                   "in a wind the release model does not know (A passages seconds apart)")  # fmt: skip
+def test_the_fleet_passes_its_start_points_within_a_second(case3_flight):
+    assert case3_flight["flown"]["a_spread_s"] <= GOAL_S, case3_flight["flown"]
+
+
+@pytest.mark.xfail(strict=True, reason="issue 9: keeping time cannot make up the early A "
+                   "passages within the airspeed range (AIRSPEED_MIN 10 m/s refuses slower)")  # fmt: skip
+def test_every_aircraft_arrives_within_a_second_of_the_plan(case3_flight):
+    errors = case3_flight["flown"]["arrival_error_s"]
+    assert max(abs(e) for e in errors) <= GOAL_S, errors
+
+
+def test_every_pair_keeps_the_safety_distance_over_the_whole_flight(case3_flight):
+    closest = case3_flight["flown"]["closest"]
+    assert closest["m"] >= R_SAFE_M, closest
+
+
+# ---- the daemon ---------------------------------------------------------------------------------
+
+
+def _utc_iso(seconds: float) -> str:
+    return datetime.fromtimestamp(seconds, tz=timezone.utc).isoformat().replace("+00:00", "Z")
+
+
+class _Daemon:
+    """`clotho-mission daemon` as its own process, its log read line by line (select, no sleep)."""
+
+    def __init__(self, config: Path) -> None:
+        cmd = [sys.executable, "-m", "clotho_mission", "daemon", "--config", str(config)]
+        self.proc = subprocess.Popen(cmd, env=ENV, stderr=subprocess.PIPE, text=True)
+        self.lines: list[str] = []
+
+    def wait_for(self, text: str, timeout_s: float = 120.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        assert self.proc.stderr is not None
+        while not any(text in line for line in self.lines):
+            left = deadline - time.monotonic()
+            ready, _, _ = select.select([self.proc.stderr], [], [], max(left, 0))
+            assert ready and left > 0, f"no {text!r} in {self.lines}"
+            line = self.proc.stderr.readline()
+            assert line, f"the daemon exited: {self.lines}"
+            self.lines.append(line)
+
+    def kill(self) -> None:
+        self.proc.kill()
+        self.proc.wait(timeout=10)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                self.kill()
+
+
+def test_the_daemon_killed_mid_route_resumes_and_its_aircraft_arrives_on_time(tmp_path: Path):
+    """Paper case 1's aircraft with its daemon: plan posted, verified upload, timed release at
+    T0 (vehicle GPS time), keeping time in 6 m/s from 270 deg; the daemon is killed (SIGKILL)
+    halfway along the route and started again: it resumes from the vehicle's current item and
+    the aircraft still arrives within a second of the plan."""
+    from daemon_support import case1_plan, write_config
+    from test_daemon_api import request
+
+    document = case1_plan()
+    plan = fleet_plan_from_dict(document)
+    (v,) = plan.vehicles
+    home = document["vehicles"][0]["mission"]["home"]
+    spec = SimVehicleSpec(5, Home(home["lat"], home["lon"], home["alt"]), 200.0)
+    wind = Wind((WindBand(6.0, 270.0),))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    api = ("127.0.0.1", port)
+    with FlyingFleetProcess([spec], plan.frame, wind, speedup=SPEEDUP) as fleet:
+        config = write_config(
+            tmp_path, fleet.vehicles[0].connection, 5,
+            api={"port": port, "token_file": "token"},
+            time_keeping={"enabled": True, "period_s": 1.0},
+            clock={"time_scale": SPEEDUP},
+        )  # fmt: skip
+        daemon = _Daemon(config)
+        try:
+            daemon.wait_for("API listening on 127.0.0.1:")
+            code, answer = request(api, "POST", "/plan", document)
+            assert code == 202, answer
+            daemon.wait_for("-> uploaded")
+            t0 = fleet.gps_utc_s() + 300.0  # vehicle seconds: time to predict and to fly to A
+            code, answer = request(api, "POST", "/start", {"t0_utc": _utc_iso(t0)})
+            assert code == 200, answer
+            daemon.wait_for("-> keeping_time", timeout_s=600.0 / SPEEDUP + 120.0)
+            arrival = float(v.trajectory.arrival_s)  # type: ignore[union-attr]
+            t0_s = t0 - fleet.epoch_utc_s  # vehicle time of T0
+            fleet.wait_for(t0_s + 0.5 * arrival)
+            daemon.kill()  # mid-route: no goodbye, the state file is all that is left
+            fleet.wait_for(fleet.now_s() + 10.0)  # the aircraft flies on for 10 s alone
+            restart_gps = fleet.gps_utc_s()
+            daemon = _Daemon(config)
+            daemon.wait_for("API listening on 127.0.0.1:")
+            _, status = request(api, "GET", "/status")
+            assert status["state"] == "keeping_time", status
+            fleet.wait_for(t0_s + arrival + 20.0)
+            _, status = request(api, "GET", "/status")
+            track = fleet.track()
+        finally:
+            daemon.stop()
+    assert status["state"] == "arrived", status
+    log = [json.loads(x) for x in (tmp_path / "log" / "commands.jsonl").read_text().splitlines()]
+    releases = [e for e in log if e["command"] == "DO_SET_MISSION_CURRENT"]
+    assert len(releases) == 1, releases  # never released twice
+    after = [e for e in log if e["command"] == "DO_CHANGE_SPEED" and e["t_utc_s"] > restart_gps]
+    assert after, "no airspeed command after the restart"
+    figures = flown_figures(
+        track, [v.id], [Pose(*v.path.start_pose)], [Pose(*v.path.end_pose)], [arrival], t0_s
+    )  # fmt: skip
+    assert abs(figures.arrival_error_s[0]) <= GOAL_S, figures
