@@ -8,6 +8,10 @@ within 1 s of the plan, every pair at least R_safe apart over the whole flight);
 flight misses is marked expected-to-fail naming the issue. The simulation runs
 ``CLOTHO_SIM_SPEEDUP`` (default 10, as the SITL runs) times faster than the wall clock; the
 ground side keeps time at the same factor (``--time-scale``, the daemon's ``clock.time_scale``).
+The timed release predicts for a horizon of two loiter turns (about 23 s of wall time at x10)
+and must finish predicting within it: on a machine too busy for that (seen at a load of 15 on 2
+cores, where one prediction took 28-41 s) the release is refused; lower the speed-up there
+(``CLOTHO_SIM_SPEEDUP=2.5``).
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ from clotho_mission.sim.wind import Wind
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEEDUP = float(os.environ.get("CLOTHO_SIM_SPEEDUP", "10"))
-ENV = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+ENV = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path), PYTHONFAULTHANDLER="1")
 R_SAFE_M = 20.0
 GOAL_S = 1.0
 
@@ -116,7 +120,10 @@ class _Daemon:
         while not any(text in line for line in self.lines):
             left = deadline - time.monotonic()
             ready, _, _ = select.select([self.proc.stderr], [], [], max(left, 0))
-            assert ready and left > 0, f"no {text!r} in {self.lines}"
+            if not (ready and left > 0):  # stuck: its threads' stacks (PYTHONFAULTHANDLER)
+                self.proc.send_signal(signal.SIGABRT)
+                _, err = self.proc.communicate(timeout=30)
+                raise AssertionError(f"no {text!r} in {self.lines}\n{err}")
             line = self.proc.stderr.readline()
             assert line, f"the daemon exited: {self.lines}"
             self.lines.append(line)
@@ -134,13 +141,15 @@ class _Daemon:
                 self.kill()
 
 
-def test_the_daemon_killed_mid_route_resumes_and_its_aircraft_arrives_on_time(tmp_path: Path):
+@pytest.fixture(scope="module")
+def daemon_flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
     """Paper case 1's aircraft with its daemon: plan posted, verified upload, timed release at
     T0 (vehicle GPS time), keeping time in 6 m/s from 270 deg; the daemon is killed (SIGKILL)
-    halfway along the route and started again: it resumes from the vehicle's current item and
-    the aircraft still arrives within a second of the plan."""
+    halfway along the route and started again. Its statuses, command log and flown figures."""
     from daemon_support import case1_plan, write_config
     from test_daemon_api import request
+
+    tmp_path = tmp_path_factory.mktemp("daemon")
 
     document = case1_plan()
     plan = fleet_plan_from_dict(document)
@@ -165,6 +174,7 @@ def test_the_daemon_killed_mid_route_resumes_and_its_aircraft_arrives_on_time(tm
             code, answer = request(api, "POST", "/plan", document)
             assert code == 202, answer
             daemon.wait_for("-> uploaded")
+            uploaded_s = fleet.now_s()
             t0 = fleet.gps_utc_s() + 300.0  # vehicle seconds: time to predict and to fly to A
             code, answer = request(api, "POST", "/start", {"t0_utc": _utc_iso(t0)})
             assert code == 200, answer
@@ -177,20 +187,37 @@ def test_the_daemon_killed_mid_route_resumes_and_its_aircraft_arrives_on_time(tm
             restart_gps = fleet.gps_utc_s()
             daemon = _Daemon(config)
             daemon.wait_for("API listening on 127.0.0.1:")
-            _, status = request(api, "GET", "/status")
-            assert status["state"] == "keeping_time", status
+            _, resumed = request(api, "GET", "/status")
             fleet.wait_for(t0_s + arrival + 20.0)
             _, status = request(api, "GET", "/status")
             track = fleet.track()
         finally:
             daemon.stop()
-    assert status["state"] == "arrived", status
     log = [json.loads(x) for x in (tmp_path / "log" / "commands.jsonl").read_text().splitlines()]
-    releases = [e for e in log if e["command"] == "DO_SET_MISSION_CURRENT"]
-    assert len(releases) == 1, releases  # never released twice
-    after = [e for e in log if e["command"] == "DO_CHANGE_SPEED" and e["t_utc_s"] > restart_gps]
-    assert after, "no airspeed command after the restart"
     figures = flown_figures(
-        track, [v.id], [Pose(*v.path.start_pose)], [Pose(*v.path.end_pose)], [arrival], t0_s
+        track, [v.id], [Pose(*v.path.start_pose)], [Pose(*v.path.end_pose)], [arrival], t0_s,
+        uploaded_s,
     )  # fmt: skip
+    return {"resumed": resumed, "status": status, "log": log, "restart_gps": restart_gps,
+            "figures": figures}  # fmt: skip
+
+
+def test_the_daemon_killed_mid_route_resumes_keeping_time_and_never_releases_twice(daemon_flight):
+    """Restarted, it reads the vehicle's item and goes on keeping time (the state file and the
+    vehicle are all it has), sends airspeed commands again, and the aircraft reaches B."""
+    assert daemon_flight["resumed"]["state"] == "keeping_time", daemon_flight["resumed"]
+    assert daemon_flight["status"]["state"] == "arrived", daemon_flight["status"]
+    log = daemon_flight["log"]
+    releases = [e for e in log if e["command"] == "DO_SET_MISSION_CURRENT"]
+    assert len(releases) == 1 and releases[0]["acknowledged"], releases
+    after = [e for e in log if e["command"] == "DO_CHANGE_SPEED"
+             and e["t_utc_s"] > daemon_flight["restart_gps"]]  # fmt: skip
+    assert any(e["result"] == "ACCEPTED" for e in after), after
+    assert math.isfinite(daemon_flight["figures"].arrival_s[0])
+
+
+@pytest.mark.xfail(strict=True, reason="issue 9: restarted mid-route in 6 m/s from 270 deg, the "
+                   "daemon's aircraft arrived 1.3-1.9 s early (2 flights in the simulation)")  # fmt: skip
+def test_the_daemons_aircraft_arrives_within_a_second_after_the_restart(daemon_flight):
+    figures = daemon_flight["figures"]
     assert abs(figures.arrival_error_s[0]) <= GOAL_S, figures

@@ -78,24 +78,39 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def anchor_on_vehicle(vehicle: Any, clock: Any, log: logging.Logger, tries: int = 20) -> None:
+def anchor_on_vehicle(
+    vehicle: Any, clock: Any, log: logging.Logger, samples: int = 5, tries: int = 20
+) -> None:
     """Beside a simulator (``clock.time_scale`` != 1) the daemon keeps the vehicle's time: its
-    clock starts from the vehicle's GPS time (SYSTEM_TIME), read here, asked again until it
-    comes. Without it the daemon cannot know the vehicle's time: it stops with that reason."""
+    clock starts from the vehicle's GPS time (SYSTEM_TIME). Each reading arrives late by the
+    link's and the host's delay, scaled by the time scale, so of ``samples`` readings the least
+    late one (the largest GPS time less the scaled host time at reading) anchors the clock.
+    Without any, the daemon cannot know the vehicle's time: it stops with that reason."""
     from clotho_mission.errors import ClothoError, LinkError
 
+    best: tuple[float, float] | None = None
+    got_count = 0
     for _ in range(tries):
         try:
             got = vehicle.gps_time()
         except ClothoError:
             got = None
-        if got is not None:
-            clock.anchor(got[0])
-            log.warning(
-                "time_scale %g: keeping the vehicle's time (GPS time from SYSTEM_TIME, x%g the "
-                "host clock): for simulators only",
-                clock.scale,
-                clock.scale,
-            )
-            return
-    raise LinkError(f"{vehicle.vehicle.id}: no GPS time (SYSTEM_TIME) to keep the vehicle's time")
+        if got is None:
+            continue
+        at = clock.monotonic()
+        if best is None or got[0] - clock.scale * at > best[0] - clock.scale * best[1]:
+            best = (got[0], at)
+        got_count += 1
+        if got_count >= samples:
+            break
+    if best is None:
+        raise LinkError(
+            f"{vehicle.vehicle.id}: no GPS time (SYSTEM_TIME) to keep the vehicle's time"
+        )
+    clock.anchor(*best)
+    log.warning(
+        "time_scale %g: keeping the vehicle's time (GPS time from SYSTEM_TIME, x%g the host "
+        "clock): for simulators only",
+        clock.scale,
+        clock.scale,
+    )
