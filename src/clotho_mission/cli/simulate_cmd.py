@@ -31,6 +31,8 @@ from clotho_mission.errors import InputError
 EXTRA_S = 30.0
 #: vehicle seconds the vehicles circle their holds before the release is asked for
 SETTLE_S = 5.0
+#: about two loiter turns of case 3's holds: the vehicle time the timed release predicts ahead
+HORIZON_HINT_S = 230.0
 
 
 def register(subparsers: Any) -> None:
@@ -117,6 +119,13 @@ def run(args: argparse.Namespace) -> int:
         if not args.json:
             print_results(released, as_json=False)
         if not all(r.acknowledged and r.predicted_a_utc_s for r in released):
+            if any("no common passage time" in (r.error or "") for r in released):
+                say.print(
+                    f"the timed release predicts two loiter turns ahead, {HORIZON_HINT_S:g} s "
+                    f"of vehicle time (~{HORIZON_HINT_S / args.speedup:.0f} s of wall time at "
+                    f"x{args.speedup:g}), and must finish predicting within it: on a busy "
+                    "machine, lower --speedup"
+                )
             return 1
         t0_utc = float(released[0].predicted_a_utc_s or 0.0)
         t0_s = fleet.vehicle_time_of(t0_utc)
