@@ -255,8 +255,9 @@ def solve_speed_profile(
         if n_try and remaining <= 0:
             break
         try:
+            # the whole budget: _solve measures what is left of it from `started`
             return _solve(
-                problem, config, remaining, longest=longest, margin=margin, started=started
+                problem, config, time_limit_s, longest=longest, margin=margin, started=started
             )
         except SolveFailure as exc:
             if exc.reason != "infeasible":
@@ -275,6 +276,7 @@ def _solve(
     margin: float | None,
     started: float,
 ) -> SpeedSolution:
+    """One solve within the whole budget ``time_limit_s`` counted from ``started``."""
     dt = config.control_step_s
     n = _horizon_steps(problem, config, longest)
     rows = _presolve(problem, n, dt, margin)
