@@ -7,6 +7,7 @@ turns them into a message and an exit status (:attr:`ClothoError.exit_status`) w
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 
 class ClothoError(Exception):
@@ -62,7 +63,12 @@ class PlanningError(ClothoError):
 
     def __init__(self, vehicle: str, message: str):
         self.vehicle = vehicle
+        self.detail = message
         super().__init__(f"{vehicle}: {message}")
+
+    def __reduce__(self) -> tuple[Any, tuple[str, str]]:
+        # picklable with its two arguments (it crosses process boundaries in a planning pool)
+        return (type(self), (self.vehicle, self.detail))
 
 
 class DeconflictionError(ClothoError):

@@ -7,12 +7,16 @@ below imports it. It reads and writes no files: the plan command writes what it 
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
-from clotho_mission.errors import VerificationError
+from clotho_mission.errors import PlanningError, VerificationError
 from clotho_mission.formats.fleet_plan import (
     FleetPlan,
     MissionRecord,
@@ -74,8 +78,13 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
     )
 
 
-def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRun:
+def run_pipeline(
+    scenario: Scenario, progress: Progress | None = None, workers: int | None = None
+) -> PlanRun:
     """Plan, deconflict, build missions and verify every vehicle of ``scenario``.
+
+    ``workers`` is how many processes plan the paths (:func:`plan_fleet_paths`; None: one per
+    core, 1: serial); the result does not depend on it.
 
     Raises PlanningError (no path), DeconflictionError (speed and every fallback failed) or
     MissionError (items cannot be written). A plan whose verification finds violations is still
@@ -88,15 +97,14 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
 
     times: dict[str, float] = {}
     frame = EnuFrame(scenario.origin)
-    config = planner_config(scenario)
     vehicles = scenario.vehicles
     t0 = time.perf_counter()
-    paths: dict[str, PlannedPath] = {}
-    for k, v in enumerate(vehicles):
-        tell("planning", k, len(vehicles), v.id)
-        limits = TurnLimits(v.aircraft.kappa_max_per_m, v.aircraft.sigma_max_per_m2)
-        paths[v.id] = plan_path(v.start, v.goal, scenario.zones, limits, config, vehicle_id=v.id)
-    tell("planning", len(vehicles), len(vehicles))
+    tell("planning", 0, len(vehicles), "")
+    paths = plan_fleet_paths(
+        scenario,
+        workers,
+        progress=lambda done, total, vid: tell("planning", done, total, vid),
+    )
     times["planning"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -114,7 +122,10 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
 
     safety = scenario.deconfliction.safety_distance_m
     placements, notes = place_fleet(
-        [_placed_aircraft(scenario, vid, paths[vid], timing) for vid in scenario.deconfliction.priority],
+        [
+            _placed_aircraft(scenario, vid, paths[vid], timing)
+            for vid in scenario.deconfliction.priority
+        ],
         safety,
         grown_zone_union(scenario.zones, scenario.planner.margin_m),
     )
@@ -227,6 +238,93 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
         scenario_echo=scenario.echo,
     )
     return PlanRun(plan, paths, timing, missions, report, times, whole, tuple(notes))
+
+
+#: plan_paths's job: (vehicle id, start Pose, goal Pose, turn limits)
+PathJob = tuple[str, Any, Any, TurnLimits]
+
+
+def default_workers(jobs: int) -> int:
+    """One planning process per core this process may run on, never more than the jobs."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        cores = os.cpu_count() or 1
+    return max(1, min(jobs, cores))
+
+
+def plan_fleet_paths(
+    scenario: Scenario,
+    workers: int | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> dict[str, PlannedPath]:
+    """The shortest flyable path of every vehicle of ``scenario``, by vehicle id (in the
+    scenario's order), planned by :func:`plan_paths` with ``workers`` processes."""
+    jobs = [
+        (v.id, v.start, v.goal, TurnLimits(v.aircraft.kappa_max_per_m, v.aircraft.sigma_max_per_m2))
+        for v in scenario.vehicles
+    ]
+    return plan_paths(jobs, scenario.zones, planner_config(scenario), workers, progress)
+
+
+def plan_paths(
+    jobs: Sequence[PathJob],
+    zones: Sequence[Any],
+    config: PlannerConfig,
+    workers: int | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> dict[str, PlannedPath]:
+    """Plan independent aircraft in parallel: ``planning.plan_path`` for each job, among the same
+    ``zones`` with the same ``config``, in a pool of ``workers`` processes (None: one per core,
+    :func:`default_workers`; 1: serially in this process). Each aircraft's planning is a pure
+    function of its job, so the paths are identical whatever ``workers`` is (the tests check it);
+    only ``stage_times_s`` differ. Returns the paths by vehicle id in the order of ``jobs``;
+    ``progress(done, total, vehicle_id)`` is called as each finishes. A PlanningError of any
+    aircraft is raised (the first one met in job order among those that failed).
+
+    The pool forks this process when it runs no other thread (fast: nothing is imported again);
+    with threads running (a progress display), it uses a fork server, which is safe but pays the
+    imports once.
+    """
+    total = len(jobs)
+    count = default_workers(total) if workers is None else workers
+    if count < 1:
+        raise ValueError(f"workers must be at least 1, got {count}")
+    results: dict[str, PlannedPath | PlanningError] = {}
+    if count == 1 or total <= 1:
+        for k, job in enumerate(jobs):
+            results[job[0]] = _plan_job(zones, config, job)
+            if progress is not None:
+                progress(k + 1, total, job[0])
+    else:
+        context: Any = multiprocessing.get_context("fork")
+        if threading.active_count() > 1:
+            context = multiprocessing.get_context("forkserver")
+            context.set_forkserver_preload(["clotho_mission.pipeline"])
+        with ProcessPoolExecutor(max_workers=min(count, total), mp_context=context) as pool:
+            futures = {pool.submit(_plan_job, zones, config, job): job[0] for job in jobs}
+            for done, future in enumerate(as_completed(futures), start=1):
+                results[futures[future]] = future.result()
+                if progress is not None:
+                    progress(done, total, futures[future])
+    out: dict[str, PlannedPath] = {}
+    for vid, *_ in jobs:
+        found = results[vid]
+        if isinstance(found, PlanningError):
+            raise PlanningError(found.vehicle, found.detail)
+        out[vid] = found
+    return out
+
+
+def _plan_job(
+    zones: Sequence[Any], config: PlannerConfig, job: PathJob
+) -> PlannedPath | PlanningError:
+    """One aircraft (run in a pool process): its path, or the PlanningError as a value."""
+    vid, start, goal, limits = job
+    try:
+        return plan_path(start, goal, zones, limits, config, vehicle_id=vid)
+    except PlanningError as exc:
+        return exc
 
 
 def plan_scenario(scenario: Scenario, progress: Progress | None = None) -> FleetPlan:

@@ -38,6 +38,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("-o", "--out", required=True, help="output directory")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (faster)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes that plan the aircraft's paths (default: one per core; 1: serial); the "
+        "paths do not depend on it",
+    )
     p.set_defaults(func=run)
 
 
@@ -50,6 +57,9 @@ def run(args: argparse.Namespace) -> int:
     from clotho_mission.scenario.loader import load_scenario
 
     err = Console(stderr=True)
+    if args.workers is not None and args.workers < 1:
+        err.print(f"error: --workers must be at least 1, got {args.workers}")
+        return 2
     scenario = load_scenario(args.scenario)
     out = Path(args.out)
     with Progress(
@@ -68,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
                 tasks[stage] = bar.add_task(stage, total=total, note="")
             bar.update(tasks[stage], completed=done, total=total, note=note)
 
-        result = run_pipeline(scenario, progress)
+        result = run_pipeline(scenario, progress, workers=args.workers)
     write_fleet_plan(out / "fleet_plan.json", result.plan)
     written = [out / "fleet_plan.json"]
     if result.ok:

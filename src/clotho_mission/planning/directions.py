@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -115,7 +117,7 @@ class TurnTable:
             if keys[i] == 0.0:
                 self._canonical.append(None)
                 continue
-            turn = make_turn(0.0, value, limits)
+            turn = _canonical_turn(value, limits)
             self._canonical.append(turn)
             offsets[i], lengths[i] = turn.offset_m, turn.length_m
         self._class = inverse.reshape(mag.shape)
@@ -159,9 +161,46 @@ class TurnTable:
         return np.where(self.valid, 2.0 * off - np.where(self.valid, self.length_m, 0.0), 0.0)
 
 
+#: memo of canonical turns (|dpsi|, limits) -> primitive, and of whole tables, so that the
+#: bounded attempts of one search and the aircraft of one fleet (sharing the zone-edge and
+#: prescribed directions) build each Procedure 1 turn once; bounded in size, results unchanged
+_CANONICAL: OrderedDict[tuple[float, TurnLimits], TurnPrimitive] = OrderedDict()
+_TABLES: OrderedDict[tuple[bytes, bytes, int, int, TurnLimits, float], TurnTable] = OrderedDict()
+_CANONICAL_MAX = 20000
+_TABLES_MAX = 4
+
+
+def _remember(memo: OrderedDict[Any, Any], key: Any, value: Any, size: int) -> None:
+    memo[key] = value
+    if len(memo) > size:
+        memo.popitem(last=False)
+
+
+def _canonical_turn(turn_rad: float, limits: TurnLimits) -> TurnPrimitive:
+    """make_turn(0, turn_rad, limits), memoised (a pure function of its arguments)."""
+    key = (turn_rad, limits)
+    turn = _CANONICAL.get(key)
+    if turn is None:
+        turn = make_turn(0.0, turn_rad, limits)
+        _remember(_CANONICAL, key, turn, _CANONICAL_MAX)
+    return turn
+
+
 def build_turn_table(
     directions: DirectionSet, limits: TurnLimits, max_turn_rad: float
 ) -> TurnTable:
     """The turn table of Algorithm 1 (paper: "(n~+1)(n~+2)/2 clothoid-based paths ...
-    successively translated in any intersection point")."""
-    return TurnTable(directions, limits, max_turn_rad)
+    successively translated in any intersection point"), memoised per direction set."""
+    key = (
+        directions.headings.tobytes(),
+        directions.line.tobytes(),
+        directions.start,
+        directions.goal,
+        limits,
+        max_turn_rad,
+    )
+    table = _TABLES.get(key)
+    if table is None:
+        table = TurnTable(directions, limits, max_turn_rad)
+        _remember(_TABLES, key, table, _TABLES_MAX)
+    return table

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from clotho_mission.geometry.dubins import dubins_distance
 from clotho_mission.geometry.limits import TurnLimits
 from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.segments import Segment
@@ -44,7 +45,6 @@ _CORNER_NUDGE_M = 1e-6
 _ZERO_EDGE_M = 1e-12
 
 
-
 def _edge_headings(zones: Sequence[Any]) -> list[float]:
     out = []
     for z in zones:
@@ -54,6 +54,34 @@ def _edge_headings(zones: Sequence[Any]) -> list[float]:
             keep = np.hypot(d[:, 0], d[:, 1]) > 1e-9
             out += [math.atan2(float(dy), float(dx)) for dx, dy in d[keep]]
     return out
+
+
+def _dubins_lower(
+    a_xy: NDArray[np.float64],
+    b_xy: NDArray[np.float64],
+    start: Any,
+    goal: Any,
+    radius: float,
+    heads: NDArray[np.float64],
+    ka: NDArray[np.int64],
+    kb: NDArray[np.int64],
+    in_x: NDArray[np.float64],
+    in_y: NDArray[np.float64],
+    out_x: NDArray[np.float64],
+    out_y: NDArray[np.float64],
+    turn_m: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """A lower bound (m) on every path from A to B through each turn: the obstacle-free Dubins
+    distance from A to the turn's entry pose, the turn, and the Dubins distance from its exit
+    pose to B (every leg of a flyable path has curvature <= 1/R), shaded down by rounding."""
+    to_in = dubins_distance(
+        a_xy[0], a_xy[1], float(start.heading_rad), in_x, in_y, heads[ka], radius
+    )
+    from_out = dubins_distance(
+        out_x, out_y, heads[kb], b_xy[0], b_xy[1], float(goal.heading_rad), radius
+    )
+    total = to_in + turn_m + from_out
+    return total * (1.0 - 1e-9) - 1e-6
 
 
 def _turns_clear(
@@ -264,6 +292,9 @@ def search_graph(
             + np.hypot(out_x - b_xy[0], out_y - b_xy[1])
         )
         ok &= lower <= bound
+        ok[ok] = _dubins_lower(a_xy, b_xy, start, goal, radius, heads, ka[ok], kb[ok],
+                               in_x[ok], in_y[ok], out_x[ok], out_y[ok],
+                               table.length_m[ka[ok], kb[ok]]) <= bound  # fmt: skip
     keep_t = np.flatnonzero(ok)
     src, dst, t_in, t_out, ka, kb = (x[keep_t] for x in (src, dst, t_in, t_out, ka, kb))
     q = np.stack([qx[keep_t], qy[keep_t]], axis=-1)

@@ -12,7 +12,8 @@ Stages (their wall times are reported in ``PlannedPath.stage_times_s``):
                workspace box grown by two turn radii; at each Q every ordered turn between the
                routes on the two lines (up to 8: two orientations each, both ways), i.e. nodes
                T_in = Q - offset u_in on the incoming route and T_out = Q + offset u_out. With a
-               bound U (see plan_path) turns with |A - T_in| + length + |T_out - B| > U go.
+               bound U (see plan_path) turns with |A - T_in| + length + |T_out - B| > U go, then
+               those whose Dubins lower bound (geometry.dubins) exceeds U.
 ``clearance``  a turn lies inside its triangle (T_in, Q, T_out): triangles whose box misses the
                zones are clear; five points of the curve inside a zone block it; the rest meet the
                zones' STRtree (one query) and only turns whose triangle meets a zone get the exact
@@ -32,10 +33,10 @@ Stages (their wall times are reported in ``PlannedPath.stage_times_s``):
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import replace
 from typing import Any
 
 from clotho_mission.errors import PlanningError
+from clotho_mission.geometry.dubins import dubins_distance
 from clotho_mission.geometry.limits import TurnLimits
 from clotho_mission.planning.clearance import ZoneChecker
 from clotho_mission.planning.config import PlannerConfig
@@ -44,11 +45,12 @@ from clotho_mission.planning.result import PlannedPath, Route, Stopwatch
 
 __all__ = ["PlannedPath", "Route", "plan_path"]
 
-#: a graph with more lines than this (estimated) is bounded by a coarser graph's path (plan_path)
+#: a graph with more lines than this (estimated) is searched with bounds first (see plan_path)
 _BOUND_LINES = 150
-#: the coarser graphs (m, n), coarsest first; a graph is bounded by the finest one smaller than it,
-#: which is in turn bounded by the next coarser, so every level prunes the next
-_LEVELS = ((8, 2), (8, 6))
+#: the bounds tried, as multiples of the obstacle-free Dubins distance from A to B (a lower bound
+#: of any flyable path); the first one the graph's optimum fits under ends the search. A clothoid
+#: path is a few metres per turn longer than its Dubins twin, hence the first factor.
+_BOUND_FACTORS = (1.004, 1.012, 1.035, 1.1, 1.3, 1.8)
 
 
 def plan_path(
@@ -65,10 +67,12 @@ def plan_path(
     the route graph of Algorithm 1). Raises :class:`PlanningError` when the goal is unreachable.
 
     The answer is the exact shortest path of the configured graph. Large graphs are pruned first,
-    without changing that answer: a coarse graph's path (length U) is flyable, and any turn whose
-    entry and exit satisfy |A - T_in| + turn length + |T_out - B| > U (straight-line distances are
-    lower bounds) cannot lie on a path shorter than U, so it is dropped; if the pruned graph has no
-    path (its optimum is longer than U) the bound is widened (1.1 U, 1.3 U) and at last dropped.
+    without changing that answer: with a bound U, a turn whose lower bound (the obstacle-free
+    Dubins distance from A to its entry pose, plus the turn, plus the Dubins distance from its exit
+    pose to B: every flyable path is curvature-bounded) exceeds U cannot lie on a path shorter than
+    U, so it is dropped. U starts a little above the Dubins distance from A to B and grows
+    (:data:`_BOUND_FACTORS`) until the pruned graph has a path no longer than U, which is then the
+    optimum of the whole graph; at last the bound is dropped.
     """
     cfg = config or PlannerConfig()
     watch = Stopwatch()
@@ -108,28 +112,22 @@ def _solve(
     checker: ZoneChecker,
     watch: Stopwatch,
 ) -> PlannedPath | None:
-    """The exact optimum of ``cfg``'s graph, searched with the bound of a coarser graph's path."""
-    bound = None
-    smaller = [
-        (m, n)
-        for m, n in _LEVELS
-        if m <= cfg.grid_points
-        and n <= cfg.directions
-        and (m, n) != (cfg.grid_points, cfg.directions)
-    ]
-    if smaller and _estimated_lines(cfg, checker) > _BOUND_LINES:
-        m, n = smaller[-1]
-        coarse_cfg = replace(cfg, grid_points=m, directions=n, corner_routes=True)
-        coarse = _solve(start, goal, limits, coarse_cfg, checker, Stopwatch())
-        if coarse is not None:
-            bound = coarse.graph_length_m * (1.0 + 1e-9) + 1e-6
+    """The exact optimum of ``cfg``'s graph, searched under growing bounds U: turns whose lower
+    bound exceeds U are left out, and a path found no longer than U is the optimum of the whole
+    graph (every shorter path uses only turns that were kept)."""
+    attempts: list[float | None] = [None]
+    if _estimated_lines(cfg, checker) > _BOUND_LINES:
+        d_ab = float(
+            dubins_distance(
+                start.east_m, start.north_m, start.heading_rad,
+                goal.east_m, goal.north_m, goal.heading_rad,
+                limits.min_turn_radius_m,
+            )
+        )  # fmt: skip
+        attempts = [f * d_ab for f in _BOUND_FACTORS] + [None]
         watch.lap("bound")
-    # If this graph has no path as short as the coarse one, widen the bound a little before
-    # searching the whole graph (each bounded attempt is cheap).
-    attempts = [None] if bound is None else [bound, 1.1 * bound, 1.3 * bound, None]
     for limit in attempts:
         found = search_graph(start, goal, limits, cfg, checker, watch, limit)
         if found is not None:
             return found
     return None
-
