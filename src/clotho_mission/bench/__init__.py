@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 #: modules under clotho_mission.bench that define suites, imported by load_suites()
-SUITE_MODULES = ("planning", "deconfliction", "upload")
+SUITE_MODULES = ("planning", "deconfliction", "upload", "peers")
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,10 @@ class BenchOptions:
     progress: Callable[[str], None] | None = None
     #: where a suite may write figures (None: no figures)
     plots_dir: str | None = None
+    #: seeded suites (peers): the first seed, how many seeded fleets, a peer planner's budget (s)
+    seed: int = 1
+    fleets: int = 5
+    budget_s: float = 20.0
 
     def report(self, message: str) -> None:
         if self.progress is not None:

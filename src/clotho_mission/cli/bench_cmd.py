@@ -29,7 +29,9 @@ def register(subparsers: Any) -> None:
         help="run the benchmark suites (planning quality and time, deconfliction, upload)",
         description="Run benchmark suites and print their tables. Suites: planning (the paper's "
         "sensitivity grid T1..T12 on test cases 1 and 2: length, ratio to the lower bound, graph "
-        "size, time per stage), deconfliction, upload; `all` runs every one.",
+        "size, time per stage), deconfliction, upload, peers (seeded zone-field fleets and the "
+        "paper's cases 1 and 2 against OMPL DubinsStateSpace + BIT*: lengths, ratio, Dubins "
+        "distance, times; needs `pip install ompl`); `all` runs every one.",
     )
     parser.add_argument(
         "--suite",
@@ -45,6 +47,19 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--quick", action="store_true", help="a reduced run (smoke test)")
     parser.add_argument(
         "--plots", metavar="DIR", help="write the suites' figures (PNG) into this directory"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=1, help="first seed of the seeded fleets and the peer's seed"
+    )
+    parser.add_argument(
+        "--fleets", type=int, default=5, help="seeded fleets of the peers suite (default 5)"
+    )
+    parser.add_argument(
+        "--budget",
+        type=float,
+        default=20.0,
+        metavar="S",
+        help="the peer planner's time per aircraft in seconds (default 20)",
     )
     parser.set_defaults(func=run)
 
@@ -76,6 +91,9 @@ def run(args: argparse.Namespace) -> int:
     if args.repeat < 1:
         print("error: --repeat must be at least 1", file=sys.stderr)
         return 2
+    if args.fleets < 1 or not args.budget > 0:
+        print("error: --fleets must be at least 1 and --budget positive", file=sys.stderr)
+        return 2
     names = args.suite or ["planning"]
     err = Console(stderr=True)
     options = BenchOptions(
@@ -83,6 +101,9 @@ def run(args: argparse.Namespace) -> int:
         quick=args.quick,
         progress=None if args.json else (lambda msg: err.print(msg, style="dim")),
         plots_dir=args.plots,
+        seed=args.seed,
+        fleets=args.fleets,
+        budget_s=args.budget,
     )
     missing = [n for n in names if n != "all" and n not in load_suites()]
     if missing:
