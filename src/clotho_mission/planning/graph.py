@@ -57,31 +57,19 @@ def _edge_headings(zones: Sequence[Any]) -> list[float]:
 
 
 def _dubins_lower(
-    a_xy: NDArray[np.float64],
-    b_xy: NDArray[np.float64],
-    start: Any,
-    goal: Any,
+    xy: NDArray[np.float64],
+    heading_rad: float,
+    x: NDArray[np.float64],
+    y: NDArray[np.float64],
+    headings: NDArray[np.float64],
     radius: float,
-    heads: NDArray[np.float64],
-    ka: NDArray[np.int64],
-    kb: NDArray[np.int64],
-    in_x: NDArray[np.float64],
-    in_y: NDArray[np.float64],
-    out_x: NDArray[np.float64],
-    out_y: NDArray[np.float64],
-    turn_m: NDArray[np.float64],
 ) -> NDArray[np.float64]:
-    """A lower bound (m) on every path from A to B through each turn: the obstacle-free Dubins
-    distance from A to the turn's entry pose, the turn, and the Dubins distance from its exit
-    pose to B (every leg of a flyable path has curvature <= 1/R), shaded down by rounding."""
-    to_in = dubins_distance(
-        a_xy[0], a_xy[1], float(start.heading_rad), in_x, in_y, heads[ka], radius
-    )
-    from_out = dubins_distance(
-        out_x, out_y, heads[kb], b_xy[0], b_xy[1], float(goal.heading_rad), radius
-    )
-    total = to_in + turn_m + from_out
-    return total * (1.0 - 1e-9) - 1e-6
+    """A lower bound (m) of every flyable path from the pose (xy, heading_rad) to the poses
+    (x, y, headings): the obstacle-free Dubins distance (every flyable path has curvature
+    <= 1/R), shaded down for rounding. From the poses to a pose P, pass both reversed: the
+    Dubins distance from Q to P equals that from reversed P to reversed Q."""
+    d = dubins_distance(xy[0], xy[1], heading_rad, x, y, headings, radius)
+    return d * (1.0 - 1e-9) - 1e-6
 
 
 def _turns_clear(
@@ -266,6 +254,29 @@ def search_graph(
         # the same bound per turn, from the crossing alone (one gather of its slack)
         exists &= reach[:, None] - table.slack()[ka8, kb8] <= bound
     sel = np.flatnonzero(exists)
+    cos_k, sin_k = unit_k[:, 0], unit_k[:, 1]
+    if bound is not None:
+        # the lower bounds of the turns that remain, cheapest first, each on what the previous
+        # one kept: |A - T_in| + L + |T_out - B|, then the Dubins distance A -> T_in in place of
+        # the first term, then the Dubins distance T_out -> B in place of the last
+        pair = sel // 8
+        ka, kb = ka8.ravel()[sel], kb8.ravel()[sel]
+        off, turn_m = table.offset_m[ka, kb], table.length_m[ka, kb]
+        in_x, in_y = q[pair, 0] - off * cos_k[ka], q[pair, 1] - off * sin_k[ka]
+        out_x, out_y = q[pair, 0] + off * cos_k[kb], q[pair, 1] + off * sin_k[kb]
+        to_b = np.hypot(out_x - b_xy[0], out_y - b_xy[1])
+        lower = np.hypot(in_x - a_xy[0], in_y - a_xy[1]) + turn_m + to_b
+        k = np.flatnonzero(lower <= bound)
+        head = turn_m[k] + _dubins_lower(
+            a_xy, float(start.heading_rad), in_x[k], in_y[k], heads[ka[k]], radius
+        )
+        keep = head + to_b[k] <= bound
+        k, head = k[keep], head[keep]
+        tail = _dubins_lower(
+            b_xy, float(goal.heading_rad) + math.pi, out_x[k], out_y[k], heads[kb[k]] + math.pi,
+            radius,
+        )  # fmt: skip
+        sel = sel[k[head + tail <= bound]]
     pair, variant = np.divmod(sel, 8)
     ka, kb = ka8.ravel()[sel], kb8.ravel()[sel]
     fwd = forward[variant]
@@ -282,19 +293,8 @@ def search_graph(
     # route, can never be on a path from A to B.
     ok = ~((src == 0) & (t_in < 0.0)) & ~((dst == goal_route) & (t_out > 0.0))
     qx, qy = q[:, 0][pair], q[:, 1][pair]
-    cos_k, sin_k = unit_k[:, 0], unit_k[:, 1]
     in_x, in_y = qx - off * cos_k[ka], qy - off * sin_k[ka]
     out_x, out_y = qx + off * cos_k[kb], qy + off * sin_k[kb]
-    if bound is not None:
-        lower = (
-            np.hypot(in_x - a_xy[0], in_y - a_xy[1])
-            + table.length_m[ka, kb]
-            + np.hypot(out_x - b_xy[0], out_y - b_xy[1])
-        )
-        ok &= lower <= bound
-        ok[ok] = _dubins_lower(a_xy, b_xy, start, goal, radius, heads, ka[ok], kb[ok],
-                               in_x[ok], in_y[ok], out_x[ok], out_y[ok],
-                               table.length_m[ka[ok], kb[ok]]) <= bound  # fmt: skip
     keep_t = np.flatnonzero(ok)
     src, dst, t_in, t_out, ka, kb = (x[keep_t] for x in (src, dst, t_in, t_out, ka, kb))
     q = np.stack([qx[keep_t], qy[keep_t]], axis=-1)
