@@ -266,17 +266,17 @@ def search_graph(
         out_x, out_y = q[pair, 0] + off * cos_k[kb], q[pair, 1] + off * sin_k[kb]
         to_b = np.hypot(out_x - b_xy[0], out_y - b_xy[1])
         lower = np.hypot(in_x - a_xy[0], in_y - a_xy[1]) + turn_m + to_b
-        k = np.flatnonzero(lower <= bound)
-        head = turn_m[k] + _dubins_lower(
-            a_xy, float(start.heading_rad), in_x[k], in_y[k], heads[ka[k]], radius
+        kept = np.flatnonzero(lower <= bound)
+        head = turn_m[kept] + _dubins_lower(
+            a_xy, float(start.heading_rad), in_x[kept], in_y[kept], heads[ka[kept]], radius
         )
-        keep = head + to_b[k] <= bound
-        k, head = k[keep], head[keep]
+        keep = head + to_b[kept] <= bound
+        kept, head = kept[keep], head[keep]
         tail = _dubins_lower(
-            b_xy, float(goal.heading_rad) + math.pi, out_x[k], out_y[k], heads[kb[k]] + math.pi,
+            b_xy, float(goal.heading_rad) + math.pi, out_x[kept], out_y[kept], heads[kb[kept]] + math.pi,
             radius,
         )  # fmt: skip
-        sel = sel[k[head + tail <= bound]]
+        sel = sel[kept[head + tail <= bound]]
     pair, variant = np.divmod(sel, 8)
     ka, kb = ka8.ravel()[sel], kb8.ravel()[sel]
     fwd = forward[variant]
