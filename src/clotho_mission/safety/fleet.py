@@ -25,11 +25,11 @@ from clotho_mission.safety.occupancy import (
     occupancy,
     planned_track,
 )
+from clotho_mission.safety.search import search_approaches
 from clotho_mission.safety.separation import (
     PhaseApproach,
     losses,
     per_phase_minimum,
-    whole_flight_separation,
 )
 from clotho_mission.scenario.model import Aircraft
 from clotho_mission.timing.trajectory import Trajectory
@@ -139,9 +139,11 @@ def check_whole_flight(
     model: Model = "planned",
     release_model: PursuitModel = SITL_MODEL,
 ) -> WholeFlightReport:
-    """The whole-flight separation of a fleet under one model (module docstring)."""
+    """The whole-flight separation of a fleet under one model (module docstring): every loss and
+    piece of advice, and the closest approach per pair of phases, found through a spatial index
+    (:func:`clotho_mission.safety.search.search_approaches`, the same as comparing every pair)."""
     occupancies = [flight_occupancy(f, frame, model, release_model) for f in flights]
-    approaches = whole_flight_separation(occupancies)
+    approaches = search_approaches(occupancies, safety_distance_m)
     return WholeFlightReport(
         model, safety_distance_m, tuple(approaches), per_phase_minimum(approaches)
     )

@@ -32,6 +32,7 @@ import shapely
 
 from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel
 from clotho_mission.mission.values import EndLoiter
+from clotho_mission.safety.bounds import BoundsCache, box_gaps
 from clotho_mission.safety.footprint import annulus
 from clotho_mission.safety.occupancy import (
     ALTITUDE_BAND_M,
@@ -44,7 +45,7 @@ from clotho_mission.safety.occupancy import (
     loiter_band_m,
     runin_phase,
 )
-from clotho_mission.safety.separation import losses, pair_separation
+from clotho_mission.safety.separation import losses, occupancy_box, pair_separation
 
 #: vertical spacing of stacked holds and loiters beyond R_safe (m): room for altitude-keeping error
 LAYER_MARGIN_M = 10.0
@@ -213,17 +214,28 @@ def place_fleet(
     placed: dict[str, Occupancy] = {}
     out: dict[str, Placement] = {}
     notes: list[str] = []
+    # broad phase: every aircraft's occupancy box as it stands (route, then placed); only those
+    # within R_safe of a candidate's box are compared with it
+    order = {a.id: k for k, a in enumerate(fleet)}
+    lo_all = np.empty((len(fleet), 3))
+    hi_all = np.empty((len(fleet), 3))
+    for a in fleet:
+        lo_all[order[a.id]], hi_all[order[a.id]] = occupancy_box(routes[a.id])
+    cache = BoundsCache()
 
     def conflicts(mine: Occupancy) -> float:
         """The closest approach (m) of ``mine`` to everyone else; inf when clear."""
         worst = math.inf
-        for other in fleet:
-            if other.id == mine.vehicle:
-                continue
+        lo, hi = occupancy_box(mine)
+        near = box_gaps(lo_all, hi_all, lo, hi) <= safety_distance_m
+        near[order[mine.vehicle]] = False
+        for k in np.nonzero(near)[0].tolist():
+            other = fleet[k]
             against = placed.get(other.id, routes[other.id])
-            hits = pair_separation(mine, against, cutoff_m=safety_distance_m)
+            hits = pair_separation(mine, against, cutoff_m=safety_distance_m, bounds=cache)
             for hit in losses(hits, safety_distance_m):
                 worst = min(worst, hit.min_m)
+        cache.drop(mine.timed)  # a candidate's phases are not needed again
         return worst
 
     for a in fleet:
@@ -294,5 +306,6 @@ def place_fleet(
         placed[a.id] = Occupancy(
             a.id, (*hold_parts, _route_phase(a.id, end_track)), (*hold_volumes, *end_volumes)
         )
+        lo_all[order[a.id]], hi_all[order[a.id]] = occupancy_box(placed[a.id])
         out[a.id] = Placement(hold, end)
     return out, notes

@@ -27,6 +27,12 @@ import shapely
 from numpy.typing import NDArray
 
 from clotho_mission.geometry.proximity import separation_m
+from clotho_mission.safety.bounds import (
+    BinnedBoxes,
+    BoundsCache,
+    timed_timed_bound,
+    timed_volume_bound,
+)
 from clotho_mission.safety.footprint import Ring
 from clotho_mission.safety.occupancy import SAMPLE_DT_S, Occupancy, TimedPhase, Volume
 
@@ -79,14 +85,19 @@ def whole_flight_separation(occupancies: Sequence[Occupancy]) -> list[PhaseAppro
 
 
 def pair_separation(
-    oa: Occupancy, ob: Occupancy, cutoff_m: float = math.inf
+    oa: Occupancy, ob: Occupancy, cutoff_m: float = math.inf, bounds: BoundsCache | None = None
 ) -> list[PhaseApproach]:
     """Every pair of phases of two aircraft. Pairs of phases whose bounding boxes are farther than
-    ``cutoff_m`` apart are skipped (a search for losses passes R_safe; reports keep every one)."""
+    ``cutoff_m`` apart are skipped (a search for losses passes R_safe; reports keep every one);
+    with ``bounds``, also those whose time-binned boxes (:mod:`clotho_mission.safety.bounds`)
+    are: they cannot come closer than ``cutoff_m`` either."""
     out: list[PhaseApproach] = []
+    binned = bounds is not None and math.isfinite(cutoff_m)
     for pa in oa.timed:
         for pb in ob.timed:
             if _box_gap(_box(pa), _box(pb)) > cutoff_m:
+                continue
+            if binned and timed_timed_bound(bounds.of(pa), bounds.of(pb)) > cutoff_m:  # type: ignore[union-attr]
                 continue
             hit = _timed_timed(pa, pb)
             if hit is not None:
@@ -94,12 +105,16 @@ def pair_separation(
         for vb in ob.volumes:
             if _box_gap(_box(pa), _volume_box(vb)) > cutoff_m:
                 continue
+            if binned and _volume_bound(bounds.of(pa), vb) > cutoff_m:  # type: ignore[union-attr]
+                continue
             hit = _timed_volume(pa, vb, flip=False)
             if hit is not None:
                 out.append(hit)
     for va in oa.volumes:
         for pb in ob.timed:
             if _box_gap(_box(pb), _volume_box(va)) > cutoff_m:
+                continue
+            if binned and _volume_bound(bounds.of(pb), va) > cutoff_m:  # type: ignore[union-attr]
                 continue
             hit = _timed_volume(pb, va, flip=True)
             if hit is not None:
@@ -142,6 +157,10 @@ def closest_approaches(
 Box = tuple[float, float, float, float, float, float]
 
 
+def _volume_bound(boxes: BinnedBoxes, v: Volume) -> float:
+    return timed_volume_bound(boxes, _volume_box(v), v.t_from_s, v.t_to_s)
+
+
 def _box(p: TimedPhase) -> Box:
     """East, north and up extent of a timed phase (every alternative)."""
     return (
@@ -162,6 +181,15 @@ def _volume_box(v: Volume) -> Box:
         e0, e1 = min(e0, min(xs) - pad), max(e1, max(xs) + pad)
         n0, n1 = min(n0, min(ys) - pad), max(n1, max(ys) + pad)
     return (e0, e1, n0, n1, v.floor_m, v.ceiling_m)
+
+
+def occupancy_box(occ: Occupancy) -> tuple[FloatArray, FloatArray]:
+    """(east, north, up) minima and maxima of everything an occupancy holds."""
+    boxes = [_box(p) for p in occ.timed] + [_volume_box(v) for v in occ.volumes]
+    if not boxes:
+        return np.full(3, np.inf), np.full(3, -np.inf)
+    arr = np.array(boxes)
+    return arr[:, 0::2].min(axis=0), arr[:, 1::2].max(axis=0)
 
 
 def _box_gap(a: Box, b: Box) -> float:

@@ -41,9 +41,10 @@ from clotho_mission.timing.optimize import (
     TimingConfig,
     solve_speed_profile,
 )
+from clotho_mission.timing.pairs import near_pairs, neighbours
 from clotho_mission.timing.reference import ReferencePlan, reference_plan
 from clotho_mission.timing.trajectory import Trajectory
-from clotho_mission.timing.verify import separation
+from clotho_mission.timing.verify import fleet_separation
 
 #: progress(done, total, vehicle_id): called after each aircraft's solve
 Progress = Callable[[int, int, str], None]
@@ -179,6 +180,19 @@ def deconflict(
             orders.append((name, order))
     altitudes = {v.id: v.altitude_m for v in vehicles}
     indices = {v.id: PathIndex.build(v.path, cfg.path_spacing_m) for v in vehicles}
+    # only aircraft whose paths come within the inflated safety circle can have an episode
+    # (timing.pairs): each solve couples only those; the others cannot meet whatever the timing
+    reach = settings.safety_distance_m * (1.0 + cfg.eps_safe)
+    ids = [v.id for v in vehicles]
+    meet_cache: dict[tuple[float, ...], dict[str, frozenset[str]]] = {}
+
+    def can_meet(alts: dict[str, float]) -> dict[str, frozenset[str]]:
+        key = tuple(alts[i] for i in ids)
+        if key not in meet_cache:
+            pairs = near_pairs([by_id[i].path for i in ids], key, reach)
+            near = neighbours(pairs, len(ids))
+            meet_cache[key] = {ids[k]: frozenset(ids[j] for j in near[k]) for k in range(len(ids))}
+        return meet_cache[key]
     attempts: list[Attempt] = []
     failed_pairs: set[tuple[str, str]] = set()
     first_failure: _Unseparated | None = None
@@ -186,7 +200,9 @@ def deconflict(
     def run(strategy: str, order: tuple[str, ...], alts: dict[str, float]) -> FleetTiming | None:
         nonlocal first_failure
         try:
-            timed = _run_order(by_id, order, alts, ref, settings, cfg, indices, progress)
+            timed = _run_order(
+                by_id, order, alts, ref, settings, cfg, indices, progress, can_meet(alts)
+            )
         except _Unseparated as exc:
             first_failure = first_failure or exc
             for other in exc.others:
@@ -194,7 +210,7 @@ def deconflict(
             attempts.append(Attempt(strategy, order, False, str(exc), dict(alts)))
             return None
         # independent dense check of the result before anything is called separated
-        sep = separation(
+        sep = fleet_separation(
             [(v.id, by_id[v.id].path, v.trajectory, v.altitude_m) for v in timed],
             settings.safety_distance_m,
         )
@@ -271,6 +287,7 @@ def _run_order(
     cfg: TimingConfig,
     indices: dict[str, PathIndex],
     progress: Progress | None,
+    can_meet: dict[str, frozenset[str]],
 ) -> list[VehicleTiming]:
     done: list[VehicleTiming] = []
     safety = settings.safety_distance_m
@@ -281,6 +298,8 @@ def _run_order(
         horizon = me.path.length_m / me.speed.min_ms + 2 * dt
         episodes: list[ConflictEpisode] = []
         for other in done:
+            if other.id not in can_meet[vid]:
+                continue  # their paths never come within the safety circle
             r_h = horizontal_radius_m(safety, altitudes[vid] - other.altitude_m)
             if r_h is None:
                 continue  # altitude separates the pair

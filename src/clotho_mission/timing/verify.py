@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.proximity import separation_m
 from clotho_mission.scenario.model import Aircraft, Zone
+from clotho_mission.timing.pairs import near_pairs
 from clotho_mission.timing.tolerance import PairTolerance, start_time_tolerance
 from clotho_mission.timing.trajectory import Trajectory
 
@@ -40,6 +41,11 @@ FloatArray = NDArray[np.float64]
 #: start-time tolerance search: offsets up to this (s, or twice the required tolerance), in steps
 TOLERANCE_SEARCH_S = 10.0
 TOLERANCE_STEP_S = 0.05
+
+#: fleets up to this size list every pair's minimum distance; larger ones only the pairs whose
+#: paths come within PAIR_REACH_FACTOR * R_safe (N (N - 1) / 2 pairs is 500,000 for 1000 aircraft)
+ALL_PAIRS_UP_TO = 50
+PAIR_REACH_FACTOR = 5.0
 
 #: tolerances of the checks (absolute, SI)
 SPEED_TOL_MS = 1e-6
@@ -118,57 +124,85 @@ def separation(
     items: Sequence[tuple[str, Path, Trajectory, float]],
     safety_distance_m: float,
     max_step_s: float = 0.05,
+    reach_m: float | None = None,
 ) -> list[PairSeparation]:
-    """Every pair's dense minimum 3-D distance; ``items`` are (id, path, trajectory, altitude)."""
+    """Dense minimum 3-D distance of pairs; ``items`` are (id, path, trajectory, altitude).
+
+    ``reach_m`` None: every pair, in input order. A distance: only the pairs whose paths come
+    within it (:func:`clotho_mission.timing.pairs.near_pairs`, a spatial index); every other pair
+    is farther apart than ``reach_m`` at all times, so no pair closer than that is left out.
+    """
     if len(items) < 2:
         return []
     v_top = max(float(np.max(np.abs(t.v_ms))) for _, _, t, _ in items)
     dt = min(max_step_s, 1.0 / max(2.0 * v_top, 1e-9))
     t_end = max(t.arrival_s for _, _, t, _ in items)
     grid = np.arange(0.0, t_end + dt, dt)
-    pos = np.empty((len(items), len(grid), 2))
-    for k, (_, path, traj, _) in enumerate(items):
-        pos[k] = traj.positions(path, grid).xy
     alt = np.array([a for _, _, _, a in items])
     arrival = np.array([t.arrival_s for _, _, t, _ in items])
+    if reach_m is None:
+        pairs = [(i, j) for i in range(len(items)) for j in range(i + 1, len(items))]
+    else:
+        pairs = sorted(near_pairs([p for _, p, _, _ in items], list(alt), reach_m))
+    # each aircraft's positions on the common grid while it flies (the grid's prefix)
+    pos: dict[int, FloatArray] = {}
+
+    def positions(k: int) -> FloatArray:
+        if k not in pos:
+            _, path, traj, _ = items[k]
+            n = int(np.searchsorted(grid, arrival[k] + 1e-9, side="right"))
+            pos[k] = traj.positions(path, grid[:n]).xy
+        return pos[k]
+
     out: list[PairSeparation] = []
     slack = 2.0 * v_top * dt  # the most the distance can drop between two samples
-    for i in range(len(items)):
-        j = np.arange(i + 1, len(items))
-        if len(j) == 0:
+    for i, jj in pairs:
+        n_valid = int(np.searchsorted(grid, min(arrival[i], arrival[jj]) + 1e-9, side="right"))
+        if n_valid == 0:
             continue
-        d = separation_m(pos[j], pos[i][None], alt[j][:, None], alt[i])
-        valid = grid[None, :] <= np.minimum(arrival[j], arrival[i])[:, None] + 1e-9
-        d = np.where(valid, d, np.inf)
-        for row, jj_ in enumerate(j):
-            jj = int(jj_)
-            dr = d[row]
-            n_valid = int(valid[row].sum())
-            if n_valid == 0:
-                continue
-            k_min = int(np.argmin(dr))
-            cand = {k_min}
-            low = np.nonzero(dr < safety_distance_m + slack)[0]
-            if len(low):
-                inner = low[(low > 0) & (low < n_valid - 1)]
-                local = inner[(dr[inner] <= dr[inner - 1]) & (dr[inner] <= dr[inner + 1])]
-                cand.update(int(x) for x in local)
-                cand.update(int(x) for x in low[[0, -1]])
-            best = (math.inf, 0.0, (0.0, 0.0))
-            t_lim = min(arrival[i], arrival[jj])
-            for k in sorted(cand):
-                fine = np.linspace(max(grid[k] - dt, 0.0), min(grid[k] + dt, t_lim), 201)
-                _, pi_, ti, _ = items[i]
-                _, pj, tj, _ = items[jj]
-                xi = ti.positions(pi_, fine).xy
-                xj = tj.positions(pj, fine).xy
-                df = separation_m(xi, xj, alt[i], alt[jj])
-                m = int(np.argmin(df))
-                if df[m] < best[0]:
-                    mid = 0.5 * (xi[m] + xj[m])
-                    best = (float(df[m]), float(fine[m]), (float(mid[0]), float(mid[1])))
-            out.append(PairSeparation(items[i][0], items[jj][0], best[0], best[1], best[2]))
+        dr = separation_m(positions(jj)[:n_valid], positions(i)[:n_valid], alt[jj], alt[i])
+        k_min = int(np.argmin(dr))
+        cand = {k_min}
+        low = np.nonzero(dr < safety_distance_m + slack)[0]
+        if len(low):
+            inner = low[(low > 0) & (low < n_valid - 1)]
+            local = inner[(dr[inner] <= dr[inner - 1]) & (dr[inner] <= dr[inner + 1])]
+            cand.update(int(x) for x in local)
+            cand.update(int(x) for x in low[[0, -1]])
+        best = (math.inf, 0.0, (0.0, 0.0))
+        t_lim = min(arrival[i], arrival[jj])
+        _, pi_, ti, _ = items[i]
+        _, pj, tj, _ = items[jj]
+        for k in sorted(cand):
+            fine = np.linspace(max(grid[k] - dt, 0.0), min(grid[k] + dt, t_lim), 201)
+            xi = ti.positions(pi_, fine).xy
+            xj = tj.positions(pj, fine).xy
+            df = separation_m(xi, xj, alt[i], alt[jj])
+            m = int(np.argmin(df))
+            if df[m] < best[0]:
+                mid = 0.5 * (xi[m] + xj[m])
+                best = (float(df[m]), float(fine[m]), (float(mid[0]), float(mid[1])))
+        out.append(PairSeparation(items[i][0], items[jj][0], best[0], best[1], best[2]))
     return out
+
+
+def fleet_separation(
+    items: Sequence[tuple[str, Path, Trajectory, float]],
+    safety_distance_m: float,
+    max_step_s: float = 0.05,
+) -> list[PairSeparation]:
+    """The pairs a report lists: every pair of a fleet of up to :data:`ALL_PAIRS_UP_TO`
+    aircraft; for larger fleets the pairs whose paths come within :data:`PAIR_REACH_FACTOR`
+    R_safe, the reach doubled until some pair is listed that close (so the fleet's closest pair
+    is always among them, and every pair that loses R_safe)."""
+    if len(items) <= ALL_PAIRS_UP_TO:
+        return separation(items, safety_distance_m, max_step_s)
+    reach = PAIR_REACH_FACTOR * safety_distance_m
+    while True:
+        pairs = separation(items, safety_distance_m, max_step_s, reach)
+        if any(p.min_m <= reach for p in pairs) or reach > 1e6:
+            return pairs
+        reach *= 2.0
 
 
 def verify_fleet(
@@ -191,7 +225,7 @@ def verify_fleet(
     for v in vehicles:
         violations += _check_zones(v, zones, polygons)
     checks["zones"] = len(zones)
-    pairs = separation(
+    pairs = fleet_separation(
         [(v.id, v.path, v.trajectory, v.altitude_m) for v in vehicles],
         safety_distance_m,
         max_step_s,
