@@ -278,3 +278,59 @@ def test_random_occupancies_have_losses_and_advice_to_find():
     every = [a for s in range(4) for a in whole_flight_separation(_random_occupancies(s))]
     assert losses(every, 20.0)
     assert any(a.advisory and a.min_m < 20.0 for a in every)
+
+
+def test_scale_suite_reports_every_stage_and_a_separated_fleet():
+    from clotho_mission.bench import BenchOptions, run_suites
+
+    (table, growth) = run_suites(["scale"], BenchOptions(repeat=1, sizes=(8, 16)))["scale"]
+    assert [r["aircraft"] for r in table.rows] == [8, 16]
+    for row in table.rows:
+        assert row["verified"] and row["violations"] == 0
+        assert row["min_sep_m"] >= 20.0 and row["whole_flight_min_m"] >= 20.0
+        assert all(row[f"{s}_s"] > 0 for s in ("planning", "deconfliction", "verification", "write"))
+        assert row["files"] == 2 * row["aircraft"] + 2  # fleet_plan.json, fleet.geojson, 2 each
+    assert {r["stage"] for r in growth.rows} >= {"planning", "deconfliction", "write", "total"}
+    assert all(r["exponent"] is not None for r in growth.rows)
+
+
+@pytest.mark.parametrize("buffer_s", [0.0, 2.0])
+def test_conflict_episodes_cover_exactly_the_times_a_brute_force_finds(buffer_s):
+    """find_episodes (a coarse pass, then the k-d tree) against every circle centre and every
+    path sample compared directly: the same check times are hit, and each hit time's samples
+    inside a circle lie inside that time's forbidden interval."""
+    from clotho_mission.timing.conflicts import PathIndex, find_episodes
+
+    rng = np.random.default_rng(11)
+    paths = _random_paths(rng, 12, box_m=800.0)
+    me = paths[0]
+    index = PathIndex.build(me, 0.5)
+    times = np.arange(0.0, 120.0, 0.09)
+    radius = 22.0
+    checked = 0
+    for other in paths[1:]:
+        traj = constant_speed(other.length_m, 17.0)
+        eps = find_episodes(
+            index, "o", other, traj, radius_m=radius, check_times_s=times, time_buffer_s=buffer_s
+        )
+        t0, t1 = traj.t_s[0] - buffer_s, traj.t_s[-1] + buffer_s
+        t = times[(times >= t0) & (times <= t1)]
+        offs = np.linspace(-buffer_s, buffer_s, 15) if buffer_s else np.zeros(1)
+        when = np.clip(t[:, None] + offs[None, :], traj.t_s[0], traj.t_s[-1])
+        xy = traj.positions(other, when.ravel()).xy.reshape(len(t), len(offs), 2)
+        d = np.linalg.norm(xy[:, :, None, :] - index.xy[None, None, ::4, :], axis=3)
+        inside = (d < radius - 0.3).any(axis=1)  # (T, samples/4), clear of the rounding edge
+        got: dict[float, tuple[float, float]] = {}
+        for e in eps:  # one time may be in two episodes (two pieces of the path)
+            for x, s1, s2 in zip(e.t_s, e.s1_m, e.s2_m, strict=True):
+                lo, hi = got.get(round(float(x), 6), (math.inf, -math.inf))
+                got[round(float(x), 6)] = (min(lo, s1), max(hi, s2))
+        for k in np.nonzero(inside.any(axis=1))[0]:
+            key = round(float(t[k]), 6)
+            assert key in got, (key,)
+            s_in = index.s_m[::4][inside[k]]
+            assert got[key][0] <= s_in.min() and s_in.max() <= got[key][1]
+            checked += 1
+        far = (d > radius + 1.5).all(axis=(1, 2))  # samples are 2 m apart here
+        assert not any(round(float(x), 6) in got for x in t[far])
+    assert checked > 50

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 #: modules under clotho_mission.bench that define suites, imported by load_suites()
-SUITE_MODULES = ("planning", "deconfliction", "upload")
+SUITE_MODULES = ("planning", "deconfliction", "upload", "scale")
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,8 @@ class BenchOptions:
     progress: Callable[[str], None] | None = None
     #: where a suite may write figures (None: no figures)
     plots_dir: str | None = None
+    #: fleet sizes for the scale suite (empty: its defaults)
+    sizes: tuple[int, ...] = ()
 
     def report(self, message: str) -> None:
         if self.progress is not None:

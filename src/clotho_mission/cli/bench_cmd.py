@@ -29,7 +29,9 @@ def register(subparsers: Any) -> None:
         help="run the benchmark suites (planning quality and time, deconfliction, upload)",
         description="Run benchmark suites and print their tables. Suites: planning (the paper's "
         "sensitivity grid T1..T12 on test cases 1 and 2: length, ratio to the lower bound, graph "
-        "size, time per stage), deconfliction, upload; `all` runs every one.",
+        "size, time per stage), deconfliction, upload, scale (the whole plan pipeline on seeded "
+        "corridor fleets of 100, 300 and 1000 aircraft: time per stage, memory, separation, "
+        "delay, growth with N); `all` runs every one.",
     )
     parser.add_argument(
         "--suite",
@@ -45,6 +47,11 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--quick", action="store_true", help="a reduced run (smoke test)")
     parser.add_argument(
         "--plots", metavar="DIR", help="write the suites' figures (PNG) into this directory"
+    )
+    parser.add_argument(
+        "--sizes",
+        metavar="N,N,...",
+        help="fleet sizes of the scale suite, comma-separated (default 100,300,1000)",
     )
     parser.set_defaults(func=run)
 
@@ -76,6 +83,13 @@ def run(args: argparse.Namespace) -> int:
     if args.repeat < 1:
         print("error: --repeat must be at least 1", file=sys.stderr)
         return 2
+    try:
+        sizes = tuple(int(x) for x in args.sizes.split(",")) if args.sizes else ()
+    except ValueError:
+        sizes = (0,)
+    if any(not 1 <= n <= 2000 for n in sizes):
+        print(f"error: --sizes: expected sizes in 1..2000 like 100,300, got {args.sizes!r}", file=sys.stderr)
+        return 2
     names = args.suite or ["planning"]
     err = Console(stderr=True)
     options = BenchOptions(
@@ -83,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
         quick=args.quick,
         progress=None if args.json else (lambda msg: err.print(msg, style="dim")),
         plots_dir=args.plots,
+        sizes=sizes,
     )
     missing = [n for n in names if n != "all" and n not in load_suites()]
     if missing:

@@ -25,6 +25,7 @@ The dense check in :mod:`clotho_mission.timing.verify` confirms all of this on e
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -36,6 +37,10 @@ from clotho_mission.geometry.path import Path
 from clotho_mission.timing.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
+
+#: step of the coarse pass over the other's flight (s): positions this far apart in time are at
+#: most v_max * step apart, which the coarse pass adds to the radius
+COARSE_STEP_S = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,15 +109,38 @@ def find_episodes(
     quarter radius apart, whose union covers the swept band to within 0.8 % of the radius.
     """
     first, last = other_traj.t_s[0] - time_buffer_s, other_traj.t_s[-1] + time_buffer_s
-    t = check_times_s[(check_times_s >= first) & (check_times_s <= last)]
-    if len(t) == 0:
+    t_all = check_times_s[(check_times_s >= first) & (check_times_s <= last)]
+    if len(t_all) == 0:
         return []
+    v_top = max(float(np.max(np.abs(other_traj.v_ms))), 1e-9)
+    # coarse pass: the other's positions every COARSE_STEP_S; only check times within the buffer
+    # (plus half a step) of a moment it is near i's path can have the circle over the path
+    t0, t1 = float(other_traj.t_s[0]), float(other_traj.t_s[-1])
+    steps = max(1, int(math.ceil((t1 - t0) / COARSE_STEP_S)))
+    t_coarse = np.linspace(t0, t1, steps + 1)
+    d_coarse, _ = index.tree.query(
+        other_traj.positions(other_path, t_coarse).xy,
+        k=1,
+        distance_upper_bound=radius_m + v_top * COARSE_STEP_S,
+    )
+    hot = t_coarse[np.isfinite(d_coarse)]
+    if len(hot) == 0:
+        return []
+    reach_s = time_buffer_s + COARSE_STEP_S
+    k = np.clip(np.searchsorted(hot, t_all), 1, len(hot) - 1) if len(hot) > 1 else None
+    if k is None:
+        gap = np.abs(t_all - hot[0])
+    else:
+        gap = np.minimum(np.abs(t_all - hot[k - 1]), np.abs(t_all - hot[k]))
+    kept = np.nonzero(gap <= reach_s)[0]
+    if len(kept) == 0:
+        return []
+    t = t_all[kept]
     offsets = np.zeros(1)
     if time_buffer_s > 0:
-        v_top = max(float(np.max(np.abs(other_traj.v_ms))), 1e-9)
         n = int(math.ceil(2.0 * time_buffer_s * v_top / (0.25 * radius_m)))
         offsets = np.linspace(-time_buffer_s, time_buffer_s, max(n, 1) + 1)
-    when = np.clip(t[:, None] + offsets[None, :], other_traj.t_s[0], other_traj.t_s[-1])
+    when = np.clip(t[:, None] + offsets[None, :], t0, t1)
     xy_all = other_traj.positions(other_path, when.ravel()).xy
     # broad phase: only times when some sample of i's path is inside some circle
     near, _ = index.tree.query(xy_all, k=1, distance_upper_bound=radius_m)
@@ -120,25 +148,19 @@ def find_episodes(
     if not hit.any():
         return []
     t_hit = t[hit]
-    hit_index = np.nonzero(hit)[0]
-    if len(offsets) == 1:
-        lists = index.tree.query_ball_point(xy_all[hit], r=radius_m, return_sorted=True)
-    else:
-        per_centre = index.tree.query_ball_point(
-            xy_all.reshape(len(t), len(offsets), 2)[hit].reshape(-1, 2), r=radius_m
-        )
-        k = len(offsets)
-        lists = [
-            np.unique(
-                np.concatenate(
-                    [np.asarray(x, dtype=np.intp) for x in per_centre[r * k : (r + 1) * k]]
-                )
-            )
-            for r in range(len(t_hit))
-        ]
-    counts = np.fromiter((len(x) for x in lists), dtype=np.intp, count=len(lists))
-    idx = np.concatenate([np.asarray(x, dtype=np.intp) for x in lists])
-    row = np.repeat(np.arange(len(lists)), counts)
+    # indices among all check times: adjacency decides which intervals form one episode
+    hit_index = kept[np.nonzero(hit)[0]]
+    k = len(offsets)
+    centres = xy_all.reshape(len(t), k, 2)[hit].reshape(-1, 2)
+    per_centre = index.tree.query_ball_point(centres, r=radius_m)
+    lens = np.fromiter((len(x) for x in per_centre), dtype=np.intp, count=len(per_centre))
+    flat = np.fromiter(itertools.chain.from_iterable(per_centre), dtype=np.intp, count=lens.sum())
+    # per check time, the sorted union of i's samples inside any of its circles
+    n_samples = len(index.s_m)
+    rows_of = np.repeat(np.repeat(np.arange(len(t_hit), dtype=np.int64), k), lens)
+    codes = np.unique(rows_of * n_samples + flat)
+    row = (codes // n_samples).astype(np.intp)
+    idx = (codes % n_samples).astype(np.intp)
     # split each time's sorted sample indices into runs of consecutive samples: one run per
     # interval of i's path inside the circle
     new_run = np.ones(len(idx), dtype=bool)
