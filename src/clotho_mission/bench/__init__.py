@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 #: modules under clotho_mission.bench that define suites, imported by load_suites()
-SUITE_MODULES = ("planning", "deconfliction", "upload", "peers")
+SUITE_MODULES = ("planning", "deconfliction", "upload", "peers", "scale")
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,8 @@ class BenchOptions:
     seed: int = 1
     fleets: int = 5
     budget_s: float = 20.0
+    #: fleet sizes for the scale suite (empty: its defaults)
+    sizes: tuple[int, ...] = ()
 
     def report(self, message: str) -> None:
         if self.progress is not None:

@@ -31,7 +31,9 @@ def register(subparsers: Any) -> None:
         "sensitivity grid T1..T12 on test cases 1 and 2: length, ratio to the lower bound, graph "
         "size, time per stage), deconfliction, upload, peers (seeded zone-field fleets and the "
         "paper's cases 1 and 2 against OMPL DubinsStateSpace + BIT*: lengths, ratio, Dubins "
-        "distance, times; needs `pip install ompl`); `all` runs every one.",
+        "distance, times; needs `pip install ompl`), scale (the whole plan pipeline on seeded "
+        "corridor fleets of 100, 300 and 1000 aircraft: time per stage, memory, separation, "
+        "delay, growth with N); `all` runs every one.",
     )
     parser.add_argument(
         "--suite",
@@ -60,6 +62,11 @@ def register(subparsers: Any) -> None:
         default=20.0,
         metavar="S",
         help="the peer planner's time per aircraft in seconds (default 20)",
+    )
+    parser.add_argument(
+        "--sizes",
+        metavar="N,N,...",
+        help="fleet sizes of the scale suite, comma-separated (default 100,300,1000)",
     )
     parser.set_defaults(func=run)
 
@@ -94,6 +101,13 @@ def run(args: argparse.Namespace) -> int:
     if args.fleets < 1 or not args.budget > 0:
         print("error: --fleets must be at least 1 and --budget positive", file=sys.stderr)
         return 2
+    try:
+        sizes = tuple(int(x) for x in args.sizes.split(",")) if args.sizes else ()
+    except ValueError:
+        sizes = (0,)
+    if any(not 1 <= n <= 2000 for n in sizes):
+        print(f"error: --sizes: expected sizes in 1..2000 like 100,300, got {args.sizes!r}", file=sys.stderr)
+        return 2
     names = args.suite or ["planning"]
     err = Console(stderr=True)
     options = BenchOptions(
@@ -104,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         fleets=args.fleets,
         budget_s=args.budget,
+        sizes=sizes,
     )
     missing = [n for n in names if n != "all" and n not in load_suites()]
     if missing:
