@@ -106,7 +106,10 @@ def run(args: argparse.Namespace) -> int:
     except ValueError:
         sizes = (0,)
     if any(not 1 <= n <= 2000 for n in sizes):
-        print(f"error: --sizes: expected sizes in 1..2000 like 100,300, got {args.sizes!r}", file=sys.stderr)
+        print(
+            f"error: --sizes: expected sizes in 1..2000 like 100,300, got {args.sizes!r}",
+            file=sys.stderr,
+        )
         return 2
     names = args.suite or ["planning"]
     err = Console(stderr=True)
