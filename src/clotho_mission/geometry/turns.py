@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import fresnel
 
 from clotho_mission.geometry.limits import TurnLimits
 from clotho_mission.geometry.segments import Segment
@@ -135,3 +136,72 @@ def make_turn(heading_in: float, heading_out: float, limits: TurnLimits) -> Turn
         length_m=length,
         segments=placed,
     )
+
+
+@lru_cache(maxsize=64)
+def arc_centre(limits: TurnLimits) -> tuple[float, float]:
+    """(x_c, r_eff): where the circular arc of every Procedure 1 turn that reaches kappa_max is
+    centred, relative to its entry T_in (incoming heading 0, left turn): x_c along the incoming
+    route, r_eff to its left. The same for every heading change >= kappa_max^2 / sigma_max, since
+    the entry clothoid is always the full one; r_eff = R + ~L^2 / (24 R) (the clothoid's shift)."""
+    radius = limits.min_turn_radius_m
+    first = Segment.clothoid(0.0, 0.0, 0.0, 0.0, limits.sigma_max, limits.clothoid_length_m)
+    e, n, h, _ = first.end
+    return (e - radius * math.sin(h), n + radius * math.cos(h))
+
+
+def turn_metrics(
+    delta_abs: NDArray[np.float64], limits: TurnLimits
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(offset_m, length_m) of :func:`make_turn` for heading changes ``|dpsi|`` (rad), vectorised.
+
+    A turn is symmetric about the bisector at Q, and its midpoint M (end of the first half, heading
+    dpsi / 2) lies on it, so offset = x_M + y_M tan(dpsi / 2): with an arc, M = C + R (sin, -cos)
+    (dpsi / 2) gives offset = x_c + r_eff tan(dpsi / 2) (:func:`arc_centre`), length
+    dpsi / kappa_max + kappa_max / sigma_max; without, M is the end of a clothoid of length
+    sqrt(dpsi / sigma_max) (Fresnel integrals), length twice that."""
+    d = np.asarray(delta_abs, dtype=float)
+    kappa, sigma = limits.kappa_max, limits.sigma_max
+    x_c, r_eff = arc_centre(limits)
+    half = 0.5 * d
+    with_arc = d / kappa - kappa / sigma > 0
+    ell = np.sqrt(d / sigma)
+    scale = math.sqrt(math.pi / sigma)
+    s_f, c_f = fresnel(ell / scale)
+    off_clothoid = scale * c_f + scale * s_f * np.tan(half)
+    offset = np.where(with_arc, x_c + r_eff * np.tan(half), off_clothoid)
+    length = np.where(with_arc, d / kappa + kappa / sigma, 2.0 * ell)
+    return offset, length
+
+
+def turn_points(
+    delta_abs: NDArray[np.float64], limits: TurnLimits, n_points: int
+) -> NDArray[np.float64]:
+    """Points (N, n_points, 2) evenly spaced in arc length along :func:`make_turn`'s curve for
+    each heading change ``|dpsi|``, as a left turn from heading 0 with T_in at the origin (mirror
+    and rotate for others). The first half is the Fresnel clothoid, the arc is exact, the second
+    half the first mirrored about the bisector (the turn is symmetric), so it is vectorised."""
+    d = np.asarray(delta_abs, dtype=float)[:, None]
+    kappa, sigma = limits.kappa_max, limits.sigma_max
+    radius = 1.0 / kappa
+    x_c, r_eff = arc_centre(limits)
+    offset, length = turn_metrics(d[:, 0], limits)
+    with_arc = (d / kappa - kappa / sigma > 0)[:, 0]
+    ell = np.where(with_arc, kappa / sigma, np.sqrt(d[:, 0] / sigma))[:, None]
+    s = np.linspace(0.0, 1.0, n_points)[None, :] * length[:, None]
+    scale = math.sqrt(math.pi / sigma)
+
+    def clothoid(u: NDArray[np.float64]) -> NDArray[np.float64]:
+        s_f, c_f = fresnel(u / scale)
+        return np.stack([scale * c_f, scale * s_f], axis=-1)
+
+    first = clothoid(np.minimum(s, ell))
+    theta = 0.5 * sigma * ell * ell + (s - ell) / radius
+    arc = np.stack([x_c + radius * np.sin(theta), r_eff - radius * np.cos(theta)], axis=-1)
+    back = clothoid(np.clip(length[:, None] - s, 0.0, None))
+    w = np.stack([-np.sin(0.5 * d), np.cos(0.5 * d)], axis=-1)  # (N, 1, 2) bisector direction
+    q = np.stack([offset, np.zeros_like(offset)], axis=-1)[:, None, :]
+    rel = back - q
+    second = q + 2.0 * np.sum(rel * w, axis=-1, keepdims=True) * w - rel
+    in_arc = (s < length[:, None] - ell)[..., None]
+    return np.where((s <= ell)[..., None], first, np.where(in_arc, arc, second))

@@ -28,6 +28,8 @@ class PlannerConfig:
     directions: int = 6
     margin_m: float = 0.0
     corner_routes: bool = True
+    tangent_routes: bool = True
+    refine: bool = True
     max_turn_deg: float = 150.0
     direction_tol_deg: float = 0.5
 

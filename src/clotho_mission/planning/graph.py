@@ -16,6 +16,7 @@ from scipy.sparse.csgraph import dijkstra
 from clotho_mission.geometry.limits import TurnLimits
 from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.segments import Segment
+from clotho_mission.geometry.turns import make_turn
 from clotho_mission.planning.clearance import ZoneChecker
 from clotho_mission.planning.config import PlannerConfig
 from clotho_mission.planning.directions import (
@@ -31,11 +32,13 @@ from clotho_mission.planning.result import (
     ROUTE_GRID,
     ROUTE_KINDS,
     ROUTE_START,
+    ROUTE_TANGENT,
     ROUTE_VERTEX,
     PlannedPath,
     Route,
     Stopwatch,
 )
+from clotho_mission.planning.tangents import GOAL, START, tangent_routes, turns_clear
 
 #: corner routes leave A / join B this far beyond the turn's own offset (m), so the turn's T_in
 #: never lands a rounding error before A
@@ -274,7 +277,37 @@ def search_graph(
 
     # -- clearance ----------------------------------------------------------------------------
     turn_ok = _turns_clear(checker, table, ka, kb, q, p_in, p_out)
+    t_len, h_in, h_out = table.length_m[ka, kb], heads[ka], heads[kb]
+    r_head = heads[r_dir]
+    n_tangents = 0
     watch.lap("clearance")
+    if cfg.tangent_routes:
+        # tangent routes are routes n_routes + k; their turns join the paper's turns
+        tan = tangent_routes(start, goal, checker, limits, math.radians(cfg.max_turn_deg), bound)
+        watch.lap("tangents")
+
+        def route_id(r: NDArray[np.int64]) -> NDArray[np.int64]:
+            return np.where(r == START, 0, np.where(r == GOAL, goal_route, n_routes + r))
+
+        src = np.concatenate([src, route_id(tan.src)])
+        dst = np.concatenate([dst, route_id(tan.dst)])
+        t_in, t_out = np.concatenate([t_in, tan.t_in]), np.concatenate([t_out, tan.t_out])
+        q = np.concatenate([q, tan.q])
+        p_in, p_out = np.concatenate([p_in, tan.p_in]), np.concatenate([p_out, tan.p_out])
+        t_len = np.concatenate([t_len, tan.length_m])
+        h_in = np.concatenate([h_in, tan.heading_in])
+        h_out = np.concatenate([h_out, tan.heading_out])
+        clear = turns_clear(
+            checker, limits, tan.heading_in, tan.heading_out, tan.q, tan.p_in, tan.p_out
+        )
+        turn_ok = np.concatenate([turn_ok, clear])
+        n_tangents = len(tan.pt)
+        r_pt, r_unit = np.concatenate([r_pt, tan.pt]), np.concatenate([r_unit, tan.unit])
+        r_head = np.concatenate([r_head, tan.heading])
+        r_kind = np.concatenate([r_kind, np.full(n_tangents, ROUTE_TANGENT)])
+        n_routes += n_tangents
+        n_turns = src.size
+        watch.lap("clearance")
 
     # -- graph: nodes on routes, straight chains, turn edges ----------------------------------
     # node ids: 0 = A, 1 = B, 2 .. 2+T-1 = T_in of turn k, 2+T .. 2+2T-1 = T_out of turn k
@@ -321,7 +354,7 @@ def search_graph(
     t_ids = np.flatnonzero(turn_ok)
     e_src = np.concatenate([c_src[chain_ok], 2 + t_ids])
     e_dst = np.concatenate([c_dst[chain_ok], 2 + n_turns + t_ids])
-    e_w = np.concatenate([(c_t1 - c_t0)[chain_ok], table.length_m[ka[t_ids], kb[t_ids]]])
+    e_w = np.concatenate([(c_t1 - c_t0)[chain_ok], t_len[t_ids]])
     e_w = np.maximum(e_w, _ZERO_EDGE_M)
     graph = csr_matrix((e_w, (e_src, e_dst)), shape=(n_nodes, n_nodes))
     watch.lap("graph")
@@ -355,12 +388,12 @@ def search_graph(
                 segments.append(Segment.line(float(pos[0]), float(pos[1]), heading, run))
                 pos = pos + run * np.array([math.cos(heading), math.sin(heading)])
                 run = 0.0
-            prim = table.primitive(int(ka[k]), int(kb[k]))
+            prim = make_turn(float(h_in[k]), float(h_out[k]), limits)
             placed = prim.placed_at(float(q[k, 0]), float(q[k, 1]))
             segments += placed
             e, n, h, _ = placed[-1].end
             pos = np.array([e, n])
-            heading = float(heads[kb[k]])
+            heading = float(h_out[k])
             used_routes.append(int(dst[k]))
         else:
             run += float(node_t[v] - node_t[u])
@@ -370,7 +403,7 @@ def search_graph(
         used_routes.append(goal_route)
     path = Path.from_segments(segments)
     routes_used = tuple(
-        Route(float(r_pt[r, 0]), float(r_pt[r, 1]), float(heads[r_dir[r]]), ROUTE_KINDS[r_kind[r]])
+        Route(float(r_pt[r, 0]), float(r_pt[r, 1]), float(r_head[r]), ROUTE_KINDS[r_kind[r]])
         for r in used_routes
     )
     watch.lap("assemble")
@@ -381,6 +414,6 @@ def search_graph(
         graph_edges=int(e_w.size),
         stage_times_s=dict(watch.times),
         graph_length_m=float(dist[1]),
-        routes=int(((l_mask & 1) + (l_mask >> 1)).sum()),
+        routes=int(((l_mask & 1) + (l_mask >> 1)).sum()) + n_tangents,
         full_turns=full_turns,
     )

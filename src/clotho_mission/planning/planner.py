@@ -49,6 +49,8 @@ _BOUND_LINES = 150
 #: the coarser graphs (m, n), coarsest first; a graph is bounded by the finest one smaller than it,
 #: which is in turn bounded by the next coarser, so every level prunes the next
 _LEVELS = ((8, 2), (8, 6))
+#: (grid points, directions, corner routes) of the tangent-routes-only graph that bounds the others
+_TANGENT_ONLY = (0, 1, False)
 
 
 def plan_path(
@@ -110,6 +112,15 @@ def _solve(
 ) -> PlannedPath | None:
     """The exact optimum of ``cfg``'s graph, searched with the bound of a coarser graph's path."""
     bound = None
+    if cfg.tangent_routes and (cfg.grid_points, cfg.directions, cfg.corner_routes) != _TANGENT_ONLY:
+        # the tangent routes alone (start and goal routes, tangents): a small graph whose path is
+        # near-optimal, so its length bounds the full graph tightly
+        m, n, corner = _TANGENT_ONLY
+        only = replace(cfg, grid_points=m, directions=n, corner_routes=corner)
+        found = search_graph(start, goal, limits, only, checker, Stopwatch(), None)
+        watch.lap("bound")
+        if found is not None:
+            bound = found.graph_length_m * (1.0 + 1e-9) + 1e-6
     smaller = [
         (m, n)
         for m, n in _LEVELS
@@ -117,7 +128,7 @@ def _solve(
         and n <= cfg.directions
         and (m, n) != (cfg.grid_points, cfg.directions)
     ]
-    if smaller and _estimated_lines(cfg, checker) > _BOUND_LINES:
+    if bound is None and smaller and _estimated_lines(cfg, checker) > _BOUND_LINES:
         m, n = smaller[-1]
         coarse_cfg = replace(cfg, grid_points=m, directions=n, corner_routes=True)
         coarse = _solve(start, goal, limits, coarse_cfg, checker, Stopwatch())

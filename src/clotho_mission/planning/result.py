@@ -9,13 +9,14 @@ from clotho_mission.geometry.path import Path
 
 #: route kinds, as indices and names
 ROUTE_START, ROUTE_GOAL, ROUTE_GRID, ROUTE_VERTEX, ROUTE_DEPART, ROUTE_ARRIVE = range(6)
-ROUTE_KINDS = ("start", "goal", "grid", "vertex", "depart", "arrive")
+ROUTE_TANGENT = 6
+ROUTE_KINDS = ("start", "goal", "grid", "vertex", "depart", "arrive", "tangent")
 
 
 @dataclass(frozen=True)
 class Route:
     """An admissible route (Definition 2): the oriented line through (east, north) with
-    ``heading_rad``; ``kind`` is start | goal | grid | vertex | depart | arrive."""
+    ``heading_rad``; ``kind`` is start | goal | grid | vertex | depart | arrive | tangent."""
 
     east_m: float
     north_m: float
