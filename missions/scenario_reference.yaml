@@ -22,6 +22,8 @@ planner:
   directions: 6                   # the paper's n, spread over 180 deg (default 6)
   margin: 0                       # m, every zone is grown by this much (default 0)
   corner_routes: true             # extra routes through zone corners and near A and B (default true)
+  tangent_routes: true            # common tangents of the start, goal and zone-corner turning circles (default true)
+  refine: true                    # shorten the graph's best path locally afterwards (default true)
 deconfliction:
   safety_distance: 20             # m, R_safe (default 20)
   priority: [uav1, uav2]          # highest first; default and remainder: the order of `vehicles`

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -92,9 +93,16 @@ def test_path_never_enters_a_grown_zone(margin, case2_t12, case2_margin):
     assert d.min() >= margin - 0.01
 
 
-def test_length_equals_the_dijkstra_distance(case1_t12, case2_t12, case2_margin):
-    for planned in _all_plans(case1_t12, case2_t12, case2_margin):
+def test_length_equals_the_dijkstra_distance_without_refinement():
+    for zones, margin in (([], 0.0), ([OBSTACLE], 0.0), ([OBSTACLE], 60.0)):
+        cfg = PlannerConfig(grid_points=16, margin_m=margin, refine=False)
+        planned = plan_path(A, B, zones, LIMITS, cfg)
         assert planned.path.length_m == pytest.approx(planned.graph_length_m, abs=1e-6)
+
+
+def test_refined_paths_are_never_longer_than_the_graph_optimum(case1_t12, case2_t12, case2_margin):
+    for planned in _all_plans(case1_t12, case2_t12, case2_margin):
+        assert planned.path.length_m <= planned.graph_length_m + 1e-6
 
 
 def test_case1_t12_is_within_half_a_percent_of_the_dubins_bound(case1_t12):
@@ -108,13 +116,14 @@ def test_case2_t12_is_within_three_percent_of_the_straight_line_bound(case2_t12)
 
 
 def test_finer_grids_never_lose_to_the_paper_configuration_t1():
-    t1 = plan_path(A, B, [OBSTACLE], LIMITS, PlannerConfig(grid_points=8, directions=2))
-    t9 = plan_path(A, B, [OBSTACLE], LIMITS, PlannerConfig(grid_points=32, directions=2))
+    paper = PlannerConfig(grid_points=8, directions=2, tangent_routes=False, refine=False)
+    t1 = plan_path(A, B, [OBSTACLE], LIMITS, paper)
+    t9 = plan_path(A, B, [OBSTACLE], LIMITS, replace(paper, grid_points=32))
     assert t9.path.length_m <= t1.path.length_m + 1e-6
 
 
 def test_pruned_search_returns_the_exact_optimum_of_the_full_graph():
-    cfg = PlannerConfig(grid_points=16, directions=6)
+    cfg = PlannerConfig(grid_points=16, directions=6, refine=False)
     checker = ZoneChecker.build([OBSTACLE], 0.0)
     full = _search(A, B, LIMITS, cfg, checker, _Stopwatch(), None)
     pruned = plan_path(A, B, [OBSTACLE], LIMITS, cfg)
@@ -125,11 +134,10 @@ def test_pruned_search_returns_the_exact_optimum_of_the_full_graph():
 
 
 def test_corner_routes_do_not_lengthen_the_path():
+    paper = PlannerConfig(grid_points=8, directions=2, tangent_routes=False, refine=False)
     for zones in ([], [OBSTACLE]):
-        on = plan_path(A, B, zones, LIMITS, PlannerConfig(grid_points=8, directions=2))
-        off = plan_path(
-            A, B, zones, LIMITS, PlannerConfig(grid_points=8, directions=2, corner_routes=False)
-        )
+        on = plan_path(A, B, zones, LIMITS, paper)
+        off = plan_path(A, B, zones, LIMITS, replace(paper, corner_routes=False))
         assert on.path.length_m <= off.path.length_m + 1e-6
 
 
@@ -277,7 +285,7 @@ def test_random_scenes_give_flyable_paths_clear_of_every_zone(seed):
     for grown in grown_zones(zones, margin):
         inner = grown.buffer(-0.01)
         assert not line.intersects(inner)
-    assert planned.path.length_m == pytest.approx(planned.graph_length_m, abs=1e-6)
+    assert planned.path.length_m <= planned.graph_length_m + 1e-6
 
 
 def test_a_reversal_is_flown_as_turns_of_at_most_the_cap():
@@ -319,6 +327,7 @@ def test_config_from_scenario_settings_and_validation():
 
     cfg = PlannerConfig.from_settings(PlannerSettings(grid_points=32, directions=12, margin_m=5.0))
     assert (cfg.grid_points, cfg.directions, cfg.margin_m, cfg.corner_routes) == (32, 12, 5.0, True)
+    assert (cfg.tangent_routes, cfg.refine) == (True, True)
     for bad in ({"directions": 0}, {"margin_m": -1.0}, {"max_turn_deg": 180.0}):
         with pytest.raises(ValueError):
             PlannerConfig(**bad)

@@ -112,7 +112,7 @@ CASES: list[tuple[str, Callable[[dict[str, Any]], None], str, list[str]]] = [
     ("unknown_key_alias", _set("vehicles.0.start", {"x": 0, "north": 0}), "vehicles[0].start.x",
      ['unknown key "x"', 'did you mean "east"?']),
     ("unknown_key_no_match", _set("planner.zzz", 1), "planner.zzz",
-     ['unknown key "zzz"', "expected one of: grid_points, directions, margin, corner_routes"]),
+     ['unknown key "zzz"', "expected one of: grid_points, directions, margin, corner_routes, tangent_routes, refine"]),
     ("mixed_position", _set("vehicles.0.goal", {"east": 2000, "lat": 41.2}), "vehicles[0].goal",
      ["expected a position {lat: .., lon: ..} or {east: .., north: ..}", '"east": 2000']),
     ("half_position", _set("vehicles.0.goal", {"east": 2000}), "vehicles[0].goal",

@@ -65,13 +65,7 @@ class PlanRun:
 
 
 def planner_config(scenario: Scenario) -> PlannerConfig:
-    p = scenario.planner
-    return PlannerConfig(
-        grid_points=p.grid_points,
-        directions=p.directions,
-        margin_m=p.margin_m,
-        corner_routes=p.corner_routes,
-    )
+    return PlannerConfig.from_settings(scenario.planner)
 
 
 def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRun:

@@ -10,8 +10,8 @@ DubinsStateSpace agrees); 2954.1 m is the shortest straight-line path around the
 (A -> (1200, 600) -> B), a lower bound for any path of case 2. The paper reports, relative to
 T1: case 1 T5 and T9 4.19 % shorter; case 2 T5 13 %, T9 15 % shorter.
 
-Each configuration runs with the paper's route set (corner routes off) and with ours (on); the
-timing is the best of ``repeat`` runs, by stage.
+Each configuration runs with the paper's route set, + corner routes, + tangent routes, + the
+refinement (ROUTE_SETS; --quick: the last only); the timing is the best of ``repeat`` runs, by stage.
 """
 
 from __future__ import annotations
@@ -35,7 +35,15 @@ CONFIGS: dict[str, tuple[int, int]] = {
 }
 #: the paper's findings: (case, configuration) -> % shorter than T1
 PAPER_GAIN_PCT = {(1, "T5"): 4.19, (1, "T9"): 4.19, (2, "T5"): 13.0, (2, "T9"): 15.0}
-STAGE_COLUMNS = ("bound", "turns", "crossings", "clearance", "graph", "search")
+STAGE_COLUMNS = ("bound", "turns", "crossings", "clearance", "tangents", "graph", "search", "refine")
+#: the route sets compared: the paper's, + corner routes, + tangent routes, + the refinement
+ROUTE_SETS: dict[str, dict[str, bool]] = {
+    "paper": {"corner_routes": False, "tangent_routes": False, "refine": False},
+    "corner": {"corner_routes": True, "tangent_routes": False, "refine": False},
+    "tangent": {"corner_routes": True, "tangent_routes": True, "refine": False},
+    "tangent+refine": {"corner_routes": True, "tangent_routes": True, "refine": True},
+}
+BEST_ROUTE_SET = "tangent+refine"
 
 
 @dataclass(frozen=True)
@@ -81,6 +89,7 @@ def _run(
     stages = planned.stage_times_s
     row: dict[str, Any] = {
         "length_m": round(planned.path.length_m, 2),
+        "refine_gain_m": round(planned.refinement_gain_m, 2),
         "ratio": round(planned.path.length_m / case.bound_m, 4),
         "routes": planned.routes,
         "full_nodes": 2 + 2 * planned.full_turns,
@@ -98,21 +107,21 @@ def _run(
 def run(options: BenchOptions) -> list[BenchTable]:
     limits = paper_limits()
     names = ["T1", "T5", "T9", "T12"] if options.quick else list(CONFIGS)
-    variants = (True,) if options.quick else (False, True)
+    variants = (BEST_ROUTE_SET,) if options.quick else tuple(ROUTE_SETS)
     tables = []
     summary_rows = []
     for case in paper_cases():
         rows: list[dict[str, Any]] = []
-        t1_length: dict[bool, float] = {}
+        t1_length: dict[str, float] = {}
         drawn: list[tuple[str, Any, Any]] = []
         for corner in variants:
             for name in names:
                 m, n = CONFIGS[name]
-                cfg = PlannerConfig(grid_points=m, directions=n, corner_routes=corner)
-                row: dict[str, Any] = {"config": name, "m": m, "n": n, "corner_routes": corner}
+                cfg = PlannerConfig(grid_points=m, directions=n, **ROUTE_SETS[corner])
+                row: dict[str, Any] = {"config": name, "m": m, "n": n, "route_set": corner}
                 result, planned = _run(case, limits, cfg, options.repeat)
                 row.update(result)
-                if corner and name in FIGURE_CONFIGS:
+                if corner == BEST_ROUTE_SET and name in FIGURE_CONFIGS:
                     drawn.append((f"{name} (m={m}, n={n})", planned.path, planned.routes_used))
                 if name == "T1":
                     t1_length[corner] = row["length_m"]
@@ -122,7 +131,7 @@ def run(options: BenchOptions) -> list[BenchTable]:
                 paper = PAPER_GAIN_PCT.get((case.number, name))
                 row["paper_gain_vs_t1_pct"] = paper
                 rows.append(row)
-                options.report(f"case {case.number} {name} corner={corner}: {row['length_m']} m")
+                options.report(f"case {case.number} {name} {corner}: {row['length_m']} m")
         if options.plots_dir is not None:
             target = os.path.join(options.plots_dir, f"planning_case{case.number}.png")
             plot_paths(target, drawn, case.zones, f"Test case {case.number}: optimum paths")
@@ -132,7 +141,7 @@ def run(options: BenchOptions) -> list[BenchTable]:
             {
                 "case": case.number,
                 "best_config": best["config"],
-                "corner_routes": best["corner_routes"],
+                "route_set": best["route_set"],
                 "best_length_m": best["length_m"],
                 "bound_m": case.bound_m,
                 "bound": case.bound_name,
@@ -147,8 +156,9 @@ def run(options: BenchOptions) -> list[BenchTable]:
                     "config",
                     "m",
                     "n",
-                    "corner_routes",
+                    "route_set",
                     "length_m",
+                    "refine_gain_m",
                     "ratio",
                     "gain_vs_t1_pct",
                     "paper_gain_vs_t1_pct",
@@ -161,7 +171,8 @@ def run(options: BenchOptions) -> list[BenchTable]:
                 ),
                 rows=rows,
                 labels={
-                    "corner_routes": "corner",
+                    "route_set": "routes",
+                    "refine_gain_m": "refined m",
                     "gain_vs_t1_pct": "vs T1 %",
                     "paper_gain_vs_t1_pct": "paper %",
                     "length_m": "length m",
@@ -183,7 +194,7 @@ def run(options: BenchOptions) -> list[BenchTable]:
     tables.append(
         BenchTable(
             title="Planning, best paths",
-            columns=("case", "best_config", "corner_routes", "best_length_m", "bound_m", "ratio"),
+            columns=("case", "best_config", "route_set", "best_length_m", "bound_m", "ratio"),
             rows=summary_rows,
         )
     )

@@ -17,6 +17,10 @@ class PlannerConfig:
     every zone (mitred, so the grown zone contains every point within ``margin_m`` of the zone) and
     the grid's bounding box. ``corner_routes`` adds routes beyond the paper (through the grown zone
     vertices, and the earliest departure from A / latest arrival at B in every direction).
+    ``tangent_routes`` adds the common tangents of the start, goal and zone-corner turning circles
+    (:mod:`clotho_mission.planning.tangents`); off, the route set is the paper's (plus corner
+    routes if on). ``refine`` shortens the graph's best path locally afterwards
+    (:mod:`clotho_mission.planning.refine`).
 
     ``max_turn_deg`` caps the heading change of one turn: near 180 deg the turn's entry and exit lie
     R tan(dpsi/2) from the crossing (about 970 m at R = 260 m and 150 deg); sharper reversals are
@@ -53,4 +57,6 @@ class PlannerConfig:
             directions=int(settings.directions),
             margin_m=float(settings.margin_m),
             corner_routes=bool(settings.corner_routes),
+            tangent_routes=bool(getattr(settings, "tangent_routes", True)),
+            refine=bool(getattr(settings, "refine", True)),
         )

@@ -38,7 +38,14 @@ from clotho_mission.planning.result import (
     Route,
     Stopwatch,
 )
-from clotho_mission.planning.tangents import GOAL, START, tangent_routes, turns_clear
+from clotho_mission.planning.tangents import (
+    GOAL,
+    START,
+    TangentSet,
+    tangent_routes,
+    within,
+)
+from clotho_mission.planning.tangents import turns_clear as tangent_turns_clear
 
 #: corner routes leave A / join B this far beyond the turn's own offset (m), so the turn's T_in
 #: never lands a rounding error before A
@@ -113,9 +120,11 @@ def search_graph(
     checker: ZoneChecker,
     watch: Stopwatch,
     bound: float | None,
+    tangents: TangentSet | None = None,
 ) -> PlannedPath | None:
     """Build the graph of ``cfg`` (turns with a lower bound above ``bound`` left out) and search
-    it; None when B is unreachable."""
+    it; None when B is unreachable. ``tangents``: the tangent routes of this problem, when already
+    built (tangent_routes with no bound), else built here; their turns are checked lazily."""
     a_xy = np.array([start.east_m, start.north_m], dtype=float)
     b_xy = np.array([goal.east_m, goal.north_m], dtype=float)
 
@@ -280,10 +289,15 @@ def search_graph(
     t_len, h_in, h_out = table.length_m[ka, kb], heads[ka], heads[kb]
     r_head = heads[r_dir]
     n_tangents = 0
+    lazy = np.zeros(n_turns, dtype=bool)  # turns whose clearance is checked only on demand
     watch.lap("clearance")
     if cfg.tangent_routes:
-        # tangent routes are routes n_routes + k; their turns join the paper's turns
-        tan = tangent_routes(start, goal, checker, limits, math.radians(cfg.max_turn_deg), bound)
+        # tangent routes are routes n_routes + k; their (clear) turns join the paper's turns
+        if tangents is None:
+            cap = math.radians(cfg.max_turn_deg)
+            tan = tangent_routes(start, goal, checker, limits, cap, bound)
+        else:
+            tan = tangents if bound is None else within(tangents, start, goal, bound)
         watch.lap("tangents")
 
         def route_id(r: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -297,11 +311,10 @@ def search_graph(
         t_len = np.concatenate([t_len, tan.length_m])
         h_in = np.concatenate([h_in, tan.heading_in])
         h_out = np.concatenate([h_out, tan.heading_out])
-        clear = turns_clear(
-            checker, limits, tan.heading_in, tan.heading_out, tan.q, tan.p_in, tan.p_out
-        )
-        turn_ok = np.concatenate([turn_ok, clear])
+        turn_ok = np.concatenate([turn_ok, np.ones(tan.turns, dtype=bool)])
+        lazy = np.concatenate([lazy, np.ones(tan.turns, dtype=bool)])
         n_tangents = len(tan.pt)
+        full_turns += (tangents if tangents is not None else tan).turns
         r_pt, r_unit = np.concatenate([r_pt, tan.pt]), np.concatenate([r_unit, tan.unit])
         r_head = np.concatenate([r_head, tan.heading])
         r_kind = np.concatenate([r_kind, np.full(n_tangents, ROUTE_TANGENT)])
@@ -356,17 +369,41 @@ def search_graph(
     e_dst = np.concatenate([c_dst[chain_ok], 2 + n_turns + t_ids])
     e_w = np.concatenate([(c_t1 - c_t0)[chain_ok], t_len[t_ids]])
     e_w = np.maximum(e_w, _ZERO_EDGE_M)
-    graph = csr_matrix((e_w, (e_src, e_dst)), shape=(n_nodes, n_nodes))
     watch.lap("graph")
 
     # -- search -------------------------------------------------------------------------------
-    dist, pred = dijkstra(
-        graph,
-        directed=True,
-        indices=0,
-        return_predecessors=True,
-        limit=np.inf if bound is None else bound,
-    )
+    # Tangent turns are checked lazily (exactly, as in a lazy PRM): search, check the unchecked
+    # turns on the path, drop the blocked ones, search again. Dropping edges only ever removes
+    # paths, so the first path whose turns are all clear is the optimum of the cleared graph.
+    n_chain = int(chain_ok.sum())
+    edge_on = np.ones(e_w.size, dtype=bool)
+    while True:
+        graph = csr_matrix(
+            (e_w[edge_on], (e_src[edge_on], e_dst[edge_on])), shape=(n_nodes, n_nodes)
+        )
+        dist, pred = dijkstra(
+            graph,
+            directed=True,
+            indices=0,
+            return_predecessors=True,
+            limit=np.inf if bound is None else bound,
+        )
+        if not np.isfinite(dist[1]) or not lazy.any():
+            break
+        nodes = [1]
+        while nodes[-1] != 0:
+            nodes.append(int(pred[nodes[-1]]))
+        on_path = np.array([u - 2 for u, v in zip(nodes[1:], nodes[:-1]) if v == u + n_turns])
+        pending = on_path[lazy[on_path]] if on_path.size else on_path
+        if pending.size == 0:
+            break
+        lazy[pending] = False
+        ok = tangent_turns_clear(
+            checker, limits, h_in[pending], h_out[pending], q[pending], p_in[pending], p_out[pending]
+        )
+        if ok.all():
+            break
+        edge_on[n_chain + np.searchsorted(t_ids, pending[~ok])] = False
     watch.lap("search")
     if not np.isfinite(dist[1]):
         return None

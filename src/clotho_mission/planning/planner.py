@@ -31,6 +31,7 @@ Stages (their wall times are reported in ``PlannedPath.stage_times_s``):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
@@ -40,7 +41,9 @@ from clotho_mission.geometry.limits import TurnLimits
 from clotho_mission.planning.clearance import ZoneChecker
 from clotho_mission.planning.config import PlannerConfig
 from clotho_mission.planning.graph import search_graph
+from clotho_mission.planning.refine import refine_path
 from clotho_mission.planning.result import PlannedPath, Route, Stopwatch
+from clotho_mission.planning.tangents import tangent_routes
 
 __all__ = ["PlannedPath", "Route", "plan_path"]
 
@@ -92,6 +95,16 @@ def plan_path(
             f"{cfg.margin_m:g} m margin; try more planner.grid_points or planner.directions, "
             "a smaller planner.margin, or check that the goal is not enclosed by zones",
         )
+    if cfg.refine:
+        refined = refine_path(found.path, checker, limits, math.radians(cfg.max_turn_deg))
+        watch.lap("refine")
+        times = {**found.stage_times_s, "refine": watch.times["refine"]}
+        found = replace(
+            found,
+            path=refined,
+            refinement_gain_m=found.path.length_m - refined.length_m,
+            stage_times_s=times,
+        )
     return found
 
 
@@ -112,12 +125,15 @@ def _solve(
 ) -> PlannedPath | None:
     """The exact optimum of ``cfg``'s graph, searched with the bound of a coarser graph's path."""
     bound = None
+    tangents = None
     if cfg.tangent_routes and (cfg.grid_points, cfg.directions, cfg.corner_routes) != _TANGENT_ONLY:
         # the tangent routes alone (start and goal routes, tangents): a small graph whose path is
         # near-optimal, so its length bounds the full graph tightly
         m, n, corner = _TANGENT_ONLY
         only = replace(cfg, grid_points=m, directions=n, corner_routes=corner)
-        found = search_graph(start, goal, limits, only, checker, Stopwatch(), None)
+        cap = math.radians(cfg.max_turn_deg)
+        tangents = tangent_routes(start, goal, checker, limits, cap, None)
+        found = search_graph(start, goal, limits, only, checker, Stopwatch(), None, tangents)
         watch.lap("bound")
         if found is not None:
             bound = found.graph_length_m * (1.0 + 1e-9) + 1e-6
@@ -139,7 +155,7 @@ def _solve(
     # searching the whole graph (each bounded attempt is cheap).
     attempts = [None] if bound is None else [bound, 1.1 * bound, 1.3 * bound, None]
     for limit in attempts:
-        found = search_graph(start, goal, limits, cfg, checker, watch, limit)
+        found = search_graph(start, goal, limits, cfg, checker, watch, limit, tangents)
         if found is not None:
             return found
     return None

@@ -29,7 +29,7 @@ class PlannedPath:
     """The shortest flyable path found, and what it took to find it.
 
     ``graph_length_m`` is the Dijkstra distance (sum of the edge weights on the path); it equals
-    ``path.length_m`` to rounding.
+    ``path.length_m`` to rounding unless the refinement (planning.refine) shortened the path.
     """
 
     path: Path
@@ -42,6 +42,9 @@ class PlannedPath:
     #: ordered turns at the crossings of the full graph (2 nodes each); graph_nodes counts the
     #: graph actually searched, which is smaller when a bound pruned it (see plan_path)
     full_turns: int = 0
+    #: how much the refinement after the search shortened the graph's path (m, >= 0); then
+    #: path.length_m = graph_length_m - refinement_gain_m
+    refinement_gain_m: float = 0.0
 
 
 class Stopwatch:

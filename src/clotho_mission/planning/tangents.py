@@ -32,7 +32,7 @@ shorter than U are left out (straight-line distances are lower bounds).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -55,12 +55,13 @@ _SHARP_CORNER_DEG = 20.0
 #: route ids of the start and goal routes in TangentSet.src / dst
 START, GOAL = -1, -2
 #: turn outlines are built in batches of this many (memory)
-_BATCH = 4096
+_BATCH = 1024
 
 
 @dataclass(frozen=True)
 class TangentSet:
-    """Tangent routes (K oriented lines: origin ``pt`` on the source circle, ``unit``, ``heading``)
+    """Tangent routes (K oriented lines: origin ``pt`` on the source circle, ``unit``, ``heading``,
+    ``leg_m`` to the foot on the target circle)
     and the turns between them (T): ``src`` / ``dst`` route (START, GOAL or a tangent index),
     positions ``t_in`` on src / ``t_out`` on dst (the start route measured from A, the goal route
     from B), crossing ``q``, entry ``p_in``, exit ``p_out``, headings and the turn length."""
@@ -68,6 +69,7 @@ class TangentSet:
     pt: NDArray[np.float64]
     unit: NDArray[np.float64]
     heading: NDArray[np.float64]
+    leg_m: NDArray[np.float64]
     src: NDArray[np.int64]
     dst: NDArray[np.int64]
     t_in: NDArray[np.float64]
@@ -210,7 +212,8 @@ def tangent_routes(
         idx = np.flatnonzero(keep)
         segs = shapely.linestrings(np.stack([t_out[idx], t_in[idx]], axis=1))
         keep[idx[shapely.intersects(segs, checker.line_check)]] = False
-    i, j, heading, unit, foot_i = i[keep], j[keep], heading[keep], unit[keep], foot_i[keep]
+    i, j = i[keep], j[keep]
+    heading, unit, foot_i, leg = heading[keep], unit[keep], foot_i[keep], leg[keep]
     n_tan = i.size
     foot_pad = np.concatenate([foot_i, np.zeros((1, 2))])
     head_pad = np.concatenate([heading, [0.0]])
@@ -241,17 +244,20 @@ def tangent_routes(
         sel = np.flatnonzero(ok)
         parts.append((r1[sel], r2[sel], {name: v[sel] for name, v in turn.items()}))
 
-    for c in np.unique(i):
-        leave = np.flatnonzero(i == c)
-        if kind[c] == 0:
-            add(np.full(leave.size, START), leave, np.full(leave.size, side[c]))
-            continue
-        arrive = np.flatnonzero(j == c)
-        r1, r2 = (x.ravel() for x in np.meshgrid(arrive, leave, indexing="ij"))
-        add(r1, r2, np.full(r1.size, side[c]))
-    for c in (2, 3):
-        arrive = np.flatnonzero(j == c)
-        add(arrive, np.full(arrive.size, GOAL), np.full(arrive.size, side[c]))
+    from_start = np.flatnonzero(kind[i] == 0)
+    add(np.full(from_start.size, START), from_start, side[i[from_start]])
+    # every tangent arriving at a corner circle-side onto every tangent leaving it: pairs
+    # (k1, k2) with j[k1] == i[k2], enumerated at once from the tangents sorted by source
+    by_src = np.argsort(i, kind="stable")
+    lo = np.searchsorted(i[by_src], j, side="left")
+    count = np.searchsorted(i[by_src], j, side="right") - lo
+    count[kind[j] != 2] = 0
+    r1 = np.repeat(np.arange(n_tan), count)
+    first = np.concatenate([[0], np.cumsum(count)[:-1]])
+    r2 = by_src[lo[r1] + np.arange(r1.size) - first[r1]]
+    add(r1, r2, side[j[r1]])
+    to_goal = np.flatnonzero(kind[j] == 1)
+    add(to_goal, np.full(to_goal.size, GOAL), side[j[to_goal]])
     src = np.concatenate([p[0] for p in parts]).astype(np.int64)
     dst = np.concatenate([p[1] for p in parts]).astype(np.int64)
 
@@ -262,6 +268,7 @@ def tangent_routes(
         pt=foot_i.reshape(n_tan, 2),
         unit=unit.reshape(n_tan, 2),
         heading=heading,
+        leg_m=leg,
         src=src,
         dst=dst,
         t_in=cat("t_in"),
@@ -273,6 +280,44 @@ def tangent_routes(
         heading_out=cat("h_out"),
         length_m=cat("length"),
     )
+
+
+def cleared(tangents: TangentSet, keep: NDArray[np.bool_]) -> TangentSet:
+    """The set with only the turns ``keep`` (routes unchanged)."""
+    return replace(
+        tangents,
+        **{
+            name: getattr(tangents, name)[keep]
+            for name in ("src", "dst", "t_in", "t_out", "q", "p_in", "p_out")
+            + ("heading_in", "heading_out", "length_m")
+        },
+    )
+
+
+def clear_tangent_routes(
+    start: Any,
+    goal: Any,
+    checker: ZoneChecker,
+    limits: TurnLimits,
+    max_turn_rad: float,
+    bound: float | None,
+) -> TangentSet:
+    """:func:`tangent_routes` with the turns that enter a grown zone left out."""
+    tan = tangent_routes(start, goal, checker, limits, max_turn_rad, bound)
+    ok = turns_clear(checker, limits, tan.heading_in, tan.heading_out, tan.q, tan.p_in, tan.p_out)
+    return cleared(tan, ok)
+
+
+def within(tangents: TangentSet, start: Any, goal: Any, bound: float) -> TangentSet:
+    """The set with only the turns that may lie on a path shorter than ``bound``."""
+    a = np.array([start.east_m, start.north_m], dtype=float)
+    b = np.array([goal.east_m, goal.north_m], dtype=float)
+    lower = (
+        np.linalg.norm(tangents.p_in - a, axis=1)
+        + tangents.length_m
+        + np.linalg.norm(tangents.p_out - b, axis=1)
+    )
+    return cleared(tangents, lower <= bound)
 
 
 def turns_clear(
@@ -297,15 +342,16 @@ def turns_clear(
     hit_tri, zone_idx = checker.triangles_meeting_zones(tri[near])
     if hit_tri.size == 0:
         return ok
-    cand = near[hit_tri]
     delta = np.remainder(heading_out - heading_in + math.pi, 2 * math.pi) - math.pi
-    _, length = turn_metrics(np.abs(delta[cand]), limits)
+    _, length = turn_metrics(np.abs(delta[near[hit_tri]]), limits)
+    order = np.argsort(length)  # batches of similar length need similar numbers of points
+    cand, zone_idx, length = near[hit_tri][order], zone_idx[order], length[order]
     step = math.sqrt(8.0 * OUTLINE_SAGITTA_M / limits.kappa_max)
-    n_pts = int(math.ceil(float(length.max()) / step)) + 2
     hit = np.zeros(cand.size, dtype=bool)
     for lo in range(0, cand.size, _BATCH):
         sl = slice(lo, lo + _BATCH)
         c = cand[sl]
+        n_pts = int(math.ceil(float(length[sl].max()) / step)) + 2
         pts = turn_points(np.abs(delta[c]), limits, n_pts)
         pts[..., 1] *= np.sign(delta[c])[:, None]
         cos_h, sin_h = np.cos(heading_in[c])[:, None], np.sin(heading_in[c])[:, None]

@@ -58,6 +58,8 @@ def echo(parts: EchoParts) -> dict[str, Any]:
         "directions": planner.directions,
         "margin": planner.margin_m,
         "corner_routes": planner.corner_routes,
+        "tangent_routes": planner.tangent_routes,
+        "refine": planner.refine,
     }
     out["deconfliction"] = {
         "safety_distance": deconfliction.safety_distance_m,

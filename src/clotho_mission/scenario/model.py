@@ -186,6 +186,8 @@ class PlannerSettings:
     directions: int = 6
     margin_m: float = 0.0
     corner_routes: bool = True
+    tangent_routes: bool = True
+    refine: bool = True
 
 
 @dataclass(frozen=True)

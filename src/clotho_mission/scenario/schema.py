@@ -198,6 +198,8 @@ class PlannerIn(_Model):
     directions: Annotated[int | None, integer("an integer >= 1 (the paper's n)", 1)] = None
     margin: NonNegativeMetres = None
     corner_routes: Flag = None
+    tangent_routes: Flag = None
+    refine: Flag = None
 
 
 class DeconflictionIn(_Model):

@@ -52,6 +52,8 @@ def planner(given: schema.PlannerIn | None) -> PlannerSettings:
         directions=_or(given.directions, d.directions),
         margin_m=_or(given.margin, d.margin_m),
         corner_routes=_or(given.corner_routes, d.corner_routes),
+        tangent_routes=_or(given.tangent_routes, d.tangent_routes),
+        refine=_or(given.refine, d.refine),
     )
 
 

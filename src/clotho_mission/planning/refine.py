@@ -1,0 +1,327 @@
+"""Refinement after the search: a local continuous optimisation of the graph's best path.
+
+The graph's path is a polyline of crossing points A = P_0, Q_1 .. Q_n, P_{n+1} = B whose corners
+are flown as Procedure 1 turns (the turn at Q_k between the headings of the legs into and out of
+it). Its length is exact in closed form: the legs' lengths minus, per turn, 2 offset - length
+(:func:`~clotho_mission.geometry.turns.turn_metrics`). The variables are the points: Q_1 slides
+along the start route (the path must leave A with psi_A), Q_n along the goal route, the others
+move freely; a move may also drop a point (merge two turns into one). A candidate is kept only if
+
+- every turn is still a Procedure 1 primitive (same turn side, heading change in (0, cap]), so the
+  curvature and sharpness bounds hold by construction, and every straight piece between turns
+  has non-negative length (T_out of one turn before T_in of the next);
+- it passes the graph's own exact clearance tests (turn outlines against the zones grown by the
+  outline sagitta, straight pieces against the grown zones), so it is as safe as any graph path;
+- it is strictly shorter.
+
+So the result is never longer and never less safe than the input. The search is a compass
+(pattern) search with the length's numerical gradient as an extra direction, per point, with
+steps halving from ``first_step_m`` to ``last_step_m``: derivative-free where the clearance is
+active (the path pressed against a zone corner slides along it), cheap where it is not.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+from clotho_mission.geometry.limits import TurnLimits
+from clotho_mission.geometry.path import Path
+from clotho_mission.geometry.segments import Segment
+from clotho_mission.geometry.turns import MIN_TURN_RAD, make_turn, turn_metrics, wrap_angle
+from clotho_mission.planning.clearance import ZoneChecker
+from clotho_mission.planning.tangents import turns_clear
+
+
+def _cross(u: NDArray[np.float64], v: NDArray[np.float64]) -> float:
+    return float(u[0] * v[1] - u[1] * v[0])
+
+
+#: a curvature this small (1/m) ends a turn when splitting a path into turns
+_FLAT = 1e-9
+#: moves shorter than this (m) do not count as a gain
+_MIN_GAIN_M = 1e-7
+
+
+@dataclass(frozen=True)
+class Polyline:
+    """A path as crossing points: A with psi_A, the points Q (n, 2), B with psi_B, turn sides."""
+
+    a: NDArray[np.float64]
+    psi_a: float
+    b: NDArray[np.float64]
+    psi_b: float
+    q: NDArray[np.float64]
+    sides: NDArray[np.float64]
+
+
+def polyline_of(path: Path, limits: TurnLimits) -> Polyline:
+    """The crossing points of a path of lines and Procedure 1 turns (as the graph assembles it)."""
+    turns: list[list[Segment]] = []
+    current: list[Segment] = []
+    for seg in path.segments:
+        if seg.kind == "line":
+            continue
+        current.append(seg)
+        if abs(seg.kappa1) < _FLAT:
+            turns.append(current)
+            current = []
+    a_e, a_n, psi_a = path.start_pose
+    b_e, b_n, psi_b = path.end_pose
+    q, sides = [], []
+    for turn in turns:
+        h_in = turn[0].heading0
+        h_out = float(turn[-1].heading_at(turn[-1].length_m))
+        delta = wrap_angle(h_out - h_in)
+        (offset,), _ = turn_metrics(np.array([abs(delta)]), limits)
+        q.append(
+            (turn[0].east0 + offset * math.cos(h_in), turn[0].north0 + offset * math.sin(h_in))
+        )
+        sides.append(math.copysign(1.0, delta))
+    return Polyline(
+        np.array([a_e, a_n]),
+        psi_a,
+        np.array([b_e, b_n]),
+        psi_b,
+        np.array(q, dtype=float).reshape(-1, 2),
+        np.array(sides),
+    )
+
+
+class _Problem:
+    """Lengths, validity, clearance and the Path of the polyline's variants."""
+
+    def __init__(self, base: Polyline, checker: ZoneChecker, limits: TurnLimits, cap_rad: float):
+        self.base = base
+        self.checker = checker
+        self.limits = limits
+        self.cap = cap_rad
+        self.u_a = np.array([math.cos(base.psi_a), math.sin(base.psi_a)])
+        self.u_b = np.array([math.cos(base.psi_b), math.sin(base.psi_b)])
+        self.checks = 0  # clearance tests run
+        self.evals = 0  # candidate geometries evaluated
+        self._turns: dict[tuple[float, ...], bool] = {}  # clearance by exact turn placement
+        self._lines: dict[tuple[float, ...], bool] = {}  # and by exact straight piece
+
+    def geometry(self, q: NDArray[np.float64], sides: NDArray[np.float64]) -> dict | None:
+        """Headings, turns and straight pieces of the points ``q``; None if a turn is not a valid
+        primitive on its side or a straight piece would be negative."""
+        self.evals += 1
+        n = len(q)
+        legs = np.diff(q, axis=0)
+        heads = np.concatenate(
+            [[self.base.psi_a], np.arctan2(legs[:, 1], legs[:, 0]), [self.base.psi_b]]
+        )
+        delta = np.remainder(heads[1:] - heads[:-1] + math.pi, 2 * math.pi) - math.pi
+        if np.any(delta * sides <= MIN_TURN_RAD) or np.any(np.abs(delta) > self.cap):
+            return None
+        offset, length = turn_metrics(np.abs(delta), self.limits)
+        first = float((q[0] - self.base.a) @ self.u_a)
+        last = float((self.base.b - q[-1]) @ self.u_b)
+        # Q_1 must lie on the start route, Q_n on the goal route
+        if n and (
+            abs(_cross(self.u_a, q[0] - self.base.a)) > 1e-6
+            or abs(_cross(self.u_b, self.base.b - q[-1])) > 1e-6
+        ):
+            return None
+        spans = np.concatenate([[first], np.hypot(legs[:, 0], legs[:, 1]), [last]])
+        straight = spans - np.concatenate([[0.0], offset]) - np.concatenate([offset, [0.0]])
+        if np.any(straight < 0.0):
+            return None
+        total = float(spans.sum() - (2.0 * offset - length).sum())
+        return {"heads": heads, "delta": delta, "offset": offset, "length": total}
+
+    def clear(self, q: NDArray[np.float64], geo: dict) -> bool:
+        """The graph's exact clearance tests on every turn and straight piece (a move changes
+        only a few of them: the others are remembered by their exact coordinates)."""
+        if self.checker.empty:
+            return True
+        self.checks += 1
+        heads, off = geo["heads"], geo["offset"]
+        u_in = np.stack([np.cos(heads[:-1]), np.sin(heads[:-1])], axis=-1)
+        u_out = np.stack([np.cos(heads[1:]), np.sin(heads[1:])], axis=-1)
+        p_in = q - off[:, None] * u_in
+        p_out = q + off[:, None] * u_out
+        keys = [(*q[k], heads[k], heads[k + 1]) for k in range(len(q))]
+        new = [k for k, key in enumerate(keys) if key not in self._turns]
+        if new:
+            idx = np.array(new)
+            ok = turns_clear(
+                self.checker, self.limits, heads[idx], heads[idx + 1], q[idx], p_in[idx], p_out[idx]
+            )
+            self._turns.update({keys[k]: bool(v) for k, v in zip(new, ok)})
+        if not all(self._turns[key] for key in keys):
+            return False
+        starts = np.concatenate([self.base.a[None, :], p_out])
+        ends = np.concatenate([p_in, self.base.b[None, :]])
+        keys = [(*starts[k], *ends[k]) for k in range(len(starts))]
+        new = [
+            k
+            for k, key in enumerate(keys)
+            if key not in self._lines and math.hypot(*(ends[k] - starts[k])) > 1e-9
+        ]
+        if new:
+            idx = np.array(new)
+            lines = shapely.linestrings(np.stack([starts[idx], ends[idx]], axis=1))
+            hit = shapely.intersects(lines, self.checker.line_check)
+            self._lines.update({keys[k]: not bool(h) for k, h in zip(new, hit)})
+        return all(self._lines.get(key, True) for key in keys)
+
+    def path(self, q: NDArray[np.float64], geo: dict) -> Path:
+        heads, off = geo["heads"], geo["offset"]
+        segments: list[Segment] = []
+        pos = self.base.a
+        for k in range(len(q)):
+            t_in = q[k] - off[k] * np.array([math.cos(heads[k]), math.sin(heads[k])])
+            run = float(np.hypot(*(t_in - pos)))
+            segments.append(Segment.line(float(pos[0]), float(pos[1]), float(heads[k]), run))
+            placed = make_turn(float(heads[k]), float(heads[k + 1]), self.limits).placed_at(
+                float(q[k, 0]), float(q[k, 1])
+            )
+            segments += placed
+            e, n, _, _ = placed[-1].end
+            pos = np.array([e, n])
+        run = float(np.hypot(*(self.base.b - pos)))
+        segments.append(Segment.line(float(pos[0]), float(pos[1]), float(heads[-1]), run))
+        return Path.from_segments(segments)
+
+
+def _points(problem: _Problem, x: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+    """The points Q from the variables: Q_1 = A + x_0 u_A, Q_n = B - x_-1 u_B, the rest free."""
+    base = problem.base
+    first = base.a + x[0] * problem.u_a
+    last = base.b - x[-1] * problem.u_b
+    middle = x[1:-1].reshape(-1, 2)
+    return np.concatenate([first[None, :], middle, last[None, :]])
+
+
+def _variables(problem: _Problem, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    base = problem.base
+    first = float((q[0] - base.a) @ problem.u_a)
+    last = float((base.b - q[-1]) @ problem.u_b)
+    return np.concatenate([[first], q[1:-1].ravel(), [last]])
+
+
+def refine_path(
+    path: Path,
+    checker: ZoneChecker,
+    limits: TurnLimits,
+    max_turn_rad: float,
+    *,
+    first_step_m: float = 16.0,
+    last_step_m: float = 0.01,
+    max_checks: int = 400,
+    max_evals: int = 4000,
+) -> Path:
+    """The path, locally shortened (module docstring); never longer than ``path``. The search
+    stops after ``max_checks`` clearance tests or ``max_evals`` candidate geometries."""
+    base = polyline_of(path, limits)
+    problem = _Problem(base, checker, limits, max_turn_rad)
+    q, sides = base.q, base.sides
+    if len(q) < 2:
+        return path
+    geo = problem.geometry(q, sides)
+    if geo is None or abs(geo["length"] - path.length_m) > 1e-3 or not problem.clear(q, geo):
+        return path  # not a path of this structure (never expected): leave it alone
+    best = geo["length"]
+    step = first_step_m
+    while step >= last_step_m and problem.checks < max_checks and problem.evals < max_evals:
+        improved = False
+        # drop a point: merge its two turns into one at the crossing of the neighbouring legs
+        for k in range(len(q) - 1):
+            merged = _merged(problem, q, sides, k)
+            if merged is None:
+                continue
+            mq, ms, mgeo = merged
+            if mgeo["length"] < best - _MIN_GAIN_M and problem.clear(mq, mgeo):
+                q, sides, geo, best = mq, ms, mgeo, mgeo["length"]
+                improved = True
+                break
+        if len(q) < 2:
+            break
+        x = _variables(problem, q)
+        for direction in _directions(problem, x, sides, len(q)):
+            # the first direction that shortens the path is followed while it does, doubling
+            # the step; then the directions are recomputed
+            scale = step
+            while problem.checks < max_checks and problem.evals < max_evals:
+                cand_x = x + scale * direction
+                cand_q = _points(problem, cand_x, len(q))
+                cand = problem.geometry(cand_q, sides)
+                if cand is None or cand["length"] >= best - _MIN_GAIN_M:
+                    break
+                if not problem.clear(cand_q, cand):
+                    break
+                x, q, geo, best = cand_x, cand_q, cand, cand["length"]
+                improved = True
+                scale *= 2.0
+            if improved:
+                break
+        if not improved:
+            step *= 0.5
+    return problem.path(q, geo) if best < path.length_m - _MIN_GAIN_M else path
+
+
+def _merged(
+    problem: _Problem, q: NDArray[np.float64], sides: NDArray[np.float64], k: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64], dict] | None:
+    """Turns k and k + 1 (same side) replaced by one at the crossing of the legs into k and out of
+    k + 1; None where they do not cross ahead."""
+    if sides[k] != sides[k + 1]:
+        return None
+    p0 = problem.base.a if k == 0 else q[k - 1]
+    u0 = problem.u_a if k == 0 else (q[k] - p0) / np.hypot(*(q[k] - p0))
+    p1 = problem.base.b if k + 1 == len(q) - 1 else q[k + 2]
+    u1 = problem.u_b if k + 1 == len(q) - 1 else (p1 - q[k + 1]) / np.hypot(*(p1 - q[k + 1]))
+    cross = _cross(u0, u1)
+    if abs(cross) < 1e-12:
+        return None
+    t = _cross(q[k + 1] - q[k], u1) / cross
+    point = q[k] + t * u0
+    if t < 0 or float((point - q[k + 1]) @ u1) > 0:
+        return None
+    mq = np.concatenate([q[:k], point[None, :], q[k + 2 :]])
+    ms = np.concatenate([sides[:k], sides[k : k + 1], sides[k + 2 :]])
+    geo = problem.geometry(mq, ms)
+    return None if geo is None else (mq, ms, geo)
+
+
+def _directions(
+    problem: _Problem, x: NDArray[np.float64], sides: NDArray[np.float64], n: int
+) -> Sequence[NDArray[np.float64]]:
+    """Unit moves: the negative length gradient (numerical, central), per point its gradient and
+    the perpendicular, and every coordinate both ways."""
+    dim = x.size
+    grad = np.zeros(dim)
+    h = 1e-4
+    for i in range(dim):
+        e = np.zeros(dim)
+        e[i] = h
+        plus = problem.geometry(_points(problem, x + e, n), sides)
+        minus = problem.geometry(_points(problem, x - e, n), sides)
+        if plus is not None and minus is not None:
+            grad[i] = (plus["length"] - minus["length"]) / (2 * h)
+    out: list[NDArray[np.float64]] = []
+    norm = float(np.linalg.norm(grad))
+    if norm > 0:
+        out.append(-grad / norm)
+    blocks = [[0]] + [[1 + 2 * k, 2 + 2 * k] for k in range(n - 2)] + [[dim - 1]]
+    for idx in blocks:
+        g = grad[idx]
+        gn = float(np.linalg.norm(g))
+        if len(idx) == 2 and gn > 0:
+            for v in (-g / gn, np.array([-g[1], g[0]]) / gn, np.array([g[1], -g[0]]) / gn):
+                d = np.zeros(dim)
+                d[idx] = v
+                out.append(d)
+        for i in idx:
+            for s in (-1.0, 1.0):
+                d = np.zeros(dim)
+                d[i] = s
+                out.append(d)
+    return out
