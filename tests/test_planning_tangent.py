@@ -208,3 +208,17 @@ def test_refinement_straightens_the_papers_staircase():
     assert refined.path.length_m < raw.path.length_m - 10.0
     assert refined.refinement_gain_m == pytest.approx(raw.path.length_m - refined.path.length_m)
     _assert_flyable(refined.path, FLEET_LIMITS, [], 0.0)
+
+
+@pytest.mark.parametrize("cfg", [TANGENT_ONLY, PlannerConfig()], ids=["tangent-only", "default"])
+def test_a_tangent_turn_through_a_zone_is_never_flown(cfg):
+    """A zone inside the left turn out of A (its straight legs are clear): the direct left turn
+    onto the tangent towards B would cross it, so the path must go round another way."""
+    start, goal = Pose(0.0, 0.0, 0.0), Pose(0.0, 1500.0, math.pi)
+    zone = Zone("Z", ((150.0, 100.0), (300.0, 100.0), (300.0, 250.0), (150.0, 250.0)))
+    free = plan_path(start, goal, [], FLEET_LIMITS, cfg)
+    line = shapely.LineString(free.path.sample_spacing(0.5).xy)
+    assert line.intersects(shapely.Polygon(zone.exterior))  # the free-space path would cross it
+    planned = plan_path(start, goal, [zone], FLEET_LIMITS, cfg)
+    _assert_flyable(planned.path, FLEET_LIMITS, [zone], 0.0)
+    assert planned.path.length_m > free.path.length_m
