@@ -222,3 +222,14 @@ def test_a_tangent_turn_through_a_zone_is_never_flown(cfg):
     planned = plan_path(start, goal, [zone], FLEET_LIMITS, cfg)
     _assert_flyable(planned.path, FLEET_LIMITS, [zone], 0.0)
     assert planned.path.length_m > free.path.length_m
+
+
+def test_a_reversal_at_the_start_uses_split_tangent_turns_near_the_dubins_bound():
+    """Beyond the 150 deg cap the start turn is split in two on tangent circles; the clothoid
+    start costs about 2 x_c (41 m at R = 200 m) over the Dubins distance for a 180 deg turn."""
+    start, goal = Pose(0.0, 0.0, math.pi), Pose(3000.0, 0.0, 0.0)
+    planned = plan_path(start, goal, [], FLEET_LIMITS, PlannerConfig())
+    bound = _dubins(start, goal, 200.0)
+    assert bound <= planned.path.length_m <= bound + 60.0
+    assert [r.kind for r in planned.routes_used].count("tangent") >= 2
+    _assert_flyable(planned.path, FLEET_LIMITS, [], 0.0)

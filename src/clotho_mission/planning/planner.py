@@ -24,9 +24,20 @@ Stages (their wall times are reported in ``PlannedPath.stage_times_s``):
                its T_out before the next (a turn whose offset exceeds the straight piece available
                simply does not connect: e.g. a T_in before A is never reached). Edges that run
                inside a blocked interval are dropped.
+``tangents``   (``tangent_routes``, beyond the paper) the common tangents of the start, goal and
+               zone-corner turning circles and the turns between them
+               (:mod:`clotho_mission.planning.tangents`): routes of any angle, joined to the start
+               and goal routes and chained like any route; their turns are checked lazily.
 ``search``     scipy.sparse.csgraph.dijkstra from A (on the full T12 graph of test case 2, 1.3 M
-               nodes, 1.7 s; networkx needs 31 s to build the graph and 24 s to search it).
+               nodes, 1.7 s; networkx needs 31 s to build the graph and 24 s to search it); with
+               tangent routes, the turns on the path found that are not checked yet are, and the
+               search is repeated without the blocked ones (the same optimum as checking all).
 ``assemble``   the node sequence becomes a geometry Path: straight lines and the turns' segments.
+``refine``     (``refine``) the path is shortened locally, every turn kept a Procedure 1 primitive
+               and every piece clear (:mod:`clotho_mission.planning.refine`).
+``bound``      with tangent routes, the graph of the tangent routes alone (a few hundred routes,
+               its path near-optimal) is searched first and bounds the full graph; otherwise
+               coarser graphs of the paper's routes do (plan_path).
 """
 
 from __future__ import annotations

@@ -21,9 +21,13 @@ vertex V, along the corner's bisector and (sharp corners) the two edge normals: 
 two clothoids only and do not follow the circle: they are kept where they fit (the graph checks
 every piece exactly), and the refinement (:mod:`~clotho_mission.planning.refine`) polishes.
 
+Turns beyond the cap (150 deg) at A are split: psi (90 or 149 deg) on the start circle, a leg of
+2 x_c (no straight: the first turn's exit is the second's entry) onto a second circle 2 x_c further
+along, and the rest from there; the same before B.
+
 The turns: the start route onto every tangent leaving a start circle, every tangent arriving at a
-corner circle onto every tangent leaving it on the same side, and every tangent arriving at a goal
-circle onto the goal route. Each oriented tangent is its own route; nodes on it are chained by the
+corner (or second) circle onto every tangent leaving it on the same side, and every tangent
+arriving at a goal circle onto the goal route. Each oriented tangent is its own route; nodes on it are chained by the
 graph (:mod:`~clotho_mission.planning.graph`) like on any route, so only legs of non-negative
 length connect. With a bound U (plan_path), circles, legs and turns that cannot lie on a path
 shorter than U are left out (straight-line distances are lower bounds).
@@ -52,6 +56,8 @@ CORNER_CLEARANCE_M = 0.25
 _MIN_CORNER_DEG = 1.0
 #: corners sharper than this (deg of turn) also get circles tangent to both edges
 _SHARP_CORNER_DEG = 20.0
+#: heading changes (deg) after which turns beyond the cap at A or B are split in two
+_SPLIT_DEG = (90.0, 149.0)
 #: route ids of the start and goal routes in TangentSet.src / dst
 START, GOAL = -1, -2
 #: turn outlines are built in batches of this many (memory)
@@ -176,20 +182,37 @@ def tangent_routes(
         via = np.linalg.norm(corners - a, axis=1) + np.linalg.norm(corners - b, axis=1)
         corners = corners[via - 2.0 * radius <= bound]
     k = len(corners)
-    # circle-sides: start (out only), goal (in only), corners both sides (in and out)
+    # circle-sides: start (out only), goal (in only), corners both sides (in and out), and the
+    # second circles of turns beyond the cap: after turning psi on the start circle, a leg of
+    # length 2 x_c (zero straight) onto a circle 2 x_c further along; the same before the goal
+    c_a = a + (x_c + _NUDGE_M) * ua + sides[:, None] * r_eff * na
+    c_b = b - (x_c + _NUDGE_M) * ub + sides[:, None] * r_eff * nb
+    split = np.radians(np.array(_SPLIT_DEG))
+    h_a2 = (ha + sides[:, None] * split[None, :]).ravel()  # per side, per split
+    h_b2 = (hb - sides[:, None] * split[None, :]).ravel()
+    shift = 2.0 * (x_c + _NUDGE_M)
+    side2 = np.repeat(sides, split.size)
     centre = np.concatenate(
         [
-            a + (x_c + _NUDGE_M) * ua + sides[:, None] * r_eff * na,
-            b - (x_c + _NUDGE_M) * ub + sides[:, None] * r_eff * nb,
+            c_a,
+            c_b,
             np.repeat(corners, 2, axis=0),
+            np.repeat(c_a, split.size, axis=0) + shift * _unit(h_a2),
+            np.repeat(c_b, split.size, axis=0) - shift * _unit(h_b2),
         ]
     )
-    side = np.concatenate([sides, sides, np.tile(sides, k)])
-    kind = np.concatenate([[0, 0], [1, 1], np.full(2 * k, 2)])  # 0 start, 1 goal, 2 corner
+    side = np.concatenate([sides, sides, np.tile(sides, k), side2, side2])
+    # 0 start, 1 goal, 2 corner, 3 second start circle, 4 second goal circle
+    kind = np.concatenate(
+        [[0, 0], [1, 1], np.full(2 * k, 2), np.full(side2.size, 3), np.full(side2.size, 4)]
+    )
     outs = np.flatnonzero(kind != 1)
     ins = np.flatnonzero(kind != 0)
     i, j = (x.ravel() for x in np.meshgrid(outs, ins, indexing="ij"))
+    # a second circle is reached only from its start circle, and leaves only to its goal circle
     keep = np.any(np.abs(centre[i] - centre[j]) > 1e-9, axis=1)
+    keep &= (kind[j] != 3) | ((kind[i] == 0) & (side[i] == side[j]))
+    keep &= (kind[i] != 4) | ((kind[j] == 1) & (side[i] == side[j]))
     i, j = i[keep], j[keep]
     dv = centre[j] - centre[i]
     dist = np.hypot(dv[:, 0], dv[:, 1])
@@ -251,7 +274,7 @@ def tangent_routes(
     by_src = np.argsort(i, kind="stable")
     lo = np.searchsorted(i[by_src], j, side="left")
     count = np.searchsorted(i[by_src], j, side="right") - lo
-    count[kind[j] != 2] = 0
+    count[kind[j] == 1] = 0
     r1 = np.repeat(np.arange(n_tan), count)
     first = np.concatenate([[0], np.cumsum(count)[:-1]])
     r2 = by_src[lo[r1] + np.arange(r1.size) - first[r1]]
