@@ -45,7 +45,7 @@ def _cross(u: NDArray[np.float64], v: NDArray[np.float64]) -> float:
 #: a curvature this small (1/m) ends a turn when splitting a path into turns
 _FLAT = 1e-9
 #: moves shorter than this (m) do not count as a gain
-_MIN_GAIN_M = 1e-7
+_MIN_GAIN_M = 1e-4
 
 
 @dataclass(frozen=True)
@@ -215,8 +215,8 @@ def refine_path(
     *,
     first_step_m: float = 16.0,
     last_step_m: float = 0.01,
-    max_checks: int = 400,
-    max_evals: int = 4000,
+    max_checks: int = 300,
+    max_evals: int = 1500,
 ) -> Path:
     """The path, locally shortened (module docstring); never longer than ``path``. The search
     stops after ``max_checks`` clearance tests or ``max_evals`` candidate geometries."""
