@@ -89,7 +89,7 @@ def test_a_posted_plan_is_taken_up_and_persisted(served):
     daemon, server = served
     status, answer = request(server.address, "POST", "/plan", case1_plan())
     assert status == 202 and answer["state"] == "plan_received"
-    assert answer["release_seq"] == 3 and answer["end_seq"] == 13
+    assert answer["release_seq"] == 3 and answer["end_seq"] == 8
     saved = json.loads(daemon.store.path.read_text())
     assert saved["status"]["state"] == "plan_received"
     assert daemon.store.load_plan()["vehicles"][0]["id"] == "uav1"

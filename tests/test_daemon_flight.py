@@ -111,10 +111,10 @@ def test_release_restart_mid_route_resume_and_abort_with_every_command_logged(tm
         # the daemon is killed: only the state file and the plan survive; the vehicle flies on
         daemon.vehicle.close()
         del daemon
-        vehicle.current_seq = 9
+        vehicle.current_seq = 7
         again = make_daemon(tmp_path, vehicle.connection, 7, clock, keeper_factory=factory)
         resumed = again.resume()
-        assert resumed.state is State.KEEPING_TIME and resumed.current_seq == 9
+        assert resumed.state is State.KEEPING_TIME and resumed.current_seq == 7
         assert resumed.t0_utc_s == t0 and again.plan is not None
         assert mavlink.MAVLINK_MSG_ID_MISSION_CURRENT in vehicle.events.requests_for
         with pytest.raises(Refused, match="POST /abort first"):
@@ -122,7 +122,7 @@ def test_release_restart_mid_route_resume_and_abort_with_every_command_logged(tm
 
         again.abort()
         assert again.status.state is State.ABORTED and not again.status.abort_pending
-        assert vehicle.current_seq == again.plan.end_seq == 13  # sent to its end loiter
+        assert vehicle.current_seq == again.plan.end_seq == 8  # sent to its end loiter
         again.vehicle.close()
     log = CommandLog(again.config.log).entries()
     acting = [
@@ -134,7 +134,7 @@ def test_release_restart_mid_route_resume_and_abort_with_every_command_logged(tm
         ("MISSION_UPLOAD", None, None),
         ("DO_SET_MISSION_CURRENT", "release", 3),
         ("DO_CHANGE_SPEED", None, None),
-        ("DO_SET_MISSION_CURRENT", "abort", 13),
+        ("DO_SET_MISSION_CURRENT", "abort", 8),
     ]
     assert all(e["vehicle"] == "uav1" and e["t_utc"].endswith("+00:00") for e in log)
     release = log[[e["command"] for e in log].index("DO_SET_MISSION_CURRENT")]
@@ -214,7 +214,8 @@ def test_the_daemon_command_serves_uploads_and_stops_on_sigterm(tmp_path: Path):
             wait_for("plan_received -> uploaded")
             _, answer = request(("127.0.0.1", port), "GET", "/status")
             assert answer["state"] == "uploaded", answer
-            assert len(simulated.stored_mission()) == 14
+            sent = case1_plan()["vehicles"][0]["mission"]["items"]
+            assert len(simulated.stored_mission()) == len(sent) == 9  # every item, no more
         finally:
             proc.send_signal(signal.SIGTERM)
             _, err = proc.communicate(timeout=30)
