@@ -127,6 +127,10 @@ def test_the_ground_station_keeps_every_vehicle_on_time_in_a_6ms_wind(case3):
         case3, {i: t0 for i in fleet.ids}, fleet, clock, period_s=1.0, on_rows=tables.append
     )
     assert [r.state for r in rows] == ["passed B"] * len(fleet.ids)
+    # the loop stops when the last vehicle's mission sequences B, which its autopilot does a
+    # little before it crosses B: let the simulated fleet fly on until every one has
+    clock.sleep(5.0)
+    fleet.telemetry(fleet.ids[0])
     planned = {v.id: v.trajectory.arrival_s for v in case3.vehicles}
     errors = {i: fleet.arrival[i] - planned[i] for i in fleet.ids}
     assert all(abs(e) <= 1.0 for e in errors.values()), errors
