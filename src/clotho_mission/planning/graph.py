@@ -17,6 +17,7 @@ from clotho_mission.geometry.dubins import dubins_distance
 from clotho_mission.geometry.limits import TurnLimits
 from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.segments import Segment
+from clotho_mission.geometry.turns import make_turn
 from clotho_mission.planning.clearance import ZoneChecker
 from clotho_mission.planning.config import PlannerConfig
 from clotho_mission.planning.directions import (
@@ -32,11 +33,20 @@ from clotho_mission.planning.result import (
     ROUTE_GRID,
     ROUTE_KINDS,
     ROUTE_START,
+    ROUTE_TANGENT,
     ROUTE_VERTEX,
     PlannedPath,
     Route,
     Stopwatch,
 )
+from clotho_mission.planning.tangents import (
+    GOAL,
+    START,
+    TangentSet,
+    tangent_routes,
+    within,
+)
+from clotho_mission.planning.tangents import turns_clear as tangent_turns_clear
 
 #: corner routes leave A / join B this far beyond the turn's own offset (m), so the turn's T_in
 #: never lands a rounding error before A
@@ -126,9 +136,11 @@ def search_graph(
     checker: ZoneChecker,
     watch: Stopwatch,
     bound: float | None,
+    tangents: TangentSet | None = None,
 ) -> PlannedPath | None:
     """Build the graph of ``cfg`` (turns with a lower bound above ``bound`` left out) and search
-    it; None when B is unreachable."""
+    it; None when B is unreachable. ``tangents``: the tangent routes of this problem, when already
+    built (tangent_routes with no bound), else built here; their turns are checked lazily."""
     a_xy = np.array([start.east_m, start.north_m], dtype=float)
     b_xy = np.array([goal.east_m, goal.north_m], dtype=float)
 
@@ -305,7 +317,41 @@ def search_graph(
 
     # -- clearance ----------------------------------------------------------------------------
     turn_ok = _turns_clear(checker, table, ka, kb, q, p_in, p_out)
+    t_len, h_in, h_out = table.length_m[ka, kb], heads[ka], heads[kb]
+    r_head = heads[r_dir]
+    n_tangents = 0
+    lazy = np.zeros(n_turns, dtype=bool)  # turns whose clearance is checked only on demand
     watch.lap("clearance")
+    if cfg.tangent_routes:
+        # tangent routes are routes n_routes + k; their (clear) turns join the paper's turns
+        if tangents is None:
+            cap = math.radians(cfg.max_turn_deg)
+            tan = tangent_routes(start, goal, checker, limits, cap, bound)
+        else:
+            tan = tangents if bound is None else within(tangents, start, goal, bound)
+        watch.lap("tangents")
+
+        def route_id(r: NDArray[np.int64]) -> NDArray[np.int64]:
+            return np.where(r == START, 0, np.where(r == GOAL, goal_route, n_routes + r))
+
+        src = np.concatenate([src, route_id(tan.src)])
+        dst = np.concatenate([dst, route_id(tan.dst)])
+        t_in, t_out = np.concatenate([t_in, tan.t_in]), np.concatenate([t_out, tan.t_out])
+        q = np.concatenate([q, tan.q])
+        p_in, p_out = np.concatenate([p_in, tan.p_in]), np.concatenate([p_out, tan.p_out])
+        t_len = np.concatenate([t_len, tan.length_m])
+        h_in = np.concatenate([h_in, tan.heading_in])
+        h_out = np.concatenate([h_out, tan.heading_out])
+        turn_ok = np.concatenate([turn_ok, np.ones(tan.turns, dtype=bool)])
+        lazy = np.concatenate([lazy, np.ones(tan.turns, dtype=bool)])
+        n_tangents = len(tan.pt)
+        full_turns += (tangents if tangents is not None else tan).turns
+        r_pt, r_unit = np.concatenate([r_pt, tan.pt]), np.concatenate([r_unit, tan.unit])
+        r_head = np.concatenate([r_head, tan.heading])
+        r_kind = np.concatenate([r_kind, np.full(n_tangents, ROUTE_TANGENT)])
+        n_routes += n_tangents
+        n_turns = src.size
+        watch.lap("clearance")
 
     # -- graph: nodes on routes, straight chains, turn edges ----------------------------------
     # node ids: 0 = A, 1 = B, 2 .. 2+T-1 = T_in of turn k, 2+T .. 2+2T-1 = T_out of turn k
@@ -352,19 +398,43 @@ def search_graph(
     t_ids = np.flatnonzero(turn_ok)
     e_src = np.concatenate([c_src[chain_ok], 2 + t_ids])
     e_dst = np.concatenate([c_dst[chain_ok], 2 + n_turns + t_ids])
-    e_w = np.concatenate([(c_t1 - c_t0)[chain_ok], table.length_m[ka[t_ids], kb[t_ids]]])
+    e_w = np.concatenate([(c_t1 - c_t0)[chain_ok], t_len[t_ids]])
     e_w = np.maximum(e_w, _ZERO_EDGE_M)
-    graph = csr_matrix((e_w, (e_src, e_dst)), shape=(n_nodes, n_nodes))
     watch.lap("graph")
 
     # -- search -------------------------------------------------------------------------------
-    dist, pred = dijkstra(
-        graph,
-        directed=True,
-        indices=0,
-        return_predecessors=True,
-        limit=np.inf if bound is None else bound,
-    )
+    # Tangent turns are checked lazily (exactly, as in a lazy PRM): search, check the unchecked
+    # turns on the path, drop the blocked ones, search again. Dropping edges only ever removes
+    # paths, so the first path whose turns are all clear is the optimum of the cleared graph.
+    n_chain = int(chain_ok.sum())
+    edge_on = np.ones(e_w.size, dtype=bool)
+    while True:
+        graph = csr_matrix(
+            (e_w[edge_on], (e_src[edge_on], e_dst[edge_on])), shape=(n_nodes, n_nodes)
+        )
+        dist, pred = dijkstra(
+            graph,
+            directed=True,
+            indices=0,
+            return_predecessors=True,
+            limit=np.inf if bound is None else bound,
+        )
+        if not np.isfinite(dist[1]) or not lazy.any():
+            break
+        nodes = [1]
+        while nodes[-1] != 0:
+            nodes.append(int(pred[nodes[-1]]))
+        on_path = np.array([u - 2 for u, v in zip(nodes[1:], nodes[:-1]) if v == u + n_turns])
+        pending = on_path[lazy[on_path]] if on_path.size else on_path
+        if pending.size == 0:
+            break
+        lazy[pending] = False
+        ok = tangent_turns_clear(
+            checker, limits, h_in[pending], h_out[pending], q[pending], p_in[pending], p_out[pending]
+        )
+        if ok.all():
+            break
+        edge_on[n_chain + np.searchsorted(t_ids, pending[~ok])] = False
     watch.lap("search")
     if not np.isfinite(dist[1]):
         return None
@@ -386,12 +456,12 @@ def search_graph(
                 segments.append(Segment.line(float(pos[0]), float(pos[1]), heading, run))
                 pos = pos + run * np.array([math.cos(heading), math.sin(heading)])
                 run = 0.0
-            prim = table.primitive(int(ka[k]), int(kb[k]))
+            prim = make_turn(float(h_in[k]), float(h_out[k]), limits)
             placed = prim.placed_at(float(q[k, 0]), float(q[k, 1]))
             segments += placed
             e, n, h, _ = placed[-1].end
             pos = np.array([e, n])
-            heading = float(heads[kb[k]])
+            heading = float(h_out[k])
             used_routes.append(int(dst[k]))
         else:
             run += float(node_t[v] - node_t[u])
@@ -401,7 +471,7 @@ def search_graph(
         used_routes.append(goal_route)
     path = Path.from_segments(segments)
     routes_used = tuple(
-        Route(float(r_pt[r, 0]), float(r_pt[r, 1]), float(heads[r_dir[r]]), ROUTE_KINDS[r_kind[r]])
+        Route(float(r_pt[r, 0]), float(r_pt[r, 1]), float(r_head[r]), ROUTE_KINDS[r_kind[r]])
         for r in used_routes
     )
     watch.lap("assemble")
@@ -412,6 +482,6 @@ def search_graph(
         graph_edges=int(e_w.size),
         stage_times_s=dict(watch.times),
         graph_length_m=float(dist[1]),
-        routes=int(((l_mask & 1) + (l_mask >> 1)).sum()),
+        routes=int(((l_mask & 1) + (l_mask >> 1)).sum()) + n_tangents,
         full_turns=full_turns,
     )

@@ -25,14 +25,27 @@ Stages (their wall times are reported in ``PlannedPath.stage_times_s``):
                its T_out before the next (a turn whose offset exceeds the straight piece available
                simply does not connect: e.g. a T_in before A is never reached). Edges that run
                inside a blocked interval are dropped.
+``tangents``   (``tangent_routes``, beyond the paper) the common tangents of the start, goal and
+               zone-corner turning circles and the turns between them
+               (:mod:`clotho_mission.planning.tangents`): routes of any angle, joined to the start
+               and goal routes and chained like any route; their turns are checked lazily.
 ``search``     scipy.sparse.csgraph.dijkstra from A (on the full T12 graph of test case 2, 1.3 M
-               nodes, 1.7 s; networkx needs 31 s to build the graph and 24 s to search it).
+               nodes, 1.7 s; networkx needs 31 s to build the graph and 24 s to search it); with
+               tangent routes, the turns on the path found that are not checked yet are, and the
+               search is repeated without the blocked ones (the same optimum as checking all).
 ``assemble``   the node sequence becomes a geometry Path: straight lines and the turns' segments.
+``refine``     (``refine``) the path is shortened locally, every turn kept a Procedure 1 primitive
+               and every piece clear (:mod:`clotho_mission.planning.refine`).
+``bound``      with tangent routes, the graph of the tangent routes alone (a few hundred routes,
+               its path near-optimal) is searched first and bounds the full graph; otherwise
+               coarser graphs of the paper's routes do (plan_path).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 from clotho_mission.errors import PlanningError
@@ -41,16 +54,21 @@ from clotho_mission.geometry.limits import TurnLimits
 from clotho_mission.planning.clearance import ZoneChecker
 from clotho_mission.planning.config import PlannerConfig
 from clotho_mission.planning.graph import search_graph
+from clotho_mission.planning.refine import refine_path
 from clotho_mission.planning.result import PlannedPath, Route, Stopwatch
+from clotho_mission.planning.tangents import tangent_routes
 
 __all__ = ["PlannedPath", "Route", "plan_path"]
 
 #: a graph with more lines than this (estimated) is searched with bounds first (see plan_path)
 _BOUND_LINES = 150
-#: the bounds tried, as multiples of the obstacle-free Dubins distance from A to B (a lower bound
-#: of any flyable path); the first one the graph's optimum fits under ends the search. A clothoid
-#: path is a few metres per turn longer than its Dubins twin, hence the first factor.
+#: the bounds tried when no tangent-route path bounds the graph, as multiples of the obstacle-free
+#: Dubins distance from A to B (a lower bound of any flyable path); the first one the graph's
+#: optimum fits under ends the search. A clothoid path is a few metres per turn longer than its
+#: Dubins twin, hence the first factor.
 _BOUND_FACTORS = (1.004, 1.012, 1.035, 1.1, 1.3, 1.8)
+#: (grid points, directions, corner routes) of the tangent-routes-only graph that bounds the others
+_TANGENT_ONLY = (0, 1, False)
 
 
 def plan_path(
@@ -94,6 +112,16 @@ def plan_path(
             f"{cfg.margin_m:g} m margin; try more planner.grid_points or planner.directions, "
             "a smaller planner.margin, or check that the goal is not enclosed by zones",
         )
+    if cfg.refine:
+        refined = refine_path(found.path, checker, limits, math.radians(cfg.max_turn_deg))
+        watch.lap("refine")
+        times = {**found.stage_times_s, "refine": watch.times["refine"]}
+        found = replace(
+            found,
+            path=refined,
+            refinement_gain_m=found.path.length_m - refined.length_m,
+            stage_times_s=times,
+        )
     return found
 
 
@@ -114,9 +142,24 @@ def _solve(
 ) -> PlannedPath | None:
     """The exact optimum of ``cfg``'s graph, searched under growing bounds U: turns whose lower
     bound exceeds U are left out, and a path found no longer than U is the optimum of the whole
-    graph (every shorter path uses only turns that were kept)."""
+    graph (every shorter path uses only turns that were kept). The first U is the length of the
+    tangent routes' own path (a path of this graph too, so near-optimal and always found), else
+    multiples of the obstacle-free Dubins distance on large graphs."""
     attempts: list[float | None] = [None]
-    if _estimated_lines(cfg, checker) > _BOUND_LINES:
+    tangents = None
+    if cfg.tangent_routes and (cfg.grid_points, cfg.directions, cfg.corner_routes) != _TANGENT_ONLY:
+        # the tangent routes alone (start and goal routes, tangents): a small graph whose path is
+        # near-optimal, so its length bounds the full graph tightly
+        m, n, corner = _TANGENT_ONLY
+        only = replace(cfg, grid_points=m, directions=n, corner_routes=corner)
+        cap = math.radians(cfg.max_turn_deg)
+        tangents = tangent_routes(start, goal, checker, limits, cap, None)
+        found = search_graph(start, goal, limits, only, checker, Stopwatch(), None, tangents)
+        watch.lap("bound")
+        if found is not None:
+            bound = found.graph_length_m * (1.0 + 1e-9) + 1e-6
+            attempts = [bound, 1.1 * bound, 1.3 * bound, None]
+    if attempts == [None] and _estimated_lines(cfg, checker) > _BOUND_LINES:
         d_ab = float(
             dubins_distance(
                 start.east_m, start.north_m, start.heading_rad,
@@ -127,7 +170,7 @@ def _solve(
         attempts = [f * d_ab for f in _BOUND_FACTORS] + [None]
         watch.lap("bound")
     for limit in attempts:
-        found = search_graph(start, goal, limits, cfg, checker, watch, limit)
+        found = search_graph(start, goal, limits, cfg, checker, watch, limit, tangents)
         if found is not None:
             return found
     return None

@@ -9,13 +9,14 @@ from clotho_mission.geometry.path import Path
 
 #: route kinds, as indices and names
 ROUTE_START, ROUTE_GOAL, ROUTE_GRID, ROUTE_VERTEX, ROUTE_DEPART, ROUTE_ARRIVE = range(6)
-ROUTE_KINDS = ("start", "goal", "grid", "vertex", "depart", "arrive")
+ROUTE_TANGENT = 6
+ROUTE_KINDS = ("start", "goal", "grid", "vertex", "depart", "arrive", "tangent")
 
 
 @dataclass(frozen=True)
 class Route:
     """An admissible route (Definition 2): the oriented line through (east, north) with
-    ``heading_rad``; ``kind`` is start | goal | grid | vertex | depart | arrive."""
+    ``heading_rad``; ``kind`` is start | goal | grid | vertex | depart | arrive | tangent."""
 
     east_m: float
     north_m: float
@@ -28,7 +29,7 @@ class PlannedPath:
     """The shortest flyable path found, and what it took to find it.
 
     ``graph_length_m`` is the Dijkstra distance (sum of the edge weights on the path); it equals
-    ``path.length_m`` to rounding.
+    ``path.length_m`` to rounding unless the refinement (planning.refine) shortened the path.
     """
 
     path: Path
@@ -41,6 +42,9 @@ class PlannedPath:
     #: ordered turns at the crossings of the full graph (2 nodes each); graph_nodes counts the
     #: graph actually searched, which is smaller when a bound pruned it (see plan_path)
     full_turns: int = 0
+    #: how much the refinement after the search shortened the graph's path (m, >= 0); then
+    #: path.length_m = graph_length_m - refinement_gain_m
+    refinement_gain_m: float = 0.0
 
 
 class Stopwatch:
