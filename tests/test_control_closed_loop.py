@@ -64,14 +64,7 @@ def range_allows(specs, speed, from_deg) -> bool:
 
 #: the winds whose triangle the range allows (checked in the test); the rest are BEYOND
 WITHIN = [(0.0, 0.0)] + [(6.0, d) for d in (0.0, 90.0, 180.0, 270.0)] + [(10.0, 180.0)]
-#: case 3's uav2 has two equally short paths (the same length to 1e-12 m: its legs in another
-#: order); the Dubins-bounded search of issue 10 returns the other one, and on it time keeping in
-#: 10 m/s from 180 deg arrives 1.21 s off (the goal is 1 s)
-_TIE_10MS = pytest.mark.xfail(
-    strict=True,
-    reason="issue 9: on case 3's other, equally short uav2 path, 10 m/s from 180 arrives 1.21 s off",
-)
-WITHIN_CASES = [pytest.param(w, marks=_TIE_10MS) if w == (10.0, 180.0) else w for w in WITHIN]
+WITHIN_CASES = WITHIN
 
 
 def wind_id(w):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from clotho_mission.errors import PlanningError
@@ -66,7 +68,8 @@ def test_workers_must_be_positive():
 
 
 def test_bounded_search_returns_the_optimum_of_the_whole_graph_on_zone_fields():
-    """The Dubins-bounded attempts (planner._solve) never prune the graph's own optimum."""
+    """The bounded attempts (planner._solve: the tangent routes' path, else Dubins multiples) never
+    prune the graph's own optimum."""
     from clotho_mission.planning import plan_path
     from clotho_mission.planning.clearance import ZoneChecker
     from clotho_mission.planning.graph import search_graph
@@ -74,7 +77,8 @@ def test_bounded_search_returns_the_optimum_of_the_whole_graph_on_zone_fields():
 
     field = ZoneField(aircraft=4, zones=4, grid_points=8, directions=6)
     scenario = zone_field_scenario(1, field)
-    cfg = planner_config(scenario)
+    # refinement after the search would shorten the bounded path below the graph's optimum
+    cfg = dataclasses.replace(planner_config(scenario), refine=False)
     checker = ZoneChecker.build(scenario.zones, cfg.margin_m)
     for v in scenario.vehicles:
         limits = TurnLimits(v.aircraft.kappa_max_per_m, v.aircraft.sigma_max_per_m2)
