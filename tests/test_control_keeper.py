@@ -161,11 +161,12 @@ def test_a_sample_without_airspeed_or_far_off_the_path_gives_no_command(plan):
 SITL_LIKE = dict(l1_period_s=15.0, roll_limit_deg=65.0, wp_radius_m=50.0, loiter_radius_m=80.0)
 
 
-def fly_case1(plan, keeper, wind: Wind, period_s: float = 1.0) -> float:
+def fly_case1(plan, keeper, wind: Wind, period_s: float = 1.0, early_s: float = 0.0) -> float:
     """Fly case 1 from A at t = 0 in ``wind``; every ``period_s`` the sim's state becomes a
     Telemetry (EAS airspeed, as ArduPlane reports), the keeper steps, and its command (EAS, as
     ArduPlane takes it) reaches the sim as the TAS ArduPlane would fly. Returns the arrival error
-    (s; the crossing of B's finish line against the planned arrival)."""
+    (s; the crossing of B's finish line against the planned arrival). ``early_s``: the vehicle
+    passes A that long before the plan's T0 (a release that came too early)."""
     v = plan.vehicles[0]
     home = plan.origin.alt_m
     items = v.mission.items
@@ -206,13 +207,14 @@ def fly_case1(plan, keeper, wind: Wind, period_s: float = 1.0) -> float:
                 groundspeed_ms=float(math.hypot(ge[0], gn[0])),
                 wind_speed_ms=float(math.hypot(state.wind_e_ms[0], state.wind_n_ms[0])),
             )
-            k_state, eas = keeper.step(k_state, tel, t)
+            k_state, eas = keeper.step(k_state, tel, t - early_s)
             if eas is not None:
                 state = vehicle.command_airspeed(state, airframe, eas / isa_eas(1.0, home + up))
         f = (e - end_e) * math.cos(end_h) + (n - end_n) * math.sin(end_h)
         if math.hypot(e - end_e, n - end_n) < 150.0:
             if f_prev is not None and f_prev < 0 <= f:
-                return t - airframe.dt_s + airframe.dt_s * (-f_prev / (f - f_prev)) - planned
+                crossing = t - airframe.dt_s + airframe.dt_s * (-f_prev / (f - f_prev))
+                return crossing - early_s - planned
             f_prev = f
         else:
             f_prev = None
@@ -242,3 +244,69 @@ def test_the_daemons_factory_keeps_time_on_the_accepted_plan(tmp_path):
     assert sent[-1] > isa_eas(float(plan.vehicles[0].trajectory.v_at(60.0)), alt_amsl(plan)) + 1.0
     with pytest.raises(MissionError, match="no plan"):
         keeper_factory(lambda: None)(accepted.vehicle, 1e9)
+
+
+# -- where the vehicle is: its mission item against the route (issue 9) ------------------------
+
+
+def route_seq(keeper, s_m):
+    """The item a vehicle at arc length ``s_m`` flies to: the first route waypoint beyond it."""
+    route = keeper.route
+    return next(q for q, s in zip(route.seqs, route.s_m, strict=True) if s > s_m)
+
+
+def test_a_vehicle_far_ahead_at_t0_is_located_from_its_mission_item(plan):
+    """A release far too early: 700 m ahead at T0 (beyond any window round the planned
+    position). Found from its current item, it is told to slow down."""
+    keeper = keeper_for(plan, "uav1")
+    state, sent = keeper.initial(), []
+    for t in np.arange(0.0, 10.0):
+        s = float(plan.vehicles[0].trajectory.s_at(t)) + 700.0
+        state, value = keeper.step(state, telemetry(plan, t, 700.0, seq=route_seq(keeper, s)), t)
+        sent += [] if value is None else [value]
+    assert state.error_m == pytest.approx(-700.0, abs=2.0)
+    assert (
+        sent
+        and sent[-1] < isa_eas(float(plan.vehicles[0].trajectory.v_at(0.0)), alt_amsl(plan)) - 3.0
+    )
+
+
+def test_a_vehicle_past_a_before_t0_is_kept_and_arrives_on_time(plan):
+    """The closed loop when the vehicle passed A 30 s before the plan's T0 (540 m ahead): the
+    keeper acts from A on (not from T0, when the vehicle is long out of any window round its
+    planned position), so it arrives within 1 s of the plan; the planned speeds arrive 30 s early."""
+    wind = Wind.constant(0.0, 0.0)
+    assert fly_case1(plan, KeepPlannedSpeeds(), wind, early_s=30.0) < -25.0
+    assert abs(fly_case1(plan, keeper_for(plan, "uav1"), wind, early_s=30.0)) <= 1.0
+
+
+def test_a_vehicle_in_its_end_loiter_or_still_flying_to_a_is_left_alone(plan):
+    """Only the route is kept: a vehicle first seen circling its end loiter (its item past B) is
+    not driven to full speed however late the clock says it is, and the keeper stops for good;
+    one still flying to A (its item A) gets nothing either, even after T0."""
+    keeper = keeper_for(plan, "uav1")
+    end_seq = keeper.route.seqs[-1] + 1
+    t_mid = 0.5 * plan.vehicles[0].trajectory.arrival_s
+    # over the path near B (so a window round the last estimate would take it for the route)
+    near_b = telemetry(plan, t_mid, -1.0 * float(plan.vehicles[0].trajectory.s_at(t_mid)) + 2800.0)
+    near_b = Telemetry(**{**near_b.__dict__, "mission_seq": end_seq})
+    state, value = keeper.step(keeper.initial(), near_b, t_mid)
+    assert value is None and state.done
+    later = telemetry(plan, t_mid + 5.0, -300.0, seq=keeper.route.seqs[1])
+    assert keeper.step(state, later, t_mid + 5.0)[1] is None
+    to_a = telemetry(plan, 0.0, -200.0, seq=keeper.route.seqs[0])
+    for t in (0.0, 5.0, 20.0):
+        state, value = keeper.step(keeper.initial(), to_a, t)
+        assert value is None and not state.done
+
+
+def test_the_mission_item_is_remembered_when_a_sample_has_none(plan):
+    """MISSION_CURRENT is slower than the position stream: a sample without it keeps the last
+    item seen, so a vehicle past B stays done and one on the route is still located."""
+    keeper = keeper_for(plan, "uav1")
+    s0 = float(plan.vehicles[0].trajectory.s_at(0.0))
+    state, _ = keeper.step(
+        keeper.initial(), telemetry(plan, -5.0, 700.0, seq=route_seq(keeper, s0 + 700)), -5.0
+    )
+    state, value = keeper.step(state, telemetry(plan, -4.0, 700.0), -4.0)
+    assert state.error_m < -600.0

@@ -4,13 +4,21 @@ It joins :mod:`.progress` and :mod:`.speed_law` behind the daemon's ``TimeKeeper
 (``initial()`` / ``step(state, telemetry, t_s)``; ``telemetry`` is anything with the fields of
 ``daemon.timekeeper.Telemetry``). Each step:
 
-1. nothing before A (``t_s < 0``: the release and run-in fly the mission's own speeds) and nothing
-   after B (the estimate reached the path's end; sticky: the end loiter flies the mission's
-   speed);
-2. progress along the planned path from the reported latitude/longitude, windowed around the
-   previous estimate; on a cold start (first step, or after a daemon restart mid-route) around
-   the planned position with a wide window (``cold_window_m``), since a restart knows nothing
-   else;
+1. where the vehicle is, from its current mission item (MISSION_CURRENT, the last one seen if
+   the sample has none) against the route's waypoints (``route``): flying to A or before (the
+   hold, the run-in) nothing is commanded, whatever the clock says; past B (its current item is
+   the end loiter or beyond) the keeper is done (sticky) and the end flies the mission's speed;
+   on the route (A passed, B not) it acts, also before T0 (a vehicle that passed A early is
+   ahead, its planned position extrapolated back from A at the planned speed there). Without
+   ``route`` or any item seen: nothing before T0 (``t_s < 0``), nothing after the estimate
+   reached B;
+2. progress along the planned path from the reported latitude/longitude: on the route, within
+   the part between the waypoint before the current item and that item (widened by
+   ``segment_slack_m`` for the autopilot's early switch at the acceptance radius), around the
+   previous estimate once located. So a vehicle is found wherever it is on its route (a cold start,
+   after a daemon restart, or far ahead of or behind its schedule). Without the item: around the
+   previous estimate, on a cold start around the planned position with a wide window
+   (``cold_window_m``);
 3. the speed law's command (true airspeed, inside the aircraft's range ``[tas_min, tas_max]``
    by the law's saturation) against the schedule ``s_planned(t_s)``, with the reported airspeed
    converted to TAS (ArduPlane's VFR_HUD airspeed is EAS, like its demand);
@@ -53,6 +61,34 @@ class KeeperState:
     saturated: bool = False
 
 
+@dataclass(frozen=True)
+class RouteItems:
+    """The route's NAV_WAYPOINT items, A first and B last: their seqs (as uploaded) and their arc
+    lengths on the planned path (progress.waypoint_arcs_m)."""
+
+    seqs: tuple[int, ...]
+    s_m: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.seqs) < 2 or len(self.seqs) != len(self.s_m):
+            raise ValueError("RouteItems: need A and B, one arc length per seq")
+        if list(self.seqs) != sorted(set(self.seqs)):
+            raise ValueError("RouteItems: seqs must increase")
+
+    def where(self, seq: int) -> str:
+        """Where item ``seq`` is: "before" A (flying to A, or earlier), "on" the route (A..B) or
+        "after" B."""
+        if seq <= self.seqs[0]:
+            return "before"
+        return "after" if seq > self.seqs[-1] else "on"
+
+    def segment_m(self, seq: int) -> tuple[float, float]:
+        """The arc lengths of the waypoint passed last and the one flown to, for an item on the
+        route (a DO item between waypoints: the waypoint after it is the one flown to)."""
+        k = next(i for i, q in enumerate(self.seqs) if q >= seq)
+        return self.s_m[k - 1], self.s_m[k]
+
+
 @dataclass(frozen=True, eq=False)
 class ScheduleKeeper:
     """The time keeper of one vehicle over its planned path and trajectory (see the module doc).
@@ -61,7 +97,7 @@ class ScheduleKeeper:
     elevation the vehicle's relative altitude counts from (the plan's origin), ``altitude_m`` the
     planned altitude above it (used when the telemetry has none); ``temperature_c`` the site's
     temperature measured there (None: ISA). ``speed_item_seqs`` are the seqs of the mission's
-    DO_CHANGE_SPEED items.
+    DO_CHANGE_SPEED items; ``route`` the route's waypoints (None: the item is not used).
     """
 
     track: progress.PathTrack
@@ -73,7 +109,9 @@ class ScheduleKeeper:
     altitude_m: float
     temperature_c: float | None = None
     speed_item_seqs: frozenset[int] = field(default_factory=frozenset)
+    route: RouteItems | None = None
     cold_window_m: float = 400.0
+    segment_slack_m: float = 100.0
     max_offset_m: float = 150.0
     finish_m: float = 1.0
 
@@ -92,25 +130,21 @@ class ScheduleKeeper:
         self, state: KeeperState, telemetry: Any, t_s: float
     ) -> tuple[KeeperState, float | None]:
         """The next state and the airspeed to send (autopilot convention), or None."""
-        if state.done or t_s < 0:
+        if state.done:
             return state, None
         tel = telemetry
+        seq = state.seq if tel.mission_seq is None else int(tel.mission_seq)
+        where = None if self.route is None or seq < 0 else self.route.where(seq)
+        if where == "after":
+            return replace(state, seq=seq, done=True, error_m=math.nan), None
+        if where == "before" or (where is None and t_s < 0):
+            return replace(state, seq=seq), None
         needed = (tel.lat_deg, tel.lon_deg, tel.vn_ms, tel.ve_ms, tel.airspeed_ms)
         if any(x is None or not math.isfinite(x) for x in needed):
             return state, None
         up = self.altitude_m if tel.alt_rel_m is None else float(tel.alt_rel_m)
         alt_amsl = self.home_amsl_m + up
-        seq = -1 if tel.mission_seq is None else int(tel.mission_seq)
-
-        cold = not math.isfinite(state.s_m)
-        track = self.track
-        s_prev = state.s_m
-        if cold:
-            track = replace(track, back_m=self.cold_window_m, ahead_m=self.cold_window_m)
-            s_prev = float(self.trajectory.s_at(t_s))
-        est = progress.estimate_latlon(
-            track, self.frame, tel.lat_deg, tel.lon_deg, s_prev, alt_amsl
-        )
+        est = self._locate(state, seq, where, tel, t_s, alt_amsl)
         if float(est.offset_m[0]) > self.max_offset_m:
             return state, None
         s = float(est.s_m[0])
@@ -124,11 +158,12 @@ class ScheduleKeeper:
                 law = speed_law.forget_sent(law, True)
         along = float(est.along(tel.ve_ms, tel.vn_ms)[0])
         tas = self._tas(float(tel.airspeed_ms), alt_amsl)
+        s_ref, v_ref = self.reference(t_s)
         out = speed_law.step(
             self.params,
             law,
             speed_law.Measurement(s, along, tas, tel.wind_speed_ms),
-            speed_law.Reference(self.trajectory.s_at(t_s), self.trajectory.v_at(t_s)),
+            speed_law.Reference(s_ref, v_ref),
             t_s,
         )
         new = KeeperState(out.state, s, seq, False, float(out.error_m[0]), bool(out.saturated[0]))
@@ -150,3 +185,35 @@ class ScheduleKeeper:
         step = RESOLUTION_MS
         low, high = math.ceil(lo / step) * step, math.floor(hi / step) * step
         return new, min(max(round(sent / step) * step, low), high)
+
+    def reference(self, t_s: float) -> tuple[float, float]:
+        """The planned (s, ds/dt) at plan time ``t_s``; before T0 (a vehicle already past A)
+        extrapolated back from A at the planned speed there."""
+        if t_s < 0:
+            v0 = float(self.trajectory.v_at(0.0))
+            return v0 * t_s, v0
+        return float(self.trajectory.s_at(t_s)), float(self.trajectory.v_at(t_s))
+
+    def _locate(
+        self, state: KeeperState, seq: int, where: str | None, tel: Any, t_s: float, alt_amsl: float
+    ) -> progress.Progress:
+        track = self.track
+        if where == "on" and self.route is not None:
+            lo, hi = self.route.segment_m(seq)
+            lo, hi = lo - self.segment_slack_m, hi + self.segment_slack_m
+            if math.isfinite(state.s_m):  # around the last estimate, inside the segment
+                lo, hi = max(lo, state.s_m - track.back_m), min(hi, state.s_m + track.ahead_m)
+                if hi <= lo:  # the last estimate is off this part: the whole part
+                    lo, hi = self.route.segment_m(seq)
+                    lo, hi = lo - self.segment_slack_m, hi + self.segment_slack_m
+            window = replace(track, back_m=0.0, ahead_m=max(hi - lo, 1e-3))
+            return progress.estimate_latlon(
+                window, self.frame, tel.lat_deg, tel.lon_deg, lo, alt_amsl
+            )
+        s_prev = state.s_m
+        if not math.isfinite(s_prev):
+            track = replace(track, back_m=self.cold_window_m, ahead_m=self.cold_window_m)
+            s_prev = float(self.trajectory.s_at(max(t_s, 0.0)))
+        return progress.estimate_latlon(
+            track, self.frame, tel.lat_deg, tel.lon_deg, s_prev, alt_amsl
+        )

@@ -120,6 +120,26 @@ def estimate_latlon(
     return estimate(track, e, n, s_prev_m)
 
 
+def waypoint_arcs_m(track: PathTrack, east_m: ArrayLike, north_m: ArrayLike) -> FloatArray:
+    """The arc length of each of a mission's route waypoints (in flight order) on the path.
+
+    Projected one after the other, each onto the path from the previous one's arc length up to
+    three times the chord to it (plus 50 m) ahead: waypoints follow the path in order, so a path
+    that loops back near itself cannot snap one to a far part."""
+    e = np.atleast_1d(np.asarray(east_m, dtype=float))
+    n = np.atleast_1d(np.asarray(north_m, dtype=float))
+    out = np.empty(len(e))
+    s_prev = 0.0
+    for i in range(len(e)):
+        chord = 0.0 if i == 0 else float(np.hypot(e[i] - e[i - 1], n[i] - n[i - 1]))
+        window = PathTrack(
+            track.s_m, track.east_m, track.north_m, 0.0, 3.0 * chord + 50.0 if i else track.length_m
+        )
+        s_prev = float(estimate(window, e[i], n[i], s_prev).s_m[0])
+        out[i] = s_prev
+    return out
+
+
 def schedule_error_m(trajectory: Trajectory, t_s: ArrayLike, s_est_m: ArrayLike) -> FloatArray:
     """``s_planned(t) - s_est`` (m; positive = behind), ``t`` in schedule seconds since A."""
     return np.asarray(trajectory.s_at(t_s) - np.asarray(s_est_m, dtype=float), dtype=float)

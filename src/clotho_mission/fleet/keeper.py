@@ -4,7 +4,9 @@
 the plan: the vehicle's path and trajectory, the plan's ENU frame, the aircraft's airspeed range
 (the law never commands outside it), the mission's autopilot (its DO_CHANGE_SPEED convention),
 the origin's elevation and the site temperature (for the EAS conversion, as the mission's own
-speed items were converted), and the seqs of the mission's speed items.
+speed items were converted), the seqs of the mission's speed items, and the route's waypoints
+(A to B, from the mission's shape) with their arc lengths on the path, so the keeper knows from
+MISSION_CURRENT which part of the route a vehicle is on, and when it is before A or past B.
 """
 
 from __future__ import annotations
@@ -13,10 +15,11 @@ from collections.abc import Callable
 from typing import Any
 
 from clotho_mission.control import progress, speed_law
-from clotho_mission.control.keeper import ScheduleKeeper
+from clotho_mission.control.keeper import RouteItems, ScheduleKeeper
 from clotho_mission.errors import MissionError
 from clotho_mission.formats.fleet_plan import FleetPlan, fleet_plan_from_dict
-from clotho_mission.mission.items import CMD_DO_CHANGE_SPEED
+from clotho_mission.mission.items import CMD_DO_CHANGE_SPEED, CMD_NAV_WAYPOINT
+from clotho_mission.safety.occupancy import mission_shape
 
 
 def keeper_for(plan: FleetPlan, vehicle_id: str, **law: Any) -> ScheduleKeeper:
@@ -28,8 +31,9 @@ def keeper_for(plan: FleetPlan, vehicle_id: str, **law: Any) -> ScheduleKeeper:
         raise MissionError(vehicle_id, "the plan has no trajectory or mission to keep time on")
     site = plan.scenario_echo.get("site") or {}
     temperature = site.get("temperature_c") if isinstance(site, dict) else None
+    track = progress.PathTrack.from_path(v.path)
     return ScheduleKeeper(
-        track=progress.PathTrack.from_path(v.path),
+        track=track,
         trajectory=v.trajectory,
         frame=plan.frame,
         params=speed_law.SpeedLawParams(v.aircraft.speed.min_ms, v.aircraft.speed.max_ms, **law),
@@ -42,7 +46,30 @@ def keeper_for(plan: FleetPlan, vehicle_id: str, **law: Any) -> ScheduleKeeper:
             for seq, item in enumerate(v.mission.items)
             if item.command == CMD_DO_CHANGE_SPEED
         ),
+        route=route_items(plan, v.mission.items, track),
     )
+
+
+def route_items(plan: FleetPlan, items: Any, track: progress.PathTrack) -> RouteItems | None:
+    """The route's NAV_WAYPOINT seqs (as uploaded: numbered in order) from A to B and their arc
+    lengths on the path; None when the mission has no route of two waypoints."""
+    numbered = [item.with_seq(k) for k, item in enumerate(items)]
+    try:
+        shape = mission_shape(numbered, plan.frame)
+    except ValueError:
+        return None
+    seqs = [
+        k
+        for k in range(shape.route_first, shape.route_last + 1)
+        if numbered[k].command == CMD_NAV_WAYPOINT
+    ]
+    if len(seqs) < 2:
+        return None
+    home = plan.origin.alt_m
+    enu = [plan.frame.to_enu(numbered[k].lat_deg, numbered[k].lon_deg, home + numbered[k].z)
+           for k in seqs]  # fmt: skip
+    arcs = progress.waypoint_arcs_m(track, [p[0] for p in enu], [p[1] for p in enu])
+    return RouteItems(tuple(seqs), tuple(float(x) for x in arcs))
 
 
 def keeper_factory(
