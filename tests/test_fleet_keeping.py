@@ -130,6 +130,9 @@ def test_the_ground_station_keeps_every_vehicle_on_time_in_a_6ms_wind(case3):
     planned = {v.id: v.trajectory.arrival_s for v in case3.vehicles}
     errors = {i: fleet.arrival[i] - planned[i] for i in fleet.ids}
     assert all(abs(e) <= 1.0 for e in errors.values()), errors
+    # the loop's own timing of B agrees with the simulated crossing of B's finish line
+    for r in rows:
+        assert r.arrival_error_s == pytest.approx(errors[r.id], abs=0.5)
     # the table showed each vehicle's schedule error while it flew, and no command before A
     assert tables[0][0].state == "before A" and all(r.commands == 0 for r in tables[0])
     assert any(abs(r.error_m) > 1.0 for table in tables for r in table if r.state == "keeping")
@@ -169,13 +172,18 @@ def test_cli_start_keep_time_keeps_the_released_vehicles_from_their_t0(
     )
     seen = {}
 
-    def fake_keep(plan, t0s, port, clock, *, time_scale, on_rows):
+    arrival_error = {"s": 0.4}
+
+    def fake_keep(plan, t0s, port, clock, *, time_scale, on_rows, airspeed_ranges):
         seen.update(plan=plan, t0s=t0s, time_scale=time_scale, links=port.links)
-        row = keeping.KeepingRow("uav1", 160.0, 2838.0, math.nan, math.nan, 18.5, "passed B", 12)
+        row = keeping.KeepingRow("uav1", 160.0, 2838.0, math.nan, math.nan, 18.5, "passed B", 12,
+                                 arrival_error_s=arrival_error["s"], min_rate=0.93)  # fmt: skip
         on_rows([row])
         return [row]
 
     monkeypatch.setattr(keeping, "keep_fleet_time", fake_keep)
+    # the vehicle's airspeed range is read from it; this one answers nothing (the plan's range)
+    monkeypatch.setattr(start_cmd, "airspeed_range", lambda *a: (None, None))
     parser = argparse.ArgumentParser()
     start_cmd.register(parser.add_subparsers())
     args = parser.parse_args(
@@ -186,6 +194,20 @@ def test_cli_start_keep_time_keeps_the_released_vehicles_from_their_t0(
     assert seen["t0s"] == {"uav1": t0} and seen["time_scale"] == 10.0
     assert [v.id for v in seen["plan"].vehicles] == ["uav1"] and seen["links"]["uav1"][1] == 7
     assert out["vehicles"][0]["acknowledged"] and out["keep_time"][0]["state"] == "passed B"
+    assert out["summary"]["on_time"] and out["summary"]["min_rate"] == 0.93
+    # past B 1.5 s late: the flight did not keep time, and the exit status and table say so
+    arrival_error["s"] = 1.5
+    assert args.func(args, ManualClock()) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["summary"]["late"] == ["uav1"] and out["summary"]["arrival_tolerance_s"] == 1.0
+    args = parser.parse_args(["start", "--fleet", str(fleet), "--keep-time", "--time-scale", "10"])
+    assert args.func(args, ManualClock()) == 1
+    text = capsys.readouterr().out
+    assert "+1.50" in text and "not on time (beyond 1 s): uav1" in text
+    args = parser.parse_args(
+        ["start", "--fleet", str(fleet), "--keep-time", "--arrival-tolerance", "2", "--json"]
+    )
+    assert args.func(args, ManualClock()) == 0
 
 
 def test_cli_start_keep_time_is_refused_without_a_plan_before_any_release(tmp_path, monkeypatch):
@@ -197,8 +219,7 @@ def test_cli_start_keep_time_is_refused_without_a_plan_before_any_release(tmp_pa
     fleet = tmp_path / "fleet.yaml"
     (tmp_path / "uav1.waypoints").write_text("QGC WPL 110\n")
     fleet.write_text(
-        "vehicles:\n"
-        "  uav1: {connection: 'udpout:127.0.0.1:9', sysid: 7, mission: uav1.waypoints}\n"
+        "vehicles:\n  uav1: {connection: 'udpout:127.0.0.1:9', sysid: 7, mission: uav1.waypoints}\n"
     )
     released = []
     monkeypatch.setattr(start_cmd, "release_fleet", lambda *a, **k: released.append(1) or [])
@@ -208,3 +229,33 @@ def test_cli_start_keep_time_is_refused_without_a_plan_before_any_release(tmp_pa
     with pytest.raises(InputError, match="--keep-time"):
         args.func(args)
     assert released == []
+
+
+def test_one_vehicle_short_of_speed_slows_the_fleet_together_on_the_shared_clock(case3):
+    """A 6 m/s headwind the plan did not expect, and uav2 only commandable up to 19 m/s EAS: it
+    cannot keep its schedule. On the shared clock every vehicle slows with it, so they pass B
+    together (their relative timing kept) and the reported deviation is the arrival's delay;
+    each keeping the plan's own time alone, uav2 falls behind the others."""
+    wind = Wind.constant(6.0, 225.0 - 180.0)  # from 45 deg: against the fleet's north-east route
+    ranges = {"uav2": (None, 19.0)}
+
+    def fly(shared):
+        clock = ManualClock()
+        t0 = clock.time() + 2.0
+        fleet = SimFleet(case3, wind, clock, t0)
+        kw = {} if shared else {"shared_clock": None}
+        rows = keep_fleet_time(case3, {i: t0 for i in fleet.ids}, fleet, clock, period_s=1.0,
+                               airspeed_ranges=ranges, **kw)  # fmt: skip
+        clock.advance(30.0)  # the last one flies on to B after its item moved past it
+        fleet.telemetry(fleet.ids[0])
+        planned = {v.id: v.trajectory.arrival_s for v in case3.vehicles}
+        return rows, {i: fleet.arrival[i] - planned[i] for i in fleet.ids}
+
+    alone_rows, alone = fly(False)
+    rows, shared = fly(True)
+    assert max(alone.values()) - min(alone.values()) > 5.0, alone
+    assert max(shared.values()) - min(shared.values()) <= 1.0, shared
+    assert min(shared.values()) > 5.0  # the arrival moved, for everybody
+    assert rows[0].min_rate < 0.95
+    # the deviation the clock reported before the end is the delay they flew (within 2 s)
+    assert rows[0].arrival_deviation_s == pytest.approx(np.mean(list(shared.values())), abs=2.0)

@@ -19,9 +19,15 @@ up to a loiter turn apart (what the deconfliction does not cover).
 ``--keep-time``: after the release, stay connected and keep every released vehicle on its
 schedule (DO_CHANGE_SPEED from its telemetry, the same keeper as the daemon's), with a live table
 of each vehicle's schedule error, until every vehicle passes B or Ctrl-C (the vehicles then keep
-their last commanded airspeed). Needs the fleet's plan (``plan:`` or ``scenario:``).
+their last commanded airspeed). Needs the fleet's plan (``plan:`` or ``scenario:``). Every
+vehicle's commandable airspeed range is read from it (ArduPlane AIRSPEED_MIN/MAX, PX4
+FW_AIRSPD_MIN/MAX) and the keeper stays inside it and the plan's. The fleet follows one shared
+schedule clock: where one vehicle cannot keep its schedule inside its range, all slow (or hasten)
+together, so their relative timing holds; the final table gives each vehicle's passage of B
+against the plan, the clock's lowest rate and the arrival deviation.
 
-Exit status 0 only when every vehicle acknowledged (and, keeping time, passed B).
+Exit status 0 only when every vehicle acknowledged (and, keeping time, passed B within
+``--arrival-tolerance`` seconds of its planned arrival).
 """
 
 from __future__ import annotations
@@ -102,6 +108,14 @@ def register(subparsers: Any) -> None:
         action="store_true",
         help="after the release, keep every vehicle on its schedule (airspeed commands) until B",
     )
+    parser.add_argument(
+        "--arrival-tolerance",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="keeping time: the largest passage-of-B error against the plan (s) that exits 0 "
+        "(default 1)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -152,11 +166,54 @@ def run(args: argparse.Namespace, clock: Clock | None = None) -> int:
     released = bool(results) and all(r.acknowledged for r in results)
     if plan is None:
         return 0 if released else 1
+    tolerance = float(getattr(args, "arrival_tolerance", 1.0))
+    if not tolerance > 0:
+        raise InputError.single(
+            "--arrival-tolerance", "", f"expected a positive number, got {tolerance}"
+        )
     rows = keep_time(config, plan, results, clock or SystemClock(), args)
+    late = [r.id for r in rows if not on_time(r, tolerance)]
+    ok = released and bool(rows) and not late
     if args.json:
         kept = [dataclasses.asdict(r) for r in rows]
-        print(json.dumps({"vehicles": release_rows(results), "keep_time": kept}, indent=2))
-    return 0 if released and rows and all(r.state == "passed B" for r in rows) else 1
+        summary = dict(
+            arrival_tolerance_s=tolerance, on_time=ok, late=late,
+            min_rate=min((r.min_rate for r in rows), default=1.0),
+            arrival_deviation_s=rows[0].arrival_deviation_s if rows else None,
+        )  # fmt: skip
+        out = {"vehicles": release_rows(results), "keep_time": kept, "summary": summary}
+        print(json.dumps(out, indent=2))
+    else:
+        print_arrivals(rows, tolerance)
+    return 0 if ok else 1
+
+
+def on_time(row: KeepingRow, tolerance_s: float) -> bool:
+    """Passed B within ``tolerance_s`` of its planned arrival (NaN: never timed, not on time)."""
+    return row.state == "passed B" and abs(row.arrival_error_s) <= tolerance_s
+
+
+def print_arrivals(rows: list[KeepingRow], tolerance_s: float) -> None:
+    """The final table: each vehicle's passage of B against the plan, the fleet clock's figures,
+    and the verdict against the tolerance."""
+    table = Table(title=f"arrivals at B against the plan (tolerance {tolerance_s:g} s)")
+    for column in ("vehicle", "state", "arrival error (s)", "commands", "on time"):
+        table.add_column(column)
+    for r in rows:
+        error = "" if r.arrival_error_s != r.arrival_error_s else f"{r.arrival_error_s:+.2f}"
+        verdict = "[green]yes[/green]" if on_time(r, tolerance_s) else "[red]NO[/red]"
+        table.add_row(r.id, r.state, error, str(r.commands), verdict)
+    console = Console(width=max(120, Console().width))
+    console.print(table)
+    if rows:
+        console.print(
+            f"shared schedule clock: lowest rate {min(r.min_rate for r in rows):.3f}, "
+            f"last rate {rows[0].rate:.3f}, fleet lag {rows[0].lag_s:+.1f} s, "
+            f"predicted arrival deviation {rows[0].arrival_deviation_s:+.1f} s"
+        )
+    late = [r.id for r in rows if not on_time(r, tolerance_s)]
+    if late:
+        console.print(f"[red]not on time (beyond {tolerance_s:g} s): {', '.join(late)}[/red]")
 
 
 def kept_plan(config: FleetConfig) -> Any:
@@ -208,6 +265,10 @@ def keep_time(
                 links[r.id] = (pool.get(v.connection), int(r.sysid or v.sysid or 1), v.compid)
         timeout = max(by_id[i].link.timeout_s for i in t0)
         port = MavlinkFleetPort(links, clock, timeout)
+        ranges = {
+            i: airspeed_range(links[i], plan.vehicle(i).mission.autopilot, by_id[i], clock)
+            for i in links
+        }
         if args.json:  # no live table: the rows are printed at the end
 
             def keep(now: list[KeepingRow]) -> None:
@@ -215,8 +276,9 @@ def keep_time(
 
             try:
                 rows = keep_fleet_time(
-                    plan, t0, port, clock, time_scale=args.time_scale, on_rows=keep, **stop
-                )
+                    plan, t0, port, clock, time_scale=args.time_scale, on_rows=keep,
+                    airspeed_ranges=ranges, **stop,
+                )  # fmt: skip
             except KeyboardInterrupt:
                 pass
             return rows
@@ -229,16 +291,43 @@ def keep_time(
 
             try:
                 rows = keep_fleet_time(
-                    plan, t0, port, clock, time_scale=args.time_scale, on_rows=show, **stop
-                )
+                    plan, t0, port, clock, time_scale=args.time_scale, on_rows=show,
+                    airspeed_ranges=ranges, **stop,
+                )  # fmt: skip
             except KeyboardInterrupt:
                 console.print("stopped (Ctrl-C): each vehicle keeps its last commanded airspeed")
     return rows
 
 
+def airspeed_range(
+    link: tuple[Any, int, int], autopilot: str, vehicle: Any, clock: Clock
+) -> tuple[float | None, float | None]:
+    """The vehicle's commandable airspeed range (its own convention) as it reports it; None
+    where it did not answer (the plan's range alone then bounds the keeper)."""
+    from clotho_mission.errors import ClothoError
+    from clotho_mission.mavlink.params import read_params
+    from clotho_mission.mission.vehicle_checks import enough, parameter_names, resolve
+
+    rules = autopilot if autopilot in ("ardupilot", "px4") else "ardupilot"
+    keys = ("airspeed_min", "airspeed_max")
+    conn, sysid, compid = link
+    try:
+        raw = read_params(
+            conn, sysid, compid, parameter_names(rules, keys), timeout_s=vehicle.link.timeout_s,
+            retries=vehicle.link.retries, bytewise=rules == "px4", enough=enough(rules, keys),
+            clock=clock.monotonic,
+        )  # fmt: skip
+    except ClothoError:
+        raw = {}
+    found = resolve(rules, raw, keys)
+    low, high = found.get("airspeed_min"), found.get("airspeed_max")
+    return (None if low is None else low.value, None if high is None else high.value)
+
+
 def keeping_table(rows: list[KeepingRow]) -> Table:
     table = Table(title="keeping time (schedule error: + = behind)")
-    for column in ("vehicle", "t (s)", "along path (m)", "error (m)", "error (s)", "airspeed"):
+    for column in ("vehicle", "t (s)", "along path (m)", "error (m)", "error (s)", "airspeed",
+                   "clock rate"):  # fmt: skip
         table.add_column(column, justify="right")
     table.add_column("state")
     table.add_column("commands", justify="right")
@@ -250,7 +339,7 @@ def keeping_table(rows: list[KeepingRow]) -> Table:
         table.add_row(
             r.id, num(r.t_s, ".1f"), num(r.s_m, ".0f"), num(r.error_m, "+.1f"),
             num(r.error_s, "+.2f"), "" if r.airspeed_ms is None else f"{r.airspeed_ms:.2f}",
-            r.state, str(r.commands),
+            f"{r.rate:.3f}", r.state, str(r.commands),
         )  # fmt: skip
     return table
 

@@ -127,9 +127,13 @@ class ScheduleKeeper:
         )  # fmt: skip
 
     def step(
-        self, state: KeeperState, telemetry: Any, t_s: float
+        self, state: KeeperState, telemetry: Any, t_s: float, rate: float = 1.0
     ) -> tuple[KeeperState, float | None]:
-        """The next state and the airspeed to send (autopilot convention), or None."""
+        """The next state and the airspeed to send (autopilot convention), or None.
+
+        ``t_s`` is the vehicle's schedule time; ``rate`` how fast that runs against the vehicle's
+        own clock (a shared fleet clock, control.fleet_clock: the reference moves at rate x the
+        planned speed; 1 = the plan's own time)."""
         if state.done:
             return state, None
         tel = telemetry
@@ -159,6 +163,7 @@ class ScheduleKeeper:
         along = float(est.along(tel.ve_ms, tel.vn_ms)[0])
         tas = self._tas(float(tel.airspeed_ms), alt_amsl)
         s_ref, v_ref = self.reference(t_s)
+        v_ref *= rate
         out = speed_law.step(
             self.params,
             law,

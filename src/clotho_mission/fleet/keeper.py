@@ -18,29 +18,63 @@ from clotho_mission.control import progress, speed_law
 from clotho_mission.control.keeper import RouteItems, ScheduleKeeper
 from clotho_mission.errors import MissionError
 from clotho_mission.formats.fleet_plan import FleetPlan, fleet_plan_from_dict
+from clotho_mission.mission.airspeed import true_airspeed_ms
 from clotho_mission.mission.items import CMD_DO_CHANGE_SPEED, CMD_NAV_WAYPOINT
 from clotho_mission.safety.occupancy import mission_shape
 
 
-def keeper_for(plan: FleetPlan, vehicle_id: str, **law: Any) -> ScheduleKeeper:
+def keeper_for(
+    plan: FleetPlan,
+    vehicle_id: str,
+    airspeed_range: tuple[float | None, float | None] = (None, None),
+    **law: Any,
+) -> ScheduleKeeper:
     """The keeper of ``vehicle_id`` in ``plan``; ``law`` overrides SpeedLawParams' defaults.
 
+    ``airspeed_range``: the vehicle's own commandable airspeeds (its autopilot's convention, e.g.
+    ArduPlane's AIRSPEED_MIN/MAX, EAS; None: not known); the keeper commands inside both them and
+    the plan's aircraft range (the autopilot ignores a DO_CHANGE_SPEED outside its own).
     Raises MissionError when the vehicle has no trajectory or mission (a plan cut short)."""
     v = plan.vehicle(vehicle_id)
     if v.trajectory is None or v.mission is None:
         raise MissionError(vehicle_id, "the plan has no trajectory or mission to keep time on")
     site = plan.scenario_echo.get("site") or {}
     temperature = site.get("temperature_c") if isinstance(site, dict) else None
+    temperature = None if temperature is None else float(temperature)
+    lo, hi = v.aircraft.speed.min_ms, v.aircraft.speed.max_ms
+    alt_amsl = plan.origin.alt_m + v.altitude_m
+    own = [
+        None
+        if x is None
+        else float(
+            true_airspeed_ms(
+                x,
+                v.mission.autopilot,
+                alt_amsl,
+                temperature,
+                temperature_alt_amsl_m=plan.origin.alt_m,
+            )
+        )  # fmt: skip
+        for x in airspeed_range
+    ]
+    lo = lo if own[0] is None else max(lo, own[0])
+    hi = hi if own[1] is None else min(hi, own[1])
+    if not lo < hi:
+        raise MissionError(
+            vehicle_id,
+            f"no airspeed to keep time with: the plan's {v.aircraft.speed.min_ms:g}.."
+            f"{v.aircraft.speed.max_ms:g} m/s and the vehicle's {airspeed_range} do not overlap",
+        )
     track = progress.PathTrack.from_path(v.path)
     return ScheduleKeeper(
         track=track,
         trajectory=v.trajectory,
         frame=plan.frame,
-        params=speed_law.SpeedLawParams(v.aircraft.speed.min_ms, v.aircraft.speed.max_ms, **law),
+        params=speed_law.SpeedLawParams(lo, hi, **law),
         autopilot=v.mission.autopilot,
         home_amsl_m=plan.origin.alt_m,
         altitude_m=v.altitude_m,
-        temperature_c=None if temperature is None else float(temperature),
+        temperature_c=temperature,
         speed_item_seqs=frozenset(
             seq  # as uploaded: the items numbered in order (fleet.missions)
             for seq, item in enumerate(v.mission.items)

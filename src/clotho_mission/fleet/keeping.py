@@ -1,23 +1,32 @@
 """Keeping the fleet's time from the ground station (``start --keep-time``): one process, every
 vehicle's schedule keeper, after the release until each vehicle passes B.
 
-Every ``period_s`` (vehicle seconds) each vehicle still on its route is read (its latest
+Every ``period_s`` (vehicle seconds) each vehicle not yet past B is read (its latest
 GLOBAL_POSITION_INT, VFR_HUD, WIND and MISSION_CURRENT, as the daemon reads its one vehicle), its
-keeper (:mod:`clotho_mission.fleet.keeper`) steps at its plan time ``t_s = (now - T0) x
-time_scale``, and an airspeed it returns is sent as MAV_CMD_DO_CHANGE_SPEED, acknowledged. A
-vehicle whose link fails keeps its last command (the step is skipped and retried). Rows of each
-vehicle's schedule error go to ``on_rows`` after every round, for the live table.
+keeper (:mod:`clotho_mission.fleet.keeper`) steps at its schedule time, and an airspeed it
+returns is sent as MAV_CMD_DO_CHANGE_SPEED, acknowledged. The keeper acts only while the vehicle's
+current item is on its route (A passed, B not). The schedule time is the fleet's one clock
+(:mod:`clotho_mission.control.fleet_clock`), updated every round from every vehicle on its route:
+it runs at the plan's rate while all of them can keep their schedules and slows (or hastens) all
+together when one cannot inside its airspeed range; each row reports its rate, the lowest it
+took, and the arrival deviation it predicts. A vehicle whose link fails keeps its last command
+(the step is skipped and retried). Rows of each vehicle's schedule error go to ``on_rows`` after
+every round, for the live table; a vehicle's passage of B is timed against its planned arrival
+(``arrival_error_s``).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from clotho_mission.control import fleet_clock
+from clotho_mission.control.fleet_clock import ClockParams, ClockReport, ClockState
 from clotho_mission.control.keeper import KeeperState, ScheduleKeeper
 from clotho_mission.control.telemetry import Telemetry
 from clotho_mission.errors import ClothoError, LinkError
@@ -25,6 +34,8 @@ from clotho_mission.fleet.clock import Clock
 from clotho_mission.fleet.keeper import keeper_for
 from clotho_mission.formats.fleet_plan import FleetPlan
 
+#: the fleet clock's settings (control.fleet_clock's defaults)
+SHARED_CLOCK = ClockParams()
 #: a vehicle still short of B this long (vehicle seconds) after its planned arrival is given up on
 GIVE_UP_AFTER_S = 600.0
 
@@ -41,16 +52,23 @@ class FleetPort(Protocol):
 
 @dataclass(frozen=True)
 class KeepingRow:
-    """One vehicle's line of the live table."""
+    """One vehicle's line of the live table (and the fleet clock's figures, the same on every
+    row: its rate now and the lowest it took, how late the fleet runs against the plan, and the
+    arrival deviation it predicts)."""
 
     id: str
     t_s: float  # plan time (s since T0)
     s_m: float  # progress along the planned path (NaN: not located)
-    error_m: float  # schedule error (+ = behind; NaN: none yet)
+    error_m: float  # schedule error against the fleet clock (+ = behind; NaN: none yet)
     error_s: float  # the same in seconds at the planned speed
     airspeed_ms: float | None  # last airspeed sent (autopilot convention)
     state: str  # "before A", "keeping", "saturated", "passed B", "no link: ...", "gave up"
     commands: int = 0
+    arrival_error_s: float = math.nan  # passage of B against the plan (+ = late; NaN: not yet)
+    rate: float = 1.0
+    min_rate: float = 1.0
+    lag_s: float = 0.0
+    arrival_deviation_s: float = 0.0
 
 
 def read_telemetry(link: Any, sysid: int, compid: int, clock: Clock) -> Telemetry:
@@ -129,10 +147,11 @@ class MavlinkFleetPort:
 class _Vehicle:
     keeper: ScheduleKeeper
     state: KeeperState
-    t0_utc_s: float
+    offset_s: float  # its T0 after the fleet's (plan seconds): its schedule time is tau - offset
     arrival_s: float
     row: KeepingRow
     finished: bool = False
+    last: tuple[float, float, float] | None = None  # (t, s, ground speed) at the last fix
 
 
 def keep_fleet_time(
@@ -145,25 +164,57 @@ def keep_fleet_time(
     period_s: float = 1.0,
     on_rows: Callable[[list[KeepingRow]], None] | None = None,
     should_stop: Callable[[], bool] = lambda: False,
+    airspeed_ranges: Mapping[str, tuple[float | None, float | None]] | None = None,
+    shared_clock: ClockParams | None = SHARED_CLOCK,
 ) -> list[KeepingRow]:
     """Keep every vehicle of ``t0_utc_s`` (its id -> the UTC instant of its plan's t = 0) on its
-    schedule until each passed B (or was given up on), or ``should_stop()``. The final rows."""
+    schedule until each passed B (or was given up on), or ``should_stop()``. The final rows.
+
+    ``airspeed_ranges``: each vehicle's own commandable range (fleet.keeper.keeper_for).
+    ``shared_clock``: the fleet's one schedule clock (control.fleet_clock): every vehicle follows
+    its schedule at the clock's time and rate, which slows (or hastens) all together when one of
+    them cannot keep up inside its airspeed range, so the relative timing (and the planned
+    separation) holds while the arrival moves; None: each vehicle keeps the plan's own time.
+    """
+    ranges = airspeed_ranges or {}
+    t_ref = min(t0_utc_s.values(), default=0.0)
     fleet: dict[str, _Vehicle] = {}
     for vehicle_id, t0 in t0_utc_s.items():
-        keeper = keeper_for(plan, vehicle_id)
+        keeper = keeper_for(plan, vehicle_id, ranges.get(vehicle_id, (None, None)))
         nan = math.nan
         fleet[vehicle_id] = _Vehicle(
             keeper,
             keeper.initial(),
-            t0,
+            (t0 - t_ref) * time_scale,
             keeper.trajectory.arrival_s,
             KeepingRow(vehicle_id, nan, nan, nan, nan, None, "before A"),
         )
+    arrival = max((v.arrival_s + v.offset_s for v in fleet.values()), default=0.0)
+    shared: ClockState | None = None
+    min_rate = 1.0
+    report: ClockReport | None = None
     while not should_stop() and not all(v.finished for v in fleet.values()):
         started = clock.monotonic()
+        t_fleet = (clock.time() - t_ref) * time_scale
+        if shared_clock is None:
+            tau, rate = t_fleet, 1.0
+        else:
+            shared = ClockState.start(t_fleet) if shared is None else shared
+            report = _update_clock(shared_clock, shared, t_fleet, fleet, arrival)
+            shared = report.state
+            tau, rate = shared.tau_s, shared.rate
+            min_rate = min(min_rate, rate)
         for vehicle_id, v in fleet.items():
             if not v.finished:
-                _step(vehicle_id, v, port, clock, time_scale)
+                _step(vehicle_id, v, port, tau - v.offset_s, t_fleet - v.offset_s, rate)
+        figures = dict(
+            rate=rate,
+            min_rate=min_rate,
+            lag_s=0.0 if report is None else report.lag_s,
+            arrival_deviation_s=0.0 if report is None else report.arrival_deviation_s,
+        )
+        for v in fleet.values():
+            v.row = replace(v.row, **figures)  # type: ignore[arg-type]
         if on_rows is not None:
             on_rows([v.row for v in fleet.values()])
         if all(v.finished for v in fleet.values()):
@@ -172,16 +223,34 @@ def keep_fleet_time(
     return [v.row for v in fleet.values()]
 
 
-def _step(vehicle_id: str, v: _Vehicle, port: FleetPort, clock: Clock, time_scale: float) -> None:
-    t_s = (clock.time() - v.t0_utc_s) * time_scale
+def _update_clock(
+    p: ClockParams, state: ClockState, t_s: float, fleet: Mapping[str, _Vehicle], arrival_s: float
+) -> ClockReport:
+    """The clock at ``t_s`` from every vehicle on its route (error, planned speed, deficit)."""
+    vs = list(fleet.values())
+    tau = state.tau_s + state.rate * max(t_s - state.t_s, 0.0)
+    error = [v.state.error_m if math.isfinite(v.state.error_m) else 0.0 for v in vs]
+    speed = [float(v.keeper.reference(tau - v.offset_s)[1]) for v in vs]
+    deficit = [float(np.nan_to_num(v.state.law.deficit_ms[0])) for v in vs]
+    active = [not v.finished and not v.state.done and math.isfinite(v.state.error_m) for v in vs]
+    return fleet_clock.update(
+        p, state, t_s, error, speed, deficit,
+        [v.keeper.params.tas_min_ms for v in vs], [v.keeper.params.tas_max_ms for v in vs],
+        arrival_s, active,
+    )  # fmt: skip
+
+
+def _step(
+    vehicle_id: str, v: _Vehicle, port: FleetPort, tau_s: float, t_s: float, rate: float
+) -> None:
     row = v.row
     try:
         telemetry = port.telemetry(vehicle_id)
     except ClothoError as exc:
-        v.row = KeepingRow(vehicle_id, t_s, row.s_m, row.error_m, row.error_s,
-                           row.airspeed_ms, f"no link: {exc}", row.commands)  # fmt: skip
+        v.row = replace(row, t_s=t_s, state=f"no link: {exc}")
         return
-    v.state, airspeed = v.keeper.step(v.state, telemetry, t_s)
+    was_done = v.state.done
+    v.state, airspeed = v.keeper.step(v.state, telemetry, tau_s, rate)
     sent, commands, note = row.airspeed_ms, row.commands, ""
     if airspeed is not None:
         try:
@@ -190,16 +259,35 @@ def _step(vehicle_id: str, v: _Vehicle, port: FleetPort, clock: Clock, time_scal
         except ClothoError as exc:
             note = f" (not acknowledged: {exc})"
     st = v.state
-    speed = float(v.keeper.trajectory.v_at(max(t_s, 0.0)))
+    arrival_error = row.arrival_error_s
+    if st.done and not was_done:
+        arrival_error = _passage_of_b(v, t_s) - v.arrival_s
+    elif math.isfinite(st.s_m) and math.isfinite(st.error_m):
+        ground = telemetry.groundspeed_ms
+        v.last = (t_s, st.s_m, float(ground) if ground is not None else math.nan)
+    speed = float(v.keeper.trajectory.v_at(max(tau_s, 0.0)))
     if st.done:
         state, v.finished = "passed B", True
     elif t_s > v.arrival_s + GIVE_UP_AFTER_S:
         state, v.finished = "gave up (B not reached)", True
-    elif t_s < 0:
+    elif not math.isfinite(st.error_m):
         state = "before A"
     else:
         state = "saturated" if st.saturated else "keeping"
-    v.row = KeepingRow(
-        vehicle_id, t_s, st.s_m, st.error_m, st.error_m / max(speed, 0.1), sent,
-        state + note, commands,
+    v.row = replace(
+        row, t_s=t_s, s_m=st.s_m, error_m=st.error_m, error_s=st.error_m / max(speed, 0.1),
+        airspeed_ms=sent, state=state + note, commands=commands, arrival_error_s=arrival_error,
     )  # fmt: skip
+
+
+def _passage_of_b(v: _Vehicle, t_s: float) -> float:
+    """When the vehicle passes B (its own plan time): from its last fix on the route, at its
+    ground speed then (the autopilot moves on to the item after B up to its acceptance radius
+    before B, so this can be after the step that saw it); the step's time when there is no fix
+    (a vehicle first seen past B)."""
+    if v.last is None:
+        return t_s
+    t, s, ground = v.last
+    if not math.isfinite(ground) or ground < 1.0:
+        return t_s
+    return t + max(v.keeper.track.length_m - s, 0.0) / ground
