@@ -160,6 +160,7 @@ def run(args: argparse.Namespace, clock: Clock | None = None) -> int:
         model=PursuitModel(),
         tuning=Tuning(overrides=tuning_overrides(args)),
         on_schedule=None if args.json else print_schedule,
+        winds={} if args.simultaneous else expected_winds(config, plan),
     )
     if plan is None or not args.json:
         print_results(results, as_json=args.json)
@@ -214,6 +215,38 @@ def print_arrivals(rows: list[KeepingRow], tolerance_s: float) -> None:
     late = [r.id for r in rows if not on_time(r, tolerance_s)]
     if late:
         console.print(f"[red]not on time (beyond {tolerance_s:g} s): {', '.join(late)}[/red]")
+
+
+def expected_winds(config: FleetConfig, plan: Any) -> dict[str, tuple[float, float]]:
+    """The scenario's wind at each vehicle's altitude (the timed release predicts its hold and
+    run-in in it, unless the vehicle reports its own WIND): from the plan kept, else the fleet
+    file's plan or scenario (read, not planned); none without them, or when they cannot be read
+    (the missions' own loading reports that)."""
+    from clotho_mission.errors import ClothoError
+    from clotho_mission.fleet.release_core import winds_from_echo
+
+    plan_file, scenario_file = getattr(config, "plan", None), getattr(config, "scenario", None)
+    if plan is None and plan_file is not None:
+        from clotho_mission.formats.fleet_plan import read_fleet_plan
+
+        try:
+            plan = read_fleet_plan(plan_file)
+        except ClothoError:
+            return {}
+    if plan is not None:
+        altitudes = {v.id: v.altitude_m for v in plan.vehicles}
+        return winds_from_echo(plan.scenario_echo, altitudes)
+    if scenario_file is None:
+        return {}
+    from clotho_mission.scenario.loader import load_scenario
+
+    try:
+        scenario = load_scenario(scenario_file)
+    except ClothoError:
+        return {}
+    if scenario.wind.is_still:
+        return {}
+    return {v.id: scenario.wind.vector_at(v.altitude_m) for v in scenario.vehicles}
 
 
 def kept_plan(config: FleetConfig) -> Any:

@@ -29,7 +29,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -136,6 +136,7 @@ def read_global_position(link: Any, sysid: int, compid: int, clock: Clock) -> Ob
     )
     if msg is None:
         return None
+    wind = link.recv(("WIND",), source_system=sysid, source_component=compid, timeout_s=0)
     # vx is north, vy east (cm/s)
     return Observation(
         clock.time(),
@@ -144,6 +145,9 @@ def read_global_position(link: Any, sysid: int, compid: int, clock: Clock) -> Ob
         msg.vx / 100.0,
         msg.vy / 100.0,
         msg.alt / 1000.0,
+        wind=core.wind_vector(float(wind.speed), float(wind.direction))
+        if wind is not None and getattr(wind, "get_type", lambda: "")() == "WIND"
+        else None,
     )
 
 
@@ -208,8 +212,12 @@ def release_fleet(
     time_scale: float = 1.0,
     on_schedule: Callable[[list[PlannedRelease]], None] | None = None,
     tuning: Tuning | None = None,
+    winds: Mapping[str, tuple[float, float]] | None = None,
 ) -> list[ReleaseResult]:
     """Release every vehicle to its first route item A; see the module docstring.
+
+    ``winds``: each vehicle's expected wind at its hold (the air's east, north velocity, m/s; the
+    scenario's ``wind:``), used by the timed release unless the vehicle reports its own (WIND).
 
     Timed (default): each vehicle at its own instant so that all pass A at one predicted instant
     T0 (``at_utc_s`` if given, else the earliest the fleet can make). ``simultaneous``: all at
@@ -255,7 +263,9 @@ def release_fleet(
         if going and simultaneous:
             results.update(_release_together([prepared[v] for v in going], at_utc_s, clock))
         elif going:
-            timed = _Timed(clock, model, position_source or read_global_position, time_scale)
+            timed = _Timed(
+                clock, model, position_source or read_global_position, time_scale, winds or {}
+            )
             ready = {v: prepared[v] for v in going}
             results.update(timed.release(ready, at_utc_s, allow_partial, on_schedule))
     return [results[v] for v in ids]
@@ -351,6 +361,7 @@ class _Timed:
     model: PursuitModel
     read_position: PositionSource
     time_scale: float
+    winds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
     def release(
         self,
@@ -372,7 +383,7 @@ class _Timed:
         }
         models = {v: ready[v].model or self.model for v in observed}
         now = self.clock.time()
-        prediction = core.predict(geometries, models, observed, now, at_utc_s, scale)
+        prediction = core.predict(geometries, models, observed, now, at_utc_s, scale, self.winds)
         # predicting took time: the core allows for it from a second reading of the clock
         plans, refusals = core.choose(prediction, self.clock.time(), at_utc_s, scale)
         results.update(_refused(refusals, ready))

@@ -77,6 +77,39 @@ class Observation:
     vn_ms: float
     ve_ms: float
     alt_amsl_m: float | None = None
+    wind: tuple[float, float] | None = None  # the vehicle's own estimate (WIND), east, north
+
+
+def wind_vector(speed_ms: float, from_deg: float) -> tuple[float, float]:
+    """The air's (east, north) velocity for a wind blowing FROM ``from_deg`` (compass)."""
+    toward = math.radians(from_deg + 180.0)
+    return (speed_ms * math.sin(toward), speed_ms * math.cos(toward))
+
+
+def winds_from_echo(
+    echo: Mapping[str, object], altitudes_m: Mapping[str, float]
+) -> dict[str, tuple[float, float]]:
+    """Each vehicle's wind (east, north) at its altitude from a plan's echoed scenario ``wind``
+    (a list of bands ``{speed, from_deg, below_m?}``, lowest first; absent: none)."""
+    bands = echo.get("wind")
+    if not isinstance(bands, list) or not bands:
+        return {}
+    out = {}
+    for vehicle, alt in altitudes_m.items():
+        band = next(
+            (b for b in bands if b.get("below_m") is None or alt < float(b["below_m"])), bands[-1]
+        )
+        out[vehicle] = wind_vector(float(band["speed"]), float(band["from_deg"]))
+    return out
+
+
+def hold_wind(obs: Observation, expected: tuple[float, float] | None) -> tuple[float, float]:
+    """The wind the release is predicted in: the vehicle's own estimate when it sends one (it is
+    measured now, where the aircraft flies: the autopilot's EKF from airspeed and ground
+    velocity), else the scenario's (a forecast for the site), else still air."""
+    if obs.wind is not None and all(math.isfinite(x) for x in obs.wind):
+        return obs.wind
+    return expected if expected is not None else (0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -287,9 +320,11 @@ def predict(
     now_s: float,
     at_utc_s: float | None,
     time_scale: float,
+    winds: Mapping[str, tuple[float, float]] | None = None,
 ) -> Prediction:
     """Predict, from each vehicle's observation at ``now_s``, its passage of A for every release
-    over the next loiter turns (from the earliest release that leaves time to refine)."""
+    over the next loiter turns (from the earliest release that leaves time to refine), in the
+    wind :func:`hold_wind` chooses (``winds``: the scenario's, by vehicle)."""
     curves: dict[str, ArrivalCurve] = {}
     periods: dict[str, float] = {}
     tables: dict[str, PhaseTable] = {}
@@ -299,7 +334,8 @@ def predict(
         frame, hold, target = geometry.local()
         state = geometry.state(frame, obs)
         speed = hold_speed(geometry, state, obs.alt_amsl_m)
-        hold = replace(hold, airspeed_ms=speed)
+        we, wn = hold_wind(obs, (winds or {}).get(v))
+        hold = replace(hold, airspeed_ms=speed, wind_e_ms=we, wind_n_ms=wn)
         local[v] = (frame, hold, target)
         periods[v] = loiter_period_s(state, hold)
         # vehicle seconds after the observation: the earliest release leaves time to refine

@@ -24,8 +24,12 @@ of the turn once chosen. The roll controller follows with a lag (``roll_tau_s``)
 integrates exactly that (vectorised over many start states at once), from the state at release —
 the aircraft is already banked into its loiter — until the closest approach to A.
 
+In wind the heading and speed are the air's, the ground velocity that plus the wind, and L1
+steers the ground course (AP_L1_Control reads the ground speed vector): L1 = zeta P V_g / pi, so
+``omega = (4 zeta pi / P) (V_g / V_a) sin(Nu)``; the hold as in :mod:`.hold_wind`.
+
 Where the aircraft will be at a later release: it keeps circling its hold, so its state is the
-observed one rotated about the hold centre at ``omega = V / |p - c|`` in the observed sense. A
+observed one carried round the hold centre at ``omega = V_g / |p - c|`` in the observed sense. A
 schedule is made from one observation per vehicle and is re-timed from fresh observations
 shortly before each release (:class:`PhaseTable`, :func:`retime_release`), which removes most of
 that prediction error.
@@ -39,6 +43,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from clotho_mission.flight import hold_wind
 
 G_MS2 = 9.80665
 #: AP_L1_Control's indecision limit on |Nu| (0.9 pi)
@@ -95,13 +101,20 @@ class FlightState:
 
 @dataclass(frozen=True)
 class Hold:
-    """A hold loiter: centre (ENU m), radius (m), sense, and the airspeed flown in it (m/s)."""
+    """A hold loiter: centre (ENU m), radius (m), sense, the airspeed flown in it (m/s) and the
+    wind there (the air's east, north velocity, m/s; 0: still air)."""
 
     east_m: float
     north_m: float
     radius_m: float
     clockwise: bool
     airspeed_ms: float
+    wind_e_ms: float = 0.0
+    wind_n_ms: float = 0.0
+
+    @property
+    def wind(self) -> tuple[float, float]:
+        return (self.wind_e_ms, self.wind_n_ms)
 
 
 def time_to_pass(
@@ -113,6 +126,7 @@ def time_to_pass(
     model: PursuitModel = PursuitModel(),
     turn_rate0: FloatArray | float = 0.0,
     track_from: tuple[float, float] | None = None,
+    wind: tuple[float, float] = (0.0, 0.0),
 ) -> FloatArray:
     """Seconds from a release until the closest approach to ``target`` (ArduPlane's L1 law).
 
@@ -125,9 +139,12 @@ def time_to_pass(
     is the ENU course (0 = east, counter-clockwise); ``turn_rate0`` the turn rate at release
     (rad/s, + = counter-clockwise), e.g. the loiter's. Speed is held constant (the hold's
     DO_CHANGE_SPEED is still in force). The closest approach is located to sub-step accuracy by a
-    parabola through the last three distances. ``model.lag_s`` is added.
+    parabola through the last three distances. ``model.lag_s`` is added. ``wind``: the air's
+    (east, north) velocity; then ``heading_rad`` and ``speed_ms`` are the air's (module doc).
     """
-    return _fly(east_m, north_m, heading_rad, speed_ms, target, model, turn_rate0, track_from)[0]
+    return _fly(
+        east_m, north_m, heading_rad, speed_ms, target, model, turn_rate0, track_from, wind=wind
+    )[0]
 
 
 def release_tracks(
@@ -139,14 +156,16 @@ def release_tracks(
     model: PursuitModel = PursuitModel(),
     turn_rate0: FloatArray | float = 0.0,
     track_from: tuple[float, float] | None = None,
+    wind: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[FloatArray, FloatArray]:
     """The flown release legs themselves: (times to pass ``target`` (K,), positions (steps, K, 2)
     every ``model.dt_s`` from the release on). Same model and arguments as :func:`time_to_pass`
     (``model.lag_s`` is not added: the positions are the model's own); the whole-flight safety check
     uses it to know where a released aircraft can be on its way into A."""
     result, track = _fly(
-        east_m, north_m, heading_rad, speed_ms, target, model, turn_rate0, track_from, record=True
-    )
+        east_m, north_m, heading_rad, speed_ms, target, model, turn_rate0, track_from,
+        record=True, wind=wind,
+    )  # fmt: skip
     return result - model.lag_s, np.stack(track, axis=0)
 
 
@@ -160,6 +179,7 @@ def _fly(
     turn_rate0: FloatArray | float,
     track_from: tuple[float, float] | None,
     record: bool = False,
+    wind: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[FloatArray, list[FloatArray]]:
     """The L1 integration behind :func:`time_to_pass` and :func:`release_tracks`."""
     e, n, psi, v, w = np.broadcast_arrays(
@@ -172,11 +192,13 @@ def _fly(
         length = math.hypot(te - track_from[0], tn - track_from[1])
         ab = ((te - track_from[0]) / length, (tn - track_from[1]) / length)
     dt = model.dt_s
+    we, wn = float(wind[0]), float(wind[1])
     w_pursuit = model.max_pursuit_rate
     w_bank = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / np.maximum(v, 0.1)
     # a passage is a local minimum closer than the pursuit's turn radius (three times that when
     # tracking a line, which the aircraft may still be joining when it passes A)
-    capture = np.maximum(v / w_pursuit, 5.0) * (1.0 if track_from is None else 3.0)
+    top = np.maximum(v + math.hypot(we, wn), 0.1)
+    capture = np.maximum(top / w_pursuit, 5.0) * (1.0 if track_from is None else 3.0)
     # the loiter's own Nu is about +-90 deg (tangent to the circle): no latch at the first step
     last_nu = np.zeros(e.shape)
     alpha = 1.0 if model.roll_tau_s <= 0 else 1.0 - math.exp(-dt / model.roll_tau_s)
@@ -187,11 +209,15 @@ def _fly(
     active = np.ones(e.shape, dtype=bool)
     steps = int(model.max_time_s / dt)
     for k in range(1, steps + 1):
+        # the ground velocity: L1 steers the ground course (in still air, the heading)
+        ge, gn = v * np.cos(psi) + we, v * np.sin(psi) + wn
+        ground = np.maximum(np.hypot(ge, gn), 0.1)
+        course = psi if we == 0.0 and wn == 0.0 else np.arctan2(gn, ge)
         if track_from is None:
             bearing = np.arctan2(tn - n, te - e)
-            nu = (bearing - psi + math.pi) % (2 * math.pi) - math.pi
+            nu = (bearing - course + math.pi) % (2 * math.pi) - math.pi
         else:
-            nu = _track_nu(e, n, psi, v, track_from, ab, model)
+            nu = _track_nu(e, n, course, ground, track_from, ab, model)
         # AP_L1_Control::_prevent_indecision: pointing away (|Nu| > 0.9 pi now and before) and
         # Nu changed sign: keep turning the way it was decided (the roll lag would otherwise
         # carry the aircraft across the flip and the turn would reverse)
@@ -199,12 +225,13 @@ def _fly(
         nu = np.where(flip, last_nu, nu)
         last_nu = nu
         nu = np.clip(nu, -math.pi / 2, math.pi / 2)
-        w_cmd = np.clip(w_pursuit * np.sin(nu), -w_bank, w_bank)
+        w_cmd = np.clip(w_pursuit * (ground / np.maximum(v, 0.1)) * np.sin(nu), -w_bank, w_bank)
         w = w + alpha * (w_cmd - w)
-        # midpoint step of the unicycle (exact for a constant turn rate over dt, to O(dt^3))
+        # midpoint step of the unicycle (exact for a constant turn rate over dt, to O(dt^3)),
+        # carried by the wind
         mid = psi + 0.5 * w * dt
-        e = e + v * np.cos(mid) * dt
-        n = n + v * np.sin(mid) * dt
+        e = e + (v * np.cos(mid) + we) * dt
+        n = n + (v * np.sin(mid) + wn) * dt
         psi = psi + w * dt
         d = np.hypot(te - e, tn - n)
         if record:
@@ -254,12 +281,14 @@ def _track_nu(
 
 def circle_states(
     state: FlightState, hold: Hold, after_s: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
+) -> tuple[FloatArray, FloatArray, FloatArray, float, FloatArray | float]:
     """The observed state carried round the hold circle ``after_s`` seconds later.
 
-    Returns (east, north, course, speed, turn_rate): the position rotated about the centre at
-    ``V / |p - c|`` (V the hold's airspeed, else the observed speed) in the observed sense of motion (the hold's sense when the velocity says
-    nothing), the course rotated with it (so an observed crab or radial drift is kept).
+    Returns (east, north, heading, airspeed, turn_rate): the position rotated about the centre in
+    the observed sense of motion (the hold's sense when the velocity says nothing) at ``V / |p -
+    c|``: in still air V the hold's airspeed (else the observed speed) and the course rotated
+    with it (so an observed crab or radial drift is kept); in wind (``hold.wind``) round the
+    ground circle as :func:`.hold_wind.carried_round` flies it, the heading the air's.
     """
     re, rn = state.east_m - hold.east_m, state.north_m - hold.north_m
     radius = math.hypot(re, rn)
@@ -269,23 +298,33 @@ def circle_states(
         sense = 1.0 if cross > 0 else -1.0
     else:
         sense = -1.0 if hold.clockwise else 1.0
-    if state.speed_ms > 0.5:
-        course0 = math.atan2(state.vn_ms, state.ve_ms)
-    else:
-        course0 = math.atan2(rn, re) + sense * math.pi / 2
-    rate = sense * speed / max(radius, 1.0)
-    angle = rate * np.asarray(after_s, dtype=float)
-    cos, sin = np.cos(angle), np.sin(angle)
-    east = hold.east_m + re * cos - rn * sin
-    north = hold.north_m + re * sin + rn * cos
-    return east, north, course0 + angle, speed, rate
+    after = np.asarray(after_s, dtype=float)
+    we, wn = hold.wind
+    if we == 0.0 and wn == 0.0:
+        if state.speed_ms > 0.5:
+            course0 = math.atan2(state.vn_ms, state.ve_ms)
+        else:
+            course0 = math.atan2(rn, re) + sense * math.pi / 2
+        rate = sense * speed / max(radius, 1.0)
+        angle = rate * after
+        cos, sin = np.cos(angle), np.sin(angle)
+        east = hold.east_m + re * cos - rn * sin
+        north = hold.north_m + re * sin + rn * cos
+        return east, north, course0 + angle, speed, rate
+    east, north, heading, rates = hold_wind.carried_round(
+        hold.east_m, hold.north_m, re, rn, sense, speed, (we, wn), after
+    )
+    return east, north, heading, speed, rates
 
 
 def loiter_period_s(state: FlightState, hold: Hold) -> float:
-    """Time for one turn of the hold at the observed radius and speed."""
+    """Time for one turn of the hold at the observed radius and speed (in wind: round the
+    circle at the tangent ground speed)."""
     radius = math.hypot(state.east_m - hold.east_m, state.north_m - hold.north_m)
     speed = hold.airspeed_ms if hold.airspeed_ms > 0.5 else state.speed_ms
-    return 2 * math.pi * max(radius, 1.0) / speed
+    if hold.wind == (0.0, 0.0):
+        return 2 * math.pi * max(radius, 1.0) / speed
+    return hold_wind.period_s(max(radius, 1.0), speed, hold.wind)
 
 
 @dataclass(frozen=True)
@@ -350,6 +389,7 @@ def arrival_curve(
         model,
         turn_rate0=rate,
         track_from=(hold.east_m, hold.north_m),
+        wind=hold.wind,
     )
     return ArrivalCurve(release, release + t_a, step_s)
 

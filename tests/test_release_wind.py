@@ -1,0 +1,153 @@
+"""The timed release in wind (issue 9 item 2): the release model's passage of A against an
+independent simulation of the hold and the run-in.
+
+Peer: the simulated vehicle (src/clotho_mission/sim, written after AP_L1_Control: its loiter is a
+PD law on the radial error, its legs L1 with the roll lag, the wind added to the air velocity),
+flying paper case 3's uav1 mission: settled on its hold in a steady wind, released
+(DO_SET_MISSION_CURRENT to A) at instants spread over one turn, each run timed to its closest
+approach to A. The model predicts the same passages from one observation of the simulated
+aircraft on its hold (position, ground velocity) and the wind.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clotho_mission.flight.release_model import FlightState, Hold, PursuitModel, arrival_curve
+from clotho_mission.pipeline import plan_scenario
+from clotho_mission.scenario.loader import load_scenario
+from clotho_mission.sim import vehicle
+from clotho_mission.sim.airframe import Airframe
+from clotho_mission.sim.executor import compile_missions
+from clotho_mission.sim.fleet_flight import start_item
+from clotho_mission.sim.wind import Wind
+
+MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+AIRFRAME = Airframe(l1_period_s=15.0, l1_damping=0.75, roll_limit_deg=65.0, wp_radius_m=50.0,
+                    loiter_radius_m=80.0)  # fmt: skip
+MODEL = PursuitModel(l1_period_s=15.0, l1_damping=0.75, bank_max_deg=65.0)
+RELEASES = 12  # over one turn of the hold
+
+
+@pytest.fixture(scope="module")
+def uav1():
+    plan = plan_scenario(load_scenario(MISSIONS / "paper_case3.yaml"))
+    return plan, plan.vehicles[0]
+
+
+def fly_releases(plan, v, wind: Wind, settle_s=150.0):
+    """Simulated passages of A: (observation state, hold, release offsets after it, times
+    from each release to A)."""
+    cm = compile_missions([v.mission.items], plan.frame)
+    a_seq, hold_seq = start_item(v.mission.items)
+    he, hn = float(cm.east_m[0, hold_seq]), float(cm.north_m[0, hold_seq])
+    radius = abs(float(v.mission.items[hold_seq].param3))
+    tas = float(v.mission.items[1].param2)  # the hold's DO_CHANGE_SPEED (still air: TAS)
+    state = vehicle.initial_state(
+        RELEASES, east_m=he + radius, north_m=hn, up_m=v.altitude_m, psi_rad=math.pi / 2,
+        tas_ms=tas, item=hold_seq,
+    )  # fmt: skip
+    dt = AIRFRAME.dt_s
+    while state.t_s < settle_s:
+        state = vehicle.step(state, cm, AIRFRAME, wind, None)
+    ge, gn = state.ground_velocity
+    seen = FlightState(float(state.east_m[0]), float(state.north_m[0]), float(ge[0]), float(gn[0]))
+    t_obs = state.t_s
+    period = 2 * math.pi * radius / tas
+    release = 12.0 + np.arange(RELEASES) * period / RELEASES
+    released = np.zeros(RELEASES, bool)
+    best = np.full(RELEASES, np.inf)
+    passage = np.full(RELEASES, np.nan)
+    ae, an = float(cm.east_m[0, a_seq]), float(cm.north_m[0, a_seq])
+    while state.t_s < t_obs + release[-1] + 400.0 and np.isnan(passage).any():
+        go = ~released & (state.t_s - t_obs >= release - 0.5 * dt)
+        if go.any():
+            state = vehicle.set_current(state, cm, np.where(go, a_seq, -1))
+            released |= go
+        state = vehicle.step(state, cm, AIRFRAME, wind, None)
+        d = np.hypot(state.east_m - ae, state.north_m - an)
+        closer = released & np.isnan(passage) & (d < best)
+        best = np.where(closer, d, best)
+        # the closest approach: the distance grows again after coming within 100 m
+        done = released & np.isnan(passage) & ~closer & (best < 100.0)
+        passage = np.where(done, state.t_s - dt - t_obs - release, passage)
+    hold = Hold(he - ae, hn - an, radius, v.mission.items[hold_seq].param3 > 0, tas)
+    return replace(seen, east_m=seen.east_m - ae, north_m=seen.north_m - an), hold, release, passage
+
+
+def predicted(seen, hold, release, wind_vector):
+    held = replace(hold, wind_e_ms=wind_vector[0], wind_n_ms=wind_vector[1])
+    curve = arrival_curve(seen, held, (0.0, 0.0), earliest_s=0.0, latest_s=release[-1] + 1.0,
+                          model=MODEL, step_s=0.1)  # fmt: skip
+    arrival = np.interp(release, curve.release_s, curve.arrival_s)
+    return arrival - release
+
+
+@pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])
+def test_release_to_a_in_a_10ms_wind_is_predicted_within_a_second(uav1, from_deg):
+    """In 10 m/s from each quarter, releases over a turn: the model with the wind predicts the
+    simulated release-to-A time within 1 s (the A-passage spread goal) for at least 9 of 12
+    releases, and within 0.5 s at the median; without the wind it is off by more than 3 s (the
+    timed release's spread in SITL came from there)."""
+    plan, v = uav1
+    wind = Wind.constant(10.0, from_deg)
+    seen, hold, release, flown = fly_releases(plan, v, wind)
+    assert np.isfinite(flown).all()
+    with_wind = np.abs(predicted(seen, hold, release, wind.bands[0].vector_ms) - flown)
+    blind = np.abs(predicted(seen, hold, release, (0.0, 0.0)) - flown)
+    assert np.sum(with_wind <= 1.0) >= 9 and np.median(with_wind) <= 0.5, with_wind
+    assert np.max(blind) > 3.0 and np.median(blind) > 3.0, blind
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 9: in 10 m/s, 1-2 releases of 12 per wind direction (turning back towards A, "
+    "slope 1.2-4 s/s) are off by 3-8 s against the simulation: the model and the simulated L1 "
+    "choose the run-in differently there",
+)
+@pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])
+def test_every_release_over_a_turn_in_a_10ms_wind_within_a_second(uav1, from_deg):
+    plan, v = uav1
+    wind = Wind.constant(10.0, from_deg)
+    seen, hold, release, flown = fly_releases(plan, v, wind)
+    err = np.abs(predicted(seen, hold, release, wind.bands[0].vector_ms) - flown)
+    assert np.max(err) <= 1.0, err
+
+
+def test_still_air_is_unchanged(uav1):
+    plan, v = uav1
+    seen, hold, release, flown = fly_releases(plan, v, Wind())
+    err = predicted(seen, hold, release, (0.0, 0.0)) - flown
+    assert np.max(np.abs(err)) <= 1.5, err
+
+
+def test_the_release_takes_the_scenarios_wind_unless_the_vehicle_reports_its_own(tmp_path):
+    """The scenario's `wind:` reaches the timed release at each vehicle's altitude (a west wind:
+    the air moves east); a vehicle's own WIND estimate, measured now where it flies, wins."""
+    from clotho_mission.cli.start_cmd import expected_winds
+    from clotho_mission.fleet.config import load_fleet
+    from clotho_mission.fleet.release_core import Observation, hold_wind
+
+    text = (MISSIONS / "paper_case3.yaml").read_text(encoding="utf-8")
+    (tmp_path / "case.yaml").write_text(
+        text + "\nwind:\n  - {below_m: 80, speed: 3, from_deg: 0}\n  - {speed: 8, from_deg: 270}\n"
+    )
+    (tmp_path / "fleet.yaml").write_text(
+        "scenario: case.yaml\nvehicles:\n"
+        + "".join(
+            f"  uav{i}: {{connection: 'udpout:127.0.0.1:9', sysid: {i}}}\n" for i in (1, 2, 3)
+        )
+    )
+    winds = expected_winds(load_fleet(tmp_path / "fleet.yaml"), None)
+    assert set(winds) == {"uav1", "uav2", "uav3"}
+    assert winds["uav1"] == pytest.approx((8.0, 0.0), abs=1e-9)  # at 100 m: the upper band
+    obs = Observation(0.0, 41.0, 14.0, 0.0, 18.0)
+    assert hold_wind(obs, winds["uav1"]) == winds["uav1"]
+    own = replace(obs, wind=(1.0, -2.0))
+    assert hold_wind(own, winds["uav1"]) == (1.0, -2.0)
+    assert hold_wind(obs, None) == (0.0, 0.0)
