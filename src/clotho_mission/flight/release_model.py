@@ -21,18 +21,15 @@ L1), clamped to +-90 deg; so the turn rate is ``omega = (4 zeta pi / P) sin(Nu)`
 the speed (0.63 rad/s for NAVL1_PERIOD P = 15 s, NAVL1_DAMPING zeta = 0.75), capped by the roll
 limit ``g tan(phi_max) / V``; when the target is behind, ``_prevent_indecision`` keeps the side
 of the turn once chosen. The roll controller follows with a lag (``roll_tau_s``). This model
-integrates exactly that (vectorised over many start states at once), from the state at release —
-the aircraft is already banked into its loiter — until the closest approach to A.
+integrates that (vectorised over start states) from the release until the closest approach to A.
 
 In wind the heading and speed are the air's, the ground velocity that plus the wind, and L1
 steers the ground course (AP_L1_Control reads the ground speed vector): L1 = zeta P V_g / pi, so
 ``omega = (4 zeta pi / P) (V_g / V_a) sin(Nu)``; the hold as in :mod:`.hold_wind`.
 
-Where the aircraft will be at a later release: it keeps circling its hold, so its state is the
-observed one carried round the hold centre at ``omega = V_g / |p - c|`` in the observed sense. A
-schedule is made from one observation per vehicle and is re-timed from fresh observations
-shortly before each release (:class:`PhaseTable`, :func:`retime_release`), which removes most of
-that prediction error.
+A later release: the aircraft keeps circling, its state the observed one carried round the
+centre at ``V_g / |p - c|``; re-timed from fresh observations shortly before each release
+(:class:`PhaseTable`, :func:`retime_release`), which removes most of that prediction error.
 """
 
 from __future__ import annotations
@@ -49,6 +46,8 @@ from clotho_mission.flight import hold_wind
 G_MS2 = 9.80665
 #: AP_L1_Control's indecision limit on |Nu| (0.9 pi)
 INDECISION_NU = 0.9 * math.pi
+#: release points per loiter turn flown by :func:`arrival_curve` (1 deg apart)
+PHASE_SAMPLES = 360
 
 FloatArray = NDArray[np.float64]
 
@@ -373,24 +372,27 @@ def arrival_curve(
     model: PursuitModel = PursuitModel(),
     step_s: float = 0.1,
 ) -> ArrivalCurve:
-    """Predicted passage of A for every release offset in [earliest_s, latest_s] (step ``step_s``)."""
+    """Predicted passage of A for every release offset in [earliest_s, latest_s] (step ``step_s``).
+
+    The time to A depends only on where on the circle the release happens (the state there is
+    the observed one carried round), so it is flown for ``PHASE_SAMPLES`` points of one turn and
+    interpolated by angle for every release (the full grid took 30 s of a loaded host: 300 s of
+    SITL time at speedup 10, past the horizon, and no common T0 was left)."""
     count = max(2, int(math.ceil((latest_s - earliest_s) / step_s)) + 1)
     release = earliest_s + step_s * np.arange(count, dtype=np.float64)
-    east, north, course, speed, rate = circle_states(state, hold, release)
+    period = loiter_period_s(state, hold)
+    flown = release if count <= PHASE_SAMPLES else earliest_s + period * np.arange(
+        PHASE_SAMPLES, dtype=np.float64) / PHASE_SAMPLES  # fmt: skip
+    east, north, course, speed, rate = circle_states(state, hold, flown)
     # ArduPlane flies the release leg from the hold centre (the previous waypoint) to A: the
     # DO_SET_MISSION_CURRENT handler clears next_wp_crosstrack only after starting the new
     # leg, so the leg to A is cross-tracked on the start route extended back through the centre
-    t_a = time_to_pass(
-        east,
-        north,
-        course,
-        speed,
-        target,
-        model,
-        turn_rate0=rate,
-        track_from=(hold.east_m, hold.north_m),
-        wind=hold.wind,
-    )
+    t_a = time_to_pass(east, north, course, speed, target, model, turn_rate0=rate,
+                       track_from=(hold.east_m, hold.north_m), wind=hold.wind)  # fmt: skip
+    if count > PHASE_SAMPLES:
+        table = PhaseTable(np.arctan2(north - hold.north_m, east - hold.east_m), t_a)
+        e, n, _, _, _ = circle_states(state, hold, release)
+        t_a = table.time_to_a(np.arctan2(n - hold.north_m, e - hold.east_m))
     return ArrivalCurve(release, release + t_a, step_s)
 
 
