@@ -61,8 +61,9 @@ MAX_RETIME_S = 3.0
 #: fleet-clock seconds from our release instant to the autopilot acting on it (threads, link,
 #: the autopilot's loop): under 0.02 s at SITL speedup 10 (no bias left in 45 releases)
 COMMAND_LATENCY_S = 0.01
-#: loiter turns ahead over which a release is sought
-HORIZON_TURNS = 2.0
+#: loiter turns ahead over which a release is sought (a prediction that takes long on a loaded
+#: host leaves less of it: seconds of wall time are ten times as many at a SITL speed-up of 10)
+HORIZON_TURNS = 4.0
 
 Local = tuple[EnuFrame, Hold, tuple[float, float]]
 
