@@ -180,6 +180,7 @@ def run(args: argparse.Namespace, clock: Clock | None = None) -> int:
         summary = dict(
             arrival_tolerance_s=tolerance, on_time=ok, late=late,
             min_rate=min((r.min_rate for r in rows), default=1.0),
+            max_rate=max((r.max_rate for r in rows), default=1.0),
             arrival_deviation_s=rows[0].arrival_deviation_s if rows else None,
         )  # fmt: skip
         out = {"vehicles": release_rows(results), "keep_time": kept, "summary": summary}
@@ -208,7 +209,8 @@ def print_arrivals(rows: list[KeepingRow], tolerance_s: float) -> None:
     console.print(table)
     if rows:
         console.print(
-            f"shared schedule clock: lowest rate {min(r.min_rate for r in rows):.3f}, "
+            f"shared schedule clock: rate {min(r.min_rate for r in rows):.3f}.."
+            f"{max(r.max_rate for r in rows):.3f}, "
             f"last rate {rows[0].rate:.3f}, fleet lag {rows[0].lag_s:+.1f} s, "
             f"predicted arrival deviation {rows[0].arrival_deviation_s:+.1f} s"
         )

@@ -67,6 +67,7 @@ class KeepingRow:
     arrival_error_s: float = math.nan  # passage of B against the plan (+ = late; NaN: not yet)
     rate: float = 1.0
     min_rate: float = 1.0
+    max_rate: float = 1.0
     lag_s: float = 0.0
     arrival_deviation_s: float = 0.0
 
@@ -191,7 +192,7 @@ def keep_fleet_time(
         )
     arrival = max((v.arrival_s + v.offset_s for v in fleet.values()), default=0.0)
     shared: ClockState | None = None
-    min_rate = 1.0
+    min_rate = max_rate = 1.0
     report: ClockReport | None = None
     while not should_stop() and not all(v.finished for v in fleet.values()):
         started = clock.monotonic()
@@ -203,13 +204,14 @@ def keep_fleet_time(
             report = _update_clock(shared_clock, shared, t_fleet, fleet, arrival)
             shared = report.state
             tau, rate = shared.tau_s, shared.rate
-            min_rate = min(min_rate, rate)
+            min_rate, max_rate = min(min_rate, rate), max(max_rate, rate)
         for vehicle_id, v in fleet.items():
             if not v.finished:
                 _step(vehicle_id, v, port, tau - v.offset_s, t_fleet - v.offset_s, rate)
         figures = dict(
             rate=rate,
             min_rate=min_rate,
+            max_rate=max_rate,
             lag_s=0.0 if report is None else report.lag_s,
             arrival_deviation_s=0.0 if report is None else report.arrival_deviation_s,
         )
