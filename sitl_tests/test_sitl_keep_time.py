@@ -1,0 +1,197 @@
+"""Time-keeping in wind, flown by ArduPlane SITL (issue 9 item 5): paper case 3 with SIM_WIND_SPD /
+SIM_WIND_DIR set on every instance before arming, the wind also given in the scenario (`wind:`),
+released and kept on time by the CLI, `clotho-mission start --fleet F --keep-time`, in a child
+process, as a user runs it.
+
+Measured by the fleet-flight harness (test_sitl_fleet_flight's helpers: positions at 10 Hz of sim
+time on a second port): each vehicle's passage of A on the common clock (the predicted T0), its
+passage of B against the schedule (T0 + the planned A->B time), cross-track error, and the closest
+approach of every pair per pair of phases (hold, run-in, route, end loiter) over the whole flight.
+Goals (issue 9): in 10 m/s of wind every pair >= R_safe, the A-passage spread <= 1 s, and every
+arrival within 1 s of the plan where the airspeed range allows it. Whether it does is computed
+here, apart from the controller: the true airspeed that gives the planned ground speed along the
+planned path in the wind, at every point of every route, inside the SITL plane's range
+(AIRSPEED_MIN 10 .. AIRSPEED_MAX 30 m/s EAS, plane.parm) with 1 m/s to spare. Where it does not
+(the plan is made in still air, and a tailwind can ask for less than AIRSPEED_MIN), the fleet
+must keep its relative timing (arrivals within 1 s of each other) and the CLI must report the
+arrival's deviation (its prediction within 2 s of the measured one) and exit non-zero.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import test_sitl_fleet_flight as flight
+from clotho_mission.fleet.config import load_fleet
+from clotho_mission.fleet.missions import resolve_missions
+from clotho_mission.fleet.runner import upload_fleet
+from clotho_mission.geo.frame import EnuFrame
+from clotho_mission.pipeline import plan_scenario
+from clotho_mission.scenario.loader import load_scenario
+from sitl_harness import (
+    MSG_GLOBAL_POSITION_INT,
+    MSG_MISSION_CURRENT,
+    PLANE_MODE_AUTO,
+    HomeLocation,
+    PositionRecorder,
+    SitlInstance,
+    sitl_fleet,
+    speedup,
+    write_fleet_file,
+)
+
+#: issue 9's goals
+A_SPREAD_GOAL_S = 1.0
+ARRIVAL_GOAL_S = 1.0
+#: the SITL plane's airspeed range (plane.parm, EAS) as true airspeed at the site (150 m AMSL,
+#: ISA: x1.0074), and the margin asked of a wind the range "allows"
+SITL_TAS_RANGE_MS = (10.0 * 1.0074, 30.0 * 1.0074)
+MARGIN_MS = 1.0
+
+
+def range_allows(plan: Any, wind_ms: float, from_deg: float) -> bool:
+    """Every point of every planned route flyable at its planned ground speed in the wind
+    inside the airspeed range: TAS = |v t - W| (t the path's unit tangent, W the air's
+    velocity), checked on the path's 2 m samples at the trajectory's speeds."""
+    toward = np.radians(from_deg + 180.0)
+    we, wn = wind_ms * np.sin(toward), wind_ms * np.cos(toward)
+    lo, hi = SITL_TAS_RANGE_MS
+    for v in plan.vehicles:
+        samples = v.path.sample_spacing(2.0)
+        speed = np.interp(samples.s_m, v.trajectory.s_m, v.trajectory.v_ms)
+        tas = np.hypot(speed * np.cos(samples.heading_rad) - we,
+                       speed * np.sin(samples.heading_rad) - wn)  # fmt: skip
+        if np.min(tas) < lo + MARGIN_MS or np.max(tas) > hi - MARGIN_MS:
+            return False
+    return True
+
+
+def _set_param(instance: SitlInstance, name: str, value: float) -> None:
+    link = instance.control
+    assert link is not None
+    for _ in range(5):
+        link.drain(source_system=instance.sysid, source_component=1, types=("PARAM_VALUE",))
+        link.send_param_set(instance.sysid, 1, name, value)
+        msg = link.recv(
+            ("PARAM_VALUE",), source_system=instance.sysid, source_component=1, timeout_s=2.0,
+            condition=lambda m: str(m.param_id).rstrip("\x00") == name,
+        )  # fmt: skip
+        if msg is not None and abs(float(msg.param_value) - value) < 1e-3:
+            return
+    raise AssertionError(f"{name} = {value} not acknowledged by SITL instance {instance.index}")
+
+
+def fly_keep_time(
+    arduplane: Path, tmp_path: Path, wind_ms: float, from_deg: float
+) -> dict[str, Any]:
+    """Fly case 3 in the wind, released and kept by `start --keep-time`; the harness's report."""
+    scenario_file = flight._scenario_file("paper_case3", tmp_path)
+    if wind_ms > 0:
+        with scenario_file.open("a", encoding="utf-8") as fh:
+            fh.write(f"\nwind: {{speed: {wind_ms:g}, from_deg: {from_deg:g}}}\n")
+    scenario = load_scenario(scenario_file)
+    plan = plan_scenario(scenario)
+    assert plan.verification == (), plan.verification
+    frame = EnuFrame(scenario.origin)
+    o = scenario.origin
+    homes = [HomeLocation(o.lat_deg, o.lon_deg, o.alt_m, 90.0)] * len(plan.vehicles)
+    with sitl_fleet(arduplane, homes, tmp_path) as fleet:
+        ids = [v.id for v in plan.vehicles]
+        fleet_file = write_fleet_file(tmp_path / "fleet.yaml", ids, fleet, scenario_file)
+        config = load_fleet(fleet_file)
+        uploads = upload_fleet(config, resolve_missions(config, plan))
+        assert all(r.verified for r in uploads), [(r.id, r.error) for r in uploads]
+        for instance in fleet:  # the whole flight in the wind, holds included
+            _set_param(instance, "SIM_WIND_DIR", from_deg)
+            _set_param(instance, "SIM_WIND_SPD", wind_ms)
+        recorders = []
+        try:
+            for instance in fleet:
+                link = instance.open_extra(2)
+                instance.set_message_interval(MSG_GLOBAL_POSITION_INT, 10.0, link=link)
+                instance.set_message_interval(MSG_MISSION_CURRENT, 2.0)
+                recorders.append(PositionRecorder(link, instance.sysid).start())
+            for instance in fleet:
+                instance.set_mode(PLANE_MODE_AUTO)
+                instance.arm()
+            waiting_since = time.time()
+            holds = flight._wait_for_holds(plan, fleet, recorders, frame)
+            settled_at = {vid: waiting_since + s for vid, s in holds.items()}
+            command = [sys.executable, "-m", "clotho_mission", "start", "--fleet", str(fleet_file),
+                       "--keep-time", "--time-scale", str(speedup()), "--json"]  # fmt: skip
+            src = str(Path(__file__).resolve().parents[1] / "src")
+            env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
+            done = subprocess.run(command, capture_output=True, text=True, timeout=900, env=env)
+            out = json.loads(done.stdout[done.stdout.index("{") :])
+            rel = out["vehicles"]
+            assert all(r["acknowledged"] for r in rel), (rel, done.stderr[-2000:])
+            released_at = {r["id"]: float(r["sent_at_utc_s"]) for r in rel}
+            common = {float(r["predicted_a_utc_s"]) for r in rel}
+            assert len(common) == 1, rel  # one T0 for the fleet
+            flight._wait_for_ends(plan, fleet)
+            post_s = flight.post_arrival_s()
+            flight._record_on(recorders, post_s, timeout_s=30.0 + 3.0 * post_s / speedup())
+        finally:
+            for recorder in recorders:
+                recorder.stop()
+        t0 = common.pop()
+        report = flight._measure(plan, recorders, released_at, frame, t0)
+        report["phases"] = flight._phases(
+            plan, recorders, released_at, settled_at, frame, t0, report
+        )
+    report["range_allows"] = range_allows(plan, wind_ms, from_deg)
+    report.update(case="paper_case3", release=f"timed + keep-time, wind {wind_ms:g} m/s from "
+                  f"{from_deg:g}", cli_rc=done.returncode, cli=out)  # fmt: skip
+    flight._print_report(report)
+    for vid, m in report["vehicles"].items():
+        m["B_vs_schedule_s"] = m["A_passage_common_s"] + m["arrival_error_s"]
+        print(f"  {vid}: B against the schedule {m['B_vs_schedule_s']:+.2f} s")
+    print("  keep-time summary:", out.get("summary"))
+    return report
+
+
+def _xfail(reason: str) -> Any:
+    return pytest.mark.xfail(strict=True, reason=f"issue 9: {reason}")
+
+
+@pytest.mark.parametrize(
+    ("wind_ms", "from_deg"),
+    [
+        pytest.param(0.0, 0.0, id="still"),
+        pytest.param(10.0, 0.0, id="10ms_from0"),
+        pytest.param(10.0, 90.0, id="10ms_from90"),
+        pytest.param(10.0, 180.0, id="10ms_from180"),
+        pytest.param(10.0, 270.0, id="10ms_from270"),
+    ],
+)
+def test_fleet_keeps_time_in_wind(
+    arduplane: Path, tmp_path: Path, wind_ms: float, from_deg: float
+) -> None:
+    report = fly_keep_time(arduplane, tmp_path, wind_ms, from_deg)
+    safety = report["safety_distance_m"]
+    closest = report["phases"]["by_phase"]
+    for vid, m in report["vehicles"].items():
+        assert m["pass_A_m"] < 40.0 and m["pass_B_m"] < 40.0, (vid, m)
+        assert m["cross_track_m"]["p95"] < 30.0, (vid, m["cross_track_m"])
+    assert all(m["min_m"] >= safety for m in closest.values()), closest
+    assert report["A_passage_spread_s"] <= A_SPREAD_GOAL_S, report["A_passage_spread_s"]
+    late = {v: m["B_vs_schedule_s"] for v, m in report["vehicles"].items()}
+    summary = report["cli"]["summary"]
+    if report["range_allows"]:
+        assert all(abs(e) <= ARRIVAL_GOAL_S for e in late.values()), late
+        assert report["cli_rc"] == 0, summary  # the CLI's verdict agrees: on time, exit 0
+    else:
+        # the fleet together (relative timing kept), the moved arrival reported, exit non-zero
+        assert max(late.values()) - min(late.values()) <= ARRIVAL_GOAL_S, late
+        measured = float(np.mean(list(late.values())))
+        assert abs(summary["arrival_deviation_s"] - measured) <= 2.0, (summary, late)
+        assert report["cli_rc"] != 0 and summary["late"], summary
