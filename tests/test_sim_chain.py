@@ -73,10 +73,9 @@ def test_the_chain_uploads_releases_keeps_time_and_every_aircraft_arrives(case3_
     assert sum(r["commands"] for r in case3_flight["keep_time"]) > 0, case3_flight["keep_time"]
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9: an aircraft more than the keeper's cold window "
-                   "(400 m) ahead of its schedule at A is never located, so never commanded "
-                   "(uav3 here, as in SITL)")  # fmt: skip
 def test_the_keeper_keeps_every_aircraft_until_b(case3_flight):
+    """Every aircraft located from its mission item and commanded until B (uav3, 500 m ahead at
+    A, was never located by the 400 m cold window before)."""
     rows = case3_flight["keep_time"]
     assert all(r["commands"] > 0 and r["state"] == "passed B" for r in rows), rows
 
