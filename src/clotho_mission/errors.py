@@ -81,6 +81,13 @@ class MissionError(ClothoError):
         super().__init__(f"{vehicle}: {message}")
 
 
+class WindError(MissionError):
+    """The scenario's wind leaves a vehicle no airspeed within its range for its planned path
+    (a headwind faster than it can fly, or no ground speed reachable on every heading)."""
+
+    exit_status = 2
+
+
 class VerificationError(ClothoError):
     """An independent check of a plan found a violation."""
 

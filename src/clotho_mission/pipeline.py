@@ -20,7 +20,7 @@ from clotho_mission.formats.fleet_plan import (
     VehiclePlan,
 )
 from clotho_mission.geo.frame import EnuFrame
-from clotho_mission.geometry.limits import TurnLimits
+from clotho_mission.geometry.wind import ground_turn_limits
 from clotho_mission.mission.build import build_mission
 from clotho_mission.mission.densify import grown_zone_union
 from clotho_mission.mission.values import Mission
@@ -38,6 +38,7 @@ from clotho_mission.timing import (
     deconflict,
     verify_fleet,
 )
+from clotho_mission.timing.ground_speed import ground_speed_limits, route_winds, strongest
 from clotho_mission.timing.verify import Violation
 
 #: progress(stage, done, total, message): stage is "planning", "deconfliction" or "missions"
@@ -92,9 +93,16 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
     vehicles = scenario.vehicles
     t0 = time.perf_counter()
     paths: dict[str, PlannedPath] = {}
+    # in a wind: turns at the worst ground speed, the schedule in ground speed (geometry.wind)
+    layers = scenario.deconfliction.altitude_layers_m
+    winds = {v.id: route_winds(scenario.wind, v.altitude_m, layers) for v in vehicles}
+    wind_top_ms = max((b.speed_ms for b in scenario.wind.bands), default=0.0)
     for k, v in enumerate(vehicles):
         tell("planning", k, len(vehicles), v.id)
-        limits = TurnLimits(v.aircraft.kappa_max_per_m, v.aircraft.sigma_max_per_m2)
+        ac = v.aircraft
+        limits = ground_turn_limits(
+            ac.kappa_max_per_m, ac.sigma_max_per_m2, ac.speed.max_ms, strongest(winds[v.id])
+        )
         paths[v.id] = plan_path(v.start, v.goal, scenario.zones, limits, config, vehicle_id=v.id)
     tell("planning", len(vehicles), len(vehicles))
     times["planning"] = time.perf_counter() - t0
@@ -102,7 +110,13 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
     t0 = time.perf_counter()
     timing = deconflict(
         [
-            TimingVehicle(v.id, paths[v.id].path, v.altitude_m, v.aircraft.speed, v.aircraft.accel)
+            TimingVehicle(
+                v.id,
+                paths[v.id].path,
+                v.altitude_m,
+                ground_speed_limits(v.id, paths[v.id].path, v.aircraft.speed, winds[v.id]),
+                v.aircraft.accel,
+            )
             for v in vehicles
         ],
         scenario.deconfliction,
@@ -114,7 +128,14 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
 
     safety = scenario.deconfliction.safety_distance_m
     placements, notes = place_fleet(
-        [_placed_aircraft(scenario, vid, paths[vid], timing) for vid in scenario.deconfliction.priority],
+        [
+            replace(
+                _placed_aircraft(scenario, vid, paths[vid], timing),
+                wind_ms=wind_top_ms,
+                airspeed_max_ms=scenario.vehicle(vid).aircraft.speed.max_ms,
+            )
+            for vid in scenario.deconfliction.priority
+        ],
         safety,
         grown_zone_union(scenario.zones, scenario.planner.margin_m),
     )
@@ -140,6 +161,7 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
             hold_altitude_m=hold_altitude_m,
             end_loiter=placement.end,
             site_temperature_c=scenario.site.temperature_c,
+            wind_en_ms=scenario.wind.vector_at(vt.altitude_m),
         )
 
     missions: dict[str, Mission] = {}
@@ -158,6 +180,7 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
                 timing.vehicle(v.id).trajectory,
                 timing.vehicle(v.id).altitude_m,
                 v.aircraft,
+                scenario.wind.vector_at(timing.vehicle(v.id).altitude_m),
             )
             for v in vehicles
         ],
@@ -175,6 +198,8 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
             v.aircraft,
             autopilot=missions[v.id].autopilot,
             site_temperature_c=scenario.site.temperature_c,
+            wind_en_ms=scenario.wind.vector_at(timing.vehicle(v.id).altitude_m),
+            wind_max_ms=wind_top_ms,
         )
         for v in vehicles
     ]

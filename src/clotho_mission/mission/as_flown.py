@@ -12,6 +12,9 @@ follows the autopilot's response (:class:`~clotho_mission.mission.autopilot_spee
 AutopilotSpeedModel`: a delay, then TECS's rate limit dv/dt = k / v), or, with ``response=None``,
 the scenario's constant ``accel`` bounds.
 
+Wind (``wind_en_ms``, steady): each leg is flown at the ground speed its airspeed makes good on
+the leg's track (crabbing), :func:`clotho_mission.mission.wind_speeds.commanded_ground_times`.
+
 Sequencing (:mod:`clotho_mission.mission.sequencing`): the autopilot completes at most one
 waypoint per navigation update, when the aircraft is within its acceptance radius or past its
 finish line; a waypoint that is already reached when it becomes the target is not flown as a leg
@@ -51,6 +54,7 @@ from clotho_mission.mission.items import (
     MissionItem,
 )
 from clotho_mission.mission.sequencing import SequencingViolation, sequence_waypoints
+from clotho_mission.mission.wind_speeds import commanded_ground_times
 
 FloatArray = NDArray[np.float64]
 
@@ -302,15 +306,23 @@ def _positions(
     route: CommandedRoute,
     profile: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
     dt_s: float,
+    wind_en_ms: tuple[float, float] = (0.0, 0.0),
 ) -> AsCommanded:
     t0, s0, v0, a = profile
-    end = float(t0[-1])
+    d = route.distance_m
+    if wind_en_ms != (0.0, 0.0):  # the airspeeds over the ground in the wind
+        s_w, t_w = commanded_ground_times(d, route.east_m, route.north_m, profile, wind_en_ms)
+        end = float(t_w[-1])
+    else:
+        end = float(t0[-1])
     n = max(1, int(math.ceil(end / dt_s - 1e-9)))
     t = np.minimum(np.arange(n + 1) * dt_s, end)
-    k = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, len(t0) - 1)
-    tau = t - t0[k]
-    s = np.minimum(s0[k] + v0[k] * tau + 0.5 * a[k] * tau * tau, route.distance_m[-1])
-    d = route.distance_m
+    if wind_en_ms != (0.0, 0.0):
+        s = np.interp(t, t_w, s_w)
+    else:
+        k = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, len(t0) - 1)
+        tau = t - t0[k]
+        s = np.minimum(s0[k] + v0[k] * tau + 0.5 * a[k] * tau * tau, route.distance_m[-1])
     return AsCommanded(
         t,
         np.interp(s, d, route.east_m),
@@ -343,8 +355,11 @@ def as_commanded_trajectory(
     autopilot: str = "ardupilot",
     site_temperature_c: float | None = None,
     response: SpeedResponseLike | None = ARDUPLANE,
+    wind_en_ms: tuple[float, float] = (0.0, 0.0),
 ) -> AsCommanded:
-    """Timed ENU positions (``dt_s`` apart, arrival included) of what ``items`` command.
+    """Timed ENU positions (``dt_s`` apart, arrival included) of what ``items`` command, in a
+    steady wind ``wind_en_ms`` (east, north m/s; :func:`~clotho_mission.mission.wind_speeds.
+    commanded_ground_times`).
 
     ``response`` is the autopilot's speed response (ArduPlane's TECS by default, or any
     :class:`~clotho_mission.mission.autopilot_speed.SpeedResponseLike`, e.g. one measured in
@@ -357,7 +372,7 @@ def as_commanded_trajectory(
         autopilot=autopilot,
         site_temperature_c=site_temperature_c,
     )
-    return _positions(route, speed_profile(route, accel, response), dt_s)
+    return _positions(route, speed_profile(route, accel, response), dt_s, wind_en_ms)
 
 
 def sequencing_violations(
@@ -368,6 +383,7 @@ def sequencing_violations(
     autopilot: str = "ardupilot",
     site_temperature_c: float | None = None,
     response: AutopilotSpeedModel = ARDUPLANE,
+    wind_en_ms: tuple[float, float] = (0.0, 0.0),
 ) -> list[SequencingViolation]:
     """Route waypoints the autopilot would not fly as legs (see the module docstring and
     :mod:`clotho_mission.mission.sequencing`); empty when every one is sequenced in time."""
@@ -379,11 +395,17 @@ def sequencing_violations(
         site_temperature_c=site_temperature_c,
     )
     profile = speed_profile(route, None, response)
+    timed = lambda s: time_at_distance(profile, s)  # noqa: E731
+    if wind_en_ms != (0.0, 0.0):  # ground speeds in the wind (the legs' own headings)
+        s_w, t_w = commanded_ground_times(
+            route.distance_m, route.east_m, route.north_m, profile, wind_en_ms
+        )
+        timed = lambda s: np.interp(s, s_w, t_w)  # noqa: E731
     return sequence_waypoints(
         route.distance_m,
         route.acceptance_radius_m,
         route.seq,
-        lambda s: time_at_distance(profile, s),
+        timed,
         response,
         autopilot,
     )

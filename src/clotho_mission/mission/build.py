@@ -50,9 +50,8 @@ distance from the curve and the along-track lag of the speed stretches — grows
 
 Safety checks: a hold loiter (with its leg into A), an end loiter or landing legs that enter a
 (grown) zone are refused; the RTL line home is only reported (the autopilot flies RTL its own way).
-Where holds and end loiters go so that the fleet stays apart in every phase is decided by
-:mod:`clotho_mission.safety.placement` (pass ``hold_altitude_m``, ``mission.hold_distance`` and
-``end_loiter``); this module only writes what it is given.
+Where holds and end loiters go is decided by :mod:`clotho_mission.safety.placement` (pass
+``hold_altitude_m``, ``mission.hold_distance``, ``end_loiter``); this module writes what it is given.
 """
 
 from __future__ import annotations
@@ -103,6 +102,7 @@ from clotho_mission.mission.speeds import (
     stretch_speeds,
 )
 from clotho_mission.mission.values import EndLoiter, GeoFrame, Mission, MissionStats
+from clotho_mission.mission.wind_speeds import WindTrack
 from clotho_mission.scenario.model import Aircraft, MissionSettings
 
 FloatArray = NDArray[np.float64]
@@ -167,6 +167,7 @@ def build_mission(
     hold_altitude_m: float | None = None,
     end_loiter: EndLoiter | None = None,
     site_temperature_c: float | None = None,
+    wind_en_ms: tuple[float, float] = (0.0, 0.0),
 ) -> Mission:
     """The mission for one vehicle (see the module docstring for its shape and rules).
 
@@ -178,10 +179,10 @@ def build_mission(
     before it) elsewhere than centred on B (:mod:`clotho_mission.safety.placement` decides where).
     DO_CHANGE_SPEED carries each autopilot's airspeed (:mod:`clotho_mission.mission.airspeed`) for
     the planned true airspeed at the route's altitude AMSL (home + ``altitude_m``), in ISA or at
-    ``site_temperature_c`` (measured at the home's elevation). Raises :class:`MissionError` when a
-    speed is outside the aircraft's range, the autopilot could not sequence the waypoints
-    (:mod:`clotho_mission.mission.sequencing`) or the mission cannot fit ``settings.max_items``.
-    """
+    ``site_temperature_c`` (at the home's elevation). In a wind ``wind_en_ms`` (east, north m/s)
+    ``trajectory`` is in ground time and each stretch commands the airspeed that flies it on time
+    (:mod:`clotho_mission.mission.wind_speeds`). Raises :class:`MissionError` (WindError in wind)
+    for a speed outside the range, waypoints the autopilot cannot sequence, or too many items."""
     autopilot = settings.autopilot
     if autopilot not in ("ardupilot", "px4"):
         raise MissionError(vehicle_id, f"unknown autopilot {autopilot!r} (ardupilot or px4)")
@@ -212,20 +213,19 @@ def build_mission(
     v_top = float(np.max(np.asarray(trajectory.v_ms, dtype=float)))
     min_leg = densify_min_leg_m(v_top, ARDUPLANE_NAV_PERIOD_S)
     alt_amsl = home.alt_m + altitude_m
+    air = WindTrack(path, wind_en_ms) if wind_en_ms != (0.0, 0.0) else None
     while True:
         # the tolerance bounds the along-track lag of the speed stretches too
-        interior = schedule(trajectory, settings.speed_step_ms, tol, MIN_STRETCH_S).s_m[1:-1]
+        step = settings.speed_step_ms
+        interior = schedule(trajectory, step, tol, MIN_STRETCH_S, air).s_m[1:-1]
         first = densify(path, tol, zones_union=union, samples=samples, min_leg_m=min_leg)
-        boundaries = snap_boundaries(
-            interior, first.s_m, path.length_m, trajectory, settings.speed_step_ms
-        )
+        boundaries = snap_boundaries(interior, first.s_m, path.length_m, trajectory, step, air)
         dense = densify(
             path, tol, zones_union=union, required_s=boundaries, samples=samples, min_leg_m=min_leg
         )
         bounds_s = np.concatenate([[0.0], boundaries, [path.length_m]])
-        speeds = checked_speeds(
-            vehicle_id, stretch_speeds(trajectory, bounds_s), bounds_s, aircraft, SPEED_DECIMALS
-        )
+        raw = stretch_speeds(trajectory, bounds_s, air, aircraft, vehicle_id)
+        speeds = checked_speeds(vehicle_id, raw, bounds_s, aircraft, SPEED_DECIMALS)
         # drop boundaries whose rounded speed does not change
         keep = np.concatenate([[True], np.abs(np.diff(speeds)) >= SPEED_RESOLUTION_MS / 2])
         bounds_s = np.concatenate([bounds_s[:-1][keep], [path.length_m]])
@@ -255,8 +255,9 @@ def build_mission(
         count = mission_stats.item_count
         if count <= settings.max_items:
             skipped = sequencing_violations(
-                mission.items, frame, autopilot=autopilot, site_temperature_c=site_temperature_c
-            )
+                mission.items, frame, autopilot=autopilot, site_temperature_c=site_temperature_c,
+                wind_en_ms=wind_en_ms,
+            )  # fmt: skip
             if skipped:
                 raise MissionError(vehicle_id, skipped[0].describe())
             stats = replace(

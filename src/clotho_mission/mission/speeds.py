@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clotho_mission.errors import MissionError
+from clotho_mission.mission.wind_speeds import WindTrack
 from clotho_mission.scenario.model import Aircraft
 
 FloatArray = NDArray[np.float64]
@@ -124,20 +125,47 @@ def segment_profile(
 
 
 def schedule(
-    trajectory: Any, step_ms: float, max_lag_m: float = math.inf, min_stretch_s: float = 0.0
+    trajectory: Any,
+    step_ms: float,
+    max_lag_m: float = math.inf,
+    min_stretch_s: float = 0.0,
+    air: WindTrack | None = None,
 ) -> SpeedSchedule:
-    """The commanded-speed stretches of a planned trajectory (see the module docstring)."""
+    """The commanded-speed stretches of a planned trajectory (see the module docstring).
+
+    With ``air`` (a wind) the stretches are cut on the airspeed the plan needs at each sample
+    (:mod:`clotho_mission.mission.wind_speeds`) and the lag is measured on the air distance
+    integral of that airspeed; the boundaries stay ground arc lengths and the speeds are the
+    time-mean needed airspeeds (:func:`stretch_speeds` solves the exact ones)."""
     t, s, v = profile(trajectory)
-    idx = segment_profile(t, s, v, step_ms, max_lag_m, min_stretch_s)
-    s_b = s[idx]
-    speeds = np.diff(s_b) / np.diff(t[idx])
-    return SpeedSchedule(s_b, speeds)
+    if air is None:
+        idx = segment_profile(t, s, v, step_ms, max_lag_m, min_stretch_s)
+        s_b = s[idx]
+        return SpeedSchedule(s_b, np.diff(s_b) / np.diff(t[idx]))
+    va = air.airspeed_at(s, v)
+    s_air = np.concatenate([[0.0], np.cumsum(0.5 * (va[1:] + va[:-1]) * np.diff(t))])
+    idx = segment_profile(t, s_air, va, step_ms, max_lag_m, min_stretch_s)
+    return SpeedSchedule(s[idx], np.diff(s_air[idx]) / np.diff(t[idx]))
 
 
-def stretch_speeds(trajectory: Any, boundaries_s: FloatArray) -> FloatArray:
+def stretch_speeds(
+    trajectory: Any,
+    boundaries_s: FloatArray,
+    air: WindTrack | None = None,
+    aircraft: Aircraft | None = None,
+    vehicle_id: str = "",
+) -> FloatArray:
     """Time-mean planned speed between consecutive arc lengths ``boundaries_s`` (after the
-    boundaries have been moved onto waypoints)."""
+    boundaries have been moved onto waypoints); with ``air``, the airspeed per stretch that
+    flies it in its planned time in that wind (WindError outside ``aircraft``'s range)."""
     times = time_at(trajectory, boundaries_s)
+    if air is not None:
+        if aircraft is None:
+            raise ValueError("stretch airspeeds in wind need the aircraft's airspeed range")
+        sp = aircraft.speed
+        return air.stretch_airspeeds(
+            boundaries_s, np.diff(times), sp.min_ms, sp.max_ms, vehicle_id
+        )
     return np.diff(boundaries_s) / np.diff(times)
 
 
@@ -150,17 +178,24 @@ def speed_at(trajectory: Any, s_m: FloatArray) -> FloatArray:
 
 
 def snap_boundaries(
-    boundaries: FloatArray, stations: FloatArray, length_m: float, trajectory: Any, step_ms: float
+    boundaries: FloatArray,
+    stations: FloatArray,
+    length_m: float,
+    trajectory: Any,
+    step_ms: float,
+    air: WindTrack | None = None,
 ) -> FloatArray:
     """Move interior speed boundaries onto existing waypoints within :data:`SNAP_M`, but only where
-    the planned speed there is within a quarter speed step of the speed at the boundary: moving a
-    boundary into a fast speed change would average the change away."""
+    the planned speed there (with ``air``: the needed airspeed) is within a quarter speed step of
+    the one at the boundary: moving a boundary into a fast speed change would average it away."""
     if len(boundaries) == 0:
         return boundaries
     nearest = np.abs(stations[None, :] - boundaries[:, None]).argmin(axis=1)
     candidates = stations[nearest]
     v_b = speed_at(trajectory, boundaries)
     v_c = speed_at(trajectory, candidates)
+    if air is not None:
+        v_b, v_c = air.airspeed_at(boundaries, v_b), air.airspeed_at(candidates, v_c)
     ok = (np.abs(candidates - boundaries) <= SNAP_M) & (np.abs(v_c - v_b) <= 0.25 * step_ms)
     snapped = np.unique(np.where(ok, candidates, boundaries))
     return snapped[(snapped > 1e-6) & (snapped < length_m - 1e-6)]

@@ -51,6 +51,10 @@ class Flight:
     autopilot: str = "ardupilot"
     #: the site temperature the speeds were converted at (None: ISA)
     site_temperature_c: float | None = None
+    #: the steady wind (east, north m/s) at the route's altitude: the commanded route flies in it
+    wind_en_ms: tuple[float, float] = (0.0, 0.0)
+    #: the strongest wind (m/s) its loiters may see: widens their rings (occupancy.loiter_band_m)
+    wind_max_ms: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -104,6 +108,7 @@ def route_track(flight: Flight, frame: Any, model: Model) -> Track:
             frame,
             autopilot=flight.autopilot,
             site_temperature_c=flight.site_temperature_c,
+            wind_en_ms=flight.wind_en_ms,
         )
         return Track(c.t_s, c.east_m, c.north_m, c.up_m)
     traj = flight.trajectory
@@ -129,6 +134,8 @@ def flight_occupancy(
         runin_speed_ms=float(flight.trajectory.v_ms[0]),
         release_model=release_model,
         rtl_altitude_m=flight.rtl_altitude_m,
+        wind_ms=flight.wind_max_ms,
+        loiter_airspeed_ms=flight.aircraft.speed.max_ms,
     )
 
 

@@ -64,6 +64,9 @@ BoolArray = NDArray[np.bool_]
 LOITER_BAND_FRACTION = 0.2
 #: ... and never tighter than this (m)
 LOITER_BAND_MIN_M = 10.0
+#: the wind's widening of a loiter band, in W (V + W)^2 / (g R) (see :func:`loiter_band_m`)
+WIND_BAND_GAIN = 1.25
+G_MS2 = 9.80665
 #: altitude-keeping error allowed in holds, loiters and corridors (m, either way)
 ALTITUDE_BAND_M = 5.0
 #: release points spread round a hold circle for the run-in
@@ -151,9 +154,20 @@ class MissionShape:
     landing: tuple[tuple[float, float, float], ...] = ()  # approach and touchdown, after B
 
 
-def loiter_band_m(radius_m: float) -> float:
-    """How far either side of its radius a loiter is taken to be flown (m)."""
-    return max(LOITER_BAND_FRACTION * abs(radius_m), LOITER_BAND_MIN_M)
+def loiter_band_m(radius_m: float, wind_ms: float = 0.0, airspeed_ms: float = 0.0) -> float:
+    """How far either side of its radius a loiter is taken to be flown (m): the still-air band,
+    widened in a wind of ``wind_ms`` at airspeeds up to ``airspeed_ms`` by
+    :data:`WIND_BAND_GAIN` x W (V + W)^2 / (g R). The L1 loiter holds its ground centre, but
+    downwind it needs (V + W)^2 / R of lateral acceleration against V^2 / R in still air and
+    runs wide while its bank builds; W times that excess load factor is the excursion's scale.
+    Measured in the simulated vehicle's L1 loiter (15 s period, 65 deg roll limit, radii 80 and
+    150 m, V 18 and 25 m/s, W 6 and 10 m/s): 1.6..14.7 m outward, within the gain's bound in
+    every case. Not measured in ArduPlane SITL; a loiter whose downwind bank (V + W)^2 / (g R)
+    passes the autopilot's roll limit is blown wider than this."""
+    base = max(LOITER_BAND_FRACTION * abs(radius_m), LOITER_BAND_MIN_M)
+    if wind_ms <= 0.0:
+        return base
+    return base + WIND_BAND_GAIN * wind_ms * (airspeed_ms + wind_ms) ** 2 / (G_MS2 * abs(radius_m))
 
 
 def mission_shape(items: Sequence[MissionItem], frame: EnuFrameLike) -> MissionShape:
@@ -222,10 +236,15 @@ def occupancy(
     release_model: PursuitModel = SITL_MODEL,
     rtl_altitude_m: float = DEFAULT_RTL_ALTITUDE_M,
     rtl_radius_m: float = DEFAULT_RTL_RADIUS_M,
+    wind_ms: float = 0.0,
+    loiter_airspeed_ms: float = 0.0,
 ) -> Occupancy:
     """The whole flight of one aircraft (module docstring). ``route`` runs from A (t = 0) to the
     mission's last route waypoint; ``runin_speed_ms`` is the true airspeed flown in the hold and
-    into A; ``turn_radius_m`` sets the width of corridors the autopilot flies its own way."""
+    into A; ``turn_radius_m`` sets the width of corridors the autopilot flies its own way.
+    ``wind_ms`` widens the loiter rings flown at up to ``loiter_airspeed_ms``
+    (:func:`loiter_band_m`)."""
+    winds = (wind_ms, loiter_airspeed_ms)
     shape = mission_shape(items, frame)
     timed: list[TimedPhase] = []
     volumes: list[Volume] = []
@@ -240,7 +259,7 @@ def occupancy(
         timed.append(runin)
         starts = np.array([runin.t_s[np.argmax(row)] for row in runin.valid])
         release_by = float(np.max(starts))  # the release that comes last (closest to A)
-        band = loiter_band_m(hr)
+        band = loiter_band_m(hr, *winds)
         volumes.append(
             Volume(
                 vehicle_id,
@@ -276,7 +295,7 @@ def occupancy(
         e, n, _ = frame.to_enu(end.lat_deg, end.lon_deg, 0.0)
         volumes.append(
             end_loiter_volume(vehicle_id, (float(e), float(n)), float(end.param3), float(end.z),
-                              end_en, end_up, t_end)
+                              end_en, end_up, t_end, *winds)
         )
     elif end is not None and end.command == CMD_NAV_RETURN_TO_LAUNCH:
         low, high = min(end_up, rtl_altitude_m), max(end_up, rtl_altitude_m)
@@ -295,7 +314,7 @@ def occupancy(
             Volume(
                 vehicle_id,
                 "rtl loiter",
-                (annulus(*shape.home_en, rtl_radius_m, loiter_band_m(rtl_radius_m)),),
+                (annulus(*shape.home_en, rtl_radius_m, loiter_band_m(rtl_radius_m, *winds)),),
                 rtl_altitude_m - ALTITUDE_BAND_M,
                 rtl_altitude_m + ALTITUDE_BAND_M,
                 t_end,
@@ -326,11 +345,13 @@ def end_loiter_volume(
     entry_en: tuple[float, float],
     entry_up_m: float,
     t_from_s: float,
+    wind_ms: float = 0.0,
+    airspeed_ms: float = 0.0,
 ) -> Volume:
-    """The end loiter from ``t_from_s`` on: its annulus, plus the way from the last waypoint onto
-    the circle when that waypoint is not on it; the band spans the climb or descent from the
-    route's altitude, which ArduPlane flies while circling."""
-    band = loiter_band_m(signed_radius_m)
+    """The end loiter from ``t_from_s`` on: its annulus (widened in wind: :func:`loiter_band_m`),
+    plus the way from the last waypoint onto the circle when that waypoint is not on it; the band
+    spans the climb or descent from the route's altitude, which ArduPlane flies while circling."""
+    band = loiter_band_m(signed_radius_m, wind_ms, airspeed_ms)
     shape: tuple[Part, ...] = (annulus(*centre_en, signed_radius_m, band),)
     dist = math.hypot(entry_en[0] - centre_en[0], entry_en[1] - centre_en[1])
     if abs(dist - abs(signed_radius_m)) > band:

@@ -83,6 +83,13 @@ class Aircraft:
     end_loiter: bool
     speed_at_a_ms: float
     speed_at_b_ms: float
+    #: wind speed (m/s) and the top airspeed its loiters are flown at: widens their rings
+    wind_ms: float = 0.0
+    airspeed_max_ms: float = 0.0
+
+    @property
+    def band_m(self) -> float:
+        return loiter_band_m(self.loiter_radius_m, self.wind_ms, self.airspeed_max_ms)
 
 
 def layers(altitude_m: float, spacing_m: float) -> list[float]:
@@ -99,7 +106,7 @@ def hold_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[Hold
     """Hold positions to try, nearest to the given one first (module docstring)."""
     if a.hold_distance_m is None:
         raise ValueError(f"{a.id} starts without a hold")
-    step = 2 * (a.loiter_radius_m + loiter_band_m(a.loiter_radius_m)) + safety_m
+    step = 2 * (a.loiter_radius_m + a.band_m) + safety_m
     out = []
     for rank, alt in enumerate(layers(a.altitude_m, spacing_m)):
         for k in range(MAX_STEPS + 1):
@@ -111,7 +118,7 @@ def end_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[EndLo
     """End loiters to try, tangent at B first, then after longer run-outs and in layers."""
     e, n, psi = a.goal
     r = a.loiter_radius_m
-    step = 2 * (r + loiter_band_m(r)) + safety_m
+    step = 2 * (r + a.band_m) + safety_m
     ranked = []
     for rank, alt in enumerate(layers(a.altitude_m, spacing_m)):
         for k in range(MAX_STEPS + 1):
@@ -138,7 +145,7 @@ def hold_pieces(
     volume = Volume(
         a.id,
         "hold",
-        (annulus(ce, cn, a.loiter_radius_m, loiter_band_m(a.loiter_radius_m)),),
+        (annulus(ce, cn, a.loiter_radius_m, a.band_m),),
         choice.altitude_m - ALTITUDE_BAND_M,
         choice.altitude_m + ALTITUDE_BAND_M,
         -math.inf,
@@ -162,6 +169,8 @@ def end_pieces(a: Aircraft, choice: EndLoiter) -> tuple[Track, Volume]:
         entry,
         entry_up,
         float(track.t_s[-1]),
+        a.wind_ms,
+        a.airspeed_max_ms,
     )
     return track, volume
 

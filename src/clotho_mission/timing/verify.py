@@ -7,11 +7,13 @@ trajectories and limits:
   minimum that comes within that sampling error of R_safe (and each pair's global minimum) is
   then refined on a grid 100 times finer. Pairs are compared while both are on their paths
   (0 <= t <= the earlier arrival).
-* speed and acceleration bounds (ZOH: speed is linear between knots, so knots suffice), and the
+* speed and acceleration bounds (ZOH: speed is linear between knots, so knots suffice; in a wind,
+  the airspeed the wind triangle needs for the planned ground velocity, every 0.1 s), and the
   trajectory's own consistency with eq. (8) (s_k+1 = s_k + v_k dt + a_k dt^2 / 2, ...), its start
   (t = 0, s = 0) and its end (s = path length).
 * flyability from the segments: |kappa| <= kappa_max at both ends of every segment (curvature is
-  linear along a segment), |sigma| <= sigma_max, and continuity of position, heading and
+  linear along a segment), |sigma| <= sigma_max (in a wind, both at the worst ground speed:
+  :mod:`clotho_mission.geometry.wind`), and continuity of position, heading and
   curvature at every join.
 * zone clearance: the path sampled at most 1 m apart must not enter any zone's interior (a zone
   shrunk by 1 cm, so a path along an edge is not flagged).
@@ -31,6 +33,7 @@ from numpy.typing import NDArray
 
 from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.proximity import separation_m
+from clotho_mission.geometry.wind import airspeed_for_ms, ground_turn_limits
 from clotho_mission.scenario.model import Aircraft, Zone
 from clotho_mission.timing.tolerance import PairTolerance, start_time_tolerance
 from clotho_mission.timing.trajectory import Trajectory
@@ -59,6 +62,8 @@ class VerifyVehicle:
     trajectory: Trajectory
     altitude_m: float
     aircraft: Aircraft
+    #: the steady wind (east, north m/s) the trajectory (in ground time) is flown in
+    wind_en_ms: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -286,9 +291,17 @@ def _check_trajectory(v: VerifyVehicle) -> list[Violation]:
                 _at(v, float(t[k + 1])),
             )
         )
-    for kind, values, lo, hi, tol, unit in (
-        ("speed", vel, sp.min_ms, sp.max_ms, SPEED_TOL_MS, "m/s"),
-        ("acceleration", a[:-1], ac.min_ms2, ac.max_ms2, ACCEL_TOL_MS2, "m/s^2"),
+    speed_check: tuple[str, FloatArray, FloatArray, float, float, float, str] = (
+        "speed", t, vel, sp.min_ms, sp.max_ms, SPEED_TOL_MS, "m/s"
+    )
+    if v.wind_en_ms != (0.0, 0.0):  # the airspeed that flies the ground velocity, densely
+        t_dense = tr.times(0.1)
+        heading = v.path.sample(tr.s_at(t_dense)).heading_rad
+        need = airspeed_for_ms(tr.v_at(t_dense), heading, v.wind_en_ms)
+        speed_check = ("airspeed", t_dense, need, sp.min_ms, sp.max_ms, SPEED_TOL_MS, "m/s")
+    for kind, t_k, values, lo, hi, tol, unit in (
+        speed_check,
+        ("acceleration", t, a[:-1], ac.min_ms2, ac.max_ms2, ACCEL_TOL_MS2, "m/s^2"),
     ):
         outside = np.nonzero((values < lo - tol) | (values > hi + tol))[0]
         if len(outside):
@@ -298,9 +311,9 @@ def _check_trajectory(v: VerifyVehicle) -> list[Violation]:
                     kind,
                     (v.id,),
                     f"{v.id}: {kind} {values[k]:.3f} {unit} outside "
-                    f"[{lo:g}, {hi:g}] at t = {t[k]:.2f} s ({len(outside)} knot(s))",
-                    float(t[k]),
-                    _at(v, float(t[k])),
+                    f"[{lo:g}, {hi:g}] at t = {t_k[k]:.2f} s ({len(outside)} knot(s))",
+                    float(t_k[k]),
+                    _at(v, float(t_k[k])),
                 )
             )
     return out
@@ -308,7 +321,11 @@ def _check_trajectory(v: VerifyVehicle) -> list[Violation]:
 
 def _check_geometry(v: VerifyVehicle) -> list[Violation]:
     out: list[Violation] = []
-    k_max, s_max = v.aircraft.kappa_max_per_m, v.aircraft.sigma_max_per_m2
+    ac = v.aircraft
+    ground = ground_turn_limits(
+        ac.kappa_max_per_m, ac.sigma_max_per_m2, ac.speed.max_ms, math.hypot(*v.wind_en_ms)
+    )
+    k_max, s_max = ground.kappa_max, ground.sigma_max
     segs = v.path.segments
     starts = v.path.starts_m
     # the time each segment starts, so geometric violations also say when they are flown
