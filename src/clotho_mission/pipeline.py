@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
-from clotho_mission.errors import VerificationError
+from clotho_mission.errors import ScenarioError, VerificationError, WindError
 from clotho_mission.formats.fleet_plan import (
     FleetPlan,
     MissionRecord,
@@ -108,15 +108,16 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
     times["planning"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    try:
+        ground = {
+            v.id: ground_speed_limits(v.id, paths[v.id].path, v.aircraft.speed, winds[v.id])
+            for v in vehicles
+        }
+    except WindError as e:  # the scenario's wind is what makes it impossible
+        raise ScenarioError.single(scenario.source or "scenario", "wind", str(e)) from e
     timing = deconflict(
         [
-            TimingVehicle(
-                v.id,
-                paths[v.id].path,
-                v.altitude_m,
-                ground_speed_limits(v.id, paths[v.id].path, v.aircraft.speed, winds[v.id]),
-                v.aircraft.accel,
-            )
+            TimingVehicle(v.id, paths[v.id].path, v.altitude_m, ground[v.id], v.aircraft.accel)
             for v in vehicles
         ],
         scenario.deconfliction,

@@ -20,6 +20,7 @@ from rich.console import Console
 from rich.table import Table
 
 from clotho_mission.errors import VerificationError
+from clotho_mission.scenario.model import Wind, WindBand
 
 # The fleet plan and the verification pull in the timing stage (OR-Tools): imported when the
 # command runs, so that `clotho-mission --help` starts quickly.
@@ -83,11 +84,12 @@ def as_commanded_check(plan: FleetPlan) -> dict[str, Any]:
             raise VerificationError(f"{v.id}: the plan has no mission items to check as flown")
         autopilot = v.mission.autopilot
         temp = (plan.scenario_echo.get("site") or {}).get("temperature_c")
+        wind = plan_wind(plan).vector_at(v.altitude_m)
         track = as_commanded_trajectory(
-            v.mission.items, frame, autopilot=autopilot, site_temperature_c=temp
+            v.mission.items, frame, autopilot=autopilot, site_temperature_c=temp, wind_en_ms=wind
         )
         skipped = sequencing_violations(
-            v.mission.items, frame, autopilot=autopilot, site_temperature_c=temp
+            v.mission.items, frame, autopilot=autopilot, site_temperature_c=temp, wind_en_ms=wind
         )
         sequencing += [f"as commanded, {v.id}: {w.describe()}" for w in skipped]
         # the route ends at the goal B: a run-out waypoint beyond it belongs to the end phase
@@ -143,12 +145,21 @@ def _min_or_none(values: Any) -> float | None:
     return min(finite) if finite else None
 
 
+def plan_wind(plan: FleetPlan) -> Wind:
+    """The wind the plan was made for (its echoed scenario's ``wind:`` bands; none: still air)."""
+    bands = plan.scenario_echo.get("wind") or []
+    return Wind(
+        tuple(WindBand(float(b["speed"]), float(b["from_deg"]), b.get("below_m")) for b in bands)
+    )
+
+
 def whole_flight_check(plan: FleetPlan) -> list[WholeFlightReport]:
     """Every phase of every pair (hold, run-in, route, end), as planned and as the items command
     it (clotho_mission.safety)."""
     from clotho_mission.safety.fleet import Flight, check_whole_flight
 
     site = plan.scenario_echo.get("site") or {}
+    wind = plan_wind(plan)
     flights = [
         Flight(
             v.id,
@@ -159,6 +170,8 @@ def whole_flight_check(plan: FleetPlan) -> list[WholeFlightReport]:
             v.aircraft,
             autopilot=v.mission.autopilot,
             site_temperature_c=site.get("temperature_c"),
+            wind_en_ms=wind.vector_at(v.altitude_m),
+            wind_max_ms=max((b.speed_ms for b in wind.bands), default=0.0),
         )
         for v in plan.vehicles
         if v.mission is not None and v.trajectory is not None
@@ -193,7 +206,10 @@ def verify_plan(
         if v.trajectory is None
     ]
     vehicles = [
-        VerifyVehicle(v.id, v.path, v.trajectory, v.altitude_m, v.aircraft)
+        VerifyVehicle(
+            v.id, v.path, v.trajectory, v.altitude_m, v.aircraft,
+            plan_wind(plan).vector_at(v.altitude_m),
+        )  # fmt: skip
         for v in plan.vehicles
         if v.trajectory is not None
     ]

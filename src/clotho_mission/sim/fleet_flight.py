@@ -52,6 +52,9 @@ class FlightSpec:
     altitude_m: float
     tas_min_ms: float
     tas_max_ms: float
+    #: the true airspeed at A (default: the trajectory's speed at t = 0, which is the airspeed
+    #: only in still air; a plan in wind is in ground speed and commands another airspeed)
+    tas_at_a_ms: float | None = None
 
 
 @dataclass(frozen=True)
@@ -142,7 +145,10 @@ def fly(
         north_m=[p[1] for p in pos0],
         up_m=[s.altitude_m for s in specs],
         psi_rad=[p[2] for p in pos0],
-        tas_ms=[float(s.trajectory.v_at(0.0)) for s in specs],
+        tas_ms=[
+            float(s.trajectory.v_at(0.0)) if s.tas_at_a_ms is None else s.tas_at_a_ms
+            for s in specs
+        ],
         item=[a for a, _ in starts],
         prev_e_m=[p[0] for p in prev],
         prev_n_m=[p[1] for p in prev],
