@@ -54,6 +54,11 @@ wind:                             # optional (default: still air). One wind at e
                                   # speed in m/s >= 0, below the speed.max of every aircraft that flies
                                   # through the band; from_deg: compass degrees in [0, 360) the wind
                                   # blows FROM (270: a west wind, the air moves east)
+                                  # Planning uses it (README "Planning in a known wind"): turn limits at
+                                  # the top ground speed speed.max + wind, the schedule in ground speed
+                                  # within what the airspeed range reaches on every heading of the path,
+                                  # DO_CHANGE_SPEED airspeeds from the wind triangle; a wind that leaves
+                                  # a path no ground speed is an error. Absent or 0 m/s: still air.
 vehicles:                         # required, at least one
   - id: uav1                      # letters, digits, '_', '-', '.': it names the output files
     start: {east: 0, north: 0}    # A

@@ -12,8 +12,9 @@ follows the autopilot's response (:class:`~clotho_mission.mission.autopilot_spee
 AutopilotSpeedModel`: a delay, then TECS's rate limit dv/dt = k / v), or, with ``response=None``,
 the scenario's constant ``accel`` bounds.
 
-Wind (``wind_en_ms``, steady): each leg is flown at the ground speed its airspeed makes good on
-the leg's track (crabbing), :func:`clotho_mission.mission.wind_speeds.commanded_ground_times`.
+Wind (``wind_en_ms``, steady): the airspeed follows the commands in time as above and each leg is
+flown at the ground speed that airspeed makes good on the leg's track (crabbing), integrated in
+time (:func:`ground_flight`).
 
 Sequencing (:mod:`clotho_mission.mission.sequencing`): the autopilot completes at most one
 waypoint per navigation update, when the aircraft is within its acceptance radius or past its
@@ -36,6 +37,7 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from clotho_mission.geometry.wind import ground_speed_ms
 from clotho_mission.mission.airspeed import true_airspeed_ms
 from clotho_mission.mission.autopilot_speed import (
     ARDUPLANE,
@@ -54,12 +56,13 @@ from clotho_mission.mission.items import (
     MissionItem,
 )
 from clotho_mission.mission.sequencing import SequencingViolation, sequence_waypoints
-from clotho_mission.mission.wind_speeds import commanded_ground_times
 
 FloatArray = NDArray[np.float64]
 
 #: a rate-limited ramp is integrated in constant-acceleration pieces of this speed change (m/s)
 RAMP_STEP_MS = 0.05
+#: the flight in a wind is integrated in time steps of this length (s)
+WIND_STEP_S = 0.05
 
 
 class EnuFrameLike(Protocol):
@@ -302,23 +305,63 @@ def speed_profile(
     return arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3]
 
 
+def ground_flight(
+    route: CommandedRoute,
+    accel: AccelLike | None,
+    response: SpeedResponseLike | None,
+    wind_en_ms: tuple[float, float],
+    dt_s: float = WIND_STEP_S,
+) -> tuple[FloatArray, FloatArray]:
+    """(t, s): the commanded flight in a steady wind, integrated in time every ``dt_s``. The
+    airspeed follows the commands as in :func:`speed_profile` (issued at their vertices, then the
+    response's delay and rate limits, in time); the aircraft advances at the ground speed that
+    airspeed makes good on the current leg's track (crabbing: geometry.wind.ground_speed_ms)."""
+    rates = _Rates(accel, response)
+    d = route.distance_m
+    end = float(d[-1])
+    track = np.arctan2(np.diff(route.north_m), np.diff(route.east_m))
+    issue = [
+        (float(d[k]), float(v))
+        for k, v in enumerate(route.speed_from_vertex_ms)
+        if not math.isnan(v) and k < len(d) - 1
+    ]
+    t, s, va = 0.0, 0.0, route.initial_speed_ms
+    target, i, pending = va, 0, []
+    ts, ss = [0.0], [0.0]
+    while s < end - 1e-9:
+        while i < len(issue) and s >= issue[i][0] - 1e-9:
+            pending.append((t + rates.delay_s, issue[i][1]))
+            i += 1
+        while pending and t >= pending[0][0] - 1e-12:
+            target = pending.pop(0)[1]
+        if abs(target - va) > 1e-12:
+            step = rates.rate(va, target > va) * dt_s
+            va = min(target, va + step) if target > va else max(target, va + step)
+        leg = min(max(int(np.searchsorted(d, s, side="right")) - 1, 0), len(track) - 1)
+        vg = float(ground_speed_ms(va, track[leg], wind_en_ms))
+        if not vg > 0.0:
+            raise ValueError(f"at {va:.1f} m/s airspeed leg {leg} cannot be held in this wind")
+        s_next = s + vg * dt_s
+        t_next = t + dt_s if s_next < end else t + (end - s) / vg
+        t, s = t_next, min(s_next, end)
+        ts.append(t)
+        ss.append(s)
+    return np.array(ts), np.array(ss)
+
+
 def _positions(
     route: CommandedRoute,
     profile: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
     dt_s: float,
-    wind_en_ms: tuple[float, float] = (0.0, 0.0),
+    wind_flight: tuple[FloatArray, FloatArray] | None = None,
 ) -> AsCommanded:
     t0, s0, v0, a = profile
     d = route.distance_m
-    if wind_en_ms != (0.0, 0.0):  # the airspeeds over the ground in the wind
-        s_w, t_w = commanded_ground_times(d, route.east_m, route.north_m, profile, wind_en_ms)
-        end = float(t_w[-1])
-    else:
-        end = float(t0[-1])
+    end = float(t0[-1]) if wind_flight is None else float(wind_flight[0][-1])
     n = max(1, int(math.ceil(end / dt_s - 1e-9)))
     t = np.minimum(np.arange(n + 1) * dt_s, end)
-    if wind_en_ms != (0.0, 0.0):
-        s = np.interp(t, t_w, s_w)
+    if wind_flight is not None:  # the commanded airspeeds over the ground in the wind
+        s = np.interp(t, *wind_flight)
     else:
         k = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, len(t0) - 1)
         tau = t - t0[k]
@@ -358,8 +401,7 @@ def as_commanded_trajectory(
     wind_en_ms: tuple[float, float] = (0.0, 0.0),
 ) -> AsCommanded:
     """Timed ENU positions (``dt_s`` apart, arrival included) of what ``items`` command, in a
-    steady wind ``wind_en_ms`` (east, north m/s; :func:`~clotho_mission.mission.wind_speeds.
-    commanded_ground_times`).
+    steady wind ``wind_en_ms`` (east, north m/s; :func:`ground_flight`).
 
     ``response`` is the autopilot's speed response (ArduPlane's TECS by default, or any
     :class:`~clotho_mission.mission.autopilot_speed.SpeedResponseLike`, e.g. one measured in
@@ -372,7 +414,8 @@ def as_commanded_trajectory(
         autopilot=autopilot,
         site_temperature_c=site_temperature_c,
     )
-    return _positions(route, speed_profile(route, accel, response), dt_s, wind_en_ms)
+    windy = None if wind_en_ms == (0.0, 0.0) else ground_flight(route, accel, response, wind_en_ms)
+    return _positions(route, speed_profile(route, accel, response), dt_s, windy)
 
 
 def sequencing_violations(
@@ -397,9 +440,7 @@ def sequencing_violations(
     profile = speed_profile(route, None, response)
     timed = lambda s: time_at_distance(profile, s)  # noqa: E731
     if wind_en_ms != (0.0, 0.0):  # ground speeds in the wind (the legs' own headings)
-        s_w, t_w = commanded_ground_times(
-            route.distance_m, route.east_m, route.north_m, profile, wind_en_ms
-        )
+        t_w, s_w = ground_flight(route, None, response, wind_en_ms)
         timed = lambda s: np.interp(s, s_w, t_w)  # noqa: E731
     return sequence_waypoints(
         route.distance_m,

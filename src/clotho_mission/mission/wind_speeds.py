@@ -96,38 +96,3 @@ class WindTrack:
             )
         return np.asarray(va, dtype=float)
 
-
-def commanded_ground_times(
-    distance_m: FloatArray,
-    east_m: FloatArray,
-    north_m: FloatArray,
-    profile: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
-    wind_en_ms: WindEN,
-) -> tuple[FloatArray, FloatArray]:
-    """(s, t): when a straight-leg route (vertex distances and ENU positions) flown at the
-    airspeed pieces ``profile`` (t0, s0, v0, a per piece, as
-    :func:`clotho_mission.mission.as_flown.speed_profile` gives them) passes along-route distances
-    s, in the wind: t(s) = integral of ds / V_g(V_a(s), chi_leg). The airspeed is taken as a
-    function of distance as the still-air pieces give it (a speed change's transient, a few
-    seconds, then covers ground at V_g instead of V_a: second order in the timing)."""
-    d = np.asarray(distance_m, dtype=float)
-    cuts = [d[-1:]]
-    for a, b in zip(d[:-1], d[1:]):
-        n = max(1, int(np.ceil((b - a) / STEP_M)))
-        cuts.insert(-1, np.linspace(a, b, n + 1)[:-1])
-    s = np.concatenate(cuts)
-    mid = 0.5 * (s[1:] + s[:-1])
-    _, s0, v0, acc = profile
-    k = np.clip(np.searchsorted(s0, mid, side="right") - 1, 0, len(s0) - 1)
-    va = np.sqrt(np.maximum(v0[k] ** 2 + 2.0 * acc[k] * (mid - s0[k]), 0.0))
-    leg = np.clip(np.searchsorted(d, mid, side="right") - 1, 0, len(d) - 2)
-    chi = np.arctan2(np.diff(north_m), np.diff(east_m))[leg]
-    vg = ground_speed_ms(va, chi, wind_en_ms)
-    bad = ~np.isfinite(vg) | (vg <= 0)
-    if bad.any():
-        j = int(np.argmax(bad))
-        raise ValueError(
-            f"at {va[j]:.1f} m/s airspeed the route's leg {int(leg[j])} cannot be held in the wind "
-            f"{describe_wind(wind_en_ms)}"
-        )
-    return s, np.concatenate([[0.0], np.cumsum(np.diff(s) / vg)])

@@ -15,6 +15,7 @@ from typing import Any, Literal
 
 from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel
 from clotho_mission.geometry.path import Path
+from clotho_mission.geometry.wind import airspeed_for_ms
 from clotho_mission.mission.as_flown import as_commanded_trajectory
 from clotho_mission.mission.items import MissionItem
 from clotho_mission.safety.occupancy import (
@@ -125,13 +126,16 @@ def flight_occupancy(
     flight: Flight, frame: Any, model: Model, release_model: PursuitModel = SITL_MODEL
 ) -> Occupancy:
     track = route_track(flight, frame, model)
+    v_a = float(flight.trajectory.v_ms[0])  # in still air the planned speed is the airspeed
+    if flight.wind_en_ms != (0.0, 0.0):  # in wind it is a ground speed: the airspeed at A
+        v_a = float(airspeed_for_ms(v_a, flight.path.start_pose[2], flight.wind_en_ms))
     return occupancy(
         flight.id,
         flight.items,
         frame,
         track,
         turn_radius_m=flight.aircraft.min_turn_radius_m,
-        runin_speed_ms=float(flight.trajectory.v_ms[0]),
+        runin_speed_ms=v_a,
         release_model=release_model,
         rtl_altitude_m=flight.rtl_altitude_m,
         wind_ms=flight.wind_max_ms,
