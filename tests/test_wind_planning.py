@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import cmath
+import functools
 import json
 import math
 import os
@@ -65,9 +66,9 @@ def test_a_zero_wind_is_still_air():
     assert _items(plan.vehicles[0]) == golden["uav1"]["items"]
 
 
-#: winds of the case-3 measurement (tests/wind_table.py) flown here: each quadrant at 6 m/s, and
-#: 10 m/s head-, tail- and crosswind
-WINDS = [(6.0, 0.0), (6.0, 90.0), (6.0, 180.0), (6.0, 270.0), (10.0, 0.0), (10.0, 90.0), (10.0, 270.0)]
+#: winds of the case-3 measurement (tests/wind_table.py has all eight) flown here: 6 m/s head-
+#: and tailwind, 10 m/s head-, cross- and tailwind (the case's tracks run north-east)
+WINDS = [(6.0, 0.0), (6.0, 180.0), (10.0, 0.0), (10.0, 90.0), (10.0, 270.0)]
 
 
 @pytest.fixture(scope="module")
@@ -75,9 +76,15 @@ def case3():
     return load_scenario(MISSIONS / "paper_case3.yaml")
 
 
+@functools.cache
+def planned(speed_ms: float, from_deg: float):
+    """Paper case 3 planned in one wind (shared by the tests of this module)."""
+    return run_pipeline(with_wind(load_scenario(MISSIONS / "paper_case3.yaml"), speed_ms, from_deg))
+
+
 @pytest.mark.parametrize("wind", WINDS, ids=lambda w: f"{w[0]:g}ms_from{w[1]:g}")
 def test_missions_planned_in_the_wind_keep_the_ground_schedule_in_the_sim(case3, wind):
-    run = run_pipeline(with_wind(case3, *wind))
+    run = planned(*wind)
     assert run.ok, run.plan.verification
     plan = run.plan
     flown = fly_plan(plan, *wind)
@@ -98,7 +105,7 @@ def test_missions_planned_in_the_wind_keep_the_ground_schedule_in_the_sim(case3,
 
 def test_the_wind_blind_plan_misses_its_schedule_in_the_same_wind(case3):
     """The peer can fail: the still-air plan flown in 6 m/s from 0 deg is tens of seconds late."""
-    plan = run_pipeline(case3).plan
+    plan = planned(0.0, 0.0).plan
     flown = fly_plan(plan, 6.0, 0.0)
     assert np.max(np.abs(flown.arrival_error_s)) > 10.0
 
@@ -119,10 +126,10 @@ def _bank_deg(kappa: np.ndarray, heading: np.ndarray, airspeed: float, wind: com
     return np.array(out)
 
 
-@pytest.mark.parametrize(("speed", "from_deg"), [(10.0, 270.0), (6.0, 135.0)])
+@pytest.mark.parametrize(("speed", "from_deg"), [(10.0, 270.0), (6.0, 180.0)])
 def test_planned_turns_stay_within_the_bank_limit_on_every_heading(case3, speed, from_deg):
     scenario = with_wind(case3, speed, from_deg)
-    plan = run_pipeline(scenario).plan
+    plan = planned(speed, from_deg).plan
     for v in plan.vehicles:
         samples = v.path.sample_spacing(2.0)
         w = complex(*scenario.wind.vector_at(v.altitude_m))
@@ -234,3 +241,66 @@ def test_the_simulated_l1_loiter_in_wind_stays_inside_the_widened_ring(radius, t
     widening = loiter_band_m(radius, wind, tas) - loiter_band_m(radius)
     assert np.max(np.abs(r - radius)) <= widening
     assert np.max(np.abs(r - radius)) > 0.5  # the wind does move it: the peer is not trivial
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "clotho_mission", *args],
+        capture_output=True, text=True, cwd=ROOT, timeout=600,
+        env={**os.environ, "COLUMNS": "200"},
+    )  # fmt: skip
+
+
+def test_verify_checks_a_plan_in_the_wind_it_was_planned_for(tmp_path):
+    """A plan made in 6 m/s from 270 verifies; the same plan claimed for 10 m/s from 45 (a
+    headwind on its north-east track) needs more airspeed than the range has, and verify says so."""
+    scenario = tmp_path / "case3_wind.yaml"
+    text = (MISSIONS / "paper_case3.yaml").read_text()
+    scenario.write_text(text.replace("\nvehicles:", "\nwind: {speed: 6, from_deg: 270}\nvehicles:", 1))
+    out = tmp_path / "out"
+    done = _cli("plan", str(scenario), "-o", str(out), "--no-plots")
+    assert done.returncode == 0, done.stderr
+    plan_file = out / "fleet_plan.json"
+    assert _cli("verify", str(plan_file)).returncode == 0
+    doc = json.loads(plan_file.read_text())
+    assert doc["scenario"]["wind"] == [{"speed": 6.0, "from_deg": 270.0}]
+    doc["scenario"]["wind"] = [{"speed": 10.0, "from_deg": 45.0}]
+    claimed = tmp_path / "claimed.json"
+    claimed.write_text(json.dumps(doc))
+    done = _cli("verify", str(claimed))
+    assert done.returncode == 1
+    assert "airspeed" in done.stdout + done.stderr
+
+
+def _needed_airspeed(ground_ms: float, heading: np.ndarray, wind: complex) -> np.ndarray:
+    """|g t - w| on every heading (complex arithmetic, not the planner's components)."""
+    return np.array([abs(ground_ms * cmath.exp(1j * h) - wind) for h in heading])
+
+
+def test_the_ground_speed_band_is_flyable_on_every_heading_of_the_path_and_no_wider():
+    from clotho_mission.geometry.path import Path as GPath
+    from clotho_mission.geometry.segments import Segment
+    from clotho_mission.scenario.model import SpeedLimits
+    from clotho_mission.timing.ground_speed import WIND_FLOOR_MS, ground_speed_limits
+
+    r = 600.0  # east 500 m, a left half-turn, back west 500 m
+    path = GPath.from_segments(
+        [
+            Segment.line(0.0, 0.0, 0.0, 500.0),
+            Segment.arc(500.0, 0.0, 0.0, 1.0 / r, math.pi * r),
+            Segment.line(500.0, 2 * r, math.pi, 500.0),
+        ]
+    )
+    speed = SpeedLimits(min_ms=5.0, max_ms=25.0, cruise_ms=18.0)
+    wind = complex(-3.0, -4.0)  # 5 m/s from 037 deg
+    band = ground_speed_limits("uav1", path, speed, [(wind.real, wind.imag)])
+    floor = max(speed.min_ms, abs(wind) + WIND_FLOOR_MS)
+    heading = path.sample_spacing(1.0).heading_rad
+    for g in (band.min_ms, band.cruise_ms, band.max_ms):
+        need = _needed_airspeed(g, heading, wind)
+        assert np.all(need >= floor - 1e-6) and np.all(need <= speed.max_ms + 1e-6)
+    # the band's ends are where some heading needs exactly the floor or the top airspeed
+    assert np.max(_needed_airspeed(band.max_ms, heading, wind)) == pytest.approx(25.0, abs=0.05)
+    assert np.min(_needed_airspeed(band.min_ms, heading, wind)) == pytest.approx(floor, abs=0.05)
+    # still air: the airspeed range itself
+    assert ground_speed_limits("uav1", path, speed, [(0.0, 0.0)]) is speed

@@ -129,14 +129,7 @@ def run_pipeline(scenario: Scenario, progress: Progress | None = None) -> PlanRu
 
     safety = scenario.deconfliction.safety_distance_m
     placements, notes = place_fleet(
-        [
-            replace(
-                _placed_aircraft(scenario, vid, paths[vid], timing),
-                wind_ms=wind_top_ms,
-                airspeed_max_ms=scenario.vehicle(vid).aircraft.speed.max_ms,
-            )
-            for vid in scenario.deconfliction.priority
-        ],
+        [_placed_aircraft(scenario, vid, paths[vid], timing) for vid in scenario.deconfliction.priority],
         safety,
         grown_zone_union(scenario.zones, scenario.planner.margin_m),
     )
@@ -321,6 +314,9 @@ def _placed_aircraft(
         settings.end == "loiter",
         float(traj.v_ms[0]),
         float(traj.v_ms[-1]),
+        # the strongest wind of any band widens the loiter rings (safety.occupancy.loiter_band_m)
+        max((b.speed_ms for b in scenario.wind.bands), default=0.0),
+        scenario.vehicle(vid).aircraft.speed.max_ms,
     )
 
 

@@ -16,6 +16,11 @@ empty when a headwind leg needs more ground speed than a tailwind leg allows bel
 airspeed: that is a :class:`~clotho_mission.errors.WindError` naming the vehicle, the two places
 and the airspeeds they need.
 
+The lowest airspeed used is max(V_min, |w| + :data:`WIND_FLOOR_MS`): below the wind speed an
+aircraft cannot hold every track, and the hold loiter before A (flown at the first stretch's
+airspeed) turns through all of them; the time-keeping controller keeps the same floor
+(:mod:`clotho_mission.control.speed_law`).
+
 The cruise ground speed is the path's mean ground speed at cruise airspeed, L / integral of
 ds / V_g(V_cruise, chi(s)) (so ``arrival: cruise`` arrives when flying cruise airspeed would),
 moved into the band. Accelerations keep their bounds: on a straight track in a steady wind
@@ -43,6 +48,11 @@ from clotho_mission.scenario.model import SpeedLimits, Wind, enu_rad_to_compass_
 SAMPLE_STEP_M = 5.0
 #: the narrowest band the deconfliction gets (m/s): a band of one speed leaves it no choice
 MIN_BAND_MS = 0.1
+#: in wind the airspeed stays this much above the wind speed (m/s; as the speed law's floor)
+WIND_FLOOR_MS = 1.0
+#: the band is narrowed by this much at each end (m/s): between two heading samples the extreme
+#: of the reachable speed can lie lower (second order in the heading step, < 1e-3 m/s)
+SAMPLE_MARGIN_MS = 0.01
 
 
 def describe_wind(wind_en_ms: WindEN) -> str:
@@ -67,7 +77,8 @@ def ground_speed_limits(
     chi, s = samples.heading_rad, samples.s_m
     lo_all, hi_all = -np.inf, np.inf
     for wind in winds:
-        lo, hi = ground_speed_range(chi, speed.min_ms, speed.max_ms, wind)
+        floor = max(speed.min_ms, float(np.hypot(*wind)) + WIND_FLOOR_MS)
+        lo, hi = ground_speed_range(chi, floor, speed.max_ms, wind)
         blocked = np.isnan(hi)
         if blocked.any():
             k = int(np.argmax(blocked))
@@ -84,7 +95,8 @@ def ground_speed_limits(
             raise WindError(
                 vehicle_id,
                 f"in the wind {describe_wind(wind)} no ground speed is reachable on every heading "
-                f"of its path within its airspeed range {speed.min_ms:g}..{speed.max_ms:g} m/s: at "
+                f"of its path within its airspeed range {speed.min_ms:g}..{speed.max_ms:g} m/s "
+                f"(at least {floor:g} m/s in this wind): at "
                 f"s = {s[k_lo]:.0f} m (track {enu_rad_to_compass_deg(float(chi[k_lo])):.0f} deg) "
                 f"the slowest is {lo[k_lo]:.1f} m/s, at s = {s[k_hi]:.0f} m (track "
                 f"{enu_rad_to_compass_deg(float(chi[k_hi])):.0f} deg) the fastest is "
@@ -92,8 +104,8 @@ def ground_speed_limits(
                 f"{lo[k_lo]:.1f} m/s over the ground); a narrower wind, a wider airspeed range or "
                 "another path is needed",
             )
-        lo_all = max(lo_all, float(lo[k_lo]))
-        hi_all = min(hi_all, float(hi[k_hi]))
+        lo_all = max(lo_all, float(lo[k_lo]) + SAMPLE_MARGIN_MS)
+        hi_all = min(hi_all, float(hi[k_hi]) - SAMPLE_MARGIN_MS)
     vg = ground_speed_ms(speed.cruise_ms, chi, winds[0])
     if np.any(~np.isfinite(vg)) or np.any(vg <= 0):
         cruise = 0.5 * (lo_all + hi_all)
