@@ -20,7 +20,7 @@ from clotho_mission.formats.fleet_plan import (
     VehiclePlan,
 )
 from clotho_mission.geo.frame import EnuFrame
-from clotho_mission.geometry.wind import ground_turn_limits
+from clotho_mission.geometry.wind import airspeed_for_ms, ground_turn_limits
 from clotho_mission.mission.build import build_mission
 from clotho_mission.mission.densify import grown_zone_union
 from clotho_mission.mission.values import Mission
@@ -303,6 +303,7 @@ def _placed_aircraft(
     settings = scenario.mission_for(vid)
     traj = vt.trajectory
     route = planned_track(planned.path, traj, vt.altitude_m)
+    wind, heading_a = scenario.wind.vector_at(vt.altitude_m), planned.path.start_pose[2]
     return PlacedAircraft(
         vid,
         route,
@@ -317,6 +318,7 @@ def _placed_aircraft(
         # the strongest wind of any band widens the loiter rings (safety.occupancy.loiter_band_m)
         max((b.speed_ms for b in scenario.wind.bands), default=0.0),
         scenario.vehicle(vid).aircraft.speed.max_ms,
+        None if wind == (0.0, 0.0) else float(airspeed_for_ms(traj.v_ms[0], heading_a, wind)),
     )
 
 

@@ -86,6 +86,8 @@ class Aircraft:
     #: wind speed (m/s) and the top airspeed its loiters are flown at: widens their rings
     wind_ms: float = 0.0
     airspeed_max_ms: float = 0.0
+    #: the true airspeed at A, which the run-in is flown at (None: ``speed_at_a_ms``, still air)
+    airspeed_at_a_ms: float | None = None
 
     @property
     def band_m(self) -> float:
@@ -140,7 +142,8 @@ def hold_pieces(
     e, n, psi = a.start
     ce, cn = e - choice.distance_m * math.cos(psi), n - choice.distance_m * math.sin(psi)
     hold = (ce, cn, choice.altitude_m, a.loiter_radius_m)
-    runin = runin_phase(a.id, hold, (e, n), a.altitude_m, a.speed_at_a_ms, model)
+    v_a = a.speed_at_a_ms if a.airspeed_at_a_ms is None else a.airspeed_at_a_ms
+    runin = runin_phase(a.id, hold, (e, n), a.altitude_m, v_a, model)
     release_by = float(max(runin.t_s[np.argmax(row)] for row in runin.valid))
     volume = Volume(
         a.id,
