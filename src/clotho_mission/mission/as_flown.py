@@ -259,6 +259,16 @@ def _advance(
     state[:] = [t, until_s if s > until_s - 1e-9 else s, v]
 
 
+def _queue(
+    pending: list[tuple[float, float]], target: float, rates: _Rates, t: float, speed: float
+) -> tuple[list[tuple[float, float]], float]:
+    """A speed change issued at ``t``: it takes effect after the response's delay (up or down
+    from the last speed asked for), superseding any pending one due no sooner; (queue, delay)."""
+    delay = rates.delay_s(speed > (pending[-1][1] if pending else target))
+    at = t + delay
+    return [p for p in pending if p[0] < at] + [(at, speed)], delay
+
+
 def speed_profile(
     route: CommandedRoute,
     accel: AccelLike | None,
@@ -291,11 +301,7 @@ def speed_profile(
         if pending and state[0] >= next_t - 1e-12:
             target = pending.pop(0)[1]
         elif i < len(issue) and state[1] >= next_s - 1e-9:
-            speed = issue[i][1]
-            delay = rates.delay_s(speed > (pending[-1][1] if pending else target))
-            at = state[0] + delay
-            pending = [p for p in pending if p[0] < at]
-            pending.append((at, speed))
+            pending, delay = _queue(pending, target, rates, state[0], issue[i][1])
             i += 1
             if delay == 0.0:
                 target = pending.pop(0)[1]
@@ -326,11 +332,12 @@ def ground_flight(
         if not math.isnan(v) and k < len(d) - 1
     ]
     t, s, va = 0.0, 0.0, route.initial_speed_ms
-    target, i, pending = va, 0, []
+    target, i = va, 0
+    pending: list[tuple[float, float]] = []  # (time it takes effect, speed)
     ts, ss = [0.0], [0.0]
     while s < end - 1e-9:
         while i < len(issue) and s >= issue[i][0] - 1e-9:
-            pending.append((t + rates.delay_s, issue[i][1]))
+            pending, _ = _queue(pending, target, rates, t, issue[i][1])
             i += 1
         while pending and t >= pending[0][0] - 1e-12:
             target = pending.pop(0)[1]
