@@ -16,7 +16,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
-from clotho_mission.errors import PlanningError, VerificationError
+from clotho_mission.errors import PlanningError, ScenarioError, VerificationError, WindError
 from clotho_mission.formats.fleet_plan import (
     FleetPlan,
     MissionRecord,
@@ -25,6 +25,7 @@ from clotho_mission.formats.fleet_plan import (
 )
 from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.geometry.limits import TurnLimits
+from clotho_mission.geometry.wind import airspeed_for_ms, ground_turn_limits
 from clotho_mission.mission.build import build_mission
 from clotho_mission.mission.densify import grown_zone_union
 from clotho_mission.mission.values import Mission
@@ -42,6 +43,7 @@ from clotho_mission.timing import (
     deconflict,
     verify_fleet,
 )
+from clotho_mission.timing.ground_speed import ground_speed_limits, route_winds, strongest
 from clotho_mission.timing.verify import Violation
 
 #: progress(stage, done, total, message): stage is "planning", "deconfliction" or "missions"
@@ -93,6 +95,9 @@ def run_pipeline(
     frame = EnuFrame(scenario.origin)
     vehicles = scenario.vehicles
     t0 = time.perf_counter()
+    # in a wind: turns at the worst ground speed, the schedule in ground speed (geometry.wind)
+    winds = fleet_winds(scenario)
+    wind_top_ms = max((b.speed_ms for b in scenario.wind.bands), default=0.0)
     tell("planning", 0, len(vehicles), "")
     paths = plan_fleet_paths(
         scenario,
@@ -102,9 +107,16 @@ def run_pipeline(
     times["planning"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    try:
+        ground = {
+            v.id: ground_speed_limits(v.id, paths[v.id].path, v.aircraft.speed, winds[v.id])
+            for v in vehicles
+        }
+    except WindError as e:  # the scenario's wind is what makes it impossible
+        raise ScenarioError.single(scenario.source or "scenario", "wind", str(e)) from e
     timing = deconflict(
         [
-            TimingVehicle(v.id, paths[v.id].path, v.altitude_m, v.aircraft.speed, v.aircraft.accel)
+            TimingVehicle(v.id, paths[v.id].path, v.altitude_m, ground[v.id], v.aircraft.accel)
             for v in vehicles
         ],
         scenario.deconfliction,
@@ -145,6 +157,7 @@ def run_pipeline(
             hold_altitude_m=hold_altitude_m,
             end_loiter=placement.end,
             site_temperature_c=scenario.site.temperature_c,
+            wind_en_ms=scenario.wind.vector_at(vt.altitude_m),
         )
 
     missions: dict[str, Mission] = {}
@@ -163,6 +176,7 @@ def run_pipeline(
                 timing.vehicle(v.id).trajectory,
                 timing.vehicle(v.id).altitude_m,
                 v.aircraft,
+                scenario.wind.vector_at(timing.vehicle(v.id).altitude_m),
             )
             for v in vehicles
         ],
@@ -180,6 +194,8 @@ def run_pipeline(
             v.aircraft,
             autopilot=missions[v.id].autopilot,
             site_temperature_c=scenario.site.temperature_c,
+            wind_en_ms=scenario.wind.vector_at(timing.vehicle(v.id).altitude_m),
+            wind_max_ms=wind_top_ms,
         )
         for v in vehicles
     ]
@@ -254,11 +270,22 @@ def plan_fleet_paths(
 ) -> dict[str, PlannedPath]:
     """The shortest flyable path of every vehicle of ``scenario``, by vehicle id (in the
     scenario's order), planned by :func:`plan_paths` with ``workers`` processes."""
-    jobs = [
-        (v.id, v.start, v.goal, TurnLimits(v.aircraft.kappa_max_per_m, v.aircraft.sigma_max_per_m2))
-        for v in scenario.vehicles
-    ]
+    winds = fleet_winds(scenario)
+    jobs = []
+    for v in scenario.vehicles:
+        ac = v.aircraft
+        # in a wind the turns must be flyable at the worst ground speed (geometry.wind)
+        limits = ground_turn_limits(
+            ac.kappa_max_per_m, ac.sigma_max_per_m2, ac.speed.max_ms, strongest(winds[v.id])
+        )
+        jobs.append((v.id, v.start, v.goal, limits))
     return plan_paths(jobs, scenario.zones, planner_config(scenario), workers, progress)
+
+
+def fleet_winds(scenario: Scenario) -> dict[str, Any]:
+    """Each vehicle's wind along its route (its altitude's bands), by vehicle id."""
+    layers = scenario.deconfliction.altitude_layers_m
+    return {v.id: route_winds(scenario.wind, v.altitude_m, layers) for v in scenario.vehicles}
 
 
 def plan_paths(
@@ -376,6 +403,7 @@ def _placed_aircraft(
     settings = scenario.mission_for(vid)
     traj = vt.trajectory
     route = planned_track(planned.path, traj, vt.altitude_m)
+    wind, heading_a = scenario.wind.vector_at(vt.altitude_m), planned.path.start_pose[2]
     return PlacedAircraft(
         vid,
         route,
@@ -387,6 +415,10 @@ def _placed_aircraft(
         settings.end == "loiter",
         float(traj.v_ms[0]),
         float(traj.v_ms[-1]),
+        # the strongest wind of any band widens the loiter rings (safety.occupancy.loiter_band_m)
+        max((b.speed_ms for b in scenario.wind.bands), default=0.0),
+        scenario.vehicle(vid).aircraft.speed.max_ms,
+        None if wind == (0.0, 0.0) else float(airspeed_for_ms(traj.v_ms[0], heading_a, wind)),
     )
 
 

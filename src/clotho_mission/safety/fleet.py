@@ -15,6 +15,7 @@ from typing import Any, Literal
 
 from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel
 from clotho_mission.geometry.path import Path
+from clotho_mission.geometry.wind import airspeed_for_ms
 from clotho_mission.mission.as_flown import as_commanded_trajectory
 from clotho_mission.mission.items import MissionItem
 from clotho_mission.safety.occupancy import (
@@ -51,6 +52,10 @@ class Flight:
     autopilot: str = "ardupilot"
     #: the site temperature the speeds were converted at (None: ISA)
     site_temperature_c: float | None = None
+    #: the steady wind (east, north m/s) at the route's altitude: the commanded route flies in it
+    wind_en_ms: tuple[float, float] = (0.0, 0.0)
+    #: the strongest wind (m/s) its loiters may see: widens their rings (occupancy.loiter_band_m)
+    wind_max_ms: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -104,6 +109,7 @@ def route_track(flight: Flight, frame: Any, model: Model) -> Track:
             frame,
             autopilot=flight.autopilot,
             site_temperature_c=flight.site_temperature_c,
+            wind_en_ms=flight.wind_en_ms,
         )
         return Track(c.t_s, c.east_m, c.north_m, c.up_m)
     traj = flight.trajectory
@@ -120,15 +126,20 @@ def flight_occupancy(
     flight: Flight, frame: Any, model: Model, release_model: PursuitModel = SITL_MODEL
 ) -> Occupancy:
     track = route_track(flight, frame, model)
+    v_a = float(flight.trajectory.v_ms[0])  # in still air the planned speed is the airspeed
+    if flight.wind_en_ms != (0.0, 0.0):  # in wind it is a ground speed: the airspeed at A
+        v_a = float(airspeed_for_ms(v_a, flight.path.start_pose[2], flight.wind_en_ms))
     return occupancy(
         flight.id,
         flight.items,
         frame,
         track,
         turn_radius_m=flight.aircraft.min_turn_radius_m,
-        runin_speed_ms=float(flight.trajectory.v_ms[0]),
+        runin_speed_ms=v_a,
         release_model=release_model,
         rtl_altitude_m=flight.rtl_altitude_m,
+        wind_ms=flight.wind_max_ms,
+        loiter_airspeed_ms=flight.aircraft.speed.max_ms,
     )
 
 

@@ -84,6 +84,15 @@ class Aircraft:
     end_loiter: bool
     speed_at_a_ms: float
     speed_at_b_ms: float
+    #: wind speed (m/s) and the top airspeed its loiters are flown at: widens their rings
+    wind_ms: float = 0.0
+    airspeed_max_ms: float = 0.0
+    #: the true airspeed at A, which the run-in is flown at (None: ``speed_at_a_ms``, still air)
+    airspeed_at_a_ms: float | None = None
+
+    @property
+    def band_m(self) -> float:
+        return loiter_band_m(self.loiter_radius_m, self.wind_ms, self.airspeed_max_ms)
 
 
 def layers(altitude_m: float, spacing_m: float) -> list[float]:
@@ -100,7 +109,7 @@ def hold_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[Hold
     """Hold positions to try, nearest to the given one first (module docstring)."""
     if a.hold_distance_m is None:
         raise ValueError(f"{a.id} starts without a hold")
-    step = 2 * (a.loiter_radius_m + loiter_band_m(a.loiter_radius_m)) + safety_m
+    step = 2 * (a.loiter_radius_m + a.band_m) + safety_m
     out = []
     for rank, alt in enumerate(layers(a.altitude_m, spacing_m)):
         for k in range(MAX_STEPS + 1):
@@ -112,7 +121,7 @@ def end_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[EndLo
     """End loiters to try, tangent at B first, then after longer run-outs and in layers."""
     e, n, psi = a.goal
     r = a.loiter_radius_m
-    step = 2 * (r + loiter_band_m(r)) + safety_m
+    step = 2 * (r + a.band_m) + safety_m
     ranked = []
     for rank, alt in enumerate(layers(a.altitude_m, spacing_m)):
         for k in range(MAX_STEPS + 1):
@@ -134,12 +143,13 @@ def hold_pieces(
     e, n, psi = a.start
     ce, cn = e - choice.distance_m * math.cos(psi), n - choice.distance_m * math.sin(psi)
     hold = (ce, cn, choice.altitude_m, a.loiter_radius_m)
-    runin = runin_phase(a.id, hold, (e, n), a.altitude_m, a.speed_at_a_ms, model)
+    v_a = a.speed_at_a_ms if a.airspeed_at_a_ms is None else a.airspeed_at_a_ms
+    runin = runin_phase(a.id, hold, (e, n), a.altitude_m, v_a, model)
     release_by = float(max(runin.t_s[np.argmax(row)] for row in runin.valid))
     volume = Volume(
         a.id,
         "hold",
-        (annulus(ce, cn, a.loiter_radius_m, loiter_band_m(a.loiter_radius_m)),),
+        (annulus(ce, cn, a.loiter_radius_m, a.band_m),),
         choice.altitude_m - ALTITUDE_BAND_M,
         choice.altitude_m + ALTITUDE_BAND_M,
         -math.inf,
@@ -163,6 +173,8 @@ def end_pieces(a: Aircraft, choice: EndLoiter) -> tuple[Track, Volume]:
         entry,
         entry_up,
         float(track.t_s[-1]),
+        a.wind_ms,
+        a.airspeed_max_ms,
     )
     return track, volume
 
