@@ -27,11 +27,13 @@ LEVELS = {
     "safety": 6.5,  # whole-flight occupancy and separation: reads missions
     "control": 6.6,  # closed-loop time-keeping core: progress, speed law, fleet clock (pure)
     "sim": 6.7,  # the simulated fixed-wing vehicle (pure, vectorised); may use control
+    "robustness": 6.8,  # Monte-Carlo error draws, vectorised fleet flights, statistics (pure)
     "formats": 7,
     "mavlink": 7,
     "scenario": 7,  # scenario.loader and the rest of the package: the file edge
     "report": 7,
     "fleet": 8,
+    "engine": 8,  # where the robustness runs fly: local processes or a Dask cluster
     "pipeline": 9,
     "bench": 10,
     "daemon": 10,
@@ -39,7 +41,7 @@ LEVELS = {
 }
 CORE = {
     "scenario.model", "synthetic", "geo", "geometry", "planning", "timing", "mission", "flight", "safety",
-    "control", "sim",
+    "control", "sim", "robustness",
 }  # fmt: skip
 IMPURE_MODULES = {"socket", "subprocess", "matplotlib", "yaml", "threading", "rich"}
 

@@ -21,6 +21,7 @@ from clotho_mission.cli import (
     daemon_cmd,
     export_cmd,
     plan_cmd,
+    robustness_cmd,
     signing_cmd,
     simulate_cmd,
     start_cmd,
@@ -39,6 +40,7 @@ COMMAND_MODULES = (
     simulate_cmd,
     signing_cmd,
     daemon_cmd,
+    robustness_cmd,
     bench_cmd,
 )
 

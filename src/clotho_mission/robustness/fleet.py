@@ -1,0 +1,248 @@
+"""A fleet plan as arrays for the vectorised robustness flights (pure).
+
+Every vehicle's mission is compiled once (:func:`clotho_mission.sim.executor.compile_missions`);
+its planned path (as the time-keeping's polyline, :class:`clotho_mission.control.progress.
+PathTrack`) and its schedule (the ZOH trajectory knots) are laid side by side in single arrays,
+each vehicle's part shifted by its own offset, so that one ``searchsorted`` serves every
+element of a batch (run x vehicle) at once: no Python loop over vehicles in the flight.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from clotho_mission.control.progress import PathTrack
+from clotho_mission.mission.airspeed import eas_to_tas
+from clotho_mission.mission.items import CMD_DO_CHANGE_SPEED
+from clotho_mission.sim.airframe import Airframe
+from clotho_mission.sim.executor import CompiledMissions, ToEnu, compile_missions
+from clotho_mission.sim.fleet_flight import FlightSpec, start_item
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+_GAP = 1.0e4  # m and s between two vehicles' parts of the side-by-side arrays
+
+
+@dataclass(frozen=True)
+class IsaEasToTas:
+    """ArduPlane's EAS to TAS at ``home_amsl_m`` plus the altitude above home (ISA), from a
+    table every 5 m (-500 .. 5000 m above home; the factor is smooth: interpolation error
+    below 1e-7), because the executor asks every tick."""
+
+    home_amsl_m: float
+
+    @cached_property
+    def _table(self) -> tuple[FloatArray, FloatArray]:
+        up = np.arange(-500.0, 5000.0 + 1.0, 5.0)
+        return up, np.asarray(eas_to_tas(np.ones_like(up), self.home_amsl_m + up), dtype=float)
+
+    def __call__(self, eas_ms: object, up_m: object) -> object:
+        up, factor = self._table
+        return np.asarray(eas_ms, dtype=float) * np.interp(np.asarray(up_m, dtype=float), up, factor)
+
+
+@dataclass(frozen=True, eq=False)
+class FleetModel:
+    """What a batch of runs needs of the plan; arrays indexed by vehicle unless noted."""
+
+    ids: tuple[str, ...]
+    missions: CompiledMissions
+    airframe: Airframe
+    eas_to_tas: IsaEasToTas
+    safety_m: float
+    tas_range_ms: tuple[float, float]
+    start_e_m: FloatArray
+    start_n_m: FloatArray
+    start_psi_rad: FloatArray
+    start_tas_ms: FloatArray
+    start_item: IntArray
+    up_m: FloatArray
+    end_e_m: FloatArray
+    end_n_m: FloatArray
+    end_psi_rad: FloatArray
+    length_m: FloatArray
+    planned_arrival_s: FloatArray
+    speed_items_before: IntArray  # (vehicles, items + 1): DO_CHANGE_SPEED items before seq k
+    # the paths, side by side: samples (S,), each vehicle's pieces [lo, hi], its offset
+    track_s: FloatArray
+    track_e: FloatArray
+    track_n: FloatArray
+    track_lo: IntArray
+    track_hi: IntArray
+    track_offset: FloatArray
+    back_m: float
+    ahead_m: float
+    # the schedules, side by side: knots (K,), each vehicle's knots [lo, hi], its time offset
+    knot_t: FloatArray
+    knot_s: FloatArray
+    knot_v: FloatArray
+    knot_a: FloatArray
+    knot_lo: IntArray
+    knot_hi: IntArray
+    knot_offset: FloatArray
+
+    @property
+    def vehicles(self) -> int:
+        return len(self.ids)
+
+    @property
+    def pairs(self) -> tuple[IntArray, IntArray]:
+        """(i, j) of every pair i < j, in row order."""
+        i, j = np.triu_indices(self.vehicles, k=1)
+        return i.astype(np.int64), j.astype(np.int64)
+
+    def pair_names(self) -> list[str]:
+        i, j = self.pairs
+        return [f"{self.ids[a]}-{self.ids[b]}" for a, b in zip(i, j, strict=True)]
+
+
+def compile_fleet(
+    specs: Sequence[FlightSpec],
+    frame: ToEnu,
+    airframe: Airframe,
+    safety_m: float,
+    home_amsl_m: float,
+    *,
+    step_m: float = 5.0,
+    back_m: float = 20.0,
+    ahead_m: float = 40.0,
+) -> FleetModel:
+    """The arrays for ``specs``. The progress estimate's polyline has ``step_m`` pieces (chord
+    error ``kappa step^2 / 8``: 0.012 m for 5 m at a 260 m radius) and its window is ``back_m``
+    behind and ``ahead_m`` ahead of the last estimate (an update every 0.5 s moves it about
+    10 m); narrower than the time-keeper's defaults because the window's width is the cost."""
+    if len(specs) < 2:
+        raise ValueError("robustness: a fleet needs at least two vehicles")
+    lo, hi = specs[0].tas_min_ms, specs[0].tas_max_ms
+    if any((s.tas_min_ms, s.tas_max_ms) != (lo, hi) for s in specs):
+        raise ValueError("robustness: time-keeping needs one airspeed range for the fleet")
+    cm = compile_missions([s.items for s in specs], frame)
+    speed = (cm.command == CMD_DO_CHANGE_SPEED).astype(np.int64)
+    before = np.concatenate([np.zeros((len(specs), 1), np.int64), np.cumsum(speed, 1)], axis=1)
+
+    ts, te, tn, tlo, thi, toff = [], [], [], [], [], []
+    base, count = 0.0, 0
+    for s in specs:
+        tr = PathTrack.from_path(s.path, step_m=step_m)
+        ts.append(tr.s_m + base)
+        te.append(tr.east_m)
+        tn.append(tr.north_m)
+        tlo.append(count)
+        thi.append(count + len(tr.s_m) - 2)  # last piece
+        toff.append(base)
+        count += len(tr.s_m)
+        base += tr.length_m + _GAP
+    kt, ks, kv, ka, klo, khi, koff = [], [], [], [], [], [], []
+    base, count = 0.0, 0
+    for s in specs:
+        tj = s.trajectory
+        kt.append(tj.t_s + base)
+        ks.append(tj.s_m)
+        kv.append(tj.v_ms)
+        ka.append(tj.a_ms2)
+        klo.append(count)
+        khi.append(count + len(tj.t_s) - 1)
+        koff.append(base)
+        count += len(tj.t_s)
+        base += tj.arrival_s + _GAP
+
+    starts = [start_item(s.items)[0] for s in specs]
+    pose0 = np.array([s.path.start_pose for s in specs])
+    pose1 = np.array([s.path.end_pose for s in specs])
+    return FleetModel(
+        ids=tuple(s.id for s in specs),
+        missions=cm,
+        airframe=airframe,
+        eas_to_tas=IsaEasToTas(home_amsl_m),
+        safety_m=float(safety_m),
+        tas_range_ms=(lo, hi),
+        start_e_m=pose0[:, 0],
+        start_n_m=pose0[:, 1],
+        start_psi_rad=pose0[:, 2],
+        start_tas_ms=np.array([float(s.trajectory.v_at(0.0)) for s in specs]),
+        start_item=np.array(starts, dtype=np.int64),
+        up_m=np.array([s.altitude_m for s in specs], dtype=float),
+        end_e_m=pose1[:, 0],
+        end_n_m=pose1[:, 1],
+        end_psi_rad=pose1[:, 2],
+        length_m=np.array([s.path.length_m for s in specs]),
+        planned_arrival_s=np.array([s.trajectory.arrival_s for s in specs]),
+        speed_items_before=before,
+        track_s=np.concatenate(ts),
+        track_e=np.concatenate(te),
+        track_n=np.concatenate(tn),
+        track_lo=np.array(tlo, dtype=np.int64),
+        track_hi=np.array(thi, dtype=np.int64),
+        track_offset=np.array(toff),
+        back_m=back_m,
+        ahead_m=ahead_m,
+        knot_t=np.concatenate(kt),
+        knot_s=np.concatenate(ks),
+        knot_v=np.concatenate(kv),
+        knot_a=np.concatenate(ka),
+        knot_lo=np.array(klo, dtype=np.int64),
+        knot_hi=np.array(khi, dtype=np.int64),
+        knot_offset=np.array(koff),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Projection:
+    """Per element: arc length along its vehicle's path, distance from it, the unit tangent."""
+
+    s_m: FloatArray
+    offset_m: FloatArray
+    tangent_e: FloatArray
+    tangent_n: FloatArray
+
+
+def project(
+    fm: FleetModel, vehicle: IntArray, east: FloatArray, north: FloatArray, s_prev: FloatArray
+) -> Projection:
+    """:func:`clotho_mission.control.progress.estimate` for elements of several vehicles at
+    once: each position is projected onto its own vehicle's path near ``s_prev``."""
+    off = fm.track_offset[vehicle]
+    lo, hi = fm.track_lo[vehicle], fm.track_hi[vehicle]
+    first = np.searchsorted(fm.track_s, s_prev + off - fm.back_m, side="right") - 1
+    first = np.clip(first, lo, hi)
+    last = np.clip(np.searchsorted(fm.track_s, s_prev + off + fm.ahead_m, side="left"), lo, hi)
+    width = int(np.max(last - first)) + 1
+    k = first[:, None] + np.arange(width)[None, :]
+    inside = k <= last[:, None]
+    k = np.minimum(k, hi[:, None])
+    ax, ay = fm.track_e[k], fm.track_n[k]
+    dx, dy = fm.track_e[k + 1] - ax, fm.track_n[k + 1] - ay
+    length2 = np.maximum(dx * dx + dy * dy, 1e-12)
+    ex, ny = east[:, None] - ax, north[:, None] - ay
+    u = np.clip((ex * dx + ny * dy) / length2, 0.0, 1.0)
+    rx, ry = ex - u * dx, ny - u * dy
+    dist2 = np.where(inside, rx * rx + ry * ry, np.inf)
+    best = np.argmin(dist2, axis=1)
+    rows = np.arange(len(east))
+    kb = k[rows, best]
+    ub = u[rows, best]
+    s = fm.track_s[kb] + ub * (fm.track_s[kb + 1] - fm.track_s[kb]) - off
+    length = np.sqrt(length2[rows, best])
+    return Projection(
+        s_m=s,
+        offset_m=np.sqrt(dist2[rows, best]),
+        tangent_e=dx[rows, best] / length,
+        tangent_n=dy[rows, best] / length,
+    )
+
+
+def schedule(fm: FleetModel, vehicle: IntArray, t_s: float) -> tuple[FloatArray, FloatArray]:
+    """(s, v) of each element's vehicle's planned trajectory at time ``t_s`` (clipped to its
+    span, exact under ZOH as :meth:`clotho_mission.timing.trajectory.Trajectory.state_at`)."""
+    lo, hi = fm.knot_lo[vehicle], fm.knot_hi[vehicle]
+    t = np.clip(t_s + fm.knot_offset[vehicle], fm.knot_t[lo], fm.knot_t[hi])
+    k = np.clip(np.searchsorted(fm.knot_t, t, side="right") - 1, lo, hi - 1)
+    tau = t - fm.knot_t[k]
+    a = fm.knot_a[k]
+    return fm.knot_s[k] + fm.knot_v[k] * tau + 0.5 * a * tau * tau, fm.knot_v[k] + a * tau

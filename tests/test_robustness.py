@@ -1,0 +1,206 @@
+"""Monte-Carlo robustness (issue 12): seeded draws that replay bit for bit, engines that agree,
+the vectorised fleet flight against the per-vehicle pieces it replaces, the statistics."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.stats import binomtest
+
+from clotho_mission.cli.main import main
+from clotho_mission.control.progress import PathTrack, estimate
+from clotho_mission.engine import fleet_model, run_study
+from clotho_mission.formats.fleet_plan import write_fleet_plan
+from clotho_mission.pipeline import plan_scenario
+from clotho_mission.robustness import noise
+from clotho_mission.robustness.fleet import project, schedule
+from clotho_mission.robustness.flight import simulate
+from clotho_mission.robustness.model import ErrorModel, draw
+from clotho_mission.robustness.stats import clopper_pearson, summarize
+from clotho_mission.scenario.loader import load_scenario
+from clotho_mission.sim.fleet_flight import KeepTime
+
+#: two aircraft whose straight paths cross (about a minute of flight: cheap to fly)
+CROSSING = """\
+version: 1
+name: Two aircraft crossing
+origin: {lat: 41.1155, lon: 14.1781, alt: 50}
+aircraft:
+  min_turn_radius: 260
+  bank_rate_max_deg_s: 10
+  speed: {min: 12, max: 25, cruise: 18}
+  accel: {min: -0.35, max: 0.9}
+planner: {grid_points: 8, directions: 4, margin: 0}
+deconfliction: {safety_distance: 20}
+vehicles:
+  - {id: uav1, start: {east: 0, north: 0}, start_heading: 90, goal: {east: 1000, north: 0},
+     goal_heading: 90, altitude: 100}
+  - {id: uav2, start: {east: 500, north: -500}, start_heading: 0, goal: {east: 500, north: 500},
+     goal_heading: 0, altitude: 100}
+mission: {autopilot: ardupilot, end: loiter}
+"""
+#: only start-time errors: what a release error does, nothing else
+START_ONLY = ErrorModel(start_sigma_s=2.0, wind_sigma_ms=0.0, gust_sigma_ms=0.0,
+                        tas_sigma_ms=0.0, pos_sigma_m=0.0, pos_sigma_up_m=0.0)  # fmt: skip
+NO_ERRORS = replace(START_ONLY, start_sigma_s=0.0)
+FIELD = ErrorModel(start_sigma_s=2.0, wind_mean_ms=5.0)  # every term on
+
+
+@pytest.fixture(scope="module")
+def crossing(tmp_path_factory):
+    path = tmp_path_factory.mktemp("crossing") / "crossing.yaml"
+    path.write_text(CROSSING, encoding="utf-8")
+    plan = plan_scenario(load_scenario(path))
+    return plan, fleet_model(plan)
+
+
+@pytest.fixture(scope="module")
+def study(crossing):
+    """Seeds 10..13 with every error term on, with time-keeping, in one batch in-process."""
+    return run_study(crossing[1], FIELD, KeepTime(), 4, first_seed=10, workers=1)
+
+
+def _same(a, b):
+    for f in ("seeds", "pair_min_m", "pair_t_s", "pair_e_m", "pair_n_m", "arrival_error_s",
+              "commands_sent"):  # fmt: skip
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    for f in ("start_s", "tas_bias_ms", "wind_speed_ms", "wind_from_deg"):
+        np.testing.assert_array_equal(getattr(a.draws, f), getattr(b.draws, f), err_msg=f)
+
+
+def test_a_run_replays_bit_for_bit_on_its_own(crossing, study):
+    _, fm = crossing
+    alone = simulate(fm, FIELD, [12], KeepTime())
+    assert alone.seeds.tolist() == [12]
+    row = 2
+    np.testing.assert_array_equal(alone.pair_min_m[0], study.pair_min_m[row])
+    np.testing.assert_array_equal(alone.pair_t_s[0], study.pair_t_s[row])
+    np.testing.assert_array_equal(alone.arrival_error_s[0], study.arrival_error_s[row])
+    np.testing.assert_array_equal(alone.commands_sent[0], study.commands_sent[row])
+    np.testing.assert_array_equal(alone.draws.start_s[0], study.draws.start_s[row])
+
+
+@pytest.mark.parametrize("engine", ["local", "dask"])
+def test_engine_gives_the_numbers_of_the_in_process_run(crossing, study, engine):
+    pytest.importorskip("distributed") if engine == "dask" else None
+    _, fm = crossing
+    # two workers, one run per task: every run flies in another process than in `study`
+    spread = run_study(fm, FIELD, KeepTime(), 4, first_seed=10, engine=engine, workers=2, chunk=1)
+    _same(spread, study)
+
+
+def test_without_time_keeping_a_start_error_arrives_as_it_left(crossing):
+    _, fm = crossing
+    base = simulate(fm, NO_ERRORS, [0])
+    late = simulate(fm, START_ONLY, np.arange(4))
+    shift = late.arrival_error_s - base.arrival_error_s
+    assert np.max(np.abs(late.draws.start_s)) > 1.0  # the draws are not all small
+    np.testing.assert_allclose(shift, late.draws.start_s, atol=0.2)
+
+
+def test_time_keeping_takes_out_start_errors_of_two_seconds(crossing):
+    _, fm = crossing
+    r = simulate(fm, START_ONLY, np.arange(4), KeepTime())
+    assert np.max(np.abs(r.draws.start_s)) > 1.0
+    assert np.max(np.abs(r.arrival_error_s)) <= 1.0  # the time-keeping goal of issue 9
+
+
+def test_fleet_projection_is_the_per_vehicle_progress_estimate(crossing):
+    plan, fm = crossing
+    rng = np.random.default_rng(1)
+    vehicle, east, north, s_prev, expect, s_true = [], [], [], [], [], []
+    for v, vp in enumerate(plan.vehicles):
+        s = rng.uniform(0, vp.path.length_m, 40)
+        p = vp.path.sample(s)
+        off = rng.uniform(-15, 15, 40)
+        e = p.east_m - off * np.sin(p.heading_rad)
+        n = p.north_m + off * np.cos(p.heading_rad)
+        track = PathTrack.from_path(vp.path, step_m=1.0, back_m=20.0, ahead_m=40.0)
+        expect.append(estimate(track, e, n, s - 3.0).s_m)
+        s_true.append(s)
+        vehicle.append(np.full(40, v))
+        east.append(e)
+        north.append(n)
+        s_prev.append(s - 3.0)
+    got = project(fm, *(np.concatenate(x) for x in (vehicle, east, north, s_prev)))
+    truth = np.concatenate(s_true)
+    np.testing.assert_allclose(np.concatenate(expect), truth, atol=0.05)  # the 1 m reference
+    # 5 m pieces: chord error kappa step^2 / 8 plus the offset's projection through the chord's
+    # turn, |offset| kappa step / 2, with kappa <= 1 / 260 m and |offset| <= 15 m: 0.16 m
+    np.testing.assert_allclose(got.s_m, truth, atol=0.16)
+
+
+def test_fleet_schedule_is_each_trajectory(crossing):
+    plan, fm = crossing
+    for t in (-3.0, 0.0, 17.3, 40.05, 55.0, 400.0):
+        s, v = schedule(fm, np.arange(fm.vehicles), t)
+        for k, vp in enumerate(plan.vehicles):
+            s_ref, v_ref, _ = vp.trajectory.state_at(t)
+            assert s[k] == pytest.approx(float(s_ref), abs=1e-6)
+            assert v[k] == pytest.approx(float(v_ref), abs=1e-9)
+
+
+def test_draws_have_the_model_spread_and_ignore_the_batch():
+    em = ErrorModel(start_sigma_s=2.0, wind_mean_ms=5.0, wind_sigma_ms=1.0, tas_sigma_ms=0.5)
+    d = draw(em, np.arange(20000), 3)
+    assert np.std(d.start_s) == pytest.approx(2.0, rel=0.03)
+    assert np.max(np.abs(d.start_s)) <= 8.0  # clipped at 4 sigma
+    assert np.std(d.tas_bias_ms) == pytest.approx(0.5, rel=0.03)
+    assert np.mean(d.wind_speed_ms) == pytest.approx(5.0, abs=0.05)
+    assert np.hypot(d.wind_e_ms, d.wind_n_ms) == pytest.approx(d.wind_speed_ms)
+    one = draw(em, np.array([1234]), 3)
+    np.testing.assert_array_equal(one.start_s[0], d.start_s[1234])
+
+
+def test_counter_noise_is_standard_normal_and_uncorrelated():
+    a, b = noise.normal_pair(np.arange(100000), 7, 3)
+    assert abs(np.mean(a)) < 0.02 and np.std(a) == pytest.approx(1.0, abs=0.02)
+    assert abs(np.corrcoef(a, b)[0, 1]) < 0.02
+    c = noise.normal(np.arange(100000), 7, 4)  # the next counter: a fresh draw
+    assert abs(np.corrcoef(a, c)[0, 1]) < 0.02
+
+
+@pytest.mark.parametrize(("k", "n"), [(0, 10000), (3, 10000), (52, 1000), (1000, 1000)])
+def test_clopper_pearson_is_the_exact_binomial_interval(k, n):
+    lo, hi = clopper_pearson(k, n)
+    ref = binomtest(k, n).proportion_ci(confidence_level=0.95, method="exact")
+    assert lo == pytest.approx(ref.low, abs=1e-12)
+    assert hi == pytest.approx(ref.high, abs=1e-12)
+    if k == 0:  # no loss in n runs: the closed form 1 - (alpha/2)^(1/n)
+        assert hi == pytest.approx(1 - 0.025 ** (1 / n), rel=1e-9)
+
+
+def test_summary_names_the_worst_run_and_counts_losses(crossing, study):
+    _, fm = crossing
+    s = summarize(fm, study, worst=2)
+    assert s.loss_runs == int(np.sum(study.min_m < fm.safety_m))
+    worst = s.worst[0]
+    assert worst["min_m"] == pytest.approx(float(np.min(study.min_m)))
+    assert worst["seed"] == int(study.seeds[np.argmin(study.min_m)])
+    doc = s.to_dict()
+    assert doc["loss_of_separation"]["method"].startswith("Clopper-Pearson")
+    json.dumps(doc)
+
+
+def test_cli_replay_of_the_worst_run_gives_its_study_numbers(crossing, tmp_path, capsys):
+    plan, fm = crossing
+    write_fleet_plan(tmp_path / "fleet_plan.json", plan)
+    flags = ["--keep-time", "--json", "--start-sigma-s", "2", "--wind-mean-ms", "5"]
+    status = main(["robustness", str(tmp_path), "--runs", "2", "--seed", "10", "--workers", "1",
+                   *flags])  # fmt: skip
+    worst = json.loads(capsys.readouterr().out)["modes"]["keep-time"]["worst_runs"][0]
+    assert status == (1 if worst["min_m"] < fm.safety_m else 0)
+    assert main(["robustness", str(tmp_path), "--replay", str(worst["seed"]), *flags]) == status
+    again = json.loads(capsys.readouterr().out)["modes"]["keep-time"]
+    assert again["min_m"] == worst["min_m"]
+    assert again["arrival_error_s"] == worst["arrival_error_s"]
+
+
+def test_cli_refuses_a_negative_sigma(crossing, tmp_path, capsys):
+    plan, _ = crossing
+    write_fleet_plan(tmp_path / "fleet_plan.json", plan)
+    assert main(["robustness", str(tmp_path), "--start-sigma-s", "-1", "--runs", "1"]) == 2
+    assert "error model" in capsys.readouterr().err
