@@ -4,7 +4,8 @@ A suite is a function that runs one family of measurements and returns tables of
 register themselves by name when their module is imported; ``clotho-mission bench --suite NAME``
 runs one, ``--suite all`` runs every registered suite in registration order.
 
-Registration API (used by bench/planning.py, bench/deconfliction.py, bench/upload.py)::
+Registration API (used by bench/planning.py, bench/deconfliction.py, bench/upload.py,
+bench/robustness.py)::
 
     from clotho_mission.bench import BenchOptions, BenchTable, register
 
@@ -32,7 +33,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 #: modules under clotho_mission.bench that define suites, imported by load_suites()
-SUITE_MODULES = ("planning", "deconfliction", "upload")
+SUITE_MODULES = ("planning", "deconfliction", "upload", "robustness")
 
 
 @dataclass(frozen=True)

@@ -26,10 +26,11 @@ def register(subparsers: Any) -> None:
     names = list(SUITE_MODULES)
     parser = subparsers.add_parser(
         "bench",
-        help="run the benchmark suites (planning quality and time, deconfliction, upload)",
+        help="run the benchmark suites (planning, deconfliction, upload, robustness)",
         description="Run benchmark suites and print their tables. Suites: planning (the paper's "
         "sensitivity grid T1..T12 on test cases 1 and 2: length, ratio to the lower bound, graph "
-        "size, time per stage), deconfliction, upload; `all` runs every one.",
+        "size, time per stage), deconfliction, upload, robustness (Monte-Carlo runs/s, local pool "
+        "and Dask, 1 and 2 cores); `all` runs every one.",
     )
     parser.add_argument(
         "--suite",
