@@ -193,10 +193,21 @@ def test_cli_replay_of_the_worst_run_gives_its_study_numbers(crossing, tmp_path,
                    *flags])  # fmt: skip
     worst = json.loads(capsys.readouterr().out)["modes"]["keep-time"]["worst_runs"][0]
     assert status == (1 if worst["min_m"] < fm.safety_m else 0)
-    assert main(["robustness", str(tmp_path), "--replay", str(worst["seed"]), *flags]) == status
+    plots = tmp_path / "plots"
+    argv = ["robustness", str(tmp_path), "--replay", str(worst["seed"]), "-o", str(plots), *flags]
+    assert main(argv) == status
+    assert (plots / f"replay_{worst['seed']}_keep-time.png").read_bytes()[:4] == b"\x89PNG"
     again = json.loads(capsys.readouterr().out)["modes"]["keep-time"]
     assert again["min_m"] == worst["min_m"]
     assert again["arrival_error_s"] == worst["arrival_error_s"]
+
+
+def test_study_plots_are_written(crossing, study, tmp_path):
+    from clotho_mission.report.robustness_plots import plot_study
+
+    plot_study(tmp_path, crossing[1], {"keep-time": study})
+    for name in ("closest_approach.png", "arrival_errors.png", "closest_places.png"):
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
 
 
 def test_cli_refuses_a_negative_sigma(crossing, tmp_path, capsys):
