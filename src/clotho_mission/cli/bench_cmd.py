@@ -26,14 +26,15 @@ def register(subparsers: Any) -> None:
     names = list(SUITE_MODULES)
     parser = subparsers.add_parser(
         "bench",
-        help="run the benchmark suites (planning quality and time, deconfliction, upload)",
+        help="run the benchmark suites (planning, deconfliction, upload, peers, scale, robustness)",
         description="Run benchmark suites and print their tables. Suites: planning (the paper's "
         "sensitivity grid T1..T12 on test cases 1 and 2: length, ratio to the lower bound, graph "
         "size, time per stage), deconfliction, upload, peers (seeded zone-field fleets and the "
         "paper's cases 1 and 2 against OMPL DubinsStateSpace + BIT*: lengths, ratio, Dubins "
         "distance, times; needs `pip install ompl`), scale (the whole plan pipeline on seeded "
         "corridor fleets of 100, 300 and 1000 aircraft: time per stage, memory, separation, "
-        "delay, growth with N); `all` runs every one.",
+        "delay, growth with N), robustness (Monte-Carlo runs/s, local pool "
+        "and Dask, 1 and 2 cores); `all` runs every one.",
     )
     parser.add_argument(
         "--suite",
