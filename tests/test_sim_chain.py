@@ -215,8 +215,9 @@ def test_the_daemon_killed_mid_route_resumes_keeping_time_and_never_releases_twi
     assert math.isfinite(daemon_flight["figures"].arrival_s[0])
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9: restarted mid-route in 6 m/s from 270 deg, the "
-                   "daemon's aircraft arrived 1.3-1.9 s early (2 flights in the simulation)")  # fmt: skip
 def test_the_daemons_aircraft_arrives_within_a_second_after_the_restart(daemon_flight):
+    """Issue 9's goal after a restart mid-route in 6 m/s from 270 deg. Met in 3 flights at x10 on
+    an idle machine once the keeper located vehicles along the whole route (it missed by 1.3-1.9 s
+    before, at x2.5 on a loaded one)."""
     figures = daemon_flight["figures"]
     assert abs(figures.arrival_error_s[0]) <= GOAL_S, figures
