@@ -114,3 +114,10 @@ PACKAGES = sorted(p.parent for p in PACKAGE.rglob("__init__.py"))
 def test_every_package_says_what_it_is_for(package):
     doc = ast.get_docstring(ast.parse((package / "__init__.py").read_text(encoding="utf-8")))
     assert doc and doc.splitlines()[0].strip(), f"{package.name}/__init__.py has no docstring"
+
+
+@pytest.mark.parametrize(("name", "path"), MODULES, ids=[m for m, _ in MODULES])
+def test_no_module_is_over_500_lines(name, path):
+    """Small modules with one purpose (the project's style rule): none of src/ over 500 lines."""
+    lines = len(path.read_text(encoding="utf-8").splitlines())
+    assert lines <= 500, f"{name}: {lines} lines; split it by purpose"

@@ -1,7 +1,6 @@
 """When to release each aircraft from its hold so that the fleet passes its start points together.
 
 Pure (no I/O, no clock): values in, values out. ENU metres, seconds of *vehicle* time, radians.
-
 Why: the deconflicted timing has t = 0 at every aircraft's start point A. Releasing the fleet at
 one moment (MAV_CMD_DO_SET_MISSION_CURRENT to A) does not make it pass A together, because the time
 from the hold circle into A depends on where on the circle each aircraft is (17-25 s spread
@@ -27,9 +26,8 @@ In wind the heading and speed are the air's, the ground velocity that plus the w
 steers the ground course (AP_L1_Control reads the ground speed vector): L1 = zeta P V_g / pi, so
 ``omega = (4 zeta pi / P) (V_g / V_a) sin(Nu)``; the hold as in :mod:`.hold_wind`.
 
-A later release: the aircraft keeps circling, its state the observed one carried round the
-centre at ``V_g / |p - c|``; re-timed from fresh observations shortly before each release
-(:class:`PhaseTable`, :func:`retime_release`), which removes most of that prediction error.
+A later release: the observed state carried round the centre at ``V_g / |p - c|``, re-timed
+shortly before each release (:class:`PhaseTable`, :func:`retime_release`).
 """
 
 from __future__ import annotations
