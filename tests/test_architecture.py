@@ -18,8 +18,8 @@ LEVELS = {
     "errors": 0,
     "geo": 1,
     "scenario.model": 2,
-    "synthetic": 2.5,  # seeded synthetic fleets (pure): scenario.model values from a seed
     "geometry": 3,
+    "synthetic": 3.5,  # seeded synthetic fleets (pure): scenario.model values from a seed
     "planning": 4,
     "timing": 5,
     "mission": 6,

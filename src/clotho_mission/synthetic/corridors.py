@@ -39,8 +39,8 @@ from clotho_mission.scenario.model import (
     compass_deg_to_enu_rad,
     enu_rad_to_compass_deg,
 )
+from clotho_mission.synthetic.airframe import synthetic_aircraft
 
-G_MS2 = 9.80665
 DEFAULT_ORIGIN = Origin(41.1155, 14.1781, 50.0)
 
 
@@ -74,18 +74,8 @@ def corridors_per_axis(n: int) -> int:
 
 def aircraft_limits(layout: CorridorLayout) -> Aircraft:
     """The fleet's airframe: turn limits at speed.max (paper eqs. 3 and 4, per metre)."""
-    v = layout.speed.max_ms
-    kappa = 1.0 / layout.min_turn_radius_m
-    bank = math.atan(v * v * kappa / G_MS2)
-    sigma = G_MS2 * math.radians(layout.bank_rate_max_deg_s) / (math.cos(bank) ** 2 * v**3)
-    return Aircraft(
-        kappa,
-        sigma,
-        layout.min_turn_radius_m,
-        math.degrees(bank),
-        layout.bank_rate_max_deg_s,
-        layout.speed,
-        layout.accel,
+    return synthetic_aircraft(
+        layout.min_turn_radius_m, layout.bank_rate_max_deg_s, layout.speed, layout.accel
     )
 
 

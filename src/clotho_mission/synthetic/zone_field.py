@@ -48,9 +48,8 @@ from clotho_mission.scenario.model import (
     Zone,
     compass_deg_to_enu_rad,
 )
+from clotho_mission.synthetic.airframe import synthetic_aircraft
 
-#: standard gravity (m/s^2), as geometry.limits uses (eq. 3 and 4 of the paper)
-_G0 = 9.80665
 #: attempts to place one zone or one aircraft before the field is declared too crowded
 _MAX_TRIES = 1000
 
@@ -199,17 +198,11 @@ def zone_field_document(seed: int, params: ZoneField | None = None) -> dict[str,
 
 def _aircraft(p: ZoneField) -> Aircraft:
     v_min, v_max, v_cruise = p.speed_ms
-    kappa = 1.0 / p.min_turn_radius_m
-    bank = math.atan(kappa * v_max**2 / _G0)
-    sigma = _G0 * math.radians(p.bank_rate_max_deg_s) / (math.cos(bank) ** 2 * v_max**3)
-    return Aircraft(
-        kappa_max_per_m=kappa,
-        sigma_max_per_m2=sigma,
-        min_turn_radius_m=p.min_turn_radius_m,
-        bank_max_deg=math.degrees(bank),
-        bank_rate_max_deg_s=p.bank_rate_max_deg_s,
-        speed=SpeedLimits(v_min, v_max, v_cruise),
-        accel=AccelLimits(*p.accel_ms2),
+    return synthetic_aircraft(
+        p.min_turn_radius_m,
+        p.bank_rate_max_deg_s,
+        SpeedLimits(v_min, v_max, v_cruise),
+        AccelLimits(*p.accel_ms2),
     )
 
 
