@@ -442,9 +442,10 @@ def test_cli_passes_the_aircraft_navigation_tuning_to_the_release_model(tmp_path
         seen.update(kwargs)
         return []
 
-    monkeypatch.setattr(start_cmd, "load_fleet", lambda _path: None)
+    # the command imports the fleet stage when it runs: patch it where it is looked up then
+    monkeypatch.setattr("clotho_mission.fleet.config.load_fleet", lambda _path: None)
     monkeypatch.setattr(start_cmd, "load_missions", lambda _config: {})
-    monkeypatch.setattr(start_cmd, "release_fleet", fake_release)
+    monkeypatch.setattr("clotho_mission.fleet.release.release_fleet", fake_release)
     parser = argparse.ArgumentParser()
     start_cmd.register(parser.add_subparsers())
     args = parser.parse_args(

@@ -13,7 +13,7 @@ import json
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
 from rich.table import Table
@@ -21,9 +21,10 @@ from rich.table import Table
 from clotho_mission.cli.upload_cmd import add_fleet_arguments
 from clotho_mission.errors import ClothoError, FleetFileError
 from clotho_mission.fleet.clock import Clock, SystemClock
-from clotho_mission.fleet.config import FleetConfig, VehicleConfig, load_fleet
-from clotho_mission.fleet.links import LinkPool, confirm_target
-from clotho_mission.fleet.runner import heartbeat_timeout_for
+
+# pymavlink's links are imported when the command runs (see upload_cmd)
+if TYPE_CHECKING:
+    from clotho_mission.fleet.config import FleetConfig, VehicleConfig
 
 #: MAVLink 2 signing timestamps count 10 us units from 2015-01-01T00:00:00Z
 SIGNING_EPOCH_S = 1420070400
@@ -78,6 +79,9 @@ def setup_signing(
     config: FleetConfig, *, reply_timeout_s: float = 3.0, clock: Clock | None = None
 ) -> list[SigningStatus]:
     """Send the key to every vehicle in parallel; report who then signs its messages."""
+    from clotho_mission.fleet.links import LinkPool, confirm_target
+    from clotho_mission.fleet.runner import heartbeat_timeout_for
+
     if config.signing is None:
         raise FleetFileError.single(
             str(config.source), "signing", "no `signing: {key_file: ...}` in the fleet file"
@@ -128,6 +132,8 @@ def _strip(message: str, vehicle_id: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from clotho_mission.fleet.config import load_fleet
+
     config = load_fleet(args.fleet)
     started = time.monotonic()
     statuses = setup_signing(config, reply_timeout_s=args.reply_timeout)

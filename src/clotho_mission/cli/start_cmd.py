@@ -36,7 +36,7 @@ import argparse
 import dataclasses
 import json
 from datetime import datetime, timezone
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
 from rich.table import Table
@@ -44,12 +44,13 @@ from rich.table import Table
 from clotho_mission.cli.upload_cmd import add_fleet_arguments, load_missions, plan_fleet
 from clotho_mission.errors import InputError
 from clotho_mission.fleet.clock import Clock, SystemClock
-from clotho_mission.fleet.config import FleetConfig, load_fleet
-from clotho_mission.fleet.keeping import KeepingRow
-from clotho_mission.fleet.missions import resolve_missions
-from clotho_mission.fleet.release import PlannedRelease, ReleaseResult, release_fleet
-from clotho_mission.fleet.truth import Tuning
-from clotho_mission.flight.release_model import PursuitModel
+
+# The fleet stage (pymavlink links, the release and keeping loops) is imported when the command
+# runs, so that other commands, which load this module to list it, do not pay for it.
+if TYPE_CHECKING:
+    from clotho_mission.fleet.config import FleetConfig
+    from clotho_mission.fleet.keeping import KeepingRow
+    from clotho_mission.fleet.release import PlannedRelease, ReleaseResult
 
 
 def register(subparsers: Any) -> None:
@@ -138,6 +139,12 @@ def parse_utc(text: str) -> float:
 
 
 def run(args: argparse.Namespace, clock: Clock | None = None) -> int:
+    from clotho_mission.fleet.config import load_fleet
+    from clotho_mission.fleet.missions import resolve_missions
+    from clotho_mission.fleet.release import release_fleet
+    from clotho_mission.fleet.truth import Tuning
+    from clotho_mission.flight.release_model import PursuitModel
+
     config = load_fleet(args.fleet)
     at = parse_utc(args.at) if args.at else None
     if args.time_scale <= 0:

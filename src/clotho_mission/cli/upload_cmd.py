@@ -20,16 +20,19 @@ import json
 import sys
 from collections.abc import Iterator
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from clotho_mission.fleet.config import FleetConfig, load_fleet
-from clotho_mission.fleet.missions import VehicleMission, resolve_missions
-from clotho_mission.fleet.runner import VehicleProgress, VehicleResult, upload_fleet
-from clotho_mission.mission.items import MissionItem
+# The fleet stage pulls in pymavlink's links and the mission builder: imported when a command
+# runs, so that `clotho-mission plan` (which loads every command module) does not pay for them.
+if TYPE_CHECKING:
+    from clotho_mission.fleet.config import FleetConfig
+    from clotho_mission.fleet.missions import VehicleMission
+    from clotho_mission.fleet.runner import VehicleProgress, VehicleResult
+    from clotho_mission.mission.items import MissionItem
 
 
 def register(subparsers: Any) -> None:
@@ -59,6 +62,8 @@ def add_fleet_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from clotho_mission.fleet.config import load_fleet
+
     config = load_fleet(args.fleet)
     missions = load_missions(config)
     if args.dry_run:
@@ -71,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
 
 def load_missions(config: FleetConfig) -> dict[str, VehicleMission]:
     """Each vehicle's mission; a scenario is planned only if some vehicle needs it."""
+    from clotho_mission.fleet.missions import resolve_missions
+
     return resolve_missions(config, fleet_plan=lambda: plan_fleet(config))
 
 
@@ -130,6 +137,8 @@ def upload_with_progress(
     config: FleetConfig, missions: dict[str, VehicleMission], *, show: bool = True
 ) -> list[VehicleResult]:
     """upload_fleet with one rich progress bar per vehicle on stderr."""
+    from clotho_mission.fleet.runner import upload_fleet
+
     console = Console(stderr=True)
     if not show:
         return upload_fleet(config, missions)

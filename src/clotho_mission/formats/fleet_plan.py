@@ -136,8 +136,13 @@ def fleet_plan_to_dict(plan: FleetPlan) -> dict[str, Any]:
 
 
 def write_fleet_plan(path: str | os.PathLike[str], plan: FleetPlan) -> None:
-    """Write fleet_plan.json atomically."""
-    text = json.dumps(fleet_plan_to_dict(plan), indent=1, allow_nan=False)
+    """Write fleet_plan.json atomically.
+
+    Compact (no indentation): the document holds tens of thousands of samples, and only the
+    compact form runs in json's C encoder (an indented one is encoded in Python, ~0.5 s for an
+    8-aircraft plan). ``python -m json.tool`` shows it indented.
+    """
+    text = json.dumps(fleet_plan_to_dict(plan), separators=(",", ":"), allow_nan=False)
     write_text_atomic(path, text + "\n")
 
 

@@ -175,7 +175,7 @@ def write_fleet_geojson(
 ) -> None:
     """Write ``fleet.geojson`` atomically (see :func:`fleet_feature_collection`)."""
     document = fleet_feature_collection(vehicles, zones, frame)
-    write_text_atomic(path, json.dumps(document, indent=1, allow_nan=False) + "\n")
+    write_text_atomic(path, json.dumps(document, separators=(",", ":"), allow_nan=False) + "\n")
 
 
 __all__ = ["GeoJsonVehicle", "fleet_feature_collection", "write_fleet_geojson"]

@@ -20,7 +20,6 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-import networkx as nx
 import numpy as np
 
 from clotho_mission.errors import DeconflictionError
@@ -246,6 +245,8 @@ def deconflict(
             return result
     layers = tuple(settings.altitude_layers_m)
     if layers:
+        import networkx as nx  # only this fallback colours the conflict graph (0.2 s to import)
+
         for _ in range(4):
             graph = nx.Graph()
             graph.add_nodes_from(given)
