@@ -79,3 +79,16 @@ def test_bench_command_rejects_an_unknown_suite(capsys):
         main(["bench", "--suite", "nope"])
     assert exit_.value.code == 2
     assert "invalid choice" in capsys.readouterr().err
+
+
+def test_plan_wall_suite_times_the_whole_command_by_stage():
+    # one zone-field fleet, the command run as a user runs it (a fresh process): the stages it
+    # reports and the rest (start-up, imports, files) add up to the wall time it measured
+    (table,) = run_suites(["plan_wall"], BenchOptions(repeat=1, quick=True))["plan_wall"]
+    (row,) = table.rows
+    assert row["case"] == "zone field 1" and row["aircraft"] == 8 and row["ok"]
+    stages = [row[f"{s}_s"] for s in ("planning", "deconfliction", "missions", "verification")]
+    assert all(s > 0 for s in stages)
+    assert abs(sum(stages) + row["other_s"] - row["wall_s"]) < 0.01
+    assert row["other_s"] > 0 and row["with_plots_s"] > 0
+    assert row["goal_met"] == (row["wall_s"] <= 3.0)

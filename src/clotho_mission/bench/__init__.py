@@ -33,7 +33,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 #: modules under clotho_mission.bench that define suites, imported by load_suites()
-SUITE_MODULES = ("planning", "deconfliction", "upload", "peers", "scale", "robustness")
+SUITE_MODULES = (
+    "planning",
+    "plan_wall",
+    "deconfliction",
+    "upload",
+    "peers",
+    "scale",
+    "robustness",
+)
 
 
 @dataclass(frozen=True)

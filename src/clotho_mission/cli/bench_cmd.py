@@ -26,7 +26,8 @@ def register(subparsers: Any) -> None:
     names = list(SUITE_MODULES)
     parser = subparsers.add_parser(
         "bench",
-        help="run the benchmark suites (planning, deconfliction, upload, peers, scale, robustness)",
+        help="run the benchmark suites (planning, plan_wall, deconfliction, upload, peers, scale, "
+        "robustness)",
         description="Run benchmark suites and print their tables. Suites: planning (the paper's "
         "sensitivity grid T1..T12 on test cases 1 and 2: length, ratio to the lower bound, graph "
         "size, time per stage), deconfliction, upload, peers (seeded zone-field fleets and the "
