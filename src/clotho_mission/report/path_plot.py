@@ -114,7 +114,8 @@ def render_paths_png(
         ax.set_title(title)
         ax.grid(True, lw=0.3, alpha=0.5)
         if vehicles:
-            ax.legend(loc="best", fontsize=8)
+            # beside the axes, never over a path (loc="best" searched every sample: ~0.6 s)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
         buffer = io.BytesIO()
         fig.savefig(buffer, format="png", bbox_inches="tight")
     finally:

@@ -96,7 +96,13 @@ def _profile_png(trajectories: Mapping[str, Trajectory], which: str) -> bytes:
     ax.set_ylabel("speed (m/s)" if which == "speed" else "acceleration (m/s²)")
     ax.set_title("Planned speeds" if which == "speed" else "Planned longitudinal accelerations")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2 if len(trajectories) > 5 else 1)
+    # beside the axes: loc="best" searches every sample of every curve
+    ax.legend(
+        fontsize=7,
+        ncol=2 if len(trajectories) > 5 else 1,
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+    )
     return _png(fig)
 
 
