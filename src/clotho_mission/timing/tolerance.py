@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import shapely
@@ -68,14 +67,15 @@ def start_time_tolerance(
     for vid, path, traj, alt in flights:
         v_top = float(np.max(np.abs(traj.v_ms)))
         samples.append((vid, path, traj, float(alt), v_top))
-    cache: dict[int, tuple[FloatArray, Any]] = {}
+    cache: dict[int, _Track] = {}
 
-    def track(k: int) -> tuple[FloatArray, Any]:
-        """Positions every step_s and the 5 m path polyline of flight k (built when needed)."""
+    def track(k: int) -> _Track:
+        """Flight k's positions every step_s and its 5 m path polyline, each with its balls
+        (built once, when a pair first needs them)."""
         if k not in cache:
             _, path, traj, _, _ = samples[k]
             t = np.minimum(np.arange(0.0, traj.arrival_s + step_s, step_s), traj.arrival_s)
-            cache[k] = (traj.positions(path, t).xy, shapely.LineString(path.sample_spacing(5.0).xy))
+            cache[k] = _Track(traj.positions(path, t).xy, path.sample_spacing(5.0).xy)
         return cache[k]
 
     n_shift = int(round(max_offset_s / step_s))
@@ -88,45 +88,101 @@ def start_time_tolerance(
             if dz >= safety_distance_m or (i, j) not in close:
                 out.append(PairTolerance(a_id, b_id, math.inf, None))
                 continue
-            xa, la = track(i)
-            xb, lb = track(j)
-            if shapely.distance(la, lb) >= safety_distance_m + slack:
+            ta, tb = track(i), track(j)
+            if _polyline_distance_at_least(ta, tb, safety_distance_m + slack):
                 out.append(PairTolerance(a_id, b_id, math.inf, None))
                 continue
             limit = safety_distance_m + 0.5 * (va + vb) * step_s
-            # only samples near the other's path can be closer than the limit at any shift (the
-            # polyline is within a few mm of the path; 1 m covers it)
-            near_a = shapely.dwithin(shapely.points(xa), lb, limit + 1.0)
-            near_b = shapely.dwithin(shapely.points(xb), la, limit + 1.0)
-            tol, critical = _pair_tolerance(xa, xb, dz, limit, n_shift, step_s, near_a, near_b)
+            tol, critical = _pair_tolerance(ta, tb, dz, limit, n_shift, step_s)
             out.append(PairTolerance(a_id, b_id, tol, critical))
     return out
 
 
-def _pair_tolerance(
-    xa: FloatArray,
-    xb: FloatArray,
-    dz: float,
-    limit_m: float,
-    n_shift: int,
-    step_s: float,
-    near_a: NDArray[np.bool_],
-    near_b: NDArray[np.bool_],
-) -> tuple[float, float | None]:
-    """Largest k * step such that every shift in [-k, k] steps keeps min distance >= limit.
+#: consecutive points per ball: time samples (0.05 s apart: 1.5 s of flight) and polyline vertices
+SAMPLE_BALL = 31
+VERTEX_BALL = 8
+#: rounding allowance of the ball tests (m): a ball test only ever keeps more than it must
+BALL_EPS_M = 1e-6
+#: sample pairs compared per block (memory: a few tens of MB)
+PAIR_BLOCK = 1 << 19
 
-    ``near_a`` / ``near_b``: the samples of each that lie near the other's path; a pair of
-    samples closer than the limit is always such a pair, so only those are compared."""
-    ia_all = np.nonzero(near_a)[0]
-    for k in range(n_shift + 1):
-        for shift in (k, -k) if k else (0,):
-            # b starts ``shift`` steps later: a's sample m is compared with b's sample m - shift
-            ib = ia_all - shift
-            ok = (ib >= 0) & (ib < len(xb))
-            ia, ib = ia_all[ok], ib[ok]
-            ok = near_b[ib]
-            if not ok.any():
-                continue
-            if float(separation_m(xa[ia[ok]], xb[ib[ok]], dz, 0.0).min()) < limit_m:
-                return (max(k - 1, 0) * step_s, shift * step_s)
-    return (n_shift * step_s, None)
+
+def _balls(xy: FloatArray, size: int) -> tuple[FloatArray, FloatArray, NDArray[np.intp]]:
+    """Balls over runs of ``size`` consecutive points of ``xy``, each run sharing its last point
+    with the next (so a polyline's every segment lies in one): centres (P, 2), radii (P,) and the
+    runs' point indices (P, size), the last run padded with the final point."""
+    starts = np.arange(0, max(len(xy) - 1, 1), size - 1)
+    idx = np.minimum(starts[:, None] + np.arange(size)[None, :], len(xy) - 1)
+    pts = xy[idx]
+    centre = 0.5 * (pts.min(axis=1) + pts.max(axis=1))
+    radius = np.linalg.norm(pts - centre[:, None, :], axis=2).max(axis=1) + BALL_EPS_M
+    return centre, radius, idx
+
+
+class _Track:
+    """One flight's positions every step (b's sample m - shift meets a's sample m when b starts
+    ``shift`` steps later) and its path as a 5 m polyline, each covered by balls."""
+
+    def __init__(self, xy: FloatArray, vertices: FloatArray) -> None:
+        self.xy = xy
+        self.centre, self.radius, self.runs = _balls(xy, SAMPLE_BALL)
+        self.vertices = vertices
+        self.v_centre, self.v_radius, self.v_runs = _balls(vertices, VERTEX_BALL)
+
+
+def _gaps(ca: FloatArray, ra: FloatArray, cb: FloatArray, rb: FloatArray) -> FloatArray:
+    """Lower bounds (P, Q) of the distance between any point of ball p and any of ball q."""
+    d = ca[:, None, :] - cb[None, :, :]
+    return np.sqrt(np.einsum("pqk,pqk->pq", d, d)) - ra[:, None] - rb[None, :]
+
+
+def _polyline_distance_at_least(a: _Track, b: _Track, threshold_m: float) -> bool:
+    """Whether the two 5 m polylines stay ``threshold_m`` or more apart (shapely's distance).
+
+    Two segments closer than the threshold lie in balls whose gap is smaller, so only the runs
+    of such balls are handed to shapely: the distance it finds between them is the whole
+    polylines' distance whenever that is below the threshold, and at least the threshold
+    otherwise."""
+    gap = _gaps(a.v_centre, a.v_radius, b.v_centre, b.v_radius)
+    p, q = np.nonzero(gap < threshold_m + BALL_EPS_M)
+    if len(p) == 0:
+        return True
+    la = shapely.multilinestrings([a.vertices[a.v_runs[k]] for k in np.unique(p)])
+    lb = shapely.multilinestrings([b.vertices[b.v_runs[k]] for k in np.unique(q)])
+    return bool(shapely.distance(la, lb) >= threshold_m)
+
+
+def _pair_tolerance(
+    a: _Track, b: _Track, dz: float, limit_m: float, n_shift: int, step_s: float
+) -> tuple[float, float | None]:
+    """Largest k * step such that every shift in [-k, k] steps keeps the distance >= limit, and
+    the first shift that does not (+k before -k); (n_shift * step, None) if none does.
+
+    A shift fails when some pair of samples (m, n) with m - n = shift is closer than the limit.
+    Such a pair is horizontally closer than the limit too, so it lies in a pair of sample balls
+    whose gap is below the limit and whose index runs are at most n_shift apart somewhere; every
+    pair of samples of those ball pairs is compared exactly (geometry.proximity). The failing
+    shifts are therefore exactly those a shift-by-shift scan of all samples finds.
+    """
+    gap = _gaps(a.centre, a.radius, b.centre, b.radius)
+    first_a, first_b = a.runs[:, 0], b.runs[:, 0]
+    # the smallest |m - n| over two runs of SAMPLE_BALL indices starting at first_a, first_b
+    lag = np.abs(first_a[:, None] - first_b[None, :]) - (SAMPLE_BALL - 1)
+    p, q = np.nonzero((gap < limit_m + BALL_EPS_M) & (lag <= n_shift))
+    if len(p) == 0:
+        return (n_shift * step_s, None)
+    bad_parts = []
+    per = max(1, PAIR_BLOCK // (SAMPLE_BALL * SAMPLE_BALL))
+    for lo in range(0, len(p), per):
+        m = np.repeat(a.runs[p[lo : lo + per]], SAMPLE_BALL, axis=1).ravel()
+        n = np.tile(b.runs[q[lo : lo + per]], (1, SAMPLE_BALL)).ravel()
+        shift = m - n
+        ok = np.abs(shift) <= n_shift
+        m, n, shift = m[ok], n[ok], shift[ok]
+        bad_parts.append(shift[separation_m(a.xy[m], b.xy[n], dz, 0.0) < limit_m])
+    bad = np.concatenate(bad_parts)
+    if len(bad) == 0:
+        return (n_shift * step_s, None)
+    k = int(np.abs(bad).min())
+    first = k if np.any(bad == k) else -k
+    return (max(k - 1, 0) * step_s, first * step_s)
