@@ -112,29 +112,50 @@ class _Problem:
         """Headings, turns and straight pieces of the points ``q``; None if a turn is not a valid
         primitive on its side or a straight piece would be negative."""
         self.evals += 1
-        n = len(q)
-        legs = np.diff(q, axis=0)
+        return self.geometries(q[None], sides)[0]
+
+    def geometries(self, qs: NDArray[np.float64], sides: NDArray[np.float64]) -> list[dict | None]:
+        """:meth:`geometry` of each of the point sets ``qs`` (m, n, 2) at once (every operation is
+        elementwise or per row, so each row's figures are bit for bit those of a lone call); not
+        counted in ``evals`` (the caller counts the ones the search would have made)."""
+        m, n = qs.shape[0], qs.shape[1]
+        legs = qs[:, 1:] - qs[:, :-1]
         heads = np.concatenate(
-            [[self.base.psi_a], np.arctan2(legs[:, 1], legs[:, 0]), [self.base.psi_b]]
+            [
+                np.full((m, 1), self.base.psi_a),
+                np.arctan2(legs[..., 1], legs[..., 0]),
+                np.full((m, 1), self.base.psi_b),
+            ],
+            axis=1,
         )
-        delta = np.remainder(heads[1:] - heads[:-1] + math.pi, 2 * math.pi) - math.pi
-        if np.any(delta * sides <= MIN_TURN_RAD) or np.any(np.abs(delta) > self.cap):
-            return None
+        delta = np.remainder(heads[:, 1:] - heads[:, :-1] + math.pi, 2 * math.pi) - math.pi
+        ok = ~(
+            np.any(delta * sides <= MIN_TURN_RAD, axis=1) | np.any(np.abs(delta) > self.cap, axis=1)
+        )
         offset, length = turn_metrics(np.abs(delta), self.limits)
-        first = float((q[0] - self.base.a) @ self.u_a)
-        last = float((self.base.b - q[-1]) @ self.u_b)
+        d_a = qs[:, 0] - self.base.a
+        d_b = self.base.b - qs[:, -1]
+        first = d_a[:, 0] * self.u_a[0] + d_a[:, 1] * self.u_a[1]
+        last = d_b[:, 0] * self.u_b[0] + d_b[:, 1] * self.u_b[1]
         # Q_1 must lie on the start route, Q_n on the goal route
-        if n and (
-            abs(_cross(self.u_a, q[0] - self.base.a)) > 1e-6
-            or abs(_cross(self.u_b, self.base.b - q[-1])) > 1e-6
-        ):
-            return None
-        spans = np.concatenate([[first], np.hypot(legs[:, 0], legs[:, 1]), [last]])
-        straight = spans - np.concatenate([[0.0], offset]) - np.concatenate([offset, [0.0]])
-        if np.any(straight < 0.0):
-            return None
-        total = float(spans.sum() - (2.0 * offset - length).sum())
-        return {"heads": heads, "delta": delta, "offset": offset, "length": total}
+        if n:
+            ok &= np.abs(self.u_a[0] * d_a[:, 1] - self.u_a[1] * d_a[:, 0]) <= 1e-6
+            ok &= np.abs(self.u_b[0] * d_b[:, 1] - self.u_b[1] * d_b[:, 0]) <= 1e-6
+        spans = np.concatenate(
+            [first[:, None], np.hypot(legs[..., 0], legs[..., 1]), last[:, None]], axis=1
+        )
+        zero = np.zeros((m, 1))
+        straight = (
+            spans - np.concatenate([zero, offset], axis=1) - np.concatenate([offset, zero], axis=1)
+        )
+        ok &= ~np.any(straight < 0.0, axis=1)
+        total = spans.sum(axis=1) - (2.0 * offset - length).sum(axis=1)
+        return [
+            {"heads": heads[i], "delta": delta[i], "offset": offset[i], "length": float(total[i])}
+            if ok[i]
+            else None
+            for i in range(m)
+        ]
 
     def clear(self, q: NDArray[np.float64], geo: dict) -> bool:
         """The graph's exact clearance tests on every turn and straight piece (a move changes
@@ -193,11 +214,16 @@ class _Problem:
 
 def _points(problem: _Problem, x: NDArray[np.float64], n: int) -> NDArray[np.float64]:
     """The points Q from the variables: Q_1 = A + x_0 u_A, Q_n = B - x_-1 u_B, the rest free."""
+    return _points_many(problem, x[None], n)[0]
+
+
+def _points_many(problem: _Problem, xs: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+    """:func:`_points` of each row of ``xs`` (m, dim), elementwise: (m, n, 2)."""
     base = problem.base
-    first = base.a + x[0] * problem.u_a
-    last = base.b - x[-1] * problem.u_b
-    middle = x[1:-1].reshape(-1, 2)
-    return np.concatenate([first[None, :], middle, last[None, :]])
+    first = base.a + xs[:, :1] * problem.u_a
+    last = base.b - xs[:, -1:] * problem.u_b
+    middle = xs[:, 1:-1].reshape(len(xs), -1, 2)
+    return np.concatenate([first[:, None, :], middle, last[:, None, :]], axis=1)
 
 
 def _variables(problem: _Problem, q: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -245,14 +271,24 @@ def refine_path(
         if len(q) < 2:
             break
         x = _variables(problem, q)
-        for direction in _directions(problem, x, sides, len(q)):
+        directions = _directions(problem, x, sides, len(q))
+        # the first candidate of every direction, at once (geometry is pure, so evaluating them
+        # ahead changes nothing; only those the search reaches count as evaluations)
+        firsts = problem.geometries(
+            _points_many(problem, x[None, :] + step * np.stack(directions), len(q)), sides
+        )
+        for k, direction in enumerate(directions):
             # the first direction that shortens the path is followed while it does, doubling
             # the step; then the directions are recomputed
             scale = step
             while problem.checks < max_checks and problem.evals < max_evals:
                 cand_x = x + scale * direction
                 cand_q = _points(problem, cand_x, len(q))
-                cand = problem.geometry(cand_q, sides)
+                if scale == step:  # not moved yet along this direction: x is the sweep's
+                    problem.evals += 1
+                    cand = firsts[k]
+                else:
+                    cand = problem.geometry(cand_q, sides)
                 if cand is None or cand["length"] >= best - _MIN_GAIN_M:
                     break
                 if not problem.clear(cand_q, cand):
@@ -297,13 +333,13 @@ def _directions(
     """Unit moves: the negative length gradient (numerical, central), per point its gradient and
     the perpendicular, and every coordinate both ways."""
     dim = x.size
-    grad = np.zeros(dim)
     h = 1e-4
+    step = h * np.eye(dim)
+    geos = problem.geometries(_points_many(problem, np.concatenate([x + step, x - step]), n), sides)
+    problem.evals += 2 * dim
+    grad = np.zeros(dim)
     for i in range(dim):
-        e = np.zeros(dim)
-        e[i] = h
-        plus = problem.geometry(_points(problem, x + e, n), sides)
-        minus = problem.geometry(_points(problem, x - e, n), sides)
+        plus, minus = geos[i], geos[dim + i]
         if plus is not None and minus is not None:
             grad[i] = (plus["length"] - minus["length"]) / (2 * h)
     out: list[NDArray[np.float64]] = []
