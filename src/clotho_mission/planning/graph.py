@@ -13,13 +13,13 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from clotho_mission.geometry.dubins import dubins_distance
 from clotho_mission.geometry.limits import TurnLimits
 from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.segments import Segment
 from clotho_mission.geometry.turns import make_turn
 from clotho_mission.planning.clearance import ZoneChecker
 from clotho_mission.planning.config import PlannerConfig
+from clotho_mission.planning.crossings import Lines, crossing_turns
 from clotho_mission.planning.directions import (
     TurnTable,
     admissible_directions,
@@ -64,22 +64,6 @@ def _edge_headings(zones: Sequence[Any]) -> list[float]:
             keep = np.hypot(d[:, 0], d[:, 1]) > 1e-9
             out += [math.atan2(float(dy), float(dx)) for dx, dy in d[keep]]
     return out
-
-
-def _dubins_lower(
-    xy: NDArray[np.float64],
-    heading_rad: float,
-    x: NDArray[np.float64],
-    y: NDArray[np.float64],
-    headings: NDArray[np.float64],
-    radius: float,
-) -> NDArray[np.float64]:
-    """A lower bound (m) of every flyable path from the pose (xy, heading_rad) to the poses
-    (x, y, headings): the obstacle-free Dubins distance (every flyable path has curvature
-    <= 1/R), shaded down for rounding. From the poses to a pose P, pass both reversed: the
-    Dubins distance from Q to P equals that from reversed P to reversed Q."""
-    d = dubins_distance(xy[0], xy[1], heading_rad, x, y, headings, radius)
-    return d * (1.0 - 1e-9) - 1e-6
 
 
 def _turns_clear(
@@ -213,105 +197,26 @@ def search_graph(
     watch.lap("routes")
 
     # -- crossings and turns at them ----------------------------------------------------------
-    ii, jj = np.triu_indices(n_lines, 1)
-    keep = l_cls[ii] != l_cls[jj]
-    ii, jj = ii[keep], jj[keep]
-    ui, uj = l_unit[ii], l_unit[jj]
-    cross = ui[:, 0] * uj[:, 1] - ui[:, 1] * uj[:, 0]
-    dp = l_pt[jj] - l_pt[ii]
-    t_i = (dp[:, 0] * uj[:, 1] - dp[:, 1] * uj[:, 0]) / cross
-    t_j = (dp[:, 0] * ui[:, 1] - dp[:, 1] * ui[:, 0]) / cross
-    q = l_pt[ii] + t_i[:, None] * ui
-    grow_m = 2.0 * radius
-    keep = (
-        (q[:, 0] >= box[0] - grow_m)
-        & (q[:, 0] <= box[2] + grow_m)
-        & (q[:, 1] >= box[1] - grow_m)
-        & (q[:, 1] <= box[3] + grow_m)
+    found = crossing_turns(
+        Lines(l_pt, l_cls, l_mask, l_unit),
+        table,
+        box,
+        radius,
+        (float(a_xy[0]), float(a_xy[1]), float(start.heading_rad)),
+        (float(b_xy[0]), float(b_xy[1]), float(goal.heading_rad)),
+        goal_route,
+        bound,
     )
-    # ordered turns of the full graph (before any bound), for the reports: per pair of line
-    # directions and orientation masks, how many of the 8 turns exist
-    v4 = table.valid.reshape(n_classes, 2, n_classes, 2).astype(np.int64)  # [c1, o1, c2, o2]
-    both_ways = v4 + np.transpose(v4, (2, 3, 0, 1))
-    bits = np.array([[0, 0], [1, 0], [0, 1], [1, 1]], dtype=np.int64)  # mask -> orientations
-    count = np.einsum("aobp,mo,np->ambn", both_ways, bits, bits)
-    full_turns = int(
-        count[l_cls[ii[keep]], l_mask[ii[keep]], l_cls[jj[keep]], l_mask[jj[keep]]].sum()
+    full_turns = found.full_turns
+    src, dst, t_in, t_out, ka, kb = (
+        found.src,
+        found.dst,
+        found.t_in,
+        found.t_out,
+        found.ka,
+        found.kb,
     )
-    if bound is not None:
-        # |A - T_in| + L + |T_out - B| >= |AQ| + |QB| - (2 offset - L): drop whole crossings
-        # whose every turn is bounded out before expanding them
-        slack = table.slack()
-        s4 = slack.reshape(n_classes, 2, n_classes, 2).max(axis=(1, 3))
-        pair_slack = np.maximum(s4, s4.T)[l_cls[ii], l_cls[jj]]
-        reach = np.hypot(q[:, 0] - a_xy[0], q[:, 1] - a_xy[1]) + np.hypot(
-            q[:, 0] - b_xy[0], q[:, 1] - b_xy[1]
-        )
-        keep &= reach - pair_slack <= bound
-        reach = reach[keep]
-    ii, jj, t_i, t_j, q = ii[keep], jj[keep], t_i[keep], t_j[keep], q[keep]
-    # the 8 ordered turns at a crossing of lines i and j: orientations o_i, o_j and i->j or j->i;
-    # validity is decided on (P, 8) arrays built from per-pair gathers, the rest only for the
-    # turns that exist
-    o_i = np.array([0, 0, 1, 1, 0, 0, 1, 1])
-    o_j = np.array([0, 1, 0, 1, 0, 1, 0, 1])
-    forward = np.array([True] * 4 + [False] * 4)
-    head_i = 2 * l_cls[ii][:, None] + o_i
-    head_j = 2 * l_cls[jj][:, None] + o_j
-    has = ((l_mask[ii][:, None] >> o_i) & (l_mask[jj][:, None] >> o_j) & 1).astype(bool)
-    ka8 = np.where(forward, head_i, head_j)
-    kb8 = np.where(forward, head_j, head_i)
-    exists = has & table.valid[ka8, kb8]
-    if bound is not None:
-        # the same bound per turn, from the crossing alone (one gather of its slack)
-        exists &= reach[:, None] - table.slack()[ka8, kb8] <= bound
-    sel = np.flatnonzero(exists)
-    cos_k, sin_k = unit_k[:, 0], unit_k[:, 1]
-    if bound is not None:
-        # the lower bounds of the turns that remain, cheapest first, each on what the previous
-        # one kept: |A - T_in| + L + |T_out - B|, then the Dubins distance A -> T_in in place of
-        # the first term, then the Dubins distance T_out -> B in place of the last
-        pair = sel // 8
-        ka, kb = ka8.ravel()[sel], kb8.ravel()[sel]
-        off, turn_m = table.offset_m[ka, kb], table.length_m[ka, kb]
-        in_x, in_y = q[pair, 0] - off * cos_k[ka], q[pair, 1] - off * sin_k[ka]
-        out_x, out_y = q[pair, 0] + off * cos_k[kb], q[pair, 1] + off * sin_k[kb]
-        to_b = np.hypot(out_x - b_xy[0], out_y - b_xy[1])
-        lower = np.hypot(in_x - a_xy[0], in_y - a_xy[1]) + turn_m + to_b
-        kept = np.flatnonzero(lower <= bound)
-        head = turn_m[kept] + _dubins_lower(
-            a_xy, float(start.heading_rad), in_x[kept], in_y[kept], heads[ka[kept]], radius
-        )
-        keep = head + to_b[kept] <= bound
-        kept, head = kept[keep], head[keep]
-        tail = _dubins_lower(
-            b_xy, float(goal.heading_rad) + math.pi, out_x[kept], out_y[kept], heads[kb[kept]] + math.pi,
-            radius,
-        )  # fmt: skip
-        sel = sel[kept[head + tail <= bound]]
-    pair, variant = np.divmod(sel, 8)
-    ka, kb = ka8.ravel()[sel], kb8.ravel()[sel]
-    fwd = forward[variant]
-    route_i = 2 * ii[pair] + o_i[variant]
-    route_j = 2 * jj[pair] + o_j[variant]
-    src = np.where(fwd, route_i, route_j)
-    dst = np.where(fwd, route_j, route_i)
-    ti = t_i[pair] * (1.0 - 2.0 * o_i[variant])
-    tj = t_j[pair] * (1.0 - 2.0 * o_j[variant])
-    off = table.offset_m[ka, kb]
-    t_in = np.where(fwd, ti, tj) - off
-    t_out = np.where(fwd, tj, ti) + off
-    # A turn that would have to start before A on the start route, or end after B on the goal
-    # route, can never be on a path from A to B.
-    ok = ~((src == 0) & (t_in < 0.0)) & ~((dst == goal_route) & (t_out > 0.0))
-    qx, qy = q[:, 0][pair], q[:, 1][pair]
-    in_x, in_y = qx - off * cos_k[ka], qy - off * sin_k[ka]
-    out_x, out_y = qx + off * cos_k[kb], qy + off * sin_k[kb]
-    keep_t = np.flatnonzero(ok)
-    src, dst, t_in, t_out, ka, kb = (x[keep_t] for x in (src, dst, t_in, t_out, ka, kb))
-    q = np.stack([qx[keep_t], qy[keep_t]], axis=-1)
-    p_in = np.stack([in_x[keep_t], in_y[keep_t]], axis=-1)
-    p_out = np.stack([out_x[keep_t], out_y[keep_t]], axis=-1)
+    q, p_in, p_out = found.q, found.p_in, found.p_out
     n_turns = src.size
     watch.lap("crossings")
 
@@ -430,7 +335,13 @@ def search_graph(
             break
         lazy[pending] = False
         ok = tangent_turns_clear(
-            checker, limits, h_in[pending], h_out[pending], q[pending], p_in[pending], p_out[pending]
+            checker,
+            limits,
+            h_in[pending],
+            h_out[pending],
+            q[pending],
+            p_in[pending],
+            p_out[pending],
         )
         if ok.all():
             break

@@ -8,7 +8,8 @@ Stages (their wall times are reported in ``PlannedPath.stage_times_s``):
                extra routes: every direction through each grown-zone vertex, and for every
                direction d the route that leaves the start route right at A (through
                A + offset(psi_A -> d) u_A) and the route that joins the goal route right at B.
-``crossings``  all pairwise intersections Q of non-parallel lines at once (numpy), kept inside the
+``crossings``  (:mod:`clotho_mission.planning.crossings`) all pairwise intersections Q of
+               non-parallel lines at once (numpy, dense blocks of line pairs), kept inside the
                workspace box grown by two turn radii; at each Q every ordered turn between the
                routes on the two lines (up to 8: two orientations each, both ways), i.e. nodes
                T_in = Q - offset u_in on the incoming route and T_out = Q + offset u_out. With a
