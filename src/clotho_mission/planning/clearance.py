@@ -10,7 +10,7 @@ grown zones grown once more by that sagitta, so the true curve never enters a gr
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -55,6 +55,8 @@ class ZoneChecker:
     turn_parts: NDArray[np.object_]  # polygons of the union grown by the sagitta (turns)
     turn_tree: shapely.STRtree | None
     turn_bounds: tuple[float, float, float, float] | None
+    #: bounds (k, 4) of each turn part (xmin, ymin, xmax, ymax)
+    part_bounds: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4)))
 
     @staticmethod
     def build(zones: Sequence[Any], margin_m: float) -> ZoneChecker:
@@ -76,6 +78,7 @@ class ZoneChecker:
             parts,
             shapely.STRtree(parts),
             bounds,  # type: ignore[arg-type]
+            np.asarray(shapely.bounds(parts), dtype=float).reshape(-1, 4),
         )
 
     @property
@@ -124,6 +127,9 @@ class ZoneChecker:
         hi = np.maximum(a, b)
         near = (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
         idx = np.flatnonzero(near)
+        # and only those that meet the zones (the prepared predicate is much cheaper than the
+        # overlay; a route that does not meet them has no blocked interval)
+        idx = idx[shapely.intersects(lines[idx], self.line_check)]
         if idx.size == 0:
             return empty
         inter = shapely.intersection(lines[idx], self.line_check)
@@ -145,13 +151,21 @@ class ZoneChecker:
 
     # -- turns --------------------------------------------------------------------------------
     def near_box(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.int64]:
-        """Indices of the boxes [lo, hi] (n, 2) that overlap the zones' bounding box."""
+        """Indices of the boxes [lo, hi] (n, 2) that overlap the bounding box of a zone part (no
+        other box can meet a part: the STRtree and every predicate test envelopes first)."""
         if self.turn_bounds is None:
             return np.zeros(0, dtype=np.int64)
         x0, y0, x1, y1 = self.turn_bounds
-        return np.flatnonzero(
+        near = np.flatnonzero(
             (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
         )
+        if len(self.part_bounds) < 2 or near.size == 0:
+            return near
+        lx, ly, hx, hy = lo[near, 0], lo[near, 1], hi[near, 0], hi[near, 1]
+        hit = np.zeros(near.size, dtype=bool)
+        for px0, py0, px1, py1 in self.part_bounds:
+            hit |= (lx <= px1) & (hx >= px0) & (ly <= py1) & (hy >= py0)
+        return near[hit]
 
     def points_inside(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Which points (n, 2) lie strictly inside a grown zone (vectorised contains_xy)."""
