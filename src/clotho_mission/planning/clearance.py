@@ -17,8 +17,12 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from clotho_mission.planning.separation import Hull, apart, hulls, separation
+
 #: straight pieces may come this close to (touch) a grown zone (m)
 TOUCH_TOL_M = 1e-6
+#: fewer shapes than this go to shapely directly (the separation test costs more than it saves)
+_FEW = 64
 #: largest sagitta of a turn outline's chords (geometry.turns.TurnPrimitive.outline)
 OUTLINE_SAGITTA_M = 0.05
 
@@ -57,6 +61,9 @@ class ZoneChecker:
     turn_bounds: tuple[float, float, float, float] | None
     #: bounds (k, 4) of each turn part (xmin, ymin, xmax, ymax)
     part_bounds: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4)))
+    #: convex hulls of the parts of line_check and of the turn parts (separation.apart)
+    line_hulls: list[Hull] = field(default_factory=list)
+    turn_hulls: list[Hull] = field(default_factory=list)
 
     @staticmethod
     def build(zones: Sequence[Any], margin_m: float) -> ZoneChecker:
@@ -79,6 +86,8 @@ class ZoneChecker:
             shapely.STRtree(parts),
             bounds,  # type: ignore[arg-type]
             np.asarray(shapely.bounds(parts), dtype=float).reshape(-1, 4),
+            hulls(shapely.get_parts(line_check)),
+            hulls(parts),
         )
 
     @property
@@ -129,7 +138,11 @@ class ZoneChecker:
         idx = np.flatnonzero(near)
         # and only those that meet the zones (the prepared predicate is much cheaper than the
         # overlay; a route that does not meet them has no blocked interval)
-        idx = idx[shapely.intersects(lines[idx], self.line_check)]
+        away, meets = separation(np.stack([a[idx], b[idx]], axis=1), self.line_hulls)
+        unsure = idx[~away & ~meets]
+        idx = np.sort(
+            np.concatenate([idx[meets], unsure[shapely.intersects(lines[unsure], self.line_check)]])
+        )
         if idx.size == 0:
             return empty
         inter = shapely.intersection(lines[idx], self.line_check)
@@ -177,13 +190,18 @@ class ZoneChecker:
         self, corners: NDArray[np.float64]
     ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """(triangle index, zone part index) pairs for triangles (n, 3, 2) that meet a zone: one
-        STRtree query over all of them. A convex turn lies inside its triangle (T_in, Q, T_out)."""
+        STRtree query over those not apart from every part (separation.apart). A convex turn
+        lies inside its triangle (T_in, Q, T_out)."""
         empty = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
         if self.turn_tree is None or len(corners) == 0:
             return empty
-        closed = np.concatenate([corners, corners[:, :1]], axis=1)
+        # only triangles that may meet a part go to the tree (the others meet none)
+        may = np.arange(len(corners))
+        if len(corners) >= _FEW:
+            may = may[~apart(corners, self.turn_hulls)]
+        closed = np.concatenate([corners[may], corners[may, :1]], axis=1)
         tri_idx, zone_idx = self.turn_tree.query(shapely.polygons(closed), predicate="intersects")
-        return tri_idx, zone_idx
+        return may[tri_idx], zone_idx
 
     def outlines_hit(
         self,

@@ -58,5 +58,3 @@ class Stopwatch:
         now = time.perf_counter()
         self.times[name] = self.times.get(name, 0.0) + now - self._t
         self._t = now
-
-

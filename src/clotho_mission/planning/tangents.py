@@ -47,6 +47,7 @@ from shapely.geometry.polygon import orient
 from clotho_mission.geometry.limits import TurnLimits
 from clotho_mission.geometry.turns import MIN_TURN_RAD, arc_centre, turn_metrics, turn_points
 from clotho_mission.planning.clearance import OUTLINE_SAGITTA_M, ZoneChecker
+from clotho_mission.planning.separation import separation
 
 #: start / goal circles sit this much further along their route, so a turn's T_in is never before A
 _NUDGE_M = 1e-6
@@ -233,8 +234,13 @@ def tangent_routes(
         keep &= lower <= bound
     if checker.line_check is not None and keep.any():
         idx = np.flatnonzero(keep)
-        segs = shapely.linestrings(np.stack([t_out[idx], t_in[idx]], axis=1))
-        keep[idx[shapely.intersects(segs, checker.line_check)]] = False
+        ends = np.stack([t_out[idx], t_in[idx]], axis=1)
+        # shapely decides only where the separation test is unsure
+        away, meets = separation(ends, checker.line_hulls)
+        keep[idx[meets]] = False
+        may = np.flatnonzero(~away & ~meets)
+        segs = shapely.linestrings(ends[may])
+        keep[idx[may[shapely.intersects(segs, checker.line_check)]]] = False
     i, j = i[keep], j[keep]
     heading, unit, foot_i, leg = heading[keep], unit[keep], foot_i[keep], leg[keep]
     n_tan = i.size
