@@ -10,15 +10,19 @@ grown zones grown once more by that sagitta, so the true curve never enters a gr
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from clotho_mission.planning.separation import Hull, apart, hulls, separation
+
 #: straight pieces may come this close to (touch) a grown zone (m)
 TOUCH_TOL_M = 1e-6
+#: fewer shapes than this go to shapely directly (the separation test costs more than it saves)
+_FEW = 64
 #: largest sagitta of a turn outline's chords (geometry.turns.TurnPrimitive.outline)
 OUTLINE_SAGITTA_M = 0.05
 
@@ -55,6 +59,11 @@ class ZoneChecker:
     turn_parts: NDArray[np.object_]  # polygons of the union grown by the sagitta (turns)
     turn_tree: shapely.STRtree | None
     turn_bounds: tuple[float, float, float, float] | None
+    #: bounds (k, 4) of each turn part (xmin, ymin, xmax, ymax)
+    part_bounds: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4)))
+    #: convex hulls of the parts of line_check and of the turn parts (separation.apart)
+    line_hulls: list[Hull] = field(default_factory=list)
+    turn_hulls: list[Hull] = field(default_factory=list)
 
     @staticmethod
     def build(zones: Sequence[Any], margin_m: float) -> ZoneChecker:
@@ -76,6 +85,9 @@ class ZoneChecker:
             parts,
             shapely.STRtree(parts),
             bounds,  # type: ignore[arg-type]
+            np.asarray(shapely.bounds(parts), dtype=float).reshape(-1, 4),
+            hulls(shapely.get_parts(line_check)),
+            hulls(parts),
         )
 
     @property
@@ -124,6 +136,13 @@ class ZoneChecker:
         hi = np.maximum(a, b)
         near = (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
         idx = np.flatnonzero(near)
+        # and only those that meet the zones (the prepared predicate is much cheaper than the
+        # overlay; a route that does not meet them has no blocked interval)
+        away, meets = separation(np.stack([a[idx], b[idx]], axis=1), self.line_hulls)
+        unsure = idx[~away & ~meets]
+        idx = np.sort(
+            np.concatenate([idx[meets], unsure[shapely.intersects(lines[unsure], self.line_check)]])
+        )
         if idx.size == 0:
             return empty
         inter = shapely.intersection(lines[idx], self.line_check)
@@ -145,13 +164,21 @@ class ZoneChecker:
 
     # -- turns --------------------------------------------------------------------------------
     def near_box(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.int64]:
-        """Indices of the boxes [lo, hi] (n, 2) that overlap the zones' bounding box."""
+        """Indices of the boxes [lo, hi] (n, 2) that overlap the bounding box of a zone part (no
+        other box can meet a part: the STRtree and every predicate test envelopes first)."""
         if self.turn_bounds is None:
             return np.zeros(0, dtype=np.int64)
         x0, y0, x1, y1 = self.turn_bounds
-        return np.flatnonzero(
+        near = np.flatnonzero(
             (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
         )
+        if len(self.part_bounds) < 2 or near.size == 0:
+            return near
+        lx, ly, hx, hy = lo[near, 0], lo[near, 1], hi[near, 0], hi[near, 1]
+        hit = np.zeros(near.size, dtype=bool)
+        for px0, py0, px1, py1 in self.part_bounds:
+            hit |= (lx <= px1) & (hx >= px0) & (ly <= py1) & (hy >= py0)
+        return near[hit]
 
     def points_inside(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Which points (n, 2) lie strictly inside a grown zone (vectorised contains_xy)."""
@@ -163,13 +190,18 @@ class ZoneChecker:
         self, corners: NDArray[np.float64]
     ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """(triangle index, zone part index) pairs for triangles (n, 3, 2) that meet a zone: one
-        STRtree query over all of them. A convex turn lies inside its triangle (T_in, Q, T_out)."""
+        STRtree query over those not apart from every part (separation.apart). A convex turn
+        lies inside its triangle (T_in, Q, T_out)."""
         empty = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
         if self.turn_tree is None or len(corners) == 0:
             return empty
-        closed = np.concatenate([corners, corners[:, :1]], axis=1)
+        # only triangles that may meet a part go to the tree (the others meet none)
+        may = np.arange(len(corners))
+        if len(corners) >= _FEW:
+            may = may[~apart(corners, self.turn_hulls)]
+        closed = np.concatenate([corners[may], corners[may, :1]], axis=1)
         tri_idx, zone_idx = self.turn_tree.query(shapely.polygons(closed), predicate="intersects")
-        return tri_idx, zone_idx
+        return may[tri_idx], zone_idx
 
     def outlines_hit(
         self,
