@@ -253,27 +253,18 @@ def test_altitude_separated_pairs_do_not_conflict():
 # -- time limits -------------------------------------------------------------------------------
 
 
-class _Limited:
-    """A real solve result reported as stopped at the time limit."""
-
-    def __init__(self, result, reason):
-        from types import SimpleNamespace
-
-        self._result = result
-        self.termination = SimpleNamespace(reason=reason, detail="time limit (test)")
-
-    def variable_values(self):
-        return self._result.variable_values()
-
-    def objective_value(self):
-        return self._result.objective_value()
-
-
 def _patch_solve(monkeypatch, reason):
+    """Every solve's real result reported as stopped at the time limit with ``reason``."""
+    from dataclasses import replace
+
     from clotho_mission.timing import optimize
 
-    real = optimize.mathopt.solve
-    monkeypatch.setattr(optimize.mathopt, "solve", lambda *a, **k: _Limited(real(*a, **k), reason))
+    real = optimize.milp.solve
+    monkeypatch.setattr(
+        optimize.milp,
+        "solve",
+        lambda *a, **k: replace(real(*a, **k), reason=reason, detail="time limit (test)"),
+    )
 
 
 def test_time_limit_with_a_solution_is_reported_as_such(monkeypatch):

@@ -25,7 +25,6 @@ The dense check in :mod:`clotho_mission.timing.verify` confirms all of this on e
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -142,37 +141,54 @@ def find_episodes(
         offsets = np.linspace(-time_buffer_s, time_buffer_s, max(n, 1) + 1)
     when = np.clip(t[:, None] + offsets[None, :], t0, t1)
     xy_all = other_traj.positions(other_path, when.ravel()).xy
-    # broad phase: only times when some sample of i's path is inside some circle
-    near, _ = index.tree.query(xy_all, k=1, distance_upper_bound=radius_m)
-    hit = np.isfinite(near).reshape(len(t), len(offsets)).any(axis=1)
-    if not hit.any():
+    # every (circle, sample of i's path) pair at most radius_m apart, as arrays (a k-d tree over
+    # the circle centres against i's: no Python list per circle); the check times with none
+    # have the circle off i's path
+    k = len(offsets)
+    pairs = cKDTree(xy_all).sparse_distance_matrix(index.tree, radius_m, output_type="ndarray")
+    if len(pairs) == 0:
         return []
+    row_all = pairs["i"] // k
+    hit = np.bincount(row_all, minlength=len(t)) > 0
     t_hit = t[hit]
     # indices among all check times: adjacency decides which intervals form one episode
     hit_index = kept[np.nonzero(hit)[0]]
-    k = len(offsets)
-    centres = xy_all.reshape(len(t), k, 2)[hit].reshape(-1, 2)
-    per_centre = index.tree.query_ball_point(centres, r=radius_m)
-    lens = np.fromiter((len(x) for x in per_centre), dtype=np.intp, count=len(per_centre))
-    flat = np.fromiter(itertools.chain.from_iterable(per_centre), dtype=np.intp, count=lens.sum())
-    # per check time, the sorted union of i's samples inside any of its circles
-    n_samples = len(index.s_m)
-    rows_of = np.repeat(np.repeat(np.arange(len(t_hit), dtype=np.int64), k), lens)
-    codes = np.unique(rows_of * n_samples + flat)
-    row = (codes // n_samples).astype(np.intp)
-    idx = (codes % n_samples).astype(np.intp)
-    # split each time's sorted sample indices into runs of consecutive samples: one run per
-    # interval of i's path inside the circle
-    new_run = np.ones(len(idx), dtype=bool)
-    new_run[1:] = (row[1:] != row[:-1]) | (np.diff(idx) != 1)
-    starts = np.nonzero(new_run)[0]
-    ends = np.concatenate([starts[1:], [len(idx)]]) - 1
-    run_row = row[starts]
+    row = (np.cumsum(hit) - 1)[row_all]
+    run_row, first_idx, last_idx = _runs(row, pairs["j"], len(t_hit))
     last = len(index.s_m) - 1
     # widen to the neighbouring samples outside the circle (the true crossing lies between)
-    lo = index.s_m[np.maximum(idx[starts] - 1, 0)]
-    hi = index.s_m[np.minimum(idx[ends] + 1, last)]
+    lo = index.s_m[np.maximum(first_idx - 1, 0)]
+    hi = index.s_m[np.minimum(last_idx + 1, last)]
     return _link_runs(other_id, t_hit, hit_index, run_row, lo, hi)
+
+
+#: largest (check times x samples) table :func:`_runs` marks; beyond it, a sort
+_MAX_TABLE = 20_000_000
+
+
+def _runs(
+    row: NDArray[np.intp], sample: NDArray[np.intp], n_rows: int
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """Runs of consecutive sample indices in the union of ``sample`` per ``row``: (row, first,
+    last) of each run, by row, then by index. One run per interval of i's path inside the
+    circles of a check time."""
+    j0 = int(sample.min())
+    width = int(sample.max()) - j0 + 2  # one spare column: no run continues into the next row
+    if n_rows * width <= _MAX_TABLE:
+        table = np.zeros((n_rows, width), dtype=np.int8)
+        table[row, sample - j0] = 1
+        edge = np.diff(table.ravel(), prepend=np.int8(0))
+        start = np.nonzero(edge == 1)[0]
+        end = np.nonzero(edge == -1)[0] - 1  # every run ends before the spare column
+        return start // width, start % width + j0, end % width + j0
+    n = int(sample.max()) + 1
+    codes = np.unique(row.astype(np.int64) * n + sample)
+    r, idx = (codes // n).astype(np.intp), (codes % n).astype(np.intp)
+    new_run = np.ones(len(idx), dtype=bool)
+    new_run[1:] = (r[1:] != r[:-1]) | (np.diff(idx) != 1)
+    starts = np.nonzero(new_run)[0]
+    ends = np.concatenate([starts[1:], [len(idx)]]) - 1
+    return r[starts], idx[starts], idx[ends]
 
 
 def _link_runs(

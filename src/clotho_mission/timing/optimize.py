@@ -31,6 +31,13 @@ squares by absolute values (``objective="l1"``), a MILP that HiGHS solves throug
 0.06 s (case 3) and 2.9 s (10 aircraft), 3x faster than SCIP on the same MILP, with the same
 separation and zero arrival delay on both cases. L1 tracking gives piecewise-constant speed
 changes and returns exactly onto the reference after a conflict.
+
+Building (issue 10): the model is written as arrays straight into MathOpt's proto
+(:class:`~clotho_mission.timing.milp.LinearModel`, the rows of
+:mod:`~clotho_mission.timing.speed_rows`), the proto MathOpt's ``Model`` exported, with no Python
+call per constraint (0.9 s of an 8-aircraft fleet's 1.9 s went there). When the reference motion
+itself keeps one side of every episode it is the optimum (the objective is a sum of absolute
+values or squares, zero on the reference), so it is returned without a solve.
 """
 
 from __future__ import annotations
@@ -46,12 +53,21 @@ from numpy.typing import NDArray
 from ortools.math_opt.python import mathopt
 
 from clotho_mission.scenario.model import AccelLimits, SpeedLimits
+from clotho_mission.timing import milp
 from clotho_mission.timing.conflicts import ConflictEpisode
+from clotho_mission.timing.milp import LinearModel
+from clotho_mission.timing.speed_rows import (
+    Choice,
+    Rows,
+    add_conflict_rows,
+    reference_sides,
+    violated_rows,
+    with_quadratic_objective,
+)
 from clotho_mission.timing.trajectory import Trajectory, constant_speed, truncate_at_arrival
 
 FloatArray = NDArray[np.float64]
 Objective = Literal["quadratic", "l1"]
-Choice = Literal["ahead", "behind"]
 
 
 @dataclass(frozen=True)
@@ -85,6 +101,9 @@ class TimingConfig:
     #: with a binary (1 = all: re-solving the MILP costs more than the rows save, measured)
     row_stride: int = 1
     threads: int = 1
+    #: when the reference motion keeps clear of every episode it is the optimum (cost 0): return
+    #: it without building the MILP (False: always solve, as before; for tests and benchmarks)
+    reference_shortcut: bool = True
 
     def weights(self) -> tuple[float, float, float]:
         """(q_s, q_v, r) from the recovery frequency and damping (see the module docstring)."""
@@ -144,23 +163,6 @@ class SolveFailure(Exception):
         super().__init__(message)
 
 
-@dataclass
-class _Rows:
-    """Conflict constraints of one episode after the reachable-range presolve."""
-
-    episode: ConflictEpisode
-    k: NDArray[np.intp]
-    tau: FloatArray
-    s1: FloatArray
-    s2: FloatArray
-    m1: FloatArray
-    m2: FloatArray
-    need_behind: NDArray[np.bool_]
-    need_ahead: NDArray[np.bool_]
-    fixed: Choice | None
-    by_reference: bool
-
-
 def _horizon_steps(problem: SpeedProblem, config: TimingConfig, longest: bool) -> int:
     dt = config.control_step_s
     t_ref = problem.length_m / problem.reference_speed_ms
@@ -176,10 +178,10 @@ def _horizon_steps(problem: SpeedProblem, config: TimingConfig, longest: bool) -
 
 def _presolve(
     problem: SpeedProblem, n_steps: int, dt: float, clear_margin_m: float | None
-) -> list[_Rows]:
+) -> list[Rows]:
     v_min, v_max = problem.speed.min_ms, problem.speed.max_ms
     t_end = n_steps * dt
-    rows: list[_Rows] = []
+    rows: list[Rows] = []
     for ep in problem.episodes:
         inside = ep.t_s <= t_end + 1e-9
         t = ep.t_s[inside]
@@ -216,7 +218,7 @@ def _presolve(
         k = np.minimum((t / dt + 1e-9).astype(np.intp), n_steps - 1)
         tau = t - k * dt
         rows.append(
-            _Rows(
+            Rows(
                 ep,
                 k,
                 tau,
@@ -284,45 +286,45 @@ def _solve(
     if not rows:
         traj = constant_speed(problem.length_m, v_r)
         return SpeedSolution(traj, (), "reference", time.perf_counter() - started, 0.0, n * dt, 0)
+    t_knots = np.arange(n + 1, dtype=np.float64) * dt
+    n_binaries = sum(r.fixed is None for r in rows)
+    sides = (
+        reference_sides(rows, v_r, problem.speed, problem.accel, problem.length_m, n, dt)
+        if config.reference_shortcut
+        else None
+    )
+    if sides is not None:
+        # the reference itself keeps clear of every episode: it has the least possible cost (0)
+        traj = truncate_at_arrival(
+            t_knots, v_r * t_knots, np.full(n + 1, v_r), np.zeros(n + 1), problem.length_m
+        )
+        kept = tuple(
+            EpisodeDecision(r.episode, side, _how(r)) for r, side in zip(rows, sides, strict=True)
+        )
+        elapsed = time.perf_counter() - started
+        return SpeedSolution(traj, kept, "optimal", elapsed, 0.0, n * dt, n_binaries)
 
     sp, ac = problem.speed, problem.accel
-    model = mathopt.Model(name=f"speed-{problem.vehicle_id}")
-    s = [model.add_variable(lb=0.0, name=f"s{k}") for k in range(n + 1)]
-    v = [model.add_variable(lb=sp.min_ms, ub=sp.max_ms, name=f"v{k}") for k in range(n + 1)]
-    u = [model.add_variable(lb=ac.min_ms2, ub=ac.max_ms2, name=f"u{k}") for k in range(n)]
-    model.add_linear_constraint(s[0] == 0.0)
+    lin = LinearModel()
+    s = lin.add_variables(n + 1, 0.0, math.inf)
+    v = lin.add_variables(n + 1, sp.min_ms, sp.max_ms)
+    u = lin.add_variables(n, ac.min_ms2, ac.max_ms2)
     half = 0.5 * dt * dt
-    for k in range(n):
-        model.add_linear_constraint(s[k + 1] - s[k] - dt * v[k] - half * u[k] == 0.0)
-        model.add_linear_constraint(v[k + 1] - v[k] - dt * u[k] == 0.0)
-    model.add_linear_constraint(s[n] >= problem.length_m)
+    k_all = np.arange(n)
+    lin.add_rows([[s[0]]], [[1.0]], 0.0, 0.0)
+    # the dynamics, two rows per step: s_{k+1} - s_k - dt v_k - dt^2/2 u_k = 0, v_{k+1} - v_k - dt u_k = 0
+    dyn_cols = np.empty((n, 2, 4), dtype=np.intp)
+    dyn_cols[:, 0] = np.column_stack([s[k_all + 1], s[k_all], v[k_all], u[k_all]])
+    dyn_cols[:, 1] = np.column_stack([v[k_all + 1], v[k_all], u[k_all], np.full(n, -1)])
+    dyn_coefs = np.array([[1.0, -1.0, -dt, -half], [1.0, -1.0, -dt, 0.0]])
+    lin.add_rows(dyn_cols.reshape(2 * n, 4), np.tile(dyn_coefs, (n, 1)), 0.0, 0.0)
+    lin.add_rows([[s[n]]], [[1.0]], problem.length_m, math.inf)
+    binaries = [
+        int(lin.add_variables(1, 0.0, 1.0, True)[0]) if r.fixed is None else -1 for r in rows
+    ]
 
-    binaries: list[mathopt.Variable | None] = []
-    for r in rows:
-        beta = (
-            None
-            if r.fixed is not None
-            else model.add_binary_variable(name=f"beta_{r.episode.other}_{r.episode.index}")
-        )
-        binaries.append(beta)
-
-    def add_rows(r: _Rows, beta: mathopt.Variable | None, which: NDArray[np.intp]) -> None:
-        for j in which.tolist():
-            k, tau = int(r.k[j]), float(r.tau[j])
-            pos = s[k] + tau * v[k] + (0.5 * tau * tau) * u[k]
-            if r.need_behind[j] and r.fixed != "ahead":
-                if beta is None:
-                    model.add_linear_constraint(pos <= float(r.s1[j]))
-                else:
-                    model.add_linear_constraint(pos - float(r.m1[j]) * beta <= float(r.s1[j]))
-            if r.need_ahead[j] and r.fixed != "behind":
-                if beta is None:
-                    model.add_linear_constraint(pos >= float(r.s2[j]))
-                else:
-                    # s >= s2 - (1 - beta) M2  <=>  s - M2 beta >= s2 - M2
-                    model.add_linear_constraint(
-                        pos - float(r.m2[j]) * beta >= float(r.s2[j]) - float(r.m2[j])
-                    )
+    def add_rows(r: Rows, beta: int, which: NDArray[np.intp]) -> None:
+        add_conflict_rows(lin, r, beta, which, s, v, u)
 
     # Lazy rows: the model starts with every ``row_stride``-th check time of each episode that
     # has a binary (and its first and last) and with none of the fixed-side episodes. After each
@@ -332,7 +334,7 @@ def _solve(
     # optimal for it, as it is optimal for a relaxation of it).
     added = [np.zeros(len(r.k), dtype=bool) for r in rows]
     for i, r in enumerate(rows):
-        if binaries[i] is not None:
+        if binaries[i] >= 0:
             first = np.zeros(len(r.k), dtype=bool)
             first[:: max(1, config.row_stride)] = True
             first[-1] = True
@@ -340,43 +342,24 @@ def _solve(
             added[i] |= first
 
     q_s, q_v, r_w = config.weights()
-    t_knots = np.arange(n + 1, dtype=np.float64) * dt
     s_ref = v_r * t_knots
     # scale the objective to O(1) per step for the solver's tolerances
     scale = dt / max(v_r * v_r, 1.0)
-    if config.objective == "quadratic":
-        # One epigraph variable per step (z_k >= its quadratic terms): SCIP's outer approximation
-        # converges far faster on these separable pieces than on one large quadratic objective.
-        zs: list[mathopt.Variable] = []
-        for k in range(n + 1):
-            z = model.add_variable(lb=0.0, name=f"zs{k}")
-            e_s = s[k] - float(s_ref[k])
-            e_v = v[k] - v_r
-            model.add_quadratic_constraint(
-                (scale * q_s) * (e_s * e_s) + (scale * q_v) * (e_v * e_v) <= z
-            )
-            zs.append(z)
-        for k in range(n):
-            z = model.add_variable(lb=0.0, name=f"zu{k}")
-            model.add_quadratic_constraint((scale * r_w) * (u[k] * u[k]) <= z)
-            zs.append(z)
-        model.minimize(mathopt.fast_sum(zs))
-    else:
+    quadratic = config.objective == "quadratic"
+    if not quadratic:
         # |x| through x <= a, -x <= a; weights chosen so a 1 m error and a 1 m/s^2 input
         # cost as in the quadratic version at the typical magnitudes sqrt(r/q_s)
-        lin_terms: list[mathopt.LinearTypes] = []
         w_u = math.sqrt(r_w / q_s)
-        for k in range(n + 1):
-            a = model.add_variable(lb=0.0, name=f"es{k}")
-            model.add_linear_constraint(s[k] - a <= float(s_ref[k]))
-            model.add_linear_constraint(-s[k] - a <= -float(s_ref[k]))
-            lin_terms.append(scale * a)
-        for k in range(n):
-            b = model.add_variable(lb=0.0, name=f"eu{k}")
-            model.add_linear_constraint(u[k] - b <= 0.0)
-            model.add_linear_constraint(-u[k] - b <= 0.0)
-            lin_terms.append((scale * w_u) * b)
-        model.minimize(mathopt.fast_sum(lin_terms))
+        a = lin.add_variables(n + 1, 0.0, math.inf)
+        b = lin.add_variables(n, 0.0, math.inf)
+        es_cols = np.column_stack([s, a]).repeat(2, axis=0)
+        es_coefs = np.tile([[1.0, -1.0], [-1.0, -1.0]], (n + 1, 1))
+        lin.add_rows(es_cols, es_coefs, -math.inf, np.column_stack([s_ref, -s_ref]).ravel())
+        eu_cols = np.column_stack([u, b]).repeat(2, axis=0)
+        lin.add_rows(eu_cols, np.tile([[1.0, -1.0], [-1.0, -1.0]], (n, 1)), -math.inf, 0.0)
+        lin.minimize(
+            np.concatenate([a, b]), np.concatenate([np.full(n + 1, scale), np.full(n, scale * w_u)])
+        )
 
     solver = mathopt.SolverType.GSCIP if config.solver == "scip" else mathopt.SolverType.HIGHS
     while True:
@@ -390,22 +373,26 @@ def _solve(
             # HiGHS takes its thread count only from its globals
             threads=config.threads if config.solver == "scip" else None,
         )
+        model = lin.proto()
+        if quadratic:
+            model = with_quadratic_objective(model, s, v, u, s_ref, v_r, scale, config.weights())
         try:
-            result = mathopt.solve(model, solver, params=params)
+            result = milp.solve(model, solver, params)
         except Exception as exc:  # the solver refused the model or its parameters
             raise SolveFailure("error", f"{problem.vehicle_id}: solver failed: {exc!r}") from exc
         status = _status(problem, result, time_limit_s)
-        values = result.variable_values()
-        v_val = np.clip(np.array([values[x] for x in v]), sp.min_ms, sp.max_ms)
-        u_val = np.clip(np.array([values[x] for x in u]), ac.min_ms2, ac.max_ms2)
+        values = result.values
+        assert values is not None  # _status raised otherwise
+        v_val = np.clip(values[v], sp.min_ms, sp.max_ms)
+        u_val = np.clip(values[u], ac.min_ms2, ac.max_ms2)
         # re-integrate the inputs exactly so the trajectory is eq. (8) to machine precision
         v_int = v_val[0] + np.concatenate([[0.0], np.cumsum(u_val) * dt])
         s_int = np.concatenate([[0.0], np.cumsum(v_int[:-1] * dt + half * u_val)])
         any_added = False
         for i, r in enumerate(rows):
             beta = binaries[i]
-            side = r.fixed if beta is None else ("ahead" if values[beta] > 0.5 else "behind")
-            bad = _violated_rows(r, side, s_int, v_int, u_val) & ~added[i]
+            side = r.fixed if beta < 0 else ("ahead" if values[beta] > 0.5 else "behind")
+            bad = violated_rows(r, side, s_int, v_int, u_val) & ~added[i]
             if bad.any():
                 add_rows(r, beta, np.nonzero(bad)[0])
                 added[i] |= bad
@@ -418,37 +405,25 @@ def _solve(
     )
     decisions: list[EpisodeDecision] = []
     for r, beta in zip(rows, binaries, strict=True):
-        if beta is None:
+        if beta < 0:
             assert r.fixed is not None
-            how = "reference side" if r.by_reference else "forced"
-            decisions.append(EpisodeDecision(r.episode, r.fixed, how))
+            decisions.append(EpisodeDecision(r.episode, r.fixed, _how(r)))
         else:
-            decisions.append(
-                EpisodeDecision(r.episode, "ahead" if values[beta] > 0.5 else "behind", "binary")
-            )
+            choice: Choice = "ahead" if values[beta] > 0.5 else "behind"
+            decisions.append(EpisodeDecision(r.episode, choice, "binary"))
     return SpeedSolution(
-        traj,
-        tuple(decisions),
-        status,
-        elapsed,
-        float(result.objective_value()),
-        n * dt,
-        sum(b is not None for b in binaries),
+        traj, tuple(decisions), status, elapsed, result.objective, n * dt, n_binaries
     )
 
 
-def _violated_rows(
-    r: _Rows, side: str | None, s: FloatArray, v: FloatArray, u: FloatArray
-) -> NDArray[np.bool_]:
-    """Rows of an episode that a solution violates (beyond 1 mm) on the side it took."""
-    pos = s[r.k] + v[r.k] * r.tau + 0.5 * u[r.k] * r.tau * r.tau
-    if side == "behind":
-        return r.need_behind & (pos > r.s1 + 1e-3)
-    return r.need_ahead & (pos < r.s2 - 1e-3)
+def _how(r: Rows) -> str:
+    if r.fixed is None:
+        return "binary"
+    return "reference side" if r.by_reference else "forced"
 
 
-def _status(problem: SpeedProblem, result: mathopt.SolveResult, time_limit_s: float) -> str:
-    reason = result.termination.reason
+def _status(problem: SpeedProblem, result: milp.Outcome, time_limit_s: float) -> str:
+    reason = result.reason
     if reason == mathopt.TerminationReason.OPTIMAL:
         return "optimal"
     if reason == mathopt.TerminationReason.FEASIBLE:
@@ -470,5 +445,5 @@ def _status(problem: SpeedProblem, result: mathopt.SolveResult, time_limit_s: fl
         )
     raise SolveFailure(
         "error",
-        f"{problem.vehicle_id}: solver ended with {reason.name}: {result.termination.detail}",
+        f"{problem.vehicle_id}: solver ended with {reason.name}: {result.detail}",
     )
