@@ -8,7 +8,8 @@ formulation gave.
   s(t) within 1e-6 m and its arrival within 1e-6 s (solves that reach HiGHS get the same model and
   give the same bits; an aircraft whose reference clears every episode now gets the reference
   itself, which the solver returned to within 1e-9 m), and the fleet's minimum separation within
-  1e-6 m.
+  1e-6 m; the same with the MILPs of up to 3 binaries solved as the LPs of every combination
+  (``TimingConfig.enumerate_binaries``: within 1e-9 m of the MILP's solutions, measured).
 * :class:`~clotho_mission.timing.milp.LinearModel` writes the very proto that MathOpt's ``Model``
   exports for the same variables and rows.
 * the reference shortcut returns what the MILP returns when the reference clears every episode.
@@ -56,12 +57,14 @@ def _case(name: str):
     return vehicles, DeconflictionSettings(**st), case["result"]
 
 
+@pytest.mark.parametrize("enumerate_binaries", [0, 3], ids=["milp", "enumerated"])
 @pytest.mark.parametrize(
     "name", ["paper_case3", "paper_case4_10uav", "zone_field_seed1", "zone_field_seed3"]
 )
-def test_deconfliction_reproduces_the_recorded_plans(name):
+def test_deconfliction_reproduces_the_recorded_plans(name, enumerate_binaries):
     vehicles, settings, want = _case(name)
-    fleet = deconflict(vehicles, settings)
+    config = TimingConfig(enumerate_binaries=enumerate_binaries)
+    fleet = deconflict(vehicles, settings, config=config)
     assert list(fleet.priority) == want["priority"]
     assert fleet.strategy == want["strategy"]
     assert abs(fleet.min_separation_m - want["min_separation_m"]) <= S_TOL_M

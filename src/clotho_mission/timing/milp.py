@@ -40,6 +40,20 @@ class LinearModel:
         self.n_rows = 0
         self._obj_ids: IntArray = np.zeros(0, dtype=np.intp)
         self._obj_coefs: FloatArray = np.zeros(0)
+        self._fixed: dict[int, float] = {}
+
+    def copy(self) -> LinearModel:
+        """An independent copy (rows added to either later do not reach the other)."""
+        twin = LinearModel()
+        twin.__dict__.update(
+            {k: (list(v) if isinstance(v, list) else v) for k, v in vars(self).items()}
+        )
+        twin._fixed = dict(self._fixed)
+        return twin
+
+    def fix(self, var: int, value: float) -> None:
+        """Variable ``var`` fixed to ``value`` (a continuous variable of bounds [value, value])."""
+        self._fixed[int(var)] = float(value)
 
     def add_variables(
         self, count: int, lb: ArrayLike, ub: ArrayLike, integer: bool = False
@@ -79,9 +93,15 @@ class LinearModel:
         p = model_pb2.ModelProto()
         var = p.variables
         var.ids.extend(range(self.n_vars))
-        var.lower_bounds.extend(np.concatenate(self._var_lb).tolist())
-        var.upper_bounds.extend(np.concatenate(self._var_ub).tolist())
-        var.integers.extend(np.concatenate(self._var_int).tolist())
+        lb, ub = np.concatenate(self._var_lb), np.concatenate(self._var_ub)
+        integer = np.concatenate(self._var_int)
+        if self._fixed:
+            ids = np.fromiter(self._fixed, dtype=np.intp)
+            lb[ids] = ub[ids] = np.fromiter(self._fixed.values(), dtype=np.float64)
+            integer[ids] = False
+        var.lower_bounds.extend(lb.tolist())
+        var.upper_bounds.extend(ub.tolist())
+        var.integers.extend(integer.tolist())
         keep = self._obj_coefs != 0.0
         order = np.argsort(self._obj_ids[keep], kind="stable")
         obj = p.objective.linear_coefficients

@@ -59,7 +59,10 @@ from clotho_mission.timing.milp import LinearModel
 from clotho_mission.timing.speed_rows import (
     Choice,
     Rows,
+    Solved,
+    SolveFailure,
     add_conflict_rows,
+    enumerate_binaries,
     reference_sides,
     violated_rows,
     with_quadratic_objective,
@@ -104,6 +107,10 @@ class TimingConfig:
     #: when the reference motion keeps clear of every episode it is the optimum (cost 0): return
     #: it without building the MILP (False: always solve, as before; for tests and benchmarks)
     reference_shortcut: bool = True
+    #: up to this many binaries the MILP is solved as the LPs of every combination of them
+    #: (2^b LPs, 2x faster than HiGHS's branch and bound on the 8-aircraft fleets; the same
+    #: choices, trajectories within 1e-9 m, not the same bits); 0: always the MILP
+    enumerate_binaries: int = 0
 
     def weights(self) -> tuple[float, float, float]:
         """(q_s, q_v, r) from the recovery frequency and damping (see the module docstring)."""
@@ -145,22 +152,6 @@ class SpeedSolution:
     objective: float
     horizon_s: float
     binaries: int
-
-
-class SolveFailure(Exception):
-    """The speed problem has no solution (``reason`` "infeasible" or "time limit")."""
-
-    def __init__(
-        self,
-        reason: str,
-        message: str,
-        episode: ConflictEpisode | None = None,
-        t_s: float | None = None,
-    ):
-        self.reason = reason
-        self.episode = episode
-        self.t_s = t_s
-        super().__init__(message)
 
 
 def _horizon_steps(problem: SpeedProblem, config: TimingConfig, longest: bool) -> int:
@@ -323,9 +314,6 @@ def _solve(
         int(lin.add_variables(1, 0.0, 1.0, True)[0]) if r.fixed is None else -1 for r in rows
     ]
 
-    def add_rows(r: Rows, beta: int, which: NDArray[np.intp]) -> None:
-        add_conflict_rows(lin, r, beta, which, s, v, u)
-
     # Lazy rows: the model starts with every ``row_stride``-th check time of each episode that
     # has a binary (and its first and last) and with none of the fixed-side episodes. After each
     # solve every row of every episode is checked on the solution (on the side it took); the
@@ -338,7 +326,7 @@ def _solve(
             first = np.zeros(len(r.k), dtype=bool)
             first[:: max(1, config.row_stride)] = True
             first[-1] = True
-            add_rows(r, binaries[i], np.nonzero(first)[0])
+            add_conflict_rows(lin, r, binaries[i], np.nonzero(first)[0], s, v, u)
             added[i] |= first
 
     q_s, q_v, r_w = config.weights()
@@ -362,58 +350,66 @@ def _solve(
         )
 
     solver = mathopt.SolverType.GSCIP if config.solver == "scip" else mathopt.SolverType.HIGHS
-    while True:
-        remaining = max(time_limit_s - (time.perf_counter() - started), 0.05)
-        params = mathopt.SolveParameters(
-            time_limit=timedelta(seconds=remaining),
-            relative_gap_tolerance=config.relative_gap,
-            # tracking costs are near zero when little has to change, where a relative gap
-            # alone would demand a proof to machine precision
-            absolute_gap_tolerance=config.absolute_gap_m_s * scale,
-            # HiGHS takes its thread count only from its globals
-            threads=config.threads if config.solver == "scip" else None,
-        )
-        model = lin.proto()
-        if quadratic:
-            model = with_quadratic_objective(model, s, v, u, s_ref, v_r, scale, config.weights())
-        try:
-            result = milp.solve(model, solver, params)
-        except Exception as exc:  # the solver refused the model or its parameters
-            raise SolveFailure("error", f"{problem.vehicle_id}: solver failed: {exc!r}") from exc
-        status = _status(problem, result, time_limit_s)
-        values = result.values
-        assert values is not None  # _status raised otherwise
-        v_val = np.clip(values[v], sp.min_ms, sp.max_ms)
-        u_val = np.clip(values[u], ac.min_ms2, ac.max_ms2)
-        # re-integrate the inputs exactly so the trajectory is eq. (8) to machine precision
-        v_int = v_val[0] + np.concatenate([[0.0], np.cumsum(u_val) * dt])
-        s_int = np.concatenate([[0.0], np.cumsum(v_int[:-1] * dt + half * u_val)])
-        any_added = False
-        for i, r in enumerate(rows):
-            beta = binaries[i]
-            side = r.fixed if beta < 0 else ("ahead" if values[beta] > 0.5 else "behind")
-            bad = violated_rows(r, side, s_int, v_int, u_val) & ~added[i]
-            if bad.any():
-                add_rows(r, beta, np.nonzero(bad)[0])
-                added[i] |= bad
-                any_added = True
-        if not any_added:
-            break
+
+    def lazily(lin: LinearModel, added: list[NDArray[np.bool_]]) -> Solved:
+        """Solve, add the rows the solution violates, until it violates none."""
+        while True:
+            remaining = max(time_limit_s - (time.perf_counter() - started), 0.05)
+            params = mathopt.SolveParameters(
+                time_limit=timedelta(seconds=remaining),
+                relative_gap_tolerance=config.relative_gap,
+                # tracking costs are near zero when little has to change, where a relative gap
+                # alone would demand a proof to machine precision
+                absolute_gap_tolerance=config.absolute_gap_m_s * scale,
+                # HiGHS takes its thread count only from its globals
+                threads=config.threads if config.solver == "scip" else None,
+            )
+            model = lin.proto()
+            if quadratic:
+                model = with_quadratic_objective(
+                    model, s, v, u, s_ref, v_r, scale, config.weights()
+                )
+            try:
+                result = milp.solve(model, solver, params)
+            except Exception as exc:  # the solver refused the model or its parameters
+                raise SolveFailure(
+                    "error", f"{problem.vehicle_id}: solver failed: {exc!r}"
+                ) from exc
+            status = _status(problem, result, time_limit_s)
+            values = result.values
+            assert values is not None  # _status raised otherwise
+            v_val = np.clip(values[v], sp.min_ms, sp.max_ms)
+            u_val = np.clip(values[u], ac.min_ms2, ac.max_ms2)
+            # re-integrate the inputs exactly so the trajectory is eq. (8) to machine precision
+            v_int = v_val[0] + np.concatenate([[0.0], np.cumsum(u_val) * dt])
+            s_int = np.concatenate([[0.0], np.cumsum(v_int[:-1] * dt + half * u_val)])
+            sides: list[Choice] = []
+            any_added = False
+            for i, r in enumerate(rows):
+                beta = binaries[i]
+                side = r.fixed if beta < 0 else ("ahead" if values[beta] > 0.5 else "behind")
+                assert side is not None
+                sides.append(side)
+                bad = violated_rows(r, side, s_int, v_int, u_val) & ~added[i]
+                if bad.any():
+                    add_conflict_rows(lin, r, beta, np.nonzero(bad)[0], s, v, u)
+                    added[i] |= bad
+                    any_added = True
+            if not any_added:
+                return Solved(status, result.objective, s_int, v_int, u_val, sides)
+
+    if 0 < n_binaries <= config.enumerate_binaries and not quadratic:
+        best = enumerate_binaries(lin, added, binaries, lazily)
+    else:
+        best = lazily(lin, added)
     elapsed = time.perf_counter() - started
     traj = truncate_at_arrival(
-        t_knots, s_int, v_int, np.concatenate([u_val, [0.0]]), problem.length_m
+        t_knots, best.s, best.v, np.concatenate([best.u, [0.0]]), problem.length_m
     )
-    decisions: list[EpisodeDecision] = []
-    for r, beta in zip(rows, binaries, strict=True):
-        if beta < 0:
-            assert r.fixed is not None
-            decisions.append(EpisodeDecision(r.episode, r.fixed, _how(r)))
-        else:
-            choice: Choice = "ahead" if values[beta] > 0.5 else "behind"
-            decisions.append(EpisodeDecision(r.episode, choice, "binary"))
-    return SpeedSolution(
-        traj, tuple(decisions), status, elapsed, result.objective, n * dt, n_binaries
+    decisions = tuple(
+        EpisodeDecision(r.episode, side, _how(r)) for r, side in zip(rows, best.sides, strict=True)
     )
+    return SpeedSolution(traj, decisions, best.status, elapsed, best.objective, n * dt, n_binaries)
 
 
 def _how(r: Rows) -> str:

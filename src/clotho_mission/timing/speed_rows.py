@@ -4,7 +4,9 @@ each episode and the check of a solution against them (pure; used by
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -19,6 +21,22 @@ from clotho_mission.timing.milp import LinearModel
 
 FloatArray = NDArray[np.float64]
 Choice = Literal["ahead", "behind"]
+
+
+class SolveFailure(Exception):
+    """The speed problem has no solution (``reason`` "infeasible" or "time limit")."""
+
+    def __init__(
+        self,
+        reason: str,
+        message: str,
+        episode: ConflictEpisode | None = None,
+        t_s: float | None = None,
+    ):
+        self.reason = reason
+        self.episode = episode
+        self.t_s = t_s
+        super().__init__(message)
 
 
 @dataclass
@@ -149,3 +167,45 @@ def violated_rows(
     if side == "behind":
         return r.need_behind & (pos > r.s1 + 1e-3)
     return r.need_ahead & (pos < r.s2 - 1e-3)
+
+
+@dataclass(frozen=True)
+class Solved:
+    status: str
+    objective: float
+    s: FloatArray
+    v: FloatArray
+    u: FloatArray
+    sides: list[Choice]
+
+
+def enumerate_binaries(
+    lin: LinearModel,
+    added: list[NDArray[np.bool_]],
+    binaries: list[int],
+    lazily: Callable[[LinearModel, list[NDArray[np.bool_]]], Solved],
+) -> Solved:
+    """The best of the LPs with every combination of the few binaries fixed: the MILP's optimum
+    (exactly, where the MILP stops within its gap), in less time than the MILP's branch and
+    bound takes on these small problems. Ties go to the first combination (behind before
+    ahead, the first episode slowest)."""
+    betas = [b for b in binaries if b >= 0]
+    best: Solved | None = None
+    infeasible: SolveFailure | None = None
+    for combo in itertools.product((0.0, 1.0), repeat=len(betas)):
+        lp = lin.copy()
+        for beta, value in zip(betas, combo, strict=True):
+            lp.fix(beta, value)
+        try:
+            got = lazily(lp, [a.copy() for a in added])
+        except SolveFailure as exc:
+            if exc.reason != "infeasible":
+                raise
+            infeasible = exc
+            continue
+        if best is None or got.objective < best.objective:
+            best = got
+    if best is None:
+        assert infeasible is not None
+        raise infeasible
+    return best
