@@ -9,6 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from scipy.stats import binomtest
+from tests.robust_reference import simulate_reference
 
 from clotho_mission.cli.main import main
 from clotho_mission.control.progress import PathTrack, estimate
@@ -90,6 +91,20 @@ def test_engine_gives_the_numbers_of_the_in_process_run(crossing, study, engine)
     # two workers, one run per task: every run flies in another process than in `study`
     spread = run_study(fm, FIELD, KeepTime(), 4, first_seed=10, engine=engine, workers=2, chunk=1)
     _same(spread, study)
+
+
+#: a wind of 12 m/s from a fixed side: loops, fly-backs and late vehicles, not only tracking
+GALE = ErrorModel(start_sigma_s=5.0, wind_mean_ms=12.0, wind_from_deg=200.0, gust_sigma_ms=2.0)
+
+
+@pytest.mark.parametrize("keep", [KeepTime(), None], ids=["keep-time", "no-keep-time"])
+@pytest.mark.parametrize("em", [FIELD, GALE, NO_ERRORS], ids=["field", "gale", "exact"])
+def test_fast_flight_is_the_shared_vehicle_flown_tick_by_tick(crossing, keep, em):
+    """The fused, cached flight that drops finished runs gives, bit for bit, the numbers of
+    the first version, which steps :func:`clotho_mission.sim.vehicle.step` for every element."""
+    _, fm = crossing
+    seeds = np.arange(20, 26)
+    _same(simulate(fm, em, seeds, keep), simulate_reference(fm, em, seeds, keep))
 
 
 def test_without_time_keeping_a_start_error_arrives_as_it_left(crossing):

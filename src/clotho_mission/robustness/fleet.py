@@ -44,7 +44,9 @@ class IsaEasToTas:
 
     def __call__(self, eas_ms: object, up_m: object) -> object:
         up, factor = self._table
-        return np.asarray(eas_ms, dtype=float) * np.interp(np.asarray(up_m, dtype=float), up, factor)
+        return np.asarray(eas_ms, dtype=float) * np.interp(
+            np.asarray(up_m, dtype=float), up, factor
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,6 +78,12 @@ class FleetModel:
     track_lo: IntArray
     track_hi: IntArray
     track_offset: FloatArray
+    # per piece k (from sample k to k + 1; the last entry pads): east, north and s increments
+    # and the squared length floored at 1e-12, as the projection computes them
+    piece_de: FloatArray
+    piece_dn: FloatArray
+    piece_ds: FloatArray
+    piece_len2: FloatArray
     back_m: float
     ahead_m: float
     # the schedules, side by side: knots (K,), each vehicle's knots [lo, hi], its time offset
@@ -152,6 +160,9 @@ def compile_fleet(
         count += len(tj.t_s)
         base += tj.arrival_s + _GAP
 
+    track_s, track_e, track_n = np.concatenate(ts), np.concatenate(te), np.concatenate(tn)
+    de = np.append(track_e[1:] - track_e[:-1], 0.0)
+    dn = np.append(track_n[1:] - track_n[:-1], 0.0)
     starts = [start_item(s.items)[0] for s in specs]
     pose0 = np.array([s.path.start_pose for s in specs])
     pose1 = np.array([s.path.end_pose for s in specs])
@@ -174,12 +185,16 @@ def compile_fleet(
         length_m=np.array([s.path.length_m for s in specs]),
         planned_arrival_s=np.array([s.trajectory.arrival_s for s in specs]),
         speed_items_before=before,
-        track_s=np.concatenate(ts),
-        track_e=np.concatenate(te),
-        track_n=np.concatenate(tn),
+        track_s=track_s,
+        track_e=track_e,
+        track_n=track_n,
         track_lo=np.array(tlo, dtype=np.int64),
         track_hi=np.array(thi, dtype=np.int64),
         track_offset=np.array(toff),
+        piece_de=de,
+        piece_dn=dn,
+        piece_ds=np.append(track_s[1:] - track_s[:-1], 0.0),
+        piece_len2=np.maximum(de * de + dn * dn, 1e-12),
         back_m=back_m,
         ahead_m=ahead_m,
         knot_t=np.concatenate(kt),
@@ -206,34 +221,40 @@ def project(
     fm: FleetModel, vehicle: IntArray, east: FloatArray, north: FloatArray, s_prev: FloatArray
 ) -> Projection:
     """:func:`clotho_mission.control.progress.estimate` for elements of several vehicles at
-    once: each position is projected onto its own vehicle's path near ``s_prev``."""
+    once: each position is projected onto its own vehicle's path near ``s_prev`` (the nearest
+    piece of the window ``[s_prev - back_m, s_prev + ahead_m]``; the first of equals)."""
     off = fm.track_offset[vehicle]
     lo, hi = fm.track_lo[vehicle], fm.track_hi[vehicle]
     first = np.searchsorted(fm.track_s, s_prev + off - fm.back_m, side="right") - 1
     first = np.clip(first, lo, hi)
     last = np.clip(np.searchsorted(fm.track_s, s_prev + off + fm.ahead_m, side="left"), lo, hi)
     width = int(np.max(last - first)) + 1
-    k = first[:, None] + np.arange(width)[None, :]
-    inside = k <= last[:, None]
-    k = np.minimum(k, hi[:, None])
-    ax, ay = fm.track_e[k], fm.track_n[k]
-    dx, dy = fm.track_e[k + 1] - ax, fm.track_n[k + 1] - ay
-    length2 = np.maximum(dx * dx + dy * dy, 1e-12)
-    ex, ny = east[:, None] - ax, north[:, None] - ay
-    u = np.clip((ex * dx + ny * dy) / length2, 0.0, 1.0)
-    rx, ry = ex - u * dx, ny - u * dy
-    dist2 = np.where(inside, rx * rx + ry * ry, np.inf)
+    k = np.minimum(first[:, None] + np.arange(width)[None, :], hi[:, None])
+    dx, dy = fm.piece_de[k], fm.piece_dn[k]
+    ex, ny = east[:, None] - fm.track_e[k], north[:, None] - fm.track_n[k]
+    length2 = fm.piece_len2[k]
+    u = ex * dx
+    u += ny * dy
+    u /= length2
+    np.clip(u, 0.0, 1.0, out=u)
+    ex -= u * dx
+    ny -= u * dy
+    ex *= ex
+    ny *= ny
+    ex += ny
+    dist2 = ex
+    dist2[np.arange(width)[None, :] > (last - first)[:, None]] = np.inf
     best = np.argmin(dist2, axis=1)
     rows = np.arange(len(east))
     kb = k[rows, best]
     ub = u[rows, best]
-    s = fm.track_s[kb] + ub * (fm.track_s[kb + 1] - fm.track_s[kb]) - off
-    length = np.sqrt(length2[rows, best])
+    s = fm.track_s[kb] + ub * fm.piece_ds[kb] - off
+    length = np.sqrt(fm.piece_len2[kb])
     return Projection(
         s_m=s,
         offset_m=np.sqrt(dist2[rows, best]),
-        tangent_e=dx[rows, best] / length,
-        tangent_n=dy[rows, best] / length,
+        tangent_e=fm.piece_de[kb] / length,
+        tangent_n=fm.piece_dn[kb] / length,
     )
 
 

@@ -2,10 +2,11 @@
 
 A batch of R runs of a V-vehicle plan is one vectorised vehicle state of R x V elements
 (element ``r V + v`` is vehicle v of run r, flying mission v): every navigation tick is one
-:func:`clotho_mission.sim.vehicle.step` for all of them, every update (``update_period_s``,
-2 Hz as GLOBAL_POSITION_INT) one progress estimate and, with time-keeping, one
+step of the simulated vehicle (:mod:`.kernel`: :func:`clotho_mission.sim.vehicle.step`, fused
+and cached, the same bits) for all of them, every update (``update_period_s``, 2 Hz as
+GLOBAL_POSITION_INT) one progress estimate and, with time-keeping, one
 :func:`clotho_mission.control.speed_law.step` for all of them. Nothing loops in Python over
-runs or vehicles per time step.
+runs or vehicles per time step. A run whose vehicles have all arrived leaves the batch.
 
 The flight starts at ``t0 = -(4 start_sigma_s + 1 s)`` (schedule time: t = 0 is the planned
 instant at A), each vehicle on the straight run-in line into its A on the start heading, far
@@ -25,7 +26,7 @@ last vehicle arrives, in 3-D.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -35,25 +36,13 @@ from clotho_mission.control import speed_law
 from clotho_mission.robustness import model as mdl
 from clotho_mission.robustness import noise
 from clotho_mission.robustness.fleet import FleetModel, project, schedule
-from clotho_mission.sim import vehicle
+from clotho_mission.robustness.kernel import Fleet
 from clotho_mission.sim.fleet_flight import KeepTime
-from clotho_mission.sim.wind import Wind
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 FINISH_GATE_M = 150.0  # B's finish line counts once the estimate is this close to the end
-
-
-@dataclass(frozen=True, eq=False)
-class FeltWind(Wind):
-    """The wind each element feels during one tick (no bands, no gust process of its own)."""
-
-    east_ms: FloatArray = field(default_factory=lambda: np.zeros(0))
-    north_ms: FloatArray = field(default_factory=lambda: np.zeros(0))
-
-    def mean_at(self, up_m: FloatArray) -> tuple[FloatArray, FloatArray]:
-        return self.east_ms, self.north_ms
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,7 +87,9 @@ class RunResults:
             return np.concatenate(values)
 
         d = [p.draws for p in parts]
-        draws = mdl.Draws(**{f: join([getattr(x, f) for x in d]) for f in mdl.Draws.__dataclass_fields__})  # noqa: E501
+        draws = mdl.Draws(
+            **{f: join([getattr(x, f) for x in d]) for f in mdl.Draws.__dataclass_fields__}
+        )  # noqa: E501
         return RunResults(
             seeds=join([p.seeds for p in parts]),
             draws=draws,
@@ -128,7 +119,10 @@ def simulate(
     extra_s: float = 120.0,
     record: bool = False,
 ) -> RunResults:
-    """Fly one run per seed (see the module docstring); ``record`` keeps the tracks."""
+    """Fly one run per seed (see the module docstring); ``record`` keeps the tracks.
+
+    A run leaves the batch once all its vehicles have arrived (nothing of it changes after
+    that); each run's numbers are those of the run flown alone, bit for bit."""
     if keep is not None and keep.shared_clock:
         raise ValueError("robustness: the fleet's shared clock is not simulated here")
     seeds_a = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
@@ -151,140 +145,242 @@ def simulate(
     crab = np.arcsin(np.clip(-w_cross / va, -0.99, 0.99))
     ground = np.maximum(va * np.cos(crab) + w_along, 1.0)
     back = ground * (d.start_s.ravel() - t0)
-    e0 = fm.start_e_m[veh] - back * c
-    n0 = fm.start_n_m[veh] - back * s
-    state = vehicle.initial_state(
-        runs * nv, east_m=e0, north_m=n0, up_m=fm.up_m[veh], psi_rad=psi_t + crab, tas_ms=v0,
-        item=fm.start_item[veh], mission=veh, t_s=t0,
+    fl = Fleet(
+        fm.missions, af, fm.eas_to_tas, mission=veh, east_m=fm.start_e_m[veh] - back * c,
+        north_m=fm.start_n_m[veh] - back * s, up_m=fm.up_m[veh], psi_rad=psi_t + crab,
+        tas_ms=v0, item=fm.start_item[veh], t_s=t0,
     )  # fmt: skip
+    el = _Elements(fm, em, veh, rseed, w_e, w_n, bias)
+    cos_psi, sin_psi = np.cos(fl.psi), np.sin(fl.psi)
+    fl.wind_e = el.wg_e + el.bias * cos_psi
+    fl.wind_n = el.wg_n + el.bias * sin_psi
 
     period = max(1, round(em.update_period_s / dt))
     upd = max(1, round((keep.update_period_s if keep is not None else 0.5) / dt))
-    gz_e, gz_n = noise.normal_pair(rseed, mdl.STREAM_GUST + veh, 0)
-    gust_e = mdl.initial_gauss_markov(em.gust_sigma_ms, gz_e)
-    gust_n = mdl.initial_gauss_markov(em.gust_sigma_ms, gz_n)
-    nz_e, nz_n = noise.normal_pair(rseed, mdl.STREAM_NAV_H + veh, 0)
-    nav_e = mdl.initial_gauss_markov(em.pos_sigma_m, nz_e)
-    nav_n = mdl.initial_gauss_markov(em.pos_sigma_m, nz_n)
-    nav_u = mdl.initial_gauss_markov(em.pos_sigma_up_m, noise.normal(rseed, mdl.STREAM_NAV_UP + veh, 0))
-    state = replace(state, wind_e_ms=w_e + gust_e + bias * np.cos(state.psi_rad),
-                    wind_n_ms=w_n + gust_n + bias * np.sin(state.psi_rad))  # fmt: skip
-
     law_p = _law_params(fm, keep) if keep is not None else None
     law = speed_law.SpeedLawState.initial(runs * nv)
-    s_est = np.zeros(runs * nv)
-    arrival = np.full(runs * nv, np.nan)
-    finish_prev = np.full(runs * nv, -np.inf)
-    sent = np.zeros(runs * nv, dtype=np.int64)
-    last_item = state.item.copy()
     k_items = fm.missions.item_count
-    length = fm.length_m[veh]
-    end_e, end_n = fm.end_e_m[veh], fm.end_n_m[veh]
-    end_c, end_s = np.cos(fm.end_psi_rad[veh]), np.sin(fm.end_psi_rad[veh])
     horizon = float(np.max(fm.planned_arrival_s)) + extra_s
 
     pi, pj = fm.pairs
     npairs = len(pi)
-    pmin = np.full((runs, npairs), np.inf)
-    pt = np.full((runs, npairs), np.nan)
-    pe = np.full((runs, npairs), np.nan)
-    pn = np.full((runs, npairs), np.nan)
+    out = _PairTable(runs, npairs)
+    rows = np.arange(runs)  # the runs still flying, in batch order
+    open_run = np.ones(runs, dtype=bool)
     prev_rel: tuple[FloatArray, FloatArray, FloatArray] | None = None
+    near = np.zeros(0, dtype=np.intp)
     log: list[tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]] = []
 
     i_step = 0
     while True:
-        t = state.t_s
+        t = fl.t_s
         if i_step % upd == 0:
-            p = project(fm, veh, state.east_m, state.north_m, s_est)
-            s_est = p.s_m
+            p = project(fm, fl.mission, fl.east, fl.north, el.s_est)
+            el.s_est = p.s_m
             if law_p is not None:
-                ge, gn = state.ground_velocity
+                ge, gn = fl.ground_velocity()
                 along = p.tangent_e * ge + p.tangent_n * gn
-                wind_speed = np.hypot(w_e + gust_e, w_n + gust_n)
-                s_ref, v_ref = schedule(fm, veh, t)
+                wind_speed = np.hypot(el.wg_e, el.wg_n)
+                s_ref, v_ref = schedule(fm, fl.mission, t)
                 before = fm.speed_items_before
                 passed = (
-                    before[veh, np.minimum(state.item, k_items)]
-                    - before[veh, np.minimum(last_item, k_items)]
+                    before[fl.mission, np.minimum(fl.item, k_items)]
+                    - before[fl.mission, np.minimum(el.last_item, k_items)]
                 ) > 0
                 law = speed_law.forget_sent(law, passed)
-                out = speed_law.step(
-                    law_p, law, speed_law.Measurement(s_est, along, state.tas_ms, wind_speed),
+                step = speed_law.step(
+                    law_p, law, speed_law.Measurement(el.s_est, along, fl.tas, wind_speed),
                     speed_law.Reference(s_ref, v_ref), t,
                 )  # fmt: skip
-                send = np.where(np.isnan(arrival), out.send_ms, np.nan)
-                law = out.state
-                sent += np.isfinite(send)
-                state = vehicle.command_airspeed(state, af, send)
-                last_item = state.item.copy()
+                send = np.where(np.isnan(el.arrival), step.send_ms, np.nan)
+                law = step.state
+                el.sent += np.isfinite(send)
+                fl.command_airspeed(send)
+                el.last_item = fl.item.copy()
+            near_mask = el.s_est > el.gate
+            near = np.flatnonzero(near_mask)
+            el.finish_prev = np.where(near_mask, el.finish_prev, -np.inf)
 
         # true positions and the closest approach of every pair since the last tick
-        te, tn, tu = state.east_m + nav_e, state.north_m + nav_n, state.up_m + nav_u
+        te, tn, tu = fl.east + el.nav_e, fl.north + el.nav_n, fl.up + el.nav_u
         if record:
-            log.append((t, te, tn, tu, state.tas_ms.copy()))
-        e2, n2, u2 = te.reshape(runs, nv), tn.reshape(runs, nv), tu.reshape(runs, nv)
+            log.append((t, te, tn, tu, fl.tas.copy()))
+        e2, n2, u2 = te.reshape(-1, nv), tn.reshape(-1, nv), tu.reshape(-1, nv)
         rel = (e2[:, pi] - e2[:, pj], n2[:, pi] - n2[:, pj], u2[:, pi] - u2[:, pj])
-        active = np.any(np.isnan(arrival).reshape(runs, nv), axis=1)[:, None]
-        if prev_rel is None:
-            frac = np.zeros((runs, npairs))
-            dmin = np.sqrt(rel[0] ** 2 + rel[1] ** 2 + rel[2] ** 2)
-        else:
-            dd = [a - b for a, b in zip(rel, prev_rel, strict=True)]
-            a2 = dd[0] ** 2 + dd[1] ** 2 + dd[2] ** 2
-            dot = prev_rel[0] * dd[0] + prev_rel[1] * dd[1] + prev_rel[2] * dd[2]
-            frac = np.clip(-dot / np.maximum(a2, 1e-12), 0.0, 1.0)
-            dmin = np.sqrt(sum((b + frac * x) ** 2 for b, x in zip(prev_rel, dd, strict=True)))
-        closer = active & (dmin < pmin)
-        if np.any(closer):
-            pmin = np.where(closer, dmin, pmin)
-            t_at = (t - dt + frac * dt) if prev_rel is not None else np.full_like(frac, t)
-            pt = np.where(closer, t_at, pt)
-            pe = np.where(closer, 0.5 * (e2[:, pi] + e2[:, pj]), pe)
-            pn = np.where(closer, 0.5 * (n2[:, pi] + n2[:, pj]), pn)
+        out.closest(rel, prev_rel, open_run[rows], t, dt, e2, n2, pi, pj)
         prev_rel = rel
 
         # B's finish line (on the autopilot's own position, as the mission sequences it)
-        f = (state.east_m - end_e) * end_c + (state.north_m - end_n) * end_s
-        near_end = s_est > length - FINISH_GATE_M
-        cross = np.isnan(arrival) & near_end & (f >= 0) & np.isfinite(finish_prev)
-        before_f = np.where(np.isfinite(finish_prev), finish_prev, 0.0)
-        frac_f = np.where(cross, -before_f / np.maximum(f - before_f, 1e-9), 0.0)
-        arrival = np.where(cross, t - dt + np.clip(frac_f, 0, 1) * dt, arrival)
-        finish_prev = np.where(near_end, f, -np.inf)
-        if (not np.any(np.isnan(arrival))) or t > horizon:
+        if near.size:
+            f = (fl.east[near] - el.end_e[near]) * el.end_c[near]
+            f += (fl.north[near] - el.end_n[near]) * el.end_s[near]
+            fp = el.finish_prev[near]
+            arr = el.arrival[near]
+            finite = np.isfinite(fp)
+            cross = np.isnan(arr) & (f >= 0) & finite
+            if np.any(cross):
+                before_f = np.where(finite, fp, 0.0)
+                frac_f = np.where(cross, -before_f / np.maximum(f - before_f, 1e-9), 0.0)
+                el.arrival[near] = np.where(cross, t - dt + np.clip(frac_f, 0, 1) * dt, arr)
+                open_run[rows] = np.any(np.isnan(el.arrival).reshape(-1, nv), axis=1)
+            el.finish_prev[near] = f
+        still = open_run[rows]
+        if not np.any(still) or t > horizon:
             break
+        if not record and np.count_nonzero(~still) * 8 >= len(rows):
+            # runs done leave the batch
+            keep_r = np.flatnonzero(still)
+            keep_e = (keep_r[:, None] * nv + np.arange(nv)[None, :]).ravel()
+            out.store(rows)
+            el.store()
+            rows = rows[keep_r]
+            out.take(keep_r)
+            prev_rel = (prev_rel[0][keep_r], prev_rel[1][keep_r], prev_rel[2][keep_r])
+            fl.take(keep_e)
+            el.take(keep_e)
+            law = speed_law.SpeedLawState(*(getattr(law, x)[keep_e] for x in _LAW_FIELDS))
+            near = np.flatnonzero(el.s_est > el.gate)
 
         # the errors' processes, then one tick
         i_step += 1
         if i_step % period == 0:
-            k = i_step // period
-            gz_e, gz_n = noise.normal_pair(rseed, mdl.STREAM_GUST + veh, k)
-            gust_e = mdl.gauss_markov(em.gust_sigma_ms, em.gust_tau_s, em.update_period_s, gust_e, gz_e)  # noqa: E501
-            gust_n = mdl.gauss_markov(em.gust_sigma_ms, em.gust_tau_s, em.update_period_s, gust_n, gz_n)  # noqa: E501
-            nz_e, nz_n = noise.normal_pair(rseed, mdl.STREAM_NAV_H + veh, k)
-            nz_u = noise.normal(rseed, mdl.STREAM_NAV_UP + veh, k)
-            nav_e = mdl.gauss_markov(em.pos_sigma_m, em.pos_tau_s, em.update_period_s, nav_e, nz_e)
-            nav_n = mdl.gauss_markov(em.pos_sigma_m, em.pos_tau_s, em.update_period_s, nav_n, nz_n)
-            nav_u = mdl.gauss_markov(em.pos_sigma_up_m, em.pos_tau_s, em.update_period_s, nav_u, nz_u)  # noqa: E501
-        felt = FeltWind(
-            east_ms=w_e + gust_e + bias * np.cos(state.psi_rad),
-            north_ms=w_n + gust_n + bias * np.sin(state.psi_rad),
-        )
-        state = vehicle.step(state, fm.missions, af, felt, None, fm.eas_to_tas)
+            el.draw(i_step // period)
+        cos_psi, sin_psi = np.cos(fl.psi), np.sin(fl.psi)
+        fl.step(el.wg_e + el.bias * cos_psi, el.wg_n + el.bias * sin_psi, cos_psi, sin_psi)
 
+    out.store(rows)
+    el.store()
     track = None
     if record:
         ts, es, ns, us, vs = zip(*log, strict=True)
-        track = Track(np.asarray(ts), np.asarray(es), np.asarray(ns), np.asarray(us), np.asarray(vs))
+        track = Track(
+            np.asarray(ts), np.asarray(es), np.asarray(ns), np.asarray(us), np.asarray(vs)
+        )
     return RunResults(
         seeds=seeds_a,
         draws=d,
-        pair_min_m=pmin,
-        pair_t_s=pt,
-        pair_e_m=pe,
-        pair_n_m=pn,
-        arrival_error_s=(arrival - fm.planned_arrival_s[veh]).reshape(runs, nv),
-        commands_sent=sent.reshape(runs, nv),
+        pair_min_m=out.all_min,
+        pair_t_s=out.all_t,
+        pair_e_m=out.all_e,
+        pair_n_m=out.all_n,
+        arrival_error_s=(el.all_arrival - fm.planned_arrival_s[veh]).reshape(runs, nv),
+        commands_sent=el.all_sent.reshape(runs, nv),
         track=track,
     )
+
+
+_LAW_FIELDS = tuple(speed_law.SpeedLawState.__dataclass_fields__)
+
+
+class _Elements:
+    """The per-element arrays of the flight beside the vehicle state: the drawn errors and
+    their processes, the progress estimate, the arrival bookkeeping."""
+
+    def __init__(
+        self, fm: FleetModel, em: mdl.ErrorModel, veh: IntArray, rseed: IntArray,
+        w_e: FloatArray, w_n: FloatArray, bias: FloatArray,
+    ) -> None:  # fmt: skip
+        n = len(veh)
+        self.em = em
+        self.gust_k0, self.gust_k1 = noise.pair_keys(rseed, mdl.STREAM_GUST + veh)
+        self.nav_h_k0, self.nav_h_k1 = noise.pair_keys(rseed, mdl.STREAM_NAV_H + veh)
+        self.nav_u_k0, self.nav_u_k1 = noise.pair_keys(rseed, mdl.STREAM_NAV_UP + veh)
+        gz_e, gz_n = noise.normal_pair_keyed((self.gust_k0, self.gust_k1), 0)
+        assert gz_n is not None
+        self.w_e, self.w_n, self.bias = w_e, w_n, bias
+        self.gust_e = mdl.initial_gauss_markov(em.gust_sigma_ms, gz_e)
+        self.gust_n = mdl.initial_gauss_markov(em.gust_sigma_ms, gz_n)
+        nz_e, nz_n = noise.normal_pair_keyed((self.nav_h_k0, self.nav_h_k1), 0)
+        assert nz_n is not None
+        self.nav_e = mdl.initial_gauss_markov(em.pos_sigma_m, nz_e)
+        self.nav_n = mdl.initial_gauss_markov(em.pos_sigma_m, nz_n)
+        nz_u = noise.normal_pair_keyed((self.nav_u_k0, self.nav_u_k1), 0, second=False)[0]
+        self.nav_u = mdl.initial_gauss_markov(em.pos_sigma_up_m, nz_u)
+        self.wg_e, self.wg_n = self.w_e + self.gust_e, self.w_n + self.gust_n
+        self.s_est = np.zeros(n)
+        self.arrival = np.full(n, np.nan)
+        self.finish_prev = np.full(n, -np.inf)
+        self.sent = np.zeros(n, dtype=np.int64)
+        self.last_item = fm.start_item[veh].copy()
+        self.gate = fm.length_m[veh] - FINISH_GATE_M
+        self.end_e, self.end_n = fm.end_e_m[veh], fm.end_n_m[veh]
+        self.end_c, self.end_s = np.cos(fm.end_psi_rad[veh]), np.sin(fm.end_psi_rad[veh])
+        self.all_arrival = np.full(n, np.nan)
+        self.all_sent = np.zeros(n, dtype=np.int64)
+        self.index = np.arange(n)  # each element's place in the batch
+
+    def draw(self, k: int) -> None:
+        """The gusts and navigation errors at their k-th update."""
+        em = self.em
+        gm = mdl.gauss_markov
+        if em.gust_sigma_ms > 0:
+            gz_e, gz_n = noise.normal_pair_keyed((self.gust_k0, self.gust_k1), k)
+            self.gust_e = gm(em.gust_sigma_ms, em.gust_tau_s, em.update_period_s, self.gust_e, gz_e)
+            self.gust_n = gm(em.gust_sigma_ms, em.gust_tau_s, em.update_period_s, self.gust_n, gz_n)  # type: ignore[arg-type]  # noqa: E501
+            self.wg_e, self.wg_n = self.w_e + self.gust_e, self.w_n + self.gust_n
+        if em.pos_sigma_m > 0:
+            nz_e, nz_n = noise.normal_pair_keyed((self.nav_h_k0, self.nav_h_k1), k)
+            self.nav_e = gm(em.pos_sigma_m, em.pos_tau_s, em.update_period_s, self.nav_e, nz_e)
+            self.nav_n = gm(em.pos_sigma_m, em.pos_tau_s, em.update_period_s, self.nav_n, nz_n)  # type: ignore[arg-type]  # noqa: E501
+        if em.pos_sigma_up_m > 0:
+            nz_u = noise.normal_pair_keyed((self.nav_u_k0, self.nav_u_k1), k, second=False)[0]
+            self.nav_u = gm(em.pos_sigma_up_m, em.pos_tau_s, em.update_period_s, self.nav_u, nz_u)
+
+    def take(self, keep: NDArray[np.intp]) -> None:
+        n = len(self.index)
+        for name, value in list(vars(self).items()):
+            if name.startswith("all_"):
+                continue
+            if isinstance(value, np.ndarray) and value.shape == (n,):
+                setattr(self, name, value[keep])
+
+    def store(self) -> None:
+        """Write the arrivals and command counts of the elements in the batch to their place."""
+        self.all_arrival[self.index] = self.arrival
+        self.all_sent[self.index] = self.sent
+
+
+class _PairTable:
+    """Per run and pair: the closest approach so far, when and where; (runs in the batch, P)
+    and the whole study's table (runs, P) the batch's rows are written back to."""
+
+    def __init__(self, runs: int, pairs: int) -> None:
+        self.pmin = np.full((runs, pairs), np.inf)
+        self.pt = np.full((runs, pairs), np.nan)
+        self.pe = np.full((runs, pairs), np.nan)
+        self.pn = np.full((runs, pairs), np.nan)
+        self.all_min, self.all_t = self.pmin.copy(), self.pt.copy()
+        self.all_e, self.all_n = self.pe.copy(), self.pn.copy()
+
+    def closest(
+        self, rel: tuple[FloatArray, FloatArray, FloatArray],
+        prev: tuple[FloatArray, FloatArray, FloatArray] | None, active: NDArray[np.bool_],
+        t: float, dt: float, e2: FloatArray, n2: FloatArray, pi: IntArray, pj: IntArray,
+    ) -> None:  # fmt: skip
+        """The closest approach on the segment between the last tick and this one (linear
+        relative motion), for the runs ``active``."""
+        if prev is None:
+            frac = np.zeros(rel[0].shape)
+            dmin = np.sqrt(rel[0] ** 2 + rel[1] ** 2 + rel[2] ** 2)
+        else:
+            d0, d1, d2 = rel[0] - prev[0], rel[1] - prev[1], rel[2] - prev[2]
+            a2 = d0**2 + d1**2 + d2**2
+            dot = prev[0] * d0 + prev[1] * d1 + prev[2] * d2
+            frac = np.clip(-dot / np.maximum(a2, 1e-12), 0.0, 1.0)
+            x0, x1, x2 = prev[0] + frac * d0, prev[1] + frac * d1, prev[2] + frac * d2
+            dmin = np.sqrt(x0**2 + x1**2 + x2**2)
+        closer = active[:, None] & (dmin < self.pmin)
+        r, c = np.nonzero(closer)
+        if r.size:
+            self.pmin[r, c] = dmin[r, c]
+            self.pt[r, c] = (t - dt + frac[r, c] * dt) if prev is not None else t
+            self.pe[r, c] = 0.5 * (e2[r, pi[c]] + e2[r, pj[c]])
+            self.pn[r, c] = 0.5 * (n2[r, pi[c]] + n2[r, pj[c]])
+
+    def store(self, rows: IntArray) -> None:
+        self.all_min[rows], self.all_t[rows] = self.pmin, self.pt
+        self.all_e[rows], self.all_n[rows] = self.pe, self.pn
+
+    def take(self, keep: NDArray[np.intp]) -> None:
+        self.pmin, self.pt = self.pmin[keep], self.pt[keep]
+        self.pe, self.pn = self.pe[keep], self.pn[keep]

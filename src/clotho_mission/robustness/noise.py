@@ -37,26 +37,52 @@ def _u64(value: ArrayLike) -> U64:
     return np.asarray(value).astype(np.uint64)
 
 
-def uniform(seed: ArrayLike, stream: ArrayLike, counter: ArrayLike = 0) -> FloatArray:
-    """Uniform numbers in (0, 1), one per broadcast element of (seed, stream, counter)."""
+def stream_key(seed: ArrayLike, stream: ArrayLike) -> U64:
+    """The key of (seed, stream): what :func:`uniform` mixes the counter into. A flight that
+    draws the same stream at many counters computes it once (:func:`uniform_keyed`)."""
     with np.errstate(over="ignore"):
-        key = _mix(_u64(seed) * _GOLDEN + _mix(_u64(stream) + _GOLDEN))
+        return _mix(_u64(seed) * _GOLDEN + _mix(_u64(stream) + _GOLDEN))
+
+
+def uniform_keyed(key: U64, counter: ArrayLike = 0) -> FloatArray:
+    """:func:`uniform` from a :func:`stream_key` (the same numbers, bit for bit)."""
+    with np.errstate(over="ignore"):
         bits = _mix(key + (_u64(counter) + np.uint64(1)) * _GOLDEN)
     return ((bits >> _S11).astype(np.float64) + 0.5) * (1.0 / 9007199254740992.0)
+
+
+def uniform(seed: ArrayLike, stream: ArrayLike, counter: ArrayLike = 0) -> FloatArray:
+    """Uniform numbers in (0, 1), one per broadcast element of (seed, stream, counter)."""
+    return uniform_keyed(stream_key(seed, stream), counter)
+
+
+def pair_keys(seed: ArrayLike, stream: ArrayLike) -> tuple[U64, U64]:
+    """The two keys :func:`normal_pair` draws its uniforms from."""
+    s = _u64(stream) * np.uint64(2)
+    return stream_key(seed, s), stream_key(seed, s + np.uint64(1))
+
+
+def normal_pair_keyed(
+    keys: tuple[U64, U64], counter: ArrayLike = 0, *, second: bool = True
+) -> tuple[FloatArray, FloatArray | None]:
+    """:func:`normal_pair` from :func:`pair_keys` (bit for bit); ``second=False`` skips the
+    second normal (None)."""
+    u1 = uniform_keyed(keys[0], counter)
+    u2 = uniform_keyed(keys[1], counter)
+    r = np.sqrt(-2.0 * np.log(u1))
+    angle = 2.0 * np.pi * u2
+    return r * np.cos(angle), (r * np.sin(angle) if second else None)
 
 
 def normal_pair(
     seed: ArrayLike, stream: ArrayLike, counter: ArrayLike = 0
 ) -> tuple[FloatArray, FloatArray]:
     """Two independent standard normals per element (Box-Muller on two uniforms)."""
-    s = _u64(stream) * np.uint64(2)
-    u1 = uniform(seed, s, counter)
-    u2 = uniform(seed, s + np.uint64(1), counter)
-    r = np.sqrt(-2.0 * np.log(u1))
-    angle = 2.0 * np.pi * u2
-    return r * np.cos(angle), r * np.sin(angle)
+    a, b = normal_pair_keyed(pair_keys(seed, stream), counter)
+    assert b is not None
+    return a, b
 
 
 def normal(seed: ArrayLike, stream: ArrayLike, counter: ArrayLike = 0) -> FloatArray:
     """One standard normal per element."""
-    return normal_pair(seed, stream, counter)[0]
+    return normal_pair_keyed(pair_keys(seed, stream), counter, second=False)[0]
