@@ -84,6 +84,9 @@ class FleetModel:
     piece_dn: FloatArray
     piece_ds: FloatArray
     piece_len2: FloatArray
+    # (east, north, de, dn, len2) of every piece, padded at the end by the widest window a
+    # projection can meet (copies of the last), for the projection to read windows as rows
+    piece_padded: FloatArray
     back_m: float
     ahead_m: float
     # the schedules, side by side: knots (K,), each vehicle's knots [lo, hi], its time offset
@@ -163,6 +166,7 @@ def compile_fleet(
     track_s, track_e, track_n = np.concatenate(ts), np.concatenate(te), np.concatenate(tn)
     de = np.append(track_e[1:] - track_e[:-1], 0.0)
     dn = np.append(track_n[1:] - track_n[:-1], 0.0)
+    len2 = np.maximum(de * de + dn * dn, 1e-12)
     starts = [start_item(s.items)[0] for s in specs]
     pose0 = np.array([s.path.start_pose for s in specs])
     pose1 = np.array([s.path.end_pose for s in specs])
@@ -194,7 +198,8 @@ def compile_fleet(
         piece_de=de,
         piece_dn=dn,
         piece_ds=np.append(track_s[1:] - track_s[:-1], 0.0),
-        piece_len2=np.maximum(de * de + dn * dn, 1e-12),
+        piece_len2=len2,
+        piece_padded=_padded((track_e, track_n, de, dn, len2), _window(track_s, back_m + ahead_m)),
         back_m=back_m,
         ahead_m=ahead_m,
         knot_t=np.concatenate(kt),
@@ -217,6 +222,17 @@ class Projection:
     tangent_n: FloatArray
 
 
+def _window(track_s: FloatArray, span_m: float) -> int:
+    """The most pieces a window of ``span_m`` touches: from the piece holding its start to the
+    one holding its end (a sample on either end counts)."""
+    last = np.searchsorted(track_s, track_s + span_m, side="right")
+    return int(np.max(last - np.arange(len(track_s)))) + 2
+
+
+def _padded(values: tuple[FloatArray, ...], width: int) -> FloatArray:
+    return np.stack([np.concatenate([v, np.full(width, v[-1])]) for v in values])
+
+
 def project(
     fm: FleetModel, vehicle: IntArray, east: FloatArray, north: FloatArray, s_prev: FloatArray
 ) -> Projection:
@@ -228,11 +244,20 @@ def project(
     first = np.searchsorted(fm.track_s, s_prev + off - fm.back_m, side="right") - 1
     first = np.clip(first, lo, hi)
     last = np.clip(np.searchsorted(fm.track_s, s_prev + off + fm.ahead_m, side="left"), lo, hi)
-    width = int(np.max(last - first)) + 1
-    k = np.minimum(first[:, None] + np.arange(width)[None, :], hi[:, None])
-    dx, dy = fm.piece_de[k], fm.piece_dn[k]
-    ex, ny = east[:, None] - fm.track_e[k], north[:, None] - fm.track_n[k]
-    length2 = fm.piece_len2[k]
+    span = last - first
+    width = int(np.max(span)) + 1
+    if width <= fm.piece_padded.shape[1] - len(fm.track_s):
+        # the `width` pieces from `first`, as rows (past `last`: another vehicle's or the
+        # padding, masked below)
+        ax, ay, dx, dy, length2 = (
+            np.take(np.lib.stride_tricks.sliding_window_view(v, width), first, axis=0)
+            for v in fm.piece_padded
+        )
+    else:
+        k = np.minimum(first[:, None] + np.arange(width)[None, :], hi[:, None])
+        dx, dy, length2 = fm.piece_de[k], fm.piece_dn[k], fm.piece_len2[k]
+        ax, ay = fm.track_e[k], fm.track_n[k]
+    ex, ny = east[:, None] - ax, north[:, None] - ay
     u = ex * dx
     u += ny * dy
     u /= length2
@@ -243,10 +268,10 @@ def project(
     ny *= ny
     ex += ny
     dist2 = ex
-    dist2[np.arange(width)[None, :] > (last - first)[:, None]] = np.inf
+    dist2[np.arange(width)[None, :] > span[:, None]] = np.inf
     best = np.argmin(dist2, axis=1)
     rows = np.arange(len(east))
-    kb = k[rows, best]
+    kb = first + best
     ub = u[rows, best]
     s = fm.track_s[kb] + ub * fm.piece_ds[kb] - off
     length = np.sqrt(fm.piece_len2[kb])

@@ -238,10 +238,10 @@ class Fleet:
         l1d = f.l1_damping * f.l1_period_s * np.maximum(gs, 0.1) / math.pi
         auto_r = np.minimum(f.wp_radius_m, l1d)
         accept = np.where(self.p2_pos, self.p2, np.where(self.turn_neg, auto_r, auto_r * self.turn))
-        dist = np.hypot(self.east - self.tx, self.north - self.ty)
+        within = _within(self.east - self.tx, self.north - self.ty, accept)
         along_leg = (self.east - self.prev_e) * self.leg_e
         along_leg += (self.north - self.prev_n) * self.leg_n
-        reached = self.item_wp & ((dist <= accept) | (self.leg_ok & (along_leg >= self.leg2)))
+        reached = self.item_wp & (within | (self.leg_ok & (along_leg >= self.leg2)))
         if self.any_speed:
             s = np.flatnonzero(self.speed_ok)
             self.demand[s] = np.asarray(self.eas_to_tas(self.p2[s], self.up[s]), dtype=float)
@@ -267,7 +267,13 @@ class Fleet:
         climb_max = f.climb_rate_ms * dt
         target_up = np.where(self.home, self.up, self.tz) if self.any_home else self.tz
         self.up = self.up + np.minimum(np.maximum(target_up - self.up, -climb_max), climb_max)
-        self.psi = (self.psi + psi_dot * dt + math.pi) % (2 * math.pi) - math.pi
+        # (psi + psi_dot dt + pi) % 2 pi - pi: the remainder is the value itself in [0, 2 pi)
+        y = self.psi + psi_dot * dt + math.pi
+        wrap = np.flatnonzero(~((y >= 0.0) & (y < 2 * math.pi)))
+        if wrap.size:
+            y[wrap] = y[wrap] % (2 * math.pi)
+        y -= math.pi
+        self.psi = y
         self.tas, self.ramp, self.roll, self.last_nu = tas, ramp, roll, nu
         self.wind_e, self.wind_n = we, wn
         self.t_s = t + dt
@@ -342,9 +348,13 @@ class Fleet:
 
         a_n, a_e = pn - an, pe - ae
         xtrack = a_n * ue - a_e * un
-        a_dist = np.hypot(a_n, a_e)
         along = a_n * un + a_e * ue
-        to_a = (a_dist > l1) & (along / np.maximum(a_dist, 1.0) < -0.7071)
+        # behind A (along / |a| < -0.7071 needs along < 0) and farther than L1: fly to A
+        to_a = np.zeros(along.shape, dtype=bool)
+        back = np.flatnonzero(along < 0.0)
+        if back.size:
+            a_dist = np.hypot(a_n[back], a_e[back])
+            to_a[back] = (a_dist > l1[back]) & (along[back] / np.maximum(a_dist, 1.0) < -0.7071)
         past_b = ~to_a & (along > ab_len + gs * 3.0)
         nu2 = np.arctan2(vn * ue - ve * un, vn * un + ve * ue)
         nu1 = np.arcsin(np.minimum(np.maximum(xtrack / np.maximum(l1, 0.1), -0.7071), 0.7071))
@@ -370,6 +380,19 @@ class Fleet:
             * np.sin(np.minimum(np.maximum(nu, -math.pi / 2), math.pi / 2))
         )  # fmt: skip
         return acc, nu
+
+
+def _within(dx: FloatArray, dy: FloatArray, radius: FloatArray) -> NDArray[np.bool_]:
+    """``np.hypot(dx, dy) <= radius``, with hypot only where the squares cannot tell: glibc's
+    hypot is within 1 ulp of the exact length, the squared sums within 3, so a relative gap of
+    1e-10 between dx^2 + dy^2 and radius^2 decides it the same way."""
+    d2 = dx * dx + dy * dy
+    r2 = radius * radius
+    inside = d2 <= r2 * (1.0 - 1e-10)
+    unsure = np.flatnonzero(~inside & ~(d2 >= r2 * (1.0 + 1e-10)) | (d2 < 1e-200))
+    if unsure.size:
+        inside[unsure] = np.hypot(dx[unsure], dy[unsure]) <= radius[unsure]
+    return inside
 
 
 _BOOL = {
