@@ -190,3 +190,61 @@ def test_integer_parameters_decode_by_the_vehicles_convention():
         decode_param_value(struct.unpack("<f", struct.pack("<h2x", -1))[0], 4, bytewise=True)
         == -1.0
     )
+
+
+def rtl_mission(route_alt: float = 100.0) -> tuple[MissionItem, ...]:
+    """STRAIGHT at ``route_alt``, then NAV_RETURN_TO_LAUNCH (frame 2, as mission/build writes it)."""
+    route = [MissionItem(0, 3, 16, x=it.x, y=it.y, z=route_alt, param2=2.0) for it in STRAIGHT]
+    return mission(*route, MissionItem(0, 2, 20))
+
+
+def rtl_refusals(items, params, autopilot="ardupilot"):
+    found = check_vehicle(
+        "uav7", autopilot, items, HOME, params, HOME, max_deviation_m=3.0,
+        planned_rtl_altitude_m=100.0, rtl_band_m=5.0,
+    )  # fmt: skip
+    return [f for f in found if f.refuse]
+
+
+def test_an_rtl_altitude_other_than_the_plans_is_refused_by_name():
+    # ArduPlane flies RTL at RTL_ALTITUDE above home (Plane::get_RTL_altitude_cm): 150 is 50 m
+    # above the 100 m the plan's separation check cleared the way home at
+    [r] = rtl_refusals(rtl_mission(), {**ARDUPLANE, "RTL_ALTITUDE": 150.0})
+    assert r.vehicle == "uav7" and r.parameter == "RTL_ALTITUDE"
+    assert r.message.startswith("uav7: RTL_ALTITUDE = 150 but the plan's RTL (item 4)")
+    assert "cleared at 100 m above home: it would fly home at 150 m" in r.message
+    # inside the +-5 m band: flown as assumed
+    assert rtl_refusals(rtl_mission(), {**ARDUPLANE, "RTL_ALTITUDE": 104.0}) == []
+    # older firmware: ALT_HOLD_RTL in centimetres, 10000 cm = 100 m
+    assert rtl_refusals(rtl_mission(), {**ARDUPLANE, "ALT_HOLD_RTL": 10000.0}) == []
+    [old] = rtl_refusals(rtl_mission(), {**ARDUPLANE, "ALT_HOLD_RTL": 6000.0})
+    assert old.parameter == "ALT_HOLD_RTL" and "fly home at 60 m" in old.message
+
+
+def test_a_negative_rtl_altitude_keeps_the_route_altitude():
+    # -1: "Maintains current altitude" (ArduPlane/Parameters.cpp), the route's last, 160 m here
+    [r] = rtl_refusals(rtl_mission(160.0), {**ARDUPLANE, "RTL_ALTITUDE": -1.0})
+    assert "it would fly home at 160 m" in r.message
+    assert rtl_refusals(rtl_mission(100.0), {**ARDUPLANE, "RTL_ALTITUDE": -1.0}) == []
+
+
+def test_px4_returns_no_lower_than_rtl_return_alt():
+    px4 = {"FW_AIRSPD_MIN": 10.0, "FW_AIRSPD_MAX": 30.0, "NAV_ACC_RAD": 1.0, "NAV_LOITER_RAD": 80.0}
+    # climbs to the return altitude from a lower route; stays at a higher one
+    assert rtl_refusals(rtl_mission(100.0), {**px4, "RTL_RETURN_ALT": 60.0}, "px4") == []
+    [high] = rtl_refusals(rtl_mission(100.0), {**px4, "RTL_RETURN_ALT": 130.0}, "px4")
+    assert high.parameter == "RTL_RETURN_ALT" and "fly home at 130 m" in high.message
+
+
+def test_an_rtl_mission_refuses_a_vehicle_that_does_not_report_its_rtl_altitude():
+    [r] = rtl_refusals(rtl_mission(), ARDUPLANE)  # ARDUPLANE above has no RTL_ALTITUDE
+    assert (
+        "did not report RTL_ALTITUDE / ALT_HOLD_RTL" in r.message
+        and "its RTL (item 4)" in r.message
+    )
+    # a mission that ends in a loiter needs no RTL altitude; nor does a caller that gives no plan's
+    assert refusals(mission(*STRAIGHT)) == []
+    found = check_vehicle(
+        "uav7", "ardupilot", rtl_mission(), HOME, ARDUPLANE, HOME, max_deviation_m=3.0
+    )
+    assert [f for f in found if f.refuse] == []

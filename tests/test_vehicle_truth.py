@@ -91,6 +91,33 @@ def test_a_vehicle_reporting_no_home_is_refused(tmp_path: Path):
     assert "reports no HOME_POSITION (home not set yet: no GPS fix?)" in (result.error or "")
 
 
+def rtl_mission(lat_deg: float) -> tuple[MissionItem, ...]:
+    """make_mission ending in NAV_RETURN_TO_LAUNCH (frame 2, as mission/build writes it)."""
+    base = make_mission(12, lat_deg)
+    return (*base, MissionItem(len(base), 2, 20))
+
+
+def test_upload_refuses_by_name_a_vehicle_whose_rtl_altitude_is_not_the_plans(tmp_path: Path):
+    # the plan clears the way home at RTL_ALTITUDE 100 m (ArduPlane's default); a vehicle set to
+    # 160 m would fly home 60 m above it, through other aircraft's layers
+    missions = {f"uav{i}": rtl_mission(41.0 + 0.1 * i) for i in (1, 2)}
+    params = {1: {"RTL_ALTITUDE": 160.0}}
+    homes = {i: home_of(missions[f"uav{i}"]) for i in (1, 2)}
+    with SimulatedFleet.start(sysids=[1, 2], params=params, homes=homes) as sim:
+        config = fleet_config(
+            tmp_path, {f"uav{v.sysid}": {"connection": v.connection, "sysid": v.sysid}
+                       for v in sim.vehicles},
+        )  # fmt: skip
+        results = {r.id: r for r in upload_fleet(config, missions)}
+        states = [v.state() for v in sim.vehicles]
+    high, fine = results["uav1"], results["uav2"]
+    assert not high.verified and states[0].uploads == 0  # nothing sent to it
+    assert "RTL_ALTITUDE = 160 but the plan's RTL (item 12)" in (high.error or ""), high.error
+    assert "it would fly home at 160 m" in (high.error or "")
+    assert fine.verified, fine.error
+    assert same_mission(states[1].items, missions["uav2"])
+
+
 def test_start_feeds_each_vehicles_own_tuning_to_the_release_model_and_flags_override(
     tmp_path: Path,
 ):

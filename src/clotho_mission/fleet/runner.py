@@ -25,7 +25,13 @@ from clotho_mission.fleet.config import FleetConfig, VehicleConfig
 from clotho_mission.fleet.links import LinkOpener, LinkPool, confirm_target
 from clotho_mission.fleet.missions import VehicleMission
 from clotho_mission.fleet.retry import RetryPolicy
-from clotho_mission.fleet.truth import TruthSource, VehicleRefused, judge, read_vehicle_truth
+from clotho_mission.fleet.truth import (
+    TruthSource,
+    VehicleRefused,
+    judge,
+    needed_settings,
+    read_vehicle_truth,
+)
 from clotho_mission.mission.items import MissionItem
 
 #: the sentence MissionClient adds to an error when the vehicle may hold a partial mission
@@ -245,7 +251,11 @@ def _upload_vehicle(
         # the vehicle's own parameters and home first: a refusal sends nothing (no MISSION_COUNT)
         notify(VehicleProgress(vehicle.id, "checking", 0, total))
         refusals, notes = judge(
-            vehicle, mission, read_truth(link, vehicle, peer, mission.autopilot, clock)
+            vehicle,
+            mission,
+            read_truth(
+                link, vehicle, peer, mission.autopilot, clock, needs=needed_settings(mission.items)
+            ),
         )
         state.notes = tuple(n.message for n in notes)
         if refusals:

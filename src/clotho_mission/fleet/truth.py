@@ -16,7 +16,7 @@ from clotho_mission.fleet.clock import Clock
 from clotho_mission.fleet.config import VehicleConfig
 from clotho_mission.fleet.missions import VehicleMission
 from clotho_mission.flight.release_model import PursuitModel
-from clotho_mission.mission.items import Home
+from clotho_mission.mission.items import CMD_NAV_RETURN_TO_LAUNCH, Home, MissionItem
 from clotho_mission.mission.vehicle_checks import (
     TUNING_KEYS,
     Finding,
@@ -25,6 +25,7 @@ from clotho_mission.mission.vehicle_checks import (
     parameter_names,
     specs_for,
 )
+from clotho_mission.safety.occupancy import ALTITUDE_BAND_M, DEFAULT_RTL_ALTITUDE_M
 from clotho_mission.scenario.model import MissionSettings
 
 #: mission.max_deviation when the plan does not say (a mission file): the scenario's default
@@ -66,8 +67,10 @@ def read_vehicle_truth(
     keys: Sequence[str] | None = None,
     *,
     with_home: bool = True,
+    needs: Sequence[str] = (),
 ) -> VehicleTruth:
     """Parameters (the settings ``keys`` of :mod:`~.vehicle_checks`, all by default) and home.
+    ``needs``: optional settings the read waits for too (:func:`needed_settings`).
 
     Integer parameters are decoded as ArduPilot sends them (a cast to float) when the heartbeat
     says ArduPilot, bytewise otherwise (PX4, MAVSDK). Raises LinkError naming a signing mismatch.
@@ -84,7 +87,7 @@ def read_vehicle_truth(
         timeout_s=vehicle.link.timeout_s,
         retries=vehicle.link.retries,
         bytewise=getattr(peer, "autopilot_name", "generic") != "ardupilot",
-        enough=enough(rules, keys),
+        enough=enough(rules, keys, needs),
         clock=clock.monotonic,
     )
     if not params:
@@ -108,6 +111,11 @@ def _refuse_if_signing_mismatch(link: Any, vehicle: VehicleConfig, peer: Any) ->
         )
 
 
+def needed_settings(items: Sequence[MissionItem]) -> tuple[str, ...]:
+    """The optional settings a mission's rules need: the RTL altitude of one that ends in RTL."""
+    return ("rtl_altitude",) if any(it.command == CMD_NAV_RETURN_TO_LAUNCH for it in items) else ()
+
+
 def judge(
     vehicle: VehicleConfig, mission: VehicleMission, truth: VehicleTruth
 ) -> tuple[list[Finding], list[Finding]]:
@@ -120,6 +128,9 @@ def judge(
         truth.params,
         truth.home,
         max_deviation_m=mission.max_deviation_m or DEFAULT_MAX_DEVIATION_M,
+        # the RTL altitude the whole-flight check cleared the way home at (safety.fleet.Flight)
+        planned_rtl_altitude_m=DEFAULT_RTL_ALTITUDE_M,
+        rtl_band_m=ALTITUDE_BAND_M,
     )
     return [f for f in findings if f.refuse], [f for f in findings if not f.refuse]
 

@@ -23,10 +23,14 @@ ArduPlane
   NAV_LOITER_TO_ALT, and always 0 for NAV_LOITER_TIME (``verify_loiter_time``: "mission radius is
   always aparm.loiter_radius"). Those overrides are refused unless WP_LOITER_RAD is the planned
   radius. (The L1 controller also scales every loiter radius by EAS2TAS^2: ``loiter_radius``.)
+* RTL (a mission ending in NAV_RETURN_TO_LAUNCH) flies at ``Plane::get_RTL_altitude_cm``
+  (ArduPlane/altitude.cpp): RTL_ALTITUDE (m above home, Plane 4.5+; ALT_HOLD_RTL in cm before), or
+  if negative the altitude RTL begins at (the route's last). The whole-flight check cleared the way
+  home at the plan's RTL altitude: beyond its altitude band, or not reported, refused.
 * Reported, not refused: whether an airspeed sensor is used (ARSPD_TYPE 0 = none, ARSPD_USE 0 =
   not used; without one TECS flies a synthetic airspeed estimate), NAVL1_PERIOD, NAVL1_DAMPING,
-  ROLL_LIMIT_DEG (what ``start`` feeds its release model), RTL_ALTITUDE (m, Plane 4.5+; before:
-  ALT_HOLD_RTL in cm, -1 = current altitude) beside the route altitude of a mission ending in RTL.
+  ROLL_LIMIT_DEG (what ``start`` feeds its release model), and the RTL altitude of a mission
+  ending in RTL beside its route altitude.
   Older names are read too: ARSPD_FBW_MIN/MAX (Plane <= 4.4), LIM_ROLL_CD (cdeg).
 
 PX4 (fixed wing)
@@ -39,7 +43,9 @@ PX4 (fixed wing)
   NAV_ACC_RAD cuts every turn by about NAV_ACC_RAD * delta: refused above mission.max_deviation
   (the controller's own distance can only make it larger).
 * Loiter radius NAV_LOITER_RAD replaces |param3| <= 0.001 (``mission_item_to_position_setpoint``).
-* RTL_RETURN_ALT, FW_R_LIM, NPFG_PERIOD / NPFG_DAMPING (FW_L1_* before 1.14) reported.
+* RTL flies at max(RTL_RETURN_ALT, the route's last altitude) (navigator/rtl_direct.cpp: it climbs
+  to the return altitude, never descends to it); refused like ArduPlane's. FW_R_LIM, NPFG_PERIOD /
+  NPFG_DAMPING (FW_L1_* before 1.14) reported.
 
 Home: mission altitudes are relative to home, so a vehicle whose HOME_POSITION is more than
 :data:`HOME_VERTICAL_TOLERANCE_M` above or below the plan's home flies every leg, hold and loiter
@@ -164,13 +170,14 @@ def resolve(
 
 
 def enough(
-    autopilot: str, keys: Sequence[str] | None = None
+    autopilot: str, keys: Sequence[str] | None = None, also: Sequence[str] = ()
 ) -> Callable[[Mapping[str, float]], bool]:
-    """A stop test for a parameter read: every required setting found under one of its names."""
+    """A stop test for a parameter read: every required setting (and of ``also``, optional ones
+    this mission needs) found under one of its names."""
     required = [
         s
         for s in specs_for(autopilot)
-        if (keys is None or s.key in keys) and s.key not in OPTIONAL_KEYS
+        if (keys is None or s.key in keys) and (s.key not in OPTIONAL_KEYS or s.key in also)
     ]
 
     def test(values: Mapping[str, float]) -> bool:
@@ -416,6 +423,32 @@ def check_loiters(
     return found
 
 
+def check_rtl(
+    vehicle: str,
+    autopilot: str,
+    items: Sequence[MissionItem],
+    s: Mapping[str, Setting],
+    planned_m: float | None,
+    band_m: float,
+) -> list[Finding]:
+    """The altitude the vehicle would fly RTL at against the plan's (``planned_m`` above home)."""
+    rtl = [it for it in items if it.command == CMD_NAV_RETURN_TO_LAUNCH]
+    if planned_m is None or not rtl:
+        return []
+    if "rtl_altitude" not in s:
+        return [_missing(vehicle, autopilot, "rtl_altitude", f"its RTL (item {rtl[0].seq})")]
+    st = s["rtl_altitude"]
+    route = [it.z for it in items if it.command == CMD_NAV_WAYPOINT and 0 < it.seq < rtl[0].seq]
+    last = route[-1] if route else st.value
+    flown = max(st.value, last) if autopilot == "px4" else last if st.value < 0 else st.value
+    if abs(flown - planned_m) <= band_m:
+        return []
+    message = (f"{vehicle}: {st} but the plan's RTL (item {rtl[0].seq}) was cleared at "
+               f"{planned_m:g} m above home: it would fly home at {flown:g} m, outside the "
+               f"+-{band_m:g} m band the separation check assumed; set {st.name} to the plan's")  # fmt: skip
+    return [Finding(vehicle, st.name, message)]
+
+
 def report_settings(
     vehicle: str, autopilot: str, items: Sequence[MissionItem], s: Mapping[str, Setting]
 ) -> list[Finding]:
@@ -450,13 +483,18 @@ def check_vehicle(
     home: Home | None,
     *,
     max_deviation_m: float,
+    planned_rtl_altitude_m: float | None = None,
+    rtl_band_m: float = 5.0,
 ) -> list[Finding]:
-    """Every rule of the module docstring: refusals first, then what is only reported."""
+    """Every rule of the module docstring: refusals first, then what is only reported.
+    ``planned_rtl_altitude_m`` (above home) is the RTL altitude the plan's separation check
+    assumed; None skips the RTL rule."""
     rules = autopilot if autopilot in PARAMETERS else "ardupilot"
     s = resolve(rules, params)
     found = check_home(vehicle, plan_home, home)
     found += check_speeds(vehicle, rules, items, s)
     found += check_acceptance(vehicle, rules, items, s, max_deviation_m)
     found += check_loiters(vehicle, rules, items, s)
+    found += check_rtl(vehicle, rules, items, s, planned_rtl_altitude_m, rtl_band_m)
     found += report_settings(vehicle, rules, items, s)
     return sorted(found, key=lambda f: not f.refuse)
