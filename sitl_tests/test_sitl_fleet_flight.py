@@ -38,6 +38,7 @@ import json
 import math
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -389,6 +390,76 @@ def _scenario_file(case: str, tmp_path: Path) -> Path:
     return path
 
 
+#: the release of a flown fleet: (config, missions, fleet file) -> (wall instant of each
+#: vehicle's release, the common clock's t = 0 (wall), more report fields)
+Release = Callable[[Any, Any, Path], tuple[dict[str, float], float, dict[str, Any]]]
+
+
+def fly_fleet(
+    arduplane: Path,
+    tmp_path: Path,
+    scenario_file: Path,
+    release: Release,
+    prepare: Callable[[list[SitlInstance]], None] | None = None,
+) -> tuple[FleetPlan, dict[str, Any]]:
+    """Plan ``scenario_file``, start one SITL instance per aircraft at its home, upload and
+    verify, ``prepare`` the instances (e.g. set SIM_WIND), arm in AUTO, wait until every one
+    circles its hold, ``release`` them, record until every one is in its end loiter and
+    ARDUPILOT_SITL_POST_ARRIVAL_S more; the plan and the report (:func:`_measure`, phases)."""
+    scenario = load_scenario(scenario_file)
+    plan = plan_scenario(scenario)
+    assert plan.verification == (), plan.verification
+    frame = EnuFrame(scenario.origin)
+    origin = scenario.origin
+    homes = [HomeLocation(origin.lat_deg, origin.lon_deg, origin.alt_m, 90.0)] * len(plan.vehicles)
+
+    with sitl_fleet(arduplane, homes, tmp_path) as fleet:
+        ids = [v.id for v in plan.vehicles]
+        fleet_file = write_fleet_file(tmp_path / "fleet.yaml", ids, fleet, scenario_file)
+        config = load_fleet(fleet_file)
+        missions = resolve_missions(config, plan)
+        t0 = time.monotonic()
+        uploads = upload_fleet(config, missions)
+        upload_s = time.monotonic() - t0
+        assert all(r.verified for r in uploads), [
+            (r.id, r.error) for r in uploads if not r.verified
+        ]
+        print(
+            f"\nSITL fleet upload+verify: {upload_s:.2f} s for {[r.items for r in uploads]} items"
+        )
+        if prepare is not None:
+            prepare(fleet)
+
+        recorders = []
+        try:
+            for instance in fleet:
+                link = instance.open_extra(2)
+                instance.set_message_interval(MSG_GLOBAL_POSITION_INT, 10.0, link=link)
+                instance.set_message_interval(MSG_MISSION_CURRENT, 2.0)
+                recorders.append(PositionRecorder(link, instance.sysid).start())
+            for instance in fleet:
+                instance.set_mode(PLANE_MODE_AUTO)
+                instance.arm()
+            waiting_since = time.time()
+            holds = _wait_for_holds(plan, fleet, recorders, frame)
+            settled_at = {vid: waiting_since + s for vid, s in holds.items()}
+            print(f"SITL holds reached after {holds} s wall")
+            released_at, common, extra = release(config, missions, fleet_file)
+            ends = _wait_for_ends(plan, fleet)
+            post_s = post_arrival_s()
+            _record_on(recorders, post_s, timeout_s=30.0 + 3.0 * post_s / speedup())
+            print(f"SITL routes finished after {ends} s wall")
+        finally:
+            for recorder in recorders:
+                recorder.stop()
+
+        report = _measure(plan, recorders, released_at, frame, common)
+        report["phases"] = _phases(plan, recorders, released_at, settled_at, frame, common, report)
+    report["upload_verify_s"] = upload_s
+    report.update(extra)
+    return plan, report
+
+
 #: ten instances load a host far more than three: flown only when asked for
 TEN_AIRCRAFT = pytest.mark.skipif(
     os.environ.get("ARDUPILOT_SITL_TEN", "") != "1",
@@ -418,70 +489,26 @@ TEN_AIRCRAFT = pytest.mark.skipif(
 )
 def test_planned_fleet_flies_its_paths_on_time(arduplane: Path, tmp_path: Path, case: str) -> None:
     simultaneous = os.environ.get("ARDUPILOT_SITL_RELEASE", "timed") == "simultaneous"
-    scenario_file = _scenario_file(case, tmp_path)
-    scenario = load_scenario(scenario_file)
-    plan = plan_scenario(scenario)
-    assert plan.verification == (), plan.verification
-    frame = EnuFrame(scenario.origin)
-    origin = scenario.origin
-    homes = [HomeLocation(origin.lat_deg, origin.lon_deg, origin.alt_m, 90.0)] * len(plan.vehicles)
 
-    with sitl_fleet(arduplane, homes, tmp_path) as fleet:
-        ids = [v.id for v in plan.vehicles]
-        config = load_fleet(write_fleet_file(tmp_path / "fleet.yaml", ids, fleet, scenario_file))
-        missions = resolve_missions(config, plan)
-        t0 = time.monotonic()
-        uploads = upload_fleet(config, missions)
-        upload_s = time.monotonic() - t0
-        assert all(r.verified for r in uploads), [
-            (r.id, r.error) for r in uploads if not r.verified
-        ]
-        print(
-            f"\nSITL fleet upload+verify: {upload_s:.2f} s for {[r.items for r in uploads]} items"
+    def release(config: Any, missions: Any, _fleet_file: Path) -> Any:
+        released = release_fleet(
+            config, missions, simultaneous=simultaneous, time_scale=float(speedup())
         )
+        assert all(r.acknowledged for r in released), [
+            (r.id, r.error) for r in released if not r.acknowledged
+        ]
+        released_at = {r.id: float(r.sent_at_utc_s or 0.0) for r in released}
+        if simultaneous:
+            common = min(released_at.values())
+        else:
+            predicted = {float(r.predicted_a_utc_s or 0.0) for r in released}
+            assert len(predicted) == 1, released  # one T0 for the fleet
+            common = predicted.pop()
+        return released_at, common, {"released": [r.to_dict() for r in released]}
 
-        recorders = []
-        try:
-            for instance in fleet:
-                link = instance.open_extra(2)
-                instance.set_message_interval(MSG_GLOBAL_POSITION_INT, 10.0, link=link)
-                instance.set_message_interval(MSG_MISSION_CURRENT, 2.0)
-                recorders.append(PositionRecorder(link, instance.sysid).start())
-            for instance in fleet:
-                instance.set_mode(PLANE_MODE_AUTO)
-                instance.arm()
-            waiting_since = time.time()
-            holds = _wait_for_holds(plan, fleet, recorders, frame)
-            settled_at = {vid: waiting_since + s for vid, s in holds.items()}
-            print(f"SITL holds reached after {holds} s wall")
-
-            released = release_fleet(
-                config, missions, simultaneous=simultaneous, time_scale=float(speedup())
-            )
-            assert all(r.acknowledged for r in released), [
-                (r.id, r.error) for r in released if not r.acknowledged
-            ]
-            released_at = {r.id: float(r.sent_at_utc_s or 0.0) for r in released}
-            if simultaneous:
-                common = min(released_at.values())
-            else:
-                predicted = {float(r.predicted_a_utc_s or 0.0) for r in released}
-                assert len(predicted) == 1, released  # one T0 for the fleet
-                common = predicted.pop()
-            ends = _wait_for_ends(plan, fleet)
-            post_s = post_arrival_s()
-            _record_on(recorders, post_s, timeout_s=30.0 + 3.0 * post_s / speedup())
-            print(f"SITL routes finished after {ends} s wall")
-        finally:
-            for recorder in recorders:
-                recorder.stop()
-
-        report = _measure(plan, recorders, released_at, frame, common)
-        report["phases"] = _phases(plan, recorders, released_at, settled_at, frame, common, report)
-    report["upload_verify_s"] = upload_s
+    plan, report = fly_fleet(arduplane, tmp_path, _scenario_file(case, tmp_path), release)
     report["case"] = case
     report["release"] = "simultaneous" if simultaneous else "timed"
-    report["released"] = [r.to_dict() for r in released]
     _print_report(report)
 
     safety = plan.deconfliction.safety_distance_m

@@ -28,7 +28,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -36,22 +35,9 @@ import numpy as np
 import pytest
 
 import test_sitl_fleet_flight as flight
-from clotho_mission.fleet.config import load_fleet
-from clotho_mission.fleet.missions import resolve_missions
-from clotho_mission.fleet.runner import upload_fleet
-from clotho_mission.geo.frame import EnuFrame
-from clotho_mission.pipeline import plan_scenario
-from clotho_mission.scenario.loader import load_scenario
 from sitl_harness import (
-    MSG_GLOBAL_POSITION_INT,
-    MSG_MISSION_CURRENT,
-    PLANE_MODE_AUTO,
-    HomeLocation,
-    PositionRecorder,
     SitlInstance,
-    sitl_fleet,
     speedup,
-    write_fleet_file,
 )
 
 #: issue 9's goals
@@ -98,71 +84,52 @@ def _set_param(instance: SitlInstance, name: str, value: float) -> None:
 
 
 def fly_keep_time(
-    arduplane: Path, tmp_path: Path, wind_ms: float, from_deg: float
+    arduplane: Path,
+    tmp_path: Path,
+    wind_ms: float,
+    from_deg: float,
+    case: str = "paper_case3",
+    scenario_wind: bool = True,
 ) -> dict[str, Any]:
-    """Fly case 3 in the wind, released and kept by `start --keep-time`; the harness's report."""
-    scenario_file = flight._scenario_file("paper_case3", tmp_path)
-    if wind_ms > 0:
+    """Fly a bundled case in the wind (SIM_WIND on every instance before arming; in the
+    scenario's `wind:` too unless ``scenario_wind`` is False: the controller alone), released
+    and kept by `start --keep-time`; the fleet-flight harness's report."""
+    scenario_file = flight._scenario_file(case, tmp_path)
+    if wind_ms > 0 and scenario_wind:
         with scenario_file.open("a", encoding="utf-8") as fh:
             fh.write(f"\nwind: {{speed: {wind_ms:g}, from_deg: {from_deg:g}}}\n")
-    scenario = load_scenario(scenario_file)
-    plan = plan_scenario(scenario)
-    assert plan.verification == (), plan.verification
-    frame = EnuFrame(scenario.origin)
-    o = scenario.origin
-    homes = [HomeLocation(o.lat_deg, o.lon_deg, o.alt_m, 90.0)] * len(plan.vehicles)
-    with sitl_fleet(arduplane, homes, tmp_path) as fleet:
-        ids = [v.id for v in plan.vehicles]
-        fleet_file = write_fleet_file(tmp_path / "fleet.yaml", ids, fleet, scenario_file)
-        config = load_fleet(fleet_file)
-        uploads = upload_fleet(config, resolve_missions(config, plan))
-        assert all(r.verified for r in uploads), [(r.id, r.error) for r in uploads]
+    cli: dict[str, Any] = {}
+
+    def prepare(fleet: list[SitlInstance]) -> None:
         for instance in fleet:  # the whole flight in the wind, holds included
             _set_param(instance, "SIM_WIND_DIR", from_deg)
             _set_param(instance, "SIM_WIND_SPD", wind_ms)
-        recorders = []
-        try:
-            for instance in fleet:
-                link = instance.open_extra(2)
-                instance.set_message_interval(MSG_GLOBAL_POSITION_INT, 10.0, link=link)
-                instance.set_message_interval(MSG_MISSION_CURRENT, 2.0)
-                recorders.append(PositionRecorder(link, instance.sysid).start())
-            for instance in fleet:
-                instance.set_mode(PLANE_MODE_AUTO)
-                instance.arm()
-            waiting_since = time.time()
-            holds = flight._wait_for_holds(plan, fleet, recorders, frame)
-            settled_at = {vid: waiting_since + s for vid, s in holds.items()}
-            command = [sys.executable, "-m", "clotho_mission", "start", "--fleet", str(fleet_file),
-                       "--keep-time", "--time-scale", str(speedup()), "--json"]  # fmt: skip
-            src = str(Path(__file__).resolve().parents[1] / "src")
-            env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
-            done = subprocess.run(command, capture_output=True, text=True, timeout=900, env=env)
-            out = json.loads(done.stdout[done.stdout.index("{") :])
-            rel = out["vehicles"]
-            assert all(r["acknowledged"] for r in rel), (rel, done.stderr[-2000:])
-            released_at = {r["id"]: float(r["sent_at_utc_s"]) for r in rel}
-            common = {float(r["predicted_a_utc_s"]) for r in rel}
-            assert len(common) == 1, rel  # one T0 for the fleet
-            flight._wait_for_ends(plan, fleet)
-            post_s = flight.post_arrival_s()
-            flight._record_on(recorders, post_s, timeout_s=30.0 + 3.0 * post_s / speedup())
-        finally:
-            for recorder in recorders:
-                recorder.stop()
-        t0 = common.pop()
-        report = flight._measure(plan, recorders, released_at, frame, t0)
-        report["phases"] = flight._phases(
-            plan, recorders, released_at, settled_at, frame, t0, report
-        )
+
+    def release(_config: Any, _missions: Any, fleet_file: Path) -> Any:
+        command = [sys.executable, "-m", "clotho_mission", "start", "--fleet", str(fleet_file),
+                   "--keep-time", "--time-scale", str(speedup()), "--json"]  # fmt: skip
+        src = str(Path(__file__).resolve().parents[1] / "src")
+        env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        done = subprocess.run(command, capture_output=True, text=True, timeout=900, env=env)
+        out = json.loads(done.stdout[done.stdout.index("{") :])
+        rel = out["vehicles"]
+        assert all(r["acknowledged"] for r in rel), (rel, done.stderr[-2000:])
+        common = {float(r["predicted_a_utc_s"]) for r in rel}
+        assert len(common) == 1, rel  # one T0 for the fleet
+        cli.update(cli_rc=done.returncode, cli=out)
+        return {r["id"]: float(r["sent_at_utc_s"]) for r in rel}, common.pop(), cli
+
+    plan, report = flight.fly_fleet(arduplane, tmp_path, scenario_file, release, prepare)
     report["range_allows"] = range_allows(plan, wind_ms, from_deg)
-    report.update(case="paper_case3", release=f"timed + keep-time, wind {wind_ms:g} m/s from "
-                  f"{from_deg:g}", cli_rc=done.returncode, cli=out)  # fmt: skip
+    given = "given" if scenario_wind or wind_ms == 0 else "not given (controller alone)"
+    report.update(case=case, release=f"timed + keep-time, wind {wind_ms:g} m/s from "
+                  f"{from_deg:g}, scenario wind {given}")  # fmt: skip
+    for m in report["vehicles"].values():
+        m["B_vs_schedule_s"] = m["A_passage_common_s"] + m["arrival_error_s"]
     flight._print_report(report)
     for vid, m in report["vehicles"].items():
-        m["B_vs_schedule_s"] = m["A_passage_common_s"] + m["arrival_error_s"]
         print(f"  {vid}: B against the schedule {m['B_vs_schedule_s']:+.2f} s")
-    print("  keep-time summary:", out.get("summary"))
+    print("  keep-time summary:", report["cli"].get("summary"))
     return report
 
 
@@ -218,7 +185,20 @@ def _xfail(reason: str) -> Any:
 def test_fleet_keeps_time_in_wind(
     arduplane: Path, tmp_path: Path, wind_ms: float, from_deg: float
 ) -> None:
-    report = fly_keep_time(arduplane, tmp_path, wind_ms, from_deg)
+    _assert_issue9_goals(fly_keep_time(arduplane, tmp_path, wind_ms, from_deg))
+
+
+@pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])
+def test_fleet_keeps_time_in_a_wind_the_scenario_does_not_give(
+    arduplane: Path, tmp_path: Path, from_deg: float
+) -> None:
+    """The same goals in 10 m/s that only the aircraft meet (the plan made in still air): the
+    controller and the shared clock alone. (Not flown yet: session 4 had no SITL binary.)"""
+    report = fly_keep_time(arduplane, tmp_path, 10.0, from_deg, scenario_wind=False)
+    _assert_issue9_goals(report)
+
+
+def _assert_issue9_goals(report: dict[str, Any]) -> None:
     rates = {v: m["sim_rate_release_to_A"] for v, m in report["vehicles"].items()}
     assert all(abs(r / speedup() - 1.0) <= 0.05 for r in rates.values()), rates
     safety = report["safety_distance_m"]
@@ -239,3 +219,28 @@ def test_fleet_keeps_time_in_wind(
         measured = float(np.mean(list(late.values())))
         assert abs(summary["arrival_deviation_s"] - measured) <= 2.0, (summary, late)
         assert report["cli_rc"] != 0 and summary["late"], summary
+
+
+@pytest.mark.parametrize(
+    "case", ["paper_case3", pytest.param("paper_case4_10uav", marks=flight.TEN_AIRCRAFT)]
+)
+def test_bundled_case_keeps_r_safe_in_every_phase_with_keep_time(
+    arduplane: Path, tmp_path: Path, case: str
+) -> None:
+    """Issue 8's goals for the bundled cases in still air, released and kept on time by `start
+    --keep-time` (the shared schedule clock, closed-loop airspeed from A to B): every pair of
+    phases (hold, run-in, route, end loiter) at least R_safe apart as flown on the common clock,
+    over ARDUPILOT_SITL_POST_ARRIVAL_S after the last arrival (issue 8: 600), and no aircraft
+    more than 10 m from its planned path between A and B. (Released open-loop, the 10-aircraft
+    case misses on its routes: test_sitl_fleet_flight, expected to fail, issue 8.) Not flown yet
+    with keep-time (session 4 had no SITL binary): no result is assumed."""
+    report = fly_keep_time(arduplane, tmp_path, 0.0, 0.0, case=case)
+    rates = {v: m["sim_rate_recording"] for v, m in report["vehicles"].items()}
+    assert all(abs(r / speedup() - 1.0) <= 0.05 for r in rates.values()), rates
+    for vid, m in report["vehicles"].items():
+        assert m["pass_A_m"] < 40.0 and m["pass_B_m"] < 40.0, (vid, m)
+        assert m["cross_track_m"]["max"] <= flight.PATH_GOAL_M, (vid, m["cross_track_m"])
+    phases = report["phases"]
+    assert phases["post_arrival_recorded_s"] >= flight.post_arrival_s() - 1.0, phases
+    closest = phases["by_phase"]
+    assert all(m["min_m"] >= report["safety_distance_m"] for m in closest.values()), closest
