@@ -20,10 +20,19 @@ import shapely
 
 from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.segments import Segment
+from clotho_mission.timing import tolerance
 from clotho_mission.timing.tolerance import start_time_tolerance
 from clotho_mission.timing.trajectory import Trajectory, constant_speed, integrate_zoh
 
 R_SAFE = 20.0
+
+
+@pytest.fixture(params=["default", 1])
+def blocks(request, monkeypatch):
+    """The search's blocks of ball pairs as shipped, and one pair a block (where it stops early
+    matters most): the answer must not depend on them."""
+    if request.param != "default":
+        monkeypatch.setattr(tolerance, "BALL_PAIRS_PER_BLOCK", request.param)
 
 
 def _reference(flights, safety, max_offset_s, step_s):
@@ -125,7 +134,7 @@ def test_random_fleets_match_the_brute_force_reference(seed, step_s):
     assert any(math.isinf(v[0]) for v in ref.values())  # and some never come near
 
 
-def test_hand_made_pairs_match_the_brute_force_reference():
+def test_hand_made_pairs_match_the_brute_force_reference(blocks):
     v = 20.0
     flights = [
         # crossing at the origin, b 8 s behind a: only offsets near -8 s bring them together
@@ -203,7 +212,7 @@ def test_paths_ending_just_short_of_each_other_match_the_reference():
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_conflicts_at_the_edge_of_the_search_range_match_the_reference(seed):
+def test_conflicts_at_the_edge_of_the_search_range_match_the_reference(seed, blocks):
     # random close pairs, each searched up to exactly the first offset that loses R_safe and
     # one step less: where the search's band of offsets and its balls of samples end
     rng = np.random.default_rng(seed)
@@ -241,10 +250,11 @@ def test_conflicts_at_the_edge_of_the_search_range_match_the_reference(seed):
     assert edges >= 20
 
 
-def test_a_tie_between_both_directions_reports_b_late_as_the_reference_does():
-    # b crosses a's line 3.05 s before a, loops round and crosses back 3.05 s after it (the
-    # mirror image): the offsets +k and -k fail alike, and +k (b late) is the one reported
-    v, r, lag = 20.0, 100.0, 3.05
+@pytest.mark.parametrize("lag", [3.0 + 0.013 * k for k in range(4)])
+def test_a_tie_between_both_directions_reports_b_late_as_the_reference_does(lag, blocks):
+    # b crosses a's line lag s before a, loops round and crosses back lag s after it (the mirror
+    # image): the offsets +k and -k fail alike, and +k (b late) is the one reported
+    v, r = 20.0, 100.0
     d = (2 * lag * v + 2 * r - math.pi * r) / 2  # b's time between its crossings: 2 r / v + 2 lag
     y0 = -(50 - lag) * v
     segs = [Segment.line(0.0, y0, math.pi / 2, -y0 + d)]

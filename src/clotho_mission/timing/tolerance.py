@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.proximity import separation_m
@@ -98,25 +99,43 @@ def start_time_tolerance(
     return out
 
 
-#: consecutive points per ball: time samples (0.05 s apart: 1.5 s of flight) and polyline vertices
-SAMPLE_BALL = 31
+#: consecutive points per ball: time samples (0.05 s apart: 0.75 s of flight) and polyline vertices
+SAMPLE_BALL = 16
 VERTEX_BALL = 8
 #: rounding allowance of the ball tests (m): a ball test only ever keeps more than it must
 BALL_EPS_M = 1e-6
-#: sample pairs compared per block (memory: a few tens of MB)
-PAIR_BLOCK = 1 << 19
+#: pairs of balls of samples compared per block (SAMPLE_BALL^2 sample pairs each)
+BALL_PAIRS_PER_BLOCK = 64
 
 
-def _balls(xy: FloatArray, size: int) -> tuple[FloatArray, FloatArray, NDArray[np.intp]]:
+class _Balls:
     """Balls over runs of ``size`` consecutive points of ``xy``, each run sharing its last point
-    with the next (so a polyline's every segment lies in one): centres (P, 2), radii (P,) and the
-    runs' point indices (P, size), the last run padded with the final point."""
-    starts = np.arange(0, max(len(xy) - 1, 1), size - 1)
-    idx = np.minimum(starts[:, None] + np.arange(size)[None, :], len(xy) - 1)
-    pts = xy[idx]
-    centre = 0.5 * (pts.min(axis=1) + pts.max(axis=1))
-    radius = np.linalg.norm(pts - centre[:, None, :], axis=2).max(axis=1) + BALL_EPS_M
-    return centre, radius, idx
+    with the next (so a polyline's every segment lies in one): ``runs`` (P, size) the points'
+    indices (the last run padded with the final point), ``centre`` (P, 2), ``radius`` (P,), and
+    a k-d tree over the centres."""
+
+    def __init__(self, xy: FloatArray, size: int) -> None:
+        starts = np.arange(0, max(len(xy) - 1, 1), size - 1)
+        self.runs = np.minimum(starts[:, None] + np.arange(size)[None, :], len(xy) - 1)
+        pts = xy[self.runs]
+        self.centre = 0.5 * (pts.min(axis=1) + pts.max(axis=1))
+        spread = np.linalg.norm(pts - self.centre[:, None, :], axis=2).max(axis=1)
+        self.radius = spread + BALL_EPS_M
+        self.tree = cKDTree(self.centre)
+
+    def near(self, other: _Balls, reach_m: float) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """The pairs (p, q) of a ball of self and one of ``other`` whose gap (the least distance
+        between a point of one and a point of the other, at most) is below ``reach_m``:
+        candidates from the two k-d trees, then the gap of each."""
+        hits = self.tree.sparse_distance_matrix(
+            other.tree,
+            reach_m + float(self.radius.max()) + float(other.radius.max()),
+            output_type="ndarray",
+        )
+        p = hits["i"].astype(np.intp)
+        q = hits["j"].astype(np.intp)
+        keep = hits["v"] - self.radius[p] - other.radius[q] < reach_m + BALL_EPS_M
+        return p[keep], q[keep]
 
 
 class _Track:
@@ -125,15 +144,9 @@ class _Track:
 
     def __init__(self, xy: FloatArray, vertices: FloatArray) -> None:
         self.xy = xy
-        self.centre, self.radius, self.runs = _balls(xy, SAMPLE_BALL)
+        self.balls = _Balls(xy, SAMPLE_BALL)
         self.vertices = vertices
-        self.v_centre, self.v_radius, self.v_runs = _balls(vertices, VERTEX_BALL)
-
-
-def _gaps(ca: FloatArray, ra: FloatArray, cb: FloatArray, rb: FloatArray) -> FloatArray:
-    """Lower bounds (P, Q) of the distance between any point of ball p and any of ball q."""
-    d = ca[:, None, :] - cb[None, :, :]
-    return np.sqrt(np.einsum("pqk,pqk->pq", d, d)) - ra[:, None] - rb[None, :]
+        self.v_balls = _Balls(vertices, VERTEX_BALL)
 
 
 def _polyline_distance_at_least(a: _Track, b: _Track, threshold_m: float) -> bool:
@@ -143,12 +156,11 @@ def _polyline_distance_at_least(a: _Track, b: _Track, threshold_m: float) -> boo
     of such balls are handed to shapely: the distance it finds between them is the whole
     polylines' distance whenever that is below the threshold, and at least the threshold
     otherwise."""
-    gap = _gaps(a.v_centre, a.v_radius, b.v_centre, b.v_radius)
-    p, q = np.nonzero(gap < threshold_m + BALL_EPS_M)
+    p, q = a.v_balls.near(b.v_balls, threshold_m)
     if len(p) == 0:
         return True
-    la = shapely.multilinestrings([a.vertices[a.v_runs[k]] for k in np.unique(p)])
-    lb = shapely.multilinestrings([b.vertices[b.v_runs[k]] for k in np.unique(q)])
+    la = shapely.multilinestrings([a.vertices[a.v_balls.runs[k]] for k in np.unique(p)])
+    lb = shapely.multilinestrings([b.vertices[b.v_balls.runs[k]] for k in np.unique(q)])
     return bool(shapely.distance(la, lb) >= threshold_m)
 
 
@@ -161,28 +173,38 @@ def _pair_tolerance(
     A shift fails when some pair of samples (m, n) with m - n = shift is closer than the limit.
     Such a pair is horizontally closer than the limit too, so it lies in a pair of sample balls
     whose gap is below the limit and whose index runs are at most n_shift apart somewhere; every
-    pair of samples of those ball pairs is compared exactly (geometry.proximity). The failing
-    shifts are therefore exactly those a shift-by-shift scan of all samples finds.
+    pair of samples of those ball pairs is compared exactly (geometry.proximity), the ball pairs
+    in order of the smallest shift they can hold, until none left can hold one as small as the
+    smallest failing shift found. The answer is therefore exactly that of a shift-by-shift scan
+    of all samples.
     """
-    gap = _gaps(a.centre, a.radius, b.centre, b.radius)
-    first_a, first_b = a.runs[:, 0], b.runs[:, 0]
-    # the smallest |m - n| over two runs of SAMPLE_BALL indices starting at first_a, first_b
-    lag = np.abs(first_a[:, None] - first_b[None, :]) - (SAMPLE_BALL - 1)
-    p, q = np.nonzero((gap < limit_m + BALL_EPS_M) & (lag <= n_shift))
-    if len(p) == 0:
-        return (n_shift * step_s, None)
-    bad_parts = []
-    per = max(1, PAIR_BLOCK // (SAMPLE_BALL * SAMPLE_BALL))
-    for lo in range(0, len(p), per):
-        m = np.repeat(a.runs[p[lo : lo + per]], SAMPLE_BALL, axis=1).ravel()
-        n = np.tile(b.runs[q[lo : lo + per]], (1, SAMPLE_BALL)).ravel()
+    runs_a, runs_b = a.balls.runs, b.balls.runs
+    p, q = a.balls.near(b.balls, limit_m)
+    # the smallest |m - n| over two runs of SAMPLE_BALL indices is their starts' distance less
+    # SAMPLE_BALL - 1 (or none, when they overlap); nearest first, so that the search can stop
+    # once no ball pair left can hold a failing shift as small as the smallest found
+    lag = np.maximum(np.abs(runs_a[p, 0] - runs_b[q, 0]) - (SAMPLE_BALL - 1), 0)
+    order = np.argsort(lag[lag <= n_shift], kind="stable")
+    p, q, lag = p[lag <= n_shift][order], q[lag <= n_shift][order], lag[lag <= n_shift][order]
+    best: int | None = None  # the smallest failing |shift| so far, and whether +best fails
+    plus = False
+    for lo in range(0, len(p), BALL_PAIRS_PER_BLOCK):
+        if best is not None and lag[lo] > best:
+            break
+        blk = slice(lo, lo + BALL_PAIRS_PER_BLOCK)
+        m = np.repeat(runs_a[p[blk]], SAMPLE_BALL, axis=1).ravel()
+        n = np.tile(runs_b[q[blk]], (1, SAMPLE_BALL)).ravel()
         shift = m - n
         ok = np.abs(shift) <= n_shift
         m, n, shift = m[ok], n[ok], shift[ok]
-        bad_parts.append(shift[separation_m(a.xy[m], b.xy[n], dz, 0.0) < limit_m])
-    bad = np.concatenate(bad_parts)
-    if len(bad) == 0:
+        bad = shift[separation_m(a.xy[m], b.xy[n], dz, 0.0) < limit_m]
+        if len(bad) == 0:
+            continue
+        k = int(np.abs(bad).min())
+        if best is None or k < best:
+            best, plus = k, bool(np.any(bad == k))
+        elif k == best:
+            plus = plus or bool(np.any(bad == k))
+    if best is None:
         return (n_shift * step_s, None)
-    k = int(np.abs(bad).min())
-    first = k if np.any(bad == k) else -k
-    return (max(k - 1, 0) * step_s, first * step_s)
+    return (max(best - 1, 0) * step_s, (best if plus else -best) * step_s)
