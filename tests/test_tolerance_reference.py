@@ -250,11 +250,9 @@ def test_conflicts_at_the_edge_of_the_search_range_match_the_reference(seed, blo
     assert edges >= 20
 
 
-@pytest.mark.parametrize("lag", [3.0 + 0.013 * k for k in range(4)])
-def test_a_tie_between_both_directions_reports_b_late_as_the_reference_does(lag, blocks):
-    # b crosses a's line lag s before a, loops round and crosses back lag s after it (the mirror
-    # image): the offsets +k and -k fail alike, and +k (b late) is the one reported
-    v, r = 20.0, 100.0
+def _loop_pair(lag, v=20.0, r=100.0):
+    """a flies east along y = 0; b crosses its line northwards ``lag`` s before a, loops round
+    (radius r) and crosses back southwards ``lag`` s after a: the mirror image."""
     d = (2 * lag * v + 2 * r - math.pi * r) / 2  # b's time between its crossings: 2 r / v + 2 lag
     y0 = -(50 - lag) * v
     segs = [Segment.line(0.0, y0, math.pi / 2, -y0 + d)]
@@ -262,8 +260,49 @@ def test_a_tie_between_both_directions_reports_b_late_as_the_reference_does(lag,
     segs.append(Segment.arc(end[0], end[1], end[2], -1 / r, math.pi * r))
     end = segs[-1].end
     segs.append(Segment.line(end[0], end[1], end[2], d + 500.0))
-    a = ("a", _line(-1000.0, 0.0, 0.0, 2000.0), constant_speed(2000.0, v), 100.0)
-    b = ("b", Path.from_segments(segs), constant_speed(Path.from_segments(segs).length_m, v), 100.0)
+    b = Path.from_segments(segs)
+    return [
+        ("a", _line(-1000.0, 0.0, 0.0, 2000.0), constant_speed(2000.0, v), 100.0),
+        ("b", b, constant_speed(b.length_m, v), 100.0),
+    ]
+
+
+@pytest.mark.parametrize("lag", [3.0 + 0.013 * k for k in range(4)])
+def test_a_tie_between_both_directions_reports_b_late_as_the_reference_does(lag, blocks):
+    # the offsets +k and -k fail alike, and +k (b late) is the one reported
+    a, b = _loop_pair(lag)
     ab = _check([a, b], max_offset_s=10.0, step_s=0.1)[("a", "b")]
     ba = _check([b, a], max_offset_s=10.0, step_s=0.1)[("b", "a")]
     assert ab == ba and ab[1] is not None and ab[1] > 0  # a tie, both ways round
+
+
+@pytest.mark.parametrize("fleet", ["random0", "random1", "loops"])
+def test_dense_separation_matches_a_fine_brute_force_minimum(fleet):
+    # timing.verify.separation (a coarse grid, then its candidates refined 100 times finer, all
+    # of a pair's candidates sampled at once) against every pair sampled every 0.4 ms: the
+    # minimum distance, when and where. "loops": two pairs that come within R_safe twice, about
+    # equally close (several refined candidates, the minimum in the second)
+    from clotho_mission.timing.verify import separation
+
+    if fleet == "loops":
+        (a, b), (c, d) = _loop_pair(0.4), _loop_pair(0.45, r=90.0)
+        c, d = ("c", c[1], c[2], 100.0), ("d", d[1], d[2], 100.0)
+        flights = [a, b, c, d]
+    else:
+        flights = _random_fleet(int(fleet[-1]), n=7)
+    got = {(p.a, p.b): p for p in separation(flights, R_SAFE)}
+    assert len(got) == len(flights) * (len(flights) - 1) // 2
+    for i in range(len(flights)):
+        for j in range(i + 1, len(flights)):
+            (a, pa, ta, za), (b, pb, tb, zb) = flights[i], flights[j]
+            t_lim = min(ta.arrival_s, tb.arrival_s)  # compared while both fly, ends included
+            t = np.append(np.arange(0.0, t_lim, 0.0004), t_lim)
+            xa, xb = ta.positions(pa, t).xy, tb.positions(pb, t).xy
+            d = np.sqrt(np.sum((xa - xb) ** 2, axis=1) + (za - zb) ** 2)
+            k = int(np.argmin(d))
+            p = got[(a, b)]
+            assert p.min_m == pytest.approx(float(d[k]), abs=1e-4)
+            if 0.0 < t[k] < t_lim - 1.0:  # an interior minimum
+                assert p.t_s == pytest.approx(float(t[k]), abs=0.05)
+                mid = 0.5 * (xa[k] + xb[k])
+                assert p.place_en_m == pytest.approx((float(mid[0]), float(mid[1])), abs=1.5)

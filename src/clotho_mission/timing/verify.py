@@ -178,15 +178,23 @@ def separation(
         t_lim = min(arrival[i], arrival[jj])
         _, pi_, ti, _ = items[i]
         _, pj, tj, _ = items[jj]
-        for k in sorted(cand):
-            fine = np.linspace(max(grid[k] - dt, 0.0), min(grid[k] + dt, t_lim), 201)
-            xi = ti.positions(pi_, fine).xy
-            xj = tj.positions(pj, fine).xy
-            df = separation_m(xi, xj, alt[i], alt[jj])
-            m = int(np.argmin(df))
-            if df[m] < best[0]:
-                mid = 0.5 * (xi[m] + xj[m])
-                best = (float(df[m]), float(fine[m]), (float(mid[0]), float(mid[1])))
+        # every candidate's fine grid at once (each aircraft sampled in one call), then the
+        # candidates in time order as one by one: the first strict minimum wins
+        fine = np.stack(
+            [
+                np.linspace(max(grid[k] - dt, 0.0), min(grid[k] + dt, t_lim), 201)
+                for k in sorted(cand)
+            ]
+        )
+        xi = ti.positions(pi_, fine.ravel()).xy
+        xj = tj.positions(pj, fine.ravel()).xy
+        df = separation_m(xi, xj, alt[i], alt[jj]).reshape(fine.shape)
+        for row in range(len(fine)):
+            m = int(np.argmin(df[row]))
+            if df[row, m] < best[0]:
+                at = row * fine.shape[1] + m
+                mid = 0.5 * (xi[at] + xj[at])
+                best = (float(df[row, m]), float(fine[row, m]), (float(mid[0]), float(mid[1])))
         out.append(PairSeparation(items[i][0], items[jj][0], best[0], best[1], best[2]))
     return out
 
