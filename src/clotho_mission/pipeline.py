@@ -30,7 +30,7 @@ from clotho_mission.mission.build import build_mission
 from clotho_mission.mission.densify import grown_zone_union
 from clotho_mission.mission.values import Mission
 from clotho_mission.planning import PlannedPath, PlannerConfig, plan_path
-from clotho_mission.safety.fleet import Flight, WholeFlightReport, check_whole_flight
+from clotho_mission.safety.fleet import Flight, WholeFlightReport, check_whole_flights
 from clotho_mission.safety.occupancy import planned_track
 from clotho_mission.safety.placement import Aircraft as PlacedAircraft
 from clotho_mission.safety.placement import Placement, place_fleet
@@ -199,9 +199,7 @@ def run_pipeline(
         )
         for v in vehicles
     ]
-    whole = tuple(
-        check_whole_flight(flights, frame, safety, model) for model in ("planned", "commanded")
-    )
+    whole = check_whole_flights(flights, frame, safety, ("planned", "commanded"))
     extra = [
         Violation(
             "whole-flight",

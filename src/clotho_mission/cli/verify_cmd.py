@@ -156,7 +156,7 @@ def plan_wind(plan: FleetPlan) -> Wind:
 def whole_flight_check(plan: FleetPlan) -> list[WholeFlightReport]:
     """Every phase of every pair (hold, run-in, route, end), as planned and as the items command
     it (clotho_mission.safety)."""
-    from clotho_mission.safety.fleet import Flight, check_whole_flight
+    from clotho_mission.safety.fleet import Flight, check_whole_flights
 
     site = plan.scenario_echo.get("site") or {}
     wind = plan_wind(plan)
@@ -177,7 +177,7 @@ def whole_flight_check(plan: FleetPlan) -> list[WholeFlightReport]:
         if v.mission is not None and v.trajectory is not None
     ]
     safety = plan.deconfliction.safety_distance_m
-    return [check_whole_flight(flights, plan.frame, safety, m) for m in ("planned", "commanded")]
+    return list(check_whole_flights(flights, plan.frame, safety, ("planned", "commanded")))
 
 
 def verify_plan(

@@ -20,7 +20,8 @@ L1), clamped to +-90 deg; so the turn rate is ``omega = (4 zeta pi / P) sin(Nu)`
 the speed (0.63 rad/s for NAVL1_PERIOD P = 15 s, NAVL1_DAMPING zeta = 0.75), capped by the roll
 limit ``g tan(phi_max) / V``; when the target is behind, ``_prevent_indecision`` keeps the side
 of the turn once chosen. The roll controller follows with a lag (``roll_tau_s``). This model
-integrates that (vectorised over start states) from the release until the closest approach to A.
+integrates that (vectorised over start states, and over many legs at once: :mod:`.l1_batch`) from
+the release until the closest approach to A.
 
 In wind the heading and speed are the air's, the ground velocity that plus the wind, and L1
 steers the ground course (AP_L1_Control reads the ground speed vector): L1 = zeta P V_g / pi, so
@@ -40,10 +41,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clotho_mission.flight import hold_wind
+from clotho_mission.flight.l1_batch import G_MS2 as G_MS2  # re-exported: callers read it here
+from clotho_mission.flight.l1_batch import ReleaseLeg, fly_legs
 
-G_MS2 = 9.80665
-#: AP_L1_Control's indecision limit on |Nu| (0.9 pi)
-INDECISION_NU = 0.9 * math.pi
 #: release points per loiter turn flown by :func:`arrival_curve` (1 deg apart)
 PHASE_SAMPLES = 360
 
@@ -163,7 +163,8 @@ def release_tracks(
         east_m, north_m, heading_rad, speed_ms, target, model, turn_rate0, track_from,
         record=True, wind=wind,
     )  # fmt: skip
-    return result - model.lag_s, np.stack(track, axis=0)
+    assert track is not None
+    return result - model.lag_s, track
 
 
 def _fly(
@@ -177,103 +178,11 @@ def _fly(
     track_from: tuple[float, float] | None,
     record: bool = False,
     wind: tuple[float, float] = (0.0, 0.0),
-) -> tuple[FloatArray, list[FloatArray]]:
-    """The L1 integration behind :func:`time_to_pass` and :func:`release_tracks`."""
-    e, n, psi, v, w = np.broadcast_arrays(
-        *(np.asarray(x, dtype=float) for x in (east_m, north_m, heading_rad, speed_ms, turn_rate0))
-    )
-    e, n, psi, v, w = (x.astype(float).ravel().copy() for x in (e, n, psi, v, w))
-    te, tn = target
-    ab = (0.0, 0.0)
-    if track_from is not None:
-        length = math.hypot(te - track_from[0], tn - track_from[1])
-        ab = ((te - track_from[0]) / length, (tn - track_from[1]) / length)
-    dt = model.dt_s
-    we, wn = float(wind[0]), float(wind[1])
-    w_pursuit = model.max_pursuit_rate
-    w_bank = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / np.maximum(v, 0.1)
-    # a passage is a local minimum closer than the pursuit's turn radius (three times that when
-    # tracking a line, which the aircraft may still be joining when it passes A)
-    top = np.maximum(v + math.hypot(we, wn), 0.1)
-    capture = np.maximum(top / w_pursuit, 5.0) * (1.0 if track_from is None else 3.0)
-    # the loiter's own Nu is about +-90 deg (tangent to the circle): no latch at the first step
-    last_nu = np.zeros(e.shape)
-    alpha = 1.0 if model.roll_tau_s <= 0 else 1.0 - math.exp(-dt / model.roll_tau_s)
-    result = np.full(e.shape, np.nan)
-    d_prev2 = np.full(e.shape, np.inf)
-    d_prev = np.hypot(te - e, tn - n)
-    track: list[FloatArray] = [np.stack([e, n], axis=1)] if record else []
-    active = np.ones(e.shape, dtype=bool)
-    steps = int(model.max_time_s / dt)
-    for k in range(1, steps + 1):
-        # the ground velocity: L1 steers the ground course (in still air, the heading)
-        ge, gn = v * np.cos(psi) + we, v * np.sin(psi) + wn
-        ground = np.maximum(np.hypot(ge, gn), 0.1)
-        course = psi if we == 0.0 and wn == 0.0 else np.arctan2(gn, ge)
-        if track_from is None:
-            bearing = np.arctan2(tn - n, te - e)
-            nu = (bearing - course + math.pi) % (2 * math.pi) - math.pi
-        else:
-            nu = _track_nu(e, n, course, ground, track_from, ab, model)
-        # AP_L1_Control::_prevent_indecision: pointing away (|Nu| > 0.9 pi now and before) and
-        # Nu changed sign: keep turning the way it was decided (the roll lag would otherwise
-        # carry the aircraft across the flip and the turn would reverse)
-        flip = (np.abs(nu) > INDECISION_NU) & (np.abs(last_nu) > INDECISION_NU) & (nu * last_nu < 0)
-        nu = np.where(flip, last_nu, nu)
-        last_nu = nu
-        nu = np.clip(nu, -math.pi / 2, math.pi / 2)
-        w_cmd = np.clip(w_pursuit * (ground / np.maximum(v, 0.1)) * np.sin(nu), -w_bank, w_bank)
-        w = w + alpha * (w_cmd - w)
-        # midpoint step of the unicycle (exact for a constant turn rate over dt, to O(dt^3)),
-        # carried by the wind
-        mid = psi + 0.5 * w * dt
-        e = e + (v * np.cos(mid) + we) * dt
-        n = n + (v * np.sin(mid) + wn) * dt
-        psi = psi + w * dt
-        d = np.hypot(te - e, tn - n)
-        if record:
-            track.append(np.stack([e, n], axis=1))
-        # the passage is the local minimum of the distance reached *on the way in* (closer than
-        # the pursuit's own turn radius): moving away at first, before the turn, is not one
-        passed = active & (d > d_prev) & (d_prev < d_prev2) & (d_prev < capture)
-        if passed.any():
-            # parabola through (k-2, k-1, k) distances: vertex offset from step k-1
-            d0, d1, d2 = d_prev2[passed], d_prev[passed], d[passed]
-            curvature = d0 - 2 * d1 + d2
-            offset = np.where(
-                curvature > 1e-12, 0.5 * (d0 - d2) / np.maximum(curvature, 1e-12), 0.0
-            )
-            result[passed] = (k - 1 + np.clip(offset, -1.0, 1.0)) * dt
-            active &= ~passed
-            if not active.any():
-                break
-        d_prev2, d_prev = d_prev, d
-    return result + model.lag_s, track
-
-
-def _track_nu(
-    e: FloatArray,
-    n: FloatArray,
-    psi: FloatArray,
-    v: FloatArray,
-    start: tuple[float, float],
-    ab: tuple[float, float],
-    model: PursuitModel,
-) -> FloatArray:
-    """L1's Nu (ENU: + = turn counter-clockwise) for the leg from ``start`` along unit ``ab``."""
-    l1 = model.l1_damping * model.l1_period_s * v / math.pi
-    ae, an = e - start[0], n - start[1]
-    wpa = np.hypot(ae, an)
-    along = ae * ab[0] + an * ab[1]
-    # behind the leg's start by more than 45 deg and farther than L1: fly to the start first
-    to_start = (wpa > l1) & (along < -0.7071 * np.maximum(wpa, 1.0))
-    nu_start = (np.arctan2(-an, -ae) - psi + math.pi) % (2 * math.pi) - math.pi
-    ve, vn = np.cos(psi), np.sin(psi)
-    nu2 = np.arctan2(ve * ab[1] - vn * ab[0], ve * ab[0] + vn * ab[1])  # velocity to track
-    xtrack = ae * ab[1] - an * ab[0]  # > 0: right of the track, turn left
-    nu1 = np.arcsin(np.clip(xtrack / np.maximum(l1, 0.1), -0.7071, 0.7071))
-    nu_track = (nu1 + nu2 + math.pi) % (2 * math.pi) - math.pi
-    return np.where(to_start, nu_start, nu_track)
+) -> tuple[FloatArray, FloatArray | None]:
+    """The L1 integration behind :func:`time_to_pass` and :func:`release_tracks`: one leg of
+    :func:`.l1_batch.fly_legs` (which flies many legs at once)."""
+    leg = ReleaseLeg(east_m, north_m, heading_rad, speed_ms, target, turn_rate0, track_from)
+    return fly_legs([leg], model, wind, record)[0]
 
 
 def circle_states(

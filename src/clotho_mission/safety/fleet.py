@@ -25,7 +25,9 @@ from clotho_mission.safety.occupancy import (
     mission_shape,
     occupancy,
     planned_track,
+    runin_key,
 )
+from clotho_mission.safety.runin import runin_legs
 from clotho_mission.safety.search import search_approaches
 from clotho_mission.safety.separation import (
     PhaseApproach,
@@ -122,20 +124,32 @@ def route_track(flight: Flight, frame: Any, model: Model) -> Track:
     return extend_track(track, (float(e), float(n), float(last.z)), float(traj.v_ms[-1]))
 
 
-def flight_occupancy(
-    flight: Flight, frame: Any, model: Model, release_model: PursuitModel = SITL_MODEL
-) -> Occupancy:
-    track = route_track(flight, frame, model)
+def runin_speed_ms(flight: Flight) -> float:
+    """The true airspeed of the hold and the run-in into A."""
     v_a = float(flight.trajectory.v_ms[0])  # in still air the planned speed is the airspeed
     if flight.wind_en_ms != (0.0, 0.0):  # in wind it is a ground speed: the airspeed at A
         v_a = float(airspeed_for_ms(v_a, flight.path.start_pose[2], flight.wind_en_ms))
+    return v_a
+
+
+def flight_occupancy(
+    flight: Flight,
+    frame: Any,
+    model: Model,
+    release_model: PursuitModel = SITL_MODEL,
+    track: Track | None = None,
+) -> Occupancy:
+    """One vehicle's whole flight under ``model`` (``track``: its :func:`route_track`, when the
+    caller has it)."""
+    if track is None:
+        track = route_track(flight, frame, model)
     return occupancy(
         flight.id,
         flight.items,
         frame,
         track,
         turn_radius_m=flight.aircraft.min_turn_radius_m,
-        runin_speed_ms=v_a,
+        runin_speed_ms=runin_speed_ms(flight),
         release_model=release_model,
         rtl_altitude_m=flight.rtl_altitude_m,
         wind_ms=flight.wind_max_ms,
@@ -153,8 +167,41 @@ def check_whole_flight(
     """The whole-flight separation of a fleet under one model (module docstring): every loss and
     piece of advice, and the closest approach per pair of phases, found through a spatial index
     (:func:`clotho_mission.safety.search.search_approaches`, the same as comparing every pair)."""
-    occupancies = [flight_occupancy(f, frame, model, release_model) for f in flights]
-    approaches = search_approaches(occupancies, safety_distance_m)
-    return WholeFlightReport(
-        model, safety_distance_m, tuple(approaches), per_phase_minimum(approaches)
-    )
+    return check_whole_flights(flights, frame, safety_distance_m, (model,), release_model)[0]
+
+
+def check_whole_flights(
+    flights: Sequence[Flight],
+    frame: Any,
+    safety_distance_m: float,
+    models: Sequence[Model] = ("planned", "commanded"),
+    release_model: PursuitModel = SITL_MODEL,
+) -> tuple[WholeFlightReport, ...]:
+    """:func:`check_whole_flight` under each of ``models``, each report the same as alone. What
+    costs is shared: the run-in legs of every vehicle under every model are flown in one batch
+    (:func:`clotho_mission.safety.runin.runin_legs`; a run-in flies into A as the route track
+    starts it, which the two models place apart by the items' coordinate rounding, so they are
+    distinct legs, flown together)."""
+    tracks = {m: [route_track(f, frame, m) for f in flights] for m in models}
+    keys = []
+    for k, f in enumerate(flights):
+        hold = mission_shape(f.items, frame).hold
+        if hold is None:
+            continue
+        for m in models:
+            a_en = (float(tracks[m][k].east_m[0]), float(tracks[m][k].north_m[0]))
+            keys.append(runin_key(hold, a_en, runin_speed_ms(f), release_model))
+    runin_legs(keys)  # one batch; occupancy() below finds them remembered
+    reports = []
+    for m in models:
+        occupancies = [
+            flight_occupancy(f, frame, m, release_model, track)
+            for f, track in zip(flights, tracks[m])
+        ]
+        approaches = search_approaches(occupancies, safety_distance_m)
+        reports.append(
+            WholeFlightReport(
+                m, safety_distance_m, tuple(approaches), per_phase_minimum(approaches)
+            )
+        )
+    return tuple(reports)

@@ -29,13 +29,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from functools import lru_cache
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel, release_tracks
+from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel
 from clotho_mission.mission.items import (
     CMD_DO_LAND_START,
     CMD_NAV_LAND,
@@ -55,6 +54,7 @@ from clotho_mission.safety.footprint import (
     lane,
     part_distance_m,
 )
+from clotho_mission.safety.runin import RunInKey, runin_legs
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -177,9 +177,14 @@ def mission_shape(items: Sequence[MissionItem], frame: EnuFrameLike) -> MissionS
     home_alt = float(origin.alt_m) if origin is not None else 0.0
     begin = 0
     home_en = (0.0, 0.0)
-    if items and items[0].command == CMD_NAV_WAYPOINT and items[0].frame in (
-        FRAME_GLOBAL,
-        FRAME_GLOBAL_INT,
+    if (
+        items
+        and items[0].command == CMD_NAV_WAYPOINT
+        and items[0].frame
+        in (
+            FRAME_GLOBAL,
+            FRAME_GLOBAL_INT,
+        )
     ):
         e, n, _ = frame.to_enu(items[0].lat_deg, items[0].lon_deg, items[0].z)
         home_en = (float(e), float(n))
@@ -211,7 +216,9 @@ def mission_shape(items: Sequence[MissionItem], frame: EnuFrameLike) -> MissionS
         it = items[i]
         if it.command == CMD_NAV_WAYPOINT:
             last = i
-        elif it.command < CMD_NAV_LAST or it.command == CMD_DO_LAND_START:  # a NAV command, or a landing
+        elif (
+            it.command < CMD_NAV_LAST or it.command == CMD_DO_LAND_START
+        ):  # a NAV command, or a landing
             end = it
             break
     landing: list[tuple[float, float, float]] = []
@@ -253,9 +260,7 @@ def occupancy(
     release_by = 0.0  # the latest the aircraft is still before its run-in
     if shape.hold is not None:
         he, hn, hu, hr = shape.hold
-        runin = runin_phase(
-            vehicle_id, (he, hn, hu, hr), a_en, a_up, runin_speed_ms, release_model
-        )
+        runin = runin_phase(vehicle_id, (he, hn, hu, hr), a_en, a_up, runin_speed_ms, release_model)
         timed.append(runin)
         starts = np.array([runin.t_s[np.argmax(row)] for row in runin.valid])
         release_by = float(np.max(starts))  # the release that comes last (closest to A)
@@ -294,8 +299,16 @@ def occupancy(
     if end is not None and end.command == CMD_NAV_LOITER_UNLIM:
         e, n, _ = frame.to_enu(end.lat_deg, end.lon_deg, 0.0)
         volumes.append(
-            end_loiter_volume(vehicle_id, (float(e), float(n)), float(end.param3), float(end.z),
-                              end_en, end_up, t_end, *winds)
+            end_loiter_volume(
+                vehicle_id,
+                (float(e), float(n)),
+                float(end.param3),
+                float(end.z),
+                end_en,
+                end_up,
+                t_end,
+                *winds,
+            )
         )
     elif end is not None and end.command == CMD_NAV_RETURN_TO_LAUNCH:
         low, high = min(end_up, rtl_altitude_m), max(end_up, rtl_altitude_m)
@@ -368,6 +381,22 @@ def end_loiter_volume(
     )
 
 
+def runin_key(
+    hold: tuple[float, float, float, float],
+    a_en: tuple[float, float],
+    speed_ms: float,
+    model: PursuitModel = SITL_MODEL,
+    phases: int = RUNIN_PHASES,
+) -> RunInKey:
+    """What :func:`runin_phase`'s legs depend on: pass many to :func:`.runin.runin_legs` to fly
+    them in one batch before building the phases (the hold's altitude is not part of it)."""
+    he, hn, _, hr = hold
+    return RunInKey(
+        float(he), float(hn), float(hr), (float(a_en[0]), float(a_en[1])), float(speed_ms),
+        replace(model, dt_s=RUNIN_DT_S), phases, SAMPLE_DT_S,
+    )  # fmt: skip
+
+
 def runin_phase(
     vehicle_id: str,
     hold: tuple[float, float, float, float],
@@ -377,54 +406,16 @@ def runin_phase(
     model: PursuitModel = SITL_MODEL,
     phases: int = RUNIN_PHASES,
 ) -> TimedPhase:
-    """The release legs from ``phases`` points of the hold circle, each passing A at t = 0."""
+    """The release legs from ``phases`` points of the hold circle, each passing A at t = 0
+    (remembered: :mod:`.runin`)."""
     he, hn, hu, hr = hold
-    grid, east_k, north_k, pass_s = _runin_legs(
-        float(he), float(hn), float(hr), (float(a_en[0]), float(a_en[1])), float(speed_ms),
-        replace(model, dt_s=RUNIN_DT_S), phases,
-    )
+    grid, east_k, north_k, pass_s = runin_legs([runin_key(hold, a_en, speed_ms, model, phases)])[0]
     valid = grid[None, :] >= -pass_s[:, None] - 1e-9
     leg = max(math.hypot(a_en[0] - he, a_en[1] - hn), 1e-6)
     ux, uy = (a_en[0] - he) / leg, (a_en[1] - hn) / leg
     progress = np.clip(((east_k - he) * ux + (north_k - hn) * uy) / leg, 0.0, 1.0)
     up = hu + (a_up - hu) * progress
     return TimedPhase(vehicle_id, "run-in", grid, east_k, north_k, up, valid)
-
-
-@lru_cache(maxsize=256)
-def _runin_legs(
-    he: float,
-    hn: float,
-    hr: float,
-    a_en: tuple[float, float],
-    speed_ms: float,
-    model: PursuitModel,
-    phases: int,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Release legs on a grid of t (passing A at t = 0): (t, east (K, T), north (K, T), pass
-    times (K,)). Cached: placement tries several altitudes for one hold position."""
-    radius = abs(hr)
-    sense = -1.0 if hr > 0 else 1.0  # ArduPilot: param3 > 0 loiters clockwise
-    angle = np.linspace(0.0, 2 * math.pi, phases, endpoint=False)
-    east = he + radius * np.cos(angle)
-    north = hn + radius * np.sin(angle)
-    heading = angle + sense * math.pi / 2
-    rate = sense * speed_ms / radius
-    pass_s, xy = release_tracks(
-        east, north, heading, speed_ms, a_en, model, turn_rate0=rate, track_from=(he, hn)
-    )
-    pass_s = np.where(np.isfinite(pass_s), pass_s, model.max_time_s)
-    t_max = float(np.max(pass_s))
-    grid = np.arange(-t_max, SAMPLE_DT_S / 2, SAMPLE_DT_S)
-    grid[-1] = 0.0
-    steps = np.arange(xy.shape[0]) * model.dt_s
-    east_k = np.empty((phases, len(grid)))
-    north_k = np.empty((phases, len(grid)))
-    for k in range(phases):
-        since_release = grid + pass_s[k]
-        east_k[k] = np.interp(since_release, steps, xy[:, k, 0])
-        north_k[k] = np.interp(since_release, steps, xy[:, k, 1])
-    return grid, east_k, north_k, pass_s
 
 
 def _single(vehicle_id: str, phase: str, track: Track) -> TimedPhase:

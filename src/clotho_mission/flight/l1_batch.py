@@ -1,0 +1,254 @@
+"""The L1 release integration of :mod:`.release_model`, for many release legs at once (pure).
+
+A release leg is a set of start states (e.g. the points round one hold circle) flown into one
+target A, optionally tracking the line from ``track_from`` (the hold centre) to A. The time-step
+loop is the same for every leg, so :func:`fly_legs` integrates all of them together: one numpy
+operation per step for every state of every leg, not one per leg. The step count is what the
+integration costs (about a hundred small array operations a step), so a fleet's run-ins cost about
+as much as one aircraft's. Each state's arithmetic is the same operation for operation as when its
+leg is flown alone, so the results are identical, and each leg's recorded track ends where its own
+flight would have stopped (when its last state passed A).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+G_MS2 = 9.80665
+#: AP_L1_Control's indecision limit on |Nu| (0.9 pi)
+INDECISION_NU = 0.9 * math.pi
+
+
+class L1Tuning(Protocol):
+    """What the integration reads of a :class:`.release_model.PursuitModel`."""
+
+    @property
+    def l1_period_s(self) -> float: ...
+    @property
+    def l1_damping(self) -> float: ...
+    @property
+    def bank_max_deg(self) -> float: ...
+    @property
+    def roll_tau_s(self) -> float: ...
+    @property
+    def lag_s(self) -> float: ...
+    @property
+    def dt_s(self) -> float: ...
+    @property
+    def max_time_s(self) -> float: ...
+    @property
+    def max_pursuit_rate(self) -> float: ...
+
+
+@dataclass(frozen=True)
+class ReleaseLeg:
+    """Start states (broadcast together, any shape; flattened) flown into ``target``."""
+
+    east_m: FloatArray | float
+    north_m: FloatArray | float
+    heading_rad: FloatArray | float
+    speed_ms: FloatArray | float
+    target: tuple[float, float]
+    turn_rate0: FloatArray | float = 0.0
+    track_from: tuple[float, float] | None = None
+
+
+def fly_legs(
+    legs: Sequence[ReleaseLeg],
+    model: L1Tuning,
+    wind: tuple[float, float] = (0.0, 0.0),
+    record: bool = False,
+) -> list[tuple[FloatArray, FloatArray | None]]:
+    """Per leg: (times to pass its target + ``model.lag_s`` (K,), positions (steps, K, 2) when
+    ``record``, else None). Legs with and without ``track_from`` are flown in separate batches."""
+    out: list[tuple[FloatArray, FloatArray | None]] = [(np.empty(0), None)] * len(legs)
+    for tracking in (True, False):
+        idx = [i for i, leg in enumerate(legs) if (leg.track_from is not None) == tracking]
+        if idx:
+            for i, res in zip(idx, _fly_batch([legs[i] for i in idx], model, wind, record)):
+                out[i] = res
+    return out
+
+
+def _states(leg: ReleaseLeg) -> list[FloatArray]:
+    arrays = np.broadcast_arrays(
+        *(np.asarray(x, dtype=float)
+          for x in (leg.east_m, leg.north_m, leg.heading_rad, leg.speed_ms, leg.turn_rate0))
+    )  # fmt: skip
+    return [x.astype(float).ravel().copy() for x in arrays]
+
+
+def _fly_batch(
+    legs: Sequence[ReleaseLeg], model: L1Tuning, wind: tuple[float, float], record: bool
+) -> list[tuple[FloatArray, FloatArray | None]]:
+    """One integration over every state of ``legs`` (all tracking a line, or none). A leg whose
+    states have all passed drops out of the arrays (the others go on with fewer columns)."""
+    states = [_states(leg) for leg in legs]
+    sizes = [len(s[0]) for s in states]
+    bounds = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    tracking = legs[0].track_from is not None
+
+    def per_state(values: Sequence[float]) -> FloatArray:
+        return np.repeat(np.asarray(values, dtype=float), sizes)
+
+    # every per-state array, compacted together when a leg drops out
+    x: dict[str, NDArray[Any]] = {
+        key: np.concatenate([s[j] for s in states])
+        for j, key in enumerate(("e", "n", "psi", "v", "w"))
+    }
+    x["te"] = per_state([leg.target[0] for leg in legs])
+    x["tn"] = per_state([leg.target[1] for leg in legs])
+    if tracking:
+        starts = [leg.track_from for leg in legs if leg.track_from is not None]
+        ab = []
+        for leg, (se, sn) in zip(legs, starts):
+            length = math.hypot(leg.target[0] - se, leg.target[1] - sn)
+            ab.append(((leg.target[0] - se) / length, (leg.target[1] - sn) / length))
+        x["fe"], x["fn"] = per_state([s[0] for s in starts]), per_state([s[1] for s in starts])
+        x["abe"], x["abn"] = per_state([a[0] for a in ab]), per_state([a[1] for a in ab])
+    dt = model.dt_s
+    we, wn = float(wind[0]), float(wind[1])
+    still = we == 0.0 and wn == 0.0
+    w_pursuit = model.max_pursuit_rate
+    x["v_floor"] = np.maximum(x["v"], 0.1)
+    x["w_bank"] = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / x["v_floor"]
+    x["neg_bank"] = -x["w_bank"]
+    l1_gain = model.l1_damping * model.l1_period_s
+    # a passage is a local minimum closer than the pursuit's turn radius (three times that when
+    # tracking a line, which the aircraft may still be joining when it passes A)
+    top = np.maximum(x["v"] + math.hypot(we, wn), 0.1)
+    x["capture"] = np.maximum(top / w_pursuit, 5.0) * (1.0 if not tracking else 3.0)
+    # the loiter's own Nu is about +-90 deg (tangent to the circle): no latch at the first step
+    x["last_nu"] = np.zeros(len(x["e"]))
+    x["far"] = np.zeros(len(x["e"]), dtype=bool)  # |last_nu| > INDECISION_NU
+    alpha = 1.0 if model.roll_tau_s <= 0 else 1.0 - math.exp(-dt / model.roll_tau_s)
+    result = np.full(len(x["e"]), np.nan)
+    x["d_prev2"] = np.full(len(x["e"]), np.inf)
+    x["d_prev"] = np.hypot(x["te"] - x["e"], x["tn"] - x["n"])
+    x["active"] = np.ones(len(x["e"]), dtype=bool)
+    x["cols"] = np.arange(len(x["e"]))  # each live column's index among all states
+    # recorded positions: segments of steps with the same live columns
+    segments: list[tuple[FloatArray, list[FloatArray], list[FloatArray]]] = []
+    east_rows: list[FloatArray] = [x["e"]] if record else []
+    north_rows: list[FloatArray] = [x["n"]] if record else []
+    # the step after which each leg's last state passed (its own flight would stop there)
+    done_at = [-1] * len(legs)
+    steps = int(model.max_time_s / dt)
+    half_pi, two_pi = math.pi / 2, 2 * math.pi
+    k = 0
+    e, n, psi, w = x["e"], x["n"], x["psi"], x["w"]
+    for k in range(1, steps + 1):
+        v, te, tn, v_floor = x["v"], x["te"], x["tn"], x["v_floor"]
+        # the ground velocity: L1 steers the ground course (in still air, the heading)
+        cos_psi, sin_psi = np.cos(psi), np.sin(psi)
+        if still:
+            ground = np.maximum(np.hypot(v * cos_psi, v * sin_psi), 0.1)
+            course, cos_c, sin_c = psi, cos_psi, sin_psi
+        else:
+            ge, gn = v * cos_psi + we, v * sin_psi + wn
+            ground = np.maximum(np.hypot(ge, gn), 0.1)
+            course = np.arctan2(gn, ge)
+            cos_c, sin_c = np.cos(course), np.sin(course)
+        if not tracking:
+            bearing = np.arctan2(tn - n, te - e)
+            nu = (bearing - course + math.pi) % two_pi - math.pi
+        else:
+            # L1's Nu (ENU: + = turn counter-clockwise) for the leg from (fe, fn) along (abe, abn)
+            abe, abn = x["abe"], x["abn"]
+            l1 = l1_gain * ground / math.pi
+            ae, an = e - x["fe"], n - x["fn"]
+            wpa = np.hypot(ae, an)
+            along = ae * abe + an * abn
+            # behind the leg's start by more than 45 deg and farther than L1: fly to it first
+            to_start = (wpa > l1) & (along < -0.7071 * np.maximum(wpa, 1.0))
+            nu_start = (np.arctan2(-an, -ae) - course + math.pi) % two_pi - math.pi
+            nu2 = np.arctan2(cos_c * abn - sin_c * abe, cos_c * abe + sin_c * abn)
+            xtrack = ae * abn - an * abe  # > 0: right of the track, turn left
+            ratio = xtrack / np.maximum(l1, 0.1)
+            nu1 = np.arcsin(np.minimum(np.maximum(ratio, -0.7071), 0.7071))
+            nu_track = (nu1 + nu2 + math.pi) % two_pi - math.pi
+            nu = np.where(to_start, nu_start, nu_track)
+        # AP_L1_Control::_prevent_indecision: pointing away (|Nu| > 0.9 pi now and before) and
+        # Nu changed sign: keep turning the way it was decided (the roll lag would otherwise
+        # carry the aircraft across the flip and the turn would reverse). A kept Nu is itself
+        # beyond the limit, so |last Nu| > 0.9 pi next step is this step's |Nu| > 0.9 pi.
+        last_nu = x["last_nu"]
+        far = np.abs(nu) > INDECISION_NU
+        flip = far & x["far"] & (nu * last_nu < 0)
+        nu = np.where(flip, last_nu, nu)
+        x["last_nu"], x["far"] = nu, far
+        nu = np.minimum(np.maximum(nu, -half_pi), half_pi)
+        w_cmd = w_pursuit * (ground / v_floor) * np.sin(nu)
+        w_cmd = np.minimum(np.maximum(w_cmd, x["neg_bank"]), x["w_bank"])
+        w = w + alpha * (w_cmd - w)
+        # midpoint step of the unicycle (exact for a constant turn rate over dt, to O(dt^3)),
+        # carried by the wind
+        mid = psi + 0.5 * w * dt
+        e = e + (v * np.cos(mid) + we) * dt
+        n = n + (v * np.sin(mid) + wn) * dt
+        psi = psi + w * dt
+        d = np.hypot(te - e, tn - n)
+        if record:
+            east_rows.append(e)
+            north_rows.append(n)
+        # the passage is the local minimum of the distance reached *on the way in* (closer than
+        # the pursuit's own turn radius): moving away at first, before the turn, is not one
+        d_prev, d_prev2, active = x["d_prev"], x["d_prev2"], x["active"]
+        passed = active & (d > d_prev) & (d_prev < d_prev2) & (d_prev < x["capture"])
+        if passed.any():
+            # parabola through (k-2, k-1, k) distances: vertex offset from step k-1
+            d0, d1, d2 = d_prev2[passed], d_prev[passed], d[passed]
+            curvature = d0 - 2 * d1 + d2
+            offset = np.where(
+                curvature > 1e-12, 0.5 * (d0 - d2) / np.maximum(curvature, 1e-12), 0.0
+            )
+            cols = x["cols"]
+            result[cols[passed]] = (k - 1 + np.minimum(np.maximum(offset, -1.0), 1.0)) * dt
+            active = active & ~passed
+            pending = np.zeros(len(bounds) - 1, dtype=bool)
+            np.logical_or.at(pending, np.searchsorted(bounds, cols[active], side="right") - 1, True)
+            finished = [g for g in range(len(legs)) if done_at[g] < 0 and not pending[g]]
+            for g in finished:
+                done_at[g] = k
+            if not active.any():
+                break
+            if finished:  # drop the finished legs' columns
+                keep = pending[np.searchsorted(bounds, cols, side="right") - 1]
+                if record:
+                    segments.append((cols, east_rows, north_rows))
+                    east_rows, north_rows = [], []
+                x.update(e=e, n=n, psi=psi, w=w, d_prev2=d, active=active)
+                x = {key: value[keep] for key, value in x.items()}
+                x["d_prev"], x["d_prev2"] = x["d_prev2"], x["d_prev"]
+                e, n, psi, w = x["e"], x["n"], x["psi"], x["w"]
+                continue
+        x["d_prev2"], x["d_prev"], x["active"] = d_prev, d, active
+    result = result + model.lag_s
+    out: list[tuple[FloatArray, FloatArray | None]] = []
+    if record:
+        segments.append((x["cols"], east_rows, north_rows))
+    stacked = [(cols, np.array(east), np.array(north)) for cols, east, north in segments if east]
+    for g in range(len(legs)):
+        lo, hi = int(bounds[g]), int(bounds[g + 1])
+        track = None
+        if record:
+            rows = (done_at[g] if done_at[g] >= 0 else k) + 1
+            parts = []
+            for cols, east_a, north_a in stacked:
+                a, b = np.searchsorted(cols, lo), np.searchsorted(cols, hi)
+                if rows <= 0 or a == b:
+                    break  # done (or dropped: every later segment is without it too)
+                take = min(rows, len(east_a))
+                parts.append(np.stack([east_a[:take, a:b], north_a[:take, a:b]], axis=2))
+                rows -= take
+            track = np.concatenate(parts, axis=0)
+        out.append((result[lo:hi], track))
+    return out
