@@ -43,8 +43,10 @@ from clotho_mission.safety.occupancy import (
     end_loiter_volume,
     extend_track,
     loiter_band_m,
+    runin_key,
     runin_phase,
 )
+from clotho_mission.safety.runin import runin_legs
 from clotho_mission.safety.separation import losses, occupancy_box, pair_separation
 
 #: vertical spacing of stacked holds and loiters beyond R_safe (m): room for altitude-keeping error
@@ -137,13 +139,30 @@ def end_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[EndLo
     return [c for _, c in sorted(ranked, key=lambda x: x[0])]
 
 
+def _hold(a: Aircraft, choice: HoldChoice) -> tuple[tuple[float, float, float, float], float]:
+    """The hold (centre, altitude, signed radius) of ``choice`` and the run-in's airspeed."""
+    e, n, psi = a.start
+    ce, cn = e - choice.distance_m * math.cos(psi), n - choice.distance_m * math.sin(psi)
+    v_a = a.speed_at_a_ms if a.airspeed_at_a_ms is None else a.airspeed_at_a_ms
+    return (ce, cn, choice.altitude_m, a.loiter_radius_m), v_a
+
+
+def prefetch_runins(pairs: Sequence[tuple[Aircraft, HoldChoice]], model: PursuitModel) -> None:
+    """Fly the run-ins of these candidates in one batch (:mod:`.runin` remembers them), so that
+    :func:`hold_pieces` finds them; the altitude does not matter to a run-in."""
+    keys = []
+    for a, choice in pairs:
+        hold, v_a = _hold(a, choice)
+        keys.append(runin_key(hold, a.start[:2], v_a, model))
+    runin_legs(keys)
+
+
 def hold_pieces(
     a: Aircraft, choice: HoldChoice, model: PursuitModel
 ) -> tuple[TimedPhase, Volume]:
-    e, n, psi = a.start
-    ce, cn = e - choice.distance_m * math.cos(psi), n - choice.distance_m * math.sin(psi)
-    hold = (ce, cn, choice.altitude_m, a.loiter_radius_m)
-    v_a = a.speed_at_a_ms if a.airspeed_at_a_ms is None else a.airspeed_at_a_ms
+    e, n, _ = a.start
+    hold, v_a = _hold(a, choice)
+    ce, cn = hold[0], hold[1]
     runin = runin_phase(a.id, hold, (e, n), a.altitude_m, v_a, model)
     release_by = float(max(runin.t_s[np.argmax(row)] for row in runin.valid))
     volume = Volume(
@@ -234,6 +253,12 @@ def place_fleet(
     for a in fleet:
         lo_all[order[a.id]], hi_all[order[a.id]] = occupancy_box(routes[a.id])
     cache = BoundsCache()
+    # every aircraft's first hold candidate, flown in one batch (the later ones when tried)
+    prefetch_runins(
+        [(a, hold_candidates(a, spacing, safety_distance_m)[0])
+         for a in fleet if a.hold_distance_m is not None],
+        model,
+    )  # fmt: skip
 
     def conflicts(mine: Occupancy) -> float:
         """The closest approach (m) of ``mine`` to everyone else; inf when clear."""

@@ -141,71 +141,117 @@ def _shifted(bins: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     return shapely.box(boxes[:, 0] + off, boxes[:, 1], boxes[:, 2] + off, boxes[:, 3])
 
 
-def _broad_pairs(items: list[_Item], x: str, y: str, distance_m: float) -> set[tuple[int, int]]:
-    """Pairs (p < q) of items of different aircraft, one named ``x`` and one ``y``, that may come
-    within ``distance_m``: timed phases whose 2-D boxes of a common time bin do, a timed phase and
-    a volume whose boxes do in a bin the volume is occupied in, volumes whose windows overlap and
-    whose boxes do. A superset of the pairs whose bound is within ``distance_m``."""
-    owner = np.array([it.vehicle for it in items], dtype=np.int64)
-    named = {name: [k for k, it in enumerate(items) if it.name == name] for name in {x, y}}
-    timed = {n: [k for k in ks if not items[k].is_volume] for n, ks in named.items()}
-    vols = {n: [k for k in ks if items[k].is_volume] for n, ks in named.items()}
-    found: list[np.ndarray] = []
+class _Broad:
+    """The broad phase over one fleet's items: what does not depend on the distance (each name's
+    time-bin rows, their shifted boxes and index, each volume's bins) is built once and kept
+    across the pairs of names and the doubling distances of one search."""
 
-    def add(p: np.ndarray, q: np.ndarray) -> None:
-        keep = owner[p] != owner[q]
-        found.append(np.stack([np.minimum(p[keep], q[keep]), np.maximum(p[keep], q[keep])], 1))
+    def __init__(self, items: list[_Item]) -> None:
+        self.items = items
+        self.owner = np.array([it.vehicle for it in items], dtype=np.int64)
+        self._named: dict[str, list[int]] = {}
+        for k, it in enumerate(items):
+            self._named.setdefault(it.name, []).append(k)
+        self._rows: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._boxes: dict[str, np.ndarray] = {}
+        self._trees: dict[str, shapely.STRtree] = {}
+        self._vol_rows: dict[tuple[str, str], tuple[np.ndarray, shapely.STRtree] | None] = {}
 
-    rows = {n: _timed_rows(items, timed[n]) for n in named}
-    # timed with timed, bin by bin (one index: the bins are set far apart)
-    ix, bx, gx = rows[x]
-    iy, by, gy = rows[y]
-    if len(ix) and len(iy):
-        tree = shapely.STRtree(_shifted(by, gy))
-        src, dst = tree.query(_shifted(bx, gx), predicate="dwithin", distance=distance_m)
-        add(ix[src], iy[dst])
-    # timed with volumes: each volume's box repeated in every bin of its window
-    for tn, vn in ((x, y), (y, x)):
-        it_, bt, gt = rows[tn]
-        if not len(it_) or not vols[vn]:
-            continue
-        all_bins = np.unique(bt)
-        vi, vb, vg = [], [], []
-        for k in vols[vn]:
-            vol = items[k].volume
-            assert vol is not None
-            start = all_bins * BIN_S
-            when = all_bins[(start <= vol.t_to_s) & (start + BIN_S >= vol.t_from_s)]
-            box = items[k].box
-            vi.append(np.full(len(when), k, dtype=np.int64))
-            vb.append(when)
-            vg.append(np.tile([box[0], box[2], box[1], box[3]], (len(when), 1)))
-        vi_a, vb_a, vg_a = np.concatenate(vi), np.concatenate(vb), np.concatenate(vg)
-        if len(vi_a):
-            tree = shapely.STRtree(_shifted(vb_a, vg_a))
-            src, dst = tree.query(_shifted(bt, gt), predicate="dwithin", distance=distance_m)
-            add(it_[src], vi_a[dst])
-    # volumes with volumes: windows and boxes, all at once
-    if vols[x] and vols[y]:
-        a = np.array(vols[x])
-        b = np.array(vols[y])
-        wa = np.array([(items[k].volume.t_from_s, items[k].volume.t_to_s) for k in a])  # type: ignore[union-attr]
-        wb = np.array([(items[k].volume.t_from_s, items[k].volume.t_to_s) for k in b])  # type: ignore[union-attr]
-        overlap = (wa[:, None, 0] <= wb[None, :, 1]) & (wb[None, :, 0] <= wa[:, None, 1])
-        ba = np.array([items[k].box for k in a])
-        bb = np.array([items[k].box for k in b])
-        gap_e = np.maximum(
-            0.0, np.maximum(bb[None, :, 0] - ba[:, None, 1], ba[:, None, 0] - bb[None, :, 1])
-        )
-        gap_n = np.maximum(
-            0.0, np.maximum(bb[None, :, 2] - ba[:, None, 3], ba[:, None, 2] - bb[None, :, 3])
-        )
-        pa, pb = np.nonzero(overlap & (np.hypot(gap_e, gap_n) <= distance_m))
-        add(a[pa], b[pb])
-    if not found:
-        return set()
-    both = np.unique(np.concatenate(found), axis=0)
-    return {(int(p), int(q)) for p, q in both}
+    def timed(self, name: str) -> list[int]:
+        return [k for k in self._named.get(name, []) if not self.items[k].is_volume]
+
+    def vols(self, name: str) -> list[int]:
+        return [k for k in self._named.get(name, []) if self.items[k].is_volume]
+
+    def rows(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if name not in self._rows:
+            self._rows[name] = _timed_rows(self.items, self.timed(name))
+        return self._rows[name]
+
+    def shifted(self, name: str) -> np.ndarray:
+        if name not in self._boxes:
+            _, bins, boxes = self.rows(name)
+            self._boxes[name] = _shifted(bins, boxes)
+        return self._boxes[name]
+
+    def tree(self, name: str) -> shapely.STRtree:
+        if name not in self._trees:
+            self._trees[name] = shapely.STRtree(self.shifted(name))
+        return self._trees[name]
+
+    def volume_rows(self, tn: str, vn: str) -> tuple[np.ndarray, shapely.STRtree] | None:
+        """Each volume named ``vn``'s box repeated in every bin of ``tn``'s rows in its window:
+        (volume item per row, their index)."""
+        if (tn, vn) not in self._vol_rows:
+            it_, bt, _ = self.rows(tn)
+            out = None
+            if len(it_) and self.vols(vn):
+                all_bins = np.unique(bt)
+                vi, vb, vg = [], [], []
+                for k in self.vols(vn):
+                    vol = self.items[k].volume
+                    assert vol is not None
+                    start = all_bins * BIN_S
+                    when = all_bins[(start <= vol.t_to_s) & (start + BIN_S >= vol.t_from_s)]
+                    box = self.items[k].box
+                    vi.append(np.full(len(when), k, dtype=np.int64))
+                    vb.append(when)
+                    vg.append(np.tile([box[0], box[2], box[1], box[3]], (len(when), 1)))
+                vi_a, vb_a, vg_a = np.concatenate(vi), np.concatenate(vb), np.concatenate(vg)
+                if len(vi_a):
+                    out = (vi_a, shapely.STRtree(_shifted(vb_a, vg_a)))
+            self._vol_rows[(tn, vn)] = out
+        return self._vol_rows[(tn, vn)]
+
+    def pairs(self, x: str, y: str, distance_m: float) -> set[tuple[int, int]]:
+        """Pairs (p < q) of items of different aircraft, one named ``x`` and one ``y``, that may
+        come within ``distance_m``: timed phases whose 2-D boxes of a common time bin do, a
+        timed phase and a volume whose boxes do in a bin the volume is occupied in, volumes
+        whose windows overlap and whose boxes do. A superset of the pairs whose bound is within
+        ``distance_m``."""
+        items, owner = self.items, self.owner
+        found: list[np.ndarray] = []
+
+        def add(p: np.ndarray, q: np.ndarray) -> None:
+            keep = owner[p] != owner[q]
+            found.append(np.stack([np.minimum(p[keep], q[keep]), np.maximum(p[keep], q[keep])], 1))
+
+        # timed with timed, bin by bin (one index: the bins are set far apart)
+        ix, _, _ = self.rows(x)
+        iy, _, _ = self.rows(y)
+        if len(ix) and len(iy):
+            src, dst = self.tree(y).query(self.shifted(x), predicate="dwithin", distance=distance_m)
+            add(ix[src], iy[dst])
+        # timed with volumes: each volume's box repeated in every bin of its window
+        for tn, vn in ((x, y), (y, x)):
+            vol_rows = self.volume_rows(tn, vn)
+            if vol_rows is None:
+                continue
+            vi_a, tree = vol_rows
+            src, dst = tree.query(self.shifted(tn), predicate="dwithin", distance=distance_m)
+            add(self.rows(tn)[0][src], vi_a[dst])
+        # volumes with volumes: windows and boxes, all at once
+        vx, vy = self.vols(x), self.vols(y)
+        if vx and vy:
+            a = np.array(vx)
+            b = np.array(vy)
+            wa = np.array([(items[k].volume.t_from_s, items[k].volume.t_to_s) for k in a])  # type: ignore[union-attr]
+            wb = np.array([(items[k].volume.t_from_s, items[k].volume.t_to_s) for k in b])  # type: ignore[union-attr]
+            overlap = (wa[:, None, 0] <= wb[None, :, 1]) & (wb[None, :, 0] <= wa[:, None, 1])
+            ba = np.array([items[k].box for k in a])
+            bb = np.array([items[k].box for k in b])
+            gap_e = np.maximum(
+                0.0, np.maximum(bb[None, :, 0] - ba[:, None, 1], ba[:, None, 0] - bb[None, :, 1])
+            )
+            gap_n = np.maximum(
+                0.0, np.maximum(bb[None, :, 2] - ba[:, None, 3], ba[:, None, 2] - bb[None, :, 3])
+            )
+            pa, pb = np.nonzero(overlap & (np.hypot(gap_e, gap_n) <= distance_m))
+            add(a[pa], b[pb])
+        if not found:
+            return set()
+        both = np.unique(np.concatenate(found), axis=0)
+        return {(int(p), int(q)) for p, q in both}
 
 
 def search_approaches(
@@ -233,11 +279,12 @@ def search_approaches(
     found: dict[tuple[int, int], PhaseApproach] = {}
     seen: set[tuple[int, int]] = set()
     distance = max(safety_distance_m, 1.0)
+    broad = _Broad(items)
     while True:
         for key, (x, y) in keys.items():
             if key in settled and overall_settled:
                 continue
-            for p, q in sorted(_broad_pairs(items, x, y, distance)):
+            for p, q in sorted(broad.pairs(x, y, distance)):
                 if (p, q) in seen:
                     continue
                 a, b = items[p], items[q]
