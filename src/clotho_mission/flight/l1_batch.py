@@ -122,6 +122,11 @@ def _fly_batch(
     x["w_bank"] = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / x["v_floor"]
     x["neg_bank"] = -x["w_bank"]
     l1_gain = model.l1_damping * model.l1_period_s
+    # floors that cannot bind are skipped (the same values: rounding is monotonic): the ground
+    # speed's 0.1 m/s when every airspeed is above 0.2 in still air (|(v cos, v sin)| >= v/sqrt 2),
+    # L1's 0.1 m when L1 at the lowest ground speed (0.1) is already above it
+    fast_ground = still and bool(np.all(x["v"] > 0.2))
+    fast_l1 = l1_gain * 0.1 / math.pi > 0.1
     # a passage is a local minimum closer than the pursuit's turn radius (three times that when
     # tracking a line, which the aircraft may still be joining when it passes A)
     top = np.maximum(x["v"] + math.hypot(we, wn), 0.1)
@@ -150,7 +155,9 @@ def _fly_batch(
         # the ground velocity: L1 steers the ground course (in still air, the heading)
         cos_psi, sin_psi = np.cos(psi), np.sin(psi)
         if still:
-            ground = np.maximum(np.hypot(v * cos_psi, v * sin_psi), 0.1)
+            ground = np.hypot(v * cos_psi, v * sin_psi)
+            if not fast_ground:
+                ground = np.maximum(ground, 0.1)
             course, cos_c, sin_c = psi, cos_psi, sin_psi
         else:
             ge, gn = v * cos_psi + we, v * sin_psi + wn
@@ -169,21 +176,23 @@ def _fly_batch(
             along = ae * abe + an * abn
             # behind the leg's start by more than 45 deg and farther than L1: fly to it first
             to_start = (wpa > l1) & (along < -0.7071 * np.maximum(wpa, 1.0))
-            nu_start = (np.arctan2(-an, -ae) - course + math.pi) % two_pi - math.pi
             nu2 = np.arctan2(cos_c * abn - sin_c * abe, cos_c * abe + sin_c * abn)
             xtrack = ae * abn - an * abe  # > 0: right of the track, turn left
-            ratio = xtrack / np.maximum(l1, 0.1)
+            ratio = xtrack / (l1 if fast_l1 else np.maximum(l1, 0.1))
             nu1 = np.arcsin(np.minimum(np.maximum(ratio, -0.7071), 0.7071))
-            nu_track = (nu1 + nu2 + math.pi) % two_pi - math.pi
-            nu = np.where(to_start, nu_start, nu_track)
+            nu = (nu1 + nu2 + math.pi) % two_pi - math.pi
+            if to_start.any():  # (rarely: only while a state is still behind the centre)
+                nu_start = (np.arctan2(-an, -ae) - course + math.pi) % two_pi - math.pi
+                nu = np.where(to_start, nu_start, nu)
         # AP_L1_Control::_prevent_indecision: pointing away (|Nu| > 0.9 pi now and before) and
         # Nu changed sign: keep turning the way it was decided (the roll lag would otherwise
         # carry the aircraft across the flip and the turn would reverse). A kept Nu is itself
         # beyond the limit, so |last Nu| > 0.9 pi next step is this step's |Nu| > 0.9 pi.
         last_nu = x["last_nu"]
         far = np.abs(nu) > INDECISION_NU
-        flip = far & x["far"] & (nu * last_nu < 0)
-        nu = np.where(flip, last_nu, nu)
+        both_far = far & x["far"]
+        if both_far.any():
+            nu = np.where(both_far & (nu * last_nu < 0), last_nu, nu)
         x["last_nu"], x["far"] = nu, far
         nu = np.minimum(np.maximum(nu, -half_pi), half_pi)
         w_cmd = w_pursuit * (ground / v_floor) * np.sin(nu)
@@ -191,10 +200,16 @@ def _fly_batch(
         w = w + alpha * (w_cmd - w)
         # midpoint step of the unicycle (exact for a constant turn rate over dt, to O(dt^3)),
         # carried by the wind
-        mid = psi + 0.5 * w * dt
-        e = e + (v * np.cos(mid) + we) * dt
-        n = n + (v * np.sin(mid) + wn) * dt
-        psi = psi + w * dt
+        # (0.5 w) dt is 0.5 (w dt) exactly: halving is exact in binary
+        turn = w * dt
+        mid = psi + 0.5 * turn
+        if still:  # adding the zero wind would change nothing but the sign of a zero
+            e = e + (v * np.cos(mid)) * dt
+            n = n + (v * np.sin(mid)) * dt
+        else:
+            e = e + (v * np.cos(mid) + we) * dt
+            n = n + (v * np.sin(mid) + wn) * dt
+        psi = psi + turn
         d = np.hypot(te - e, tn - n)
         if record:
             east_rows.append(e)

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
@@ -104,6 +105,15 @@ class TimedPhase:
     north_m: FloatArray
     up_m: FloatArray
     valid: BoolArray  # (K, T)
+
+    @cached_property
+    def extent(self) -> tuple[float, float, float, float, float, float]:
+        """East, north and up minima and maxima over every alternative (computed once: the
+        placement search and the broad phases ask for it again and again)."""
+        return (
+            float(self.east_m.min()), float(self.east_m.max()), float(self.north_m.min()),
+            float(self.north_m.max()), float(self.up_m.min()), float(self.up_m.max()),
+        )  # fmt: skip
 
 
 @dataclass(frozen=True)

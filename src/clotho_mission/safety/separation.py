@@ -163,10 +163,7 @@ def _volume_bound(boxes: BinnedBoxes, v: Volume) -> float:
 
 def _box(p: TimedPhase) -> Box:
     """East, north and up extent of a timed phase (every alternative)."""
-    return (
-        float(p.east_m.min()), float(p.east_m.max()), float(p.north_m.min()),
-        float(p.north_m.max()), float(p.up_m.min()), float(p.up_m.max()),
-    )
+    return p.extent
 
 
 def _volume_box(v: Volume) -> Box:
