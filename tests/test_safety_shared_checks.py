@@ -82,3 +82,24 @@ def test_a_fleet_of_run_ins_flown_in_one_batch_equals_each_flown_alone():
         assert np.all(np.isfinite(single.pass_s))
         assert math.isclose(float(single.t_s[-1]), 0.0)
     clear_memo()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_placement_comparison_within_the_cutoff_finds_every_loss_exactly(seed):
+    """pair_separation with binned bounds compares only the instants of bins that come within the
+    cutoff: every approach closer than it must be the one the full comparison finds (distance,
+    instant and place), and nothing closer may be missed."""
+    from clotho_mission.safety.bounds import BoundsCache
+    from clotho_mission.safety.separation import losses, pair_separation
+    from test_scale import _random_occupancies
+
+    occ = _random_occupancies(seed)
+    cache = BoundsCache()
+    found = 0
+    for i, oa in enumerate(occ):
+        for ob in occ[i + 1 :]:
+            full = losses(pair_separation(oa, ob), 20.0)
+            cut = losses(pair_separation(oa, ob, cutoff_m=20.0, bounds=cache), 20.0)
+            assert cut == full
+            found += len(full)
+    assert found  # the fleet has losses to find

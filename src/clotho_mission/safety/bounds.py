@@ -93,6 +93,23 @@ def timed_timed_bound(a: BinnedBoxes, b: BinnedBoxes) -> float:
     return float(box_gaps(a.lo[sa], a.hi[sa], b.lo[sb], b.hi[sb]).min())
 
 
+def near_instants(
+    t_s: FloatArray, a: BinnedBoxes, b: BinnedBoxes, cutoff_m: float
+) -> NDArray[np.bool_]:
+    """Which instants ``t_s`` (within both phases' times) lie in a bin where the two phases'
+    boxes come within ``cutoff_m``: the phases can be closer than that at no other instant."""
+    lo_bin = max(int(a.bins[0]), int(b.bins[0]))
+    hi_bin = min(int(a.bins[-1]), int(b.bins[-1]))
+    if hi_bin < lo_bin:
+        return np.zeros(len(t_s), dtype=bool)
+    sa = slice(lo_bin - int(a.bins[0]), hi_bin - int(a.bins[0]) + 1)
+    sb = slice(lo_bin - int(b.bins[0]), hi_bin - int(b.bins[0]) + 1)
+    close = box_gaps(a.lo[sa], a.hi[sa], b.lo[sb], b.hi[sb]) <= cutoff_m
+    # an instant on a bin's edge is inside both neighbours' boxes; floor() picks one of them
+    k = np.clip(np.floor(np.asarray(t_s) / BIN_S).astype(np.int64) - lo_bin, 0, len(close) - 1)
+    return close[k]
+
+
 def timed_volume_bound(a: BinnedBoxes, box: Box, t_from_s: float, t_to_s: float) -> float:
     """A lower bound of the distance between a timed phase and a volume's box while the volume
     is occupied; inf when no bin of the phase meets its window."""

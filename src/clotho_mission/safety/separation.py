@@ -30,6 +30,7 @@ from clotho_mission.geometry.proximity import separation_m
 from clotho_mission.safety.bounds import (
     BinnedBoxes,
     BoundsCache,
+    near_instants,
     timed_timed_bound,
     timed_volume_bound,
 )
@@ -99,7 +100,8 @@ def pair_separation(
                 continue
             if binned and timed_timed_bound(bounds.of(pa), bounds.of(pb)) > cutoff_m:  # type: ignore[union-attr]
                 continue
-            hit = _timed_timed(pa, pb)
+            near = (bounds.of(pa), bounds.of(pb), cutoff_m) if binned else None  # type: ignore[union-attr]
+            hit = _timed_timed(pa, pb, near=near)
             if hit is not None:
                 out.append(hit)
         for vb in ob.volumes:
@@ -196,14 +198,26 @@ def _box_gap(a: Box, b: Box) -> float:
 
 
 def _timed_timed(
-    pa: TimedPhase, pb: TimedPhase, dt_s: float = SAMPLE_DT_S
+    pa: TimedPhase,
+    pb: TimedPhase,
+    dt_s: float = SAMPLE_DT_S,
+    near: tuple[BinnedBoxes, BinnedBoxes, float] | None = None,
 ) -> PhaseApproach | None:
+    """The closest approach of two timed phases on their common grid. ``near`` (both phases'
+    binned boxes and a cutoff): only the grid's instants in time bins whose boxes come within
+    the cutoff are compared, so an approach closer than the cutoff is found exactly (the same
+    distance, instant and place: every instant closer lies in such a bin) and a farther one may
+    be reported farther than it is, or not at all."""
     t0 = max(float(pa.t_s[0]), float(pb.t_s[0]))
     t1 = min(float(pa.t_s[-1]), float(pb.t_s[-1]))
     if t1 < t0:
         return None
     n = max(2, int(math.ceil((t1 - t0) / dt_s)) + 1)
     grid = np.linspace(t0, t1, n)
+    if near is not None:
+        grid = grid[near_instants(grid, *near)]
+        if not len(grid):
+            return None
     ea, na, ua, ma = _resample(pa, grid)
     eb, nb, ub, mb = _resample(pb, grid)
     d = separation_m(
