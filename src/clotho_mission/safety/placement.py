@@ -230,6 +230,15 @@ def _clear(union: Any | None, shapes: Sequence[Any]) -> bool:
     return union is None or all(not shapely.intersects(s, union) for s in shapes)
 
 
+def _hold_clear(a: Aircraft, choice: HoldChoice, zones_union: Any | None) -> bool:
+    """Whether the hold circle of ``choice`` and its line into A stay out of every grown zone."""
+    e, n, psi = a.start
+    ce = e - choice.distance_m * math.cos(psi)
+    cn = n - choice.distance_m * math.sin(psi)
+    circle = shapely.buffer(shapely.Point(ce, cn), a.loiter_radius_m).exterior
+    return _clear(zones_union, [circle, shapely.LineString([(ce, cn), (e, n)])])
+
+
 def place_fleet(
     fleet: Sequence[Aircraft],
     safety_distance_m: float,
@@ -253,12 +262,15 @@ def place_fleet(
     for a in fleet:
         lo_all[order[a.id]], hi_all[order[a.id]] = occupancy_box(routes[a.id])
     cache = BoundsCache()
-    # every aircraft's first hold candidate, flown in one batch (the later ones when tried)
-    prefetch_runins(
-        [(a, hold_candidates(a, spacing, safety_distance_m)[0])
-         for a in fleet if a.hold_distance_m is not None],
-        model,
-    )  # fmt: skip
+    # every aircraft's first hold candidate clear of the zones, flown in one batch (the later
+    # ones when tried)
+    first = [
+        next((c for c in hold_candidates(a, spacing, safety_distance_m)
+              if _hold_clear(a, c, zones_union)), None)
+        for a in fleet if a.hold_distance_m is not None
+    ]  # fmt: skip
+    holders = [a for a in fleet if a.hold_distance_m is not None]
+    prefetch_runins([(a, c) for a, c in zip(holders, first) if c is not None], model)
 
     def conflicts(mine: Occupancy) -> float:
         """The closest approach (m) of ``mine`` to everyone else; inf when clear."""
@@ -284,13 +296,9 @@ def place_fleet(
             options = hold_candidates(a, spacing, safety_distance_m)
             best: tuple[float, HoldChoice] | None = None
             for choice in options:
-                runin, volume = hold_pieces(a, choice, model)
-                e, n, psi = a.start
-                ce = e - choice.distance_m * math.cos(psi)
-                cn = n - choice.distance_m * math.sin(psi)
-                circle = shapely.buffer(shapely.Point(ce, cn), a.loiter_radius_m).exterior
-                if not _clear(zones_union, [circle, shapely.LineString([(ce, cn), (e, n)])]):
+                if not _hold_clear(a, choice, zones_union):
                     continue
+                runin, volume = hold_pieces(a, choice, model)
                 worst = conflicts(Occupancy(a.id, (runin, *route_only), (volume,)))
                 if math.isinf(worst):
                     best = (math.inf, choice)
