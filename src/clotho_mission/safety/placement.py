@@ -46,7 +46,7 @@ from clotho_mission.safety.occupancy import (
     runin_key,
     runin_phase,
 )
-from clotho_mission.safety.runin import runin_legs
+from clotho_mission.safety.runin import RunInKey, remembered, runin_legs
 from clotho_mission.safety.separation import losses, occupancy_box, pair_separation
 
 #: vertical spacing of stacked holds and loiters beyond R_safe (m): room for altitude-keeping error
@@ -150,11 +150,12 @@ def _hold(a: Aircraft, choice: HoldChoice) -> tuple[tuple[float, float, float, f
 def prefetch_runins(pairs: Sequence[tuple[Aircraft, HoldChoice]], model: PursuitModel) -> None:
     """Fly the run-ins of these candidates in one batch (:mod:`.runin` remembers them), so that
     :func:`hold_pieces` finds them; the altitude does not matter to a run-in."""
-    keys = []
-    for a, choice in pairs:
-        hold, v_a = _hold(a, choice)
-        keys.append(runin_key(hold, a.start[:2], v_a, model))
-    runin_legs(keys)
+    runin_legs([_runin_key(a, choice, model) for a, choice in pairs])
+
+
+def _runin_key(a: Aircraft, choice: HoldChoice, model: PursuitModel) -> RunInKey:
+    hold, v_a = _hold(a, choice)
+    return runin_key(hold, a.start[:2], v_a, model)
 
 
 def hold_pieces(
@@ -295,9 +296,16 @@ def place_fleet(
         if a.hold_distance_m is not None:
             options = hold_candidates(a, spacing, safety_distance_m)
             best: tuple[float, HoldChoice] | None = None
-            for choice in options:
+            ahead = 1  # run-ins flown at once when one is missing: 1, 2, 4, ... distances
+            for i, choice in enumerate(options):
                 if not _hold_clear(a, choice, zones_union):
                     continue
+                if not remembered(_runin_key(a, choice, model)):
+                    later = [c for c in options[i:] if _hold_clear(a, c, zones_union)]
+                    distances = list(dict.fromkeys(c.distance_m for c in later))[:ahead]
+                    picks = [next(c for c in later if c.distance_m == d) for d in distances]
+                    prefetch_runins([(a, c) for c in picks], model)
+                    ahead *= 2
                 runin, volume = hold_pieces(a, choice, model)
                 worst = conflicts(Occupancy(a.id, (runin, *route_only), (volume,)))
                 if math.isinf(worst):

@@ -64,6 +64,11 @@ def clear_memo() -> None:
     _MEMO.clear()
 
 
+def remembered(key: RunInKey) -> bool:
+    """Whether the legs of ``key`` are flown already (then :func:`runin_legs` only looks)."""
+    return key in _MEMO
+
+
 def runin_legs(keys: Sequence[RunInKey]) -> list[RunInLegs]:
     """The legs of every key, flying those not remembered in one batch per release model."""
     missing = list(dict.fromkeys(k for k in keys if k not in _MEMO))
