@@ -43,8 +43,10 @@ from clotho_mission.safety.occupancy import (
     end_loiter_volume,
     extend_track,
     loiter_band_m,
+    runin_key,
     runin_phase,
 )
+from clotho_mission.safety.runin import RunInKey, remembered, runin_legs
 from clotho_mission.safety.separation import losses, occupancy_box, pair_separation
 
 #: vertical spacing of stacked holds and loiters beyond R_safe (m): room for altitude-keeping error
@@ -137,13 +139,31 @@ def end_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[EndLo
     return [c for _, c in sorted(ranked, key=lambda x: x[0])]
 
 
+def _hold(a: Aircraft, choice: HoldChoice) -> tuple[tuple[float, float, float, float], float]:
+    """The hold (centre, altitude, signed radius) of ``choice`` and the run-in's airspeed."""
+    e, n, psi = a.start
+    ce, cn = e - choice.distance_m * math.cos(psi), n - choice.distance_m * math.sin(psi)
+    v_a = a.speed_at_a_ms if a.airspeed_at_a_ms is None else a.airspeed_at_a_ms
+    return (ce, cn, choice.altitude_m, a.loiter_radius_m), v_a
+
+
+def prefetch_runins(pairs: Sequence[tuple[Aircraft, HoldChoice]], model: PursuitModel) -> None:
+    """Fly the run-ins of these candidates in one batch (:mod:`.runin` remembers them), so that
+    :func:`hold_pieces` finds them; the altitude does not matter to a run-in."""
+    runin_legs([_runin_key(a, choice, model) for a, choice in pairs])
+
+
+def _runin_key(a: Aircraft, choice: HoldChoice, model: PursuitModel) -> RunInKey:
+    hold, v_a = _hold(a, choice)
+    return runin_key(hold, a.start[:2], v_a, model)
+
+
 def hold_pieces(
     a: Aircraft, choice: HoldChoice, model: PursuitModel
 ) -> tuple[TimedPhase, Volume]:
-    e, n, psi = a.start
-    ce, cn = e - choice.distance_m * math.cos(psi), n - choice.distance_m * math.sin(psi)
-    hold = (ce, cn, choice.altitude_m, a.loiter_radius_m)
-    v_a = a.speed_at_a_ms if a.airspeed_at_a_ms is None else a.airspeed_at_a_ms
+    e, n, _ = a.start
+    hold, v_a = _hold(a, choice)
+    ce, cn = hold[0], hold[1]
     runin = runin_phase(a.id, hold, (e, n), a.altitude_m, v_a, model)
     release_by = float(max(runin.t_s[np.argmax(row)] for row in runin.valid))
     volume = Volume(
@@ -211,6 +231,15 @@ def _clear(union: Any | None, shapes: Sequence[Any]) -> bool:
     return union is None or all(not shapely.intersects(s, union) for s in shapes)
 
 
+def _hold_clear(a: Aircraft, choice: HoldChoice, zones_union: Any | None) -> bool:
+    """Whether the hold circle of ``choice`` and its line into A stay out of every grown zone."""
+    e, n, psi = a.start
+    ce = e - choice.distance_m * math.cos(psi)
+    cn = n - choice.distance_m * math.sin(psi)
+    circle = shapely.buffer(shapely.Point(ce, cn), a.loiter_radius_m).exterior
+    return _clear(zones_union, [circle, shapely.LineString([(ce, cn), (e, n)])])
+
+
 def place_fleet(
     fleet: Sequence[Aircraft],
     safety_distance_m: float,
@@ -234,6 +263,15 @@ def place_fleet(
     for a in fleet:
         lo_all[order[a.id]], hi_all[order[a.id]] = occupancy_box(routes[a.id])
     cache = BoundsCache()
+    # every aircraft's first hold candidate clear of the zones, flown in one batch (the later
+    # ones when tried)
+    first = [
+        next((c for c in hold_candidates(a, spacing, safety_distance_m)
+              if _hold_clear(a, c, zones_union)), None)
+        for a in fleet if a.hold_distance_m is not None
+    ]  # fmt: skip
+    holders = [a for a in fleet if a.hold_distance_m is not None]
+    prefetch_runins([(a, c) for a, c in zip(holders, first) if c is not None], model)
 
     def conflicts(mine: Occupancy) -> float:
         """The closest approach (m) of ``mine`` to everyone else; inf when clear."""
@@ -258,14 +296,17 @@ def place_fleet(
         if a.hold_distance_m is not None:
             options = hold_candidates(a, spacing, safety_distance_m)
             best: tuple[float, HoldChoice] | None = None
-            for choice in options:
-                runin, volume = hold_pieces(a, choice, model)
-                e, n, psi = a.start
-                ce = e - choice.distance_m * math.cos(psi)
-                cn = n - choice.distance_m * math.sin(psi)
-                circle = shapely.buffer(shapely.Point(ce, cn), a.loiter_radius_m).exterior
-                if not _clear(zones_union, [circle, shapely.LineString([(ce, cn), (e, n)])]):
+            ahead = 1  # run-ins flown at once when one is missing: 1, 2, 4, ... distances
+            for i, choice in enumerate(options):
+                if not _hold_clear(a, choice, zones_union):
                     continue
+                if not remembered(_runin_key(a, choice, model)):
+                    later = [c for c in options[i:] if _hold_clear(a, c, zones_union)]
+                    distances = list(dict.fromkeys(c.distance_m for c in later))[:ahead]
+                    picks = [next(c for c in later if c.distance_m == d) for d in distances]
+                    prefetch_runins([(a, c) for c in picks], model)
+                    ahead *= 2
+                runin, volume = hold_pieces(a, choice, model)
                 worst = conflicts(Occupancy(a.id, (runin, *route_only), (volume,)))
                 if math.isinf(worst):
                     best = (math.inf, choice)
