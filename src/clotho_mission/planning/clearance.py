@@ -172,13 +172,17 @@ class ZoneChecker:
         near = np.flatnonzero(
             (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
         )
-        if len(self.part_bounds) < 2 or near.size == 0:
+        if len(self.part_bounds) < 2 or near.size < _FEW:
             return near
-        lx, ly, hx, hy = lo[near, 0], lo[near, 1], hi[near, 0], hi[near, 1]
-        hit = np.zeros(near.size, dtype=bool)
-        for px0, py0, px1, py1 in self.part_bounds:
-            hit |= (lx <= px1) & (hx >= px0) & (ly <= py1) & (hy >= py0)
-        return near[hit]
+        pb = self.part_bounds
+        lo, hi = lo[near], hi[near]
+        hit = (
+            (lo[:, :1] <= pb[:, 2])
+            & (hi[:, :1] >= pb[:, 0])
+            & (lo[:, 1:] <= pb[:, 3])
+            & (hi[:, 1:] >= pb[:, 1])
+        )
+        return near[hit.any(axis=1)]
 
     def points_inside(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Which points (n, 2) lie strictly inside a grown zone (vectorised contains_xy)."""
@@ -196,9 +200,10 @@ class ZoneChecker:
         if self.turn_tree is None or len(corners) == 0:
             return empty
         # only triangles that may meet a part go to the tree (the others meet none)
-        may = np.arange(len(corners))
-        if len(corners) >= _FEW:
-            may = may[~apart(corners, self.turn_hulls)]
+        if len(corners) < _FEW:
+            closed = np.concatenate([corners, corners[:, :1]], axis=1)
+            return self.turn_tree.query(shapely.polygons(closed), predicate="intersects")
+        may = np.flatnonzero(~apart(corners, self.turn_hulls))
         closed = np.concatenate([corners[may], corners[may, :1]], axis=1)
         tri_idx, zone_idx = self.turn_tree.query(shapely.polygons(closed), predicate="intersects")
         return may[tri_idx], zone_idx

@@ -366,9 +366,14 @@ def turns_clear(
     ok = np.ones(n, dtype=bool)
     if checker.empty or n == 0:
         return ok
-    tri = np.stack([p_in, q, p_out], axis=1)
-    near = checker.near_box(tri.min(axis=1), tri.max(axis=1))
-    hit_tri, zone_idx = checker.triangles_meeting_zones(tri[near])
+    near = checker.near_box(
+        np.minimum(np.minimum(p_in, q), p_out), np.maximum(np.maximum(p_in, q), p_out)
+    )
+    if near.size == 0:
+        return ok
+    tri = np.empty((near.size, 3, 2))
+    tri[:, 0], tri[:, 1], tri[:, 2] = p_in[near], q[near], p_out[near]
+    hit_tri, zone_idx = checker.triangles_meeting_zones(tri)
     if hit_tri.size == 0:
         return ok
     delta = np.remainder(heading_out - heading_in + math.pi, 2 * math.pi) - math.pi
