@@ -236,11 +236,13 @@ def run(options: BenchOptions) -> list[BenchTable]:
             case, paths, plan_s = planned[name]
             for cfg in (
                 TimingConfig(objective="l1", solver="highs"),
+                TimingConfig(objective="l1", solver="highs", enumerate_binaries=3),
                 TimingConfig(objective="l1", solver="scip"),
                 TimingConfig(objective="quadratic", solver="scip"),
             ):
                 limited = replace(case, settings=replace(case.settings, time_limit_s=20.0))
-                solver_rows.append(run_case(limited, paths, plan_s, cfg))
+                label = "l1/highs, LPs for <= 3 binaries" if cfg.enumerate_binaries else ""
+                solver_rows.append(run_case(limited, paths, plan_s, cfg, label))
                 options.report(f"solver {name} {cfg.objective}/{cfg.solver} done")
         tables.append(
             BenchTable(

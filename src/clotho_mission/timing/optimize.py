@@ -37,7 +37,9 @@ Building (issue 10): the model is written as arrays straight into MathOpt's prot
 :mod:`~clotho_mission.timing.speed_rows`), the proto MathOpt's ``Model`` exported, with no Python
 call per constraint (0.9 s of an 8-aircraft fleet's 1.9 s went there). When the reference motion
 itself keeps one side of every episode it is the optimum (the objective is a sum of absolute
-values or squares, zero on the reference), so it is returned without a solve.
+values or squares, zero on the reference), so it is returned without a solve. With
+``enumerate_binaries`` (off by default) a MILP of a few binaries is solved as the LPs of every
+combination of them, the best kept: the MILP's optimum without its branch and bound.
 """
 
 from __future__ import annotations
