@@ -4,7 +4,7 @@ through the local process pool and through a local Dask cluster.
 Every configuration flies the same seeds (0 .. runs-1, every error term on, with
 time-keeping), so the rows also check that the engines agree: ``p_loss`` and ``min_m`` must be
 equal across rows. The cost of a run is a fixed per-tick cost of numpy calls, amortised over
-the elements of a batch (runs x vehicles; a task is ~3000 elements), plus a per-element cost;
+the elements of a batch (runs x vehicles; a task is ~12000 elements), plus a per-element cost;
 tasks are independent and small (the fleet model is sent once per worker, a task returns a few
 kB), so runs/s grows with the number of workers until the tasks run out: on more nodes, about
 linearly with the cores while tasks >= 2 x workers (``--chunk`` smaller for small studies).
@@ -63,7 +63,7 @@ def run(options: BenchOptions) -> list[BenchTable]:
     notes = [
         "same seeds in every row: p_loss and min_m agree across engines (the runs are pure)",
         "dask rows include starting a local cluster; on a running cluster that cost is gone",
-        "scaling: tasks are independent (~3000 run x vehicle elements each, kB results), so "
+        "scaling: tasks are independent (~12000 run x vehicle elements each, kB results), so "
         "runs/s grows ~linearly with cores/nodes while there are >= 2 tasks per worker",
     ]
     return [

@@ -34,7 +34,8 @@ from clotho_mission.sim.fleet_flight import FlightSpec, KeepTime
 
 ENGINES = ("local", "dask")
 #: elements (runs x vehicles) per task: large enough that numpy's per-call cost is amortised
-ELEMENTS_PER_TASK = 3000
+#: (measured on paper case 3: 900 elements 103 runs/cpu-s, 3600 162, 9000 190-220)
+ELEMENTS_PER_TASK = 12000
 #: ArduPlane SITL's plane.parm tuning (as the closed-loop tests fly)
 SITL_TUNING: dict[str, float] = dict(
     l1_period_s=15.0, roll_limit_deg=65.0, wp_radius_m=50.0, loiter_radius_m=80.0
@@ -81,11 +82,12 @@ def tasks(
     workers: int, chunk: int | None = None,
 ) -> list[Task]:  # fmt: skip
     """Seeds ``first_seed .. first_seed + runs - 1`` cut into tasks: ``chunk`` runs each, by
-    default ~ELEMENTS_PER_TASK elements but at least two tasks per worker."""
+    default ~ELEMENTS_PER_TASK elements, and with several workers at least two tasks each."""
     if runs < 1:
         raise ValueError("runs must be >= 1")
     if chunk is None:
-        chunk = max(1, min(ELEMENTS_PER_TASK // vehicles, math.ceil(runs / (2 * workers))))
+        share = runs if workers <= 1 else math.ceil(runs / (2 * workers))
+        chunk = max(1, min(ELEMENTS_PER_TASK // vehicles, share))
     return [
         Task((a, min(a + chunk, first_seed + runs)), em, keep)
         for a in range(first_seed, first_seed + runs, chunk)
