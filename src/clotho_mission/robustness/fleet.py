@@ -233,12 +233,37 @@ def _padded(values: tuple[FloatArray, ...], width: int) -> FloatArray:
     return np.stack([np.concatenate([v, np.full(width, v[-1])]) for v in values])
 
 
+#: elements per block of the projection: its (elements, window) arrays stay in the cache
+#: (numpy's temporaries of a few 100 kB cost several times more per element than of 100 kB)
+PROJECT_BLOCK = 1024
+
+
 def project(
     fm: FleetModel, vehicle: IntArray, east: FloatArray, north: FloatArray, s_prev: FloatArray
 ) -> Projection:
     """:func:`clotho_mission.control.progress.estimate` for elements of several vehicles at
     once: each position is projected onto its own vehicle's path near ``s_prev`` (the nearest
-    piece of the window ``[s_prev - back_m, s_prev + ahead_m]``; the first of equals)."""
+    piece of the window ``[s_prev - back_m, s_prev + ahead_m]``; the first of equals). Each
+    element's result is its own (blocks of PROJECT_BLOCK elements change no bit)."""
+    n = len(east)
+    if n <= PROJECT_BLOCK:
+        return _project_block(fm, vehicle, east, north, s_prev)
+    parts = [
+        _project_block(fm, vehicle[a:b], east[a:b], north[a:b], s_prev[a:b])
+        for a in range(0, n, PROJECT_BLOCK)
+        for b in (min(a + PROJECT_BLOCK, n),)
+    ]
+    return Projection(
+        *(
+            np.concatenate([getattr(p, f) for p in parts])
+            for f in ("s_m", "offset_m", "tangent_e", "tangent_n")
+        )
+    )
+
+
+def _project_block(
+    fm: FleetModel, vehicle: IntArray, east: FloatArray, north: FloatArray, s_prev: FloatArray
+) -> Projection:
     off = fm.track_offset[vehicle]
     lo, hi = fm.track_lo[vehicle], fm.track_hi[vehicle]
     first = np.searchsorted(fm.track_s, s_prev + off - fm.back_m, side="right") - 1

@@ -167,7 +167,6 @@ def simulate(
     out = _PairTable(runs, npairs)
     rows = np.arange(runs)  # the runs still flying, in batch order
     open_run = np.ones(runs, dtype=bool)
-    prev_rel: tuple[FloatArray, FloatArray, FloatArray] | None = None
     near = np.zeros(0, dtype=np.intp)
     log: list[tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]] = []
 
@@ -205,10 +204,8 @@ def simulate(
         te, tn, tu = fl.east + el.nav_e, fl.north + el.nav_n, fl.up + el.nav_u
         if record:
             log.append((t, te, tn, tu, fl.tas.copy()))
-        e2, n2, u2 = te.reshape(-1, nv), tn.reshape(-1, nv), tu.reshape(-1, nv)
-        rel = (e2[:, pi] - e2[:, pj], n2[:, pi] - n2[:, pj], u2[:, pi] - u2[:, pj])
-        out.closest(rel, prev_rel, open_run[rows], t, dt, e2, n2, pi, pj)
-        prev_rel = rel
+        out.closest(te.reshape(-1, nv), tn.reshape(-1, nv), tu.reshape(-1, nv), pi, pj,
+                    open_run[rows], t, dt)  # fmt: skip
 
         # B's finish line (on the autopilot's own position, as the mission sequences it)
         if near.size:
@@ -235,7 +232,6 @@ def simulate(
             el.store()
             rows = rows[keep_r]
             out.take(keep_r)
-            prev_rel = (prev_rel[0][keep_r], prev_rel[1][keep_r], prev_rel[2][keep_r])
             fl.take(keep_e)
             el.take(keep_e)
             law = speed_law.SpeedLawState(*(getattr(law, x)[keep_e] for x in _LAW_FIELDS))
@@ -340,6 +336,11 @@ class _Elements:
         self.all_sent[self.index] = self.sent
 
 
+#: pair values (runs x pairs) per block of the closest-approach update: its temporaries stay
+#: in the cache (at 54000 a block costs 6 times more per pair than at 18000)
+PAIR_BLOCK = 8192
+
+
 class _PairTable:
     """Per run and pair: the closest approach so far, when and where; (runs in the batch, P)
     and the whole study's table (runs, P) the batch's rows are written back to."""
@@ -351,31 +352,69 @@ class _PairTable:
         self.pn = np.full((runs, pairs), np.nan)
         self.all_min, self.all_t = self.pmin.copy(), self.pt.copy()
         self.all_e, self.all_n = self.pe.copy(), self.pn.copy()
+        self.prev: list[FloatArray] | None = None  # the relative positions at the last tick
 
     def closest(
-        self, rel: tuple[FloatArray, FloatArray, FloatArray],
-        prev: tuple[FloatArray, FloatArray, FloatArray] | None, active: NDArray[np.bool_],
-        t: float, dt: float, e2: FloatArray, n2: FloatArray, pi: IntArray, pj: IntArray,
+        self, e2: FloatArray, n2: FloatArray, u2: FloatArray, pi: IntArray, pj: IntArray,
+        active: NDArray[np.bool_], t: float, dt: float,
     ) -> None:  # fmt: skip
-        """The closest approach on the segment between the last tick and this one (linear
-        relative motion), for the runs ``active``."""
-        if prev is None:
+        """True positions (runs, vehicles) now: the closest approach of every pair on the
+        segment since the last tick (linear relative motion), for the runs ``active``."""
+        runs, pairs = e2.shape[0], len(pi)
+        first = self.prev is None
+        if self.prev is None:
+            self.prev = [np.empty((runs, pairs)) for _ in range(3)]
+        step = max(1, PAIR_BLOCK // max(pairs, 1))
+        for a in range(0, runs, step):
+            b = min(a + step, runs)
+            self._block(a, b, e2[a:b], n2[a:b], u2[a:b], pi, pj, active[a:b], t, dt, first)
+
+    def _block(
+        self, a: int, b: int, e2: FloatArray, n2: FloatArray, u2: FloatArray, pi: IntArray,
+        pj: IntArray, active: NDArray[np.bool_], t: float, dt: float, first: bool,
+    ) -> None:  # fmt: skip
+        assert self.prev is not None
+        rel = [x[:, pi] - x[:, pj] for x in (e2, n2, u2)]
+        prev = [p[a:b] for p in self.prev]
+        if first:
             frac = np.zeros(rel[0].shape)
             dmin = np.sqrt(rel[0] ** 2 + rel[1] ** 2 + rel[2] ** 2)
         else:
-            d0, d1, d2 = rel[0] - prev[0], rel[1] - prev[1], rel[2] - prev[2]
-            a2 = d0**2 + d1**2 + d2**2
-            dot = prev[0] * d0 + prev[1] * d1 + prev[2] * d2
-            frac = np.clip(-dot / np.maximum(a2, 1e-12), 0.0, 1.0)
-            x0, x1, x2 = prev[0] + frac * d0, prev[1] + frac * d1, prev[2] + frac * d2
-            dmin = np.sqrt(x0**2 + x1**2 + x2**2)
-        closer = active[:, None] & (dmin < self.pmin)
-        r, c = np.nonzero(closer)
+            # the expressions of the first version, in place: d = rel - prev; |d|^2; prev.d;
+            # frac = clip(-prev.d / max(|d|^2, 1e-12), 0, 1); |prev + frac d|
+            d = [r - p for r, p in zip(rel, prev, strict=True)]
+            a2 = d[0] * d[0]
+            tmp = d[1] * d[1]
+            a2 += tmp
+            np.multiply(d[2], d[2], out=tmp)
+            a2 += tmp
+            dot = prev[0] * d[0]
+            np.multiply(prev[1], d[1], out=tmp)
+            dot += tmp
+            np.multiply(prev[2], d[2], out=tmp)
+            dot += tmp
+            np.maximum(a2, 1e-12, out=a2)
+            np.negative(dot, out=dot)
+            dot /= a2
+            frac = np.clip(dot, 0.0, 1.0, out=dot)
+            for x, p in zip(d, prev, strict=True):
+                x *= frac
+                x += p
+                x *= x
+            dmin = d[0]
+            dmin += d[1]
+            dmin += d[2]
+            np.sqrt(dmin, out=dmin)
+        for p, r in zip(prev, rel, strict=True):
+            p[...] = r
+        pmin = self.pmin[a:b]
+        r, c = np.nonzero(active[:, None] & (dmin < pmin))
         if r.size:
-            self.pmin[r, c] = dmin[r, c]
-            self.pt[r, c] = (t - dt + frac[r, c] * dt) if prev is not None else t
-            self.pe[r, c] = 0.5 * (e2[r, pi[c]] + e2[r, pj[c]])
-            self.pn[r, c] = 0.5 * (n2[r, pi[c]] + n2[r, pj[c]])
+            rows = r + a
+            self.pmin[rows, c] = dmin[r, c]
+            self.pt[rows, c] = t if first else (t - dt + frac[r, c] * dt)
+            self.pe[rows, c] = 0.5 * (e2[r, pi[c]] + e2[r, pj[c]])
+            self.pn[rows, c] = 0.5 * (n2[r, pi[c]] + n2[r, pj[c]])
 
     def store(self, rows: IntArray) -> None:
         self.all_min[rows], self.all_t[rows] = self.pmin, self.pt
@@ -384,3 +423,5 @@ class _PairTable:
     def take(self, keep: NDArray[np.intp]) -> None:
         self.pmin, self.pt = self.pmin[keep], self.pt[keep]
         self.pe, self.pn = self.pe[keep], self.pn[keep]
+        if self.prev is not None:
+            self.prev = [p[keep] for p in self.prev]
