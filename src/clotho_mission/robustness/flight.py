@@ -405,10 +405,9 @@ class _PairTable:
             dmin += d[1]
             dmin += d[2]
             np.sqrt(dmin, out=dmin)
-        for p, r in zip(prev, rel, strict=True):
-            p[...] = r
-        pmin = self.pmin[a:b]
-        r, c = np.nonzero(active[:, None] & (dmin < pmin))
+        for p, x in zip(prev, rel, strict=True):
+            p[...] = x
+        r, c = np.nonzero(active[:, None] & (dmin < self.pmin[a:b]))
         if r.size:
             rows = r + a
             self.pmin[rows, c] = dmin[r, c]
