@@ -167,9 +167,8 @@ def test_cli_start_keep_time_keeps_the_released_vehicles_from_their_t0(
         "  uav1: {connection: 'udpout:127.0.0.1:9', sysid: 7, autopilot: ardupilot}\n"
     )
     t0 = 1_800_000_100.0
-    monkeypatch.setattr(
-        start_cmd,
-        "release_fleet",
+    monkeypatch.setattr(  # start imports the release when it runs: patched where it is looked up
+        "clotho_mission.fleet.release.release_fleet",
         lambda *a, **k: [
             ReleaseResult("uav1", 3, True, 1_800_000_080.0, sysid=7, predicted_a_utc_s=t0)
         ],  # fmt: skip
@@ -226,7 +225,9 @@ def test_cli_start_keep_time_is_refused_without_a_plan_before_any_release(tmp_pa
         "vehicles:\n  uav1: {connection: 'udpout:127.0.0.1:9', sysid: 7, mission: uav1.waypoints}\n"
     )
     released = []
-    monkeypatch.setattr(start_cmd, "release_fleet", lambda *a, **k: released.append(1) or [])
+    monkeypatch.setattr(
+        "clotho_mission.fleet.release.release_fleet", lambda *a, **k: released.append(1) or []
+    )
     parser = argparse.ArgumentParser()
     start_cmd.register(parser.add_subparsers())
     args = parser.parse_args(["start", "--fleet", str(fleet), "--keep-time"])
