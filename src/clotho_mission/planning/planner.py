@@ -45,6 +45,7 @@ Stages (their wall times are reported in ``PlannedPath.stage_times_s``):
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
@@ -95,7 +96,7 @@ def plan_path(
     """
     cfg = config or PlannerConfig()
     watch = Stopwatch()
-    checker = ZoneChecker.build(zones, cfg.margin_m)
+    checker = _zone_checker(zones, cfg.margin_m)
     for name, pose in (("start", start), ("goal", goal)):
         if checker.contains(float(pose.east_m), float(pose.north_m)):
             raise PlanningError(
@@ -123,6 +124,26 @@ def plan_path(
             refinement_gain_m=found.path.length_m - refined.length_m,
             stage_times_s=times,
         )
+    return found
+
+
+#: the zone checkers of the last few zone sets (the aircraft of one fleet share theirs)
+_CHECKERS: OrderedDict[tuple[tuple[Any, ...], float], ZoneChecker] = OrderedDict()
+_CHECKERS_MAX = 4
+
+
+def _zone_checker(zones: Sequence[Any], margin_m: float) -> ZoneChecker:
+    """ZoneChecker.build, remembered for the last few (zones, margin) (it is a pure function of
+    them and never changed after it is built)."""
+    key = (tuple(zones), float(margin_m))
+    try:
+        found = _CHECKERS.get(key)
+    except TypeError:  # zones that cannot be hashed are not remembered
+        return ZoneChecker.build(zones, margin_m)
+    if found is None:
+        found = _CHECKERS[key] = ZoneChecker.build(zones, margin_m)
+        while len(_CHECKERS) > _CHECKERS_MAX:
+            _CHECKERS.popitem(last=False)
     return found
 
 
