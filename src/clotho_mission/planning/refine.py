@@ -274,20 +274,19 @@ def refine_path(
         directions = _directions(problem, x, sides, len(q))
         # the first candidate of every direction, at once (geometry is pure, so evaluating them
         # ahead changes nothing; only those the search reaches count as evaluations)
-        firsts = problem.geometries(
-            _points_many(problem, x[None, :] + step * np.stack(directions), len(q)), sides
-        )
+        firsts_q = _points_many(problem, x[None, :] + step * np.stack(directions), len(q))
+        firsts = problem.geometries(firsts_q, sides)
         for k, direction in enumerate(directions):
             # the first direction that shortens the path is followed while it does, doubling
             # the step; then the directions are recomputed
             scale = step
             while problem.checks < max_checks and problem.evals < max_evals:
                 cand_x = x + scale * direction
-                cand_q = _points(problem, cand_x, len(q))
                 if scale == step:  # not moved yet along this direction: x is the sweep's
                     problem.evals += 1
-                    cand = firsts[k]
+                    cand_q, cand = firsts_q[k], firsts[k]
                 else:
+                    cand_q = _points(problem, cand_x, len(q))
                     cand = problem.geometry(cand_q, sides)
                 if cand is None or cand["length"] >= best - _MIN_GAIN_M:
                     break
