@@ -15,11 +15,14 @@ Stages (their wall times are reported in ``PlannedPath.stage_times_s``):
                T_in = Q - offset u_in on the incoming route and T_out = Q + offset u_out. With a
                bound U (see plan_path) turns with |A - T_in| + length + |T_out - B| > U go, then
                those whose Dubins lower bound (geometry.dubins) exceeds U.
-``clearance``  a turn lies inside its triangle (T_in, Q, T_out): triangles whose box misses the
-               zones are clear; five points of the curve inside a zone block it; the rest meet the
-               zones' STRtree (one query) and only turns whose triangle meets a zone get the exact
-               outline test (one vectorised shapely.intersects). Routes are intersected with the
-               zones once (one vectorised shapely.intersection), giving blocked intervals.
+``clearance``  a turn lies inside its triangle (T_in, Q, T_out): triangles whose box misses every
+               zone part's box are clear; five points of the curve inside a zone block it; of the
+               rest, those a separating axis keeps apart from every zone's convex hull
+               (:mod:`clotho_mission.planning.separation`) are clear, the others meet the zones'
+               STRtree (one query) and only turns whose triangle meets a zone get the exact outline
+               test (one vectorised shapely.intersects). Routes are intersected with the zones once
+               (one vectorised shapely.intersection, only for the routes that meet them), giving
+               blocked intervals.
 ``graph``      on each route its nodes (A, B, T_in, T_out) sorted by position; a straight edge joins
                each node to the next one forward along the route's orientation, so a turn connects
                only when its T_in lies after the previous node reached on the incoming route and
