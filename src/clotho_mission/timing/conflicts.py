@@ -171,16 +171,23 @@ def _runs(
 ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
     """Runs of consecutive sample indices in the union of ``sample`` per ``row``: (row, first,
     last) of each run, by row, then by index. One run per interval of i's path inside the
-    circles of a check time."""
-    j0 = int(sample.min())
-    width = int(sample.max()) - j0 + 2  # one spare column: no run continues into the next row
+    circles of a check time.
+
+    The marked table is banded: each row's columns start at that row's lowest sample, so its
+    width is the widest row's span, not the whole stretch of i's path the other aircraft covers
+    over time (a trailing aircraft on one lane: a narrow band that drifts along the path)."""
+    j0 = np.full(n_rows, np.iinfo(np.intp).max, dtype=np.intp)
+    np.minimum.at(j0, row, sample)
+    band = sample - j0[row]
+    width = int(band.max()) + 2  # one spare column: no run continues into the next row
     if n_rows * width <= _MAX_TABLE:
         table = np.zeros((n_rows, width), dtype=np.int8)
-        table[row, sample - j0] = 1
+        table[row, band] = 1
         edge = np.diff(table.ravel(), prepend=np.int8(0))
         start = np.nonzero(edge == 1)[0]
         end = np.nonzero(edge == -1)[0] - 1  # every run ends before the spare column
-        return start // width, start % width + j0, end % width + j0
+        run_row = start // width
+        return run_row, start % width + j0[run_row], end % width + j0[run_row]
     n = int(sample.max()) + 1
     codes = np.unique(row.astype(np.int64) * n + sample)
     r, idx = (codes // n).astype(np.intp), (codes % n).astype(np.intp)
