@@ -209,7 +209,8 @@ def _vehicle_to_dict(v: VehiclePlan, frame: EnuFrame) -> dict[str, Any]:
 def _latlon_points(frame: EnuFrame, east: Any, north: Any, altitude_m: float) -> list[list[float]]:
     lat, lon, _ = frame.to_geodetic(np.asarray(east), np.asarray(north))
     alt = round(float(altitude_m), 3)
-    return [[round(float(a), 9), round(float(b), 9), alt] for a, b in zip(lat, lon)]
+    # tolist(): Python floats, the same values; rounding numpy scalars one by one costs 3x more
+    return [[round(a, 9), round(b, 9), alt] for a, b in zip(lat.tolist(), lon.tolist())]
 
 
 def _nan_to_none(value: float) -> float | None:
