@@ -58,7 +58,8 @@ def _row(name: str, scenario: FsPath, work: FsPath, options: BenchOptions) -> di
     row["other_s"] = wall_s - sum(row[f"{s}_s"] for s in STAGES)
     row["with_plots_s"] = _plan_once(scenario, work / f"{name}-plots", plots=True)[0]
     row["ok"] = bool(summary["ok"])
-    row["goal_met"] = row["aircraft"] != 8 or wall_s <= GOAL_WALL_S
+    # the goal is stated for 8-aircraft fleets only; other sizes have none (None, not "met")
+    row["goal_met"] = wall_s <= GOAL_WALL_S if row["aircraft"] == 8 else None
     return {k: round(v, 3) if isinstance(v, float) else v for k, v in row.items()}
 
 
