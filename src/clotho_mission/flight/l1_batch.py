@@ -20,9 +20,10 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from clotho_mission.geometry.limits import G0 as G_MS2  # standard gravity, one definition
+
 FloatArray = NDArray[np.float64]
 
-G_MS2 = 9.80665
 #: AP_L1_Control's indecision limit on |Nu| (0.9 pi)
 INDECISION_NU = 0.9 * math.pi
 

@@ -33,11 +33,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from clotho_mission.geometry.limits import G0 as G0_MS2  # standard gravity, one definition
+
 FloatArray = NDArray[np.float64]
 
 #: ISA tropospheric lapse rate (K/m), gravity (m/s^2), specific gas constant of air (J/(kg K))
 LAPSE_K_PER_M = 0.0065
-G0_MS2 = 9.80665
 R_AIR = 287.05287
 #: ISA sea-level temperature (K), pressure (Pa), density (kg/m^3: p0 / (R T0) = 1.2250)
 T0_K = 288.15

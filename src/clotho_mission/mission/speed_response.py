@@ -31,10 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-FloatArray = NDArray[np.float64]
+from clotho_mission.geometry.limits import G0 as GRAVITY_MS2  # standard gravity, one definition
 
-#: AP_Math's GRAVITY_MSS
-GRAVITY_MS2 = 9.80665
+FloatArray = NDArray[np.float64]
 
 #: ArduPlane's dead time from the source: calc_airspeed_errors takes a new speed at 10 Hz
 ARDUPLANE_DELAY_S = 0.1

@@ -42,12 +42,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from clotho_mission.geometry.limits import G0 as G_MS2  # standard gravity, one definition
 from clotho_mission.mission.airspeed import density_kgm3
 
 FloatArray = NDArray[np.float64]
 
-#: AP_Math's GRAVITY_MSS
-G_MS2 = 9.80665
 #: ISA sea-level density (AP_Baro's SSL_AIR_DENSITY)
 RHO0_KGM3 = 1.225
 

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel
+from clotho_mission.geometry.limits import G0 as G_MS2  # standard gravity, one definition
 from clotho_mission.mission.items import (
     CMD_DO_LAND_START,
     CMD_NAV_LAND,
@@ -67,7 +68,6 @@ LOITER_BAND_FRACTION = 0.2
 LOITER_BAND_MIN_M = 10.0
 #: the wind's widening of a loiter band, in W (V + W)^2 / (g R) (see :func:`loiter_band_m`)
 WIND_BAND_GAIN = 1.25
-G_MS2 = 9.80665
 #: altitude-keeping error allowed in holds, loiters and corridors (m, either way)
 ALTITUDE_BAND_M = 5.0
 #: release points spread round a hold circle for the run-in

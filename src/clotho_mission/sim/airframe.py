@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from clotho_mission.geometry.limits import G0 as G_MS2  # standard gravity, one definition
 
-G_MS2 = 9.80665
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
