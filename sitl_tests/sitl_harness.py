@@ -545,8 +545,11 @@ def min_pairwise_distance(
     """Minimum 3-D distance between any two tracks on a common time base.
 
     Each track is ``(t_s, xyz)``, sorted by time; positions are linearly interpolated on a grid of
-    ``step_s`` over the span all tracks cover. Returns (distance, time, (i, j)).
+    ``step_s`` over the span all tracks cover. Returns (distance, time, (i, j)); one track
+    alone has no pair: (inf, nan, (0, 0)).
     """
+    if len(tracks) < 2:
+        return math.inf, math.nan, (0, 0)
     start = max(float(t[0]) for t, _ in tracks)
     end = min(float(t[-1]) for t, _ in tracks)
     if end <= start:
