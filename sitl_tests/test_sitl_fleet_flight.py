@@ -368,7 +368,8 @@ def _print_report(report: dict[str, Any]) -> None:
         folder = Path(target)
         folder.mkdir(parents=True, exist_ok=True)
         text = json.dumps(report, indent=2) + "\n"
-        name = f"flight_{report['case']}_{report['release']}.json"
+        label = "".join(c if c.isalnum() or c in "-_." else "_" for c in report["release"])
+        name = f"flight_{report['case']}_{label}.json"  # "m/s" in a label is no folder
         (folder / name).write_text(text, encoding="utf-8")
 
 
