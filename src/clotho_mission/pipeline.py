@@ -8,15 +8,25 @@ below imports it. It reads and writes no files: the plan command writes what it 
 from __future__ import annotations
 
 import multiprocessing
-import os
 import threading
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any
+from functools import partial
+from typing import Any, Generic, TypeVar
 
-from clotho_mission.errors import PlanningError, ScenarioError, VerificationError, WindError
+from clotho_mission.errors import ScenarioError, VerificationError, WindError
+from clotho_mission.fleet_paths import (  # re-exported: the pipeline's first stage
+    PathJob,
+    PendingPaths,
+    default_workers,
+    fleet_winds,
+    plan_fleet_paths,
+    plan_paths,
+    planner_config,
+    start_fleet_paths,
+)
 from clotho_mission.formats.fleet_plan import (
     FleetPlan,
     MissionRecord,
@@ -24,12 +34,11 @@ from clotho_mission.formats.fleet_plan import (
     VehiclePlan,
 )
 from clotho_mission.geo.frame import EnuFrame
-from clotho_mission.geometry.limits import TurnLimits
-from clotho_mission.geometry.wind import airspeed_for_ms, ground_turn_limits
+from clotho_mission.geometry.wind import airspeed_for_ms
 from clotho_mission.mission.build import build_mission
 from clotho_mission.mission.densify import grown_zone_union
 from clotho_mission.mission.values import Mission
-from clotho_mission.planning import PlannedPath, PlannerConfig, plan_path
+from clotho_mission.planning import PlannedPath
 from clotho_mission.safety.fleet import Flight, WholeFlightReport, check_whole_flights
 from clotho_mission.safety.occupancy import planned_track
 from clotho_mission.safety.placement import Aircraft as PlacedAircraft
@@ -43,8 +52,25 @@ from clotho_mission.timing import (
     deconflict,
     verify_fleet,
 )
-from clotho_mission.timing.ground_speed import ground_speed_limits, route_winds, strongest
+from clotho_mission.timing.ground_speed import ground_speed_limits
 from clotho_mission.timing.verify import Violation
+
+__all__ = [
+    "PathJob",
+    "PendingPaths",
+    "PlanRun",
+    "Progress",
+    "default_workers",
+    "fleet_winds",
+    "plan_fleet_paths",
+    "plan_paths",
+    "plan_scenario",
+    "planner_config",
+    "run_pipeline",
+    "start_fleet_paths",
+]
+
+T = TypeVar("T")
 
 #: progress(stage, done, total, message): stage is "planning", "deconfliction" or "missions"
 Progress = Callable[[str, int, int, str], None]
@@ -70,17 +96,22 @@ class PlanRun:
         return self.verification.ok
 
 
-def planner_config(scenario: Scenario) -> PlannerConfig:
-    return PlannerConfig.from_settings(scenario.planner)
-
-
 def run_pipeline(
-    scenario: Scenario, progress: Progress | None = None, workers: int | None = None
+    scenario: Scenario,
+    progress: Progress | None = None,
+    workers: int | None = None,
+    planning: PendingPaths | None = None,
+    on_paths: Callable[[dict[str, PlannedPath]], None] | None = None,
+    on_timing: Callable[[FleetTiming], None] | None = None,
 ) -> PlanRun:
     """Plan, deconflict, build missions and verify every vehicle of ``scenario``.
 
     ``workers`` is how many processes plan the paths (:func:`plan_fleet_paths`; None: one per
-    core, 1: serial); the result does not depend on it.
+    core, 1: serial); the result does not depend on it. ``planning``: the paths' planning already
+    started (:func:`start_fleet_paths` of this scenario, e.g. before this module was imported);
+    the stage time "planning" then runs from its start. ``on_paths(paths)`` and
+    ``on_timing(timing)`` are called as soon as the paths and the schedules are known (the plan
+    command draws its plots meanwhile); they must not change what they are given.
 
     Raises PlanningError (no path), DeconflictionError (speed and every fallback failed) or
     MissionError (items cannot be written). A plan whose verification finds violations is still
@@ -94,17 +125,15 @@ def run_pipeline(
     times: dict[str, float] = {}
     frame = EnuFrame(scenario.origin)
     vehicles = scenario.vehicles
-    t0 = time.perf_counter()
+    pending = start_fleet_paths(scenario, workers) if planning is None else planning
     # in a wind: turns at the worst ground speed, the schedule in ground speed (geometry.wind)
     winds = fleet_winds(scenario)
     wind_top_ms = max((b.speed_ms for b in scenario.wind.bands), default=0.0)
     tell("planning", 0, len(vehicles), "")
-    paths = plan_fleet_paths(
-        scenario,
-        workers,
-        progress=lambda done, total, vid: tell("planning", done, total, vid),
-    )
-    times["planning"] = time.perf_counter() - t0
+    paths = pending.result(progress=lambda done, total, vid: tell("planning", done, total, vid))
+    times["planning"] = time.perf_counter() - pending.started
+    if on_paths is not None:
+        on_paths(paths)
 
     t0 = time.perf_counter()
     try:
@@ -123,6 +152,49 @@ def run_pipeline(
         progress=lambda done, total, msg: tell("deconfliction", done, total, msg),
     )
     times["deconfliction"] = time.perf_counter() - t0
+    if on_timing is not None:
+        on_timing(timing)
+
+    # the dense verification needs only the schedules: a helper process runs it meanwhile
+    verifying = Later(
+        workers != 1,
+        partial(verify_fleet, start_tolerance_s=scenario.deconfliction.start_tolerance_s),
+        [
+            VerifyVehicle(
+                v.id,
+                paths[v.id].path,
+                timing.vehicle(v.id).trajectory,
+                timing.vehicle(v.id).altitude_m,
+                v.aircraft,
+                scenario.wind.vector_at(timing.vehicle(v.id).altitude_m),
+            )
+            for v in vehicles
+        ],
+        scenario.zones,
+        scenario.deconfliction.safety_distance_m,
+    )
+    try:
+        return _finish(scenario, progress, paths, timing, verifying, times, frame, wind_top_ms)
+    finally:
+        verifying.close()
+
+
+def _finish(
+    scenario: Scenario,
+    tell_progress: Progress | None,
+    paths: dict[str, PlannedPath],
+    timing: FleetTiming,
+    verifying: Later[VerificationReport],
+    times: dict[str, float],
+    frame: EnuFrame,
+    wind_top_ms: float,
+) -> PlanRun:
+    """run_pipeline after the deconfliction: placement and missions, the verification."""
+    vehicles = scenario.vehicles
+
+    def tell(stage: str, done: int, total: int, message: str = "") -> None:
+        if tell_progress is not None:
+            tell_progress(stage, done, total, message)
 
     t0 = time.perf_counter()
 
@@ -168,22 +240,7 @@ def run_pipeline(
     times["missions"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    report = verify_fleet(
-        [
-            VerifyVehicle(
-                v.id,
-                paths[v.id].path,
-                timing.vehicle(v.id).trajectory,
-                timing.vehicle(v.id).altitude_m,
-                v.aircraft,
-                scenario.wind.vector_at(timing.vehicle(v.id).altitude_m),
-            )
-            for v in vehicles
-        ],
-        scenario.zones,
-        scenario.deconfliction.safety_distance_m,
-        start_tolerance_s=scenario.deconfliction.start_tolerance_s,
-    )
+    report = verifying.result()
     flights = [
         Flight(
             v.id,
@@ -246,104 +303,6 @@ def run_pipeline(
         scenario_echo=scenario.echo,
     )
     return PlanRun(plan, paths, timing, missions, report, times, whole, tuple(notes))
-
-
-#: plan_paths's job: (vehicle id, start Pose, goal Pose, turn limits)
-PathJob = tuple[str, Any, Any, TurnLimits]
-
-
-def default_workers(jobs: int) -> int:
-    """One planning process per core this process may run on, never more than the jobs."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on every platform
-        cores = os.cpu_count() or 1
-    return max(1, min(jobs, cores))
-
-
-def plan_fleet_paths(
-    scenario: Scenario,
-    workers: int | None = None,
-    progress: Callable[[int, int, str], None] | None = None,
-) -> dict[str, PlannedPath]:
-    """The shortest flyable path of every vehicle of ``scenario``, by vehicle id (in the
-    scenario's order), planned by :func:`plan_paths` with ``workers`` processes."""
-    winds = fleet_winds(scenario)
-    jobs = []
-    for v in scenario.vehicles:
-        ac = v.aircraft
-        # in a wind the turns must be flyable at the worst ground speed (geometry.wind)
-        limits = ground_turn_limits(
-            ac.kappa_max_per_m, ac.sigma_max_per_m2, ac.speed.max_ms, strongest(winds[v.id])
-        )
-        jobs.append((v.id, v.start, v.goal, limits))
-    return plan_paths(jobs, scenario.zones, planner_config(scenario), workers, progress)
-
-
-def fleet_winds(scenario: Scenario) -> dict[str, Any]:
-    """Each vehicle's wind along its route (its altitude's bands), by vehicle id."""
-    layers = scenario.deconfliction.altitude_layers_m
-    return {v.id: route_winds(scenario.wind, v.altitude_m, layers) for v in scenario.vehicles}
-
-
-def plan_paths(
-    jobs: Sequence[PathJob],
-    zones: Sequence[Any],
-    config: PlannerConfig,
-    workers: int | None = None,
-    progress: Callable[[int, int, str], None] | None = None,
-) -> dict[str, PlannedPath]:
-    """Plan independent aircraft in parallel: ``planning.plan_path`` for each job, among the same
-    ``zones`` with the same ``config``, in a pool of ``workers`` processes (None: one per core,
-    :func:`default_workers`; 1: serially in this process). Each aircraft's planning is a pure
-    function of its job, so the paths are identical whatever ``workers`` is (the tests check it);
-    only ``stage_times_s`` differ. Returns the paths by vehicle id in the order of ``jobs``;
-    ``progress(done, total, vehicle_id)`` is called as each finishes. A PlanningError of any
-    aircraft is raised (the first one met in job order among those that failed).
-
-    The pool forks this process when it runs no other thread (fast: nothing is imported again);
-    with threads running (a progress display), it uses a fork server, which is safe but pays the
-    imports once.
-    """
-    total = len(jobs)
-    count = default_workers(total) if workers is None else workers
-    if count < 1:
-        raise ValueError(f"workers must be at least 1, got {count}")
-    results: dict[str, PlannedPath | PlanningError] = {}
-    if count == 1 or total <= 1:
-        for k, job in enumerate(jobs):
-            results[job[0]] = _plan_job(zones, config, job)
-            if progress is not None:
-                progress(k + 1, total, job[0])
-    else:
-        context: Any = multiprocessing.get_context("fork")
-        if threading.active_count() > 1:
-            context = multiprocessing.get_context("forkserver")
-            context.set_forkserver_preload(["clotho_mission.pipeline"])
-        with ProcessPoolExecutor(max_workers=min(count, total), mp_context=context) as pool:
-            futures = {pool.submit(_plan_job, zones, config, job): job[0] for job in jobs}
-            for done, future in enumerate(as_completed(futures), start=1):
-                results[futures[future]] = future.result()
-                if progress is not None:
-                    progress(done, total, futures[future])
-    out: dict[str, PlannedPath] = {}
-    for vid, *_ in jobs:
-        found = results[vid]
-        if isinstance(found, PlanningError):
-            raise PlanningError(found.vehicle, found.detail)
-        out[vid] = found
-    return out
-
-
-def _plan_job(
-    zones: Sequence[Any], config: PlannerConfig, job: PathJob
-) -> PlannedPath | PlanningError:
-    """One aircraft (run in a pool process): its path, or the PlanningError as a value."""
-    vid, start, goal, limits = job
-    try:
-        return plan_path(start, goal, zones, limits, config, vehicle_id=vid)
-    except PlanningError as exc:
-        return exc
 
 
 def plan_scenario(scenario: Scenario, progress: Progress | None = None) -> FleetPlan:
@@ -429,3 +388,28 @@ def _hint(phases: str) -> str:
     if "takeoff" in phases:
         return "; the climb after takeoff crosses another aircraft's hold: launch it earlier or elsewhere"
     return ""
+
+
+class Later(Generic[T]):
+    """``fn(*args)``, computed by a forked helper process while this one goes on (when
+    ``parallel`` and no other thread runs: forking with threads is unsafe), else here when
+    :meth:`result` asks. The function must be pure, so the result is the same either way."""
+
+    def __init__(self, parallel: bool, fn: Callable[..., T], *args: Any):
+        self._fn, self._args = fn, args
+        self._pool: ProcessPoolExecutor | None = None
+        self._future: Future[T] | None = None
+        if parallel and threading.active_count() == 1:
+            self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))
+            self._future = self._pool.submit(fn, *args)
+
+    def result(self) -> T:
+        try:
+            return self._fn(*self._args) if self._future is None else self._future.result()
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None

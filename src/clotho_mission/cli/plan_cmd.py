@@ -15,7 +15,9 @@ from rich.table import Table
 # The pipeline pulls in OR-Tools, shapely and matplotlib: imported when the command runs, so
 # that `clotho-mission --help` and the other commands start quickly.
 if TYPE_CHECKING:
+    from clotho_mission.fleet_paths import PendingPaths
     from clotho_mission.pipeline import PlanRun
+    from clotho_mission.scenario.model import Scenario
 
 
 #: below this start-time tolerance (s) the summary warns that the plan needs exact timing
@@ -49,11 +51,7 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from clotho_mission.formats.fleet_plan import write_fleet_plan
-    from clotho_mission.formats.outputs import write_outputs
-    from clotho_mission.pipeline import run_pipeline
+    from clotho_mission.fleet_paths import start_fleet_paths
     from clotho_mission.scenario.loader import load_scenario
 
     err = Console(stderr=True)
@@ -61,7 +59,24 @@ def run(args: argparse.Namespace) -> int:
         err.print(f"error: --workers must be at least 1, got {args.workers}")
         return 2
     scenario = load_scenario(args.scenario)
+    # the planning processes start first (forked before any other thread runs, holding only what
+    # planning needs) and plan while this process imports the rest of the pipeline
+    with start_fleet_paths(scenario, args.workers) as planning:
+        return _run(args, scenario, planning, err)
+
+
+def _run(
+    args: argparse.Namespace, scenario: Scenario, planning: PendingPaths, err: Console
+) -> int:
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from clotho_mission.cli.plan_plots import PlanPlots
+    from clotho_mission.formats.fleet_plan import write_fleet_plan
+    from clotho_mission.formats.outputs import write_outputs
+    from clotho_mission.pipeline import run_pipeline
+
     out = Path(args.out)
+    plots = None if args.no_plots else PlanPlots(out, scenario)
     with Progress(
         TextColumn("{task.description:<14}"),
         BarColumn(),
@@ -78,13 +93,31 @@ def run(args: argparse.Namespace) -> int:
                 tasks[stage] = bar.add_task(stage, total=total, note="")
             bar.update(tasks[stage], completed=done, total=total, note=note)
 
-        result = run_pipeline(scenario, progress, workers=args.workers)
-    write_fleet_plan(out / "fleet_plan.json", result.plan)
-    written = [out / "fleet_plan.json"]
-    if result.ok:
-        written += write_outputs(out, result.plan, source=str(out / "fleet_plan.json"))
-    if not args.no_plots:
-        written += _plots(out, result)
+        try:
+            result = run_pipeline(
+                scenario,
+                progress,
+                workers=args.workers,
+                planning=planning,
+                on_paths=None if plots is None else plots.on_paths,
+                on_timing=None if plots is None else plots.on_timing,
+            )
+        except BaseException:
+            if plots is not None:
+                plots.close()
+            raise
+    try:
+        write_fleet_plan(out / "fleet_plan.json", result.plan)
+        written = [out / "fleet_plan.json"]
+        if result.ok:
+            written += write_outputs(out, result.plan, source=str(out / "fleet_plan.json"))
+        if plots is not None:
+            # paths.png, distances.png, speeds.png, accelerations.png (paper Figs 3, 5, 6, 7),
+            # drawn by a helper process meanwhile (cli.plan_plots)
+            written += plots.finish()
+    finally:
+        if plots is not None:
+            plots.close()
     summary = _summary(result)
     written.append(_report(out, result, summary))
     if args.json:
@@ -102,23 +135,6 @@ def run(args: argparse.Namespace) -> int:
         err.print("mission files were not written; fleet_plan.json records the violations")
         return 1
     return 0
-
-
-def _plots(out: Path, result: PlanRun) -> list[Path]:
-    """paths.png (paper Figs 3, 5, 6a, 8), distances.png (6b), speeds.png (7a), accelerations.png (7b)."""
-    from clotho_mission.report.path_plot import plot_paths
-    from clotho_mission.report.timing_plots import write_timing_plots
-
-    plan = result.plan
-    plot_paths(
-        out / "paths.png",
-        [(v.id, v.path, result.paths[v.id].routes_used) for v in plan.vehicles],
-        plan.zones,
-        plan.name,
-    )
-    flights = [(v.id, v.path, v.trajectory, v.altitude_m) for v in plan.vehicles if v.trajectory]
-    timing = write_timing_plots(out, flights, plan.deconfliction.safety_distance_m)
-    return [out / "paths.png", *timing.values()]
 
 
 def _report(out: Path, result: PlanRun, summary: dict[str, Any]) -> Path:

@@ -14,11 +14,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pyproj import Transformer
+
+if TYPE_CHECKING:  # pyproj is imported when a frame first converts (0.1-0.2 s): a scenario
+    from pyproj import Transformer  # given in ENU metres, and `plan`'s start, need none of it
 
 FloatArray = NDArray[np.float64]
 
@@ -71,6 +73,8 @@ class EnuFrame:
 
     @cached_property
     def _transformer(self) -> Transformer:
+        from pyproj import Transformer
+
         return Transformer.from_pipeline(_pipeline(self.origin))
 
     def to_enu(

@@ -33,12 +33,14 @@ downwind-limited radius this rate stays below phi_dot_max only while |w| is smal
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from clotho_mission.geometry.limits import TurnLimits
+from clotho_mission.scenario.model import Wind
 
 FloatArray = NDArray[np.float64]
 WindEN = tuple[float, float]
@@ -104,3 +106,14 @@ def ground_turn_limits(
         return TurnLimits(kappa_max_per_m, sigma_max_per_m2)
     ratio = speed_max_ms / (speed_max_ms + wind_speed_ms)
     return TurnLimits(kappa_max_per_m * ratio**2, sigma_max_per_m2 * ratio**3)
+
+
+def route_winds(wind: Wind, altitude_m: float, layers_m: Sequence[float] = ()) -> tuple[WindEN, ...]:
+    """The winds a route may be flown in: at its altitude first, then at each altitude layer the
+    deconfliction may move it to (scenario ``deconfliction.altitude_layers``)."""
+    return tuple(wind.vector_at(a) for a in (altitude_m, *layers_m))
+
+
+def strongest(winds: Sequence[WindEN]) -> float:
+    """The largest wind speed (m/s) of ``winds`` (0 for none)."""
+    return max((float(np.hypot(*w)) for w in winds), default=0.0)

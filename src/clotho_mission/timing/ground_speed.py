@@ -42,7 +42,7 @@ from clotho_mission.geometry.wind import (
     ground_speed_ms,
     ground_speed_range,
 )
-from clotho_mission.scenario.model import SpeedLimits, Wind, enu_rad_to_compass_deg
+from clotho_mission.scenario.model import SpeedLimits, enu_rad_to_compass_deg
 
 #: headings are taken along the path at most this far apart (m)
 SAMPLE_STEP_M = 5.0
@@ -115,14 +115,3 @@ def ground_speed_limits(
         cruise = path.length_m / time_s
     cruise = min(max(cruise, lo_all), hi_all)
     return SpeedLimits(min_ms=lo_all, max_ms=hi_all, cruise_ms=cruise)
-
-
-def route_winds(wind: Wind, altitude_m: float, layers_m: Sequence[float] = ()) -> tuple[WindEN, ...]:
-    """The winds a route may be flown in: at its altitude first, then at each altitude layer the
-    deconfliction may move it to (scenario ``deconfliction.altitude_layers``)."""
-    return tuple(wind.vector_at(a) for a in (altitude_m, *layers_m))
-
-
-def strongest(winds: Sequence[WindEN]) -> float:
-    """The largest wind speed (m/s) of ``winds`` (0 for none)."""
-    return max((float(np.hypot(*w)) for w in winds), default=0.0)
