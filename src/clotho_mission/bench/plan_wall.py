@@ -4,7 +4,9 @@ Each case runs as a fresh process (``python -m clotho_mission plan SCENARIO -o O
 the figure includes what a user waits for beyond the pipeline: the interpreter and its imports,
 loading the scenario, writing the fleet plan and the per-vehicle files. The stages come from the
 command's own ``stage_times_s``; ``other_s`` is the wall time they do not cover (start-up, imports,
-files). Best of ``repeat`` runs (the least disturbed by the rest of the machine).
+files). Best of ``repeat`` runs (the least disturbed by the rest of the machine). The command
+starts its planning processes before it imports the rest of the pipeline, so "planning" covers
+those imports too.
 
 Cases: the seeded zone-field fleets of the peer suite (8 aircraft among 4 zones; ``--seed`` /
 ``--fleets``) and the paper's 10-aircraft corridor (missions/paper_case4_10uav.yaml). Goal
@@ -56,7 +58,10 @@ def _row(name: str, scenario: FsPath, work: FsPath, options: BenchOptions) -> di
     for stage in STAGES:
         row[f"{stage}_s"] = float(stages.get(stage, 0.0))
     row["other_s"] = wall_s - sum(row[f"{s}_s"] for s in STAGES)
-    row["with_plots_s"] = _plan_once(scenario, work / f"{name}-plots", plots=True)[0]
+    row["with_plots_s"] = min(
+        _plan_once(scenario, work / f"{name}-plots-{k}", plots=True)[0]
+        for k in range(max(1, options.repeat))
+    )
     row["ok"] = bool(summary["ok"])
     # the goal is stated for 8-aircraft fleets only; other sizes have none (None, not "met")
     row["goal_met"] = wall_s <= GOAL_WALL_S if row["aircraft"] == 8 else None
@@ -85,8 +90,10 @@ def run(options: BenchOptions) -> list[BenchTable]:
             columns=(*columns, "with_plots_s", "goal_met"),
             rows=rows,
             notes=[
-                f"goal: an 8-aircraft plan <= {GOAL_WALL_S:g} s wall (issue 10); other = start-up, "
-                "imports, scenario and files; with_plots = one run with the PNG plots"
+                f"goal: an 8-aircraft plan <= {GOAL_WALL_S:g} s wall (issue 10); planning runs "
+                "from the start of the planning processes (the rest of the imports happen "
+                "meanwhile); other = start-up, imports before that, scenario and files; "
+                "with_plots = the same with the PNG plots (best of repeat)"
             ],
             labels={f"{s}_s": s[:7] for s in STAGES},
         )
