@@ -84,6 +84,28 @@ def test_a_fleet_of_run_ins_flown_in_one_batch_equals_each_flown_alone():
     clear_memo()
 
 
+def test_a_batch_of_more_new_legs_than_the_memo_holds_is_answered_whole(monkeypatch):
+    """A fleet of 300 holds asks for more new legs at once than the memo keeps: each key still
+    gets its own legs (the memo's first entries are pushed out while the batch is stored)."""
+    import clotho_mission.safety.runin as runin
+
+    monkeypatch.setattr(runin, "MEMO_SIZE", 2)
+    holds = [
+        ((-700.0 + 90.0 * k, 1900.0, 100.0, 240.0), (-300.0 + 90.0 * k, 1500.0), 21.0)
+        for k in range(5)
+    ]
+    keys = [runin_key(h, a, v) for h, a, v in holds]
+    clear_memo()
+    batch = runin_legs(keys + keys[:1])
+    assert len(batch) == 6
+    for key, together in zip(keys + keys[:1], batch):
+        clear_memo()
+        (single,) = runin_legs([key])
+        for a, b in zip(together, single):
+            np.testing.assert_array_equal(a, b)
+    clear_memo()
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_placement_comparison_within_the_cutoff_finds_every_loss_exactly(seed):
     """pair_separation with binned bounds compares only the instants of bins that come within the

@@ -70,19 +70,25 @@ def remembered(key: RunInKey) -> bool:
 
 
 def runin_legs(keys: Sequence[RunInKey]) -> list[RunInLegs]:
-    """The legs of every key, flying those not remembered in one batch per release model."""
-    missing = list(dict.fromkeys(k for k in keys if k not in _MEMO))
+    """The legs of every key, flying those not remembered in one batch per release model.
+
+    The answer is assembled from what was remembered and what was flown, not read back from the
+    memo: a batch of more than :data:`MEMO_SIZE` new legs (a fleet of 300) pushes its own first
+    legs out of it."""
+    legs: dict[RunInKey, RunInLegs] = {}
+    for key in dict.fromkeys(keys):
+        if key in _MEMO:
+            _MEMO.move_to_end(key)
+            legs[key] = _MEMO[key]
+    missing = [k for k in dict.fromkeys(keys) if k not in legs]
     for model in dict.fromkeys(k.model for k in missing):
         batch = [k for k in missing if k.model == model]
         flown = fly_legs([_leg(k) for k in batch], model, record=True)
         for key, (result, track) in zip(batch, flown):
             assert track is not None
-            _remember(key, _on_grid(key, result - model.lag_s, track))
-    out = []
-    for key in keys:
-        _MEMO.move_to_end(key)
-        out.append(_MEMO[key])
-    return out
+            legs[key] = _on_grid(key, result - model.lag_s, track)
+            _remember(key, legs[key])
+    return [legs[key] for key in keys]
 
 
 def _remember(key: RunInKey, legs: RunInLegs) -> None:

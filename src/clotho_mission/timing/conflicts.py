@@ -140,26 +140,186 @@ def find_episodes(
         n = int(math.ceil(2.0 * time_buffer_s * v_top / (0.25 * radius_m)))
         offsets = np.linspace(-time_buffer_s, time_buffer_s, max(n, 1) + 1)
     when = np.clip(t[:, None] + offsets[None, :], t0, t1)
-    xy_all = other_traj.positions(other_path, when.ravel()).xy
-    # every (circle, sample of i's path) pair at most radius_m apart, as arrays (a k-d tree over
-    # the circle centres against i's: no Python list per circle); the check times with none
-    # have the circle off i's path
+    sigma = other_traj.s_at(when.ravel())
+    xy_all = other_path.sample(sigma).xy  # = other_traj.positions(other_path, when)
     k = len(offsets)
-    pairs = cKDTree(xy_all).sparse_distance_matrix(index.tree, radius_m, output_type="ndarray")
-    if len(pairs) == 0:
+    run_row, first_idx, last_idx = _circle_runs(index, other_path, sigma, xy_all, k, radius_m)
+    if len(run_row) == 0:
         return []
-    row_all = pairs["i"] // k
-    hit = np.bincount(row_all, minlength=len(t)) > 0
+    # rows with a run have the circle over i's path; the others are dropped
+    hit = np.zeros(len(t), dtype=bool)
+    hit[run_row] = True
     t_hit = t[hit]
     # indices among all check times: adjacency decides which intervals form one episode
     hit_index = kept[np.nonzero(hit)[0]]
-    row = (np.cumsum(hit) - 1)[row_all]
-    run_row, first_idx, last_idx = _runs(row, pairs["j"], len(t_hit))
+    run_row = (np.cumsum(hit) - 1)[run_row]
     last = len(index.s_m) - 1
     # widen to the neighbouring samples outside the circle (the true crossing lies between)
     lo = index.s_m[np.maximum(first_idx - 1, 0)]
     hi = index.s_m[np.minimum(last_idx + 1, last)]
     return _link_runs(other_id, t_hit, hit_index, run_row, lo, hi)
+
+
+#: arc-length step (m) at which :func:`_certified_sets` tabulates the other's path; None: every
+#: circle goes through the pair search (:func:`_pair_runs`), as before the certified search
+CERTIFY_STEP_M: float | None = 2.0
+#: widest uncertain band (samples, each side) the certified search checks; wider: pair search
+_MAX_BAND = 32
+#: circle centres per block of the certified search's band checks (bounds its memory)
+_BLOCK = 16384
+
+
+def _circle_runs(
+    index: PathIndex,
+    other_path: Path,
+    sigma: FloatArray,
+    xy: FloatArray,
+    k: int,
+    radius_m: float,
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """(row, first, last) of every run of i's samples within ``radius_m`` of some circle of a row
+    (``k`` consecutive centres ``xy``, at arc lengths ``sigma`` of the other's path, per row), by
+    row, then by index: the runs the pair search finds, with the rows the certified search
+    settles taken from it and only the others searched pair by pair."""
+    n_rows = len(sigma) // k
+    if CERTIFY_STEP_M is None:
+        return _pair_runs(index, xy, k, radius_m, np.arange(n_rows))
+    first, last, ok = _certified_sets(index, other_path, sigma, xy, radius_m, CERTIFY_STEP_M)
+    ok_rows: NDArray[np.bool_] = np.asarray(ok.reshape(n_rows, k).all(axis=1))
+    rr, ff, ll = _merge_rows(first.reshape(n_rows, k), last.reshape(n_rows, k), ok_rows)
+    bad = np.nonzero(~ok_rows)[0]
+    if len(bad) == 0:
+        return rr, ff, ll
+    br, bf, bl = _pair_runs(index, xy, k, radius_m, bad)
+    rr, ff, ll = np.concatenate([rr, br]), np.concatenate([ff, bf]), np.concatenate([ll, bl])
+    order = np.lexsort((ff, rr))
+    return rr[order], ff[order], ll[order]
+
+
+def _pair_runs(
+    index: PathIndex, xy: FloatArray, k: int, radius_m: float, rows: NDArray[np.intp]
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """The runs of ``rows``: every (circle, sample) pair at most ``radius_m`` apart, as arrays
+    (a k-d tree over the circle centres against i's: no Python list per circle)."""
+    empty = np.zeros(0, dtype=np.intp)
+    if len(rows) == 0:
+        return empty, empty, empty
+    centres = xy[(rows[:, None] * k + np.arange(k)[None, :]).ravel()]
+    pairs = cKDTree(centres).sparse_distance_matrix(index.tree, radius_m, output_type="ndarray")
+    if len(pairs) == 0:
+        return empty, empty, empty
+    local = pairs["i"] // k
+    present = np.bincount(local, minlength=len(rows)) > 0
+    rank = np.cumsum(present) - 1
+    run_row, first, last = _runs(rank[local], pairs["j"], int(present.sum()))
+    return rows[np.nonzero(present)[0]][run_row], first, last
+
+
+def _certified_sets(
+    index: PathIndex,
+    other_path: Path,
+    sigma: FloatArray,
+    xy: FloatArray,
+    radius_m: float,
+    step_m: float,
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
+    """For each circle centre, the samples of i's path within ``radius_m`` as one run [first,
+    last] (first > last: none), and whether that was certified (else: the pair search).
+
+    The other's path is tabulated every ``step_m`` of arc length: each centre lies on it within
+    h = step_m / 2 of a table point y (chord <= arc; checked per centre). A sample within
+    radius - h of y is inside the centre's circle, one farther than radius + h is outside
+    (triangle inequality, with 1e-6 m to spare for rounding), so when both sets are single runs
+    of samples only the few in between (the band, each side) are compared with the centre
+    itself: with the same squared-distance test as the k-d tree. The set is certified when the
+    band's inside samples continue the inner run without a gap."""
+    n_s = len(index.s_m)
+    c = len(sigma)
+    half = 0.5 * step_m
+    a = np.rint(sigma / step_m).astype(np.intp)
+    a_u, ca = np.unique(a, return_inverse=True)
+    y = other_path.sample(np.minimum(a_u * step_m, other_path.length_m)).xy
+    pairs = cKDTree(y).sparse_distance_matrix(
+        index.tree, radius_m + half + 1e-6, output_type="ndarray"
+    )
+    na = len(a_u)
+    inner = pairs["v"] <= radius_m - half - 1e-6
+    o_lo, o_hi, o_n = _span(pairs["i"], pairs["j"], na, n_s)
+    i_lo, i_hi, i_n = _span(pairs["i"][inner], pairs["j"][inner], na, n_s)
+    none = o_n == 0
+    left, right = i_lo - o_lo, o_hi - i_hi
+    table_ok = none | (
+        (o_n == o_hi - o_lo + 1)
+        & (i_n > 0)
+        & (i_n == i_hi - i_lo + 1)
+        & (left <= _MAX_BAND)
+        & (right <= _MAX_BAND)
+    )
+    near = np.sum((xy - y[ca]) ** 2, axis=1) <= (half - 1e-6) ** 2
+    ok = table_ok[ca] & near
+    first = np.full(c, n_s, dtype=np.intp)
+    last = np.full(c, -1, dtype=np.intp)
+    todo = np.nonzero(ok & ~none[ca])[0]
+    if len(todo) == 0:
+        return first, last, ok
+    width = int(max(left[ca[todo]].max(), right[ca[todo]].max(), 1))
+    steps = np.arange(1, width + 1)
+    r2 = radius_m * radius_m
+    for b0 in range(0, len(todo), _BLOCK):
+        sel = todo[b0 : b0 + _BLOCK]
+        t = ca[sel]
+        centre = xy[sel][:, None, :]
+        counts = []
+        gaps = np.zeros(len(sel), dtype=bool)
+        for edge, bound, sign in ((i_lo[t], o_lo[t], -1), (i_hi[t], o_hi[t], 1)):
+            idx = edge[:, None] + sign * steps[None, :]  # outward from the inner run
+            valid = (idx >= bound[:, None]) if sign < 0 else (idx <= bound[:, None])
+            d2 = np.sum((index.xy[np.clip(idx, 0, n_s - 1)] - centre) ** 2, axis=2)
+            inside = valid & (d2 <= r2)
+            outside = valid & ~inside
+            gaps |= (inside & (np.cumsum(outside, axis=1) > 0)).any(axis=1)
+            counts.append(inside.sum(axis=1))
+        first[sel] = i_lo[t] - counts[0]
+        last[sel] = i_hi[t] + counts[1]
+        ok[sel[gaps]] = False
+    return first, last, ok
+
+
+def _span(
+    owner: NDArray[np.intp], sample: NDArray[np.intp], n: int, n_s: int
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """Per owner 0..n-1: lowest and highest sample and how many (n_s, -1, 0 for none)."""
+    lo = np.full(n, n_s, dtype=np.intp)
+    hi = np.full(n, -1, dtype=np.intp)
+    np.minimum.at(lo, owner, sample)
+    np.maximum.at(hi, owner, sample)
+    return lo, hi, np.bincount(owner, minlength=n).astype(np.intp)
+
+
+def _merge_rows(
+    first: NDArray[np.intp], last: NDArray[np.intp], rows_ok: NDArray[np.bool_]
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """Runs of the union of each row's one-run sets ([first, last], first > last: none) for
+    the rows in ``rows_ok``: (row, first, last) by row, then by first. Sets that overlap or
+    touch (consecutive indices) are one run, as in :func:`_runs`."""
+    rows = np.nonzero(rows_ok)[0]
+    f, ell = first[rows], last[rows]
+    order = np.argsort(f, axis=1, kind="stable")
+    f = np.take_along_axis(f, order, axis=1)
+    ell = np.take_along_axis(ell, order, axis=1)
+    present = f <= ell  # the empty sets sort last (first = n_s)
+    reach = np.maximum.accumulate(np.where(present, ell, -1), axis=1)
+    before = np.concatenate([np.full((len(rows), 1), -2, dtype=np.intp), reach[:, :-1]], axis=1)
+    start = present & (f > before + 1)
+    k = f.shape[1]
+    pos = np.nonzero(present.ravel())[0]
+    if len(pos) == 0:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty, empty
+    starts = np.nonzero(start.ravel())[0]
+    run = (np.cumsum(start.ravel()) - 1)[pos]
+    ends = pos[np.concatenate([np.nonzero(np.diff(run))[0], [len(run) - 1]])]
+    return rows[starts // k], f.ravel()[starts], reach.ravel()[ends]
 
 
 #: largest (check times x samples) table :func:`_runs` marks; beyond it, a sort
@@ -209,6 +369,29 @@ def _link_runs(
     """Group the intervals into episodes: intervals at adjacent check times that overlap in s
     are one episode (union-find). A check time with no interval ends every episode: the circle
     has left i's path, and i may pass the next one on either side."""
+    n = len(run_row)
+    if n == len(t_hit):
+        # one run per hit row (a trailing aircraft, most crossings): the union-find's episodes
+        # are the chains of linked runs, each rooted at its first, in time order
+        linked = (np.diff(hit_index) == 1) & (lo[1:] <= hi[:-1]) & (lo[:-1] <= hi[1:])
+        starts = np.concatenate([[0], np.nonzero(~linked)[0] + 1])
+        ends = np.concatenate([starts[1:], [n]])
+        return [
+            ConflictEpisode(other_id, number, t_hit[a:b].copy(), lo[a:b].copy(), hi[a:b].copy())
+            for number, (a, b) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True))
+        ]
+    return _link_union_find(other_id, t_hit, hit_index, run_row, lo, hi)
+
+
+def _link_union_find(
+    other_id: str,
+    t_hit: FloatArray,
+    hit_index: NDArray[np.intp],
+    run_row: NDArray[np.intp],
+    lo: FloatArray,
+    hi: FloatArray,
+) -> list[ConflictEpisode]:
+    """:func:`_link_runs` for any number of runs per row: a union-find over the links."""
     n = len(run_row)
     parent = list(range(n))
 
