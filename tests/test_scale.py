@@ -290,7 +290,13 @@ def test_scale_suite_reports_every_stage_and_a_separated_fleet():
         assert row["min_sep_m"] >= 20.0 and row["whole_flight_min_m"] >= 20.0
         assert all(row[f"{s}_s"] > 0 for s in ("planning", "deconfliction", "verification", "write"))
         assert row["files"] == 2 * row["aircraft"] + 2  # fleet_plan.json, fleet.geojson, 2 each
-    assert {r["stage"] for r in growth.rows} >= {"planning", "deconfliction", "write", "total"}
+        # CPU per stage (what an idle machine takes): the stages' sum is within the whole run's
+        stage_cpu = [row[f"{s}_cpu_s"] for s in ("planning", "deconfliction", "missions",
+                                                  "verification", "write")]  # fmt: skip
+        assert all(c > 0 for c in stage_cpu) and sum(stage_cpu) <= row["cpu_s"] + 0.05
+        assert row["peak_mib"] > 0
+    stages = {r["stage"] for r in growth.rows}
+    assert stages >= {"planning", "deconfliction", "write", "total", "deconfliction_cpu", "cpu"}
     assert all(r["exponent"] is not None for r in growth.rows)
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import resource
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -64,10 +65,20 @@ class PlanRun:
     whole_flight: tuple[WholeFlightReport, ...] = ()
     #: what the hold and end-loiter placement moved or could not separate
     placement_notes: tuple[str, ...] = ()
+    #: CPU seconds per stage (this process and its finished children: the planning pool), which
+    #: on a shared machine is what an idle one would take for the serial stages
+    stage_cpu_s: dict[str, float] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
         return self.verification.ok
+
+
+def cpu_s() -> float:
+    """User + system CPU seconds of this process and of its children that have finished."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def planner_config(scenario: Scenario) -> PlannerConfig:
@@ -92,9 +103,10 @@ def run_pipeline(
             progress(stage, done, total, message)
 
     times: dict[str, float] = {}
+    cpu: dict[str, float] = {}
     frame = EnuFrame(scenario.origin)
     vehicles = scenario.vehicles
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_s()
     # in a wind: turns at the worst ground speed, the schedule in ground speed (geometry.wind)
     winds = fleet_winds(scenario)
     wind_top_ms = max((b.speed_ms for b in scenario.wind.bands), default=0.0)
@@ -105,8 +117,9 @@ def run_pipeline(
         progress=lambda done, total, vid: tell("planning", done, total, vid),
     )
     times["planning"] = time.perf_counter() - t0
+    cpu["planning"] = cpu_s() - c0
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_s()
     try:
         ground = {
             v.id: ground_speed_limits(v.id, paths[v.id].path, v.aircraft.speed, winds[v.id])
@@ -123,8 +136,9 @@ def run_pipeline(
         progress=lambda done, total, msg: tell("deconfliction", done, total, msg),
     )
     times["deconfliction"] = time.perf_counter() - t0
+    cpu["deconfliction"] = cpu_s() - c0
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_s()
 
     safety = scenario.deconfliction.safety_distance_m
     placements, notes = place_fleet(
@@ -166,8 +180,9 @@ def run_pipeline(
         missions[v.id] = mission(v.id, placements[v.id])
     tell("missions", len(vehicles), len(vehicles))
     times["missions"] = time.perf_counter() - t0
+    cpu["missions"] = cpu_s() - c0
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_s()
     report = verify_fleet(
         [
             VerifyVehicle(
@@ -214,6 +229,7 @@ def run_pipeline(
     if extra:
         report = replace(report, violations=report.violations + tuple(extra))
     times["verification"] = time.perf_counter() - t0
+    cpu["verification"] = cpu_s() - c0
 
     plan = FleetPlan(
         name=scenario.name,
@@ -245,7 +261,7 @@ def run_pipeline(
         verification=tuple(v.message for v in report.violations),
         scenario_echo=scenario.echo,
     )
-    return PlanRun(plan, paths, timing, missions, report, times, whole, tuple(notes))
+    return PlanRun(plan, paths, timing, missions, report, times, whole, tuple(notes), cpu)
 
 
 #: plan_paths's job: (vehicle id, start Pose, goal Pose, turn limits)

@@ -3,9 +3,9 @@
 For each size N: a corridor fleet (:func:`clotho_mission.synthetic.corridors.corridor_fleet`,
 seed 1), the pipeline (planning, deconfliction, placement + missions, verification of every
 phase) and writing its files (fleet_plan.json, one .plan and .waypoints per aircraft,
-fleet.geojson) into a temporary directory. Reported per N: wall time per stage, the process's
-CPU time (on a shared machine wall time also counts other people's work: CPU time is what an idle
-machine would take for the serial stages), peak resident memory, the closest pair, the total delay
+fleet.geojson) into a temporary directory. Reported per N: wall time and CPU time per stage
+(``PlanRun.stage_cpu_s``; on a shared machine wall time also counts other people's work: CPU time
+is what an idle machine would take for the serial stages), peak resident memory, the closest pair, the total delay
 and how many pairs the spatial index coupled. Then, per stage, the exponent b of a least-squares
 fit time ~ a N^b over the sizes run.
 
@@ -28,19 +28,13 @@ import numpy as np
 from clotho_mission.bench import BenchOptions, BenchTable, register
 from clotho_mission.formats.fleet_plan import write_fleet_plan
 from clotho_mission.formats.outputs import write_outputs
-from clotho_mission.pipeline import run_pipeline
+from clotho_mission.pipeline import cpu_s, run_pipeline
 from clotho_mission.synthetic.corridors import corridor_fleet
 
 SIZES = (100, 300, 1000)
 QUICK_SIZES = (12,)
 SEED = 1
 STAGES = ("planning", "deconfliction", "missions", "verification", "write")
-
-
-def _cpu_s() -> float:
-    own = resource.getrusage(resource.RUSAGE_SELF)
-    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def _peak_mib() -> float:
@@ -52,7 +46,7 @@ def _peak_mib() -> float:
 def run_size(n: int, seed: int = SEED, report: Any = None) -> dict[str, Any]:
     """One size: the pipeline and the files, timed; the row of the table."""
     scenario = corridor_fleet(n, seed=seed)
-    cpu0, wall0 = _cpu_s(), time.perf_counter()
+    cpu0, wall0 = cpu_s(), time.perf_counter()
 
     def progress(stage: str, done: int, total: int, message: str) -> None:
         if report is not None and total and done in (total // 2, total):
@@ -60,7 +54,8 @@ def run_size(n: int, seed: int = SEED, report: Any = None) -> dict[str, Any]:
 
     run = run_pipeline(scenario, progress)
     stages = dict(run.stage_times_s)
-    started = time.perf_counter()
+    stage_cpu = dict(run.stage_cpu_s)
+    started, cpu_started = time.perf_counter(), cpu_s()
     with tempfile.TemporaryDirectory(prefix="clotho-scale-") as out:
         write_fleet_plan(Path(out) / "fleet_plan.json", run.plan)
         files = 1
@@ -68,8 +63,9 @@ def run_size(n: int, seed: int = SEED, report: Any = None) -> dict[str, Any]:
             files += len(write_outputs(out, run.plan, source="scale bench"))
         size_mib = sum(p.stat().st_size for p in Path(out).iterdir()) / 2**20
     stages["write"] = time.perf_counter() - started
+    stage_cpu["write"] = cpu_s() - cpu_started
     wall = time.perf_counter() - wall0
-    cpu = _cpu_s() - cpu0
+    cpu = cpu_s() - cpu0
     timing = run.timing
     whole = [w.min_m for w in run.whole_flight]
     conflicts = sum(len(v.conflicts) for v in timing.vehicles)
@@ -77,6 +73,7 @@ def run_size(n: int, seed: int = SEED, report: Any = None) -> dict[str, Any]:
         "aircraft": n,
         "zones": len(scenario.zones),
         **{f"{s}_s": round(stages.get(s, 0.0), 2) for s in STAGES},
+        **{f"{s}_cpu_s": round(stage_cpu.get(s, 0.0), 2) for s in STAGES},
         "total_s": round(wall, 2),
         "cpu_s": round(cpu, 2),
         "peak_mib": round(_peak_mib(), 1),
@@ -99,7 +96,10 @@ def growth_exponents(rows: list[dict[str, Any]]) -> dict[str, float | None]:
     """Per stage, b of the least-squares fit log t = log a + b log N (None with < 2 sizes)."""
     out: dict[str, float | None] = {}
     sizes = np.array([r["aircraft"] for r in rows], dtype=float)
-    for key in [f"{s}_s" for s in STAGES] + ["total_s", "cpu_s"]:
+    keys = [f"{s}_s" for s in STAGES] + [f"{s}_cpu_s" for s in STAGES] + ["total_s", "cpu_s"]
+    for key in keys:
+        if not all(key in r for r in rows):
+            continue
         t = np.array([max(r[key], 1e-3) for r in rows], dtype=float)
         if len(rows) < 2 or len(set(sizes.tolist())) < 2:
             out[key] = None
@@ -125,6 +125,7 @@ def run(options: BenchOptions) -> list[BenchTable]:
         "aircraft",
         *(f"{s}_s" for s in STAGES),
         "total_s",
+        *(f"{s}_cpu_s" for s in STAGES),
         "cpu_s",
         "peak_mib",
         "min_sep_m",
@@ -140,6 +141,11 @@ def run(options: BenchOptions) -> list[BenchTable]:
         "verification_s": "verify s",
         "write_s": "write s",
         "total_s": "wall s",
+        "planning_cpu_s": "plan CPU s",
+        "deconfliction_cpu_s": "deconf CPU s",
+        "missions_cpu_s": "place+missions CPU s",
+        "verification_cpu_s": "verify CPU s",
+        "write_cpu_s": "write CPU s",
         "cpu_s": "CPU s",
         "peak_mib": "peak MiB",
         "min_sep_m": "min sep m",
@@ -157,7 +163,10 @@ def run(options: BenchOptions) -> list[BenchTable]:
             rows,
             notes=[
                 f"seeded corridor fleets (synthetic.corridors, seed {SEED}); wall s per stage; "
-                "CPU s: user + system of this process and its children over the whole run",
+                "CPU s: user + system of this process and its children over the whole run; "
+                "per stage likewise (the planning pool's workers included): on a loaded machine "
+                "the CPU columns, not the wall ones, are what an idle machine would take for "
+                "the serial stages",
                 "min sep: the dense route check's closest pair (3-D); whole-flight: the closest "
                 "non-advisory approach over every phase (planned and commanded)",
                 "peak MiB: the process's peak resident set so far (sizes run smallest first)",
@@ -165,7 +174,8 @@ def run(options: BenchOptions) -> list[BenchTable]:
             labels=labels,
         ),
         BenchTable(
-            "Scale: growth with N (time ~ N^exponent, least squares over the sizes)",
+            "Scale: growth with N (time ~ N^exponent, least squares over the sizes; *_cpu: of the "
+            "stage's CPU seconds)",
             ("stage", "exponent", "seconds"),
             growth_rows,
         ),
