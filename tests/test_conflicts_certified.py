@@ -81,27 +81,29 @@ def _same(a, b) -> None:
 @pytest.mark.parametrize("buffer_s", [0.0, 2.0])
 def test_certified_search_finds_the_episodes_of_the_pair_search(monkeypatch, seed, buffer_s):
     index = PathIndex.build(_me(), 0.5)
-    pair_runs = conflicts._pair_runs
-    by_pairs = [0]
+    certified_sets = conflicts._certified_sets
+    unsettled = [0, 0]
 
-    def counting(index, xy, k, radius_m, rows):
-        by_pairs[0] += len(rows)
-        return pair_runs(index, xy, k, radius_m, rows)
+    def counting(*args):
+        first, last, ok = certified_sets(*args)
+        unsettled[0] += int((~ok).sum())
+        unsettled[1] += len(ok)
+        return first, last, ok
 
     found = 0
     for number, other in enumerate(_others(seed)):
         want = _episodes(monkeypatch, None, index, other, buffer_s)
         found += len(want)
         for step_m in (2.0, 4.0, 8.0):
-            by_pairs[0] = 0
-            monkeypatch.setattr(conflicts, "_pair_runs", counting)
+            unsettled[:] = [0, 0]
+            monkeypatch.setattr(conflicts, "_certified_sets", counting)
             got = _episodes(monkeypatch, step_m, index, other, buffer_s)
-            monkeypatch.setattr(conflicts, "_pair_runs", pair_runs)
+            monkeypatch.setattr(conflicts, "_certified_sets", certified_sets)
             _same(want, got)
-            # the certified search settles nearly every row of a trailing encounter itself
+            # the certified search settles nearly every circle of a trailing encounter itself
             # (else this would compare the pair search with itself)
             if number in (0, 1):
-                assert by_pairs[0] < 0.15 * sum(len(e.t_s) for e in got)
+                assert unsettled[0] < 0.15 * unsettled[1]
     assert found >= 8
 
 

@@ -190,10 +190,48 @@ def _circle_runs(
     bad = np.nonzero(~ok_rows)[0]
     if len(bad) == 0:
         return rr, ff, ll
-    br, bf, bl = _pair_runs(index, xy, k, radius_m, bad)
+    br, bf, bl = _mixed_rows(index, xy, k, radius_m, bad, first, last, ok)
     rr, ff, ll = np.concatenate([rr, br]), np.concatenate([ff, bf]), np.concatenate([ll, bl])
     order = np.lexsort((ff, rr))
     return rr[order], ff[order], ll[order]
+
+
+def _mixed_rows(
+    index: PathIndex,
+    xy: FloatArray,
+    k: int,
+    radius_m: float,
+    rows: NDArray[np.intp],
+    first: NDArray[np.intp],
+    last: NDArray[np.intp],
+    ok: NDArray[np.bool_],
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """The runs of ``rows``, each with some circle the certified search did not settle: the
+    settled circles' runs and the pair search of the others (one interval per pair), merged
+    row by row where they overlap or touch."""
+    centre = rows[:, None] * k + np.arange(k)[None, :]
+    row_of = np.broadcast_to(rows[:, None], centre.shape)
+    settled = ok[centre]
+    sc, srow = centre[settled], row_of[settled]
+    some = first[sc] <= last[sc]
+    uc, urow = centre[~settled], row_of[~settled]
+    pairs = cKDTree(xy[uc]).sparse_distance_matrix(index.tree, radius_m, output_type="ndarray")
+    r = np.concatenate([srow[some], urow[pairs["i"]]]).astype(np.int64)
+    f = np.concatenate([first[sc][some], pairs["j"]]).astype(np.int64)
+    ell = np.concatenate([last[sc][some], pairs["j"]]).astype(np.int64)
+    if len(r) == 0:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty, empty
+    order = np.lexsort((f, r))
+    r, f, ell = r[order], f[order], ell[order]
+    # the furthest index reached so far in the row (a later row's keys are all larger)
+    big = np.int64(len(index.s_m) + 2)
+    reach = np.maximum.accumulate(ell + r * big) - r * big
+    new = np.ones(len(r), dtype=bool)
+    new[1:] = (r[1:] != r[:-1]) | (f[1:] > reach[:-1] + 1)
+    starts = np.nonzero(new)[0]
+    ends = np.concatenate([starts[1:], [len(r)]]) - 1
+    return r[starts].astype(np.intp), f[starts].astype(np.intp), reach[ends].astype(np.intp)
 
 
 def _pair_runs(
