@@ -8,6 +8,7 @@ below imports it. It reads and writes no files: the plan command writes what it 
 from __future__ import annotations
 
 import multiprocessing
+import resource
 import threading
 import time
 from collections.abc import Callable
@@ -90,10 +91,21 @@ class PlanRun:
     whole_flight: tuple[WholeFlightReport, ...] = ()
     #: what the hold and end-loiter placement moved or could not separate
     placement_notes: tuple[str, ...] = ()
+    #: CPU seconds per stage (this process and its finished children: the planning pool, the
+    #: verification helper), which on a shared machine is what an idle one would take for the
+    #: serial stages
+    stage_cpu_s: dict[str, float] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
         return self.verification.ok
+
+
+def cpu_s() -> float:
+    """User + system CPU seconds of this process and of its children that have finished."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def run_pipeline(
@@ -123,6 +135,8 @@ def run_pipeline(
             progress(stage, done, total, message)
 
     times: dict[str, float] = {}
+    cpu: dict[str, float] = {}
+    c0 = cpu_s()
     frame = EnuFrame(scenario.origin)
     vehicles = scenario.vehicles
     pending = start_fleet_paths(scenario, workers) if planning is None else planning
@@ -132,10 +146,11 @@ def run_pipeline(
     tell("planning", 0, len(vehicles), "")
     paths = pending.result(progress=lambda done, total, vid: tell("planning", done, total, vid))
     times["planning"] = time.perf_counter() - pending.started
+    cpu["planning"] = cpu_s() - c0
     if on_paths is not None:
         on_paths(paths)
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_s()
     try:
         ground = {
             v.id: ground_speed_limits(v.id, paths[v.id].path, v.aircraft.speed, winds[v.id])
@@ -152,6 +167,7 @@ def run_pipeline(
         progress=lambda done, total, msg: tell("deconfliction", done, total, msg),
     )
     times["deconfliction"] = time.perf_counter() - t0
+    cpu["deconfliction"] = cpu_s() - c0
     if on_timing is not None:
         on_timing(timing)
 
@@ -174,7 +190,7 @@ def run_pipeline(
         scenario.deconfliction.safety_distance_m,
     )
     try:
-        return _finish(scenario, progress, paths, timing, verifying, times, frame, wind_top_ms)
+        return _finish(scenario, progress, paths, timing, verifying, times, cpu, frame, wind_top_ms)
     finally:
         verifying.close()
 
@@ -186,6 +202,7 @@ def _finish(
     timing: FleetTiming,
     verifying: Later[VerificationReport],
     times: dict[str, float],
+    cpu: dict[str, float],
     frame: EnuFrame,
     wind_top_ms: float,
 ) -> PlanRun:
@@ -196,7 +213,7 @@ def _finish(
         if tell_progress is not None:
             tell_progress(stage, done, total, message)
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_s()
 
     safety = scenario.deconfliction.safety_distance_m
     placements, notes = place_fleet(
@@ -238,8 +255,9 @@ def _finish(
         missions[v.id] = mission(v.id, placements[v.id])
     tell("missions", len(vehicles), len(vehicles))
     times["missions"] = time.perf_counter() - t0
+    cpu["missions"] = cpu_s() - c0
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_s()
     report = verifying.result()
     flights = [
         Flight(
@@ -271,6 +289,7 @@ def _finish(
     if extra:
         report = replace(report, violations=report.violations + tuple(extra))
     times["verification"] = time.perf_counter() - t0
+    cpu["verification"] = cpu_s() - c0
 
     plan = FleetPlan(
         name=scenario.name,
@@ -302,7 +321,7 @@ def _finish(
         verification=tuple(v.message for v in report.violations),
         scenario_echo=scenario.echo,
     )
-    return PlanRun(plan, paths, timing, missions, report, times, whole, tuple(notes))
+    return PlanRun(plan, paths, timing, missions, report, times, whole, tuple(notes), cpu)
 
 
 def plan_scenario(scenario: Scenario, progress: Progress | None = None) -> FleetPlan:
