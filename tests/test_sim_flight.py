@@ -10,6 +10,7 @@ what is tested.
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 
@@ -89,3 +90,27 @@ def test_the_vehicle_clock_keeps_the_simulators_gps_time_at_its_rate():
     assert clock.time() == pytest.approx(2_000_030.0)
     assert clock.monotonic() == host.monotonic() == 53.0
 
+
+def test_the_wind_the_vehicle_sends_is_decoded_by_the_ground_side():
+    """ArduPilot's WIND (id 168, ardupilotmega dialect, not in common) reaches the time-keeping
+    telemetry and the timed release's observation as the wind the simulation flies (6 m/s from
+    270: the air moves east); with the common dialect it was an UNKNOWN_168 and read as none."""
+    from clotho_mission.fleet.clock import SystemClock
+    from clotho_mission.fleet.keeping import read_telemetry
+    from clotho_mission.fleet.release import read_global_position
+    from clotho_mission.sim.wind import Wind
+
+    frame = EnuFrame(Origin(HOME.lat_deg, HOME.lon_deg, HOME.alt_m))
+    wind = Wind.constant(6.0, 270.0)
+    with FlyingFleet.start([SimVehicleSpec(7, HOME, 30.0)], frame, wind, speedup=5.0) as f:
+        (vehicle,) = f.vehicles
+        with open_link(vehicle.connection) as link:
+            first = link.recv(("WIND",), source_system=7, source_component=1, timeout_s=5.0)
+            time.sleep(0.5)  # 2.5 vehicle seconds: WIND comes every second
+            tel = read_telemetry(link, 7, 1, SystemClock())
+            time.sleep(0.5)  # 2.5 vehicle seconds: WIND comes every second
+            obs = read_global_position(link, 7, 1, SystemClock())
+    assert first is not None and first.get_type() == "WIND"
+    assert tel.wind_speed_ms == pytest.approx(6.0, abs=0.01)
+    assert tel.wind_from_deg == pytest.approx(270.0, abs=0.01)
+    assert obs is not None and obs.wind == pytest.approx((6.0, 0.0), abs=0.01)
