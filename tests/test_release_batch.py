@@ -2,7 +2,8 @@
 
 ``reference_fly`` below is the release model's time-step loop as it stood before the integration
 was batched over legs (flight/l1_batch.py): one hold's release points at a time, kept here as the
-plain reference. Every batched leg must give the same passage times and the same positions.
+plain reference (with the law as corrected since: Nu1 + Nu2 not wrapped, the indecision rule's
+bearing condition, the bank lagged rather than the turn rate). Every batched leg must give the same passage times and the same positions.
 """
 
 from __future__ import annotations
@@ -53,7 +54,8 @@ def reference_fly(
     dt = model.dt_s
     we, wn = float(wind[0]), float(wind[1])
     w_pursuit = model.max_pursuit_rate
-    w_bank = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / np.maximum(v, 0.1)
+    bank = math.radians(model.bank_max_deg)
+    phi = np.arctan(w * np.maximum(v, 0.1) / G_MS2)
     # a passage is a local minimum closer than the pursuit's turn radius (three times that when
     # tracking a line, which the aircraft may still be joining when it passes A)
     top = np.maximum(v + math.hypot(we, wn), 0.1)
@@ -77,15 +79,19 @@ def reference_fly(
             nu = (bearing - course + math.pi) % (2 * math.pi) - math.pi
         else:
             nu = _reference_track_nu(e, n, course, ground, track_from, ab, model)
-        # AP_L1_Control::_prevent_indecision: pointing away (|Nu| > 0.9 pi now and before) and
-        # Nu changed sign: keep turning the way it was decided (the roll lag would otherwise
-        # carry the aircraft across the flip and the turn would reverse)
+        # AP_L1_Control::_prevent_indecision: pointing away (|Nu| > 0.9 pi now and before, the
+        # yaw more than 120 deg off the bearing to the target) and Nu changed sign: keep turning
+        # the way it was decided (the roll lag would otherwise carry the aircraft across the
+        # flip and the turn would reverse)
+        off = (np.arctan2(tn - n, te - e) - psi + math.pi) % (2 * math.pi) - math.pi
         flip = (np.abs(nu) > INDECISION_NU) & (np.abs(last_nu) > INDECISION_NU) & (nu * last_nu < 0)
-        nu = np.where(flip, last_nu, nu)
+        nu = np.where(flip & (np.abs(off) > math.radians(120.0)), last_nu, nu)
         last_nu = nu
         nu = np.clip(nu, -math.pi / 2, math.pi / 2)
-        w_cmd = np.clip(w_pursuit * (ground / np.maximum(v, 0.1)) * np.sin(nu), -w_bank, w_bank)
-        w = w + alpha * (w_cmd - w)
+        # the bank follows atan(a / g) within the roll limit; the turn rate is g tan(phi) / V
+        phi_cmd = np.clip(np.arctan(w_pursuit * ground * np.sin(nu) / G_MS2), -bank, bank)
+        phi = phi + alpha * (phi_cmd - phi)
+        w = G_MS2 * np.tan(phi) / np.maximum(v, 0.1)
         # midpoint step of the unicycle (exact for a constant turn rate over dt, to O(dt^3)),
         # carried by the wind
         mid = psi + 0.5 * w * dt
@@ -134,7 +140,7 @@ def _reference_track_nu(
     nu2 = np.arctan2(ve * ab[1] - vn * ab[0], ve * ab[0] + vn * ab[1])  # velocity to track
     xtrack = ae * ab[1] - an * ab[0]  # > 0: right of the track, turn left
     nu1 = np.arcsin(np.clip(xtrack / np.maximum(l1, 0.1), -0.7071, 0.7071))
-    nu_track = (nu1 + nu2 + math.pi) % (2 * math.pi) - math.pi
+    nu_track = nu1 + nu2  # not wrapped, as AP_L1_Control adds them
     return np.where(to_start, nu_start, nu_track)
 
 

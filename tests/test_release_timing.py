@@ -57,7 +57,8 @@ def scalar_pursuit(
     w = turn_rate0
     l1 = model.l1_damping * model.l1_period_s * v / math.pi  # L1 = zeta P V / pi
     k_l1 = 4 * model.l1_damping**2
-    w_bank = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / v
+    bank_max = math.radians(model.bank_max_deg)
+    bank = math.atan(w * v / G_MS2)
     best = math.hypot(target[0] - e, target[1] - n)
     last_nu = 0.0
     t = 0.0
@@ -81,15 +82,20 @@ def scalar_pursuit(
                 xtrack = air_n * ab_e - air_e * ab_n
                 nu1 = math.asin(max(-0.7071, min(0.7071, xtrack / l1)))
                 nu_right = nu1 + nu2
-            nu = -nu_right  # ENU: + = counter-clockwise
-        nu = (nu + math.pi) % (2 * math.pi) - math.pi
-        if abs(nu) > 0.9 * math.pi and abs(last_nu) > 0.9 * math.pi and nu * last_nu < 0:
+            nu = -nu_right  # ENU: + = counter-clockwise (Nu1 + Nu2 is not wrapped)
+        if track_from is None:
+            nu = (nu + math.pi) % (2 * math.pi) - math.pi
+        off = math.atan2(target[1] - n, target[0] - e) - psi  # bearing to the target - yaw
+        off = (off + math.pi) % (2 * math.pi) - math.pi
+        if (abs(nu) > 0.9 * math.pi and abs(last_nu) > 0.9 * math.pi and nu * last_nu < 0
+                and abs(off) > math.radians(120.0)):  # fmt: skip
             nu = last_nu  # ArduPlane's _prevent_indecision
         last_nu = nu
         nu = max(-math.pi / 2, min(math.pi / 2, nu))
         lat_acc = k_l1 * v * v / l1 * math.sin(nu)  # ArduPlane's lateral acceleration demand
-        w_cmd = max(-w_bank, min(w_bank, lat_acc / v))
-        w += (w_cmd - w) * (dt / model.roll_tau_s)
+        bank_cmd = max(-bank_max, min(bank_max, math.atan(lat_acc / G_MS2)))
+        bank += (bank_cmd - bank) * (dt / model.roll_tau_s)  # the roll controller's lag
+        w = G_MS2 * math.tan(bank) / v  # a coordinated turn
         e += v * math.cos(psi) * dt
         n += v * math.sin(psi) * dt
         psi += w * dt

@@ -104,14 +104,10 @@ def test_release_to_a_in_a_10ms_wind_is_predicted_within_a_second(uav1, from_deg
     assert np.max(blind) > 3.0 and np.median(blind) > 3.0, blind
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 9: in 10 m/s, 1-2 releases of 12 per wind direction (turning back towards A, "
-    "slope 1.2-4 s/s) are off by 3-8 s against the simulation: the model and the simulated L1 "
-    "choose the run-in differently there",
-)
 @pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])
 def test_every_release_over_a_turn_in_a_10ms_wind_within_a_second(uav1, from_deg):
+    """Every release, also those turning back towards A (3-8 s off while the model wrapped
+    Nu1 + Nu2, which AP_L1_Control does not, and lagged the turn rate instead of the bank)."""
     plan, v = uav1
     wind = Wind.constant(10.0, from_deg)
     seen, hold, release, flown = fly_releases(plan, v, wind)

@@ -47,9 +47,24 @@ def _items(plan_vehicle) -> list[list[float]]:
     ]
 
 
+#: items changed on purpose since the golden plans were recorded, each (case, vehicle, index of
+#: the item, index of the field) -> (recorded value, value now, why); everything else must match
+CHANGED_SINCE_RECORDING = {
+    ("paper_case3", "uav2", 2, 9): (
+        160.0, 130.0,
+        "issue 9: the run-in model's L1 corrected (Nu1 + Nu2 not wrapped, the bank lagged): "
+        "uav2's hold clears uav1's run-in one layer lower (whole flight still >= R_safe)",
+    ),
+}  # fmt: skip
+
+
 @pytest.mark.parametrize("case", ["paper_case1", "paper_case2", "paper_case3"])
 def test_still_air_reproduces_the_wind_blind_plans(case):
     golden = json.loads(GOLDEN.read_text())[case]
+    for (c, vid, item, field), (was, now, _why) in CHANGED_SINCE_RECORDING.items():
+        if c == case:
+            assert golden[vid]["items"][item][field] == was
+            golden[vid]["items"][item][field] = now
     plan = run_pipeline(load_scenario(MISSIONS / f"{case}.yaml")).plan
     assert [v.id for v in plan.vehicles] == list(golden)
     for v in plan.vehicles:

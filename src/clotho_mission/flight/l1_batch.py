@@ -26,6 +26,8 @@ FloatArray = NDArray[np.float64]
 
 #: AP_L1_Control's indecision limit on |Nu| (0.9 pi)
 INDECISION_NU = 0.9 * math.pi
+#: _prevent_indecision acts only when the yaw is this far off the bearing to the target (12000 cd)
+INDECISION_BEARING_RAD = math.radians(120.0)
 
 
 class L1Tuning(Protocol):
@@ -120,8 +122,10 @@ def _fly_batch(
     still = we == 0.0 and wn == 0.0
     w_pursuit = model.max_pursuit_rate
     x["v_floor"] = np.maximum(x["v"], 0.1)
-    x["w_bank"] = G_MS2 * math.tan(math.radians(model.bank_max_deg)) / x["v_floor"]
-    x["neg_bank"] = -x["w_bank"]
+    # the bank angle is the lagged state (the roll controller tracks a bank demand): from the
+    # turn rate at the release, phi = atan(w V / g)
+    x["phi"] = np.arctan(x["w"] * x["v_floor"] / G_MS2)
+    bank_max = math.radians(model.bank_max_deg)
     l1_gain = model.l1_damping * model.l1_period_s
     # floors that cannot bind are skipped (the same values: rounding is monotonic): the ground
     # speed's 0.1 m/s when every airspeed is above 0.2 in still air (|(v cos, v sin)| >= v/sqrt 2),
@@ -150,7 +154,7 @@ def _fly_batch(
     steps = int(model.max_time_s / dt)
     half_pi, two_pi = math.pi / 2, 2 * math.pi
     k = 0
-    e, n, psi, w = x["e"], x["n"], x["psi"], x["w"]
+    e, n, psi, phi = x["e"], x["n"], x["psi"], x["phi"]
     for k in range(1, steps + 1):
         v, te, tn, v_floor = x["v"], x["te"], x["tn"], x["v_floor"]
         # the ground velocity: L1 steers the ground course (in still air, the heading)
@@ -181,24 +185,35 @@ def _fly_batch(
             xtrack = ae * abn - an * abe  # > 0: right of the track, turn left
             ratio = xtrack / (l1 if fast_l1 else np.maximum(l1, 0.1))
             nu1 = np.arcsin(np.minimum(np.maximum(ratio, -0.7071), 0.7071))
-            nu = (nu1 + nu2 + math.pi) % two_pi - math.pi
+            # not wrapped: AP_L1_Control adds Nu1 (+-45 deg) to Nu2 (+-180 deg) as they are and
+            # clamps the sum to +-90 deg, so an aircraft heading away from the track (|Nu2|
+            # near 180 deg) turns the way Nu2 says even when the sum passes 180 deg (wrapped,
+            # it turned the other way: the run-ins that turn back towards A, 3-8 s off)
+            nu = nu1 + nu2
             if to_start.any():  # (rarely: only while a state is still behind the centre)
                 nu_start = (np.arctan2(-an, -ae) - course + math.pi) % two_pi - math.pi
                 nu = np.where(to_start, nu_start, nu)
-        # AP_L1_Control::_prevent_indecision: pointing away (|Nu| > 0.9 pi now and before) and
-        # Nu changed sign: keep turning the way it was decided (the roll lag would otherwise
-        # carry the aircraft across the flip and the turn would reverse). A kept Nu is itself
-        # beyond the limit, so |last Nu| > 0.9 pi next step is this step's |Nu| > 0.9 pi.
+        # AP_L1_Control::_prevent_indecision: pointing away (|Nu| > 0.9 pi now and before, and
+        # the aircraft's heading (yaw: the air's) more than 120 deg off the bearing to the
+        # target) and Nu changed sign: keep turning the way it was decided (the roll lag would
+        # otherwise carry the aircraft across the flip and the turn would reverse). A kept Nu is
+        # itself beyond the limit, so |last Nu| > 0.9 pi next step is this step's |Nu| > 0.9 pi.
         last_nu = x["last_nu"]
         far = np.abs(nu) > INDECISION_NU
         both_far = far & x["far"]
         if both_far.any():
-            nu = np.where(both_far & (nu * last_nu < 0), last_nu, nu)
+            off = (np.arctan2(tn - n, te - e) - psi + math.pi) % two_pi - math.pi
+            keep = both_far & (nu * last_nu < 0) & (np.abs(off) > INDECISION_BEARING_RAD)
+            nu = np.where(keep, last_nu, nu)
         x["last_nu"], x["far"] = nu, far
         nu = np.minimum(np.maximum(nu, -half_pi), half_pi)
-        w_cmd = w_pursuit * (ground / v_floor) * np.sin(nu)
-        w_cmd = np.minimum(np.maximum(w_cmd, x["neg_bank"]), x["w_bank"])
-        w = w + alpha * (w_cmd - w)
+        # the lateral acceleration demand K_L1 V_g^2 / L1 sin(Nu) = (4 zeta pi / P) V_g sin(Nu),
+        # the bank demand atan(a / g) within the roll limit, the bank lagged behind it, and the
+        # coordinated turn's rate g tan(phi) / V_a
+        phi_cmd = np.arctan(w_pursuit * ground * np.sin(nu) / G_MS2)
+        phi_cmd = np.minimum(np.maximum(phi_cmd, -bank_max), bank_max)
+        phi = phi + alpha * (phi_cmd - phi)
+        w = G_MS2 * np.tan(phi) / v_floor
         # midpoint step of the unicycle (exact for a constant turn rate over dt, to O(dt^3)),
         # carried by the wind
         # (0.5 w) dt is 0.5 (w dt) exactly: halving is exact in binary
@@ -241,10 +256,10 @@ def _fly_batch(
                 if record:
                     segments.append((cols, east_rows, north_rows))
                     east_rows, north_rows = [], []
-                x.update(e=e, n=n, psi=psi, w=w, d_prev2=d, active=active)
+                x.update(e=e, n=n, psi=psi, phi=phi, d_prev2=d, active=active)
                 x = {key: value[keep] for key, value in x.items()}
                 x["d_prev"], x["d_prev2"] = x["d_prev2"], x["d_prev"]
-                e, n, psi, w = x["e"], x["n"], x["psi"], x["w"]
+                e, n, psi, phi = x["e"], x["n"], x["psi"], x["phi"]
                 continue
         x["d_prev2"], x["d_prev"], x["active"] = d_prev, d, active
     result = result + model.lag_s

@@ -15,11 +15,14 @@ extended backwards), ``update_waypoint(centre, A)``. Measured in SITL: a release
 of the circle rejoins that line, it does not aim straight at A. The L1 law demands a lateral
 acceleration ``K_L1 V^2 / L1 sin(Nu)`` with ``K_L1 = 4 zeta^2``, ``L1 = zeta P V / pi`` and ``Nu``
 the L1 angle (Nu1 from the cross-track error over L1, clamped to +-45 deg, plus Nu2 from the
-velocity to the track; towards the centre itself when more than 45 deg behind it and farther than
-L1), clamped to +-90 deg; so the turn rate is ``omega = (4 zeta pi / P) sin(Nu)``, independent of
-the speed (0.63 rad/s for NAVL1_PERIOD P = 15 s, NAVL1_DAMPING zeta = 0.75), capped by the roll
-limit ``g tan(phi_max) / V``; when the target is behind, ``_prevent_indecision`` keeps the side
-of the turn once chosen. The roll controller follows with a lag (``roll_tau_s``). This model
+velocity to the track, added as they are, not wrapped; towards the centre itself when more than
+45 deg behind it and farther than L1), clamped to +-90 deg; so the steady turn rate is
+``omega = (4 zeta pi / P) sin(Nu)``, independent of the speed (0.63 rad/s for NAVL1_PERIOD
+P = 15 s, NAVL1_DAMPING zeta = 0.75), capped by the roll limit ``g tan(phi_max) / V``; when the
+target is behind (|Nu| > 0.9 pi now and before, the yaw more than 120 deg off the bearing to the
+target), ``_prevent_indecision`` keeps the side of the turn once chosen. The bank demand
+``atan(a / g)`` (within the roll limit) is followed by the bank with a lag (``roll_tau_s``), and
+the heading turns at ``g tan(phi) / V`` (a coordinated turn). This model
 integrates that (vectorised over start states, and over many legs at once: :mod:`.l1_batch`) from
 the release until the closest approach to A.
 
@@ -57,11 +60,14 @@ class PursuitModel:
     Defaults are ArduPlane SITL's plane.parm (NAVL1_PERIOD 15, ROLL_LIMIT_DEG 65); a real airframe
     passes its own NAVL1_PERIOD / NAVL1_DAMPING / ROLL_LIMIT_DEG (ArduPlane's firmware defaults are
     17 s, 0.75, 45 deg). ``lag_s`` is a constant added to every prediction (vehicle seconds);
-    ``roll_tau_s`` the first-order lag of the turn rate. Calibrated against 45 releases flown in
-    ArduPlane SITL (4.7-dev, speedup 3 and 10, sitl_tests/), each predicted from its recorded
-    release state with the flown mean speed: with ``roll_tau_s`` = 1 s the error was -0.9 to
-    +1.3 s, mean +0.07 s, std 0.5 s (pure pursuit instead: mean -0.7 s). A constant lag shifts
-    every vehicle's passage alike, so it does not change the fleet's spread over A.
+    ``roll_tau_s`` the first-order lag of the bank angle behind its demand. Calibrated against 45
+    releases flown in ArduPlane SITL (4.7-dev, speedup 3 and 10, sitl_tests/), each predicted from
+    its recorded release state with the flown mean speed: with ``roll_tau_s`` = 1 s the error was
+    -0.9 to +1.3 s, mean +0.07 s, std 0.5 s (pure pursuit instead: mean -0.7 s). That calibration
+    lagged the turn rate, not the bank, and wrapped Nu1 + Nu2; lagging the bank (as the simulated
+    vehicle, :mod:`clotho_mission.sim`, does) predicts still-air releases 0.2 s later on average
+    (at most 0.5 s) and was not re-flown in SITL. A constant lag shifts every vehicle's passage
+    alike, so it does not change the fleet's spread over A.
     """
 
     l1_period_s: float = 15.0
