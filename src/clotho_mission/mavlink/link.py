@@ -33,9 +33,8 @@ from .signing import SignatureRefusals, SigningConfig, allow_all_unsigned, refus
 # pymavlink picks the wire protocol from this variable when it loads a dialect: MAVLink 2 is needed
 # for mission_type and signing, so it is forced before mavutil is imported. set_dialect() below
 # re-selects the v20 dialect in case somebody imported mavutil earlier without the variable.
-# The dialect is ArduPilot's (ardupilotmega.xml includes common.xml): the common dialect does
-# not know ArduPilot's own messages and decodes them as UNKNOWN_<id>, so WIND (168), the wind the
-# autopilot estimates where it flies (the timed release and time-keeping use it), was never read.
+# The dialect is ArduPilot's (ardupilotmega.xml includes common.xml): common decodes ArduPilot's
+# own messages as UNKNOWN_<id>, so WIND (168), the autopilot's wind estimate, was never read.
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
 
