@@ -203,18 +203,50 @@ def _commanded_step(frame, start, command, seconds):
 
 
 def test_airspeed_follows_a_command_within_the_airframe_acceleration_limits():
-    frame = Airframe(accel_up_ms2=1.2, accel_down_ms2=0.5, speed_tau_s=1.5, command_delay_s=0.3)
+    """TECS's rate limits from the source (up 0.5 TECS_CLMB_MAX g / TAS, down 0.9 TECS_SINK_MIN
+    g / TAS_cruise below cruise, plane.parm's 5 and 2 m/s), computed here by hand, and nothing
+    before the link latency plus the response's delay for the direction."""
+    frame = Airframe(command_delay_s=0.3)
     up = _commanded_step(frame, 16.0, 24.0, 30.0)
     rate = np.diff(up[:, 4]) / frame.dt_s
-    assert np.max(rate) <= 1.2 + 1e-9
-    assert up[up[:, 0] <= 0.3 + 1e-9, 4] == pytest.approx(16.0)  # nothing before the latency
-    assert up[-1, 4] == pytest.approx(24.0, abs=0.05)
-    # 8 m/s at 1.2 m/s^2 takes 6.7 s of ramp, plus the lag: not done in 6 s, done in 15 s
-    assert up[np.searchsorted(up[:, 0], 6.0), 4] < 23.0
-    assert up[np.searchsorted(up[:, 0], 15.0), 4] > 23.9
-    down = _commanded_step(frame, 24.0, 16.0, 40.0)
-    assert np.min(np.diff(down[:, 4]) / frame.dt_s) >= -0.5 - 1e-9
-    assert down[-1, 4] == pytest.approx(16.0, abs=0.05)
+    assert np.all(rate <= 0.5 * 5.0 * 9.80665 / up[:-1, 4] + 1e-9)
+    assert np.max(rate) == pytest.approx(0.5 * 5.0 * 9.80665 / 16.0, rel=1e-9)
+    assert up[up[:, 0] <= 0.3 + 0.5 - 1e-9, 4] == pytest.approx(16.0)
+    assert up[-1, 4] == pytest.approx(24.0, abs=1e-9)
+    down = _commanded_step(frame, 22.0, 16.0, 40.0)
+    assert np.min(np.diff(down[:, 4]) / frame.dt_s) >= -0.9 * 2.0 * 9.80665 / 22.0 - 1e-9
+    assert down[down[:, 0] <= 0.3 + 2.7 - 1e-9, 4] == pytest.approx(22.0)
+    assert down[-1, 4] == pytest.approx(16.0, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("v0", "v1"),
+    [(18.0, 24.0), (24.0, 14.0), (14.0, 22.0), (22.0, 18.0), (25.0, 14.0), (14.0, 25.0)],
+)
+def test_a_speed_step_keeps_the_closed_tecs_loops_distance(v0, v1):
+    """The simulated vehicle against ArduPlane's closed speed loop (TECS and the pitch controller
+    ported from the source on SIM_Plane's airframe, mission/tecs_loop.py, which reaches SITL's
+    measured speeds within 0.8 s): over 40 s after a DO_CHANGE_SPEED item the along-track
+    distance stays within 10 m (half the bundled cases' safety distance) of the loop's, in
+    still air at 150 m AMSL. The old constant-rate response (+1.2 / -0.5 m/s^2, 1.5 s lag, no
+    delay) was 3.9-35.6 m off (25-36 m on the slow-downs to 14 m/s)."""
+    from clotho_mission.mission.airspeed import eas_to_tas_factor
+    from clotho_mission.mission.tecs_loop import fly_speed_schedule
+
+    e2t = eas_to_tas_factor(150.0)
+    t, tas, _ = fly_speed_schedule([(0.0, v0 / e2t), (10.0, v1 / e2t)], 50.0, 150.0)
+    s_loop = np.concatenate([[0.0], np.cumsum(0.5 * (tas[1:] + tas[:-1]) * np.diff(t))])
+    m = Mission()
+    m.speed(v1)
+    m.wp(0.0, 50000.0)
+    state = V.initial_state(
+        1, east_m=0, north_m=float(np.interp(10.0, t, s_loop)), up_m=100, psi_rad=math.pi / 2,
+        tas_ms=v0, item=1, t_s=10.0,
+    )  # fmt: skip
+    _, rows = fly(m, state, 40.0)
+    after = (t >= 10.0) & (t <= rows[-1, 0])
+    s_sim = np.interp(t[after], rows[:, 0], rows[:, 2])
+    assert np.max(np.abs(s_sim - s_loop[after])) <= 10.0
 
 
 def test_commands_outside_the_airspeed_range_are_ignored_as_arduplane_does():

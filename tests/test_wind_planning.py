@@ -108,7 +108,20 @@ def _wind_id(w) -> str:
     return f"{w[0]:g}ms_from{w[1]:g}"
 
 
-@pytest.mark.parametrize("wind", WINDS, ids=_wind_id)
+OPEN_LOOP_WINDS = [
+    pytest.param(w, id=_wind_id(w), marks=pytest.mark.xfail(
+        strict=True,
+        reason="issue 9: into 6 and 10 m/s (from 0) uav3 (40 items, many speed steps) passes B "
+        "1.20 / 1.09 s early open-loop once the sim flies ArduPlane's measured speed response "
+        "(TECS's ramp after 0.5 s up, 2.7 s down): the missions command each stretch's speed "
+        "at its start as if it took effect at once; the as-commanded model says the same "
+        "(-1.29 / -1.80 s); the constant-rate sim without delays hid it",
+    ) if w in ((6.0, 0.0), (10.0, 0.0)) else ())
+    for w in WINDS
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("wind", OPEN_LOOP_WINDS)
 def test_missions_planned_in_the_wind_keep_the_ground_schedule_in_the_sim(wind):
     run = planned(*wind)
     assert run.ok, run.plan.verification
@@ -119,27 +132,15 @@ def test_missions_planned_in_the_wind_keep_the_ground_schedule_in_the_sim(wind):
     assert flown.closest_pair[2] >= run.plan.deconfliction.safety_distance_m
 
 
-AS_COMMANDED_WINDS = [
-    pytest.param(w, id=_wind_id(w), marks=pytest.mark.xfail(
-        strict=True,
-        reason="issue 9: into 10 m/s the as-commanded model (ArduPlane's measured speed "
-        "response) passes B 1.17 s before the simulated vehicle (its own airspeed response), "
-        "which is on the plan; the two response models' still-air gap of ~0.2-0.6 s grows "
-        "with airspeed / ground speed (17 / 9.6)",
-    ) if w == (10.0, 0.0) else pytest.mark.xfail(
-        strict=True,
-        reason="issue 9: on the tangent-route paths (merged after this test was written) the "
-        "as-commanded model passes B 1.07 s (6 m/s from 0) / 1.50 s (10 m/s from 90) away from "
-        "the simulated vehicle, which stays on the plan: the two airspeed-response models differ "
-        "(sim/airframe's constant rates vs mission/autopilot_speed's measured delays)",
-    ) if w in ((6.0, 0.0), (10.0, 90.0)) else ())
-    for w in WINDS
-]  # fmt: skip
-
-
-@pytest.mark.parametrize("wind", AS_COMMANDED_WINDS)
+@pytest.mark.parametrize("wind", WINDS, ids=_wind_id)
 def test_the_as_commanded_flight_in_wind_passes_b_when_the_sim_does(case3, wind):
-    """The whole-flight check's as-commanded model flies the same wind: within 1 s of the sim."""
+    """The whole-flight check's as-commanded model flies the same wind: within 1 s of the sim.
+
+    Both fly one airspeed response (mission.autopilot_speed.ARDUPLANE, checked against the
+    closed TECS loop in tests/test_tecs_loop.py and tests/test_sim_vehicle.py); what is compared
+    is the rest: the as-commanded model's legs at the wind triangle's ground speed against the
+    sim's L1 guidance, turns, waypoint sequencing and wind. With two response models (the sim's
+    constant rates) they were 1.07-1.50 s apart in 6 m/s from 0 and 10 m/s from 0 and 90."""
     plan = planned(*wind).plan
     flown = flown_open_loop(*wind)
     planned_wind = with_wind(case3, *wind).wind

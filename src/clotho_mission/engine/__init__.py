@@ -37,7 +37,7 @@ ENGINES = ("local", "dask")
 #: (measured on paper case 3: 900 elements 103 runs/cpu-s, 3600 162, 9000 190-220)
 ELEMENTS_PER_TASK = 12000
 #: ArduPlane SITL's plane.parm tuning (as the closed-loop tests fly)
-SITL_TUNING: dict[str, float] = dict(
+SITL_TUNING: dict[str, Any] = dict(
     l1_period_s=15.0, roll_limit_deg=65.0, wp_radius_m=50.0, loiter_radius_m=80.0
 )
 
