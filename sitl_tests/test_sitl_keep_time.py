@@ -140,23 +140,17 @@ def _xfail(reason: str) -> Any:
 @pytest.mark.parametrize(
     ("wind_ms", "from_deg"),
     [
-        pytest.param(
-            0.0,
-            0.0,
-            id="still",
-            marks=_xfail(
-                "still air (speedup 3, 1 flight): A spread 1.21 s (uav3 1.69 s early); arrivals "
-                "-0.6/+0.2/+0.4 s, exit 0, closest 38.3 m"
-            ),
-        ),  # fmt: skip
+        # still air: met in 2 flights on 2026-12-17 (speedup 3): A spread 0.72 / 0.74 s, B within
+        # 0.51 s of the schedule, closest 43.8 / 44.5 m
+        pytest.param(0.0, 0.0, id="still"),
         pytest.param(
             10.0,
             0.0,
             id="10ms_from0",
             marks=_xfail(
-                "10 m/s from 0 (speedup 3, 1 flight): uav2 passed A 34.9 s late, A spread 41.6 s "
-                "(the release model's run-in in wind missed); the shared clock (x0.5) brought the "
-                "fleet in together (0.22 s), 42.5 s late, closest 42.4 m"
+                "10 m/s from 0 (speedup 3; 2026-12-17, release model before the AP_L1 run-in "
+                "fix): A spread 2.28 s (one 4.44 s off T0); B -0.50..-0.33 s against the "
+                "schedule, closest 29.5 m (earlier flight: A spread 41.6 s)"
             ),
         ),  # fmt: skip
         pytest.param(
@@ -164,9 +158,9 @@ def _xfail(reason: str) -> Any:
             90.0,
             id="10ms_from90",
             marks=_xfail(
-                "10 m/s from 90 (speedup 3, 1 flight): A spread 9.0 s (uav2 10.5 s early); "
-                "arrivals together (0.37 s), 20 s late (headwind beyond the plan's 25 m/s), "
-                "closest 45.4 m"
+                "10 m/s from 90 (speedup 3; 2026-12-17, release model before the AP_L1 run-in "
+                "fix): A spread 25.4 s (one 17.2 s off T0), caught up on the route: B "
+                "-0.30..-0.17 s against the schedule, closest 27.6 m"
             ),
         ),  # fmt: skip
         pytest.param(
@@ -174,11 +168,12 @@ def _xfail(reason: str) -> Any:
             180.0,
             id="10ms_from180",
             marks=_xfail(
-                "10 m/s from 180 (speedup 3, 1 flight): A spread 1.59 s; arrivals -0.5/+0.4/+0.6 s "
-                "(within 1 s), but the CLI's own timing of B put uav3 at +1.03 s: exit 1; "
-                "closest 58.6 m"
+                "10 m/s from 180 (speedup 3; 2026-12-17, release model before the AP_L1 run-in "
+                "fix): A spread 3.77 s (one 5.2 s off T0); B -0.05..+0.29 s against the "
+                "schedule, closest 47.6 m"
             ),
         ),  # fmt: skip
+        # met on 2026-12-17: A spread 0.78 s, B -0.21..-0.06 s, closest 56.0 m
         pytest.param(10.0, 270.0, id="10ms_from270"),
     ],
 )
