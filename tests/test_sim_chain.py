@@ -80,14 +80,18 @@ def test_the_keeper_keeps_every_aircraft_until_b(case3_flight):
     assert all(r["commands"] > 0 and r["state"] == "passed B" for r in rows), rows
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9: the run-in from the hold is flown open-loop "
-                   "in a wind the release model does not know (A passages seconds apart)")  # fmt: skip
+@pytest.mark.xfail(strict=True, reason="issue 9: the run-in is flown open-loop from the release; "
+                   "with the vehicles' WIND decoded and the run-in's L1 corrected the A passages are "
+                   "0.89 s (x5) / 1.07 s (x10) apart, uav3 1.1-1.15 s early in both: borderline, "
+                   "not yet within 1 s every time")  # fmt: skip
 def test_the_fleet_passes_its_start_points_within_a_second(case3_flight):
     assert case3_flight["flown"]["a_spread_s"] <= GOAL_S, case3_flight["flown"]
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9: keeping time cannot make up the early A "
-                   "passages within the airspeed range (AIRSPEED_MIN 10 m/s refuses slower)")  # fmt: skip
+@pytest.mark.xfail(strict=True, reason="issue 9: in the 6 m/s tailwind the plan (no wind known) "
+                   "needs airspeeds below AIRSPEED_MIN 10 m/s: uav3 is held at 10, the shared clock "
+                   "hastens (rate up to 1.43) and the fleet passes B 8.8-10.8 s early together "
+                   "(spread 0.1-0.6 s)")  # fmt: skip
 def test_every_aircraft_arrives_within_a_second_of_the_plan(case3_flight):
     errors = case3_flight["flown"]["arrival_error_s"]
     assert max(abs(e) for e in errors) <= GOAL_S, errors
