@@ -34,7 +34,7 @@ from clotho_mission.safety.fleet import Flight, WholeFlightReport, check_whole_f
 from clotho_mission.safety.occupancy import planned_track
 from clotho_mission.safety.placement import Aircraft as PlacedAircraft
 from clotho_mission.safety.placement import Placement, place_fleet
-from clotho_mission.scenario.model import Scenario
+from clotho_mission.scenario.model import Scenario, SpeedLimits
 from clotho_mission.timing import (
     FleetTiming,
     TimingVehicle,
@@ -43,6 +43,7 @@ from clotho_mission.timing import (
     deconflict,
     verify_fleet,
 )
+from clotho_mission.timing.deconflict import headroom_band
 from clotho_mission.timing.ground_speed import ground_speed_limits, route_winds, strongest
 from clotho_mission.timing.verify import Violation
 
@@ -114,6 +115,7 @@ def run_pipeline(
         }
     except WindError as e:  # the scenario's wind is what makes it impossible
         raise ScenarioError.single(scenario.source or "scenario", "wind", str(e)) from e
+    _check_headroom(scenario, ground)
     timing = deconflict(
         [
             TimingVehicle(v.id, paths[v.id].path, v.altitude_m, ground[v.id], v.aircraft.accel)
@@ -391,6 +393,19 @@ def _metrics(
 def _finite(x: float) -> float | None:
     """JSON has no infinity: no zones means no clearance figure."""
     return None if x == float("inf") else x
+
+
+def _check_headroom(scenario: Scenario, ground: dict[str, SpeedLimits]) -> None:
+    """``deconfliction.speed_headroom_ms`` must leave every aircraft a ground-speed band."""
+    h = scenario.deconfliction.speed_headroom_ms
+    for vid, g in ground.items():
+        if headroom_band(g, h) is None:
+            raise ScenarioError.single(
+                scenario.source or "scenario",
+                "deconfliction.speed_headroom_ms",
+                f"expected less than half of {vid}'s ground-speed band {g.min_ms:g}..{g.max_ms:g} "
+                f"m/s, got {h:g} m/s (no speed would be left to plan with)",
+            )
 
 
 def _placed_aircraft(

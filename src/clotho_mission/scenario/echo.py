@@ -68,6 +68,7 @@ def echo(parts: EchoParts) -> dict[str, Any]:
         "altitude_layers": list(deconfliction.altitude_layers_m),
         "time_limit_s": deconfliction.time_limit_s,
         "start_tolerance_s": deconfliction.start_tolerance_s,
+        "speed_headroom_ms": deconfliction.speed_headroom_ms,
     }
     out["mission"] = _mission_echo(parts.mission_in, parts.mission)
     if parts.site is not None:

@@ -200,6 +200,11 @@ class DeconflictionSettings:
     the plan must survive. 0 plans separation for exact timing only, as the paper does; such plans
     typically break R_safe with 0.1 s of error, while aircraft released from holds pass their
     start points seconds apart, hence the default of 2 s.
+    ``speed_headroom_ms`` is airspeed the schedule leaves unused at each end of every aircraft's
+    range (it plans ground speeds in ``[min + h, max - h]``) for the time-keeping controller to
+    correct with: a schedule that runs at the range's limit leaves the controller no authority
+    there, and gusts and airspeed bias then move the aircraft along its path unchecked. 0 (the
+    paper's choice) plans over the whole range.
     """
 
     safety_distance_m: float = 20.0
@@ -208,6 +213,7 @@ class DeconflictionSettings:
     altitude_layers_m: tuple[float, ...] = ()
     time_limit_s: float = 10.0
     start_tolerance_s: float = 2.0
+    speed_headroom_ms: float = 0.0
 
 
 @dataclass(frozen=True)

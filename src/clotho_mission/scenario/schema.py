@@ -219,6 +219,9 @@ class DeconflictionIn(_Model):
     start_tolerance_s: Annotated[
         float | None, number("a time in seconds >= 0", lambda x: x >= 0)
     ] = None
+    speed_headroom_ms: Annotated[
+        float | None, number("an airspeed in m/s >= 0", lambda x: x >= 0)
+    ] = None
 
     @model_validator(mode="after")
     def _distinct(self) -> DeconflictionIn:

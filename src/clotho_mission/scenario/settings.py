@@ -74,6 +74,7 @@ def deconfliction(
         altitude_layers_m=tuple(given.altitude_layers or []),
         time_limit_s=_or(given.time_limit_s, d.time_limit_s),
         start_tolerance_s=_or(given.start_tolerance_s, d.start_tolerance_s),
+        speed_headroom_ms=_or(given.speed_headroom_ms, d.speed_headroom_ms),
     )
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -141,6 +141,30 @@ class FleetTiming:
         return max(arrivals) - min(arrivals)
 
 
+def headroom_band(speed: SpeedLimits, headroom_ms: float) -> SpeedLimits | None:
+    """The speeds a schedule may use when ``headroom_ms`` of each end of ``speed`` is kept for
+    the time-keeper (cruise clipped into the band); None when nothing is left."""
+    if headroom_ms <= 0:
+        return speed
+    lo, hi = speed.min_ms + headroom_ms, speed.max_ms - headroom_ms
+    if lo >= hi:
+        return None
+    return SpeedLimits(lo, hi, min(max(speed.cruise_ms, lo), hi))
+
+
+def _with_headroom(vehicles: Sequence[TimingVehicle], headroom_ms: float) -> list[TimingVehicle]:
+    out = []
+    for v in vehicles:
+        band = headroom_band(v.speed, headroom_ms)
+        if band is None:
+            raise ValueError(
+                f"{v.id}: a speed headroom of {headroom_ms:g} m/s leaves nothing of "
+                f"{v.speed.min_ms:g}..{v.speed.max_ms:g} m/s"
+            )
+        out.append(v if band is v.speed else replace(v, speed=band))
+    return out
+
+
 class _Unseparated(Exception):
     def __init__(self, vehicle: str, others: tuple[str, ...], message: str):
         self.vehicle = vehicle
@@ -161,6 +185,7 @@ def deconflict(
     """
     cfg = config or TimingConfig()
     started = time.perf_counter()
+    vehicles = _with_headroom(vehicles, settings.speed_headroom_ms)
     by_id = {v.id: v for v in vehicles}
     if len(by_id) != len(vehicles):
         raise ValueError("vehicle ids must be unique")
