@@ -88,3 +88,22 @@ def test_bounds_hold_when_the_vehicles_want_opposite_rates():
 def test_bad_bounds_are_refused():
     with pytest.raises(ValueError):
         fc.ClockParams(rate_min=1.2)
+
+
+def test_one_clock_per_run_is_the_single_clock_row_by_row():
+    rng = np.random.default_rng(7)
+    runs, vehicles = 40, 5
+    st = fc.ClockStates(
+        rng.uniform(0, 10, runs), rng.uniform(0, 10, runs), rng.uniform(0.6, 1.4, runs)
+    )
+    e = rng.normal(0, 40, (runs, vehicles))
+    v = rng.uniform(0, 25, (runs, vehicles))
+    d = rng.normal(0, 6, (runs, vehicles))
+    active = rng.random((runs, vehicles)) > 0.2
+    active[3] = False  # no vehicle left on its route: the nominal rate
+    new = fc.update_runs(P, st, 10.5, e, v, d, 12.0, 25.0, active)
+    for r in range(runs):
+        one = fc.ClockState(st.t_s[r], st.tau_s[r], st.rate[r])
+        ref = fc.update(P, one, 10.5, e[r], v[r], d[r], 12.0, 25.0, ARRIVAL, active[r]).state
+        assert (new.t_s[r], new.tau_s[r], new.rate[r]) == (ref.t_s, ref.tau_s, ref.rate)
+        assert st.tau_at(10.5)[r] == fc.advance(one, 10.5).tau_s

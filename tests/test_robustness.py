@@ -107,6 +107,47 @@ def test_fast_flight_is_the_shared_vehicle_flown_tick_by_tick(crossing, keep, em
     _same(simulate(fm, em, seeds, keep), simulate_reference(fm, em, seeds, keep))
 
 
+SHARED = KeepTime(shared_clock=True)
+
+
+def test_shared_clock_runs_in_a_batch_are_the_runs_flown_alone(crossing):
+    _, fm = crossing
+    seeds = np.arange(20, 26)
+    batch = simulate(fm, GALE, seeds, SHARED)  # runs leave the batch as they finish
+    for row, seed in enumerate(seeds):
+        alone = simulate(fm, GALE, [seed], SHARED)
+        np.testing.assert_array_equal(alone.pair_min_m[0], batch.pair_min_m[row])
+        np.testing.assert_array_equal(alone.arrival_error_s[0], batch.arrival_error_s[row])
+
+
+def test_shared_clock_is_the_one_the_fleet_flight_runs(crossing):
+    """In a steady 12 m/s wind neither aircraft can keep its schedule alone; with the shared
+    clock both arrive as the per-vehicle fleet flight (sim.fleet_flight.fly, its own clock
+    code) has them arrive. The two flights start differently (fly: at A; here: on the run-in
+    line, crabbed), hence the tolerance."""
+    from clotho_mission.engine import SITL_TUNING
+    from clotho_mission.robustness.fleet import IsaEasToTas
+    from clotho_mission.sim.airframe import Airframe
+    from clotho_mission.sim.fleet_flight import FlightSpec, fly
+    from clotho_mission.sim.wind import Wind
+
+    plan, fm = crossing
+    steady = replace(NO_ERRORS, wind_mean_ms=12.0, wind_from_deg=200.0, wind_dir_sigma_deg=0.0)
+    specs = [
+        FlightSpec(v.id, v.mission.items, v.path, v.trajectory, v.altitude_m,
+                   v.aircraft.speed.min_ms, v.aircraft.speed.max_ms)
+        for v in plan.vehicles
+    ]  # fmt: skip
+    af = Airframe(airspeed_min_ms=12.0, airspeed_max_ms=25.0, **SITL_TUNING)
+    wind = Wind.constant(12.0, 200.0)
+    flown = fly(specs, plan.frame, af, wind, SHARED, eas_to_tas=IsaEasToTas(plan.origin.alt_m))
+    ours = simulate(fm, steady, [0], SHARED).arrival_error_s[0]
+    np.testing.assert_allclose(ours, flown.arrival_error_s, atol=1.0)
+    # and it is not the per-vehicle time-keeping: there the first aircraft arrives on time
+    own = simulate(fm, steady, [0], KeepTime()).arrival_error_s[0]
+    assert abs(own[0] - ours[0]) > 5.0
+
+
 def test_without_time_keeping_a_start_error_arrives_as_it_left(crossing):
     _, fm = crossing
     base = simulate(fm, NO_ERRORS, [0])

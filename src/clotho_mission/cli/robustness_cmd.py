@@ -41,6 +41,11 @@ def register(subparsers: Any) -> None:
         help="only with (--keep-time) or only without (--no-keep-time) time-keeping; "
         "default: both",
     )  # fmt: skip
+    p.add_argument(
+        "--shared-clock", action="store_true",
+        help="time-keeping on the fleet's shared schedule clock (every vehicle slows or hastens "
+        "with the one that cannot keep up) instead of each vehicle's own schedule",
+    )  # fmt: skip
     m = p.add_argument_group("error model (standard deviations; see robustness.model)")
     m.add_argument("--start-sigma-s", type=float, default=1.0, help="start-time error (1 s)")
     m.add_argument("--wind-mean-ms", type=float, default=0.0, help="mean wind speed (0 m/s)")
@@ -93,6 +98,8 @@ def _flags(args: argparse.Namespace) -> str:
         value = getattr(args, name)
         if value != default:
             out.append(f"--{name.replace('_', '-')} {value:g}")
+    if getattr(args, "shared_clock", False):
+        out.append("--shared-clock")
     return " ".join(out)
 
 
@@ -116,11 +123,12 @@ def run(args: argparse.Namespace) -> int:
     err = Console(stderr=True)
     doc: dict[str, Any] = {
         "format": "clotho-mission/robustness", "version": 1, "plan": str(target),
-        "first_seed": args.seed, "error_model": em.to_dict(), "engine": args.engine, "modes": {},
+        "first_seed": args.seed, "error_model": em.to_dict(), "engine": args.engine,
+        "shared_clock": args.shared_clock, "modes": {},
     }  # fmt: skip
     results = {}
     for mode in modes:
-        keep = KeepTime() if MODES[mode] else None
+        keep = KeepTime(shared_clock=args.shared_clock) if MODES[mode] else None
         start = time.perf_counter()
         r = run_study(
             fm, em, keep, args.runs, first_seed=args.seed, engine=args.engine,
@@ -208,7 +216,8 @@ def _replay(args: argparse.Namespace, fm: Any, em: Any, modes: list[str]) -> int
     doc: dict[str, Any] = {"seed": args.replay, "error_model": em.to_dict(), "modes": {}}
     lost = False
     for mode in modes:
-        r = simulate(fm, em, [args.replay], KeepTime() if MODES[mode] else None, record=True)
+        keep = KeepTime(shared_clock=args.shared_clock) if MODES[mode] else None
+        r = simulate(fm, em, [args.replay], keep, record=True)
         run_doc = worst_run(fm, r, 0)
         run_doc["pairs_m"] = dict(zip(fm.pair_names(), map(float, r.pair_min_m[0]), strict=True))
         doc["modes"][mode] = run_doc

@@ -133,3 +133,55 @@ def schedule_reference(
     s = np.asarray(s_at, dtype=float)
     v = np.asarray(v_at, dtype=float)
     return s, v * clock.rate
+
+
+@dataclass(frozen=True, eq=False)
+class ClockStates:
+    """One clock per run of a batch (arrays of shape (runs,)), as :class:`ClockState` each."""
+
+    t_s: FloatArray
+    tau_s: FloatArray
+    rate: FloatArray
+
+    @staticmethod
+    def start(runs: int, t_s: float = 0.0) -> ClockStates:
+        return ClockStates(np.full(runs, float(t_s)), np.full(runs, float(t_s)), np.ones(runs))
+
+    def tau_at(self, t_s: float) -> FloatArray:
+        """Each clock's tau at ``t_s`` at its present rate (:func:`advance`)."""
+        return self.tau_s + self.rate * np.maximum(t_s - self.t_s, 0.0)
+
+    def take(self, keep: NDArray[np.intp]) -> ClockStates:
+        return ClockStates(self.t_s[keep], self.tau_s[keep], self.rate[keep])
+
+
+def update_runs(
+    p: ClockParams,
+    state: ClockStates,
+    t_s: float,
+    error_m: FloatArray,
+    v_planned_ms: FloatArray,
+    deficit_ms: FloatArray,
+    tas_min_ms: float,
+    tas_max_ms: float,
+    active: NDArray[np.bool_],
+) -> ClockStates:
+    """:func:`update` for every run of a batch at once: arrays (runs, vehicles), one clock per
+    row; each row's new state is the one :func:`update` gives for that row alone."""
+    dt = np.maximum(t_s - state.t_s, 0.0)
+    tau = state.tau_s + state.rate * dt
+    v = np.maximum(v_planned_ms, 0.1)
+    k = p.catch_up_per_s
+    r_lo = np.where(active, (tas_min_ms + p.margin_ms - deficit_ms - k * error_m) / v, -np.inf)
+    r_hi = np.where(active, (tas_max_ms - p.margin_ms - deficit_ms - k * error_m) / v, np.inf)
+    low, high = np.max(r_lo, axis=1), np.min(r_hi, axis=1)
+    lag = state.t_s - state.tau_s
+    nominal = np.minimum(np.maximum(1.0 + lag / p.restore_s, p.rate_min), p.rate_max)
+    with np.errstate(invalid="ignore"):  # -inf + inf where no vehicle is active: not taken
+        wanted = np.where(
+            low <= high, np.minimum(np.maximum(nominal, low), high), 0.5 * (low + high)
+        )
+    wanted = np.minimum(np.maximum(wanted, p.rate_min), p.rate_max)
+    step = p.rate_accel_per_s * dt
+    rate = np.minimum(np.maximum(wanted, state.rate - step), state.rate + step)
+    return ClockStates(np.full(len(tau), float(t_s)), tau, rate)

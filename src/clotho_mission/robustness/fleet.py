@@ -308,9 +308,12 @@ def _project_block(
     )
 
 
-def schedule(fm: FleetModel, vehicle: IntArray, t_s: float) -> tuple[FloatArray, FloatArray]:
-    """(s, v) of each element's vehicle's planned trajectory at time ``t_s`` (clipped to its
-    span, exact under ZOH as :meth:`clotho_mission.timing.trajectory.Trajectory.state_at`)."""
+def schedule(
+    fm: FleetModel, vehicle: IntArray, t_s: float | FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """(s, v) of each element's vehicle's planned trajectory at time ``t_s`` (one for all, or
+    one per element; clipped to its span, exact under ZOH as
+    :meth:`clotho_mission.timing.trajectory.Trajectory.state_at`)."""
     lo, hi = fm.knot_lo[vehicle], fm.knot_hi[vehicle]
     t = np.clip(t_s + fm.knot_offset[vehicle], fm.knot_t[lo], fm.knot_t[hi])
     k = np.clip(np.searchsorted(fm.knot_t, t, side="right") - 1, lo, hi - 1)

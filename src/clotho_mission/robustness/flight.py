@@ -5,7 +5,10 @@ A batch of R runs of a V-vehicle plan is one vectorised vehicle state of R x V e
 step of the simulated vehicle (:mod:`.kernel`: :func:`clotho_mission.sim.vehicle.step`, fused
 and cached, the same bits) for all of them, every update (``update_period_s``, 2 Hz as
 GLOBAL_POSITION_INT) one progress estimate and, with time-keeping, one
-:func:`clotho_mission.control.speed_law.step` for all of them. Nothing loops in Python over
+:func:`clotho_mission.control.speed_law.step` for all of them; with the fleet's shared clock
+(``KeepTime(shared_clock=True)``) each run's clock is updated first, as
+:func:`clotho_mission.sim.fleet_flight.fly` does (:func:`clotho_mission.control.fleet_clock.
+update_runs`), and every vehicle tracks its schedule at that run's tau. Nothing loops in Python over
 runs or vehicles per time step. A run whose vehicles have all arrived leaves the batch.
 
 The flight starts at ``t0 = -(4 start_sigma_s + 1 s)`` (schedule time: t = 0 is the planned
@@ -32,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from clotho_mission.control import speed_law
+from clotho_mission.control import fleet_clock, speed_law
 from clotho_mission.robustness import model as mdl
 from clotho_mission.robustness import noise
 from clotho_mission.robustness.fleet import FleetModel, project, schedule
@@ -123,8 +126,6 @@ def simulate(
 
     A run leaves the batch once all its vehicles have arrived (nothing of it changes after
     that); each run's numbers are those of the run flown alone, bit for bit."""
-    if keep is not None and keep.shared_clock:
-        raise ValueError("robustness: the fleet's shared clock is not simulated here")
     seeds_a = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
     runs, nv = len(seeds_a), fm.vehicles
     veh = np.tile(np.arange(nv, dtype=np.int64), runs)
@@ -159,6 +160,8 @@ def simulate(
     upd = max(1, round((keep.update_period_s if keep is not None else 0.5) / dt))
     law_p = _law_params(fm, keep) if keep is not None else None
     law = speed_law.SpeedLawState.initial(runs * nv)
+    shared = keep is not None and keep.shared_clock
+    clock = fleet_clock.ClockStates.start(runs, t0)  # the fleet's schedule clock, one per run
     k_items = fm.missions.item_count
     horizon = float(np.max(fm.planned_arrival_s)) + extra_s
 
@@ -180,7 +183,13 @@ def simulate(
                 ge, gn = fl.ground_velocity()
                 along = p.tangent_e * ge + p.tangent_n * gn
                 wind_speed = np.hypot(el.wg_e, el.wg_n)
-                s_ref, v_ref = schedule(fm, fl.mission, t)
+                if shared:
+                    assert keep is not None
+                    clock = _clock_update(fm, keep, clock, law, fl, el, t, along)
+                    s_ref, v_ref = schedule(fm, fl.mission, np.repeat(clock.tau_s, nv))
+                    v_ref = v_ref * np.repeat(clock.rate, nv)
+                else:
+                    s_ref, v_ref = schedule(fm, fl.mission, t)
                 before = fm.speed_items_before
                 passed = (
                     before[fl.mission, np.minimum(fl.item, k_items)]
@@ -235,6 +244,7 @@ def simulate(
             fl.take(keep_e)
             el.take(keep_e)
             law = speed_law.SpeedLawState(*(getattr(law, x)[keep_e] for x in _LAW_FIELDS))
+            clock = clock.take(keep_r)
             near = np.flatnonzero(el.s_est > el.gate)
 
         # the errors' processes, then one tick
@@ -266,6 +276,24 @@ def simulate(
 
 
 _LAW_FIELDS = tuple(speed_law.SpeedLawState.__dataclass_fields__)
+
+
+def _clock_update(
+    fm: FleetModel, keep: KeepTime, clock: fleet_clock.ClockStates,
+    law: speed_law.SpeedLawState, fl: Fleet, el: _Elements, t: float, along: FloatArray,
+) -> fleet_clock.ClockStates:  # fmt: skip
+    """Each run's fleet clock, as :func:`clotho_mission.sim.fleet_flight.fly` updates it: every
+    vehicle's error against the schedule at the clock's tau, its planned speed there and its
+    speed law's deficit; vehicles that arrived (or are within 1 m of B) no longer bound it."""
+    nv = fm.vehicles
+    s_tau, v_tau = schedule(fm, fl.mission, np.repeat(clock.tau_at(t), nv))
+    deficit = np.where(np.isfinite(law.deficit_ms), law.deficit_ms, fl.tas - along)
+    active = np.isnan(el.arrival) & (el.s_est < fm.length_m[fl.mission] - 1.0)
+    lo, hi = fm.tas_range_ms
+    return fleet_clock.update_runs(
+        keep.clock, clock, t, (s_tau - el.s_est).reshape(-1, nv), v_tau.reshape(-1, nv),
+        deficit.reshape(-1, nv), lo, hi, active.reshape(-1, nv),
+    )  # fmt: skip
 
 
 class _Elements:
