@@ -80,7 +80,9 @@ def test_the_keeper_keeps_every_aircraft_until_b(case3_flight):
     assert all(r["commands"] > 0 and r["state"] == "passed B" for r in rows), rows
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9: the run-in is flown open-loop from the release; "
+# not strict: the measurement straddles the goal (0.89 s at x5, 1.07 s at x10), so it passes
+# some runs; an unexpected pass is reported (XPASS), a fail stays expected until it is fixed
+@pytest.mark.xfail(strict=False, reason="issue 9: the run-in is flown open-loop from the release; "
                    "with the vehicles' WIND decoded and the run-in's L1 corrected the A passages are "
                    "0.89 s (x5) / 1.07 s (x10) apart, uav3 1.1-1.15 s early in both: borderline, "
                    "not yet within 1 s every time")  # fmt: skip
