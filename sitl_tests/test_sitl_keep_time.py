@@ -247,8 +247,9 @@ def test_bundled_case_keeps_r_safe_in_every_phase_with_keep_time(
     over ARDUPILOT_SITL_POST_ARRIVAL_S after the last arrival (issue 8: 600), and no aircraft
     more than 10 m from its planned path between A and B. (Released open-loop, the 10-aircraft
     case misses on its routes: test_sitl_fleet_flight, expected to fail, issue 8.) Flown on
-    2026-12-17 (one flight each, 10.8 min recorded after the last arrival): case 3 at x3,
-    closest 44.5 m (route/route), B -0.51..-0.36 s against the schedule, cross-track <= 4.0 m;
+    2026-12-17 (10.8 min recorded after the last arrival): case 3 at x3, 2 flights, closest
+    40.8 m (hold/hold, uav2's hold at 130 m) and 44.5 m (route/route, at 160 m), B
+    -0.51..-0.31 s against the schedule, cross-track <= 4.1 m;
     the 10-aircraft case at x2, closest 29.7 m (run-in/run-in), route/route 35.3 m, B
     -0.85..-0.21 s, cross-track <= 9.0 m."""
     report = fly_keep_time(arduplane, tmp_path, 0.0, 0.0, case=case)
