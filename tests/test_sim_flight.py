@@ -110,7 +110,12 @@ def test_the_wind_the_vehicle_sends_is_decoded_by_the_ground_side():
             tel = read_telemetry(link, 7, 1, SystemClock())
             time.sleep(0.5)  # 2.5 vehicle seconds: WIND comes every second
             obs = read_global_position(link, 7, 1, SystemClock())
+            # as `start` does it: the mission download just before the first observation
+            # clears the link's queue, so the wind must be asked for, not found queued
+            link.drain(source_system=7, source_component=1)
+            asked = read_global_position(link, 7, 1, SystemClock())
     assert first is not None and first.get_type() == "WIND"
     assert tel.wind_speed_ms == pytest.approx(6.0, abs=0.01)
     assert tel.wind_from_deg == pytest.approx(270.0, abs=0.01)
     assert obs is not None and obs.wind == pytest.approx((6.0, 0.0), abs=0.01)
+    assert asked is not None and asked.wind == pytest.approx((6.0, 0.0), abs=0.01)

@@ -32,6 +32,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from pymavlink.dialects.v20 import ardupilotmega as apm
 from pymavlink.dialects.v20 import common as mavlink
 
 from clotho_mission.errors import ClothoError, MissionError
@@ -80,6 +81,9 @@ __all__ = [
 
 #: how long to wait for a GLOBAL_POSITION_INT after asking for one
 POSITION_TIMEOUT_S = 2.0
+#: how long to wait, after the position, for the WIND asked for with it (ArduPilot answers in
+#: one loop, tens of milliseconds; a vehicle without WIND costs this much per observation)
+WIND_TIMEOUT_S = 0.3
 #: longest single sleep while waiting for --at, so a long wait stays interruptible
 _WAIT_STEP_S = 1.0
 
@@ -116,18 +120,22 @@ PositionSource = Callable[[Any, int, int, Clock], "Observation | None"]
 
 
 def read_global_position(link: Any, sysid: int, compid: int, clock: Clock) -> Observation | None:
-    """Ask the vehicle for one GLOBAL_POSITION_INT (MAV_CMD_REQUEST_MESSAGE) and wait for it.
+    """Ask the vehicle for one GLOBAL_POSITION_INT and one WIND (MAV_CMD_REQUEST_MESSAGE) and
+    wait for them.
 
-    Older queued copies are dropped first, so the answer is fresh. None when none comes within
-    :data:`POSITION_TIMEOUT_S` (MAVSDK's simulated vehicles publish no position).
+    Older queued copies are dropped first, so the answers are fresh. None when no position
+    comes within :data:`POSITION_TIMEOUT_S` (MAVSDK's simulated vehicles publish none). The
+    wind is asked for, not taken from the stream: the mission download just before the first
+    observation clears the link's queue, and in ArduPlane SITL every release of a 10 m/s flight
+    was then predicted in still air (a 400 s run-in predicted at 180 s). A vehicle that sends no
+    WIND within :data:`WIND_TIMEOUT_S` (PX4 has none) is observed without one.
     """
-    link.drain(source_system=sysid, source_component=compid, types=("GLOBAL_POSITION_INT",))
-    link.send_command_long(
-        sysid,
-        compid,
-        mavlink.MAV_CMD_REQUEST_MESSAGE,
-        (float(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT),),
-    )
+    for name in ("GLOBAL_POSITION_INT", "WIND"):
+        link.drain(source_system=sysid, source_component=compid, types=(name,))
+    for message_id in (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, apm.MAVLINK_MSG_ID_WIND):
+        link.send_command_long(
+            sysid, compid, mavlink.MAV_CMD_REQUEST_MESSAGE, (float(message_id),)
+        )
     msg = link.recv(
         ("GLOBAL_POSITION_INT",),
         source_system=sysid,
@@ -136,10 +144,13 @@ def read_global_position(link: Any, sysid: int, compid: int, clock: Clock) -> Ob
     )
     if msg is None:
         return None
-    wind = link.recv(("WIND",), source_system=sysid, source_component=compid, timeout_s=0)
+    observed_at = clock.time()
+    wind = link.recv(
+        ("WIND",), source_system=sysid, source_component=compid, timeout_s=WIND_TIMEOUT_S
+    )
     # vx is north, vy east (cm/s)
     return Observation(
-        clock.time(),
+        observed_at,
         msg.lat / 1e7,
         msg.lon / 1e7,
         msg.vx / 100.0,

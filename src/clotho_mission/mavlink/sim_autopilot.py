@@ -362,6 +362,7 @@ class SimAutopilot:
             mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: lambda _i: self._system_time(),
             mavlink.MAVLINK_MSG_ID_VFR_HUD: self._vfr_hud,
             mavlink.MAVLINK_MSG_ID_HEARTBEAT: lambda _i: self.heartbeat(),
+            apm.MAVLINK_MSG_ID_WIND: self._wind,  # ArduPilot answers it (GCS_Common.cpp)
         }
         make = makers.get(message_id)
         return None if make is None else make(i)
