@@ -80,12 +80,8 @@ def test_the_keeper_keeps_every_aircraft_until_b(case3_flight):
     assert all(r["commands"] > 0 and r["state"] == "passed B" for r in rows), rows
 
 
-# not strict: the measurement straddles the goal (0.89 s at x5, 1.07 s at x10), so it passes
-# some runs; an unexpected pass is reported (XPASS), a fail stays expected until it is fixed
-@pytest.mark.xfail(strict=False, reason="issue 9: the run-in is flown open-loop from the release; "
-                   "with the vehicles' WIND decoded and the run-in's L1 corrected the A passages are "
-                   "0.89 s (x5) / 1.07 s (x10) apart, uav3 1.1-1.15 s early in both: borderline, "
-                   "not yet within 1 s every time")  # fmt: skip
+# the run-in kept from its line on (control.runin): 0.08 s (x5) / 0.27 s (x10) apart, was 0.89 /
+# 1.07 s flown open-loop from the release
 def test_the_fleet_passes_its_start_points_within_a_second(case3_flight):
     assert case3_flight["flown"]["a_spread_s"] <= GOAL_S, case3_flight["flown"]
 

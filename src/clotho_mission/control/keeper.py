@@ -41,6 +41,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from clotho_mission.control import progress, speed_law
+from clotho_mission.control.runin import RunInLine
 from clotho_mission.mission.airspeed import commanded_airspeed_ms, true_airspeed_ms
 from clotho_mission.timing.trajectory import Trajectory
 
@@ -51,7 +52,8 @@ RESOLUTION_MS = 0.01
 @dataclass(frozen=True, eq=False)
 class KeeperState:
     """The keeper's memory: the law's state, the last progress estimate (NaN: not located yet),
-    the last mission item seen (-1: none), whether B is passed, and the last schedule error."""
+    the last mission item seen (-1: none), whether B is passed, the last schedule error, and the
+    run-in's reference speed (the ground speed along its line when the aircraft joined it)."""
 
     law: speed_law.SpeedLawState
     s_m: float = math.nan
@@ -59,6 +61,7 @@ class KeeperState:
     done: bool = False
     error_m: float = math.nan
     saturated: bool = False
+    runin_ms: float = math.nan  # the run-in's reference speed, set on joining its line
 
 
 @dataclass(frozen=True)
@@ -97,7 +100,8 @@ class ScheduleKeeper:
     elevation the vehicle's relative altitude counts from (the plan's origin), ``altitude_m`` the
     planned altitude above it (used when the telemetry has none); ``temperature_c`` the site's
     temperature measured there (None: ISA). ``speed_item_seqs`` are the seqs of the mission's
-    DO_CHANGE_SPEED items; ``route`` the route's waypoints (None: the item is not used).
+    DO_CHANGE_SPEED items; ``route`` the route's waypoints (None: the item is not used);
+    ``runin`` the line from the hold centre to A (None: nothing is commanded before A).
     """
 
     track: progress.PathTrack
@@ -110,6 +114,7 @@ class ScheduleKeeper:
     temperature_c: float | None = None
     speed_item_seqs: frozenset[int] = field(default_factory=frozenset)
     route: RouteItems | None = None
+    runin: RunInLine | None = None
     cold_window_m: float = 400.0
     segment_slack_m: float = 100.0
     max_offset_m: float = 150.0
@@ -141,28 +146,44 @@ class ScheduleKeeper:
         where = None if self.route is None or seq < 0 else self.route.where(seq)
         if where == "after":
             return replace(state, seq=seq, done=True, error_m=math.nan), None
-        if where == "before" or (where is None and t_s < 0):
+        released = self.route is not None and seq == self.route.seqs[0]
+        if (where == "before" and not (released and self.runin is not None)) or (
+            where is None and t_s < 0
+        ):
             return replace(state, seq=seq), None
         needed = (tel.lat_deg, tel.lon_deg, tel.vn_ms, tel.ve_ms, tel.airspeed_ms)
         if any(x is None or not math.isfinite(x) for x in needed):
             return state, None
         up = self.altitude_m if tel.alt_rel_m is None else float(tel.alt_rel_m)
         alt_amsl = self.home_amsl_m + up
-        est = self._locate(state, seq, where, tel, t_s, alt_amsl)
-        if float(est.offset_m[0]) > self.max_offset_m:
-            return state, None
-        s = float(est.s_m[0])
-        if s >= self.track.length_m - self.finish_m:
-            return replace(state, s_m=s, seq=seq, done=True, error_m=math.nan), None
+        if where == "before":  # released, flying to A: only on the run-in's line
+            assert self.runin is not None
+            e, n, _ = self.frame.to_enu(tel.lat_deg, tel.lon_deg, alt_amsl)
+            on_line = self.runin.locate(float(e), float(n), float(tel.ve_ms), float(tel.vn_ms))
+            if on_line is None:
+                return replace(state, seq=seq, error_m=math.nan), None
+            s, along = on_line
+            # the reference: at the speed it joined the line with, at A at T0 (an aircraft on
+            # time has no error to close; the route's reference takes over at A)
+            runin_ms = state.runin_ms if math.isfinite(state.runin_ms) else max(along, 1.0)
+            s_ref, v_ref = runin_ms * t_s, runin_ms
+        else:
+            est = self._locate(state, seq, where, tel, t_s, alt_amsl)
+            if float(est.offset_m[0]) > self.max_offset_m:
+                return state, None
+            s = float(est.s_m[0])
+            if s >= self.track.length_m - self.finish_m:
+                return replace(state, s_m=s, seq=seq, done=True, error_m=math.nan), None
+            along = float(est.along(tel.ve_ms, tel.vn_ms)[0])
+            runin_ms = state.runin_ms
+            s_ref, v_ref = self.reference(t_s)
 
         law = state.law
         if state.seq >= 0 and seq > state.seq:
             passed = any(state.seq < k <= seq for k in self.speed_item_seqs)
             if passed:
                 law = speed_law.forget_sent(law, True)
-        along = float(est.along(tel.ve_ms, tel.vn_ms)[0])
         tas = self._tas(float(tel.airspeed_ms), alt_amsl)
-        s_ref, v_ref = self.reference(t_s)
         v_ref *= rate
         out = speed_law.step(
             self.params,
@@ -171,7 +192,9 @@ class ScheduleKeeper:
             speed_law.Reference(s_ref, v_ref),
             t_s,
         )
-        new = KeeperState(out.state, s, seq, False, float(out.error_m[0]), bool(out.saturated[0]))
+        new = KeeperState(
+            out.state, s, seq, False, float(out.error_m[0]), bool(out.saturated[0]), runin_ms
+        )
         value = float(out.send_ms[0])
         if not math.isfinite(value):
             return new, None

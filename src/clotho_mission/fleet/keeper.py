@@ -16,6 +16,7 @@ from typing import Any
 
 from clotho_mission.control import progress, speed_law
 from clotho_mission.control.keeper import RouteItems, ScheduleKeeper
+from clotho_mission.control.runin import RunInLine
 from clotho_mission.errors import MissionError
 from clotho_mission.formats.fleet_plan import FleetPlan, fleet_plan_from_dict
 from clotho_mission.mission.airspeed import true_airspeed_ms
@@ -81,7 +82,26 @@ def keeper_for(
             if item.command == CMD_DO_CHANGE_SPEED
         ),
         route=route_items(plan, v.mission.items, track),
+        runin=runin_line(plan, v.mission.items),
     )
+
+
+def runin_line(plan: FleetPlan, items: Any) -> RunInLine | None:
+    """The line a released aircraft flies into A (from its hold's centre, control.runin), None
+    when the mission has no hold before A (nothing is released: nothing to keep before A)."""
+    numbered = [item.with_seq(k) for k, item in enumerate(items)]
+    try:
+        shape = mission_shape(numbered, plan.frame)
+    except ValueError:
+        return None
+    if shape.hold is None:
+        return None
+    a = numbered[shape.route_first]
+    e, n, _ = plan.frame.to_enu(a.lat_deg, a.lon_deg, plan.origin.alt_m + a.z)
+    try:
+        return RunInLine(float(e), float(n), shape.hold[0], shape.hold[1])
+    except ValueError:  # a hold centred on A
+        return None
 
 
 def route_items(plan: FleetPlan, items: Any, track: progress.PathTrack) -> RouteItems | None:

@@ -4,9 +4,10 @@ vehicle's schedule keeper, after the release until each vehicle passes B.
 Every ``period_s`` (vehicle seconds) each vehicle not yet past B is read (its latest
 GLOBAL_POSITION_INT, VFR_HUD, WIND and MISSION_CURRENT, as the daemon reads its one vehicle), its
 keeper (:mod:`clotho_mission.fleet.keeper`) steps at its schedule time, and an airspeed it
-returns is sent as MAV_CMD_DO_CHANGE_SPEED, acknowledged. The keeper acts only while the vehicle's
-current item is on its route (A passed, B not). The schedule time is the fleet's one clock
-(:mod:`clotho_mission.control.fleet_clock`), updated every round from every vehicle on its route:
+returns is sent as MAV_CMD_DO_CHANGE_SPEED, acknowledged. The keeper acts while the vehicle's
+current item is on its route (A passed, B not), and, released, on the straight end of its run-in
+(control.runin). The schedule time is the fleet's one clock
+(:mod:`clotho_mission.control.fleet_clock`), updated every round from every vehicle it keeps:
 it runs at the plan's rate while all of them can keep their schedules and slows (or hastens) all
 together when one cannot inside its airspeed range; each row reports its rate, the lowest it
 took, and the arrival deviation it predicts. A vehicle whose link fails keeps its last command
