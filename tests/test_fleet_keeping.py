@@ -271,3 +271,76 @@ def test_one_vehicle_short_of_speed_slows_the_fleet_together_on_the_shared_clock
     assert rows[0].min_rate < 0.95
     # the deviation the clock reported before the end is the delay they flew (within 2 s)
     assert rows[0].arrival_deviation_s == pytest.approx(np.mean(list(shared.values())), abs=2.0)
+
+
+class StaleSimFleet(SimFleet):
+    """The fleet as a ground station sees ArduPlane's default 1 Hz position stream: every read
+    returns the newest sample that is ``lag_s`` old, stamped with its own time."""
+
+    lag_s = 1.0
+
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        self._history: dict[str, list[Telemetry]] = {i: [] for i in self.ids}
+
+    def telemetry(self, vehicle_id: str) -> Telemetry:
+        for i in self.ids:  # every vehicle's sample now, as the stream delivers them
+            self._history[i].append(super().telemetry(i))
+        now = self.clock.time()
+        mine = self._history[vehicle_id]
+        while len(mine) > 1 and mine[1].t_utc_s <= now - self.lag_s + 1e-9:
+            del mine[0]
+        return mine[0]
+
+
+def test_a_position_that_waited_in_the_queue_is_kept_at_its_own_time(case3):
+    """Still air, positions 1 s old when read: kept at the instant each was received, every
+    vehicle passes B within 0.3 s of the plan (measured 0.00-0.06 s); kept at the reading's
+    instant, each believed itself 1 s behind and passed 0.94-1.00 s early (SITL's fleets were
+    0.2-0.85 s early)."""
+    clock = ManualClock()
+    t0 = clock.time() + 2.0
+    fleet = StaleSimFleet(case3, Wind.constant(0.0, 0.0), clock, t0)
+    rows = keep_fleet_time(case3, {i: t0 for i in fleet.ids}, fleet, clock, period_s=1.0)
+    clock.advance(30.0)
+    fleet.telemetry(fleet.ids[0])
+    planned = {v.id: v.trajectory.arrival_s for v in case3.vehicles}
+    errors = {i: fleet.arrival[i] - planned[i] for i in fleet.ids}
+    assert all(abs(e) <= 0.3 for e in errors.values()), errors
+    assert all(r.state == "passed B" for r in rows), rows
+    # and the loop's own timing of B agrees (it was 1 s off: `start --keep-time` called a
+    # vehicle late that SITL measured 0.2 s early)
+    for r in rows:
+        assert r.arrival_error_s == pytest.approx(errors[r.id], abs=0.3)
+
+
+def test_the_telemetrys_time_is_the_positions_reception():
+    """read_telemetry stamps a sample with the position's reception (pymavlink's _timestamp, host
+    seconds), on the caller's clock: 0.8 host s ago is 2.4 s ago on a clock 3x the host's."""
+    import time as _time
+
+    from clotho_mission.fleet.keeping import read_telemetry
+
+    class Msg:
+        def __init__(self, kind, **fields):
+            self.kind, self._timestamp = kind, _time.time() - 0.8
+            self.__dict__.update(fields)
+
+        def get_type(self):
+            return self.kind
+
+    class Link:
+        def __init__(self):
+            self.queue = [Msg("GLOBAL_POSITION_INT", lat=411155000, lon=141781000,
+                              relative_alt=100000, vx=0, vy=1800)]  # fmt: skip
+
+        def recv(self, types, **_kw):
+            for k, m in enumerate(self.queue):
+                if m.get_type() in types:
+                    return self.queue.pop(k)
+            return None
+
+    clock = ManualClock(wall_s=2_000_000_000.0)
+    assert read_telemetry(Link(), 1, 1, clock).t_utc_s == pytest.approx(clock.time() - 0.8, abs=0.05)
+    slow = read_telemetry(Link(), 1, 1, clock, clock_per_host_s=3.0)
+    assert slow.t_utc_s == pytest.approx(clock.time() - 2.4, abs=0.15)

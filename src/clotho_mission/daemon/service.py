@@ -373,7 +373,8 @@ class Daemon:
             self._keeping = _Keeping(keeper, keeper.initial())
         try:
             state, airspeed = self._keeping.keeper.step(
-                self._keeping.state, telemetry, self.clock.time() - status.t0_utc_s
+                # at the position's reception, not now (it waited in the link's queue)
+                self._keeping.state, telemetry, telemetry.t_utc_s - status.t0_utc_s
             )
         except Exception as exc:  # a controller fault must never stop the daemon
             LOG.error("time keeper failed (the last command stays): %s", exc)

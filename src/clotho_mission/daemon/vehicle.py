@@ -222,4 +222,6 @@ class MavlinkVehicle:
 
     def telemetry(self) -> Telemetry:
         sysid, compid = int(self.vehicle.sysid or 1), self.vehicle.compid
-        return read_telemetry(self.link(), sysid, compid, self.clock)
+        # a VehicleClock (beside a simulator at a speed-up) counts `scale` seconds per host second
+        scale = float(getattr(self.clock, "scale", 1.0))
+        return read_telemetry(self.link(), sysid, compid, self.clock, scale)

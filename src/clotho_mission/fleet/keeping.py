@@ -19,6 +19,7 @@ every round, for the live table; a vehicle's passage of B is timed against its p
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
@@ -73,8 +74,25 @@ class KeepingRow:
     arrival_deviation_s: float = 0.0
 
 
-def read_telemetry(link: Any, sysid: int, compid: int, clock: Clock) -> Telemetry:
-    """The latest of each message the link holds from ``sysid``/``compid`` (no waiting)."""
+def received_ago_s(msg: Any) -> float:
+    """How long ago (host seconds) the link received ``msg``: pymavlink stamps every message it
+    parses with the host's time.time(); 0 for an unstamped one."""
+    stamp = getattr(msg, "_timestamp", None)
+    if not isinstance(stamp, (int, float)) or not math.isfinite(stamp):
+        return 0.0
+    return max(0.0, time.time() - float(stamp))
+
+
+def read_telemetry(
+    link: Any, sysid: int, compid: int, clock: Clock, clock_per_host_s: float = 1.0
+) -> Telemetry:
+    """The latest of each message the link holds from ``sysid``/``compid`` (no waiting).
+
+    Its time is the position's reception on ``clock`` (``clock_per_host_s``: the clock's seconds
+    per host second, a VehicleClock's scale), not the reading's: ArduPlane streams the position
+    at 1 Hz by default, so the newest one waiting is up to a vehicle second old, and keeping
+    time against the reading's instant biased every schedule error by half a second (at 18 m/s,
+    9 m: the fleets flown in SITL passed B 0.2-0.85 s early)."""
 
     def latest(name: str) -> Any:
         last = None
@@ -87,8 +105,9 @@ def read_telemetry(link: Any, sysid: int, compid: int, clock: Clock) -> Telemetr
     pos, hud, wind, current = (
         latest(n) for n in ("GLOBAL_POSITION_INT", "VFR_HUD", "WIND", "MISSION_CURRENT")
     )
+    age_s = 0.0 if pos is None else received_ago_s(pos) * clock_per_host_s
     return Telemetry(
-        t_utc_s=clock.time(),
+        t_utc_s=clock.time() - age_s,
         mission_seq=None if current is None else int(current.seq),
         lat_deg=None if pos is None else pos.lat / 1e7,
         lon_deg=None if pos is None else pos.lon / 1e7,
@@ -208,7 +227,8 @@ def keep_fleet_time(
             min_rate, max_rate = min(min_rate, rate), max(max_rate, rate)
         for vehicle_id, v in fleet.items():
             if not v.finished:
-                _step(vehicle_id, v, port, tau - v.offset_s, t_fleet - v.offset_s, rate)
+                _step(vehicle_id, v, port, tau - v.offset_s, t_fleet - v.offset_s, rate,
+                      lambda utc, now=t_fleet: (utc - t_ref) * time_scale - now)  # fmt: skip
         figures = dict(
             rate=rate,
             min_rate=min_rate,
@@ -244,14 +264,25 @@ def _update_clock(
 
 
 def _step(
-    vehicle_id: str, v: _Vehicle, port: FleetPort, tau_s: float, t_s: float, rate: float
+    vehicle_id: str,
+    v: _Vehicle,
+    port: FleetPort,
+    tau_s: float,
+    t_s: float,
+    rate: float,
+    since_round_s: Callable[[float], float] = lambda _utc: 0.0,
 ) -> None:
+    """One vehicle's step at its schedule time ``tau_s`` (plan time ``t_s``) of this round, moved
+    to the instant its telemetry was received (``since_round_s``: vehicle seconds from the
+    round's instant to a UTC instant)."""
     row = v.row
     try:
         telemetry = port.telemetry(vehicle_id)
     except ClothoError as exc:
         v.row = replace(row, t_s=t_s, state=f"no link: {exc}")
         return
+    shift = since_round_s(telemetry.t_utc_s)
+    tau_s, t_s = tau_s + rate * shift, t_s + shift
     was_done = v.state.done
     v.state, airspeed = v.keeper.step(v.state, telemetry, tau_s, rate)
     sent, commands, note = row.airspeed_ms, row.commands, ""
