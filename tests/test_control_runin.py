@@ -171,3 +171,15 @@ def test_a_run_in_released_for_still_air_passes_a_within_1s_in_a_5ms_wind(plan, 
     kept = fly_run_in(plan, keeper_for(plan, "uav1"), wind, 900.0)
     assert abs(open_loop) > 10.0
     assert abs(kept) <= 1.0, (open_loop, kept)
+
+
+def test_the_fleet_clock_sees_the_run_ins_reference_speed_on_the_line_and_the_plans_after(plan):
+    """The shared clock judges whether a vehicle can keep up from its reference speed: on the
+    run-in the speed it joined the line with (here 14 m/s, the plan's at A is 18), on the route
+    the plan's."""
+    keeper = keeper_for(plan, "uav1")
+    a_seq = keeper.route.seqs[0]
+    state, _ = keeper.step(keeper.initial(), on_line(plan, 500.0, a_seq, speed_ms=14.0), -30.0)
+    assert keeper.reference_speed_ms(state, -30.0) == pytest.approx(14.0, abs=0.01)
+    planned = float(plan.vehicles[0].trajectory.v_at(5.0))
+    assert keeper.reference_speed_ms(keeper.initial(), 5.0) == pytest.approx(planned)

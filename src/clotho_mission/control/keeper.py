@@ -214,6 +214,13 @@ class ScheduleKeeper:
         low, high = math.ceil(lo / step) * step, math.floor(hi / step) * step
         return new, min(max(round(sent / step) * step, low), high)
 
+    def reference_speed_ms(self, state: KeeperState, t_s: float) -> float:
+        """How fast the vehicle's reference moves at plan time ``t_s`` (m/s, at rate 1): on the
+        run-in (kept there, before A) the speed it joined the line with, else the plan's."""
+        if math.isfinite(state.runin_ms) and math.isfinite(state.s_m) and state.s_m < 0.0:
+            return state.runin_ms
+        return self.reference(t_s)[1]
+
     def reference(self, t_s: float) -> tuple[float, float]:
         """The planned (s, ds/dt) at plan time ``t_s``; before T0 (a vehicle already past A)
         extrapolated back from A at the planned speed there."""

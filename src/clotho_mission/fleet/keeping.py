@@ -253,7 +253,7 @@ def _update_clock(
     vs = list(fleet.values())
     tau = state.tau_s + state.rate * max(t_s - state.t_s, 0.0)
     error = [v.state.error_m if math.isfinite(v.state.error_m) else 0.0 for v in vs]
-    speed = [float(v.keeper.reference(tau - v.offset_s)[1]) for v in vs]
+    speed = [v.keeper.reference_speed_ms(v.state, tau - v.offset_s) for v in vs]
     deficit = [float(np.nan_to_num(v.state.law.deficit_ms[0])) for v in vs]
     active = [not v.finished and not v.state.done and math.isfinite(v.state.error_m) for v in vs]
     return fleet_clock.update(
