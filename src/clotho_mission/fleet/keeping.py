@@ -227,8 +227,8 @@ def keep_fleet_time(
             min_rate, max_rate = min(min_rate, rate), max(max_rate, rate)
         for vehicle_id, v in fleet.items():
             if not v.finished:
-                _step(vehicle_id, v, port, tau - v.offset_s, t_fleet - v.offset_s, rate,
-                      lambda utc, now=t_fleet: (utc - t_ref) * time_scale - now)  # fmt: skip
+                since = _since_round(t_ref, time_scale, t_fleet)
+                _step(vehicle_id, v, port, tau - v.offset_s, t_fleet - v.offset_s, rate, since)
         figures = dict(
             rate=rate,
             min_rate=min_rate,
@@ -244,6 +244,11 @@ def keep_fleet_time(
             break
         clock.sleep(max(period_s / time_scale - (clock.monotonic() - started), 0.0))
     return [v.row for v in fleet.values()]
+
+
+def _since_round(t_ref: float, time_scale: float, t_fleet: float) -> Callable[[float], float]:
+    """Vehicle seconds from the round's instant ``t_fleet`` to a UTC instant."""
+    return lambda utc_s: (utc_s - t_ref) * time_scale - t_fleet
 
 
 def _update_clock(
