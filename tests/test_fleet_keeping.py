@@ -120,10 +120,11 @@ def case3():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 9: since the sim flies ArduPlane's measured speed response (a slow-down starts "
-    "2.7 s after its command), uav3 ends held at the wind floor (7 m/s) and passes B 2.3 s "
-    "early (uav1 -0.95, uav2 -1.10 s) in 6 m/s from 270; the speed law's gains and braking "
-    "bound were tuned on the constant-rate sim without delay, where all three were within 1 s",
+    reason="issue 9: in 6 m/s from 270 uav3's planned 12.8 m/s stretch needs less airspeed than "
+    "the law's wind floor (wind + 1 m/s = 6.95 m/s TAS) allows: held there it runs 116 m ahead; "
+    "the shared clock, counting on that floor since 2026-12-17, hastens the fleet with it: B "
+    "-2.07 / -2.21 / -2.39 s, together (before: -0.95 / -1.10 / -2.30 s, the clock counting on "
+    "the range's 5 m/s); test_a_vehicle_held_at_the_wind_floor_hastens_the_fleet_together",
 )
 def test_the_ground_station_keeps_every_vehicle_on_time_in_a_6ms_wind(case3):
     clock = ManualClock()
@@ -344,3 +345,22 @@ def test_the_telemetrys_time_is_the_positions_reception():
     assert read_telemetry(Link(), 1, 1, clock).t_utc_s == pytest.approx(clock.time() - 0.8, abs=0.05)
     slow = read_telemetry(Link(), 1, 1, clock, clock_per_host_s=3.0)
     assert slow.t_utc_s == pytest.approx(clock.time() - 2.4, abs=0.15)
+
+
+def test_a_vehicle_held_at_the_wind_floor_hastens_the_fleet_together(case3):
+    """6 m/s from 270 (the plan knows no wind): uav3's slow stretch asks for less than the
+    law's wind floor, so it cannot keep its schedule; the shared clock must count on the floor
+    the law keeps (not the range's minimum) and hasten every vehicle with it: the arrivals stay
+    within 1 s of each other (counting on the range's 5 m/s: 1.35 s apart) and the deviation the
+    clock reports is the one flown (within 2 s)."""
+    clock = ManualClock()
+    t0 = clock.time() + 2.0
+    fleet = SimFleet(case3, Wind.constant(6.0, 270.0), clock, t0)
+    rows = keep_fleet_time(case3, {i: t0 for i in fleet.ids}, fleet, clock, period_s=1.0)
+    clock.sleep(5.0)
+    fleet.telemetry(fleet.ids[0])
+    planned = {v.id: v.trajectory.arrival_s for v in case3.vehicles}
+    errors = {i: fleet.arrival[i] - planned[i] for i in fleet.ids}
+    assert max(errors.values()) - min(errors.values()) <= 1.0, errors
+    assert rows[0].max_rate > 1.05, rows[0]
+    assert rows[0].arrival_deviation_s == pytest.approx(np.mean(list(errors.values())), abs=2.0)

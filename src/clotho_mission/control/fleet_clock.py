@@ -162,8 +162,8 @@ def update_runs(
     error_m: FloatArray,
     v_planned_ms: FloatArray,
     deficit_ms: FloatArray,
-    tas_min_ms: float,
-    tas_max_ms: float,
+    tas_min_ms: ArrayLike,
+    tas_max_ms: ArrayLike,
     active: NDArray[np.bool_],
 ) -> ClockStates:
     """:func:`update` for every run of a batch at once: arrays (runs, vehicles), one clock per
@@ -171,6 +171,8 @@ def update_runs(
     dt = np.maximum(t_s - state.t_s, 0.0)
     tau = state.tau_s + state.rate * dt
     v = np.maximum(v_planned_ms, 0.1)
+    tas_min_ms = np.asarray(tas_min_ms, dtype=float)
+    tas_max_ms = np.asarray(tas_max_ms, dtype=float)
     k = p.catch_up_per_s
     r_lo = np.where(active, (tas_min_ms + p.margin_ms - deficit_ms - k * error_m) / v, -np.inf)
     r_hi = np.where(active, (tas_max_ms - p.margin_ms - deficit_ms - k * error_m) / v, np.inf)

@@ -52,8 +52,9 @@ RESOLUTION_MS = 0.01
 @dataclass(frozen=True, eq=False)
 class KeeperState:
     """The keeper's memory: the law's state, the last progress estimate (NaN: not located yet),
-    the last mission item seen (-1: none), whether B is passed, the last schedule error, and the
-    run-in's reference speed (the ground speed along its line when the aircraft joined it)."""
+    the last mission item seen (-1: none), whether B is passed, the last schedule error, the
+    run-in's reference speed (the ground speed along its line when the aircraft joined it), and
+    the lowest airspeed the law allowed itself (the range's, or wind + margin)."""
 
     law: speed_law.SpeedLawState
     s_m: float = math.nan
@@ -62,6 +63,7 @@ class KeeperState:
     error_m: float = math.nan
     saturated: bool = False
     runin_ms: float = math.nan  # the run-in's reference speed, set on joining its line
+    floor_ms: float = math.nan  # the law's lowest TAS at the last step (raised by the wind)
 
 
 @dataclass(frozen=True)
@@ -193,8 +195,9 @@ class ScheduleKeeper:
             t_s,
         )
         new = KeeperState(
-            out.state, s, seq, False, float(out.error_m[0]), bool(out.saturated[0]), runin_ms
-        )
+            out.state, s, seq, False, float(out.error_m[0]), bool(out.saturated[0]), runin_ms,
+            float(out.floor_ms[0]),
+        )  # fmt: skip
         value = float(out.send_ms[0])
         if not math.isfinite(value):
             return new, None

@@ -151,6 +151,15 @@ class Output:
     floor_ms: FloatArray  # the lower bound used: tas_min, or raised by the wind
 
 
+def floor_ms(p: SpeedLawParams, wind_speed_ms: ArrayLike | None) -> FloatArray:
+    """The lowest TAS the law commands: the range's, raised to wind + margin when the wind speed
+    is known (the wind floor above); the fleet clock must count on this, not the range."""
+    if wind_speed_ms is None:
+        return np.asarray(p.tas_min_ms, dtype=float)
+    wind = np.asarray(wind_speed_ms, dtype=float)
+    return np.minimum(np.maximum(p.tas_min_ms, wind + p.wind_floor_margin_ms), p.tas_max_ms)
+
+
 def step(
     p: SpeedLawParams, st: SpeedLawState, meas: Measurement, ref: Reference, t_s: float
 ) -> Output:
@@ -163,10 +172,7 @@ def step(
     s_ref = np.broadcast_to(np.asarray(ref.s_m, dtype=float), (runs,))
     v_ref = np.broadcast_to(np.asarray(ref.v_ms, dtype=float), (runs,))
 
-    floor = np.full(runs, p.tas_min_ms)
-    if meas.wind_speed_ms is not None:
-        wind = np.broadcast_to(np.asarray(meas.wind_speed_ms, dtype=float), (runs,))
-        floor = np.minimum(np.maximum(floor, wind + p.wind_floor_margin_ms), p.tas_max_ms)
+    floor = np.broadcast_to(floor_ms(p, meas.wind_speed_ms), (runs,))
     first = ~np.isfinite(st.t_s)
     dt = np.where(first, 0.0, np.maximum(t_s - np.where(first, t_s, st.t_s), 0.0))
     error = s_ref - s

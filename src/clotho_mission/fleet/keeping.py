@@ -263,9 +263,18 @@ def _update_clock(
     active = [not v.finished and not v.state.done and math.isfinite(v.state.error_m) for v in vs]
     return fleet_clock.update(
         p, state, t_s, error, speed, deficit,
-        [v.keeper.params.tas_min_ms for v in vs], [v.keeper.params.tas_max_ms for v in vs],
+        [_floor_ms(v) for v in vs], [v.keeper.params.tas_max_ms for v in vs],
         arrival_s, active,
     )  # fmt: skip
+
+
+def _floor_ms(v: _Vehicle) -> float:
+    """The lowest airspeed the vehicle's law will command: its range's, or the wind floor (wind +
+    margin) the law raised it to. The clock must not count on the range's own minimum where the
+    law will not go: in 6 m/s of tailwind a vehicle held at 6.95 m/s ran 116 m ahead while the
+    clock, counting on 5 m/s, kept its rate."""
+    floor = v.state.floor_ms
+    return floor if math.isfinite(floor) else v.keeper.params.tas_min_ms
 
 
 def _step(

@@ -289,10 +289,13 @@ def _clock_update(
     s_tau, v_tau = schedule(fm, fl.mission, np.repeat(clock.tau_at(t), nv))
     deficit = np.where(np.isfinite(law.deficit_ms), law.deficit_ms, fl.tas - along)
     active = np.isnan(el.arrival) & (el.s_est < fm.length_m[fl.mission] - 1.0)
-    lo, hi = fm.tas_range_ms
+    _, hi = fm.tas_range_ms
+    # the lowest the law goes: the range's, or the wind floor in the wind it is given
+    lo = np.broadcast_to(speed_law.floor_ms(_law_params(fm, keep), np.hypot(el.wg_e, el.wg_n)),
+                         el.wg_e.shape)  # fmt: skip
     return fleet_clock.update_runs(
         keep.clock, clock, t, (s_tau - el.s_est).reshape(-1, nv), v_tau.reshape(-1, nv),
-        deficit.reshape(-1, nv), lo, hi, active.reshape(-1, nv),
+        deficit.reshape(-1, nv), lo.reshape(-1, nv), hi, active.reshape(-1, nv),
     )  # fmt: skip
 
 

@@ -220,8 +220,8 @@ def fly(
                     np.isfinite(law.deficit_ms), law.deficit_ms, state.tas_ms - along
                 )
                 report = fleet_clock.update(
-                    keep.clock, clock, t, e_tau, v_tau, deficit, law_p.tas_min_ms,
-                    law_p.tas_max_ms, float(np.max(planned)), active=on_route & (s_est < lengths - 1),
+                    keep.clock, clock, t, e_tau, v_tau, deficit,
+                    speed_law.floor_ms(law_p, wind_speed), law_p.tas_max_ms, float(np.max(planned)), active=on_route & (s_est < lengths - 1),
                 )  # fmt: skip
                 clock = report.state
             tau, rate = (clock.tau_s, clock.rate) if keep.shared_clock else (t, 1.0)
