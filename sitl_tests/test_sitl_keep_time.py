@@ -212,6 +212,16 @@ def test_fleet_keeps_time_in_a_wind_the_scenario_does_not_give(
     _assert_issue9_goals(report)
 
 
+@pytest.mark.parametrize("scenario_wind", [True, False], ids=["given", "not_given"])
+@pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])
+def test_fleet_keeps_time_in_6ms(
+    arduplane: Path, tmp_path: Path, from_deg: float, scenario_wind: bool
+) -> None:
+    """Issue 9's goals in 6 m/s from four directions, the wind in the scenario or not."""
+    report = fly_keep_time(arduplane, tmp_path, 6.0, from_deg, scenario_wind=scenario_wind)
+    _assert_issue9_goals(report)
+
+
 @flight.TEN_AIRCRAFT
 @pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])
 def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
