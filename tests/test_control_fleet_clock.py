@@ -107,3 +107,12 @@ def test_one_clock_per_run_is_the_single_clock_row_by_row():
         ref = fc.update(P, one, 10.5, e[r], v[r], d[r], 12.0, 25.0, ARRIVAL, active[r]).state
         assert (new.t_s[r], new.tau_s[r], new.rate[r]) == (ref.t_s, ref.tau_s, ref.rate)
         assert st.tau_at(10.5)[r] == fc.advance(one, 10.5).tau_s
+
+
+def test_after_the_arrival_the_deviation_is_when_the_schedule_reached_it():
+    """A fleet on time at rate 1, the clock read 1.2 s after the planned arrival (the loop's last
+    round comes after the last vehicle passed B): the deviation is 0, not 1.2 s (the delay of
+    the round was reported as the fleet's, in a SITL flight that was on time)."""
+    reps = run([0.0, 0.0], seconds=ARRIVAL + 1.2, dt=0.4)
+    assert reps[-1].state.t_s > ARRIVAL
+    assert reps[-1].arrival_deviation_s == pytest.approx(0.0, abs=1e-9)

@@ -20,7 +20,8 @@ so a vehicle following it is never asked for a jump in speed. ``margin_ms`` keep
 each vehicle's range for its own PI correction.
 
 The report: ``lag_s = t - tau`` (how late the fleet is against the plan now) and the predicted
-arrival deviation ``t + (T_arrival - tau) / r - T_arrival``.
+arrival deviation ``t + (T_arrival - tau) / r - T_arrival`` (after the arrival too: then
+when tau passed it, at the present rate).
 """
 
 from __future__ import annotations
@@ -121,8 +122,10 @@ def update(
     step = p.rate_accel_per_s * dt
     rate = min(max(wanted, state.rate - step), state.rate + step)
     new = ClockState(now.t_s, now.tau_s, rate)
-    remaining = max(arrival_s - new.tau_s, 0.0)
-    deviation = new.t_s + remaining / rate - arrival_s
+    # when tau reaches the arrival at this rate; past it (the last round comes after the last
+    # vehicle passed B), when it did: clamping the remainder at 0 reported the round's own delay
+    # past the planned arrival (1.2 s in a flight that was on time)
+    deviation = new.t_s + (arrival_s - new.tau_s) / rate - arrival_s
     return ClockReport(new, wanted, feasible, limiting, new.t_s - new.tau_s, deviation)
 
 
