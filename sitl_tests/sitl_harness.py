@@ -565,6 +565,7 @@ def min_pairwise_distance(
 
 
 def summary(values: Any) -> dict[str, float]:
-    """max / mean / p95 of a 1-D array."""
+    """max / mean / RMS / p95 of a 1-D array."""
     v = np.asarray(values, dtype=float)
-    return {"max": float(v.max()), "mean": float(v.mean()), "p95": float(np.percentile(v, 95))}
+    return {"max": float(v.max()), "mean": float(v.mean()), "rms": float(np.sqrt(np.mean(v * v))),
+            "p95": float(np.percentile(v, 95))}  # fmt: skip
