@@ -116,10 +116,14 @@ def test_nothing_in_the_hold_or_turning_out_of_it(plan):
         assert value is None and not math.isfinite(state.error_m) and not state.done
 
 
-def fly_run_in(plan, keeper, wind: Wind, before_a_m: float, period_s: float = 1.0) -> float:
-    """Released on the run-in line ``before_a_m`` short of A at the hold's airspeed, with T0
-    predicted in still air (``before_a_m / HOLD_TAS_MS`` from now), flown by the simulated
-    vehicle in ``wind``; the passage of A against T0 (s, + = late)."""
+def fly_run_in(
+    plan, keeper, wind: Wind, before_a_m: float, period_s: float = 1.0, tas0_ms: float = HOLD_TAS_MS,
+    t0_s: float | None = None,
+) -> float:  # fmt: skip
+    """Released on the run-in line ``before_a_m`` short of A at the hold's airspeed (or joining
+    it at ``tas0_ms``, the hold's airspeed demanded), with T0 predicted in still air
+    (``before_a_m / HOLD_TAS_MS`` from now, or ``t0_s``), flown by the simulated vehicle in
+    ``wind``; the passage of A against T0 (s, + = late)."""
     v = plan.vehicles[0]
     home = plan.origin.alt_m
     cm = compile_missions([v.mission.items], plan.frame)
@@ -127,15 +131,17 @@ def fly_run_in(plan, keeper, wind: Wind, before_a_m: float, period_s: float = 1.
     (ae, an), _, (ue, un) = line_of(plan)
     state = vehicle.initial_state(
         1, east_m=ae - before_a_m * ue, north_m=an - before_a_m * un, up_m=v.altitude_m,
-        psi_rad=math.atan2(un, ue), tas_ms=HOLD_TAS_MS, item=a_seq,
+        psi_rad=math.atan2(un, ue), tas_ms=tas0_ms, item=a_seq,
         prev_e_m=cm.east_m[0, hold], prev_n_m=cm.north_m[0, hold],
     )  # fmt: skip
     airframe = Airframe(airspeed_min_ms=V_MIN, airspeed_max_ms=V_MAX, **SITL_LIKE)
+    if tas0_ms != HOLD_TAS_MS:
+        state = vehicle.command_airspeed(state, airframe, HOLD_TAS_MS)
 
     def eas_to_tas(eas, up):
         return np.asarray(eas) / np.vectorize(lambda h: isa_eas(1.0, h))(home + np.asarray(up))
 
-    t0 = before_a_m / HOLD_TAS_MS
+    t0 = before_a_m / HOLD_TAS_MS if t0_s is None else t0_s
     k_state, next_t, f_prev = keeper.initial(), 0.0, None
     while state.t_s < 3.0 * t0 + 60.0:
         t = state.t_s
@@ -175,11 +181,24 @@ def test_a_run_in_released_for_still_air_passes_a_within_1s_in_a_5ms_wind(plan, 
 
 def test_the_fleet_clock_sees_the_run_ins_reference_speed_on_the_line_and_the_plans_after(plan):
     """The shared clock judges whether a vehicle can keep up from its reference speed: on the
-    run-in the speed it joined the line with (here 14 m/s, the plan's at A is 18), on the route
-    the plan's."""
+    run-in the speed that takes it from where it joined (500 m short of A, 30 s before T0) to A
+    at T0 (16.7 m/s; it flew 14, the plan's at A is 18), on the route the plan's."""
     keeper = keeper_for(plan, "uav1")
     a_seq = keeper.route.seqs[0]
     state, _ = keeper.step(keeper.initial(), on_line(plan, 500.0, a_seq, speed_ms=14.0), -30.0)
-    assert keeper.reference_speed_ms(state, -30.0) == pytest.approx(14.0, abs=0.01)
+    assert keeper.reference_speed_ms(state, -30.0) == pytest.approx(500.0 / 30.0, abs=0.01)
     planned = float(plan.vehicles[0].trajectory.v_at(5.0))
     assert keeper.reference_speed_ms(keeper.initial(), 5.0) == pytest.approx(planned)
+
+
+@pytest.mark.parametrize("early_s", [3.0, 0.0, -3.0])
+def test_joining_the_line_still_gaining_speed_passes_a_within_1s(plan, early_s):
+    """Out of the turn an aircraft joins the line below its steady speed (SITL: 22 m/s at the
+    join, 27 steady). Joined at 12 m/s TAS, gaining 18, with T0 when the uncorrected flight
+    passes A plus or minus 3 s: kept, within 1 s of T0 (a reference at the join's own speed
+    missed by 1.0-3.0 s)."""
+    wind = Wind.constant(0.0, 0.0)
+    open_loop = fly_run_in(plan, KeepPlannedSpeeds(), wind, 900.0, tas0_ms=12.0)
+    t0 = open_loop + 900.0 / HOLD_TAS_MS + early_s
+    kept = fly_run_in(plan, keeper_for(plan, "uav1"), wind, 900.0, tas0_ms=12.0, t0_s=t0)
+    assert abs(kept) <= 1.0, kept

@@ -53,7 +53,7 @@ RESOLUTION_MS = 0.01
 class KeeperState:
     """The keeper's memory: the law's state, the last progress estimate (NaN: not located yet),
     the last mission item seen (-1: none), whether B is passed, the last schedule error, the
-    run-in's reference speed (the ground speed along its line when the aircraft joined it), and
+    run-in's reference speed (set where the aircraft joined its line: control.runin), and
     the lowest airspeed the law allowed itself (the range's, or wind + margin)."""
 
     law: speed_law.SpeedLawState
@@ -92,6 +92,19 @@ class RouteItems:
         route (a DO item between waypoints: the waypoint after it is the one flown to)."""
         k = next(i for i, q in enumerate(self.seqs) if q >= seq)
         return self.s_m[k - 1], self.s_m[k]
+
+
+def _runin_speed_ms(s_m: float, t_s: float, along_ms: float) -> float:
+    """The run-in reference's speed, fixed where the aircraft joins the line ``-s_m`` short of A
+    at plan time ``t_s`` (< 0 before T0): the one speed that reaches A at T0 from there. Not the
+    speed it joined with: just out of the turn it is still gaining speed along the line (SITL, 10
+    m/s from 180: 22 m/s at the join, 27 m/s steady), and a reference at that pace put it 1.8 s
+    early before the slow-down took hold. Within 0.5..1.5 x the measured speed (a join near A,
+    or after T0, leaves no time to divide by: then the measured speed, and the error shows)."""
+    along = max(along_ms, 1.0)
+    if t_s > -1.0:
+        return along
+    return min(max(s_m / t_s, 0.5 * along), 1.5 * along)
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,9 +178,11 @@ class ScheduleKeeper:
             if on_line is None:
                 return replace(state, seq=seq, error_m=math.nan), None
             s, along = on_line
-            # the reference: at the speed it joined the line with, at A at T0 (an aircraft on
-            # time has no error to close; the route's reference takes over at A)
-            runin_ms = state.runin_ms if math.isfinite(state.runin_ms) else max(along, 1.0)
+            # the reference: from where it joined the line to A at T0 at one speed (no error
+            # to close at the join; the route's reference takes over at A)
+            runin_ms = state.runin_ms
+            if not math.isfinite(runin_ms):
+                runin_ms = _runin_speed_ms(s, t_s, along)
             s_ref, v_ref = runin_ms * t_s, runin_ms
         else:
             est = self._locate(state, seq, where, tel, t_s, alt_amsl)

@@ -9,8 +9,9 @@ and not during the turn out of the hold, whose radius grows with the speed.
 
 Progress on the line is a signed arc length that continues the path's: ``s = (p - A) . u``
 (negative before A, 0 at A), with ``u`` the line's unit vector from the centre to A, so a schedule
-error on the run-in is measured on the same scale as on the route and the keeper's reference
-before T0 (A's planned speed times the schedule time) applies unchanged.
+error on the run-in is measured on the same scale as on the route. The keeper's reference on the
+line is the one speed that takes the aircraft from where it joined to A at T0, so an early or
+late release is taken out over the whole line.
 """
 
 from __future__ import annotations
