@@ -140,40 +140,25 @@ def _xfail(reason: str) -> Any:
 @pytest.mark.parametrize(
     ("wind_ms", "from_deg"),
     [
-        # still air: met in 2 flights on 2026-12-17 (speedup 3): A spread 0.72 / 0.74 s, B within
-        # 0.51 s of the schedule, closest 43.8 / 44.5 m
+        # flown 2026-12-17 at speedup 3 with the run-in kept and positions timed at reception:
+        # still air A spread 0.03 s, B +0.24..+0.34 s, closest 40.8 m (hold/hold); 10 m/s from 0:
+        # 0.12 s, +0.14..+0.36 s, 31.1 m (route/route); from 90: 0.11 s, +0.50..+0.61 s, 27.7 m;
+        # from 270: 0.07 s, +0.07..+0.21 s, 30.0 m (before those fixes: A spread 0.72-0.88 s in
+        # still air, 2.28 / 25.4 / 0.78 s from 0 / 90 / 270)
         pytest.param(0.0, 0.0, id="still"),
-        pytest.param(
-            10.0,
-            0.0,
-            id="10ms_from0",
-            marks=_xfail(
-                "10 m/s from 0 (speedup 3; 2026-12-17, release model before the AP_L1 run-in "
-                "fix): A spread 2.28 s (one 4.44 s off T0); B -0.50..-0.33 s against the "
-                "schedule, closest 29.5 m (earlier flight: A spread 41.6 s)"
-            ),
-        ),  # fmt: skip
-        pytest.param(
-            10.0,
-            90.0,
-            id="10ms_from90",
-            marks=_xfail(
-                "10 m/s from 90 (speedup 3; 2026-12-17, release model before the AP_L1 run-in "
-                "fix): A spread 25.4 s (one 17.2 s off T0), caught up on the route: B "
-                "-0.30..-0.17 s against the schedule, closest 27.6 m"
-            ),
-        ),  # fmt: skip
+        pytest.param(10.0, 0.0, id="10ms_from0"),
+        pytest.param(10.0, 90.0, id="10ms_from90"),
         pytest.param(
             10.0,
             180.0,
             id="10ms_from180",
             marks=_xfail(
-                "10 m/s from 180 (speedup 3; 2026-12-17, release model before the AP_L1 run-in "
-                "fix): A spread 3.77 s (one 5.2 s off T0); B -0.05..+0.29 s against the "
-                "schedule, closest 47.6 m"
+                "10 m/s from 180 (speedup 3; 2026-12-17, run-in kept at the join's speed): uav2 "
+                "joined its line still gaining speed (22 of 27 m/s) and passed A 1.79 s early: A "
+                "spread 1.96 s; B +0.30..+0.59 s, closest 31.7 m (hold/hold). The reference is "
+                "now the speed from the join to A at T0 (sim: within 0.1 s): not re-flown yet"
             ),
         ),  # fmt: skip
-        # met on 2026-12-17: A spread 0.78 s, B -0.21..-0.06 s, closest 56.0 m
         pytest.param(10.0, 270.0, id="10ms_from270"),
     ],
 )
@@ -183,25 +168,23 @@ def test_fleet_keeps_time_in_wind(
     _assert_issue9_goals(fly_keep_time(arduplane, tmp_path, wind_ms, from_deg))
 
 
-#: flown 2026-12-17 at speedup 3 with the vehicles' WIND decoded and the AP_L1 run-in model
-#: (the first flights, before both, were alike): the plan made in still air, a timed release
-#: from it misses A by tens to hundreds of seconds; the shared clock holds the fleet together
-#: only where the run-in did not lose a whole circuit
-_UNKNOWN_WIND = {
-    0.0: "A spread 144.7 s (uav3 214.9 s late at A); the shared clock at its floor (x0.5): "
-    "B +76.6..+202.3 s against the schedule, closest 91.8 m (hold/hold)",
-    90.0: "A spread 180.9 s (uav3 198.1 s late at A); the shared clock at x0.5: B "
-    "+58.2..+205.6 s, closest 33.7 m (hold/hold)",
-    180.0: "A spread 42.4 s (uav1 42.7 s early at A); the shared clock up to x1.5: B "
-    "-27.3..-26.1 s together, closest 30.3 m (hold/hold)",
-    270.0: "A spread 11.3 s; a tailwind beyond the airspeed range: B -30.5..-28.7 s",
-}
-
-
+#: flown 2026-12-17 at speedup 3 with the vehicles' WIND asked for, the run-in kept and the
+#: positions timed at reception (first flights: the release predicted in still air, A missed by
+#: 11-215 s): the range does not allow from 0, 90 and 270, the fleet kept together
 @pytest.mark.parametrize(
     "from_deg",
-    [pytest.param(d, marks=_xfail(f"10 m/s from {d:g}, not in the scenario: {why}"))
-     for d, why in _UNKNOWN_WIND.items()],
+    [
+        # A spread 0.08 s; clock down to x0.83: B +24.08..+24.30 s together, predicted +24.2 s
+        pytest.param(0.0, id="0.0"),
+        # A spread 0.44 s; x0.81: B +28.76..+28.90 s together, predicted +29.0 s
+        pytest.param(90.0, id="90.0"),
+        # A spread 0.06 s; the range allows: B +0.27..+0.65 s, exit 0
+        pytest.param(180.0, id="180.0"),
+        pytest.param(270.0, id="270.0", marks=_xfail(
+            "10 m/s from 270, not in the scenario (before the clock counted on the wind floor): "
+            "A spread 0.57 s; a tailwind beyond the airspeed range, the clock at its x1.5 cap: B "
+            "-30.10..-28.01 s, 2.09 s apart (goal 1 s), closest 30.4 m (hold/hold)")),
+    ],
 )  # fmt: skip
 def test_fleet_keeps_time_in_a_wind_the_scenario_does_not_give(
     arduplane: Path, tmp_path: Path, from_deg: float
