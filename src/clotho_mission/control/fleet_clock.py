@@ -37,7 +37,10 @@ FloatArray = NDArray[np.float64]
 @dataclass(frozen=True)
 class ClockParams:
     rate_min: float = 0.5
-    rate_max: float = 1.5
+    #: 2, not 1.5: in SITL 10 m/s of tailwind held one aircraft at its wind floor (wind + 1 m/s
+    #: over AIRSPEED_MIN 10) at 1.6 x its planned ground speed, and at a 1.5 cap the others could
+    #: not follow it (B 2.1 s apart); the others' airspeed ranges bound the rate anyway
+    rate_max: float = 2.0
     rate_accel_per_s: float = 0.02  # <= a_down / v: 0.5 m/s^2 at 20 m/s is 0.025 /s
     catch_up_per_s: float = 0.05  # k: errors are closed at this rate (1/s)
     margin_ms: float = 0.5
