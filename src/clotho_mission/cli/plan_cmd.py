@@ -51,14 +51,18 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from clotho_mission.fleet_paths import start_fleet_paths
-    from clotho_mission.scenario.loader import load_scenario
+    from clotho_mission.cli.scenario_aside import ScenarioAside
 
     err = Console(stderr=True)
     if args.workers is not None and args.workers < 1:
         err.print(f"error: --workers must be at least 1, got {args.workers}")
         return 2
-    scenario = load_scenario(args.scenario)
+    # a forked child reads and validates the scenario (pydantic, YAML) while this process
+    # imports the planner (numpy, scipy, shapely); nothing later needs pydantic or YAML
+    reading = ScenarioAside(args.scenario, parallel=args.workers != 1)
+    from clotho_mission.fleet_paths import start_fleet_paths
+
+    scenario = reading.result()
     # the planning processes start first (forked before any other thread runs, holding only what
     # planning needs) and plan while this process imports the rest of the pipeline
     with start_fleet_paths(scenario, args.workers) as planning:
