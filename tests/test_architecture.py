@@ -34,6 +34,7 @@ LEVELS = {
     "report": 7,
     "fleet": 8,
     "engine": 8,  # where the robustness runs fly: local processes or a Dask cluster
+    "forked": 8.5,  # a pure computation in a forked child (the plan command's idle core)
     "fleet_paths": 9,  # the pipeline's first stage, importable without the rest (plan's head start)
     "pipeline": 9,
     "bench": 10,

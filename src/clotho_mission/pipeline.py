@@ -7,15 +7,12 @@ below imports it. It reads and writes no files: the plan command writes what it 
 
 from __future__ import annotations
 
-import multiprocessing
 import resource
-import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from functools import partial
-from typing import Any, Generic, TypeVar
+from typing import Any
 
 from clotho_mission.errors import ScenarioError, VerificationError, WindError
 from clotho_mission.fleet_paths import (  # re-exported: the pipeline's first stage
@@ -28,6 +25,7 @@ from clotho_mission.fleet_paths import (  # re-exported: the pipeline's first st
     planner_config,
     start_fleet_paths,
 )
+from clotho_mission.forked import Forked
 from clotho_mission.formats.fleet_plan import (
     FleetPlan,
     MissionRecord,
@@ -72,7 +70,6 @@ __all__ = [
     "start_fleet_paths",
 ]
 
-T = TypeVar("T")
 
 #: progress(stage, done, total, message): stage is "planning", "deconfliction" or "missions"
 Progress = Callable[[str, int, int, str], None]
@@ -174,25 +171,30 @@ def run_pipeline(
         on_timing(timing)
 
     # the dense verification needs only the schedules: a helper process runs it meanwhile
-    verifying = Later(
+    verifying = Forked(
         workers != 1,
-        partial(verify_fleet, start_tolerance_s=scenario.deconfliction.start_tolerance_s),
-        [
-            VerifyVehicle(
-                v.id,
-                paths[v.id].path,
-                timing.vehicle(v.id).trajectory,
-                timing.vehicle(v.id).altitude_m,
-                v.aircraft,
-                scenario.wind.vector_at(timing.vehicle(v.id).altitude_m),
-            )
-            for v in vehicles
-        ],
-        scenario.zones,
-        scenario.deconfliction.safety_distance_m,
+        partial(
+            verify_fleet,
+            [
+                VerifyVehicle(
+                    v.id,
+                    paths[v.id].path,
+                    timing.vehicle(v.id).trajectory,
+                    timing.vehicle(v.id).altitude_m,
+                    v.aircraft,
+                    scenario.wind.vector_at(timing.vehicle(v.id).altitude_m),
+                )
+                for v in vehicles
+            ],
+            scenario.zones,
+            scenario.deconfliction.safety_distance_m,
+            start_tolerance_s=scenario.deconfliction.start_tolerance_s,
+        ),
     )
     try:
-        return _finish(scenario, progress, paths, timing, verifying, times, cpu, frame, wind_top_ms)
+        return _finish(
+            scenario, progress, paths, timing, verifying, times, cpu, frame, wind_top_ms, workers
+        )
     finally:
         verifying.close()
 
@@ -202,11 +204,12 @@ def _finish(
     tell_progress: Progress | None,
     paths: dict[str, PlannedPath],
     timing: FleetTiming,
-    verifying: Later[VerificationReport],
+    verifying: Forked[VerificationReport],
     times: dict[str, float],
     cpu: dict[str, float],
     frame: EnuFrame,
     wind_top_ms: float,
+    workers: int | None = None,
 ) -> PlanRun:
     """run_pipeline after the deconfliction: placement and missions, the verification."""
     vehicles = scenario.vehicles
@@ -251,11 +254,21 @@ def _finish(
             wind_en_ms=scenario.wind.vector_at(vt.altitude_m),
         )
 
+    # the missions are independent: a forked helper builds the second half meanwhile
+    ids = [v.id for v in vehicles]
+    half = (len(ids) + 1) // 2
+    later = Forked(
+        workers != 1 and len(ids) > 1,
+        lambda: [mission(vid, placements[vid]) for vid in ids[half:]],
+    )
     missions: dict[str, Mission] = {}
-    for k, v in enumerate(vehicles):
-        tell("missions", k, len(vehicles), v.id)
-        missions[v.id] = mission(v.id, placements[v.id])
-    tell("missions", len(vehicles), len(vehicles))
+    for k, vid in enumerate(ids[:half]):
+        tell("missions", k, len(ids), vid)
+        missions[vid] = mission(vid, placements[vid])
+    tell("missions", half, len(ids))
+    missions.update(zip(ids[half:], later.result(), strict=True))
+    missions = {vid: missions[vid] for vid in ids}
+    tell("missions", len(ids), len(ids))
     times["missions"] = time.perf_counter() - t0
     cpu["missions"] = cpu_s() - c0
 
@@ -422,28 +435,3 @@ def _hint(phases: str) -> str:
     if "takeoff" in phases:
         return "; the climb after takeoff crosses another aircraft's hold: launch it earlier or elsewhere"
     return ""
-
-
-class Later(Generic[T]):
-    """``fn(*args)``, computed by a forked helper process while this one goes on (when
-    ``parallel`` and no other thread runs: forking with threads is unsafe), else here when
-    :meth:`result` asks. The function must be pure, so the result is the same either way."""
-
-    def __init__(self, parallel: bool, fn: Callable[..., T], *args: Any):
-        self._fn, self._args = fn, args
-        self._pool: ProcessPoolExecutor | None = None
-        self._future: Future[T] | None = None
-        if parallel and threading.active_count() == 1:
-            self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))
-            self._future = self._pool.submit(fn, *args)
-
-    def result(self) -> T:
-        try:
-            return self._fn(*self._args) if self._future is None else self._future.result()
-        finally:
-            self.close()
-
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None

@@ -75,6 +75,7 @@ def _run(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from clotho_mission.cli.plan_plots import PlanPlots
+    from clotho_mission.forked import Forked
     from clotho_mission.formats.fleet_plan import write_fleet_plan
     from clotho_mission.formats.outputs import write_outputs
     from clotho_mission.pipeline import run_pipeline
@@ -111,10 +112,19 @@ def _run(
                 plots.close()
             raise
     try:
-        write_fleet_plan(out / "fleet_plan.json", result.plan)
+        # fleet_plan.json is written by a forked helper while this process writes the rest
+        # (the same function either way: the same bytes)
+        writing = Forked(
+            args.workers != 1, lambda: write_fleet_plan(out / "fleet_plan.json", result.plan)
+        )
         written = [out / "fleet_plan.json"]
-        if result.ok:
-            written += write_outputs(out, result.plan, source=str(out / "fleet_plan.json"))
+        try:
+            if result.ok:
+                written += write_outputs(out, result.plan, source=str(out / "fleet_plan.json"))
+        except BaseException:
+            writing.close()
+            raise
+        writing.result()
         if plots is not None:
             # paths.png, distances.png, speeds.png, accelerations.png (paper Figs 3, 5, 6, 7),
             # drawn by a helper process meanwhile (cli.plan_plots)

@@ -6,14 +6,14 @@ round trip stays far below a millimetre at any distance a fixed-wing scenario sp
 check < 1 mm within 100 km. Heights are ellipsoidal: an origin altitude given AMSL offsets the up
 axis by the geoid undulation, which cancels in every altitude relative to home.
 
-The pyproj ``Transformer`` is built once per frame, lazily (pyproj >= 3.1 makes it safe to use from
+The pyproj ``Transformer`` is built once per origin and process, lazily (pyproj >= 3.1 makes it safe to use from
 several threads); an :class:`EnuFrame` itself is an immutable value, cheap to pass and to pickle.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -58,6 +58,15 @@ def _pipeline(origin: FrameOrigin) -> str:
     )
 
 
+@lru_cache(maxsize=16)
+def _transformer_for(pipeline: str) -> Transformer:
+    """The pyproj transformer of a pipeline, built once per process (5-10 ms each; a plan
+    makes a frame per file and per stage, all with the same origin)."""
+    from pyproj import Transformer
+
+    return Transformer.from_pipeline(pipeline)
+
+
 @dataclass(frozen=True)
 class EnuFrame:
     """The local ENU frame (metres) whose origin is ``origin``; conversions are vectorised."""
@@ -73,9 +82,7 @@ class EnuFrame:
 
     @cached_property
     def _transformer(self) -> Transformer:
-        from pyproj import Transformer
-
-        return Transformer.from_pipeline(_pipeline(self.origin))
+        return _transformer_for(_pipeline(self.origin))
 
     def to_enu(
         self, lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike = 0.0
