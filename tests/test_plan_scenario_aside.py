@@ -4,6 +4,8 @@ file must raise exactly the error it raises when read here."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 from pathlib import Path
 
@@ -42,3 +44,15 @@ def test_serial_reads_here():
     aside = ScenarioAside(MISSIONS / "paper_case2_latlon.yaml", parallel=False)
     assert not aside.forked
     assert aside.result() == load_scenario(MISSIONS / "paper_case2_latlon.yaml")
+
+
+def test_plan_reaches_its_planning_processes_without_pydantic_yaml_or_rich():
+    """What ``plan`` imports before it forks its planning processes: the command line and the
+    planner; the scenario's validation (pydantic, YAML) happens in the child, rich later."""
+    code = (
+        "import sys, clotho_mission.cli.main, clotho_mission.cli.scenario_aside, "
+        "clotho_mission.fleet_paths\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('pydantic', 'yaml', 'rich')))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]", done.stdout

@@ -5,10 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any
-
-from rich.console import Console
-from rich.table import Table
+from typing import TYPE_CHECKING, Any
 
 from clotho_mission.bench import (
     SUITE_MODULES,
@@ -18,6 +15,12 @@ from clotho_mission.bench import (
     run_suites,
 )
 from clotho_mission.formats.atomic import write_text_atomic
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+else:  # rich is imported when a command first builds one (cli.lazy_rich)
+    from clotho_mission.cli.lazy_rich import Console, Table
 
 
 def register(subparsers: Any) -> None:

@@ -9,8 +9,12 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
-from rich.table import Table
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+else:  # rich is imported when a command first builds one (cli.lazy_rich)
+    from clotho_mission.cli.lazy_rich import Console, Table
+
 
 # The pipeline pulls in OR-Tools, shapely and matplotlib: imported when the command runs, so
 # that `clotho-mission --help` and the other commands start quickly.
@@ -53,9 +57,8 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from clotho_mission.cli.scenario_aside import ScenarioAside
 
-    err = Console(stderr=True)
     if args.workers is not None and args.workers < 1:
-        err.print(f"error: --workers must be at least 1, got {args.workers}")
+        Console(stderr=True).print(f"error: --workers must be at least 1, got {args.workers}")
         return 2
     # a forked child reads and validates the scenario (pydantic, YAML) while this process
     # imports the planner (numpy, scipy, shapely); nothing later needs pydantic or YAML
@@ -66,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
     # the planning processes start first (forked before any other thread runs, holding only what
     # planning needs) and plan while this process imports the rest of the pipeline
     with start_fleet_paths(scenario, args.workers) as planning:
-        return _run(args, scenario, planning, err)
+        # rich too is imported while the aircraft plan
+        return _run(args, scenario, planning, Console(stderr=True))
 
 
 def _run(

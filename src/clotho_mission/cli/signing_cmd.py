@@ -15,12 +15,15 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
-from rich.table import Table
-
 from clotho_mission.cli.upload_cmd import add_fleet_arguments
 from clotho_mission.errors import ClothoError, FleetFileError
 from clotho_mission.fleet.clock import Clock, SystemClock
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+else:  # rich is imported when a command first builds one (cli.lazy_rich)
+    from clotho_mission.cli.lazy_rich import Console, Table
 
 # pymavlink's links are imported when the command runs (see upload_cmd)
 if TYPE_CHECKING:

@@ -20,12 +20,15 @@ import dataclasses
 import json
 import math
 from pathlib import Path
-from typing import Any
-
-from rich.console import Console
-from rich.table import Table
+from typing import TYPE_CHECKING, Any
 
 from clotho_mission.errors import InputError
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+else:  # rich is imported when a command first builds one (cli.lazy_rich)
+    from clotho_mission.cli.lazy_rich import Console, Table
 
 #: vehicle seconds flown on after the last planned arrival before the flight is ended
 EXTRA_S = 30.0

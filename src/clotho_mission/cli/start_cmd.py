@@ -38,12 +38,15 @@ import json
 from datetime import datetime, timezone
 from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
-from rich.table import Table
-
 from clotho_mission.cli.upload_cmd import add_fleet_arguments, load_missions, plan_fleet
 from clotho_mission.errors import InputError
 from clotho_mission.fleet.clock import Clock, SystemClock
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+else:  # rich is imported when a command first builds one (cli.lazy_rich)
+    from clotho_mission.cli.lazy_rich import Console, Table
 
 # The fleet stage (pymavlink links, the release and keeping loops) is imported when the command
 # runs, so that other commands, which load this module to list it, do not pay for it.

@@ -22,9 +22,21 @@ from collections.abc import Iterator
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.table import Table
+else:  # rich is imported when a command first builds one (cli.lazy_rich)
+    from clotho_mission.cli.lazy_rich import (
+        BarColumn,
+        Console,
+        MofNCompleteColumn,
+        Progress,
+        Table,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
 
 # The fleet stage pulls in pymavlink's links and the mission builder: imported when a command
 # runs, so that `clotho-mission plan` (which loads every command module) does not pay for them.

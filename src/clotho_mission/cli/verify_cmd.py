@@ -16,11 +16,15 @@ import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from rich.console import Console
-from rich.table import Table
 
 from clotho_mission.errors import VerificationError
 from clotho_mission.scenario.model import Wind, WindBand
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+else:  # rich is imported when a command first builds one (cli.lazy_rich)
+    from clotho_mission.cli.lazy_rich import Console, Table
 
 # The fleet plan and the verification pull in the timing stage (OR-Tools): imported when the
 # command runs, so that `clotho-mission --help` starts quickly.
