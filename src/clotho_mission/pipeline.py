@@ -141,6 +141,9 @@ def run_pipeline(
     # in a wind: turns at the worst ground speed, the schedule in ground speed (geometry.wind)
     winds = fleet_winds(scenario)
     wind_top_ms = max((b.speed_ms for b in scenario.wind.bands), default=0.0)
+    # the missions and files convert to lat/lon: pyproj's import and the frame's transformer
+    # (~0.1 s) are paid here, while the planning processes run, instead of after them
+    frame.point_to_geodetic(0.0, 0.0)
     tell("planning", 0, len(vehicles), "")
     paths = pending.result(progress=lambda done, total, vid: tell("planning", done, total, vid))
     times["planning"] = time.perf_counter() - pending.started
