@@ -265,12 +265,15 @@ def _finish(
         lambda: [mission(vid, placements[vid]) for vid in ids[half:]],
     )
     missions: dict[str, Mission] = {}
-    for k, vid in enumerate(ids[:half]):
-        tell("missions", k, len(ids), vid)
-        missions[vid] = mission(vid, placements[vid])
+    try:
+        for k, vid in enumerate(ids[:half]):
+            tell("missions", k, len(ids), vid)
+            missions[vid] = mission(vid, placements[vid])
+    except BaseException:
+        later.close()  # not left running behind the error
+        raise
     tell("missions", half, len(ids))
     missions.update(zip(ids[half:], later.result(), strict=True))
-    missions = {vid: missions[vid] for vid in ids}
     tell("missions", len(ids), len(ids))
     times["missions"] = time.perf_counter() - t0
     cpu["missions"] = cpu_s() - c0
