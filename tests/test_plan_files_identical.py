@@ -1,6 +1,7 @@
-"""``plan``'s helpers (the scenario read in a child, the verification and half the missions
-built by forked helpers, fleet_plan.json written by one) must not change a byte: the files of a
-run are those of the serial run (``--workers 1``: nothing forked), bar the wall-time figures."""
+"""``plan``'s helpers (the scenario read in a child, the verification, half the missions and the
+"planned" whole-flight check done by forked helpers, fleet_plan.json written by one) must not
+change a byte: the files of a run are those of the serial run (``--workers 1``: nothing forked),
+bar the wall-time figures."""
 
 from __future__ import annotations
 
@@ -48,8 +49,16 @@ def test_the_files_are_those_of_the_serial_run(tmp_path):
         if name == "fleet_plan.json":
             a, b = json.loads(helped[name]), json.loads(serial[name])
             assert _timeless(a) == _timeless(b)
-        elif name != "report.md":  # its table has the planning wall times
+        elif name == "report.md":  # its tables have wall times; the whole-flight one has none
+            a, b = (_whole_flight_section(x[name].decode()) for x in (helped, serial))
+            assert a and a == b
+        else:
             assert helped[name] == serial[name], name
+
+
+def _whole_flight_section(report):
+    start = report.find("## Whole flight")
+    return report[start : report.find("## Time deconfliction")] if start >= 0 else ""
 
 
 def _fails():

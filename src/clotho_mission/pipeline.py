@@ -295,7 +295,16 @@ def _finish(
         )
         for v in vehicles
     ]
-    whole = check_whole_flights(flights, frame, safety, ("planned", "commanded"))
+    # each model's report is the same alone: a forked helper checks "planned" meanwhile (it
+    # inherits the run-ins placement flew), else both in one call (sharing one run-in batch)
+    planned = Forked(
+        workers != 1, lambda: check_whole_flights(flights, frame, safety, ("planned",))
+    )
+    if planned.forked:
+        commanded = check_whole_flights(flights, frame, safety, ("commanded",))
+        whole = (*planned.result(), *commanded)
+    else:
+        whole = check_whole_flights(flights, frame, safety, ("planned", "commanded"))
     extra = [
         Violation(
             "whole-flight",
