@@ -83,3 +83,15 @@ def test_not_parallel_computes_here():
     work = Forked(False, lambda: 42)
     assert not work.forked
     assert work.result() == 42
+
+
+def test_a_forked_computation_never_collected_leaves_no_child():
+    import os
+
+    work = Forked(True, lambda: b"x" * 1_000_000)  # more than a pipe holds: the child blocks
+    if not work.forked:
+        pytest.skip("no fork here (another thread runs)")
+    pid = work._pid
+    del work  # an error elsewhere dropped it
+    with pytest.raises(ChildProcessError):
+        os.waitpid(pid, 0)  # already reaped

@@ -49,6 +49,13 @@ class Forked(Generic[T]):
         """Wait for the child, if any, discarding its answer (nothing to do once collected)."""
         self._collect()
 
+    def __del__(self) -> None:
+        # never collected (an error elsewhere): closing the pipe ends a child blocked writing
+        if self.forked:
+            self.forked = False
+            os.close(self._read)
+            os.waitpid(self._pid, 0)
+
     def _collect(self) -> Any:
         if not self.forked:
             return _NOTHING

@@ -301,7 +301,11 @@ def _finish(
         workers != 1, lambda: check_whole_flights(flights, frame, safety, ("planned",))
     )
     if planned.forked:
-        commanded = check_whole_flights(flights, frame, safety, ("commanded",))
+        try:
+            commanded = check_whole_flights(flights, frame, safety, ("commanded",))
+        except BaseException:
+            planned.close()
+            raise
         whole = (*planned.result(), *commanded)
     else:
         whole = check_whole_flights(flights, frame, safety, ("planned", "commanded"))
