@@ -9,8 +9,12 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
-from rich.table import Table
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+else:  # rich is imported when a command first builds one (cli.lazy_rich)
+    from clotho_mission.cli.lazy_rich import Console, Table
+
 
 # The pipeline pulls in OR-Tools, shapely and matplotlib: imported when the command runs, so
 # that `clotho-mission --help` and the other commands start quickly.
@@ -51,18 +55,22 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from clotho_mission.fleet_paths import start_fleet_paths
-    from clotho_mission.scenario.loader import load_scenario
+    from clotho_mission.cli.scenario_aside import ScenarioAside
 
-    err = Console(stderr=True)
     if args.workers is not None and args.workers < 1:
-        err.print(f"error: --workers must be at least 1, got {args.workers}")
+        Console(stderr=True).print(f"error: --workers must be at least 1, got {args.workers}")
         return 2
-    scenario = load_scenario(args.scenario)
+    # a forked child reads and validates the scenario (pydantic, YAML) while this process
+    # imports the planner (numpy, scipy, shapely); nothing later needs pydantic or YAML
+    reading = ScenarioAside(args.scenario, parallel=args.workers != 1)
+    from clotho_mission.fleet_paths import start_fleet_paths
+
+    scenario = reading.result()
     # the planning processes start first (forked before any other thread runs, holding only what
     # planning needs) and plan while this process imports the rest of the pipeline
     with start_fleet_paths(scenario, args.workers) as planning:
-        return _run(args, scenario, planning, err)
+        # rich too is imported while the aircraft plan
+        return _run(args, scenario, planning, Console(stderr=True))
 
 
 def _run(
@@ -71,6 +79,7 @@ def _run(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from clotho_mission.cli.plan_plots import PlanPlots
+    from clotho_mission.forked import Forked
     from clotho_mission.formats.fleet_plan import write_fleet_plan
     from clotho_mission.formats.outputs import write_outputs
     from clotho_mission.pipeline import run_pipeline
@@ -107,10 +116,19 @@ def _run(
                 plots.close()
             raise
     try:
-        write_fleet_plan(out / "fleet_plan.json", result.plan)
+        # fleet_plan.json is written by a forked helper while this process writes the rest
+        # (the same function either way: the same bytes)
+        writing = Forked(
+            args.workers != 1, lambda: write_fleet_plan(out / "fleet_plan.json", result.plan)
+        )
         written = [out / "fleet_plan.json"]
-        if result.ok:
-            written += write_outputs(out, result.plan, source=str(out / "fleet_plan.json"))
+        try:
+            if result.ok:
+                written += write_outputs(out, result.plan, source=str(out / "fleet_plan.json"))
+        except BaseException:
+            writing.close()
+            raise
+        writing.result()
         if plots is not None:
             # paths.png, distances.png, speeds.png, accelerations.png (paper Figs 3, 5, 6, 7),
             # drawn by a helper process meanwhile (cli.plan_plots)
