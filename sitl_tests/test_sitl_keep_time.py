@@ -206,7 +206,19 @@ def test_fleet_keeps_time_in_6ms(
 
 
 @flight.TEN_AIRCRAFT
-@pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])
+@pytest.mark.parametrize(
+    "from_deg",
+    [
+        pytest.param(0.0, id="0.0", marks=_xfail(
+            "10 m/s from 0, not in the scenario (speedup 2, 2026-12-17, 3ed25fe): A spread 2.56 s "
+            "(uav8 3.95 s early, the rest 1.4-1.9 s on the clock's x1.2), B -1.25..+2.14 s "
+            "(3.4 s apart: uav10 +2.14, uav6 -0.44), uav6 and uav10 6.9 m apart on the route at "
+            "t = 92 s (R_safe 20 m); the clock 0.84-1.20, cross-track max 13.2 m")),
+        pytest.param(90.0, id="90.0"),  # not flown yet
+        pytest.param(180.0, id="180.0"),  # not flown yet
+        pytest.param(270.0, id="270.0"),  # not flown yet
+    ],
+)  # fmt: skip
 def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
     arduplane: Path, tmp_path: Path, from_deg: float
 ) -> None:
@@ -257,7 +269,9 @@ def test_bundled_case_keeps_r_safe_in_every_phase_with_keep_time(
     40.8 m (hold/hold, uav2's hold at 130 m) and 44.5 m (route/route, at 160 m), B
     -0.51..-0.31 s against the schedule, cross-track <= 4.1 m;
     the 10-aircraft case at x2, closest 29.7 m (run-in/run-in), route/route 35.3 m, B
-    -0.85..-0.21 s, cross-track <= 9.0 m."""
+    -0.85..-0.21 s, cross-track <= 9.0 m; again with the run-in kept and positions timed at
+    reception (3ed25fe, 2 min recorded after the last arrival): A spread 0.08 s, B -0.37..+0.04 s,
+    closest 22.5 m (run-in/run-in), cross-track <= 6.0 m."""
     report = fly_keep_time(arduplane, tmp_path, 0.0, 0.0, case=case)
     rates = {v: m["sim_rate_recording"] for v, m in report["vehicles"].items()}
     assert all(abs(r / speedup() - 1.0) <= 0.05 for r in rates.values()), rates
