@@ -15,16 +15,20 @@ first candidate that keeps every pair at least R_safe apart against the aircraft
   run-out waypoint straight ahead of B (one loiter diameter plus R_safe per step), at the route's
   altitude or an altitude layer reached on the run-out leg.
 
-A candidate must keep its circle and run-out leg out of every grown zone. When no candidate keeps
-R_safe, the default placement is kept and the whole-flight check names the pair: a plan is never
-made to look separated.
+A candidate must keep its circle and run-out leg out of every grown zone. Placed greedily, an
+aircraft can take the place a later one needs (in a wind that brings B arrivals apart, a loiter
+tangent at its B clear of a neighbour's route when it passes, but across every run-out of the
+neighbour's own end): when one finds no candidate that keeps R_safe, the fleet is placed again
+with it just before the first aircraft that blocked it (:func:`place_fleet`). When still no
+candidate keeps R_safe, the best one is kept and the whole-flight check names the pair: a plan is
+never made to look separated.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -55,6 +59,8 @@ LAYER_MARGIN_M = 10.0
 MIN_LAYER_ALTITUDE_M = 30.0
 MAX_STEPS = 5
 MAX_LAYERS = 4
+#: placements made again in another order when one aircraft cannot be separated (place_fleet)
+MAX_REPAIRS = 8
 #: the straight flight into A and out of B that every placement of an aircraft shares (m)
 LEAD_M = 150.0
 
@@ -246,8 +252,71 @@ def place_fleet(
     zones_union: Any | None = None,
     model: PursuitModel = SITL_MODEL,
 ) -> tuple[dict[str, Placement], list[str]]:
-    """A placement per aircraft (in ``fleet`` order, the priority) and notes on what moved or could
-    not be separated."""
+    """A placement per aircraft and notes on what moved or could not be separated.
+
+    The aircraft are placed one after another in ``fleet`` order (the priority). When one of
+    them finds no candidate that keeps R_safe, the aircraft whose placed hold or end blocks its
+    best candidate were placed too greedily (an end loiter tangent at its B where a later
+    aircraft's run-out must pass, say): the placement is made again with the blocked aircraft
+    placed just before the first of its blockers, so that they take the candidates left around
+    it, up to :data:`MAX_REPAIRS` times, and the pass that separates the most is kept. A fleet the
+    first pass separates is placed exactly as without repairs."""
+    order = list(fleet)
+    best = current = _place_in_order(order, safety_distance_m, zones_union, model)
+    tried = {tuple(a.id for a in order)}
+    moves: tuple[str, ...] = ()
+    for _ in range(MAX_REPAIRS):
+        if not best.blocked:
+            break
+        ids = [a.id for a in order]
+        # the first blocked aircraft that an aircraft placed before it blocks
+        move = next(
+            ((vid, [b for b in ids[: ids.index(vid)] if b in who])
+             for vid, who in current.blocked if any(b in who for b in ids[: ids.index(vid)])),
+            None,
+        )  # fmt: skip
+        if move is None:
+            break  # only routes of aircraft placed later block: moving earlier cannot help
+        vid, blockers = move
+        moved = order[ids.index(vid)]
+        order = [a for a in order if a.id != vid]
+        order.insert(ids.index(blockers[0]), moved)
+        key = tuple(a.id for a in order)
+        if key in tried:
+            break
+        tried.add(key)
+        moves += (
+            f"{vid}: placed before {', '.join(blockers)}, whose hold or end placed first left it "
+            f"no placement keeping {safety_distance_m:g} m",
+        )
+        current = _place_in_order(order, safety_distance_m, zones_union, model)
+        current = replace(current, notes=(*moves, *current.notes))
+        if (len(current.blocked), -current.worst_m) < (len(best.blocked), -best.worst_m):
+            best = current
+    out = {a.id: best.placements[a.id] for a in fleet}
+    return out, list(best.notes)
+
+
+@dataclass(frozen=True)
+class _Pass:
+    """One placement of the fleet in one order."""
+
+    placements: dict[str, Placement]
+    notes: tuple[str, ...]
+    #: aircraft no candidate separated, in placement order, with the aircraft that blocked it
+    blocked: tuple[tuple[str, frozenset[str]], ...]
+    #: the closest approach left (inf: all separated)
+    worst_m: float
+
+
+def _place_in_order(
+    fleet: Sequence[Aircraft],
+    safety_distance_m: float,
+    zones_union: Any | None,
+    model: PursuitModel,
+) -> _Pass:
+    """Each aircraft in ``fleet`` order takes its first candidate clear of those placed before
+    it and of the routes of the others (module docstring)."""
     spacing = safety_distance_m + LAYER_MARGIN_M
     # an aircraft not placed yet is at least on its route, plus the straight stretch into A and
     # out of B that every hold and end of its own will use: nobody may be placed on those
@@ -273,9 +342,11 @@ def place_fleet(
     holders = [a for a in fleet if a.hold_distance_m is not None]
     prefetch_runins([(a, c) for a, c in zip(holders, first) if c is not None], model)
 
-    def conflicts(mine: Occupancy) -> float:
-        """The closest approach (m) of ``mine`` to everyone else; inf when clear."""
+    def conflicts(mine: Occupancy) -> tuple[float, frozenset[str]]:
+        """The closest approach (m) of ``mine`` to everyone else (inf when clear) and the
+        aircraft it comes closer than R_safe to."""
         worst = math.inf
+        blockers: set[str] = set()
         lo, hi = occupancy_box(mine)
         near = box_gaps(lo_all, hi_all, lo, hi) <= safety_distance_m
         near[order[mine.vehicle]] = False
@@ -285,8 +356,12 @@ def place_fleet(
             hits = pair_separation(mine, against, cutoff_m=safety_distance_m, bounds=cache)
             for hit in losses(hits, safety_distance_m):
                 worst = min(worst, hit.min_m)
+                blockers.add(other.id)
         cache.drop(mine.timed)  # a candidate's phases are not needed again
-        return worst
+        return worst, frozenset(blockers)
+
+    blocked: list[tuple[str, frozenset[str]]] = []
+    worst_all = math.inf
 
     for a in fleet:
         hold = None
@@ -295,7 +370,7 @@ def place_fleet(
         route_only = (_route_phase(a.id, a.route),)
         if a.hold_distance_m is not None:
             options = hold_candidates(a, spacing, safety_distance_m)
-            best: tuple[float, HoldChoice] | None = None
+            best: tuple[float, HoldChoice, frozenset[str]] | None = None
             ahead = 1  # run-ins flown at once when one is missing: 1, 2, 4, ... distances
             for i, choice in enumerate(options):
                 if not _hold_clear(a, choice, zones_union):
@@ -307,16 +382,18 @@ def place_fleet(
                     prefetch_runins([(a, c) for c in picks], model)
                     ahead *= 2
                 runin, volume = hold_pieces(a, choice, model)
-                worst = conflicts(Occupancy(a.id, (runin, *route_only), (volume,)))
+                worst, who = conflicts(Occupancy(a.id, (runin, *route_only), (volume,)))
                 if math.isinf(worst):
-                    best = (math.inf, choice)
+                    best = (math.inf, choice, who)
                     break
                 if best is None or worst > best[0]:
-                    best = (worst, choice)
+                    best = (worst, choice, who)
             if best is None:
-                best = (0.0, options[0])
+                best = (0.0, options[0], frozenset())
             hold = best[1]
             if not math.isinf(best[0]):
+                blocked.append((a.id, best[2]))
+                worst_all = min(worst_all, best[0])
                 notes.append(
                     f"{a.id}: no hold placement keeps {safety_distance_m:g} m from the others "
                     f"(best {best[0]:.1f} m)"
@@ -327,7 +404,7 @@ def place_fleet(
         end_track = a.route
         end_volumes: tuple[Volume, ...] = ()
         if a.end_loiter:
-            best_end: tuple[float, EndLoiter] | None = None
+            best_end: tuple[float, EndLoiter, frozenset[str]] | None = None
             for cand in end_candidates(a, spacing, safety_distance_m):
                 track, volume = end_pieces(a, cand)
                 circle = shapely.buffer(shapely.Point(*cand.centre_en_m), a.loiter_radius_m)
@@ -339,17 +416,22 @@ def place_fleet(
                 mine = Occupancy(
                     a.id, (*hold_parts, _route_phase(a.id, track)), (*hold_volumes, volume)
                 )
-                worst = conflicts(mine)
+                worst, who = conflicts(mine)
                 if math.isinf(worst):
-                    best_end = (math.inf, cand)
+                    best_end = (math.inf, cand, who)
                     break
                 if best_end is None or worst > best_end[0]:
-                    best_end = (worst, cand)
+                    best_end = (worst, cand, who)
             if best_end is not None:
                 end = best_end[1]
                 end_track, volume = end_pieces(a, end)
                 end_volumes = (volume,)
                 if not math.isinf(best_end[0]):
+                    if blocked and blocked[-1][0] == a.id:  # its hold was blocked too
+                        blocked[-1] = (a.id, blocked[-1][1] | best_end[2])
+                    else:
+                        blocked.append((a.id, best_end[2]))
+                    worst_all = min(worst_all, best_end[0])
                     notes.append(
                         f"{a.id}: no end-loiter placement keeps {safety_distance_m:g} m from the "
                         f"others (best {best_end[0]:.1f} m)"
@@ -361,4 +443,4 @@ def place_fleet(
         )
         lo_all[order[a.id]], hi_all[order[a.id]] = occupancy_box(placed[a.id])
         out[a.id] = Placement(hold, end)
-    return out, notes
+    return _Pass(out, tuple(notes), tuple(blocked), worst_all)
