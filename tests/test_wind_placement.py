@@ -1,15 +1,24 @@
-"""End loiters placed in a known wind (issue 9).
+"""End loiters placed in a known wind, and the 10-aircraft case planned in 10 m/s of wind (issue 9).
 
 * Placement repair: two aircraft flying east to goals 540 m apart, the higher-priority one arriving
   later. Placed in priority order, its end loiter tangent at its B is clear of the other's route
   (the other has passed by then) but leaves the other no end of its own: the other's loiter
   tangent at its B overlaps it, and every run-out flies through it. Placed the other way round,
   both fit. Checked against circle geometry and straight-line kinematics computed here.
+* The bundled 10-aircraft case as flown in SITL (speed.min 10 m/s EAS, a takeoff) planned in
+  10 m/s from 0, 90 and 270 deg: `plan` writes its missions and `clotho-mission verify` (which
+  rebuilds every phase from the written items) finds every pair of phases >= R_safe, planned and
+  as the items command.
 """
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +27,7 @@ from clotho_mission.safety import placement
 from clotho_mission.safety.occupancy import Track, loiter_band_m
 from clotho_mission.safety.placement import Aircraft, place_fleet
 
+ROOT = Path(__file__).resolve().parents[1]
 R_SAFE = 20.0
 RADIUS = 320.0
 WIND_MS, TOP_MS = 10.0, 25.0
@@ -82,14 +92,14 @@ def _pair():
     return first, second
 
 
-@pytest.fixture(autouse=True)
-def _one_altitude(monkeypatch):
+@pytest.fixture
+def one_altitude(monkeypatch):
     """One altitude for the end loiters, as where the fleet's other aircraft hold every other
     layer (the 10-aircraft case): the pair alone would otherwise climb out of the way."""
     monkeypatch.setattr(placement, "MAX_LAYERS", 0)
 
 
-def test_an_end_loiter_that_blocks_a_later_aircraft_is_placed_after_it():
+def test_an_end_loiter_that_blocks_a_later_aircraft_is_placed_after_it(one_altitude):
     first, second = _pair()
     placed, notes = place_fleet([first, second], R_SAFE)
     a, b = placed["first"].end, placed["second"].end
@@ -102,7 +112,7 @@ def test_an_end_loiter_that_blocks_a_later_aircraft_is_placed_after_it():
     assert not any("no end-loiter placement" in n for n in notes), notes
 
 
-def test_placed_in_priority_order_alone_the_later_aircraft_has_no_end(monkeypatch):
+def test_placed_in_priority_order_alone_the_later_aircraft_has_no_end(one_altitude, monkeypatch):
     """The test above can fail: without the repair the second aircraft's best end breaks R_safe
     (what `plan` refused for the 10-aircraft case in 10 m/s from 0 and 270 deg)."""
     monkeypatch.setattr(placement, "MAX_REPAIRS", 0)
@@ -118,3 +128,56 @@ def test_placed_in_priority_order_alone_the_later_aircraft_has_no_end(monkeypatc
     )
     assert worst < R_SAFE
     assert any("second: no end-loiter placement" in n for n in notes), notes
+
+
+# --- the 10-aircraft case in 10 m/s ----------------------------------------------------------
+
+#: as flown in SITL: the bundled case (speed.min 10.5 m/s TAS, ArduPlane's AIRSPEED_MIN of 10 m/s
+#: EAS at the site) with a takeoff
+SITL_EDITS = (
+    ("mission: {autopilot: ardupilot, start: hold, end: loiter}",
+     "mission: {autopilot: ardupilot, start: hold, end: loiter, "
+     "takeoff: {pitch_deg: 12, altitude: 50}}"),
+)  # fmt: skip
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "clotho_mission", *args],
+        capture_output=True, text=True, cwd=ROOT, timeout=900,
+        env={**os.environ, "COLUMNS": "200"},
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("from_deg", [0, 90, 270])
+def test_the_10_aircraft_case_in_10_ms_keeps_r_safe_in_every_phase(tmp_path, from_deg):
+    """Refused before (issue 9): from 0 and 270 an end loiter placed where a later aircraft's
+    run-out passes (13.7 / 7.2 m planned); from 90 the items flew 19.0 m apart, the speed changes
+    issued at their boundaries, so ArduPlane's 2.7-s delay slowing down put uav7 6 s early where
+    the plan slowed it to 1.5 m/s over the ground."""
+    text = (ROOT / "missions" / "paper_case4_10uav.yaml").read_text()
+    for old, new in SITL_EDITS:
+        assert old in text
+        text = text.replace(old, new)
+    scenario = tmp_path / "case4_wind.yaml"
+    scenario.write_text(text + f"\nwind: {{speed: 10, from_deg: {from_deg}}}\n")
+    out = tmp_path / "out"
+    done = _cli("plan", str(scenario), "-o", str(out), "--no-plots")
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    assert (out / "uav1.waypoints").exists()
+    checked = _cli("verify", str(out / "fleet_plan.json"), "--json")
+    assert checked.returncode == 0, checked.stdout[-3000:]
+    doc = json.loads(checked.stdout)
+    plan = json.loads((out / "fleet_plan.json").read_text())
+    assert plan["scenario"]["wind"] == [{"speed": 10.0, "from_deg": float(from_deg)}]
+    models = {w["model"]: w for w in doc["whole_flight"]}
+    assert set(models) == {"planned", "commanded"}
+    for w in models.values():
+        assert not w["losses"], w["losses"]
+        phases = {p["phases"]: p["min_m"] for p in w["phases"]}
+        for key in ("route/route", "end loiter/route", "end loiter/end loiter", "hold/hold",
+                    "run-in/run-in", "hold/run-in"):  # fmt: skip
+            assert key in phases, sorted(phases)
+        for key, min_m in phases.items():
+            if "takeoff" not in key:  # launches are the operator's: advice, not separation
+                assert min_m >= R_SAFE - 1e-6, (w["model"], key, min_m)
