@@ -148,17 +148,10 @@ def _xfail(reason: str) -> Any:
         pytest.param(0.0, 0.0, id="still"),
         pytest.param(10.0, 0.0, id="10ms_from0"),
         pytest.param(10.0, 90.0, id="10ms_from90"),
-        pytest.param(
-            10.0,
-            180.0,
-            id="10ms_from180",
-            marks=_xfail(
-                "10 m/s from 180 (speedup 3; 2026-12-17, run-in kept at the join's speed): uav2 "
-                "joined its line still gaining speed (22 of 27 m/s) and passed A 1.79 s early: A "
-                "spread 1.96 s; B +0.30..+0.59 s, closest 31.7 m (hold/hold). The reference is "
-                "now the speed from the join to A at T0 (sim: within 0.1 s): not re-flown yet"
-            ),
-        ),  # fmt: skip
+        # from 180: A spread 1.96 s with the run-in's reference at the join's speed (uav2 joined
+        # still gaining speed, 1.79 s early); with the reference from the join to A at T0
+        # (4a40135): 0.16 s, B +0.35..+0.69 s, closest 31.7 m (hold/hold)
+        pytest.param(10.0, 180.0, id="10ms_from180"),
         pytest.param(10.0, 270.0, id="10ms_from270"),
     ],
 )
