@@ -9,6 +9,8 @@ grown zones grown once more by that sagitta, so the true curve never enters a gr
 
 from __future__ import annotations
 
+import math
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,6 +27,11 @@ TOUCH_TOL_M = 1e-6
 _FEW = 64
 #: largest sagitta of a turn outline's chords (geometry.turns.TurnPrimitive.outline)
 OUTLINE_SAGITTA_M = 0.05
+#: a culled checker (ZoneChecker.near) keeps every zone that comes this close (m) to the bound's
+#: ellipse; any value above OUTLINE_SAGITTA_M would do, the rest is a margin for rounding
+NEAR_SLACK_M = 25.0
+#: culled checkers remembered per checker (the aircraft of one corridor share theirs)
+_NEAR_MAX = 64
 
 
 def zone_polygon(zone: Any) -> shapely.Polygon:
@@ -64,10 +71,19 @@ class ZoneChecker:
     #: convex hulls of the parts of line_check and of the turn parts (separation.apart)
     line_hulls: list[Hull] = field(default_factory=list)
     turn_hulls: list[Hull] = field(default_factory=list)
+    #: the checker of every zone of the problem when this one was culled from it (:meth:`near`)
+    culled_from: ZoneChecker | None = field(default=None, repr=False, compare=False)
+    _near: OrderedDict[tuple[int, ...], ZoneChecker] = field(
+        default_factory=OrderedDict, repr=False, compare=False
+    )
+    _memo: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @staticmethod
     def build(zones: Sequence[Any], margin_m: float) -> ZoneChecker:
-        grown = grown_zones(zones, margin_m)
+        return ZoneChecker._of_grown(zones, grown_zones(zones, margin_m))
+
+    @staticmethod
+    def _of_grown(zones: Sequence[Any], grown: list[Any]) -> ZoneChecker:
         if not grown:
             return ZoneChecker(zones, grown, None, None, np.array([], dtype=object), None, None)
         union = shapely.union_all(grown)
@@ -93,6 +109,55 @@ class ZoneChecker:
     @property
     def empty(self) -> bool:
         return self.union is None
+
+    @property
+    def every(self) -> ZoneChecker:
+        """The checker of every zone (this one unless it was culled by :meth:`near`): its zones
+        make the routes (edge directions, workspace box, vertex routes, corner circles)."""
+        return self.culled_from if self.culled_from is not None else self
+
+    def memo(self, key: Any, make: Any) -> Any:
+        """``make()``, remembered under ``key`` for this checker (a pure function of it)."""
+        if key not in self._memo:
+            self._memo[key] = make()
+        return self._memo[key]
+
+    def near(self, a_xy: Any, b_xy: Any, bound_m: float | None) -> ZoneChecker:
+        """The checker of only the zones a path from A to B no longer than ``bound_m`` can come
+        near (every zone when ``bound_m`` is None); its :attr:`every` is this checker's.
+
+        Exact for every piece of such a path: each point p of a path from A to B of length at most
+        U lies in the ellipse E = {p : |A - p| + |p - B| <= U} (the path runs A -> p -> B). A
+        grown zone g that comes within d of E has a point q with |A - q| + |q - B| <= U + 2 d, so
+        dist(A, g) + dist(B, g) <= U + 2 d. A zone with dist(A, g) + dist(B, g) > U + 2
+        NEAR_SLACK_M is therefore farther than NEAR_SLACK_M from E; the clearance tests (straight
+        pieces against the grown zones, turn outlines against them grown by OUTLINE_SAGITTA_M <
+        NEAR_SLACK_M, each inside the convex hull of the piece tested) give the same answer
+        without it for every piece inside E, and no other piece can lie on such a path."""
+        whole = self.every
+        if whole.union is None or bound_m is None or not math.isfinite(bound_m):
+            return whole
+        a, b = (
+            shapely.points(np.asarray(a_xy, dtype=float)),
+            shapely.points(np.asarray(b_xy, dtype=float)),
+        )
+        grown = np.asarray(whole.grown, dtype=object)
+        reach = shapely.distance(grown, a) + shapely.distance(grown, b)
+        keep = tuple(int(i) for i in np.flatnonzero(~(reach > bound_m + 2.0 * NEAR_SLACK_M)))
+        if len(keep) == len(grown):
+            return whole
+        found = whole._near.get(keep)
+        if found is None:
+            found = ZoneChecker._of_grown(
+                [whole.zones[i] for i in keep], [whole.grown[i] for i in keep]
+            )
+            found.culled_from = whole
+            whole._near[keep] = found
+            while len(whole._near) > _NEAR_MAX:
+                whole._near.popitem(last=False)
+        else:
+            whole._near.move_to_end(keep)
+        return found
 
     def vertices(self) -> NDArray[np.float64]:
         """Vertices (k, 2) of the grown zones' union, exterior and hole rings."""

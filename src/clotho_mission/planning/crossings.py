@@ -72,6 +72,33 @@ def _dubins_lower(
     return d * (1.0 - 1e-9) - 1e-6
 
 
+def reaching(
+    pt: NDArray[np.float64],
+    unit: NDArray[np.float64],
+    a_xy: NDArray[np.float64],
+    b_xy: NDArray[np.float64],
+    bound: float,
+) -> NDArray[np.bool_]:
+    """Which lines p + t u (points ``pt``, unit vectors ``unit``) may meet the ellipse
+    {x : |A - x| + |x - B| <= bound}; the others carry no turn that a search under ``bound``
+    keeps, so leaving them out changes neither the turns nor their order.
+
+    min over the line of |A - x| + |x - B| is |AB| when A and B are not strictly on one side,
+    else |A - B'| (B' the mirror image of B: the reflection rule). A turn with its T_in or T_out
+    on such a line has |A - T_in| + L + |T_out - B| >= |A - T| + |T - B| (the turn, of length L,
+    joins T_in to T_out), above ``bound``: :func:`crossing_turns` drops it. Lines are kept up to
+    a margin above ``bound`` (1e-3 m + 1e-9 of it) so that rounding never drops one it keeps."""
+    d_a = a_xy - pt
+    d_b = b_xy - pt
+    s_a = unit[:, 0] * d_a[:, 1] - unit[:, 1] * d_a[:, 0]
+    s_b = unit[:, 0] * d_b[:, 1] - unit[:, 1] * d_b[:, 0]
+    ab = b_xy - a_xy
+    along = unit[:, 0] * ab[0] + unit[:, 1] * ab[1]
+    mirrored = np.hypot(along, np.abs(s_a) + np.abs(s_b))
+    lowest = np.where(s_a * s_b > 0.0, mirrored, float(np.hypot(ab[0], ab[1])))
+    return np.asarray(~(lowest > bound * (1.0 + 1e-9) + 1e-3), dtype=bool)
+
+
 def _pairs(
     lines: Lines, box: tuple[float, float, float, float], grow_m: float
 ) -> tuple[NDArray[Any], ...]:

@@ -19,7 +19,7 @@ from clotho_mission.geometry.segments import Segment
 from clotho_mission.geometry.turns import make_turn
 from clotho_mission.planning.clearance import ZoneChecker
 from clotho_mission.planning.config import PlannerConfig
-from clotho_mission.planning.crossings import Lines, crossing_turns
+from clotho_mission.planning.crossings import Lines, crossing_turns, reaching
 from clotho_mission.planning.directions import (
     TurnTable,
     admissible_directions,
@@ -121,17 +121,25 @@ def search_graph(
     watch: Stopwatch,
     bound: float | None,
     tangents: TangentSet | None = None,
+    *,
+    cull: bool = True,
 ) -> PlannedPath | None:
     """Build the graph of ``cfg`` (turns with a lower bound above ``bound`` left out) and search
     it; None when B is unreachable. ``tangents``: the tangent routes of this problem, when already
-    built (tangent_routes with no bound), else built here; their turns are checked lazily."""
+    built (under no bound, or one at least ``bound``), else built here; their turns are checked
+    lazily. With ``cull`` and a bound, the routes that cannot reach the bound's ellipse are left
+    out before their crossings are computed (:func:`~clotho_mission.planning.crossings.reaching`:
+    the same turns, in the same order)."""
     a_xy = np.array([start.east_m, start.north_m], dtype=float)
     b_xy = np.array([goal.east_m, goal.north_m], dtype=float)
 
     # -- turns: D~ and the turn table ---------------------------------------------------------
+    # the routes come from every zone (checker.every), the clearance tests from ``checker``,
+    # which may hold only the zones near paths no longer than ``bound`` (ZoneChecker.near)
+    every = checker.every
     dirs = admissible_directions(
         cfg.directions,
-        _edge_headings(checker.zones),
+        every.memo("edge_headings", lambda: _edge_headings(every.zones)),
         float(start.heading_rad),
         float(goal.heading_rad),
         math.radians(cfg.direction_tol_deg),
@@ -147,7 +155,7 @@ def search_graph(
     radius = limits.min_turn_radius_m
     box = workspace_box(
         [tuple(a_xy), tuple(b_xy)],
-        [tuple(g.bounds) for g in checker.grown],
+        [tuple(g.bounds) for g in every.grown],
         cfg.margin_m,
         4.0 * radius,
     )
@@ -168,7 +176,7 @@ def search_graph(
 
     lines_through(grid_points(box, cfg.grid_points), ROUTE_GRID)
     if cfg.corner_routes:
-        lines_through(checker.vertices(), ROUTE_VERTEX)
+        lines_through(every.memo("vertices", every.vertices), ROUTE_VERTEX)
         ks = np.flatnonzero(table.valid[dirs.start])
         d = table.offset_m[dirs.start, ks] + _CORNER_NUDGE_M
         pts_list.append(a_xy + d[:, None] * unit_k[dirs.start])
@@ -186,6 +194,14 @@ def search_graph(
     l_mask = np.concatenate(mask_list)
     l_kind = np.concatenate(kind_list)
     l_unit = unit_k[2 * l_cls]
+    n_paper_routes = int(((l_mask & 1) + (l_mask >> 1)).sum())
+    if bound is not None and cull:
+        # lines that miss the bound's ellipse carry no turn the bound keeps (crossings.reaching)
+        near = reaching(l_pt, l_unit, a_xy, b_xy, bound)
+        near[:2] = True  # the start and goal routes stay routes 0..3 (they always reach it)
+        l_pt, l_cls, l_mask, l_kind, l_unit = (
+            x[near] for x in (l_pt, l_cls, l_mask, l_kind, l_unit)
+        )
     n_lines = len(l_pt)
     # per route (2L + o)
     r_pt = np.repeat(l_pt, 2, axis=0)
@@ -393,6 +409,6 @@ def search_graph(
         graph_edges=int(e_w.size),
         stage_times_s=dict(watch.times),
         graph_length_m=float(dist[1]),
-        routes=int(((l_mask & 1) + (l_mask >> 1)).sum()) + n_tangents,
+        routes=n_paper_routes + n_tangents,
         full_turns=full_turns,
     )

@@ -43,6 +43,14 @@ Stages (their wall times are reported in ``PlannedPath.stage_times_s``):
 ``bound``      with tangent routes, the graph of the tangent routes alone (a few hundred routes,
                its path near-optimal) is searched first and bounds the full graph; otherwise
                coarser graphs of the paper's routes do (plan_path).
+
+Far zones cost nothing (``cull_zones``, on by default). The routes come from every zone (their
+edge directions, the workspace box, vertex routes, corner circles), but a search under a bound U
+tests clearance only against the zones near the ellipse |A - p| + |p - B| <= U, which holds every
+point of every path no longer than U (:meth:`ZoneChecker.near`), leaves out the routes that miss
+the ellipse (:func:`~clotho_mission.planning.crossings.reaching`), and the tangent routes' own
+path is searched under bounds too (:func:`_tangent_bound`): the same paths as among every zone
+(tests/test_planning_cull.py), at N = 1000 corridor aircraft (16 zones) about 20 times cheaper.
 """
 
 from __future__ import annotations
@@ -61,7 +69,7 @@ from clotho_mission.planning.config import PlannerConfig
 from clotho_mission.planning.graph import search_graph
 from clotho_mission.planning.refine import refine_path
 from clotho_mission.planning.result import PlannedPath, Route, Stopwatch
-from clotho_mission.planning.tangents import tangent_routes
+from clotho_mission.planning.tangents import TangentSet, tangent_routes
 
 __all__ = ["PlannedPath", "Route", "plan_path"]
 
@@ -72,6 +80,10 @@ _BOUND_LINES = 150
 #: optimum fits under ends the search. A clothoid path is a few metres per turn longer than its
 #: Dubins twin, hence the first factor.
 _BOUND_FACTORS = (1.004, 1.012, 1.035, 1.1, 1.3, 1.8)
+#: the refinement's candidates are shorter than its input path's closed-form length, which is
+#: within 1e-3 m of the path's (refine.refine_path); the zones near paths this much longer (m) are
+#: the ones it is tested against
+_REFINE_SLACK_M = 1.0
 #: (grid points, directions, corner routes) of the tangent-routes-only graph that bounds the others
 _TANGENT_ONLY = (0, 1, False)
 
@@ -84,6 +96,7 @@ def plan_path(
     config: PlannerConfig | None = None,
     *,
     vehicle_id: str = "aircraft",
+    cull_zones: bool = True,
 ) -> PlannedPath:
     """Shortest flyable path from ``start`` to ``goal`` (Poses: east_m, north_m, heading_rad) clear
     of ``zones`` (Zones: exterior, holes) grown by ``config.margin_m`` (paper Problem 1, solved on
@@ -96,6 +109,11 @@ def plan_path(
     U, so it is dropped. U starts a little above the Dubins distance from A to B and grows
     (:data:`_BOUND_FACTORS`) until the pruned graph has a path no longer than U, which is then the
     optimum of the whole graph; at last the bound is dropped.
+
+    Each search under a bound, and the refinement, test clearance only against the zones that a
+    path no longer than its bound can come near (``cull_zones``; off, against every zone: the
+    same path, see :func:`_solve` and :meth:`ZoneChecker.near`), while the routes still come
+    from every zone: so a fleet's far zones cost an aircraft nothing.
     """
     cfg = config or PlannerConfig()
     watch = Stopwatch()
@@ -108,7 +126,7 @@ def plan_path(
                 f"zone grown by {cfg.margin_m:g} m; move it or reduce planner.margin",
             )
     watch.lap("zones")
-    found = _solve(start, goal, limits, cfg, checker, watch)
+    found = _solve(start, goal, limits, cfg, checker, watch, cull_zones)
     if found is None:
         raise PlanningError(
             vehicle_id,
@@ -118,7 +136,14 @@ def plan_path(
             "a smaller planner.margin, or check that the goal is not enclosed by zones",
         )
     if cfg.refine:
-        refined = refine_path(found.path, checker, limits, math.radians(cfg.max_turn_deg))
+        # the refinement keeps only shorter paths (each tested against the zones near them)
+        local = checker
+        if cull_zones:
+            longest = max(found.graph_length_m, found.path.length_m) + _REFINE_SLACK_M
+            local = checker.near(
+                (start.east_m, start.north_m), (goal.east_m, goal.north_m), longest
+            )
+        refined = refine_path(found.path, local, limits, math.radians(cfg.max_turn_deg))
         watch.lap("refine")
         times = {**found.stage_times_s, "refine": watch.times["refine"]}
         found = replace(
@@ -164,38 +189,94 @@ def _solve(
     cfg: PlannerConfig,
     checker: ZoneChecker,
     watch: Stopwatch,
+    cull: bool = True,
 ) -> PlannedPath | None:
     """The exact optimum of ``cfg``'s graph, searched under growing bounds U: turns whose lower
     bound exceeds U are left out, and a path found no longer than U is the optimum of the whole
     graph (every shorter path uses only turns that were kept). The first U is the length of the
     tangent routes' own path (a path of this graph too, so near-optimal and always found), else
-    multiples of the obstacle-free Dubins distance on large graphs."""
+    multiples of the obstacle-free Dubins distance on large graphs.
+
+    With ``cull``, every search under a bound U tests clearance only against the zones near the
+    ellipse of U (:meth:`ZoneChecker.near`: exact for every piece of a path no longer than U,
+    and no other piece can be on the path found), and the tangent routes' own path is searched
+    under bounds too: :func:`_tangent_bound`."""
+    a_xy = (float(start.east_m), float(start.north_m))
+    b_xy = (float(goal.east_m), float(goal.north_m))
+
+    def near(limit: float | None) -> ZoneChecker:
+        return checker.near(a_xy, b_xy, limit) if cull else checker
+
     attempts: list[float | None] = [None]
     tangents = None
+    tangents_bound: float | None = None  # the bound ``tangents`` were built under
     if cfg.tangent_routes and (cfg.grid_points, cfg.directions, cfg.corner_routes) != _TANGENT_ONLY:
         # the tangent routes alone (start and goal routes, tangents): a small graph whose path is
         # near-optimal, so its length bounds the full graph tightly
         m, n, corner = _TANGENT_ONLY
         only = replace(cfg, grid_points=m, directions=n, corner_routes=corner)
         cap = math.radians(cfg.max_turn_deg)
-        tangents = tangent_routes(start, goal, checker, limits, cap, None)
-        found = search_graph(start, goal, limits, only, checker, Stopwatch(), None, tangents)
+        found = None
+        if cull:
+            found, tangents, tangents_bound = _tangent_bound(start, goal, limits, only, near)
+        if found is None:
+            tangents, tangents_bound = tangent_routes(start, goal, checker, limits, cap, None), None
+            found = search_graph(start, goal, limits, only, checker, Stopwatch(), None, tangents)
         watch.lap("bound")
         if found is not None:
             bound = found.graph_length_m * (1.0 + 1e-9) + 1e-6
             attempts = [bound, 1.1 * bound, 1.3 * bound, None]
     if attempts == [None] and _estimated_lines(cfg, checker) > _BOUND_LINES:
-        d_ab = float(
-            dubins_distance(
-                start.east_m, start.north_m, start.heading_rad,
-                goal.east_m, goal.north_m, goal.heading_rad,
-                limits.min_turn_radius_m,
-            )
-        )  # fmt: skip
-        attempts = [f * d_ab for f in _BOUND_FACTORS] + [None]
+        attempts = [f * _dubins_ab(start, goal, limits) for f in _BOUND_FACTORS] + [None]
         watch.lap("bound")
     for limit in attempts:
-        found = search_graph(start, goal, limits, cfg, checker, watch, limit, tangents)
+        # tangents built under a bound serve only searches under no larger bound
+        usable = tangents_bound is None or (limit is not None and limit <= tangents_bound)
+        found = search_graph(
+            start, goal, limits, cfg, near(limit), watch, limit, tangents if usable else None,
+            cull=cull,
+        )  # fmt: skip
         if found is not None:
             return found
     return None
+
+
+def _dubins_ab(start: Any, goal: Any, limits: TurnLimits) -> float:
+    """The obstacle-free Dubins distance from A to B: a lower bound of every flyable path."""
+    return float(
+        dubins_distance(
+            start.east_m, start.north_m, start.heading_rad,
+            goal.east_m, goal.north_m, goal.heading_rad,
+            limits.min_turn_radius_m,
+        )
+    )  # fmt: skip
+
+
+def _tangent_bound(
+    start: Any,
+    goal: Any,
+    limits: TurnLimits,
+    only: PlannerConfig,
+    near: Any,
+) -> tuple[PlannedPath | None, TangentSet | None, float | None]:
+    """The tangent routes' own path, searched under the bounds U = f d_AB (f in
+    :data:`_BOUND_FACTORS`, d_AB the Dubins distance): (path, the tangent routes, U) for the
+    first U it fits under, (None, None, None) if none.
+
+    The same path as the unbounded search of the tangent-only graph among every zone: under U
+    the tangent routes keep every circle, leg and turn whose lower bound is at most U
+    (:func:`tangent_routes`), the clearance tests see every zone near the ellipse of U
+    (``near(U)``: ZoneChecker.near), so the paths no longer than U are those of the unbounded
+    graph, and a path found no longer than U is their shortest. It costs a fraction of the
+    unbounded graph, whose corner circles are those of every zone of the fleet (their tangents
+    and turns grow with the square and cube of the zone count)."""
+    cap = math.radians(only.max_turn_deg)
+    d_ab = _dubins_ab(start, goal, limits)
+    for factor in _BOUND_FACTORS:
+        limit = factor * d_ab
+        local = near(limit)
+        tangents = tangent_routes(start, goal, local, limits, cap, limit)
+        found = search_graph(start, goal, limits, only, local, Stopwatch(), limit, tangents)
+        if found is not None:
+            return found, tangents, limit
+    return None, None, None

@@ -39,8 +39,9 @@ class PlannedPath:
     stage_times_s: dict[str, float] = field(default_factory=dict)
     graph_length_m: float = 0.0
     routes: int = 0
-    #: ordered turns at the crossings of the full graph (2 nodes each); graph_nodes counts the
-    #: graph actually searched, which is smaller when a bound pruned it (see plan_path)
+    #: ordered turns at the crossings of the routes searched (2 nodes each), before a bound pruned
+    #: them (a search under a bound leaves out the routes that miss its ellipse, see plan_path;
+    #: ``routes`` counts them all); graph_nodes counts the graph actually searched
     full_turns: int = 0
     #: how much the refinement after the search shortened the graph's path (m, >= 0); then
     #: path.length_m = graph_length_m - refinement_gain_m

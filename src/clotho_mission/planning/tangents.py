@@ -178,7 +178,8 @@ def tangent_routes(
     ua, ub = _unit(np.array(ha)), _unit(np.array(hb))
     na, nb = _left(np.array(ha)), _left(np.array(hb))
     sides = np.array([1.0, -1.0])
-    corners = corner_centres(checker, radius)
+    every = checker.every  # corners of every zone; clearance against ``checker``'s
+    corners = every.memo(("corners", radius), lambda: corner_centres(every, radius))
     if bound is not None and len(corners):
         via = np.linalg.norm(corners - a, axis=1) + np.linalg.norm(corners - b, axis=1)
         corners = corners[via - 2.0 * radius <= bound]
