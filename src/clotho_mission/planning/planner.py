@@ -267,7 +267,9 @@ def _tangent_bound(
     the tangent routes keep every circle, leg and turn whose lower bound is at most U
     (:func:`tangent_routes`), the clearance tests see every zone near the ellipse of U
     (``near(U)``: ZoneChecker.near), so the paths no longer than U are those of the unbounded
-    graph, and a path found no longer than U is their shortest. It costs a fraction of the
+    graph, and a path found no longer than U is their shortest (a tangent leg is tested from
+    x_c past its first foot to x_c before its last: inside the straight piece that any path
+    along it flies, so inside the ellipse too). It costs a fraction of the
     unbounded graph, whose corner circles are those of every zone of the fleet (their tangents
     and turns grow with the square and cube of the zone count)."""
     cap = math.radians(only.max_turn_deg)
