@@ -174,9 +174,11 @@ def test_fleet_keeps_time_in_wind(
         # A spread 0.06 s; the range allows: B +0.27..+0.65 s, exit 0
         pytest.param(180.0, id="180.0"),
         pytest.param(270.0, id="270.0", marks=_xfail(
-            "10 m/s from 270, not in the scenario (before the clock counted on the wind floor): "
-            "A spread 0.57 s; a tailwind beyond the airspeed range, the clock at its x1.5 cap: B "
-            "-30.10..-28.01 s, 2.09 s apart (goal 1 s), closest 30.4 m (hold/hold)")),
+            "10 m/s from 270, not in the scenario, a tailwind beyond the airspeed range: A spread "
+            "0.08 s, the clock up to x1.53, B -28.95..-27.66 s, 1.29 s apart (goal 1 s), closest "
+            "30.2 m (hold/hold), 4a40135 (counting on the wind floor, cap x2; before: x1.5 cap, "
+            "2.09 s apart); the pure sim gives the same 1.26 s: uav3 held at its floor stays "
+            "ahead while the clock's catch-up term closes it at 5 %/s")),
     ],
 )  # fmt: skip
 def test_fleet_keeps_time_in_a_wind_the_scenario_does_not_give(
@@ -188,6 +190,8 @@ def test_fleet_keeps_time_in_a_wind_the_scenario_does_not_give(
     _assert_issue9_goals(report)
 
 
+# flown 2026-12-17 (4a40135, speedup 3), not given: from 0 A spread 0.15 s, B +0.16..+0.29 s,
+# closest 41.7 m (hold/hold)
 @pytest.mark.parametrize("scenario_wind", [True, False], ids=["given", "not_given"])
 @pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])
 def test_fleet_keeps_time_in_6ms(
