@@ -239,8 +239,10 @@ def _assert_issue9_goals(report: dict[str, Any]) -> None:
     assert report["A_passage_spread_s"] <= A_SPREAD_GOAL_S, report["A_passage_spread_s"]
     late = {v: m["B_vs_schedule_s"] for v, m in report["vehicles"].items()}
     summary = report["cli"]["summary"]
-    if report["range_allows"]:
-        assert all(abs(e) <= ARRIVAL_GOAL_S for e in late.values()), late
+    on_time = all(abs(e) <= ARRIVAL_GOAL_S for e in late.values())
+    # range_allows keeps 1 m/s to spare: a fleet on time where it says no met the goal anyway
+    if report["range_allows"] or on_time:
+        assert on_time, late
         assert report["cli_rc"] == 0, summary  # the CLI's verdict agrees: on time, exit 0
     else:
         # the fleet together (relative timing kept), the moved arrival reported, exit non-zero
