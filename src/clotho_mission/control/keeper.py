@@ -234,7 +234,8 @@ class ScheduleKeeper:
 
     def reference_speed_ms(self, state: KeeperState, t_s: float) -> float:
         """How fast the vehicle's reference moves at plan time ``t_s`` (m/s, at rate 1): on the
-        run-in (kept there, before A) the speed it joined the line with, else the plan's."""
+        run-in (kept there, before A) the run-in's reference speed (from the join to A at T0),
+        else the plan's."""
         if math.isfinite(state.runin_ms) and math.isfinite(state.s_m) and state.s_m < 0.0:
             return state.runin_ms
         return self.reference(t_s)[1]
