@@ -192,8 +192,8 @@ def test_fleet_keeps_time_in_a_wind_the_scenario_does_not_give(
 
 # flown 2026-12-17 (4a40135, speedup 3), not given, every goal met: A spread 0.07-0.15 s; B
 # +0.16..+0.29 / +0.29..+0.40 / +0.05..+0.13 s from 0 / 90 / 180; from 270 (a tailwind beyond the
-# range) -7.61..-6.84 s together, predicted -7.1 s, exit 1; closest 30.0 m (hold/hold). Given:
-# not flown yet
+# range) -7.61..-6.84 s together, predicted -7.1 s, exit 1; closest 30.0 m (hold/hold). Given
+# (9befc2a), every goal met: A spread 0.03-0.07 s, B +0.15..+0.60 s, closest 33.1 m (route/route)
 @pytest.mark.parametrize("scenario_wind", [True, False], ids=["given", "not_given"])
 @pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])
 def test_fleet_keeps_time_in_6ms(
