@@ -185,7 +185,10 @@ def simulate(
                 wind_speed = np.hypot(el.wg_e, el.wg_n)
                 if shared:
                     assert keep is not None
-                    clock = _clock_update(fm, keep, clock, law, fl, el, t, along)
+                    assert law_p is not None
+                    clock = _clock_update(
+                        fm, keep, law_p, clock, law, fl, el, t, along, wind_speed
+                    )
                     s_ref, v_ref = schedule(fm, fl.mission, np.repeat(clock.tau_s, nv))
                     v_ref = v_ref * np.repeat(clock.rate, nv)
                 else:
@@ -279,8 +282,10 @@ _LAW_FIELDS = tuple(speed_law.SpeedLawState.__dataclass_fields__)
 
 
 def _clock_update(
-    fm: FleetModel, keep: KeepTime, clock: fleet_clock.ClockStates,
+    fm: FleetModel, keep: KeepTime, law_p: speed_law.SpeedLawParams,
+    clock: fleet_clock.ClockStates,
     law: speed_law.SpeedLawState, fl: Fleet, el: _Elements, t: float, along: FloatArray,
+    wind_speed: FloatArray,
 ) -> fleet_clock.ClockStates:  # fmt: skip
     """Each run's fleet clock, as :func:`clotho_mission.sim.fleet_flight.fly` updates it: every
     vehicle's error against the schedule at the clock's tau, its planned speed there and its
@@ -289,13 +294,11 @@ def _clock_update(
     s_tau, v_tau = schedule(fm, fl.mission, np.repeat(clock.tau_at(t), nv))
     deficit = np.where(np.isfinite(law.deficit_ms), law.deficit_ms, fl.tas - along)
     active = np.isnan(el.arrival) & (el.s_est < fm.length_m[fl.mission] - 1.0)
-    _, hi = fm.tas_range_ms
     # the lowest the law goes: the range's, or the wind floor in the wind it is given
-    lo = np.broadcast_to(speed_law.floor_ms(_law_params(fm, keep), np.hypot(el.wg_e, el.wg_n)),
-                         el.wg_e.shape)  # fmt: skip
+    lo = np.broadcast_to(speed_law.floor_ms(law_p, wind_speed), wind_speed.shape)
     return fleet_clock.update_runs(
         keep.clock, clock, t, (s_tau - el.s_est).reshape(-1, nv), v_tau.reshape(-1, nv),
-        deficit.reshape(-1, nv), lo.reshape(-1, nv), hi, active.reshape(-1, nv),
+        deficit.reshape(-1, nv), lo.reshape(-1, nv), law_p.tas_max_ms, active.reshape(-1, nv),
     )  # fmt: skip
 
 
