@@ -113,6 +113,21 @@ class SimFleet:
         self.state = vehicle.command_airspeed(self.state, self.airframe, tas)
 
 
+def fly_kept(plan, wind: Wind, fleet_cls=SimFleet, after_s: float = 5.0, **keep_kw):
+    """The fleet released a little before A (the loop waits for the plan's t = 0), kept by the
+    loop until it stops, then flown on ``after_s`` more (the loop stops when the last vehicle's
+    mission sequences B, which its autopilot does a little before it crosses B): the loop's
+    final rows, each vehicle's crossing of B against the plan, and the simulated fleet."""
+    clock = ManualClock()
+    t0 = clock.time() + 2.0
+    fleet = fleet_cls(plan, wind, clock, t0)
+    rows = keep_fleet_time(plan, {i: t0 for i in fleet.ids}, fleet, clock, period_s=1.0, **keep_kw)
+    clock.advance(after_s)
+    fleet.telemetry(fleet.ids[0])
+    planned = {v.id: v.trajectory.arrival_s for v in plan.vehicles}
+    return rows, {i: fleet.arrival[i] - planned[i] for i in fleet.ids}, fleet
+
+
 @pytest.fixture(scope="module")
 def case3():
     return plan_scenario(load_scenario(MISSIONS / "paper_case3.yaml"))
@@ -127,20 +142,9 @@ def case3():
     "the range's 5 m/s); test_a_vehicle_held_at_the_wind_floor_hastens_the_fleet_together",
 )
 def test_the_ground_station_keeps_every_vehicle_on_time_in_a_6ms_wind(case3):
-    clock = ManualClock()
-    t0 = clock.time() + 2.0  # released a little before A: the loop waits for the plan's t = 0
-    fleet = SimFleet(case3, Wind.constant(6.0, 270.0), clock, t0)
     tables = []
-    rows = keep_fleet_time(
-        case3, {i: t0 for i in fleet.ids}, fleet, clock, period_s=1.0, on_rows=tables.append
-    )
+    rows, errors, fleet = fly_kept(case3, Wind.constant(6.0, 270.0), on_rows=tables.append)
     assert [r.state for r in rows] == ["passed B"] * len(fleet.ids)
-    # the loop stops when the last vehicle's mission sequences B, which its autopilot does a
-    # little before it crosses B: let the simulated fleet fly on until every one has
-    clock.sleep(5.0)
-    fleet.telemetry(fleet.ids[0])
-    planned = {v.id: v.trajectory.arrival_s for v in case3.vehicles}
-    errors = {i: fleet.arrival[i] - planned[i] for i in fleet.ids}
     assert all(abs(e) <= 1.0 for e in errors.values()), errors
     # the loop's own timing of B agrees with the simulated crossing of B's finish line
     for r in rows:
@@ -253,16 +257,10 @@ def test_one_vehicle_short_of_speed_slows_the_fleet_together_on_the_shared_clock
     ranges = {"uav2": (None, 19.0)}
 
     def fly(shared):
-        clock = ManualClock()
-        t0 = clock.time() + 2.0
-        fleet = SimFleet(case3, wind, clock, t0)
         kw = {} if shared else {"shared_clock": None}
-        rows = keep_fleet_time(case3, {i: t0 for i in fleet.ids}, fleet, clock, period_s=1.0,
-                               airspeed_ranges=ranges, **kw)  # fmt: skip
-        clock.advance(30.0)  # the last one flies on to B after its item moved past it
-        fleet.telemetry(fleet.ids[0])
-        planned = {v.id: v.trajectory.arrival_s for v in case3.vehicles}
-        return rows, {i: fleet.arrival[i] - planned[i] for i in fleet.ids}
+        # 30 s on: the last one flies on to B after its item moved past it
+        rows, errors, _ = fly_kept(case3, wind, after_s=30.0, airspeed_ranges=ranges, **kw)
+        return rows, errors
 
     alone_rows, alone = fly(False)
     rows, shared = fly(True)
@@ -299,14 +297,7 @@ def test_a_position_that_waited_in_the_queue_is_kept_at_its_own_time(case3):
     vehicle passes B within 0.3 s of the plan (measured 0.00-0.06 s); kept at the reading's
     instant, each believed itself 1 s behind and passed 0.94-1.00 s early (SITL's fleets were
     0.2-0.85 s early)."""
-    clock = ManualClock()
-    t0 = clock.time() + 2.0
-    fleet = StaleSimFleet(case3, Wind.constant(0.0, 0.0), clock, t0)
-    rows = keep_fleet_time(case3, {i: t0 for i in fleet.ids}, fleet, clock, period_s=1.0)
-    clock.advance(30.0)
-    fleet.telemetry(fleet.ids[0])
-    planned = {v.id: v.trajectory.arrival_s for v in case3.vehicles}
-    errors = {i: fleet.arrival[i] - planned[i] for i in fleet.ids}
+    rows, errors, _ = fly_kept(case3, Wind.constant(0.0, 0.0), StaleSimFleet, after_s=30.0)
     assert all(abs(e) <= 0.3 for e in errors.values()), errors
     assert all(r.state == "passed B" for r in rows), rows
     # and the loop's own timing of B agrees (it was 1 s off: `start --keep-time` called a
@@ -353,14 +344,7 @@ def test_a_vehicle_held_at_the_wind_floor_hastens_the_fleet_together(case3):
     the law keeps (not the range's minimum) and hasten every vehicle with it: the arrivals stay
     within 1 s of each other (counting on the range's 5 m/s: 1.35 s apart) and the deviation the
     clock reports is the one flown (within 2 s)."""
-    clock = ManualClock()
-    t0 = clock.time() + 2.0
-    fleet = SimFleet(case3, Wind.constant(6.0, 270.0), clock, t0)
-    rows = keep_fleet_time(case3, {i: t0 for i in fleet.ids}, fleet, clock, period_s=1.0)
-    clock.sleep(5.0)
-    fleet.telemetry(fleet.ids[0])
-    planned = {v.id: v.trajectory.arrival_s for v in case3.vehicles}
-    errors = {i: fleet.arrival[i] - planned[i] for i in fleet.ids}
+    rows, errors, _ = fly_kept(case3, Wind.constant(6.0, 270.0))
     assert max(errors.values()) - min(errors.values()) <= 1.0, errors
     assert rows[0].max_rate > 1.05, rows[0]
     assert rows[0].arrival_deviation_s == pytest.approx(np.mean(list(errors.values())), abs=2.0)
