@@ -161,6 +161,27 @@ def test_a_sample_without_airspeed_or_far_off_the_path_gives_no_command(plan):
 SITL_LIKE = dict(l1_period_s=15.0, roll_limit_deg=65.0, wp_radius_m=50.0, loiter_radius_m=80.0)
 
 
+def sim_telemetry(plan, state) -> Telemetry:
+    """What ArduPlane would report of the simulated vehicle's (one-element) state: position,
+    ground velocity, EAS airspeed, wind speed and current item (``t_utc_s`` = 1e9 + sim time)."""
+    home = plan.origin.alt_m
+    e, n, up = float(state.east_m[0]), float(state.north_m[0]), float(state.up_m[0])
+    ge, gn = state.ground_velocity
+    lat, lon, _ = plan.frame.to_geodetic(e, n, up)
+    return Telemetry(
+        t_utc_s=1e9 + state.t_s,
+        mission_seq=int(state.item[0]),
+        lat_deg=float(lat),
+        lon_deg=float(lon),
+        alt_rel_m=up,
+        vn_ms=float(gn[0]),
+        ve_ms=float(ge[0]),
+        airspeed_ms=isa_eas(float(state.tas_ms[0]), home + up),
+        groundspeed_ms=float(math.hypot(ge[0], gn[0])),
+        wind_speed_ms=float(math.hypot(state.wind_e_ms[0], state.wind_n_ms[0])),
+    )
+
+
 def fly_case1(plan, keeper, wind: Wind, period_s: float = 1.0, early_s: float = 0.0) -> float:
     """Fly case 1 from A at t = 0 in ``wind``; every ``period_s`` the sim's state becomes a
     Telemetry (EAS airspeed, as ArduPlane reports), the keeper steps, and its command (EAS, as
@@ -193,21 +214,7 @@ def fly_case1(plan, keeper, wind: Wind, period_s: float = 1.0, early_s: float = 
         e, n, up = float(state.east_m[0]), float(state.north_m[0]), float(state.up_m[0])
         if t + 1e-9 >= next_t:
             next_t = t + period_s
-            ge, gn = state.ground_velocity
-            lat, lon, _ = plan.frame.to_geodetic(e, n, up)
-            tel = Telemetry(
-                t_utc_s=1e9 + t,
-                mission_seq=int(state.item[0]),
-                lat_deg=float(lat),
-                lon_deg=float(lon),
-                alt_rel_m=up,
-                vn_ms=float(gn[0]),
-                ve_ms=float(ge[0]),
-                airspeed_ms=isa_eas(float(state.tas_ms[0]), home + up),
-                groundspeed_ms=float(math.hypot(ge[0], gn[0])),
-                wind_speed_ms=float(math.hypot(state.wind_e_ms[0], state.wind_n_ms[0])),
-            )
-            k_state, eas = keeper.step(k_state, tel, t - early_s)
+            k_state, eas = keeper.step(k_state, sim_telemetry(plan, state), t - early_s)
             if eas is not None:
                 state = vehicle.command_airspeed(state, airframe, eas / isa_eas(1.0, home + up))
         f = (e - end_e) * math.cos(end_h) + (n - end_n) * math.sin(end_h)

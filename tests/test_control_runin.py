@@ -25,7 +25,7 @@ from clotho_mission.sim.executor import compile_missions
 from clotho_mission.sim.fleet_flight import start_item
 from clotho_mission.sim.wind import Wind
 from daemon_support import case1_plan
-from test_control_keeper import SITL_LIKE, V_MAX, V_MIN, isa_eas
+from test_control_keeper import SITL_LIKE, V_MAX, V_MIN, isa_eas, sim_telemetry
 
 HOLD_TAS_MS = 18.0
 
@@ -148,16 +148,7 @@ def fly_run_in(
         e, n, up = float(state.east_m[0]), float(state.north_m[0]), float(state.up_m[0])
         if t + 1e-9 >= next_t:
             next_t = t + period_s
-            ge, gn = state.ground_velocity
-            lat, lon, _ = plan.frame.to_geodetic(e, n, up)
-            tel = Telemetry(
-                t_utc_s=1e9 + t, mission_seq=int(state.item[0]), lat_deg=float(lat),
-                lon_deg=float(lon), alt_rel_m=up, vn_ms=float(gn[0]), ve_ms=float(ge[0]),
-                airspeed_ms=isa_eas(float(state.tas_ms[0]), home + up),
-                groundspeed_ms=float(math.hypot(ge[0], gn[0])),
-                wind_speed_ms=float(math.hypot(state.wind_e_ms[0], state.wind_n_ms[0])),
-            )  # fmt: skip
-            k_state, eas = keeper.step(k_state, tel, t - t0)
+            k_state, eas = keeper.step(k_state, sim_telemetry(plan, state), t - t0)
             if eas is not None:
                 state = vehicle.command_airspeed(state, airframe, eas / isa_eas(1.0, home + up))
         f = (e - ae) * ue + (n - an) * un
