@@ -195,10 +195,21 @@ def test_fast_speed_change_inside_a_turn_is_not_averaged_away():
     s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * 0.05)])
     end = int(np.searchsorted(s, path.length_m)) + 1
     plan = Trajectory(t[:end], s[:end], v[:end], np.gradient(v, t)[:end])
-    mission = build_mission("uav1", path, plan, 100.0, MissionSettings(), FRAME, [], aircraft)
-    # the plan's own (instant-ish) acceleration: this measures where the speed boundaries sit,
+    # PX4 issues each change at its boundary (mission.speed_lead: its response was not measured);
+    # flown at the plan's own (instant-ish) acceleration this measures where the boundaries sit,
     # not the airframe (which needs about 10 s for that braking)
-    track = as_commanded_trajectory(mission.items, FRAME, aircraft.accel, response=None)
+    px4 = MissionSettings(autopilot="px4")
+    mission = build_mission("uav1", path, plan, 100.0, px4, FRAME, [], aircraft)
+    track = as_commanded_trajectory(
+        mission.items, FRAME, aircraft.accel, response=None, autopilot="px4"
+    )
     planned = path.sample(plan.s_at(np.minimum(track.t_s, plan.t_s[-1])))
     gap = np.hypot(track.east_m - planned.east_m, track.north_m - planned.north_m)
     assert gap.max() < 4.5
+    # ArduPlane's mission issues each change its response's lead early: flown with that response
+    # it passes B within the goal of 1 s (issue 9); the same boundaries issued there do not
+    ardu = build_mission("uav1", path, plan, 100.0, MissionSettings(), FRAME, [], aircraft)
+    led = as_commanded_trajectory(ardu.items, FRAME)
+    unled = as_commanded_trajectory(mission.items, FRAME, autopilot="px4")
+    assert abs(led.t_s[-1] - plan.t_s[-1]) <= 1.0
+    assert abs(unled.t_s[-1] - plan.t_s[-1]) > 1.0

@@ -16,6 +16,7 @@ from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.segments import Segment
 from clotho_mission.geometry.turns import make_turn
 from clotho_mission.mission import build_mission
+from clotho_mission.mission.autopilot_speed import ARDUPLANE
 from clotho_mission.mission.build import acceptance_radii
 from clotho_mission.mission.densify import densify, grown_zone_union, leg_clearances
 from clotho_mission.mission.items import (
@@ -30,6 +31,7 @@ from clotho_mission.mission.items import (
     FRAME_GLOBAL_RELATIVE_ALT,
     FRAME_MISSION,
 )
+from clotho_mission.mission.speed_lead import lead_s
 from clotho_mission.mission.speeds import schedule
 from clotho_mission.scenario.model import (
     AccelLimits,
@@ -222,23 +224,27 @@ def test_speed_changes_follow_the_waypoint_where_the_new_speed_starts(autopilot:
         assert round(item.param2, 2) == item.param2
     for k in changes[1:]:
         assert items[k - 1].command == CMD_NAV_WAYPOINT  # runs when that waypoint is reached
-    # the commanded speed of each stretch stays within speed_step of the planned speed there
+    # the commanded speed of each stretch stays within speed_step of the planned speed there; a
+    # stretch starts where its change is issued (PX4) or that change's ArduPlane response lead
+    # later in planned time (mission.speed_lead: issued early so the response is centred there)
     route = _route(m)
     s_of = {id(w): s for w, s in zip(route, m.route_s_m)}
-    commanded = _tas(items[changes[0]].param2)
-    t_plan, s_plan = traj.t_s, traj.s_m
-    last_s = 0.0
+    speeds = [_tas(items[changes[0]].param2)]
+    starts = [0.0]
     for k in range(m.stats.start_seq, m.stats.end_seq + 1):
-        item = items[k]
-        if item.command == CMD_NAV_WAYPOINT:
-            s = s_of[id(item)]
-            mask = (s_plan >= last_s) & (s_plan <= s)
-            if mask.any():
-                assert np.all(np.abs(traj.v_ms[mask] - commanded) <= settings.speed_step_ms + 0.02)
-            last_s = s
-        elif item.command == CMD_DO_CHANGE_SPEED:
-            commanded = _tas(item.param2)
-    del t_plan
+        if items[k].command == CMD_DO_CHANGE_SPEED:
+            s_issue, new = s_of[id(items[k - 1])], _tas(items[k].param2)
+            lead = lead_s(ARDUPLANE, speeds[-1], new) if autopilot == "ardupilot" else 0.0
+            t_issue = float(np.interp(s_issue, traj.s_m, traj.t_s))
+            starts.append(float(np.interp(t_issue + lead, traj.t_s, traj.s_m)))
+            speeds.append(new)
+    assert np.all(np.diff(starts) > 0)
+    if autopilot == "ardupilot":  # issued early: before the planned speed starts to change
+        assert starts[1] - s_of[id(items[changes[1] - 1])] > 10.0
+    ends = [*starts[1:], path.length_m]
+    for a, b, commanded in zip(starts, ends, speeds):
+        mask = (traj.s_m >= a + 1.0) & (traj.s_m <= b - 1.0)
+        assert np.all(np.abs(traj.v_ms[mask] - commanded) <= settings.speed_step_ms + 0.02)
 
 
 def test_schedule_stretches_vary_by_at_most_the_speed_step():

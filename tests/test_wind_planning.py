@@ -57,6 +57,24 @@ CHANGED_SINCE_RECORDING = {
     ),
 }  # fmt: skip
 
+#: vehicles whose DO_CHANGE_SPEED items moved on purpose since the recording: issue 9, each
+#: change is issued its ArduPlane response's lead (delay + ramp centroid, mission.speed_lead)
+#: before its stretch, so the waypoint each one follows (position and acceptance radius) moved
+#: back along the path; the speeds, the item count and order and everything else must match
+SPEED_CHANGES_LEAD = {("paper_case3", "uav3")}
+
+
+def _moved_back(plan, v, new: list[float], old: list[float]) -> bool:
+    """Whether waypoint item ``new`` lies on the path no later than ``old`` (both E7 lat/lon)."""
+    samples = v.path.sample_spacing(2.0)
+
+    def station(item: list[float]) -> float:
+        e, n, _ = plan.frame.to_enu(item[7] * 1e-7, item[8] * 1e-7, plan.origin.alt_m + item[9])
+        d = np.hypot(samples.east_m - float(e), samples.north_m - float(n))
+        return float(samples.s_m[int(np.argmin(d))])
+
+    return station(new) <= station(old) + 2.0
+
 
 @pytest.mark.parametrize("case", ["paper_case1", "paper_case2", "paper_case3"])
 def test_still_air_reproduces_the_wind_blind_plans(case):
@@ -70,7 +88,20 @@ def test_still_air_reproduces_the_wind_blind_plans(case):
     for v in plan.vehicles:
         assert v.path.length_m == golden[v.id]["length_m"]
         assert v.trajectory.arrival_s == golden[v.id]["arrival_s"]
-        assert _items(v) == golden[v.id]["items"]
+        items, recorded = _items(v), golden[v.id]["items"]
+        if (case, v.id) in SPEED_CHANGES_LEAD:
+            assert len(items) == len(recorded)
+            moved = 0
+            for k, (new, old) in enumerate(zip(items, recorded)):
+                if k + 1 < len(items) and items[k + 1][2] == 178 and new[2] == 16 and new != old:
+                    assert new[:4] + new[5:7] + new[9:] == old[:4] + old[5:7] + old[9:]
+                    assert _moved_back(plan, v, new, old)
+                    moved += 1
+                else:
+                    assert new == old
+            assert moved > 0
+        else:
+            assert items == recorded
 
 
 def test_a_zero_wind_is_still_air():
@@ -108,20 +139,12 @@ def _wind_id(w) -> str:
     return f"{w[0]:g}ms_from{w[1]:g}"
 
 
-OPEN_LOOP_WINDS = [
-    pytest.param(w, id=_wind_id(w), marks=pytest.mark.xfail(
-        strict=True,
-        reason="issue 9: into 6 and 10 m/s (from 0) uav3 (40 items, many speed steps) passes B "
-        "1.20 / 1.09 s early open-loop once the sim flies ArduPlane's measured speed response "
-        "(TECS's ramp after 0.5 s up, 2.7 s down): the missions command each stretch's speed "
-        "at its start as if it took effect at once; the as-commanded model says the same "
-        "(-1.29 / -1.80 s); the constant-rate sim without delays hid it",
-    ) if w in ((6.0, 0.0), (10.0, 0.0)) else ())
-    for w in WINDS
-]  # fmt: skip
+#: still air too: uav3's 16 speed steps passed B 0.95 s early in the sim before each change was
+#: issued its response's lead (mission.speed_lead); in 6 and 10 m/s from 0, 1.20 / 1.09 s early
+OPEN_LOOP_WINDS = [(0.0, 0.0), *WINDS]
 
 
-@pytest.mark.parametrize("wind", OPEN_LOOP_WINDS)
+@pytest.mark.parametrize("wind", OPEN_LOOP_WINDS, ids=_wind_id)
 def test_missions_planned_in_the_wind_keep_the_ground_schedule_in_the_sim(wind):
     run = planned(*wind)
     assert run.ok, run.plan.verification

@@ -15,8 +15,9 @@ conventions):
   :attr:`MissionStats.start_seq`) the aircraft flies into A on about the start heading.
   ``start: immediate`` flies to A straight away.
 * The route: NAV_WAYPOINTs from A (where the trajectory's t = 0 is) to the goal B, densified by
-  :mod:`clotho_mission.mission.densify`, with DO_CHANGE_SPEED after each waypoint where a new
-  commanded-speed stretch begins (:mod:`clotho_mission.mission.speeds`).
+  :mod:`clotho_mission.mission.densify`, with the DO_CHANGE_SPEED of each speed stretch (mission.speeds)
+  after the waypoint the plan passes its response lead before the stretch (ArduPlane; PX4's response
+  was not measured: at the stretch) (:mod:`clotho_mission.mission.speed_lead`).
 * The end: ``loiter`` NAV_LOITER_UNLIM at B; ``rtl`` NAV_RETURN_TO_LAUNCH; ``land`` DO_LAND_START,
   an approach waypoint on the approach heading ``APPROACH_GLIDE_RATIO`` x altitude before the
   touchdown point, and NAV_LAND there.
@@ -94,8 +95,10 @@ from clotho_mission.mission.items import (
     deg_to_e7,
 )
 from clotho_mission.mission.sequencing import densify_min_leg_m
+from clotho_mission.mission.speed_lead import issue_points
 from clotho_mission.mission.speeds import (
     MIN_STRETCH_S,
+    changes_only,
     checked_speeds,
     schedule,
     snap_boundaries,
@@ -220,16 +223,14 @@ def build_mission(
         interior = schedule(trajectory, step, tol, MIN_STRETCH_S, air).s_m[1:-1]
         first = densify(path, tol, zones_union=union, samples=samples, min_leg_m=min_leg)
         boundaries = snap_boundaries(interior, first.s_m, path.length_m, trajectory, step, air)
-        dense = densify(
-            path, tol, zones_union=union, required_s=boundaries, samples=samples, min_leg_m=min_leg
-        )
         bounds_s = np.concatenate([[0.0], boundaries, [path.length_m]])
         raw = stretch_speeds(trajectory, bounds_s, air, aircraft, vehicle_id)
         speeds = checked_speeds(vehicle_id, raw, bounds_s, aircraft, SPEED_DECIMALS)
-        # drop boundaries whose rounded speed does not change
-        keep = np.concatenate([[True], np.abs(np.diff(speeds)) >= SPEED_RESOLUTION_MS / 2])
-        bounds_s = np.concatenate([bounds_s[:-1][keep], [path.length_m]])
-        speeds = speeds[keep]
+        bounds_s, speeds = changes_only(bounds_s, speeds, SPEED_RESOLUTION_MS / 2)
+        # each change issued its response's lead before its boundary (mission.speed_lead)
+        issue = issue_points(trajectory, bounds_s, speeds, autopilot, first.s_m, min_leg)
+        dense = densify(path, tol, zones_union=union, required_s=issue, samples=samples,
+                        min_leg_m=min_leg)  # fmt: skip
         commanded = np.round(
             commanded_airspeed_ms(
                 speeds, autopilot, alt_amsl, site_temperature_c, temperature_alt_amsl_m=home.alt_m
@@ -239,7 +240,7 @@ def build_mission(
         mission = _assemble(
             vehicle_id,
             dense,
-            bounds_s,
+            np.concatenate([[0.0], issue, [path.length_m]]),
             commanded,
             altitude_m,
             settings,

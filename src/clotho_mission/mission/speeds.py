@@ -19,8 +19,10 @@ duration tau lags the plan by at most a tau^2 / 8 (0.5 m for tau = 2 s at 1 m/s^
 
 Where a change executes: a DO_CHANGE_SPEED between waypoints k and k+1 runs when waypoint k is
 reached (ArduPilot and PX4 both execute the DO items that follow a NAV item as soon as that NAV
-item completes, then start the next NAV item). So the boundary of a stretch gets a waypoint of
-its own, and the DO item that sets the stretch's speed follows it.
+item completes, then start the next NAV item). So the DO item that sets a stretch's speed follows
+a waypoint of its own: for ArduPlane the one the plan passes the airframe's response lead (its
+delay plus its ramp's centroid) before the stretch starts, so that the flown speed, not the
+command, changes there (:mod:`clotho_mission.mission.speed_lead`); for PX4 the stretch's start.
 """
 
 from __future__ import annotations
@@ -217,3 +219,11 @@ def checked_speeds(
             )
         out[k] = min(max(float(v), lo), hi)
     return out
+
+
+def changes_only(
+    bounds_s: FloatArray, speeds: FloatArray, resolution_ms: float
+) -> tuple[FloatArray, FloatArray]:
+    """Stretches merged where the (rounded) speed does not change by ``resolution_ms``."""
+    keep = np.concatenate([[True], np.abs(np.diff(speeds)) >= resolution_ms])
+    return np.concatenate([bounds_s[:-1][keep], bounds_s[-1:]]), speeds[keep]
