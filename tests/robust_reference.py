@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from clotho_mission.control import speed_law
 from clotho_mission.robustness import model as mdl
 from clotho_mission.robustness import noise
-from clotho_mission.robustness.fleet import FleetModel, Projection, schedule
+from clotho_mission.robustness.fleet import FleetModel, Projection, feed_forward, schedule
 from clotho_mission.robustness.flight import FINISH_GATE_M, RunResults, Track, _law_params
 from clotho_mission.sim import vehicle
 from clotho_mission.sim.fleet_flight import KeepTime
@@ -157,6 +157,7 @@ def simulate_reference(
                 along = p.tangent_e * ge + p.tangent_n * gn
                 wind_speed = np.hypot(w_e + gust_e, w_n + gust_n)
                 s_ref, v_ref = schedule(fm, veh, t)
+                v_ref = feed_forward(fm, veh, t, v_ref)
                 before = fm.speed_items_before
                 passed = (
                     before[veh, np.minimum(state.item, k_items)]

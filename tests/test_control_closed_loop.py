@@ -36,10 +36,8 @@ FLOOR_MARGIN_MS = 1.0
 def case3():
     plan = plan_scenario(load_scenario(MISSIONS / "paper_case3.yaml"))
     specs = [
-        FlightSpec(v.id, v.mission.items, v.path, v.trajectory, v.altitude_m,
-                   v.aircraft.speed.min_ms, v.aircraft.speed.max_ms)
-        for v in plan.vehicles
-    ]  # fmt: skip
+        FlightSpec.of(v) for v in plan.vehicles
+    ]
     lo, hi = specs[0].tas_min_ms, specs[0].tas_max_ms
     airframe = Airframe(airspeed_min_ms=lo, airspeed_max_ms=hi, **SITL_LIKE)
     home_amsl = plan.origin.alt_m
@@ -65,14 +63,7 @@ def range_allows(specs, speed, from_deg) -> bool:
 #: the winds whose triangle the range allows (checked in the test); the rest are BEYOND
 WITHIN = [(0.0, 0.0)] + [(6.0, d) for d in (0.0, 90.0, 180.0, 270.0)] + [(10.0, 180.0)]
 WITHIN_CASES = [
-    pytest.param(w, id=f"{w[0]:g}ms_from{w[1]:g}", marks=pytest.mark.xfail(
-        strict=True,
-        reason="issue 9: since the sim flies ArduPlane's measured speed response (a slow-down "
-        "starts 2.7 s after its command), uav3 swings 7-18 m/s, ends held at the wind floor "
-        "(7 m/s) and passes B 1.92 s early in 6 m/s from 270; the speed law was tuned on the "
-        "constant-rate sim without delay (within 1 s there); a longer braking lag (3 s) and "
-        "TECS's 0.8 m/s^2 slow-down in the law did not change it",
-    ) if w == (6.0, 270.0) else ())
+    pytest.param(w, id=f"{w[0]:g}ms_from{w[1]:g}")
     for w in WITHIN
 ]  # fmt: skip
 

@@ -134,10 +134,8 @@ def test_shared_clock_is_the_one_the_fleet_flight_runs(crossing):
     plan, fm = crossing
     steady = replace(NO_ERRORS, wind_mean_ms=12.0, wind_from_deg=200.0, wind_dir_sigma_deg=0.0)
     specs = [
-        FlightSpec(v.id, v.mission.items, v.path, v.trajectory, v.altitude_m,
-                   v.aircraft.speed.min_ms, v.aircraft.speed.max_ms)
-        for v in plan.vehicles
-    ]  # fmt: skip
+        FlightSpec.of(v) for v in plan.vehicles
+    ]
     af = Airframe(airspeed_min_ms=12.0, airspeed_max_ms=25.0, **SITL_TUNING)
     wind = Wind.constant(12.0, 200.0)
     flown = fly(specs, plan.frame, af, wind, SHARED, eas_to_tas=IsaEasToTas(plan.origin.alt_m))

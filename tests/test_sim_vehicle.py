@@ -204,19 +204,63 @@ def _commanded_step(frame, start, command, seconds):
 
 def test_airspeed_follows_a_command_within_the_airframe_acceleration_limits():
     """TECS's rate limits from the source (up 0.5 TECS_CLMB_MAX g / TAS, down 0.9 TECS_SINK_MIN
-    g / TAS_cruise below cruise, plane.parm's 5 and 2 m/s), computed here by hand, and nothing
-    before the link latency plus the response's delay for the direction."""
+    g / TAS_cruise below cruise, plane.parm's 5 and 2 m/s), computed here by hand: the airspeed
+    never moves faster than the limit at the slowest speed it flew, nothing moves before the link
+    latency, and the distance a change loses against a step at the command is the latency plus
+    the lead the missions issue their items by (mission.speed_lead.lead_s: the response's delay
+    plus its ramp's centroid), within 1.5 m (0.1 s at 16 m/s: the lead's rates are taken on the
+    ramp, TECS's, as here, at the airspeed, which lags it)."""
+    from clotho_mission.mission.speed_lead import lead_s
+
     frame = Airframe(command_delay_s=0.3)
-    up = _commanded_step(frame, 16.0, 24.0, 30.0)
-    rate = np.diff(up[:, 4]) / frame.dt_s
-    assert np.all(rate <= 0.5 * 5.0 * 9.80665 / up[:-1, 4] + 1e-9)
-    assert np.max(rate) == pytest.approx(0.5 * 5.0 * 9.80665 / 16.0, rel=1e-9)
-    assert up[up[:, 0] <= 0.3 + 0.5 - 1e-9, 4] == pytest.approx(16.0)
-    assert up[-1, 4] == pytest.approx(24.0, abs=1e-9)
-    down = _commanded_step(frame, 22.0, 16.0, 40.0)
-    assert np.min(np.diff(down[:, 4]) / frame.dt_s) >= -0.9 * 2.0 * 9.80665 / 22.0 - 1e-9
-    assert down[down[:, 0] <= 0.3 + 2.7 - 1e-9, 4] == pytest.approx(22.0)
-    assert down[-1, 4] == pytest.approx(16.0, abs=1e-9)
+    for v0, v1, seconds in ((16.0, 24.0, 30.0), (22.0, 16.0, 40.0)):
+        rows = _commanded_step(frame, v0, v1, seconds)
+        rate = np.diff(rows[:, 4]) / frame.dt_s
+        if v1 > v0:
+            assert np.all(rate >= -1e-12)
+            assert np.all(rate <= 0.5 * 5.0 * 9.80665 / v0 + 1e-9)
+        else:
+            assert np.all(rate <= 1e-12)
+            assert np.all(rate >= -0.9 * 2.0 * 9.80665 / 22.0 - 1e-9)
+        assert rows[rows[:, 0] <= 0.3 - 1e-9, 4] == pytest.approx(v0)
+        assert rows[-1, 4] == pytest.approx(v1, abs=1e-3)
+        t = np.concatenate([[0.0], rows[:, 0]])
+        tas = np.concatenate([[v0], rows[:, 4]])
+        lost_m = np.trapezoid(v1 - tas, t)
+        expected_m = (0.3 + lead_s(frame.speed_response, v0, v1)) * (v1 - v0)
+        assert lost_m == pytest.approx(expected_m, abs=1.5)
+
+
+def test_a_keeper_resent_after_each_item_is_flown_as_tecs_flies_it():
+    """A time keeper holding 12 m/s re-sends its command 0.5 s after each of a mission's items
+    (every 2 s, 14 .. 21.5 m/s): ArduPlane's closed speed loop (mission/tecs_loop.py, within 0.8 s
+    of SITL) keeps slowing (13.1 m/s after 18 s). The simulated vehicle must fly the same distance
+    within 5 m over those 20 s; its former delay model (each blip up, with its shorter delay,
+    superseding the slow-down still pending) sped up to 21.5 m/s and flew 60 m farther."""
+    from clotho_mission.mission.airspeed import eas_to_tas_factor
+    from clotho_mission.mission.tecs_loop import fly_speed_schedule
+
+    e2t = eas_to_tas_factor(150.0)
+    sched = [(0.0, 18.0), (2.0, 12.0)]
+    for k in range(6):
+        sched += [(4.0 + 2 * k, 14.0 + 1.5 * k), (4.5 + 2 * k, 12.0)]
+    t, tas_loop, _ = fly_speed_schedule([(a, v / e2t) for a, v in sched], 20.0, 150.0)
+    frame = Airframe(command_delay_s=0.0)
+    m = Mission()
+    seq = m.wp(0.0, 50000.0)
+    state = V.initial_state(
+        1, east_m=0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=18.0, item=seq
+    )
+    cm = compile_missions([m.items], FRAME)
+    north, k = [], 0
+    for _ in range(int(round(20.0 / frame.dt_s))):
+        while k + 1 < len(sched) and sched[k + 1][0] <= state.t_s + 1e-9:
+            k += 1
+            state = V.command_airspeed(state, frame, sched[k][1])
+        state = V.step(state, cm, frame, CALM, None)
+        north.append(state.north_m[0])
+    flown_loop = np.trapezoid(tas_loop, t)
+    assert north[-1] == pytest.approx(flown_loop, abs=5.0)
 
 
 @pytest.mark.parametrize(

@@ -149,19 +149,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     )  # fmt: skip
 
 
-@pytest.mark.parametrize(
-    "from_deg",
-    [
-        0,
-        pytest.param(90, marks=pytest.mark.xfail(strict=True, reason=(
-            "issue 9: from 90 the commanded route/route comes 19.0 m (R_safe 20): each "
-            "DO_CHANGE_SPEED takes effect after ArduPlane's 2.7 s slow-down delay, seconds at "
-            "uav7's 1.5 m/s ground speed into the headwind; leading the items by the response "
-            "(branch speedlead: 24.0 m) made the keeper's closed loop 1.5 s worse "
-            "(test_robustness two-second start errors), so it is not merged"))),
-        270,
-    ],
-)  # fmt: skip
+@pytest.mark.parametrize("from_deg", [0, 90, 270])
 def test_the_10_aircraft_case_in_10_ms_keeps_r_safe_in_every_phase(tmp_path, from_deg):
     """Refused before (issue 9): from 0 and 270 an end loiter placed where a later aircraft's
     run-out passes (13.7 / 7.2 m planned); from 90 the items flew 19.0 m apart, the speed changes

@@ -43,10 +43,7 @@ def specs_of(plan):
     for v in plan.vehicles:
         eas = next(i.param2 for i in v.mission.items if i.command == CMD_DO_CHANGE_SPEED)
         tas = float(eas_to_tas(eas, home + v.altitude_m))
-        out.append(
-            FlightSpec(v.id, v.mission.items, v.path, v.trajectory, v.altitude_m,
-                       v.aircraft.speed.min_ms, v.aircraft.speed.max_ms, tas_at_a_ms=tas)
-        )  # fmt: skip
+        out.append(FlightSpec.of(v, tas_at_a_ms=tas))
     return out
 
 

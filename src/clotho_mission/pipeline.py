@@ -344,6 +344,7 @@ def _finish(
                     autopilot=missions[v.id].autopilot,
                     items=missions[v.id].items,
                     home=missions[v.id].home,
+                    speed_schedule=missions[v.id].speed_schedule,
                 ),
                 metrics=_metrics(paths[v.id], timing, missions[v.id], v.id),
             )

@@ -20,7 +20,8 @@ It joins :mod:`.progress` and :mod:`.speed_law` behind the daemon's ``TimeKeeper
    previous estimate, on a cold start around the planned position with a wide window
    (``cold_window_m``);
 3. the speed law's command (true airspeed, inside the aircraft's range ``[tas_min, tas_max]``
-   by the law's saturation) against the schedule ``s_planned(t_s)``, with the reported airspeed
+   by the law's saturation) against the schedule ``s_planned(t_s)``, its feed-forward the
+   mission's speed stretch in force as issued (:meth:`ScheduleKeeper.feed_forward_ms`), with the reported airspeed
    converted to TAS (ArduPlane's VFR_HUD airspeed is EAS, like its demand);
 4. the command converted to the autopilot's convention
    (:func:`clotho_mission.mission.airspeed.commanded_airspeed_ms`: EAS at the vehicle's altitude
@@ -43,6 +44,7 @@ from typing import Any
 from clotho_mission.control import progress, speed_law
 from clotho_mission.control.runin import RunInLine
 from clotho_mission.mission.airspeed import commanded_airspeed_ms, true_airspeed_ms
+from clotho_mission.mission.values import SpeedSchedule
 from clotho_mission.timing.trajectory import Trajectory
 
 #: the resolution of the commanded airspeed (m/s): ArduPlane keeps it in cm/s
@@ -116,7 +118,9 @@ class ScheduleKeeper:
     planned altitude above it (used when the telemetry has none); ``temperature_c`` the site's
     temperature measured there (None: ISA). ``speed_item_seqs`` are the seqs of the mission's
     DO_CHANGE_SPEED items; ``route`` the route's waypoints (None: the item is not used);
-    ``runin`` the line from the hold centre to A (None: nothing is commanded before A).
+    ``runin`` the line from the hold centre to A (None: nothing is commanded before A);
+    ``speed_schedule`` the mission's speed stretches as issued, which the law feeds forward (None:
+    the trajectory's speed).
     """
 
     track: progress.PathTrack
@@ -130,6 +134,7 @@ class ScheduleKeeper:
     speed_item_seqs: frozenset[int] = field(default_factory=frozenset)
     route: RouteItems | None = None
     runin: RunInLine | None = None
+    speed_schedule: SpeedSchedule | None = None
     cold_window_m: float = 400.0
     segment_slack_m: float = 100.0
     max_offset_m: float = 150.0
@@ -193,7 +198,7 @@ class ScheduleKeeper:
                 return replace(state, s_m=s, seq=seq, done=True, error_m=math.nan), None
             along = float(est.along(tel.ve_ms, tel.vn_ms)[0])
             runin_ms = state.runin_ms
-            s_ref, v_ref = self.reference(t_s)
+            s_ref, v_ref = self.reference(t_s)[0], self.feed_forward_ms(t_s)
 
         law = state.law
         if state.seq >= 0 and seq > state.seq:
@@ -239,6 +244,14 @@ class ScheduleKeeper:
         if math.isfinite(state.runin_ms) and math.isfinite(state.s_m) and state.s_m < 0.0:
             return state.runin_ms
         return self.reference(t_s)[1]
+
+    def feed_forward_ms(self, t_s: float) -> float:
+        """The speed along the path the law feeds forward at plan time ``t_s`` (rate 1): the
+        mission's stretch in force as issued (``speed_schedule``: led by the airframe's response,
+        so a re-sent command agrees with the item it follows), else the plan's own speed."""
+        if self.speed_schedule is None:
+            return self.reference(t_s)[1]
+        return float(self.speed_schedule.speed_at(t_s))
 
     def reference(self, t_s: float) -> tuple[float, float]:
         """The planned (s, ds/dt) at plan time ``t_s``; before T0 (a vehicle already past A)

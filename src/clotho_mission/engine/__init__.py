@@ -57,10 +57,7 @@ def fleet_model(plan: FleetPlan, file: str = "fleet plan") -> FleetModel:
             raise FormatError.single(
                 file, f"vehicles[{k}]", "expected a trajectory and a mission (plan it with `plan`)"
             )
-        specs.append(
-            FlightSpec(v.id, v.mission.items, v.path, v.trajectory, v.altitude_m,
-                       v.aircraft.speed.min_ms, v.aircraft.speed.max_ms)
-        )  # fmt: skip
+        specs.append(FlightSpec.of(v))
     lo, hi = specs[0].tas_min_ms, specs[0].tas_max_ms
     airframe = Airframe(airspeed_min_ms=lo, airspeed_max_ms=hi, **SITL_TUNING)
     return compile_fleet(

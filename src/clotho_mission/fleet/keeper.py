@@ -83,6 +83,7 @@ def keeper_for(
         ),
         route=route_items(plan, v.mission.items, track),
         runin=runin_line(plan, v.mission.items),
+        speed_schedule=v.mission.speed_schedule,
     )
 
 

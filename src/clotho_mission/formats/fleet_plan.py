@@ -28,6 +28,7 @@ from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.segments import Segment
 from clotho_mission.mission.items import Home, MissionItem
+from clotho_mission.mission.values import SpeedSchedule
 from clotho_mission.scenario.model import (
     AccelLimits,
     Aircraft,
@@ -49,11 +50,14 @@ TRAJECTORY_STEP_S = 0.1
 
 @dataclass(frozen=True)
 class MissionRecord:
-    """A vehicle's MAVLink mission as planned: the autopilot it is for, its items and home."""
+    """A vehicle's MAVLink mission as planned: the autopilot it is for, its items and home, and
+    its route's speed stretches as issued (the time keeper's feed-forward; None in plans written
+    before it was kept: the keeper then follows the trajectory's speed)."""
 
     autopilot: str
     items: tuple[MissionItem, ...]
     home: Home
+    speed_schedule: SpeedSchedule | None = None
 
 
 @dataclass(frozen=True)
@@ -203,6 +207,11 @@ def _vehicle_to_dict(v: VehiclePlan, frame: EnuFrame) -> dict[str, Any]:
             },
             "items": [_item_to_dict(i) for i in v.mission.items],
         }
+        sched = v.mission.speed_schedule
+        if sched is not None:
+            out["mission"]["speed_schedule"] = {
+                "issue_t_s": list(sched.issue_t_s), "ground_ms": list(sched.ground_ms)
+            }
     return out
 
 
@@ -428,6 +437,19 @@ def _mission_from_dict(r: _Reader, m: Any, key: str) -> MissionRecord:
                 autocontinue=bool(r.get(it, "autocontinue", f"{ik}.autocontinue", (int, bool))),
             )
         )
+    sched = None
+    if m.get("speed_schedule") is not None:
+        sk = f"{key}.speed_schedule"
+        d = r.get(m, "speed_schedule", sk, Mapping)
+        times, speeds = (r.get(d, name, f"{sk}.{name}", list) for name in ("issue_t_s", "ground_ms"))
+        for name, values in (("issue_t_s", times), ("ground_ms", speeds)):
+            if any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in values):
+                raise r.fail(f"{sk}.{name}", "expected a list of numbers")
+        try:
+            sched = SpeedSchedule(tuple(map(float, times)), tuple(map(float, speeds)))
+        except ValueError as exc:
+            raise r.fail(sk, str(exc).removeprefix("SpeedSchedule: ")) from None
     return MissionRecord(
-        autopilot=str(r.get(m, "autopilot", f"{key}.autopilot", str)), items=tuple(items), home=home
-    )
+        autopilot=str(r.get(m, "autopilot", f"{key}.autopilot", str)), items=tuple(items),
+        home=home, speed_schedule=sched,
+    )  # fmt: skip

@@ -323,7 +323,7 @@ class SimAutopilot:
                     tas = float(eas_to_tas(it.param2, self.specs[i].home.alt_m + up))
         values = {
             "east_m": e, "north_m": n, "up_m": up, "psi_rad": psi, "tas_ms": tas,
-            "demand_ms": tas, "ramp_ms": tas, "queue_ms": np.nan, "queue_at_s": np.inf,
+            "demand_ms": tas, "ramp_ms": tas,
             "roll_rad": 0.0, "item": hold,
             "prev_e_m": e, "prev_n_m": n, "last_nu": 0.0,
         }  # fmt: skip

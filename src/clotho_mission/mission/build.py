@@ -95,7 +95,7 @@ from clotho_mission.mission.items import (
     deg_to_e7,
 )
 from clotho_mission.mission.sequencing import densify_min_leg_m
-from clotho_mission.mission.speed_lead import issue_points
+from clotho_mission.mission.speed_lead import issue_points, speed_schedule
 from clotho_mission.mission.speeds import (
     MIN_STRETCH_S,
     changes_only,
@@ -267,9 +267,9 @@ def build_mission(
                 min_speed_ms=float(np.min(speeds)),
                 max_speed_ms=float(np.max(speeds)),
             )
-            return Mission(
-                vehicle_id, autopilot, mission.items, home, stats, tuple(float(s) for s in dense.s_m)
-            )
+            return Mission(vehicle_id, autopilot, mission.items, home, stats,
+                           tuple(float(s) for s in dense.s_m),
+                           speed_schedule(trajectory, bounds_s, issue))  # fmt: skip
         if tol >= limit - 1e-9:
             raise MissionError(
                 vehicle_id,

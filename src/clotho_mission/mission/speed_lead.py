@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from clotho_mission.mission.autopilot_speed import ARDUPLANE, SpeedResponseLike
 from clotho_mission.mission.speeds import profile, time_at
+from clotho_mission.mission.values import SpeedSchedule
 
 FloatArray = NDArray[np.float64]
 
@@ -98,3 +99,16 @@ def issue_points(
         lo = 0.0 if k == 0 else prev + min_gap_m
         out[k] = prev = min(max(ideal, lo), float(b))
     return out
+
+
+def speed_schedule(trajectory: object, bounds_s: FloatArray, issue_s: FloatArray) -> SpeedSchedule:
+    """The stretches between ``bounds_s`` (first 0, last the path end) as issued at ``issue_s``
+    (one per inner boundary, from :func:`issue_points`): when each command goes out in plan time,
+    and the stretch's mean planned speed along the path (its length over its planned duration)."""
+    bounds = np.asarray(bounds_s, dtype=float)
+    t_b = time_at(trajectory, bounds)
+    ground = np.diff(bounds) / np.maximum(np.diff(t_b), 1e-9)
+    issue_t = np.concatenate([[0.0], time_at(trajectory, np.asarray(issue_s, dtype=float))])
+    return SpeedSchedule(
+        tuple(float(x) for x in np.maximum.accumulate(issue_t)), tuple(float(x) for x in ground)
+    )

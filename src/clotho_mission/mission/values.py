@@ -5,6 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from clotho_mission.mission.items import Home, MissionItem
 
 
@@ -52,6 +55,30 @@ class EndLoiter:
 
 
 @dataclass(frozen=True)
+class SpeedSchedule:
+    """The route's speed stretches as its mission issues them, in plan time: stretch k's command
+    is issued at ``issue_t_s[k]`` (the first at A, t = 0; ArduPlane's the airframe's response lead
+    before the stretch starts, :mod:`clotho_mission.mission.speed_lead`) and asks for the
+    stretch's mean planned speed along the path ``ground_ms[k]``. A time keeper's feed-forward
+    follows this, not the trajectory's own speed: then a led item and the keeper's re-sent command
+    agree instead of the keeper undoing the lead."""
+
+    issue_t_s: tuple[float, ...]
+    ground_ms: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if not self.issue_t_s or len(self.issue_t_s) != len(self.ground_ms):
+            raise ValueError("SpeedSchedule: one speed per issue time, at least one")
+        if any(b < a for a, b in zip(self.issue_t_s, self.issue_t_s[1:])):
+            raise ValueError("SpeedSchedule: issue times must not decrease")
+
+    def speed_at(self, t_s: ArrayLike) -> NDArray[np.float64]:
+        """The speed in force at plan time ``t_s`` (before the first issue: the first one's)."""
+        k = np.searchsorted(np.asarray(self.issue_t_s), np.asarray(t_s, dtype=float), "right")
+        return np.asarray(self.ground_ms, dtype=float)[np.maximum(k - 1, 0)]
+
+
+@dataclass(frozen=True)
 class Mission:
     """A vehicle's mission: items numbered for its autopilot, its home, figures."""
 
@@ -62,3 +89,5 @@ class Mission:
     stats: MissionStats
     #: route waypoint positions (ENU m) and arc lengths on the planned path, for checks and plots
     route_s_m: tuple[float, ...] = ()
+    #: the route's speed stretches as issued (None: a mission without a timed route)
+    speed_schedule: SpeedSchedule | None = None

@@ -97,6 +97,14 @@ class FleetModel:
     knot_lo: IntArray
     knot_hi: IntArray
     knot_offset: FloatArray
+    # the missions' speed stretches as issued (the time-keeping's feed-forward), side by side on
+    # the knots' time offsets: issue times (F,), speeds, each vehicle's [lo, hi]; ``ff_has``
+    # False: the vehicle has none and feeds the trajectory's speed forward
+    ff_t: FloatArray
+    ff_v: FloatArray
+    ff_lo: IntArray
+    ff_hi: IntArray
+    ff_has: NDArray[np.bool_]
 
     @property
     def vehicles(self) -> int:
@@ -163,6 +171,17 @@ def compile_fleet(
         count += len(tj.t_s)
         base += tj.arrival_s + _GAP
 
+    ft, fv, flo, fhi = [], [], [], []
+    count = 0
+    for s, off in zip(specs, koff, strict=True):
+        sched = s.speed_schedule
+        times = [0.0] if sched is None else list(sched.issue_t_s)
+        ft.append(np.asarray(times) + off)
+        fv.append(np.full(1, np.nan) if sched is None else np.asarray(sched.ground_ms))
+        flo.append(count)
+        fhi.append(count + len(times) - 1)
+        count += len(times)
+
     track_s, track_e, track_n = np.concatenate(ts), np.concatenate(te), np.concatenate(tn)
     de = np.append(track_e[1:] - track_e[:-1], 0.0)
     dn = np.append(track_n[1:] - track_n[:-1], 0.0)
@@ -209,6 +228,11 @@ def compile_fleet(
         knot_lo=np.array(klo, dtype=np.int64),
         knot_hi=np.array(khi, dtype=np.int64),
         knot_offset=np.array(koff),
+        ff_t=np.concatenate(ft),
+        ff_v=np.concatenate(fv),
+        ff_lo=np.array(flo, dtype=np.int64),
+        ff_hi=np.array(fhi, dtype=np.int64),
+        ff_has=np.array([s.speed_schedule is not None for s in specs]),
     )
 
 
@@ -320,3 +344,15 @@ def schedule(
     tau = t - fm.knot_t[k]
     a = fm.knot_a[k]
     return fm.knot_s[k] + fm.knot_v[k] * tau + 0.5 * a * tau * tau, fm.knot_v[k] + a * tau
+
+
+def feed_forward(
+    fm: FleetModel, vehicle: IntArray, t_s: float | FloatArray, v_planned_ms: FloatArray
+) -> FloatArray:
+    """The speed each element's time-keeping feeds forward at schedule time ``t_s``: its
+    mission's stretch in force as issued (control.keeper.ScheduleKeeper.feed_forward_ms), or
+    ``v_planned_ms`` (the trajectory's, from :func:`schedule`) where the mission has none."""
+    t = np.asarray(t_s, dtype=float) + fm.knot_offset[vehicle]
+    k = np.searchsorted(fm.ff_t, t, side="right") - 1
+    k = np.clip(k, fm.ff_lo[vehicle], fm.ff_hi[vehicle])
+    return np.where(fm.ff_has[vehicle], fm.ff_v[k], v_planned_ms)

@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from clotho_mission.control import fleet_clock, speed_law
 from clotho_mission.robustness import model as mdl
 from clotho_mission.robustness import noise
-from clotho_mission.robustness.fleet import FleetModel, project, schedule
+from clotho_mission.robustness.fleet import FleetModel, feed_forward, project, schedule
 from clotho_mission.robustness.kernel import Fleet
 from clotho_mission.sim.fleet_flight import KeepTime
 
@@ -189,10 +189,12 @@ def simulate(
                     clock = _clock_update(
                         fm, keep, law_p, clock, law, fl, el, t, along, wind_speed
                     )
-                    s_ref, v_ref = schedule(fm, fl.mission, np.repeat(clock.tau_s, nv))
-                    v_ref = v_ref * np.repeat(clock.rate, nv)
+                    tau = np.repeat(clock.tau_s, nv)
+                    s_ref, v_ref = schedule(fm, fl.mission, tau)
+                    v_ref = feed_forward(fm, fl.mission, tau, v_ref) * np.repeat(clock.rate, nv)
                 else:
                     s_ref, v_ref = schedule(fm, fl.mission, t)
+                    v_ref = feed_forward(fm, fl.mission, t, v_ref)
                 before = fm.speed_items_before
                 passed = (
                     before[fl.mission, np.minimum(fl.item, k_items)]

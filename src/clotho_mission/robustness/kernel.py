@@ -33,7 +33,7 @@ from clotho_mission.mission.items import (
     CMD_NAV_WAYPOINT,
     SPEED_TYPE_AIRSPEED,
 )
-from clotho_mission.sim.airframe import G_MS2, Airframe, airspeed_step, empty_queue, roll_step
+from clotho_mission.sim.airframe import G_MS2, Airframe, airspeed_step, roll_step
 from clotho_mission.sim.executor import (
     END,
     CompiledMissions,
@@ -124,7 +124,6 @@ class Fleet:
         self.ramp = self.tas.copy()
         self.pending = np.full(n, np.nan)
         self.pending_at = np.full(n, np.inf)
-        self.queue, self.queue_at = empty_queue(n)  # (n, SPEED_QUEUE): changes not in effect
         self.item = np.array(item, dtype=np.int64)
         self.prev_e = self.east.copy()
         self.prev_n = self.north.copy()
@@ -145,7 +144,6 @@ class Fleet:
         for name, value in list(vars(self).items()):
             if isinstance(value, np.ndarray) and value.shape == (n,):
                 setattr(self, name, value[keep])
-        self.queue, self.queue_at = self.queue[keep], self.queue_at[keep]
         self._counts()
 
     def ground_velocity(self) -> tuple[FloatArray, FloatArray]:
@@ -220,7 +218,6 @@ class Fleet:
         """One navigation tick in the felt wind; ``cos_psi``, ``sin_psi`` of the present heading."""
         f = self.frame
         dt, t = f.dt_s, self.t_s
-        demand_before = self.demand.copy()
         # 1. commands whose latency has passed; out-of-range ones are ignored
         due = np.flatnonzero(self.pending_at <= t + 1e-9)
         if due.size:
@@ -259,9 +256,7 @@ class Fleet:
 
         # 4. kinematics
         roll = roll_step(f, self.roll, lat_acc, dt)
-        tas, ramp, self.queue, self.queue_at = airspeed_step(
-            f, t, self.tas, self.ramp, self.queue, self.queue_at, demand_before, self.demand, dt
-        )
+        tas, ramp = airspeed_step(f, self.tas, self.ramp, self.demand, dt)
         tas_mid = 0.5 * (tas + self.tas)
         roll_mid = 0.5 * (roll + self.roll)
         psi_dot = -G_MS2 * np.tan(roll_mid) / np.maximum(tas_mid, 1.0)

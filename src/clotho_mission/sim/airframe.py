@@ -4,16 +4,23 @@ Airspeed: one model of an airframe's speed response serves the simulation and th
 check (:mod:`clotho_mission.mission.as_flown`): ``speed_response``, by default
 :data:`clotho_mission.mission.autopilot_speed.ARDUPLANE`, ArduPlane's TECS demand-rate law from
 the source (up at ``0.5 TECS_CLMB_MAX g / TAS``, down at TECS_SINK_MIN / TECS_SINK_MAX's rates)
-flown after a delay per direction (0.5 s speeding up, 2.7 s slowing down: the delays that keep
+flown with a lag per direction (0.5 s speeding up, 2.7 s slowing down: the delays that keep
 the along-track distance of the closed TECS loop, :mod:`clotho_mission.mission.tecs_loop`, which
 reaches SITL's measured speeds within 0.8 s; figures in /work/shared/reference/autopilot-sitl.md
 and the modules named). A change of the autopilot's demand (a DO_CHANGE_SPEED item, or a
-commanded airspeed once its link latency ``command_delay_s`` has passed) takes effect after the
-delay of its direction (up or down from the last speed asked for); one that takes effect sooner
-supersedes those still pending that would take effect no sooner (as the as-commanded model
-queues them). The airspeed then moves towards the speed in effect at the rate limit of its
-present value, with no further lag. Until 2026-12 the simulation had constant rates (+1.2,
--0.5 m/s^2), a 1.5 s lag and no delay: the two models passed B 1.1-1.5 s apart in 6-10 m/s winds.
+commanded airspeed once its link latency ``command_delay_s`` has passed) moves TECS's demand ramp
+at once, towards the new demand at the rate limits of the present airspeed; the airspeed follows
+the ramp as a first-order lag whose time constant is the delay of the direction it moves in.
+Behind a ramp a first-order lag is that ramp delayed by its time constant, so a single change
+loses the same distance as under the delay model (:mod:`clotho_mission.mission.as_flown`'s
+queue, which the as-commanded check keeps for a mission's items, changes far apart). Where
+changes alternate faster than the delays, as when a time keeper re-sends its command after each
+of a mission's items, the two differ, and the lag is right: 0.5 s blips up every 2 s over a
+commanded 12 m/s slow-down from 18, the TECS loop slows to 13.1 m/s in 18 s and this model to
+13.3, where the delay model (each blip up, with its shorter delay, superseding the slow-down
+still pending) sped up to 21.5 m/s (tests/test_sim_vehicle.py). Until 2026-12 the simulation
+had constant rates (+1.2, -0.5 m/s^2), a 1.5 s lag and no delay: the two models passed B 1.1-1.5
+s apart in 6-10 m/s winds.
 
 Lateral: the L1 law (see :mod:`.guidance`) gives a lateral acceleration; the bank demand is
 ``atan(a / g)`` limited to ``roll_limit_deg``, the bank follows it as a first-order lag of
@@ -80,70 +87,19 @@ class Airframe:
         return tas_ms * tas_ms / (G_MS2 * math.tan(phi))
 
 
-#: speed changes an aircraft holds pending at once (more: the oldest takes effect at once)
-SPEED_QUEUE = 4
-
-
 def airspeed_step(
-    frame: Airframe,
-    t_s: float,
-    tas: FloatArray,
-    target: FloatArray,
-    queue_ms: FloatArray,
-    queue_at_s: FloatArray,
-    demand_before: FloatArray,
-    demand: FloatArray,
-    dt_s: float,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """(new TAS, speed in effect, queue, its times) one step of ``dt_s`` after ``t_s``.
-
-    ``target`` is the speed in effect (what the airspeed ramps to); ``queue_ms`` /
-    ``queue_at_s`` (runs, :data:`SPEED_QUEUE`) the changes pending, sorted by the time they take
-    effect (NaN / inf: free); where ``demand`` differs from ``demand_before`` the autopilot's
-    demand changed during this tick and is queued (module docstring)."""
+    frame: Airframe, tas: FloatArray, ramp: FloatArray, demand: FloatArray, dt_s: float
+) -> tuple[FloatArray, FloatArray]:
+    """(new TAS, new demand ramp) one step of ``dt_s`` later (module docstring): the ramp moves
+    towards the autopilot's ``demand`` at TECS's rate limits at the present airspeed, and the
+    airspeed follows the ramp with the lag of the direction it moves in."""
     response = frame.speed_response
-    changed = demand != demand_before
-    if changed.any():
-        queue_ms, queue_at_s = queue_ms.copy(), queue_at_s.copy()
-        rows = np.flatnonzero(changed)
-        qv, qa = queue_ms[rows], queue_at_s[rows]
-        count = np.sum(np.isfinite(qa), axis=1)
-        last = np.where(count > 0, qv[np.arange(len(rows)), np.maximum(count - 1, 0)], target[rows])
-        new = demand[rows]
-        up = new > last
-        at = t_s + np.where(up, response.delay_up_s, response.delay_down_s)
-        superseded = qa >= at[:, None]  # would take effect no sooner: dropped
-        qv = np.where(superseded, np.nan, qv)
-        qa = np.where(superseded, np.inf, qa)
-        count = np.sum(np.isfinite(qa), axis=1)
-        full = count >= SPEED_QUEUE  # the oldest takes effect now to make room
-        if full.any():
-            target = target.copy()
-            target[rows[full]] = qv[full, 0]
-            qv[full] = np.concatenate([qv[full, 1:], np.full((int(full.sum()), 1), np.nan)], 1)
-            qa[full] = np.concatenate([qa[full, 1:], np.full((int(full.sum()), 1), np.inf)], 1)
-            count = np.minimum(count, SPEED_QUEUE - 1)
-        qv[np.arange(len(rows)), count] = new
-        qa[np.arange(len(rows)), count] = at
-        queue_ms[rows], queue_at_s[rows] = qv, qa
-    due = queue_at_s <= t_s + 1e-9
-    if due.any():
-        rows = np.flatnonzero(due.any(axis=1))
-        n_due = np.sum(due[rows], axis=1)
-        target = target.copy()
-        target[rows] = queue_ms[rows, n_due - 1]
-        take = np.arange(SPEED_QUEUE)[None, :] + n_due[:, None]
-        inside = take < SPEED_QUEUE
-        take = np.minimum(take, SPEED_QUEUE - 1)
-        queue_ms, queue_at_s = queue_ms.copy(), queue_at_s.copy()
-        queue_ms[rows] = np.where(inside, np.take_along_axis(queue_ms[rows], take, 1), np.nan)
-        queue_at_s[rows] = np.where(inside, np.take_along_axis(queue_at_s[rows], take, 1), np.inf)
-    # towards the speed in effect at the rate limit of the present airspeed (explicit Euler, as
-    # mission.as_flown.ground_flight flies it)
     v = np.maximum(tas, 1.0)
     rate_up, rate_down = tecs_rates_ms2(response.limits, v)
-    step = np.minimum(np.maximum(target - tas, -rate_down * dt_s), rate_up * dt_s)
-    return tas + step, target, queue_ms, queue_at_s
+    ramp = ramp + np.minimum(np.maximum(demand - ramp, -rate_down * dt_s), rate_up * dt_s)
+    tau = np.where(ramp > tas, response.delay_up_s, response.delay_down_s)
+    alpha = np.where(tau > 0, 1.0 - np.exp(-dt_s / np.maximum(tau, 1e-9)), 1.0)
+    return tas + (ramp - tas) * alpha, ramp
 
 
 def tecs_rates_ms2(limits: TecsSpeedLimits, tas: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -155,11 +111,6 @@ def tecs_rates_ms2(limits: TecsSpeedLimits, tas: FloatArray) -> tuple[FloatArray
     at_top = 0.9 * limits.sink_max_ms * G_MS2 / top
     x = np.minimum(np.maximum((tas - cruise) / (top - cruise), 0.0), 1.0)
     return up, at_cruise + x * (at_top - at_cruise)
-
-
-def empty_queue(runs: int) -> tuple[FloatArray, FloatArray]:
-    """No speed change pending: (values, times) for ``runs`` aircraft."""
-    return np.full((runs, SPEED_QUEUE), np.nan), np.full((runs, SPEED_QUEUE), np.inf)
 
 
 def roll_step(frame: Airframe, roll: FloatArray, lat_acc: FloatArray, dt_s: float) -> FloatArray:

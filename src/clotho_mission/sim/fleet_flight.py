@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,6 +33,7 @@ from clotho_mission.mission.items import (
     CMD_NAV_WAYPOINT,
     MissionItem,
 )
+from clotho_mission.mission.values import SpeedSchedule
 from clotho_mission.sim import vehicle
 from clotho_mission.sim.airframe import Airframe
 from clotho_mission.sim.executor import EasToTas, ToEnu, compile_missions, identity_eas_to_tas
@@ -55,6 +57,26 @@ class FlightSpec:
     #: the true airspeed at A (default: the trajectory's speed at t = 0, which is the airspeed
     #: only in still air; a plan in wind is in ground speed and commands another airspeed)
     tas_at_a_ms: float | None = None
+    #: the mission's speed stretches as issued, the time-keeping's feed-forward (None: the
+    #: trajectory's speed; control.keeper.ScheduleKeeper.feed_forward_ms)
+    speed_schedule: SpeedSchedule | None = None
+
+    @staticmethod
+    def of(vehicle_plan: Any, tas_at_a_ms: float | None = None) -> FlightSpec:
+        """The spec of a fleet plan's vehicle (formats.fleet_plan.VehiclePlan: its mission, path,
+        trajectory, altitude and the aircraft's airspeed range)."""
+        v = vehicle_plan
+        return FlightSpec(
+            v.id, v.mission.items, v.path, v.trajectory, v.altitude_m, v.aircraft.speed.min_ms,
+            v.aircraft.speed.max_ms, tas_at_a_ms=tas_at_a_ms,
+            speed_schedule=getattr(v.mission, "speed_schedule", None),
+        )  # fmt: skip
+
+    def feed_forward_ms(self, tau_s: float) -> float:
+        """The speed along the path the time-keeping feeds forward at schedule time ``tau_s``."""
+        if self.speed_schedule is None:
+            return float(self.trajectory.v_at(tau_s))
+        return float(self.speed_schedule.speed_at(tau_s))
 
 
 @dataclass(frozen=True)
@@ -226,7 +248,7 @@ def fly(
                 clock = report.state
             tau, rate = (clock.tau_s, clock.rate) if keep.shared_clock else (t, 1.0)
             s_ref = np.array([float(s.trajectory.s_at(tau)) for s in specs])
-            v_ref = np.array([float(s.trajectory.v_at(tau)) for s in specs]) * rate
+            v_ref = np.array([s.feed_forward_ms(tau) for s in specs]) * rate
             # past B the reference stays at B: the schedule is over, hold the last command
             passed_do = _passed_speed_item(cm.command, last_item, state.item)
             law = speed_law.forget_sent(law, passed_do)

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from clotho_mission.mission.items import CMD_NAV_LOITER_UNLIM, CMD_NAV_WAYPOINT
-from clotho_mission.sim.airframe import G_MS2, Airframe, airspeed_step, empty_queue, roll_step
+from clotho_mission.sim.airframe import G_MS2, Airframe, airspeed_step, roll_step
 from clotho_mission.sim.executor import (
     CompiledMissions,
     EasToTas,
@@ -49,7 +49,7 @@ class VehicleState:
     tas_ms: FloatArray
     roll_rad: FloatArray
     demand_ms: FloatArray  # the autopilot's airspeed demand (TAS), as last set
-    ramp_ms: FloatArray  # the demand in effect: what the airspeed ramps to (after the delay)
+    ramp_ms: FloatArray  # TECS's demand ramp: what the airspeed follows (airframe.airspeed_step)
     pending_ms: FloatArray  # a commanded airspeed not yet in effect (NaN: none)
     pending_at_s: FloatArray
     item: IntArray  # current mission item (seq)
@@ -60,9 +60,6 @@ class VehicleState:
     mission: IntArray  # which compiled mission each run flies
     wind_e_ms: FloatArray  # the wind each run felt during the last step (for telemetry)
     wind_n_ms: FloatArray
-    #: demand changes not in effect yet (runs, airframe.SPEED_QUEUE): speeds and their times
-    queue_ms: FloatArray
-    queue_at_s: FloatArray
     #: true air-relative speed over the TAS the autopilot believes (Airframe.airspeed_scale)
     air_scale: float = 1.0
 
@@ -104,7 +101,6 @@ def initial_state(
     n = _arr(north_m, runs)
     tas = _arr(tas_ms, runs)
     zeros = np.zeros(runs)
-    queue = empty_queue(runs)
     return VehicleState(
         t_s=float(t_s),
         east_m=e,
@@ -125,8 +121,6 @@ def initial_state(
         mission=_arr(mission, runs, np.int64),
         wind_e_ms=zeros.copy(),
         wind_n_ms=zeros.copy(),
-        queue_ms=queue[0],
-        queue_at_s=queue[1],
     )
 
 
@@ -248,10 +242,7 @@ def step(
 
     # 4. kinematics
     roll = roll_step(frame, state.roll_rad, lat_acc, dt)
-    tas, ramp, queue_ms, queue_at = airspeed_step(
-        frame, t, state.tas_ms, state.ramp_ms, state.queue_ms, state.queue_at_s,
-        state.demand_ms, done.demand_tas, dt,
-    )  # fmt: skip
+    tas, ramp = airspeed_step(frame, state.tas_ms, state.ramp_ms, done.demand_tas, dt)
     tas_mid = 0.5 * (tas + state.tas_ms)
     roll_mid = 0.5 * (roll + state.roll_rad)
     psi_dot = -G_MS2 * np.tan(roll_mid) / np.maximum(tas_mid, 1.0)  # right bank: clockwise
@@ -281,7 +272,5 @@ def step(
         mission=mission,
         wind_e_ms=we,
         wind_n_ms=wn,
-        queue_ms=queue_ms,
-        queue_at_s=queue_at,
         air_scale=k_air,
     )
