@@ -229,6 +229,15 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
     _assert_issue9_goals(report)
 
 
+@flight.TEN_AIRCRAFT
+@pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])  # not flown yet
+def test_ten_aircraft_keep_time_in_wind(arduplane: Path, tmp_path: Path, from_deg: float) -> None:
+    """The 10-aircraft corridor in 10 m/s given in the scenario (planned in that wind), released
+    and kept by `start --keep-time`: issue 9's goals (ARDUPILOT_SITL_SPEEDUP 2)."""
+    report = fly_keep_time(arduplane, tmp_path, 10.0, from_deg, case="paper_case4_10uav")
+    _assert_issue9_goals(report)
+
+
 def _assert_issue9_goals(report: dict[str, Any]) -> None:
     rates = {v: m["sim_rate_release_to_A"] for v, m in report["vehicles"].items()}
     assert all(abs(r / speedup() - 1.0) <= 0.05 for r in rates.values()), rates
