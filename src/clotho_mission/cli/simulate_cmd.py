@@ -60,6 +60,11 @@ def register(subparsers: Any) -> None:
         "--speedup", type=float, default=10.0, metavar="X",
         help="vehicle seconds per wall second (default 10, as SITL runs)",
     )  # fmt: skip
+    parser.add_argument(
+        "--accept-wind", action="store_true",
+        help="keeping time: release even where the measured wind is predicted to break the "
+        "plan's separation (as start)",
+    )  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
     parser.set_defaults(func=run)
 
@@ -68,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
     from clotho_mission.fleet.clock import SystemClock
     from clotho_mission.fleet.missions import resolve_missions
     from clotho_mission.fleet.release import release_fleet
+    from clotho_mission.fleet.wind_guard import wind_guard
     from clotho_mission.flight.release_model import PursuitModel
     from clotho_mission.formats.fleet_plan import read_fleet_plan
     from clotho_mission.mavlink.sim_flight import FlyingFleetProcess
@@ -115,9 +121,10 @@ def run(args: argparse.Namespace) -> int:
             return 1
         from_s = fleet.now_s()
         fleet.wait_for(from_s + SETTLE_S)
+        guard = None if not args.keep_time or args.accept_wind else wind_guard(plan)
         released = release_fleet(
             config, missions, time_scale=args.speedup, model=PursuitModel(),
-            on_schedule=None if args.json else print_schedule,
+            on_schedule=None if args.json else print_schedule, check_winds=guard,
         )  # fmt: skip
         if not args.json:
             print_results(released, as_json=False)

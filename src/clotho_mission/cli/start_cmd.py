@@ -113,6 +113,12 @@ def register(subparsers: Any) -> None:
         help="after the release, keep every vehicle on its schedule (airspeed commands) until B",
     )
     parser.add_argument(
+        "--accept-wind",
+        action="store_true",
+        help="keeping time: release even where the wind the vehicles measure is predicted to "
+        "break the plan's separation on the shared clock (default: refuse, by pair)",
+    )
+    parser.add_argument(
         "--arrival-tolerance",
         type=float,
         default=1.0,
@@ -146,6 +152,7 @@ def run(args: argparse.Namespace, clock: Clock | None = None) -> int:
     from clotho_mission.fleet.missions import resolve_missions
     from clotho_mission.fleet.release import release_fleet
     from clotho_mission.fleet.truth import Tuning
+    from clotho_mission.fleet.wind_guard import wind_guard
     from clotho_mission.flight.release_model import PursuitModel
 
     config = load_fleet(args.fleet)
@@ -171,7 +178,9 @@ def run(args: argparse.Namespace, clock: Clock | None = None) -> int:
         tuning=Tuning(overrides=tuning_overrides(args)),
         on_schedule=None if args.json else print_schedule,
         winds={} if args.simultaneous else expected_winds(config, plan),
-    )
+        check_winds=None if plan is None or getattr(args, "accept_wind", False)
+        else wind_guard(plan),
+    )  # fmt: skip
     if plan is None or not args.json:
         print_results(results, as_json=args.json)
     released = bool(results) and all(r.acknowledged for r in results)

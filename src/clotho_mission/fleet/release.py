@@ -224,11 +224,14 @@ def release_fleet(
     on_schedule: Callable[[list[PlannedRelease]], None] | None = None,
     tuning: Tuning | None = None,
     winds: Mapping[str, tuple[float, float]] | None = None,
+    check_winds: Callable[[Mapping[str, tuple[float, float]]], str | None] | None = None,
 ) -> list[ReleaseResult]:
     """Release every vehicle to its first route item A; see the module docstring.
 
     ``winds``: each vehicle's expected wind at its hold (the air's east, north velocity, m/s; the
     scenario's ``wind:``), used by the timed release unless the vehicle reports its own (WIND).
+    ``check_winds`` (timed release): the winds the vehicles report, before any is released, in;
+    a reason to refuse the whole fleet, or None (fleet.wind_guard).
 
     Timed (default): each vehicle at its own instant so that all pass A at one predicted instant
     T0 (``at_utc_s`` if given, else the earliest the fleet can make). ``simultaneous``: all at
@@ -275,8 +278,9 @@ def release_fleet(
             results.update(_release_together([prepared[v] for v in going], at_utc_s, clock))
         elif going:
             timed = _Timed(
-                clock, model, position_source or read_global_position, time_scale, winds or {}
-            )
+                clock, model, position_source or read_global_position, time_scale, winds or {},
+                check_winds,
+            )  # fmt: skip
             ready = {v: prepared[v] for v in going}
             results.update(timed.release(ready, at_utc_s, allow_partial, on_schedule))
     return [results[v] for v in ids]
@@ -373,6 +377,7 @@ class _Timed:
     read_position: PositionSource
     time_scale: float
     winds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    check_winds: Callable[[Mapping[str, tuple[float, float]]], str | None] | None = None
 
     def release(
         self,
@@ -392,6 +397,13 @@ class _Timed:
         observed = {
             v: obs for v in ready if v not in results and (obs := observations.get(v)) is not None
         }
+        if self.check_winds is not None and observed:
+            measured = {v: o.wind for v, o in observed.items() if o.wind is not None}
+            reason = self.check_winds(measured)
+            if reason is not None:  # the fleet was deconflicted as a whole: none goes
+                held = [core.Refusal(v, reason) for v in ready if v not in results]
+                results.update(_refused(held, ready))
+                return results
         models = {v: ready[v].model or self.model for v in observed}
         now = self.clock.time()
         prediction = core.predict(geometries, models, observed, now, at_utc_s, scale, self.winds)
