@@ -113,7 +113,8 @@ def fly_keep_time(
         done = subprocess.run(command, capture_output=True, text=True, timeout=900, env=env)
         out = json.loads(done.stdout[done.stdout.index("{") :])
         rel = out["vehicles"]
-        assert all(r["acknowledged"] for r in rel), (rel, done.stderr[-2000:])
+        refused = {r["id"]: r.get("error") for r in rel if not r["acknowledged"]}
+        assert not refused, (refused, done.stderr[-2000:])
         common = {float(r["predicted_a_utc_s"]) for r in rel}
         assert len(common) == 1, rel  # one T0 for the fleet
         cli.update(cli_rc=done.returncode, cli=out)
