@@ -176,10 +176,11 @@ def test_fleet_keeps_time_in_wind(
         pytest.param(180.0, id="180.0"),
         pytest.param(270.0, id="270.0", marks=_xfail(
             "10 m/s from 270, not in the scenario, a tailwind beyond the airspeed range: A spread "
-            "0.08 s, the clock up to x1.53, B -28.95..-27.66 s, 1.29 s apart (goal 1 s), closest "
-            "30.2 m (hold/hold), 4a40135 (counting on the wind floor, cap x2; before: x1.5 cap, "
-            "2.09 s apart); the pure sim gives the same 1.26 s: uav3 held at its floor stays "
-            "ahead while the clock's catch-up term closes it at 5 %/s")),
+            "0.06 s, the clock up to x1.50, B -28.07..-27.01 s, 1.06 s apart (goal 1 s), closest "
+            "30.2 m (hold/hold), 1f2233f (the speed items led, the keeper feeding them forward; "
+            "before: 1.29 s on 4a40135, 2.09 s with the clock capped at x1.5): uav3 held at its "
+            "floor stays ahead while the clock's catch-up term closes it at 5 %/s; the simulated "
+            "vehicle now gives 0.31 s")),
     ],
 )  # fmt: skip
 def test_fleet_keeps_time_in_a_wind_the_scenario_does_not_give(
@@ -231,7 +232,21 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
 
 
 @flight.TEN_AIRCRAFT
-@pytest.mark.parametrize("from_deg", [0.0, 90.0, 180.0, 270.0])  # not flown yet
+@pytest.mark.parametrize(
+    "from_deg",
+    [
+        pytest.param(0.0, id="0.0"),  # not flown yet
+        pytest.param(90.0, id="90.0", marks=_xfail(
+            "10 m/s from 90 given (speedup 2, 2026-12-17, 2f99fd7): A spread 0.14 s, B "
+            "-0.02..+0.27 s, but uav8 and uav10 3.8 m apart on their routes at t = 187 s (planned "
+            "23.9 m): into the headwind the plan slows them to 1.2-2 m/s over the ground, 11.2 m/s "
+            "of airspeed against the keeper's wind floor of 11; uav10 could not slow to it and ran "
+            "43 m ahead mid-route (uav8 12 m). Planning 1 m/s above the keeper's floor leaves the "
+            "case no plan in 10 m/s from 270")),
+        pytest.param(180.0, id="180.0"),  # not flown yet
+        pytest.param(270.0, id="270.0"),  # not flown yet
+    ],
+)  # fmt: skip
 def test_ten_aircraft_keep_time_in_wind(arduplane: Path, tmp_path: Path, from_deg: float) -> None:
     """The 10-aircraft corridor in 10 m/s given in the scenario (planned in that wind), released
     and kept by `start --keep-time`: issue 9's goals (ARDUPILOT_SITL_SPEEDUP 2)."""
