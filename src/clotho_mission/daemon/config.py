@@ -6,6 +6,7 @@
     api: {bind: 127.0.0.1, port: 8765, token_file: /etc/clotho-mission/token}
     log: /var/log/clotho-mission/commands.jsonl # every command sent, one JSON line each
     time_keeping: {enabled: true, period_s: 1.0}
+    # time_keeping: {shared_clock: {enabled: true, peers: [2, 3], timeout_s: 5}}  # one fleet clock
     release: {mode: timed}                      # or simultaneous: released at T0 itself
     clock: {max_offset_s: 0.25}                 # GPS time vs host clock, refused beyond
     # clock: {time_scale: 10}                   # beside a simulator at x10 only (see below)
@@ -16,7 +17,10 @@ problem worded by the project's one formatter (``daemon.yaml: api.port: expected
 ``clock.time_scale`` (default 1) is for a simulator that runs faster than the wall clock (SITL's
 ``--speedup``, ``clotho-mission simulate``): the daemon then keeps the vehicle's time, its GPS
 time from SYSTEM_TIME advanced at that rate (:class:`clotho_mission.fleet.clock.VehicleClock`),
-so T0 and the schedule are in vehicle seconds. Relative paths are relative to the file. The
+so T0 and the schedule are in vehicle seconds. ``time_keeping.shared_clock`` (off by default)
+shares one fleet schedule clock with the daemons of the vehicles ``peers`` (their autopilots'
+system ids) over MAVLink (:mod:`clotho_mission.control.clock_share`); a peer silent for
+``timeout_s`` (default 5, more than ``period_s``) is dropped. Relative paths are relative to the file. The
 token file must exist and hold a token of at least :data:`MIN_TOKEN_CHARS` characters.
 """
 
@@ -79,6 +83,14 @@ class ApiConfig:
 
 
 @dataclass(frozen=True)
+class SharedClockConfig:
+    """``time_keeping.shared_clock``: the peers' vehicle system ids, and when one is dropped."""
+
+    peers: tuple[int, ...]
+    timeout_s: float = 5.0
+
+
+@dataclass(frozen=True)
 class DaemonConfig:
     source: Path
     vehicle: VehicleConfig
@@ -92,6 +104,8 @@ class DaemonConfig:
     max_offset_s: float = DEFAULT_MAX_OFFSET_S
     #: a simulator's speed-up: the daemon then runs on the vehicle's GPS time (1: aircraft)
     time_scale: float = 1.0
+    #: the fleet clock shared with the peers' daemons (None: this vehicle keeps the plan's clock)
+    shared_clock: SharedClockConfig | None = None
 
     def fleet(self) -> FleetConfig:
         """A one-vehicle fleet, so the fleet's verified upload and release serve the daemon."""
@@ -132,11 +146,23 @@ class _ApiModel(_Model):
     token_file: RequiredText
 
 
+SysId = Annotated[int, integer("a system id in [1, 255]", 1, 255, optional=False)]
+
+
+class _SharedClockModel(_Model):
+    enabled: Bool = False
+    peers: list[SysId] = []
+    timeout_s: Annotated[
+        float, number("a number of seconds in (0, 60]", lambda x: 0 < x <= 60, optional=False)
+    ] = 5.0
+
+
 class _TimeKeepingModel(_Model):
     enabled: Bool = True
     period_s: Annotated[
         float, number("a number of seconds in [0.1, 10]", lambda x: 0.1 <= x <= 10, optional=False)
     ] = 1.0
+    shared_clock: _SharedClockModel = _SharedClockModel()
 
 
 class _ReleaseModel(_Model):
@@ -186,6 +212,8 @@ def _parse(problems: Problems, raw: dict[str, Any], source: Path) -> DaemonConfi
     token = None
     if model is not None:
         token = _read_token(problems, base / model.api.token_file, model.api.token_file)
+    if model is not None:
+        _check_shared_clock(problems, model)
     if problems or model is None or token is None:
         if not problems:
             problems.at((), "invalid daemon file")
@@ -211,7 +239,38 @@ def _parse(problems: Problems, raw: dict[str, Any], source: Path) -> DaemonConfi
         release_mode=model.release.mode,
         max_offset_s=model.clock.max_offset_s,
         time_scale=model.clock.time_scale,
+        shared_clock=_shared_clock(model.time_keeping.shared_clock),
     )
+
+
+def _shared_clock(m: _SharedClockModel) -> SharedClockConfig | None:
+    return SharedClockConfig(tuple(m.peers), m.timeout_s) if m.enabled else None
+
+
+def _check_shared_clock(problems: Problems, model: _DaemonModel) -> None:
+    """What the types cannot say: peers other than this vehicle, each once, a timeout longer
+    than a step, and a clock to share only when time is kept."""
+    keeping, shared = model.time_keeping, model.time_keeping.shared_clock
+    where = ("time_keeping", "shared_clock")
+    if not shared.enabled:
+        return
+    if not keeping.enabled:
+        problems.at((*where, "enabled"), "expected false while time_keeping.enabled is false")
+    if not shared.peers:
+        problems.at((*where, "peers"), "expected the peers' vehicle system ids, got none")
+    if model.vehicle.sysid in shared.peers:
+        problems.at(
+            (*where, "peers"),
+            f"expected the other vehicles' system ids, got this vehicle's {model.vehicle.sysid}",
+        )
+    if len(set(shared.peers)) != len(shared.peers):
+        problems.at((*where, "peers"), f"expected each system id once, got {shared.peers}")
+    if not shared.timeout_s > keeping.period_s:
+        problems.at(
+            (*where, "timeout_s"),
+            f"expected more than time_keeping.period_s ({keeping.period_s:g} s), "
+            f"got {shared.timeout_s:g}",
+        )
 
 
 def _read_token(problems: Problems, path: Path, given: str) -> str | None:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from typing import Any
 
+from clotho_mission.daemon.clock_link import SharedClock
 from clotho_mission.daemon.config import DaemonConfig
 from clotho_mission.daemon.lifecycle import Event, Kind, State, Status, TransitionRefused, apply
 from clotho_mission.daemon.plans import AcceptedPlan, accept_plan
@@ -114,6 +115,11 @@ class Daemon:
         self.plan: AcceptedPlan | None = None
         self._keeping: _Keeping | None = None
         self.last_airspeed_ms: float | None = None
+        #: the fleet clock shared with the peers' daemons (time_keeping.shared_clock)
+        self.shared: SharedClock | None = None
+        if config.shared_clock is not None and config.time_keeping:
+            sysid = int(config.vehicle.sysid or 1)
+            self.shared = SharedClock(config.shared_clock, sysid, vehicle)  # type: ignore[arg-type]
 
     # ---- state ---------------------------------------------------------------------------------
 
@@ -364,22 +370,35 @@ class Daemon:
             self._apply(Event(Kind.LINK_LOST))
             return
         self._apply(Event(Kind.LINK_REGAINED))
+        was = self.status.state
         status = self._apply(Event(Kind.PROGRESS, seq=seq))
+        t0 = status.t0_utc_s
+        if status.state is State.ARRIVED and was is not State.ARRIVED and self._keeping:
+            if self.shared is not None and t0 is not None:  # the next vehicle leads at once
+                k = self._keeping
+                self._shared("farewell", self.shared.farewell, k.keeper, k.state, t0)
         if status.state is not State.KEEPING_TIME or not self.config.time_keeping:
             return
-        assert self.plan is not None and status.t0_utc_s is not None and telemetry is not None
+        assert self.plan is not None and t0 is not None and telemetry is not None
         if self._keeping is None:
-            keeper = self.keeper_factory(self.plan.vehicle, status.t0_utc_s)
+            keeper = self.keeper_factory(self.plan.vehicle, t0)
             self._keeping = _Keeping(keeper, keeper.initial())
+        k = self._keeping
         try:
-            state, airspeed = self._keeping.keeper.step(
-                # at the position's reception, not now (it waited in the link's queue)
-                self._keeping.state, telemetry, telemetry.t_utc_s - status.t0_utc_s
-            )
+            # at the position's reception, not now (it waited in the link's queue)
+            if self.shared is None:
+                state, airspeed = k.keeper.step(k.state, telemetry, telemetry.t_utc_s - t0)
+            else:
+                now = self.clock.time()
+                tau, rate = self.shared.clock(k.keeper, k.state, t0, now)
+                t_s = tau + rate * (telemetry.t_utc_s - now) - t0
+                state, airspeed = k.keeper.step(k.state, telemetry, t_s, rate)  # type: ignore[call-arg]
         except Exception as exc:  # a controller fault must never stop the daemon
             LOG.error("time keeper failed (the last command stays): %s", exc)
             return
-        self._keeping.state = state
+        k.state = state
+        if self.shared is not None:
+            self._shared("broadcast", self.shared.broadcast, k.keeper, state, t0)
         # a value is sent even when it equals the last one: the keeper owns the deadband, and
         # re-sends on purpose after the mission's own speed item overwrote the demand
         if airspeed is not None:
@@ -388,6 +407,12 @@ class Daemon:
                 self.last_airspeed_ms = airspeed
             except ClothoError as exc:
                 LOG.warning("airspeed command not acknowledged: %s", exc)
+
+    def _shared(self, what: str, send: Any, keeper: Any, state: Any, t0: float) -> None:
+        try:
+            send(keeper, state, t0, self.clock.time())
+        except ClothoError as exc:  # the peers drop this vehicle after their timeout
+            LOG.warning("shared clock: %s not sent: %s", what, exc)
 
     # ---- status --------------------------------------------------------------------------------
 
@@ -398,4 +423,6 @@ class Daemon:
         out["time_keeping"] = self.config.time_keeping
         out["last_airspeed_ms"] = self.last_airspeed_ms
         out["host_utc_s"] = self.clock.time()
+        if self.shared is not None:
+            out["shared_clock"] = self.shared.status(out["host_utc_s"])
         return out

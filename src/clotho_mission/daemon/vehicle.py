@@ -220,6 +220,23 @@ class MavlinkVehicle:
             return None  # no SYSTEM_TIME, or no GPS fix yet (ArduPilot sends 0)
         return int(msg.time_unix_usec) / 1e6, received
 
+    def broadcast(self, message_type: int, payload: bytes) -> None:
+        """V2_EXTENSION to every daemon of the fleet (through the autopilot's routing; not
+        logged: it commands nothing)."""
+        self.link().send_v2_extension(message_type, payload)
+
+    def extensions(self) -> list[tuple[int, bytes]]:
+        """Every V2_EXTENSION received from the other daemons since the last call, oldest first
+        (they speak with this link's own ground ids: every daemon opens its link with them)."""
+        link = self.link()
+        got: list[tuple[int, bytes]] = []
+        while True:
+            msg = link.recv(("V2_EXTENSION",), source_system=link.source_system,
+                            source_component=link.source_component, timeout_s=0)  # fmt: skip
+            if msg is None:
+                return got
+            got.append((int(msg.message_type), bytes(msg.payload)))
+
     def telemetry(self) -> Telemetry:
         sysid, compid = int(self.vehicle.sysid or 1), self.vehicle.compid
         # a VehicleClock (beside a simulator at a speed-up) counts `scale` seconds per host second

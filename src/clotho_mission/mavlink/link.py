@@ -344,23 +344,10 @@ class Link:
         self, target_system: int, target_component: int, item: MissionItem
     ) -> None:
         self._send(
-            "mission_item_int",
-            target_system,
-            target_component,
-            item.seq,
-            item.frame,
-            item.command,
-            int(item.current),
-            int(item.autocontinue),
-            item.param1,
-            item.param2,
-            item.param3,
-            item.param4,
-            item.x,
-            item.y,
-            item.z,
-            item.mission_type,
-        )
+            "mission_item_int", target_system, target_component, item.seq, item.frame,
+            item.command, int(item.current), int(item.autocontinue), item.param1, item.param2,
+            item.param3, item.param4, item.x, item.y, item.z, item.mission_type,
+        )  # fmt: skip
 
     def send_mission_request_list(
         self, target_system: int, target_component: int, mission_type: int = 0
@@ -407,6 +394,12 @@ class Link:
     ) -> None:
         """PARAM_SET of one REAL32 parameter (ArduPilot converts to the parameter's own type)."""
         self._send("param_set", target_system, target_component, name.encode(), value, _REAL32)
+
+    def send_v2_extension(self, message_type: int, payload: bytes) -> None:
+        """V2_EXTENSION to everybody (target 0: autopilots forward it on all their links)."""
+        if len(payload) > 249:
+            raise ValueError("a V2_EXTENSION payload has at most 249 bytes")
+        self._send("v2_extension", 0, 0, 0, message_type, list(payload.ljust(249, b"\0")))
 
     def send_setup_signing(
         self, target_system: int, target_component: int, key: bytes, initial_timestamp: int

@@ -7,7 +7,9 @@ thread falls behind (a busy machine) it steps on until it has caught up, so vehi
 ``speedup x`` host time since the start and a ground side keeping time with ``--time-scale`` at
 the same factor (``start``, :mod:`clotho_mission.fleet.release`) sees the vehicles where they
 are. Each vehicle owns one loopback UDP socket and answers whoever sent last (``udpin`` on the
-vehicle, so its connection string for the ground side is ``udpout:127.0.0.1:PORT``). Each tick's
+vehicle, so its connection string for the ground side is ``udpout:127.0.0.1:PORT``). A
+broadcast from one vehicle's ground side (no target, or target 0: the daemons' shared clock) is
+forwarded to the others' as ArduPilot's routing and a fleet radio network would. Each tick's
 true position is recorded for the flown figures (:mod:`clotho_mission.sim.flown`).
 
 Use it as a context manager::
@@ -48,6 +50,9 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 #: at most this many ticks are stepped before the sockets are served again
 MAX_CATCH_UP_TICKS = 20
+#: broadcasts ArduPilot's MAVLink_routing does not forward (HEARTBEAT it forwards its own way:
+#: not modelled)
+NOT_FORWARDED = frozenset({"HEARTBEAT", "RADIO", "RADIO_STATUS", "ADSB_VEHICLE", "BAD_DATA"})
 
 
 @dataclass(frozen=True)
@@ -232,11 +237,25 @@ class FlyingFleet:
             return
         for msg in msgs:
             target = getattr(msg, "target_system", None)
+            if (target is None or int(target) == 0) and msg.get_type() not in NOT_FORWARDED:
+                self._forward(k, msg)
             if target is None or int(target) not in (0, k.sysid):
                 continue
             with self._lock:
                 replies = self.autopilot.handle(k.sysid, msg)
             self._send(k.sysid, replies)
+
+    def _forward(self, k: _Socket, msg: Any) -> None:
+        """A broadcast from one vehicle's ground side, as ArduPilot's routing forwards it (its
+        bytes as received) and the fleet's radio network carries it: to every other vehicle's
+        ground side that has spoken (a route learned)."""
+        data = bytes(msg.get_msgbuf())
+        for other in self._sockets:
+            if other is not k and other.peer is not None:
+                try:
+                    other.sock.sendto(data, other.peer)
+                except OSError:
+                    pass
 
     def _send(self, sysid: int, msgs: Sequence[Any]) -> None:
         k = self._sockets[self.autopilot.index[sysid]]
