@@ -59,3 +59,35 @@ def test_unknown_and_missing_keys_are_named(tmp_path: Path):
     assert f"{path}: lgo:" in text
     for key in ("inbox", "state", "api", "log"):
         assert f"{path}: {key}: required key is missing" in text or f"{path}: {key}:" in text
+
+
+def test_the_shared_clock_is_off_unless_asked_and_names_its_peers(tmp_path: Path):
+    assert load_daemon_config(write_config(tmp_path, "udpout:127.0.0.1:9", 1)).shared_clock is None
+    keeping = {"shared_clock": {"enabled": True, "peers": [2, 3]}}
+    config = load_daemon_config(
+        write_config(tmp_path, "udpout:127.0.0.1:9", 1, time_keeping=keeping)
+    )
+    assert config.shared_clock is not None
+    assert config.shared_clock.peers == (2, 3) and config.shared_clock.timeout_s == 5.0
+
+
+@pytest.mark.parametrize(
+    ("time_keeping", "message"),
+    [
+        ({"shared_clock": {"enabled": True}}, "peers: expected the peers' vehicle system ids, got none"),
+        ({"shared_clock": {"enabled": True, "peers": [2, 1]}}, "peers: expected the other vehicles' system ids, got this vehicle's 1"),
+        ({"shared_clock": {"enabled": True, "peers": [2, 2]}}, "peers: expected each system id once, got [2, 2]"),
+        ({"shared_clock": {"enabled": True, "peers": [2, 300]}}, "peers[1]: expected a system id in [1, 255], got 300"),
+        ({"shared_clock": {"enabled": True, "peers": [2], "timeout_s": 1.0}}, "timeout_s: expected more than time_keeping.period_s (1 s), got 1"),
+        ({"enabled": False, "shared_clock": {"enabled": True, "peers": [2]}}, "enabled: expected false while time_keeping.enabled is false"),
+        ({"shared_clock": {"enabled": True, "peers": [2], "leader": 1}}, "shared_clock.leader:"),
+    ],
+)  # fmt: skip
+def test_a_bad_shared_clock_names_the_key_and_exits_2(
+    tmp_path: Path, capsys, time_keeping, message
+):
+    path = write_config(tmp_path, "udpout:127.0.0.1:9", 1, time_keeping=time_keeping)
+    assert main(["daemon", "--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: time_keeping.shared_clock." in err and message in err, err
+    assert "Traceback" not in err

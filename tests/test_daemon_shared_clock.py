@@ -18,6 +18,7 @@ import logging
 import os
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -197,3 +198,75 @@ def test_the_daemons_agree_on_one_clock_and_say_so(flights):
     last = [next(s["shared_clock"] for s in reversed(statuses[k]) if s["state"] == "keeping_time")
             for k in SHARED]  # fmt: skip
     assert max(c["min_rate"] for c in last) - min(c["min_rate"] for c in last) < 0.03, last
+
+
+# ---- the daemon's adapter, without a flight ------------------------------------------------------
+
+
+class FakePort:
+    def __init__(self):
+        self.sent: list[tuple[int, bytes]] = []
+        self.inbox: list[tuple[int, bytes]] = []
+
+    def broadcast(self, message_type: int, payload: bytes) -> None:
+        self.sent.append((message_type, payload))
+
+    def extensions(self) -> list[tuple[int, bytes]]:
+        got, self.inbox = self.inbox, []
+        return got
+
+
+@pytest.fixture(scope="module")
+def case1_keeper():
+    from daemon_support import case1_plan
+
+    plan = fleet_plan_from_dict(case1_plan())
+    return keeper_for(plan, plan.vehicles[0].id)
+
+
+def test_a_daemon_that_hears_nobody_keeps_its_own_clock_and_says_so(case1_keeper):
+    from clotho_mission.control import clock_share as share
+    from clotho_mission.daemon.clock_link import SharedClock
+    from clotho_mission.daemon.config import SharedClockConfig
+
+    t0 = 1_800_000_000.0
+    port = FakePort()
+    shared = SharedClock(SharedClockConfig((2, 3)), 1, port)
+    assert shared.status(t0)["mode"] == "not started"
+    state = case1_keeper.initial()
+    assert shared.clock(case1_keeper, state, t0, t0 + 10.0) == (t0 + 10.0, 1.0)  # the plan's
+    status = shared.status(t0 + 10.0)
+    assert status["mode"] == "alone" and "never heard [2, 3]" in status["note"], status
+    assert status["peers"]["2"]["heard"] == "never"
+    shared.broadcast(case1_keeper, state, t0, t0 + 10.0)
+    ((message_type, payload),) = port.sent
+    x = share.decode(message_type, payload)
+    assert x is not None and x.sysid == 1 and x.leader == 1 and x.in_flight
+    assert not x.active  # not located on its path yet: it does not bound the rate
+    assert x.arrival_utc_s == pytest.approx(t0 + case1_keeper.trajectory.arrival_s)
+
+
+def test_a_daemon_follows_the_lowest_peer_in_flight_and_ignores_the_rest(case1_keeper):
+    from clotho_mission.control import clock_share as share
+    from clotho_mission.daemon.clock_link import SharedClock
+    from clotho_mission.daemon.config import SharedClockConfig
+
+    t0 = 1_800_000_000.0
+    port = FakePort()
+    shared = SharedClock(SharedClockConfig((1, 3)), 2, port)
+    leader = share.ClockInputs(1, t0 + 20.0, True, True, 3.0, 18.0, 1.0, 12.0, 25.0, t0 + 146,
+                               t0 + 15.0, 0.8, 1)  # fmt: skip
+    port.inbox = [
+        (share.MESSAGE_TYPE + 1, share.encode(replace(leader, rate=0.5))),  # not ours
+        (share.MESSAGE_TYPE, share.encode(replace(leader, sysid=9, rate=0.5))),  # not a peer
+        (share.MESSAGE_TYPE, share.encode(leader)),
+    ]
+    tau, rate = shared.clock(case1_keeper, case1_keeper.initial(), t0, t0 + 21.0)
+    assert rate == 0.8 and tau == pytest.approx(t0 + 15.0 + 0.8 * 1.0)
+    status = shared.status(t0 + 21.0)
+    assert status["mode"] == "following" and status["leader"] == 1
+    assert status["peers"]["1"]["heard"] == "fresh" and status["peers"]["3"]["heard"] == "never"
+    assert status["lag_s"] == pytest.approx(21.0 - 15.8)
+    shared.farewell(case1_keeper, case1_keeper.initial(), t0, t0 + 21.0)
+    x = share.decode(*port.sent[-1])
+    assert x is not None and not x.in_flight and x.leader == 1 and x.rate == 0.8

@@ -9,5 +9,7 @@ no clock: time and measurements come in as arguments, commands go out as values.
 - :mod:`.speed_law` the airspeed controller: feed-forward of the planned speed corrected for
   the wind, PI on the along-track error, saturation, rate limit, anti-windup, a deadband;
 - :mod:`.fleet_clock` one schedule clock for the fleet whose rate slows or hastens every vehicle
-  together when one cannot keep the schedule inside its airspeed range.
+  together when one cannot keep the schedule inside its airspeed range;
+- :mod:`.clock_share` that clock shared between daemons over MAVLink: the V2_EXTENSION payload,
+  the peer table, one leader by lowest system id.
 """

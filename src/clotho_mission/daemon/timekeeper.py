@@ -13,7 +13,10 @@ MAV_CMD_DO_CHANGE_SPEED (speed type airspeed, param2 exactly as returned: the au
 convention, ArduPlane's equivalent airspeed; converting from true airspeed is the controller's
 job), acknowledged and logged as one JSON line. A step that raises is logged and skipped: the last
 command stays in force.
-``state`` is the controller's own immutable value, first from ``initial()``; after a daemon
+With ``time_keeping.shared_clock`` (:mod:`.clock_link`) ``t_s`` is the fleet's shared
+schedule time and the call is ``step(state, telemetry, t_s, rate)`` with that clock's rate
+(control.keeper.ScheduleKeeper's signature; the clock reads the keeper's error, reference speed,
+deficit and floor, so it needs that keeper). ``state`` is the controller's own immutable value, first from ``initial()``; after a daemon
 restart a fresh ``initial()`` is used (the controller must cope with a cold start mid-route).
 """
 
