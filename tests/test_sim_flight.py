@@ -119,3 +119,38 @@ def test_the_wind_the_vehicle_sends_is_decoded_by_the_ground_side():
     assert tel.wind_from_deg == pytest.approx(270.0, abs=0.01)
     assert obs is not None and obs.wind == pytest.approx((6.0, 0.0), abs=0.01)
     assert asked is not None and asked.wind == pytest.approx((6.0, 0.0), abs=0.01)
+
+
+def test_a_broadcast_from_one_vehicles_ground_side_reaches_the_others_as_sent():
+    """As ArduPilot's routing forwards a message with target 0 (or none) on its other links and a
+    fleet radio carries it: the daemons' shared-clock V2_EXTENSION from vehicle 1's side reaches
+    vehicles 2 and 3's sides byte for byte (its sender's ids kept); a command addressed to
+    vehicle 1 does not, nor does a heartbeat (ArduPilot forwards those its own way)."""
+    frame = EnuFrame(Origin(HOME.lat_deg, HOME.lon_deg, HOME.alt_m))
+    specs = [SimVehicleSpec(k, HOME, 30.0 * k) for k in (1, 2, 3)]
+    with FlyingFleet.start(specs, frame, speedup=5.0) as f:
+        links = [
+            open_link(v.connection, source_component=191 + k) for k, v in enumerate(f.vehicles)
+        ]
+        try:
+            for link, k in zip(links, (1, 2, 3), strict=True):  # each side has spoken
+                assert link.wait_heartbeat(source_system=k, timeout_s=5.0) is not None
+            links[0].send_v2_extension(0xC10C, b"clock")
+            links[0].send_command_long(1, 1, 511, (33.0, 1e6))  # SET_MESSAGE_INTERVAL to 1
+            got = [
+                link.recv(("V2_EXTENSION",), source_system=255, source_component=191,
+                          timeout_s=2.0)
+                for link in links[1:]
+            ]  # fmt: skip
+            time.sleep(0.3)
+            commands = [
+                link.recv(("COMMAND_LONG", "HEARTBEAT"), source_system=255, source_component=191,
+                          timeout_s=0)
+                for link in links[1:]
+            ]  # fmt: skip
+        finally:
+            for link in links:
+                link.close()
+    assert all(g is not None and bytes(g.payload[:5]) == b"clock" for g in got), got
+    assert all(g.message_type == 0xC10C and g.target_system == 0 for g in got)
+    assert commands == [None, None]
