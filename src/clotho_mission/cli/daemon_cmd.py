@@ -31,6 +31,7 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     # imported here, when the command runs: `clotho-mission --help` stays fast
+    from clotho_mission.cli.start_cmd import airspeed_range
     from clotho_mission.daemon.api import ApiServer
     from clotho_mission.daemon.config import load_daemon_config
     from clotho_mission.daemon.inbox import Inbox
@@ -54,12 +55,22 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(clock, VehicleClock):
         anchor_on_vehicle(vehicle, clock, log)
 
-    # time_keeping.enabled: the schedule keeper (control.keeper) on the accepted plan; the daemon
-    # calls the factory only when it is enabled (otherwise the mission's own speeds are flown)
+    # time_keeping.enabled: the schedule keeper (control.keeper) on the accepted plan, inside the
+    # vehicle's own airspeed range; the daemon calls the factory only when it is enabled
+    # (otherwise the mission's own speeds are flown)
     def current_plan() -> dict[str, Any] | None:
         return daemon.plan.document if daemon.plan is not None else None
 
-    daemon = Daemon(config, vehicle, clock, keeper_factory=keeper_factory(current_plan))
+    def make_keeper(vehicle_plan: Any, t0_utc_s: float) -> Any:
+        # the vehicle's own commandable range (ArduPlane AIRSPEED_MIN/MAX), as `start
+        # --keep-time` reads it: a DO_CHANGE_SPEED outside it is ignored, and the shared clock
+        # must count on the floor the vehicle will fly, not on the plan's
+        v = config.vehicle
+        link = (vehicle.link(), int(v.sysid or 1), v.compid)
+        own = airspeed_range(link, vehicle_plan.mission.autopilot, v, clock)
+        return keeper_factory(current_plan, airspeed_range=own)(vehicle_plan, t0_utc_s)
+
+    daemon = Daemon(config, vehicle, clock, keeper_factory=make_keeper)
     status = daemon.resume()
     log.info("%s: %s (state %s)", config.vehicle.id, config.vehicle.connection, status.state.value)
     inbox = Inbox(config.inbox)
