@@ -18,8 +18,8 @@ import pytest
 import yaml
 
 from clotho_mission.control.wind_check import predict
-from clotho_mission.formats.fleet_plan import write_fleet_plan
 from clotho_mission.fleet.wind_guard import wind_guard
+from clotho_mission.formats.fleet_plan import write_fleet_plan
 from clotho_mission.mission.airspeed import eas_to_tas
 from clotho_mission.pipeline import plan_scenario, run_pipeline
 from clotho_mission.scenario.loader import load_scenario
