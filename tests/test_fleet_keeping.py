@@ -11,6 +11,7 @@ of B's finish line.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -348,3 +349,40 @@ def test_a_vehicle_held_at_the_wind_floor_hastens_the_fleet_together(case3):
     assert max(errors.values()) - min(errors.values()) <= 1.0, errors
     assert rows[0].max_rate > 1.05, rows[0]
     assert rows[0].arrival_deviation_s == pytest.approx(np.mean(list(errors.values())), abs=2.0)
+
+
+class NoGroundSpeedSimFleet(StaleSimFleet):
+    """The fleet's positions 1 s old when read, as StaleSimFleet, and without VFR_HUD's ground
+    speed (a stream the autopilot was not asked for)."""
+
+    def telemetry(self, vehicle_id: str) -> Telemetry:
+        return replace(super().telemetry(vehicle_id), groundspeed_ms=None)
+
+
+def _wide_b(plan, radius_m: float):
+    """``plan`` with B's acceptance radius (its NAV_WAYPOINT's param2) set to ``radius_m``."""
+    from clotho_mission.control.progress import PathTrack
+    from clotho_mission.fleet.keeper import route_items
+
+    vehicles = []
+    for v in plan.vehicles:
+        b = route_items(plan, v.mission.items, PathTrack.from_path(v.path)).seqs[-1]
+        items = tuple(replace(it, param2=radius_m) if k == b else it
+                      for k, it in enumerate(v.mission.items))  # fmt: skip
+        vehicles.append(replace(v, mission=replace(v.mission, items=items)))
+    return replace(plan, vehicles=tuple(vehicles))
+
+
+def test_the_loop_times_b_at_its_finish_line_not_at_the_autopilots_switch(case3):
+    """The autopilot moves on to the item after B up to B's acceptance radius before it (60 m
+    here: 3 s at 20 m/s). The loop times B where the aircraft crosses B's finish line, between
+    two fixes, as the simulated truth and the SITL harness do: within 0.05 s of the simulated
+    crossing, with positions once a second, 1 s old, and no VFR_HUD ground speed. Before, it timed
+    B at the step that saw the switch (without a ground speed) or extrapolated from the last fix
+    before it: here 2-3 s early; in ArduPlane SITL `start --keep-time` called a vehicle 1.1 s early
+    that the harness measured 0.5 s late (case 3 in 10 m/s from 90, given)."""
+    plan = _wide_b(case3, 60.0)
+    rows, errors, _ = fly_kept(plan, Wind.constant(0.0, 0.0), NoGroundSpeedSimFleet, after_s=30.0)
+    assert all(r.state == "passed B" for r in rows), rows
+    for r in rows:
+        assert r.arrival_error_s == pytest.approx(errors[r.id], abs=0.05)

@@ -14,6 +14,7 @@ Schedule error ``e = s_planned(t) - s_est`` (m): positive = behind schedule.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -54,6 +55,14 @@ class PathTrack:
     @property
     def length_m(self) -> float:
         return float(self.s_m[-1])
+
+    def past_b_m(self, east_m: float, north_m: float) -> float:
+        """How far a position is past B's finish line (m; < 0 before it): along the path's end
+        tangent, the line through B across it (what a flown arrival is timed at)."""
+        de = float(self.east_m[-1] - self.east_m[-2])
+        dn = float(self.north_m[-1] - self.north_m[-2])
+        d = math.hypot(de, dn) or 1.0
+        return ((east_m - float(self.east_m[-1])) * de + (north_m - float(self.north_m[-1])) * dn) / d
 
 
 @dataclass(frozen=True, eq=False)

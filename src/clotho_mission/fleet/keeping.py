@@ -38,6 +38,10 @@ from clotho_mission.formats.fleet_plan import FleetPlan
 
 #: the fleet clock's settings (control.fleet_clock's defaults)
 SHARED_CLOCK = ClockParams()
+#: after the mission moved past B, its finish line is watched this long (vehicle s) for the crossing
+FINISH_WAIT_S = 30.0
+#: a crossing of the finish line counts while on the route only this close to B (m)
+NEAR_B_M = 200.0
 #: a vehicle still short of B this long (vehicle seconds) after its planned arrival is given up on
 GIVE_UP_AFTER_S = 600.0
 
@@ -173,6 +177,9 @@ class _Vehicle:
     row: KeepingRow
     finished: bool = False
     last: tuple[float, float, float] | None = None  # (t, s, ground speed) at the last fix
+    finish: tuple[float, float] | None = None  # (t, metres past B's finish line) at the last fix
+    done_at_s: float = math.nan  # when the keeper saw B passed (its mission moved on)
+    crossed_s: float = math.nan  # when it crossed B's finish line, if before that
 
 
 def keep_fleet_time(
@@ -308,13 +315,25 @@ def _step(
             note = f" (not acknowledged: {exc})"
     st = v.state
     arrival_error = row.arrival_error_s
+    crossed = _crossing(v, telemetry, t_s)
+    near_b = math.isfinite(st.s_m) and st.s_m > v.keeper.track.length_m - NEAR_B_M
+    if crossed is not None and not st.done and near_b:  # crossed before the mission moved on
+        v.crossed_s = crossed
     if st.done and not was_done:
-        arrival_error = _passage_of_b(v, t_s) - v.arrival_s
-    elif math.isfinite(st.s_m) and math.isfinite(st.error_m):
+        v.done_at_s = t_s
+        crossed = v.crossed_s if math.isfinite(v.crossed_s) else crossed
+    elif not st.done and math.isfinite(st.s_m) and math.isfinite(st.error_m):
         ground = telemetry.groundspeed_ms
         v.last = (t_s, st.s_m, float(ground) if ground is not None else math.nan)
+    if st.done and not math.isfinite(arrival_error):
+        if crossed is not None:
+            arrival_error = crossed - v.arrival_s
+        elif t_s - v.done_at_s > FINISH_WAIT_S or v.finish is None:
+            arrival_error = _passage_of_b(v, v.done_at_s) - v.arrival_s
     speed = float(v.keeper.trajectory.v_at(max(tau_s, 0.0)))
-    if st.done:
+    if st.done and not math.isfinite(arrival_error):
+        state = "passing B"
+    elif st.done:
         state, v.finished = "passed B", True
     elif t_s > v.arrival_s + GIVE_UP_AFTER_S:
         state, v.finished = "gave up (B not reached)", True
@@ -326,6 +345,23 @@ def _step(
         row, t_s=t_s, s_m=st.s_m, error_m=st.error_m, error_s=st.error_m / max(speed, 0.1),
         airspeed_ms=sent, state=state + note, commands=commands, arrival_error_s=arrival_error,
     )  # fmt: skip
+
+
+def _crossing(v: _Vehicle, telemetry: Any, t_s: float) -> float | None:
+    """When the vehicle crossed B's finish line between its last fix and this one (its own plan
+    time, interpolated), or None; remembers this fix. The autopilot moves on to the item after B
+    up to its acceptance radius before B: timed from that switch, or extrapolated from the last
+    fix before it, an arrival was off by up to 1.6 s (SITL, case 3 in 10 m/s from 90)."""
+    if telemetry.lat_deg is None or telemetry.lon_deg is None:
+        return None
+    k = v.keeper
+    e, n, _ = k.frame.to_enu(telemetry.lat_deg, telemetry.lon_deg, k.home_amsl_m + k.altitude_m)
+    past = k.track.past_b_m(float(e), float(n))
+    before, v.finish = v.finish, (t_s, past)
+    if before is None or past < 0.0 or before[1] >= 0.0 or t_s <= before[0]:
+        return None
+    t0, f0 = before
+    return t0 + (t_s - t0) * (-f0) / (past - f0)
 
 
 def _passage_of_b(v: _Vehicle, t_s: float) -> float:
