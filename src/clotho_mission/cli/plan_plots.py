@@ -1,24 +1,34 @@
-"""The ``plan`` command's PNG plots, drawn by a helper process while the pipeline goes on.
+"""The ``plan`` command's PNG plots, drawn by a forked child process while the pipeline goes on.
 
 paths.png needs only the paths, and distances.png, speeds.png and accelerations.png only the
 schedules: the pipeline hands them over as soon as they exist (``run_pipeline``'s ``on_paths`` and
-``on_timing``), and one forked helper process draws them (importing matplotlib there) while this
-process deconflicts, builds the missions and verifies, which leaves a core free on a 2-core
-machine. The helper returns each PNG's bytes and this process writes them, so the files are those
-the same functions draw in this process, byte for byte (the tests compare both ways).
+``on_timing``), and one forked child process draws them (importing matplotlib there) while this
+process deconflicts, builds the missions and verifies. The child returns each PNG's bytes and this
+process writes them, so the files are those the same functions draw in this process, byte for byte
+(the tests compare both ways).
 
-The helper is forked only while no other thread runs (forking with threads is unsafe: a progress
-display runs one); a job that cannot be handed over then is drawn by :meth:`PlanPlots.finish`,
-in the helper if a thread-free moment came, else here.
+The child is a plain ``os.fork`` with two pipes, not a process pool: a pool holds a thread in
+this process, and the later stages' helpers (``clotho_mission.forked``) fork only while no other
+thread runs, so with a pool they all ran in this process. The child is forked only while no other
+thread runs (a progress display runs one); a job that cannot be handed over then is drawn by
+:meth:`PlanPlots.finish`, in the child if a thread-free moment came, else here.
+
+A plot the child could not draw (it raised, or the child died) is drawn again here by
+:meth:`PlanPlots.finish`, after a warning on stderr that says what the child reported: so an error
+in the drawing is raised here as itself, and no file is silently missing.
 """
 
 from __future__ import annotations
 
-import multiprocessing
+import contextlib
+import os
+import pickle
+import signal
+import struct
 import sys
 import threading
+import traceback
 from collections.abc import Callable
-from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -30,9 +40,31 @@ if TYPE_CHECKING:
 #: the files in the order the command lists them
 NAMES = ("paths", "distances", "speeds", "accelerations")
 
+#: the pipes' capacity asked for (bytes; Linux), so that handing the schedules over never waits
+#: for the child to finish the plot it is drawing (they pickle to ~0.1 MB for 8 aircraft)
+_PIPE_BYTES = 1 << 20
+_LENGTH = struct.Struct("<Q")
+
+Jobs = dict[str, tuple[Any, ...]]
+
+#: this process's ends of a running child's pipes: closed in any process forked later (another
+#: helper), so that the child sees its jobs pipe close when this process closes it
+_PARENT_ENDS: set[int] = set()
+
+
+def _close_parent_ends() -> None:  # pragma: no cover - runs in a forked process
+    for fd in _PARENT_ENDS:
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _PARENT_ENDS.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_close_parent_ends)
+
 
 def _render(name: str, args: tuple[Any, ...]) -> bytes:
-    """One PNG's bytes (in the helper, or here)."""
+    """One PNG's bytes (in the child, or here)."""
     if name == "paths":
         from clotho_mission.report.path_plot import render_paths_png
 
@@ -51,10 +83,14 @@ class PlanPlots:
         self.out = out
         self.scenario = scenario
         self.parallel = parallel
-        self._pool: ProcessPoolExecutor | None = None
-        self._jobs: dict[str, tuple[Any, ...]] = {}
-        self._futures: dict[str, Future[bytes]] = {}
+        self._child: _PlotChild | None = None
+        self._jobs: Jobs = {}
         self._paths: dict[str, PlannedPath] = {}
+
+    @property
+    def handed_over(self) -> frozenset[str]:
+        """The plots the child has been given (drawn there, unless it fails)."""
+        return frozenset() if self._child is None else frozenset(self._child.sent)
 
     def on_paths(self, paths: dict[str, PlannedPath]) -> None:
         self._paths = paths
@@ -77,35 +113,39 @@ class PlanPlots:
 
     def _add(self, name: str, args: tuple[Any, ...]) -> None:
         self._jobs[name] = args
-        self._hand_over()
+        if name in ("paths", NAMES[-1]):  # the paths, or all three schedules' plots at once
+            self._hand_over()
 
-    def _hand_over(self) -> None:
-        """Submit every job not handed over yet, if the helper runs or can be forked now."""
+    def _hand_over(self, fork: bool = True) -> None:
+        """Give the child every job it has not got, forking it first if ``fork`` and it can be
+        forked now."""
         if not self.parallel:
             return
-        if self._pool is None:
-            if threading.active_count() > 1:
+        if self._child is None:
+            if not fork or not hasattr(os, "fork") or threading.active_count() > 1:
                 return
-            sys.stdout.flush()
-            sys.stderr.flush()
-            context = multiprocessing.get_context("fork")
-            self._pool = ProcessPoolExecutor(max_workers=1, mp_context=context)
-        for name, args in self._jobs.items():
-            if name not in self._futures:
-                self._futures[name] = self._pool.submit(_render, name, args)
+            self._child = _PlotChild(dict(self._jobs))  # forked holding the jobs so far
+            return
+        new = {name: args for name, args in self._jobs.items() if name not in self._child.sent}
+        if new:
+            self._child.send(new)
 
     def finish(self) -> list[Path]:
         """Wait for (or draw) every plot, write the PNGs atomically; their paths in NAMES order."""
         from clotho_mission.formats.atomic import write_bytes_atomic
 
-        self._hand_over()
-        written = []
+        self._hand_over(fork=False)  # no child yet: nothing else runs now, so draw them here
+        drawn: dict[str, bytes] = {}
         try:
+            if self._child is not None:
+                drawn, failures = self._child.collect()
+                for line in failures:
+                    print(f"warning: plots: {line}; drawing it here", file=sys.stderr)
+            written = []
             for name in NAMES:
                 if name not in self._jobs:
                     continue
-                future = self._futures.get(name)
-                data = future.result() if future is not None else _render(name, self._jobs[name])
+                data = drawn[name] if name in drawn else _render(name, self._jobs[name])
                 target = self.out / f"{name}.png"
                 write_bytes_atomic(target, data)
                 written.append(target)
@@ -114,6 +154,137 @@ class PlanPlots:
         return written
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+        """Stop the child, if it still runs (an error elsewhere): nothing it drew is written."""
+        if self._child is not None:
+            self._child.stop()
+            self._child = None
+
+
+class _PlotChild:
+    """A forked process that draws the jobs it is forked with and those sent to it, then, once
+    this process closes the jobs pipe, sends back every PNG (or the traceback that stopped one).
+
+    It writes nothing before the jobs pipe is closed, and this process reads nothing before it
+    closes it: neither can wait for the other while both wait."""
+
+    def __init__(self, jobs: Jobs):
+        self.sent = set(jobs)
+        job_read, job_write = os.pipe()
+        result_read, result_write = os.pipe()
+        for fd in (job_write, result_write):
+            with contextlib.suppress(AttributeError, OSError):  # not Linux: the default size
+                import fcntl
+
+                fcntl.fcntl(fd, fcntl.F_SETPIPE_SZ, _PIPE_BYTES)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        pid = os.fork()
+        if pid == 0:  # pragma: no cover - the child
+            os.close(job_write)
+            os.close(result_read)
+            _child_main(jobs, job_read, result_write)
+        os.close(job_read)
+        os.close(result_write)
+        _PARENT_ENDS.update((job_write, result_read))
+        self.pid: int | None = pid
+        self._jobs_fd: int | None = job_write
+        self._results_fd: int | None = result_read
+
+    def send(self, jobs: Jobs) -> None:
+        assert self._jobs_fd is not None, "the jobs pipe is closed"
+        data = pickle.dumps(jobs, protocol=pickle.HIGHEST_PROTOCOL)
+        try:
+            _write_all(self._jobs_fd, _LENGTH.pack(len(data)) + data)
+        except OSError:  # the child died: finish() reports it and draws these here
+            return
+        self.sent |= set(jobs)
+
+    def collect(self) -> tuple[dict[str, bytes], list[str]]:
+        """The PNGs the child drew, and a line for each plot it did not (or for its death)."""
+        self._close_jobs()
+        assert self._results_fd is not None and self.pid is not None
+        _PARENT_ENDS.discard(self._results_fd)
+        with os.fdopen(self._results_fd, "rb") as pipe:
+            data = pipe.read()
+        self._results_fd = None
+        _, status = os.waitpid(self.pid, 0)
+        self.pid = None
+        results: dict[str, tuple[bool, Any]] = {}
+        failures: list[str] = []
+        try:
+            results = pickle.loads(data) if status == 0 else {}
+        except Exception as e:  # noqa: BLE001 - reported, and drawn here
+            failures.append(f"the helper process's answer did not unpickle ({e})")
+        if status != 0:
+            failures.append(f"the helper process ended with status {status}")
+        drawn: dict[str, bytes] = {}
+        for name, (ok, value) in results.items():
+            if ok:
+                drawn[name] = value
+            else:
+                last = value.strip().splitlines()[-1] if value.strip() else "?"
+                failures.append(f"the helper process could not draw {name}.png ({last})")
+        return drawn, failures
+
+    def stop(self) -> None:
+        """End the child without its answer (nothing to do once collected)."""
+        self._close_jobs()
+        if self.pid is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signal.SIGTERM)
+            os.waitpid(self.pid, 0)
+            self.pid = None
+        if self._results_fd is not None:
+            _PARENT_ENDS.discard(self._results_fd)
+            os.close(self._results_fd)
+            self._results_fd = None
+
+    def _close_jobs(self) -> None:
+        if self._jobs_fd is not None:
+            _PARENT_ENDS.discard(self._jobs_fd)
+            os.close(self._jobs_fd)
+            self._jobs_fd = None
+
+
+def _child_main(jobs: Jobs, job_read: int, result_write: int) -> None:  # pragma: no cover
+    """The child: draw, read more jobs until the pipe closes, send every result, exit."""
+    code = 1
+    try:
+        results: dict[str, tuple[bool, Any]] = {}
+        while True:
+            for name, args in jobs.items():
+                try:
+                    results[name] = (True, _render(name, args))
+                except Exception:  # noqa: BLE001 - sent back: the parent reports it, draws again
+                    results[name] = (False, traceback.format_exc())
+            header = _read_exact(job_read, _LENGTH.size)
+            if header is None:
+                break
+            body = _read_exact(job_read, _LENGTH.unpack(header)[0])
+            if body is None:
+                break
+            jobs = pickle.loads(body)
+        _write_all(result_write, pickle.dumps(results, protocol=pickle.HIGHEST_PROTOCOL))
+        code = 0
+    except BaseException:  # noqa: BLE001 - the parent sees the status and draws them itself
+        pass
+    finally:
+        os._exit(code)
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def _read_exact(fd: int, size: int) -> bytes | None:
+    """``size`` bytes from ``fd``, or None if it closes first."""
+    parts = []
+    while size:
+        part = os.read(fd, min(size, 1 << 20))
+        if not part:
+            return None
+        parts.append(part)
+        size -= len(part)
+    return b"".join(parts)
