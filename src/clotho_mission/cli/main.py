@@ -12,6 +12,7 @@ never a traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -64,13 +65,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
     except ClothoError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return exc.exit_status
+        code = exc.exit_status
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        code = 130
+    if argv is None and getattr(args, "exit_at_once", False):
+        _exit_at_once(code)
+    return code
+
+
+def _exit_at_once(code: int) -> None:
+    """End the program now, skipping the interpreter's teardown: a command that has written its
+    files and reaped its children sets ``exit_at_once`` (``plan``: freeing numpy, scipy,
+    shapely, OR-Tools and matplotlib module by module took 0.2-0.7 s after the work was done).
+    Only for the program itself (``argv`` None), never for a caller of :func:`main`."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more can reach it
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -51,7 +51,8 @@ def register(subparsers: Any) -> None:
         help="processes that plan the aircraft's paths (default: one per core; 1: serial); the "
         "paths do not depend on it",
     )
-    p.set_defaults(func=run)
+    # its files are written and its helpers reaped when it returns: the program then ends at once
+    p.set_defaults(func=run, exit_at_once=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -85,7 +86,8 @@ def _run(
     from clotho_mission.pipeline import run_pipeline
 
     out = Path(args.out)
-    plots = None if args.no_plots else PlanPlots(out, scenario)
+    # --workers 1: nothing forked, the plots too are drawn here
+    plots = None if args.no_plots else PlanPlots(out, scenario, parallel=args.workers != 1)
     with Progress(
         TextColumn("{task.description:<14}"),
         BarColumn(),
