@@ -12,8 +12,9 @@ import matplotlib
 
 matplotlib.use("Agg")  # no display: render to memory, then write atomically
 
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib import rcParams  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import PathPatch  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 
@@ -22,6 +23,8 @@ from clotho_mission.geometry.path import Path  # noqa: E402
 
 #: samples along a path at most this far apart (m)
 _STEP_M = 5.0
+#: a break between two pieces of one line
+_GAP = np.full((1, 2), np.nan)
 
 
 def _ring_codes(ring: Sequence[tuple[float, float]]) -> tuple[list[tuple[float, float]], list[int]]:
@@ -50,15 +53,17 @@ def render_paths_png(
     """The figure as PNG bytes. ``vehicles`` are (id, Path, routes_used); a route is anything with
     east_m, north_m, heading_rad (planning.Route). Routes are drawn as thin dashed lines across the
     plot, zones filled red, each path in its own colour with its start (circle) and goal (square)."""
-    fig, ax = plt.subplots(figsize=(8.0, 7.0), dpi=110)
-    try:
+    # a bare Figure (no pyplot figure manager to create and close): the same pixels
+    fig = Figure(figsize=(8.0, 7.0), dpi=110)
+    ax = fig.add_subplot()
+    if True:
         xs: list[float] = []
         ys: list[float] = []
         for zone in zones:
             ax.add_patch(_zone_patch(zone))
             xs += [p[0] for p in zone.exterior]
             ys += [p[1] for p in zone.exterior]
-        colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        colours = rcParams["axes.prop_cycle"].by_key()["color"]
         samples = []
         for _, path, _ in vehicles:
             s = path.sample_spacing(_STEP_M)
@@ -87,12 +92,16 @@ def render_paths_png(
             ax.plot(
                 s.east_m, s.north_m, lw=2.0, color=colour, label=f"{vid}: {path.length_m:.1f} m"
             )
-            # turns (curved pieces) drawn over the path in a darker tone
+            # turns (curved pieces) drawn over the path in a darker tone: one line, the pieces
+            # apart (NaN between them), instead of an artist a piece
+            pieces = []
             for seg in path.segments:
                 if seg.kind == "line":
                     continue
                 local = np.linspace(0.0, seg.length_m, max(2, int(seg.length_m / 2.0) + 1))
-                xy = seg.position_at(local)
+                pieces += [seg.position_at(local)[:, :2], _GAP]
+            if pieces:
+                xy = np.concatenate(pieces[:-1])
                 ax.plot(xy[:, 0], xy[:, 1], lw=3.0, color=colour, alpha=0.6, solid_capstyle="butt")
             e0, n0, h0 = path.start_pose
             e1, n1, h1 = path.end_pose
@@ -118,8 +127,6 @@ def render_paths_png(
             ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
         buffer = io.BytesIO()
         fig.savefig(buffer, format="png", bbox_inches="tight")
-    finally:
-        plt.close(fig)
     return buffer.getvalue()
 
 
