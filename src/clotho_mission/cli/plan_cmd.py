@@ -96,13 +96,16 @@ def _run(
         console=err,
         transient=True,
         disable=args.json or not err.is_terminal,
+        # redrawn at each step, not by a refresh thread: with no other thread running the
+        # plots' child and the later stages' helpers can fork (cli.plan_plots, forked)
+        auto_refresh=False,
     ) as bar:
         tasks: dict[str, Any] = {}
 
         def progress(stage: str, done: int, total: int, note: str) -> None:
             if stage not in tasks:
                 tasks[stage] = bar.add_task(stage, total=total, note="")
-            bar.update(tasks[stage], completed=done, total=total, note=note)
+            bar.update(tasks[stage], completed=done, total=total, note=note, refresh=True)
 
         try:
             result = run_pipeline(
