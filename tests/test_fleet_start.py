@@ -308,8 +308,9 @@ def test_timed_start_puts_every_vehicle_over_a_at_one_instant(tmp_path: Path):
         assert r.sent_at_utc_s >= r.release_at_utc_s
         # flown from where the aircraft is at its release, it passes A at T0
         assert circling.passage(sysid, r.release_at_utc_s) == pytest.approx(t0, abs=0.1)
-    # each vehicle read for the schedule, and twice again before its release
-    assert sorted(s for s, _ in circling.reads) == [51] * 3 + [52] * 3 + [53] * 3
+    # each vehicle read for the schedule (once more for the WIND it does not send), and twice
+    # again before its release
+    assert sorted(s for s, _ in circling.reads) == [51] * 4 + [52] * 4 + [53] * 4
 
 
 def test_timed_start_at_means_the_instant_the_fleet_passes_a(tmp_path: Path):

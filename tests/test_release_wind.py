@@ -147,3 +147,29 @@ def test_the_release_takes_the_scenarios_wind_unless_the_vehicle_reports_its_own
     own = replace(obs, wind=(1.0, -2.0))
     assert hold_wind(own, winds["uav1"]) == (1.0, -2.0)
     assert hold_wind(obs, None) == (0.0, 0.0)
+
+
+def test_an_observation_whose_wind_came_late_keeps_the_vehicles_last_one():
+    """Ten SITL instances at x2 under load: a WIND answer can miss its 0.3 s, and a release then
+    predicted in still air passed A 11.5 s late in 10 m/s. A reading without WIND is asked once
+    more when none came yet, and otherwise carries the vehicle's last WIND of this release."""
+    from types import SimpleNamespace
+
+    from clotho_mission.fleet.clock import ManualClock
+    from clotho_mission.fleet.release import _Timed
+    from clotho_mission.fleet.release_core import Observation
+    from clotho_mission.flight.release_model import PursuitModel
+
+    answers = [None, (3.0, -4.0), None, None]  # the winds the vehicle's readings bring, in turn
+    calls = []
+
+    def read(link, sysid, compid, clock):
+        calls.append(sysid)
+        return Observation(0.0, 41.0, 14.0, 0.0, 18.0, wind=answers[len(calls) - 1])
+
+    timed = _Timed(ManualClock(), PursuitModel(), read, 1.0)
+    p = SimpleNamespace(link=None, sysid=1, vehicle=SimpleNamespace(id="uav1", compid=1))
+    first = timed._read("uav1", p)  # no wind in the first answer: asked again, and it came
+    assert first.wind == (3.0, -4.0) and len(calls) == 2
+    later = timed._read("uav1", p)  # late again: the last one, no second request
+    assert later.wind == (3.0, -4.0) and len(calls) == 3

@@ -81,8 +81,7 @@ __all__ = [
 
 #: how long to wait for a GLOBAL_POSITION_INT after asking for one
 POSITION_TIMEOUT_S = 2.0
-#: how long to wait, after the position, for the WIND asked for with it (ArduPilot answers in
-#: one loop, tens of milliseconds; a vehicle without WIND costs this much per observation)
+#: how long to wait, after the position, for the WIND asked for with it (ArduPilot: tens of ms)
 WIND_TIMEOUT_S = 0.3
 #: longest single sleep while waiting for --at, so a long wait stays interruptible
 _WAIT_STEP_S = 1.0
@@ -378,6 +377,7 @@ class _Timed:
     time_scale: float
     winds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     check_winds: Callable[[Mapping[str, tuple[float, float]]], str | None] | None = None
+    _winds: dict[str, tuple[float, float] | None] = field(default_factory=dict)  # last WIND
 
     def release(
         self,
@@ -432,7 +432,7 @@ class _Timed:
         def observe(v: str) -> Observation | ReleaseResult | None:
             p = ready[v]
             try:
-                return self.read_position(p.link, p.sysid, p.vehicle.compid, self.clock)
+                return self._read(v, p)
             except ClothoError as exc:
                 return ReleaseResult(v, p.seq, False, error=strip_vehicle(str(exc), v))
 
@@ -455,6 +455,18 @@ class _Timed:
             waited += CIRCLING_POLL_S
             gather(todo)
 
+    def _read(self, vehicle_id: str, p: _Prepared) -> Observation | None:
+        """One observation; a WIND come late (SITL: A 11.5 s off) is asked again once, or the last."""
+        obs = self.read_position(p.link, p.sysid, p.vehicle.compid, self.clock)
+        if obs is not None and obs.wind is None and vehicle_id not in self._winds:
+            obs = self.read_position(p.link, p.sysid, p.vehicle.compid, self.clock) or obs
+            self._winds[vehicle_id] = obs.wind  # None: it sends none (PX4), not asked again
+        if obs is not None and obs.wind is not None:
+            self._winds[vehicle_id] = obs.wind
+        elif obs is not None and self._winds.get(vehicle_id) is not None:
+            obs = replace(obs, wind=self._winds[vehicle_id])
+        return obs
+
     def _release_one(self, p: _Prepared, plan: core.Plan) -> ReleaseResult:
         """Run one vehicle's timing machine on the clock: wait, re-read, re-time, send."""
         assert p.geometry is not None
@@ -471,7 +483,7 @@ class _Timed:
                         predicted_a_utc_s=command.predicted_a_utc_s,
                     )
                 try:
-                    obs = self.read_position(p.link, p.sysid, p.vehicle.compid, self.clock)
+                    obs = self._read(p.vehicle.id, p)
                 except ClothoError:
                     obs = None  # keep the last estimate
                 state, _ = core.step(state, core.Observed(obs))
