@@ -107,6 +107,45 @@ def test_certified_search_finds_the_episodes_of_the_pair_search(monkeypatch, see
     assert found >= 8
 
 
+
+@pytest.mark.parametrize(
+    "other",
+    [
+        _line(400.0, 0.0, 0.0, 1500.0),  # trailing on the same line
+        _line(0.0, RADIUS_M - 0.5, 0.0, 1400.0),  # parallel, grazing: no sample 1 m inside
+        _line(0.0, RADIUS_M - 3.0, 0.0, 1400.0),  # parallel, nearly tangent: a wide band
+    ],
+    ids=["trailing", "grazing", "tangent"],
+)
+def test_certified_search_settles_round_speeds_and_grazing_circles(monkeypatch, other):
+    """At 18 m/s every 0.25 s a quarter of the centres sit on odd arc lengths (halfway between
+    table points on the multiples of 2 m), and a circle grazing i's path has no inner run: the
+    search must still settle nearly all of them, and find what the pair search finds."""
+    index = PathIndex.build(_me(), 0.5)
+    traj = constant_speed(other.length_m, 18.0)
+    times = np.arange(0.0, 120.0, 0.25)
+
+    def episodes(step_m):
+        monkeypatch.setattr(conflicts, "CERTIFY_STEP_M", step_m)
+        return find_episodes(index, "o", other, traj, radius_m=RADIUS_M, check_times_s=times)
+
+    certified_sets = conflicts._certified_sets
+    unsettled = [0, 0]
+
+    def counting(*args):
+        first, last, ok = certified_sets(*args)
+        unsettled[0] += int((~ok).sum())
+        unsettled[1] += len(ok)
+        return first, last, ok
+
+    want = episodes(None)
+    monkeypatch.setattr(conflicts, "_certified_sets", counting)
+    got = episodes(2.0)
+    assert len(want) >= 1 and unsettled[1] > 200
+    _same(want, got)
+    assert unsettled[0] < 0.02 * unsettled[1]
+
+
 def test_one_run_rows_link_as_the_union_find_links():
     rng = np.random.default_rng(5)
     for _ in range(200):

@@ -33,6 +33,9 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from clotho_mission.geometry.path import Path
+from clotho_mission.timing.run_sets import BLOCK as _BLOCK
+from clotho_mission.timing.run_sets import MAX_DIRECT as _MAX_DIRECT
+from clotho_mission.timing.run_sets import direct_sets, merge_rows, span
 from clotho_mission.timing.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
@@ -165,8 +168,8 @@ def find_episodes(
 CERTIFY_STEP_M: float | None = 2.0
 #: widest uncertain band (samples, each side) the certified search checks; wider: pair search
 _MAX_BAND = 32
-#: circle centres per block of the certified search's band checks (bounds its memory)
-_BLOCK = 16384
+#: the table points sit this fraction of a step past the multiples of the step
+_TABLE_SHIFT = 0.381966
 
 
 def _circle_runs(
@@ -186,7 +189,7 @@ def _circle_runs(
         return _pair_runs(index, xy, k, radius_m, np.arange(n_rows))
     first, last, ok = _certified_sets(index, other_path, sigma, xy, radius_m, CERTIFY_STEP_M)
     ok_rows: NDArray[np.bool_] = np.asarray(ok.reshape(n_rows, k).all(axis=1))
-    rr, ff, ll = _merge_rows(first.reshape(n_rows, k), last.reshape(n_rows, k), ok_rows)
+    rr, ff, ll = merge_rows(first.reshape(n_rows, k), last.reshape(n_rows, k), ok_rows)
     bad = np.nonzero(~ok_rows)[0]
     if len(bad) == 0:
         return rr, ff, ll
@@ -270,20 +273,28 @@ def _certified_sets(
     (triangle inequality, with 1e-6 m to spare for rounding), so when both sets are single runs
     of samples only the few in between (the band, each side) are compared with the centre
     itself: with the same squared-distance test as the k-d tree. The set is certified when the
-    band's inside samples continue the inner run without a gap."""
+    band's inside samples continue the inner run without a gap. A grazing or tangent circle (no
+    inner run, or a band wider than _MAX_BAND) whose outer set is one run of at most
+    _MAX_DIRECT samples has every sample of it compared with the centre, and is certified when
+    those inside are one run or none. The table points sit _TABLE_SHIFT of a step past the
+    multiples of ``step_m``: at the multiples, a trajectory at a round speed put a fifth of a
+    trailing pair's centres exactly halfway between two of them, too far from both to settle."""
     n_s = len(index.s_m)
     c = len(sigma)
     half = 0.5 * step_m
-    a = np.rint(sigma / step_m).astype(np.intp)
+    # table points off the round arc lengths: a schedule at a round speed puts many centres
+    # at round arc lengths, which halfway between two points on the round ones would leave
+    shift = _TABLE_SHIFT * step_m
+    a = np.rint((sigma - shift) / step_m).astype(np.intp)
     a_u, ca = np.unique(a, return_inverse=True)
-    y = other_path.sample(np.minimum(a_u * step_m, other_path.length_m)).xy
+    y = other_path.sample(np.clip(a_u * step_m + shift, 0.0, other_path.length_m)).xy
     pairs = cKDTree(y).sparse_distance_matrix(
         index.tree, radius_m + half + 1e-6, output_type="ndarray"
     )
     na = len(a_u)
     inner = pairs["v"] <= radius_m - half - 1e-6
-    o_lo, o_hi, o_n = _span(pairs["i"], pairs["j"], na, n_s)
-    i_lo, i_hi, i_n = _span(pairs["i"][inner], pairs["j"][inner], na, n_s)
+    o_lo, o_hi, o_n = span(pairs["i"], pairs["j"], na, n_s)
+    i_lo, i_hi, i_n = span(pairs["i"][inner], pairs["j"][inner], na, n_s)
     none = o_n == 0
     left, right = i_lo - o_lo, o_hi - i_hi
     table_ok = none | (
@@ -297,7 +308,12 @@ def _certified_sets(
     ok = table_ok[ca] & near
     first = np.full(c, n_s, dtype=np.intp)
     last = np.full(c, -1, dtype=np.intp)
-    todo = np.nonzero(ok & ~none[ca])[0]
+    # a grazing or tangent circle (no inner run, or a wide band) whose outer set is one short
+    # run: every sample of that run compared with the centre itself
+    direct = ~table_ok & (o_n > 0) & (o_n == o_hi - o_lo + 1) & (o_n <= _MAX_DIRECT)
+    settle = np.nonzero(direct[ca] & near)[0]
+    direct_sets(index.xy, xy, radius_m, settle, o_lo[ca], o_n[ca], first, last, ok)
+    todo = np.nonzero(ok & table_ok[ca] & ~none[ca])[0]
     if len(todo) == 0:
         return first, last, ok
     width = int(max(left[ca[todo]].max(), right[ca[todo]].max(), 1))
@@ -321,43 +337,6 @@ def _certified_sets(
         last[sel] = i_hi[t] + counts[1]
         ok[sel[gaps]] = False
     return first, last, ok
-
-
-def _span(
-    owner: NDArray[np.intp], sample: NDArray[np.intp], n: int, n_s: int
-) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
-    """Per owner 0..n-1: lowest and highest sample and how many (n_s, -1, 0 for none)."""
-    lo = np.full(n, n_s, dtype=np.intp)
-    hi = np.full(n, -1, dtype=np.intp)
-    np.minimum.at(lo, owner, sample)
-    np.maximum.at(hi, owner, sample)
-    return lo, hi, np.bincount(owner, minlength=n).astype(np.intp)
-
-
-def _merge_rows(
-    first: NDArray[np.intp], last: NDArray[np.intp], rows_ok: NDArray[np.bool_]
-) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
-    """Runs of the union of each row's one-run sets ([first, last], first > last: none) for
-    the rows in ``rows_ok``: (row, first, last) by row, then by first. Sets that overlap or
-    touch (consecutive indices) are one run, as in :func:`_runs`."""
-    rows = np.nonzero(rows_ok)[0]
-    f, ell = first[rows], last[rows]
-    order = np.argsort(f, axis=1, kind="stable")
-    f = np.take_along_axis(f, order, axis=1)
-    ell = np.take_along_axis(ell, order, axis=1)
-    present = f <= ell  # the empty sets sort last (first = n_s)
-    reach = np.maximum.accumulate(np.where(present, ell, -1), axis=1)
-    before = np.concatenate([np.full((len(rows), 1), -2, dtype=np.intp), reach[:, :-1]], axis=1)
-    start = present & (f > before + 1)
-    k = f.shape[1]
-    pos = np.nonzero(present.ravel())[0]
-    if len(pos) == 0:
-        empty = np.zeros(0, dtype=np.intp)
-        return empty, empty, empty
-    starts = np.nonzero(start.ravel())[0]
-    run = (np.cumsum(start.ravel()) - 1)[pos]
-    ends = pos[np.concatenate([np.nonzero(np.diff(run))[0], [len(run) - 1]])]
-    return rows[starts // k], f.ravel()[starts], reach.ravel()[ends]
 
 
 #: largest (check times x samples) table :func:`_runs` marks; beyond it, a sort
