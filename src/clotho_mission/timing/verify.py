@@ -159,41 +159,72 @@ def separation(
             pos[k] = traj.positions(path, grid[:n]).xy
         return pos[k]
 
-    out: list[PairSeparation] = []
     slack = 2.0 * v_top * dt  # the most the distance can drop between two samples
-    for i, jj in pairs:
-        n_valid = int(np.searchsorted(grid, min(arrival[i], arrival[jj]) + 1e-9, side="right"))
-        if n_valid == 0:
-            continue
-        dr = separation_m(positions(jj)[:n_valid], positions(i)[:n_valid], alt[jj], alt[i])
-        k_min = int(np.argmin(dr))
-        cand = {k_min}
-        low = np.nonzero(dr < safety_distance_m + slack)[0]
-        if len(low):
-            inner = low[(low > 0) & (low < n_valid - 1)]
-            local = inner[(dr[inner] <= dr[inner - 1]) & (dr[inner] <= dr[inner + 1])]
-            cand.update(int(x) for x in local)
-            cand.update(int(x) for x in low[[0, -1]])
-        best = (math.inf, 0.0, (0.0, 0.0))
-        t_lim = min(arrival[i], arrival[jj])
-        _, pi_, ti, _ = items[i]
-        _, pj, tj, _ = items[jj]
-        # every candidate's fine grid at once (each aircraft sampled in one call), then the
-        # candidates in time order as one by one: the first strict minimum wins
-        fine = np.stack(
-            [
-                np.linspace(max(grid[k] - dt, 0.0), min(grid[k] + dt, t_lim), 201)
-                for k in sorted(cand)
-            ]
-        )
-        xi = ti.positions(pi_, fine.ravel()).xy
-        xj = tj.positions(pj, fine.ravel()).xy
+    out: list[PairSeparation] = []
+    for b0 in range(0, len(pairs), _REFINE_BLOCK):
+        block = []
+        for i, jj in pairs[b0 : b0 + _REFINE_BLOCK]:
+            n_valid = int(np.searchsorted(grid, min(arrival[i], arrival[jj]) + 1e-9, side="right"))
+            if n_valid == 0:
+                continue
+            dr = separation_m(positions(jj)[:n_valid], positions(i)[:n_valid], alt[jj], alt[i])
+            k_min = int(np.argmin(dr))
+            cand = {k_min}
+            low = np.nonzero(dr < safety_distance_m + slack)[0]
+            if len(low):
+                inner = low[(low > 0) & (low < n_valid - 1)]
+                local = inner[(dr[inner] <= dr[inner - 1]) & (dr[inner] <= dr[inner + 1])]
+                cand.update(int(x) for x in local)
+                cand.update(int(x) for x in low[[0, -1]])
+            t_lim = min(arrival[i], arrival[jj])
+            fine = np.stack(
+                [
+                    np.linspace(max(grid[k] - dt, 0.0), min(grid[k] + dt, t_lim), 201)
+                    for k in sorted(cand)
+                ]
+            )
+            block.append((i, jj, fine))
+        out += _refine(items, alt, block)
+    return out
+
+
+#: pairs whose fine grids are sampled together (each aircraft's positions in one call)
+_REFINE_BLOCK = 2000
+
+
+def _refine(
+    items: Sequence[tuple[str, Path, Trajectory, float]],
+    alt: FloatArray,
+    block: list[tuple[int, int, FloatArray]],
+) -> list[PairSeparation]:
+    """Each pair's closest approach on its candidates' fine grids (``fine``: one row per
+    candidate, in time order): the first strict minimum over the rows. Every aircraft is
+    sampled at all its pairs' fine times in one call (positions are computed point by point,
+    so they are those of one call per pair)."""
+    times: dict[int, list[FloatArray]] = {}
+    used: dict[int, int] = {}
+    at: list[tuple[int, int]] = []  # per pair: where its i and its j times start
+    for i, jj, fine in block:
+        at.append((used.get(i, 0), used.get(jj, 0)))
+        for k in (i, jj):
+            times.setdefault(k, []).append(fine.ravel())
+            used[k] = used.get(k, 0) + fine.size
+    xy = {}
+    for k, parts in times.items():
+        _, path, traj, _ = items[k]
+        xy[k] = traj.positions(path, np.concatenate(parts)).xy
+    out = []
+    for (i, jj, fine), (a_i, a_j) in zip(block, at, strict=True):
+        size = fine.size
+        xi = xy[i][a_i : a_i + size]
+        xj = xy[jj][a_j : a_j + size]
         df = separation_m(xi, xj, alt[i], alt[jj]).reshape(fine.shape)
+        best = (math.inf, 0.0, (0.0, 0.0))
         for row in range(len(fine)):
             m = int(np.argmin(df[row]))
             if df[row, m] < best[0]:
-                at = row * fine.shape[1] + m
-                mid = 0.5 * (xi[at] + xj[at])
+                w = row * fine.shape[1] + m
+                mid = 0.5 * (xi[w] + xj[w])
                 best = (float(df[row, m]), float(fine[row, m]), (float(mid[0]), float(mid[1])))
         out.append(PairSeparation(items[i][0], items[jj][0], best[0], best[1], best[2]))
     return out
