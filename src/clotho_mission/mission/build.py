@@ -62,7 +62,6 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
-import shapely
 from numpy.typing import NDArray
 
 from clotho_mission.errors import MissionError
@@ -76,6 +75,7 @@ from clotho_mission.mission.densify import (
     curve_samples,
     densify,
     grown_zone_union,
+    points_clearance_m,
     polyline_clearance_m,
 )
 from clotho_mission.mission.items import (
@@ -206,7 +206,7 @@ def build_mission(
     samples = curve_samples(path)
     planned_clearance = math.inf
     if union is not None:
-        planned_clearance = float(np.min(shapely.distance(shapely.points(samples.xy), union)))
+        planned_clearance = points_clearance_m(samples.xy, union)
 
     tol = settings.max_deviation_m
     limit = settings.max_deviation_m * MAX_TOLERANCE_FACTOR

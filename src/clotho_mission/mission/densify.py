@@ -199,6 +199,38 @@ def leg_clearances(east: FloatArray, north: FloatArray, union: Any | None) -> Fl
     return clearance
 
 
+#: path samples per box of :func:`points_clearance_m`'s pruning
+CLEARANCE_CHUNK = 256
+
+
+def points_clearance_m(xy: FloatArray, union: Any) -> float:
+    """The least distance from the points ``xy`` (N, 2) to the zone union (0 inside a zone):
+    ``min(shapely.distance(points, union))``, the same value, without measuring every point
+    against every zone. The points are cut into runs of :data:`CLEARANCE_CHUNK`; a run's
+    bounding box is no farther from a zone than any of its points, so a (run, zone) whose
+    boxes are farther apart than the distance of some point to some zone cannot hold the
+    minimum and is skipped; every other run is measured point by point against that zone (the
+    union's distance is the least over its polygons, each measured by the same GEOS call)."""
+    parts = shapely.get_parts(union)
+    if len(xy) == 0:
+        return math.inf
+    starts = np.arange(0, len(xy), CLEARANCE_CHUNK)
+    lo = np.minimum.reduceat(xy, starts, axis=0)
+    hi = np.maximum.reduceat(xy, starts, axis=0)
+    box = shapely.bounds(parts)  # (P, 4): xmin, ymin, xmax, ymax
+    below = box[None, :, :2] - hi[:, None, :]  # (runs, parts, 2): the part past the run
+    above = lo[:, None, :] - box[None, :, 2:]  # the run past the part
+    gap = np.maximum(np.maximum(below, above), 0.0)
+    bound = np.hypot(gap[..., 0], gap[..., 1])  # no point of the run is closer to the part
+    firsts = shapely.points(xy[starts])
+    best = float(np.min(shapely.distance(firsts[:, None], parts[None, :])))
+    for run, part in zip(*np.nonzero(bound <= best + 1e-6), strict=True):
+        a = int(starts[run])
+        pts = shapely.points(xy[a : a + CLEARANCE_CHUNK])
+        best = min(best, float(np.min(shapely.distance(pts, parts[part]))))
+    return best
+
+
 def enforce_spacing(stations: FloatArray, required: FloatArray, min_leg_m: float) -> FloatArray:
     """``stations`` without those closer than ``min_leg_m`` to a neighbour; the first, the last
     and ``required`` ones are kept (two required stations closer than that both stay)."""
