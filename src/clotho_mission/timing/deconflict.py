@@ -165,22 +165,6 @@ def _with_headroom(vehicles: Sequence[TimingVehicle], headroom_ms: float) -> lis
     return out
 
 
-#: fleets of more aircraft than this solve each MILP of up to LARGE_FLEET_LPS binaries as the
-#: LPs of every combination of them (TimingConfig.enumerate_binaries): 3x less HiGHS time on
-#: the corridor fleets, the same choices and statuses, trajectories within 1e-8 m of the
-#: MILP's (tests/test_deconflict_large.py). Smaller fleets keep the MILP, whose bits recorded
-#: outputs pin (paper case 3's arrival moves by 6e-11 s).
-LARGE_FLEET = 50
-LARGE_FLEET_LPS = 3
-
-
-def default_config(n_vehicles: int) -> TimingConfig:
-    """The timing configuration :func:`deconflict` uses for a fleet of ``n_vehicles``."""
-    if n_vehicles > LARGE_FLEET:
-        return TimingConfig(enumerate_binaries=LARGE_FLEET_LPS)
-    return TimingConfig()
-
-
 class _Unseparated(Exception):
     def __init__(self, vehicle: str, others: tuple[str, ...], message: str):
         self.vehicle = vehicle
@@ -197,9 +181,9 @@ def deconflict(
     """Time-deconflict ``vehicles`` (eqs. 9-15 per aircraft, in priority order), with fallbacks.
 
     Raises :class:`DeconflictionError` naming the pair, time and place when nothing separates the
-    fleet, and listing every fallback tried. ``config`` None: :func:`default_config`.
+    fleet, and listing every fallback tried.
     """
-    cfg = config or default_config(len(vehicles))
+    cfg = config or TimingConfig()
     started = time.perf_counter()
     vehicles = _with_headroom(vehicles, settings.speed_headroom_ms)
     by_id = {v.id: v for v in vehicles}
