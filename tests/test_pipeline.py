@@ -116,6 +116,16 @@ def test_fleet_plan_round_trips_exactly(case3_run, tmp_path):
             "vehicles[2].mission.items[3].params",
             "7 parameters",
         ),
+        (
+            lambda d: d["vehicles"][1]["mission"]["speed_schedule"]["issue_t_s"].__setitem__(0, "x"),
+            "vehicles[1].mission.speed_schedule.issue_t_s",
+            "list of numbers",
+        ),
+        (
+            lambda d: d["vehicles"][0]["mission"]["speed_schedule"]["ground_ms"].pop(),
+            "vehicles[0].mission.speed_schedule",
+            "one speed per issue time",
+        ),
     ],
 )
 def test_bad_fleet_plans_name_file_and_key(case3_run, tmp_path, mutate, key, words):
