@@ -8,7 +8,6 @@ through `simulate`, where the flight it refused is then flown anyway and loses s
 from __future__ import annotations
 
 import json
-import math
 import os
 import subprocess
 import sys
@@ -18,6 +17,7 @@ import pytest
 import yaml
 
 from clotho_mission.control.wind_check import predict
+from clotho_mission.fleet.release_core import wind_vector
 from clotho_mission.fleet.wind_guard import wind_guard
 from clotho_mission.formats.fleet_plan import write_fleet_plan
 from clotho_mission.mission.airspeed import eas_to_tas
@@ -51,17 +51,12 @@ mission: {autopilot: ardupilot, end: loiter}
 """
 
 
-def _air(speed_ms: float, from_deg: float) -> tuple[float, float]:
-    toward = math.radians(from_deg + 180.0)
-    return speed_ms * math.sin(toward), speed_ms * math.cos(toward)
-
-
 def _predict(plan, speed_ms, from_deg):
     vs = plan.vehicles
     return predict(
         [v.id for v in vs], [v.path for v in vs], [v.trajectory for v in vs],
         [v.altitude_m for v in vs],
-        [(v.aircraft.speed.min_ms, v.aircraft.speed.max_ms) for v in vs], _air(speed_ms, from_deg),
+        [(v.aircraft.speed.min_ms, v.aircraft.speed.max_ms) for v in vs], wind_vector(speed_ms, from_deg),
     )  # fmt: skip
 
 
@@ -141,8 +136,8 @@ def test_the_guard_names_the_pair_and_the_way_out(crossing):
     plan = plan_scenario(load_scenario(crossing))
     check = wind_guard(plan)
     assert check({}) is None  # no vehicle reported a wind: nothing to predict
-    assert check({"uav1": _air(10.0, 90.0), "uav2": _air(10.0, 90.0)}) is None
-    reason = check({"uav1": _air(6.0, 180.0), "uav2": _air(6.0, 180.0)})
+    assert check({"uav1": wind_vector(10.0, 90.0), "uav2": wind_vector(10.0, 90.0)}) is None
+    reason = check({"uav1": wind_vector(6.0, 180.0), "uav2": wind_vector(6.0, 180.0)})
     assert reason is not None
     assert "uav1 and uav2" in reason and "6.0 m/s from 180 deg" in reason
     assert "wind: {speed: 6.0, from_deg: 180}" in reason and "--accept-wind" in reason

@@ -20,13 +20,13 @@ exact size, and this kinematic drift is smaller than the flown one (the closed-l
 vehicle flew a crossing 13.3 m apart in 5 m/s from 180 and 8.5 m in 7 m/s from 200, where the
 drift alone predicted 26.2 and 27.3 m; swept to twice the drift, 8.4 and 10.1 m). With no drift
 the stretch is a point and this is the plan's own separation. Conservative by construction: it
-refuses some winds the closed loop survives (tests/test_wind_guard.py). No speed response, no guidance, no gusts: a kinematic bound on what the clock
-can hold, not a flight.
+refuses some winds the closed loop survives (tests/test_wind_guard.py). No speed response, no
+guidance, no gusts: a kinematic bound on what the clock can hold, not a flight.
 
 Wind triangle: with the air moving at ``w`` (m/s, east and north) and the path's unit tangent
 ``t``, an airspeed ``a`` gives the ground speed along the path ``g(a) = w.t + sqrt(a^2 - c^2)``,
-``c = |w x t|`` the crosswind (below it no airspeed holds the track: the band is empty, counted as
-the lowest airspeed's). The lowest airspeed is the law's (``speed_law.floor_ms``: the range's,
+``c = |w x t|`` the crosswind (:mod:`clotho_mission.geometry.wind`; below it no airspeed holds the
+track: counted as ``w.t``). The lowest airspeed is the law's (``speed_law.floor_ms``: the range's,
 raised to the wind speed plus its margin).
 """
 
@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clotho_mission.control import fleet_clock
+from clotho_mission.geometry.wind import airspeed_for_ms, components, ground_speed_ms
 
 FloatArray = NDArray[np.float64]
 
@@ -63,11 +64,6 @@ class KeptPrediction:
     rate_min: float
     rate_max: float
     infeasible_s: float  # how long no rate suited every vehicle
-
-
-def ground_speed_ms(tas_ms: FloatArray, along_ms: FloatArray, cross_ms: FloatArray) -> FloatArray:
-    """``g(a)`` of the module docstring (the crosswind's worth of airspeed lost, or 0)."""
-    return along_ms + np.sqrt(np.maximum(tas_ms * tas_ms - cross_ms * cross_ms, 0.0))
 
 
 def predict(
@@ -111,14 +107,13 @@ def predict(
     horizon = float(np.max(arrival)) + extra_s
     while np.any(np.isnan(done)) and t <= horizon:
         active = np.isnan(done)
-        east, north, heading = _at(tables, s)
-        te, tn = np.cos(heading), np.sin(heading)
-        along, cross = we * te + wn * tn, np.abs(we * tn - wn * te)
+        east, north, heading = (x[:, 0] for x in _at(tables, s[:, None]))
+        along, _ = components(heading, (we, wn))
         tau = state.tau_s
         s_plan = np.array([float(tj.s_at(min(max(tau, 0.0), tj.arrival_s))) for tj in trajectories])
         v_plan = np.array([float(tj.v_at(min(max(tau, 0.0), tj.arrival_s))) for tj in trajectories])
         error = s_plan - s
-        need = np.hypot(v_plan * te - we, v_plan * tn - wn)  # the airspeed of the planned speed
+        need = airspeed_for_ms(v_plan, heading, (we, wn))  # the airspeed of the planned speed
         report = fleet_clock.update(
             params, state, t, error, v_plan, need - v_plan, floor, hi, float(np.max(arrival)),
             active=active,
@@ -134,7 +129,7 @@ def predict(
             span = np.clip(s_plan, 0.0, lengths)[:, None] + (s - np.clip(s_plan, 0.0, lengths))[
                 :, None
             ] * frac[None, :]
-            pe, pn, _ = _at_many(tables, span)
+            pe, pn, _ = _at(tables, span)
             de = pe[iu][:, :, None] - pe[ju][:, None, :]
             dn = pn[iu][:, :, None] - pn[ju][:, None, :]
             d = np.min(np.hypot(np.hypot(de, dn), (up[iu] - up[ju])[:, None, None]), axis=(1, 2))
@@ -142,8 +137,9 @@ def predict(
             k = int(np.argmin(d))
             if d[k] < best[0]:
                 best = (float(d[k]), (ids[iu[k]], ids[ju[k]]), t)
-        g_lo = ground_speed_ms(floor, along, cross)
-        g_hi = ground_speed_ms(hi, along, cross)
+        # where the crosswind exceeds the airspeed no track is held: counted as the along-wind
+        g_lo, g_hi = (np.where(np.isfinite(g), g, along)
+                      for g in (ground_speed_ms(a, heading, (we, wn)) for a in (floor, hi)))  # fmt: skip
         g = np.clip(state.rate * v_plan + catch_up_per_s * error, g_lo, np.maximum(g_hi, g_lo))
         s_next = np.where(active, s + g * dt_s, s)
         crossed = active & (s_next >= lengths)
@@ -169,22 +165,11 @@ def _table(path: Any) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     return p.s_m, p.east_m, p.north_m, np.unwrap(p.heading_rad)
 
 
-def _at_many(
-    tables: Sequence[tuple[FloatArray, FloatArray, FloatArray, FloatArray]], s: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """:func:`_at` for a row of arc lengths per vehicle (vehicles, k)."""
-    east, north, heading = (np.empty(s.shape) for _ in range(3))
-    for i, (ts, te, tn, th) in enumerate(tables):
-        east[i] = np.interp(s[i], ts, te)
-        north[i] = np.interp(s[i], ts, tn)
-        heading[i] = np.interp(s[i], ts, th)
-    return east, north, heading
-
-
 def _at(
     tables: Sequence[tuple[FloatArray, FloatArray, FloatArray, FloatArray]], s: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    east, north, heading = (np.empty(len(tables)) for _ in range(3))
+    """(east, north, heading) of each vehicle at its row of arc lengths ``s`` (vehicles, k)."""
+    east, north, heading = (np.empty(s.shape) for _ in range(3))
     for i, (ts, te, tn, th) in enumerate(tables):
         east[i] = np.interp(s[i], ts, te)
         north[i] = np.interp(s[i], ts, tn)
