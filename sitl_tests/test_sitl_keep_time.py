@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -99,6 +100,7 @@ def fly_keep_time(
         with scenario_file.open("a", encoding="utf-8") as fh:
             fh.write(f"\nwind: {{speed: {wind_ms:g}, from_deg: {from_deg:g}}}\n")
     cli: dict[str, Any] = {}
+    keep_log = tmp_path / "keep.jsonl"
 
     def prepare(fleet: list[SitlInstance]) -> None:
         for instance in fleet:  # the whole flight in the wind, holds included
@@ -107,7 +109,8 @@ def fly_keep_time(
 
     def release(_config: Any, _missions: Any, fleet_file: Path) -> Any:
         command = [sys.executable, "-m", "clotho_mission", "start", "--fleet", str(fleet_file),
-                   "--keep-time", "--time-scale", str(speedup()), "--json"]  # fmt: skip
+                   "--keep-time", "--time-scale", str(speedup()), "--json",
+                   "--keep-log", str(keep_log)]  # fmt: skip
         src = str(Path(__file__).resolve().parents[1] / "src")
         env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
         done = subprocess.run(command, capture_output=True, text=True, timeout=900, env=env)
@@ -127,6 +130,11 @@ def fly_keep_time(
                   f"{from_deg:g}, scenario wind {given}")  # fmt: skip
     for m in report["vehicles"].values():
         m["B_vs_schedule_s"] = m["A_passage_common_s"] + m["arrival_error_s"]
+    target = os.environ.get("ARDUPILOT_SITL_REPORT")
+    if target and keep_log.exists():  # the keeper's record of the flight, beside the report
+        label = "".join(c if c.isalnum() or c in "-_." else "_" for c in report["release"])
+        Path(target).mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(keep_log, Path(target) / f"keep_{case}_{label}.jsonl")
     flight._print_report(report)
     for vid, m in report["vehicles"].items():
         print(f"  {vid}: B against the schedule {m['B_vs_schedule_s']:+.2f} s")

@@ -10,6 +10,7 @@ of B's finish line.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -349,6 +350,38 @@ def test_a_vehicle_held_at_the_wind_floor_hastens_the_fleet_together(case3):
     assert max(errors.values()) - min(errors.values()) <= 1.0, errors
     assert rows[0].max_rate > 1.05, rows[0]
     assert rows[0].arrival_deviation_s == pytest.approx(np.mean(list(errors.values())), abs=2.0)
+
+
+def test_the_keep_log_holds_every_command_the_vehicles_received(case3, tmp_path):
+    """``on_record`` (``start --keep-log``): one record per vehicle per round with telemetry, and
+    the airspeeds in it are exactly the DO_CHANGE_SPEEDs the simulated vehicles received, in
+    order; the schedule time follows the clock's rate; the JSONL file reads back the same."""
+    from clotho_mission.formats.jsonl import JsonLines
+
+    records = []
+    log = JsonLines(tmp_path / "keep.jsonl")
+
+    def record(entry):
+        records.append(entry)
+        log.append(dataclasses.asdict(entry))
+
+    rows, _, fleet = fly_kept(case3, Wind.constant(6.0, 270.0), on_record=record)
+    for r in rows:
+        mine = [e for e in records if e.id == r.id]
+        sent = [e.sent_ms for e in mine if e.sent_ms is not None]
+        assert sent == [a for v, a, _ in fleet.commands if v == r.id] and len(sent) == r.commands
+        assert all(e.airspeed_ms is not None for e in mine)
+        t = np.array([e.t_utc_s for e in mine])
+        tau = np.array([e.tau_s for e in mine])
+        rate = np.array([e.rate for e in mine])
+        assert np.all(np.diff(t) > 0)
+        # between two rounds the schedule time moves by about the rate times the vehicle time
+        assert np.allclose(np.diff(tau), rate[1:] * np.diff(t), atol=0.2)
+    saturated = [e for e in records if e.saturated and e.sent_ms is not None]
+    assert saturated and all(e.floor_ms >= 6.95 - 1e-9 for e in saturated)
+    back = log.entries()
+    assert len(back) == len(records) and back[-1]["id"] == records[-1].id
+    assert back[-1]["tau_s"] == records[-1].tau_s
 
 
 class NoGroundSpeedSimFleet(StaleSimFleet):

@@ -36,6 +36,7 @@ import argparse
 import dataclasses
 import json
 from datetime import datetime, timezone
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from clotho_mission.cli.upload_cmd import add_fleet_arguments, load_missions, plan_fleet
@@ -117,6 +118,14 @@ def register(subparsers: Any) -> None:
         action="store_true",
         help="keeping time: release even where the wind the vehicles measure is predicted to "
         "break the plan's separation on the shared clock (default: refuse, by pair)",
+    )
+    parser.add_argument(
+        "--keep-log",
+        type=Path,
+        metavar="FILE",
+        help="keeping time: append one JSON line per vehicle per round to FILE (the telemetry "
+        "the keeper acted on, its schedule time, the clock's rate, its progress and error, the "
+        "airspeed sent), for the flight's record",
     )
     parser.add_argument(
         "--arrival-tolerance",
@@ -295,7 +304,17 @@ def keep_time(
 ) -> list[KeepingRow]:
     """Keep the released vehicles' time (see the module doc); the final rows. ``should_stop``
     (a callable) ends it early (``simulate`` at the end of its flight)."""
-    stop = {} if should_stop is None else {"should_stop": should_stop}
+    extra: dict[str, Any] = {} if should_stop is None else {"should_stop": should_stop}
+    log_path = getattr(args, "keep_log", None)
+    if log_path is not None:
+        from clotho_mission.formats.jsonl import JsonLines, utc_iso
+
+        log = JsonLines(Path(log_path))
+
+        def record(entry: Any) -> None:
+            log.append({"t_utc": utc_iso(entry.t_utc_s), **dataclasses.asdict(entry)})
+
+        extra["on_record"] = record
     from rich.live import Live
 
     from clotho_mission.fleet.keeping import MavlinkFleetPort, keep_fleet_time
@@ -331,7 +350,7 @@ def keep_time(
             try:
                 rows = keep_fleet_time(
                     plan, t0, port, clock, time_scale=args.time_scale, on_rows=keep,
-                    airspeed_ranges=ranges, **stop,
+                    airspeed_ranges=ranges, **extra,
                 )  # fmt: skip
             except KeyboardInterrupt:
                 pass
@@ -346,7 +365,7 @@ def keep_time(
             try:
                 rows = keep_fleet_time(
                     plan, t0, port, clock, time_scale=args.time_scale, on_rows=show,
-                    airspeed_ranges=ranges, **stop,
+                    airspeed_ranges=ranges, **extra,
                 )  # fmt: skip
             except KeyboardInterrupt:
                 console.print("stopped (Ctrl-C): each vehicle keeps its last commanded airspeed")

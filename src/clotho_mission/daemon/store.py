@@ -10,15 +10,13 @@ rename), so a power cut leaves the previous version, never half of one.
 from __future__ import annotations
 
 import json
-import math
-import threading
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 from clotho_mission.daemon.lifecycle import Status
 from clotho_mission.errors import ClothoError
 from clotho_mission.formats.atomic import write_text_atomic
+from clotho_mission.formats.jsonl import JsonLines, utc_iso
 
 STATE_FORMAT = "clotho-mission/daemon-state"
 STATE_VERSION = 1
@@ -72,41 +70,11 @@ class StateStore:
         return data if isinstance(data, dict) else None
 
 
-def utc_iso(seconds: float) -> str:
-    return datetime.fromtimestamp(seconds, tz=timezone.utc).isoformat(timespec="milliseconds")
-
-
-def _finite(value: Any) -> Any:
-    """NaN / infinity as null: every line stays valid JSON for other tools."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    return value
-
-
-class CommandLog:
+class CommandLog(JsonLines):
     """Appends one JSON object per line per command sent; flushed at once (survives a kill)."""
-
-    def __init__(self, path: Path):
-        self.path = path
-        self._lock = threading.Lock()
-        path.parent.mkdir(parents=True, exist_ok=True)
 
     def record(self, t_utc_s: float, vehicle: str, command: str, **fields: Any) -> None:
         entry = {"t_utc": utc_iso(t_utc_s), "t_utc_s": round(t_utc_s, 3), "vehicle": vehicle}
         entry["command"] = command
         entry.update(fields)
-        line = json.dumps(_finite(entry), allow_nan=False, default=str)
-        with self._lock, self.path.open("a", encoding="utf-8") as handle:
-            handle.write(line + "\n")
-            handle.flush()
-
-    def entries(self) -> list[dict[str, Any]]:
-        try:
-            lines = self.path.read_text(encoding="utf-8").splitlines()
-        except FileNotFoundError:
-            return []
-        return [json.loads(line) for line in lines if line.strip()]
+        self.append(entry)

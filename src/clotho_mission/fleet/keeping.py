@@ -13,7 +13,8 @@ together when one cannot inside its airspeed range; each row reports its rate, t
 took, and the arrival deviation it predicts. A vehicle whose link fails keeps its last command
 (the step is skipped and retried). Rows of each vehicle's schedule error go to ``on_rows`` after
 every round, for the live table; a vehicle's passage of B is timed against its planned arrival
-(``arrival_error_s``).
+(``arrival_error_s``). ``on_record`` gets one :class:`KeepRecord` per vehicle per round (what the
+keeper saw, the clock it followed and what it sent), for a flight log.
 """
 
 from __future__ import annotations
@@ -168,6 +169,31 @@ class MavlinkFleetPort:
             raise LinkError(f"{vehicle_id}: DO_CHANGE_SPEED {airspeed_ms:g} m/s: {result}")
 
 
+@dataclass(frozen=True)
+class KeepRecord:
+    """One vehicle's step of one round, as the keeper saw and answered it (``start --keep-log``):
+    the UTC instant its telemetry was received, its schedule time on the fleet clock and the
+    clock's rate, its plan time, the telemetry it acted on (airspeed and ground speed in the
+    autopilot's convention as reported, its current item), its progress and schedule error, the
+    law's floor and whether it held a limit, and the airspeed sent (None: nothing sent)."""
+
+    id: str
+    t_utc_s: float
+    tau_s: float
+    rate: float
+    t_s: float
+    mission_seq: int | None
+    airspeed_ms: float | None
+    groundspeed_ms: float | None
+    wind_speed_ms: float | None
+    s_m: float
+    error_m: float
+    floor_ms: float
+    saturated: bool
+    sent_ms: float | None
+    note: str = ""
+
+
 @dataclass
 class _Vehicle:
     keeper: ScheduleKeeper
@@ -194,6 +220,7 @@ def keep_fleet_time(
     should_stop: Callable[[], bool] = lambda: False,
     airspeed_ranges: Mapping[str, tuple[float | None, float | None]] | None = None,
     shared_clock: ClockParams | None = SHARED_CLOCK,
+    on_record: Callable[[KeepRecord], None] | None = None,
 ) -> list[KeepingRow]:
     """Keep every vehicle of ``t0_utc_s`` (its id -> the UTC instant of its plan's t = 0) on its
     schedule until each passed B (or was given up on), or ``should_stop()``. The final rows.
@@ -235,7 +262,11 @@ def keep_fleet_time(
         for vehicle_id, v in fleet.items():
             if not v.finished:
                 since = _since_round(t_ref, time_scale, t_fleet)
-                _step(vehicle_id, v, port, tau - v.offset_s, t_fleet - v.offset_s, rate, since)
+                record = _step(
+                    vehicle_id, v, port, tau - v.offset_s, t_fleet - v.offset_s, rate, since
+                )
+                if on_record is not None and record is not None:
+                    on_record(record)
         figures = dict(
             rate=rate,
             min_rate=min_rate,
@@ -292,16 +323,16 @@ def _step(
     t_s: float,
     rate: float,
     since_round_s: Callable[[float], float] = lambda _utc: 0.0,
-) -> None:
+) -> KeepRecord | None:
     """One vehicle's step at its schedule time ``tau_s`` (plan time ``t_s``) of this round, moved
     to the instant its telemetry was received (``since_round_s``: vehicle seconds from the
-    round's instant to a UTC instant)."""
+    round's instant to a UTC instant); its record (None: no telemetry)."""
     row = v.row
     try:
         telemetry = port.telemetry(vehicle_id)
     except ClothoError as exc:
         v.row = replace(row, t_s=t_s, state=f"no link: {exc}")
-        return
+        return None
     shift = since_round_s(telemetry.t_utc_s)
     tau_s, t_s = tau_s + rate * shift, t_s + shift
     was_done = v.state.done
@@ -344,6 +375,11 @@ def _step(
     v.row = replace(
         row, t_s=t_s, s_m=st.s_m, error_m=st.error_m, error_s=st.error_m / max(speed, 0.1),
         airspeed_ms=sent, state=state + note, commands=commands, arrival_error_s=arrival_error,
+    )  # fmt: skip
+    return KeepRecord(
+        vehicle_id, telemetry.t_utc_s, tau_s, rate, t_s, telemetry.mission_seq,
+        telemetry.airspeed_ms, telemetry.groundspeed_ms, telemetry.wind_speed_ms, st.s_m,
+        st.error_m, st.floor_ms, st.saturated, airspeed, (state + note).strip(),
     )  # fmt: skip
 
 
