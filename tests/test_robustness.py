@@ -269,3 +269,18 @@ def test_cli_refuses_a_negative_sigma(crossing, tmp_path, capsys):
     write_fleet_plan(tmp_path / "fleet_plan.json", plan)
     assert main(["robustness", str(tmp_path), "--start-sigma-s", "-1", "--runs", "1"]) == 2
     assert "error model" in capsys.readouterr().err
+
+
+def test_cli_wind_direction_spread_is_a_flag(crossing, tmp_path, capsys):
+    """--wind-dir-sigma-deg 0 flies every run in exactly --wind-from-deg (a wind the plan was
+    made for); the default spreads it (20 deg)."""
+    plan, _ = crossing
+    write_fleet_plan(tmp_path / "fleet_plan.json", plan)
+    base = ["robustness", str(tmp_path), "--runs", "3", "--workers", "1", "--no-keep-time",
+            "--json", "--wind-mean-ms", "4", "--wind-from-deg", "90"]  # fmt: skip
+    main([*base, "--wind-dir-sigma-deg", "0", "--worst", "3"])
+    runs = json.loads(capsys.readouterr().out)["modes"]["no-keep-time"]["worst_runs"]
+    assert len(runs) == 3 and all(r["wind_from_deg"] == pytest.approx(90.0) for r in runs)
+    main([*base, "--worst", "3"])
+    runs = json.loads(capsys.readouterr().out)["modes"]["no-keep-time"]["worst_runs"]
+    assert any(abs(r["wind_from_deg"] - 90.0) > 1.0 for r in runs)

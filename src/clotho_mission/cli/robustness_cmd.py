@@ -57,6 +57,10 @@ def register(subparsers: Any) -> None:
         "--wind-from-deg", type=float, default=None,
         help="wind direction it blows from, compass deg (default: uniform per run)",
     )  # fmt: skip
+    m.add_argument(
+        "--wind-dir-sigma-deg", type=float, default=20.0,
+        help="run-to-run spread of that direction (20 deg; 0: exactly --wind-from-deg)",
+    )  # fmt: skip
     m.add_argument("--gust-sigma-ms", type=float, default=1.0, help="gusts per axis (1 m/s)")
     m.add_argument("--tas-sigma-ms", type=float, default=0.3, help="airspeed bias (0.3 m/s)")
     m.add_argument("--pos-sigma-m", type=float, default=1.5, help="navigation error (1.5 m)")
@@ -81,7 +85,7 @@ def _error_model(args: argparse.Namespace) -> Any:
         return ErrorModel(
             start_sigma_s=args.start_sigma_s, wind_mean_ms=args.wind_mean_ms,
             wind_sigma_ms=args.wind_sigma_ms, wind_from_deg=args.wind_from_deg,
-            gust_sigma_ms=args.gust_sigma_ms, tas_sigma_ms=args.tas_sigma_ms,
+            wind_dir_sigma_deg=args.wind_dir_sigma_deg, gust_sigma_ms=args.gust_sigma_ms, tas_sigma_ms=args.tas_sigma_ms,
             pos_sigma_m=args.pos_sigma_m,
         )  # fmt: skip
     except ValueError as exc:
@@ -96,7 +100,8 @@ def _flags(args: argparse.Namespace) -> str:
     """The error-model flags that differ from the defaults (for the replay hint)."""
     out = []
     for name, default in (("start_sigma_s", 1.0), ("wind_mean_ms", 0.0), ("wind_sigma_ms", 1.0),
-                          ("wind_from_deg", None), ("gust_sigma_ms", 1.0), ("tas_sigma_ms", 0.3),
+                          ("wind_from_deg", None), ("wind_dir_sigma_deg", 20.0),
+                          ("gust_sigma_ms", 1.0), ("tas_sigma_ms", 0.3),
                           ("pos_sigma_m", 1.5)):  # fmt: skip
         value = getattr(args, name)
         if value != default:
