@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +24,8 @@ from clotho_mission.robustness.model import ErrorModel, draw
 from clotho_mission.robustness.stats import clopper_pearson, summarize
 from clotho_mission.scenario.loader import load_scenario
 from clotho_mission.sim.fleet_flight import KeepTime
+
+MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 
 #: two aircraft whose straight paths cross (about a minute of flight: cheap to fly)
 CROSSING = """\
@@ -284,3 +287,32 @@ def test_cli_wind_direction_spread_is_a_flag(crossing, tmp_path, capsys):
     main([*base, "--worst", "3"])
     runs = json.loads(capsys.readouterr().out)["modes"]["no-keep-time"]["worst_runs"]
     assert any(abs(r["wind_from_deg"] - 90.0) > 1.0 for r in runs)
+
+
+def test_a_plan_made_in_a_tailwind_flies_open_loop_as_the_per_vehicle_sim_flies_it(tmp_path):
+    """Paper case 3 planned in 10 m/s from 270 (ground speeds up to 25 m/s, airspeeds 12-18 m/s)
+    and flown open-loop in exactly that wind: the vectorised flight and the per-vehicle fleet
+    flight (sim.fleet_flight.fly, its own code) arrive alike, and both on time (the plan's
+    airspeeds give its ground speeds). Started at the trajectory's ground speed instead of the
+    airspeed in force at A, uav1 arrived 13 s early here."""
+    from clotho_mission.engine import SITL_TUNING
+    from clotho_mission.robustness.fleet import IsaEasToTas
+    from clotho_mission.sim.airframe import Airframe
+    from clotho_mission.sim.fleet_flight import FlightSpec, fly
+    from clotho_mission.sim.wind import Wind
+
+    text = (MISSIONS / "paper_case3.yaml").read_text(encoding="utf-8")
+    path = tmp_path / "case3_wind.yaml"
+    path.write_text(text + "\nwind: {speed: 10, from_deg: 270}\n", encoding="utf-8")
+    plan = plan_scenario(load_scenario(path))
+    fm = fleet_model(plan)
+    steady = replace(NO_ERRORS, wind_mean_ms=10.0, wind_from_deg=270.0, wind_dir_sigma_deg=0.0)
+    ours = simulate(fm, steady, [0]).arrival_error_s[0]
+    specs = [FlightSpec.of(v) for v in plan.vehicles]
+    lo, hi = specs[0].tas_min_ms, specs[0].tas_max_ms
+    af = Airframe(airspeed_min_ms=lo, airspeed_max_ms=hi, **SITL_TUNING)
+    flown = fly(specs, plan.frame, af, Wind.constant(10.0, 270.0), None,
+                eas_to_tas=IsaEasToTas(plan.origin.alt_m))  # fmt: skip
+    assert np.all(np.abs(flown.arrival_error_s) <= 0.5), flown.arrival_error_s
+    assert np.all(np.abs(ours) <= 0.5), ours
+    np.testing.assert_allclose(ours, flown.arrival_error_s, atol=0.3)

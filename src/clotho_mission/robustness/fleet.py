@@ -21,7 +21,7 @@ from clotho_mission.mission.airspeed import eas_to_tas
 from clotho_mission.mission.items import CMD_DO_CHANGE_SPEED
 from clotho_mission.sim.airframe import Airframe
 from clotho_mission.sim.executor import CompiledMissions, ToEnu, compile_missions
-from clotho_mission.sim.fleet_flight import FlightSpec, start_item
+from clotho_mission.sim.fleet_flight import FlightSpec, start_item, start_tas_ms
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -187,19 +187,20 @@ def compile_fleet(
     dn = np.append(track_n[1:] - track_n[:-1], 0.0)
     len2 = np.maximum(de * de + dn * dn, 1e-12)
     starts = [start_item(s.items)[0] for s in specs]
+    to_tas = IsaEasToTas(home_amsl_m)
     pose0 = np.array([s.path.start_pose for s in specs])
     pose1 = np.array([s.path.end_pose for s in specs])
     return FleetModel(
         ids=tuple(s.id for s in specs),
         missions=cm,
         airframe=airframe,
-        eas_to_tas=IsaEasToTas(home_amsl_m),
+        eas_to_tas=to_tas,
         safety_m=float(safety_m),
         tas_range_ms=(lo, hi),
         start_e_m=pose0[:, 0],
         start_n_m=pose0[:, 1],
         start_psi_rad=pose0[:, 2],
-        start_tas_ms=np.array([float(s.trajectory.v_at(0.0)) for s in specs]),
+        start_tas_ms=np.array([start_tas_ms(s, to_tas) for s in specs]),
         start_item=np.array(starts, dtype=np.int64),
         up_m=np.array([s.altitude_m for s in specs], dtype=float),
         end_e_m=pose1[:, 0],

@@ -139,6 +139,21 @@ def start_item(items: Sequence[MissionItem]) -> tuple[int, int | None]:
     raise ValueError("the mission has no route waypoint")
 
 
+def start_tas_ms(spec: FlightSpec, eas_to_tas: EasToTas = identity_eas_to_tas) -> float:
+    """The true airspeed a vehicle flies at A: ``spec.tas_at_a_ms`` if given, else the mission's
+    DO_CHANGE_SPEED in force there (the last one before A, in the autopilot's convention,
+    converted at the route altitude), else the trajectory's speed at A (the airspeed only in
+    still air: a plan in wind is in ground speed). Starting a plan made in a tailwind at its
+    ground speed flew paper case 3's uav1 6 m/s too fast until its next speed item, 13 s early."""
+    if spec.tas_at_a_ms is not None:
+        return float(spec.tas_at_a_ms)
+    a_seq, _ = start_item(spec.items)
+    before = [i for i in spec.items if i.command == CMD_DO_CHANGE_SPEED and i.seq < a_seq]
+    if before and before[-1].param2 > 0:
+        return float(np.asarray(eas_to_tas(before[-1].param2, spec.altitude_m)))
+    return float(spec.trajectory.v_at(0.0))
+
+
 def fly(
     specs: Sequence[FlightSpec],
     frame: ToEnu,
@@ -167,10 +182,7 @@ def fly(
         north_m=[p[1] for p in pos0],
         up_m=[s.altitude_m for s in specs],
         psi_rad=[p[2] for p in pos0],
-        tas_ms=[
-            float(s.trajectory.v_at(0.0)) if s.tas_at_a_ms is None else s.tas_at_a_ms
-            for s in specs
-        ],
+        tas_ms=[start_tas_ms(s, eas_to_tas) for s in specs],
         item=[a for a, _ in starts],
         prev_e_m=[p[0] for p in prev],
         prev_n_m=[p[1] for p in prev],
