@@ -317,3 +317,31 @@ def test_the_mission_item_is_remembered_when_a_sample_has_none(plan):
     )
     state, value = keeper.step(state, telemetry(plan, -4.0, 700.0), -4.0)
     assert state.error_m < -600.0
+
+
+def test_a_speed_item_that_just_ran_is_answered_with_the_last_command(plan):
+    """MISSION_ITEM_REACHED of a waypoint followed by a DO_CHANGE_SPEED (the autopilot's demand
+    just became the mission's): the keeper's last command again, at once, and the state moves
+    to the next waypoint so that the next step's item check does not send it a third time.
+    Nothing before any command, at a waypoint without a speed item after it, before A or at B."""
+    from dataclasses import replace
+
+    from clotho_mission.control.keeper import RouteItems
+
+    base = keeper_for(plan, "uav1")
+    # A = 3, waypoints 5, 7 and B = 9; speed items 4 (after A) and 6; none after 7
+    keeper = replace(base, route=RouteItems((3, 5, 7, 9), (0.0, 500.0, 1000.0, 1500.0)),
+                     speed_item_seqs=frozenset({2, 4, 6, 10}))  # fmt: skip
+    state = keeper.initial()
+    assert keeper.on_item_reached(state, 3) == (state, None)  # no command sent yet
+    state = replace(state, seq=5, command_ms=14.5)
+    for reached, following in ((3, 5), (5, 7)):
+        after, value = keeper.on_item_reached(replace(state, seq=reached), reached)
+        assert value == 14.5 and after.seq == following
+    for reached in (7, 9, 1, 2):  # no speed item after it, B (the end), the hold, before A
+        assert keeper.on_item_reached(state, reached) == (state, None)
+    done = replace(state, done=True)
+    assert keeper.on_item_reached(done, 5) == (done, None)
+    # a step that returns a value remembers it as the command to repeat
+    s, value = base.step(base.initial(), telemetry(plan, 60.0, -40.0), 60.0)
+    assert value is not None and s.command_ms == value

@@ -65,6 +65,9 @@ class SimFleet:
         self.arrival = {i: math.nan for i in self.ids}
         self.commands: list[tuple[str, float, float]] = []  # (vehicle, EAS sent, its TAS)
         self._f_prev = [None] * len(self.ids)
+        #: per vehicle, the items completed and not yet reported, and (t, seq) of every one
+        self._reached: dict[str, list[int]] = {i: [] for i in self.ids}
+        self.reached_log: dict[str, list[tuple[float, int]]] = {i: [] for i in self.ids}
 
     def _eas_to_tas(self, eas, up):
         return np.asarray(eas) / np.sqrt(isa_sigma(self.home + np.asarray(up)))
@@ -73,8 +76,12 @@ class SimFleet:
         target = self.clock.time() - self.t0
         dt = self.airframe.dt_s
         while self.state.t_s + 0.5 * dt < target:
+            before = self.state.item.copy()
             self.state = vehicle.step(self.state, self.cm, self.airframe, self.wind, None,
                                       self._eas_to_tas)  # fmt: skip
+            for i in np.flatnonzero(self.state.item != before):  # as ArduPlane: at once
+                self._reached[self.ids[i]].append(int(before[i]))
+                self.reached_log[self.ids[i]].append((float(self.state.t_s), int(before[i])))
             for i, v in enumerate(self.plan.vehicles):
                 e, n = float(self.state.east_m[i]), float(self.state.north_m[i])
                 be, bn, bh = v.path.end_pose
@@ -107,6 +114,11 @@ class SimFleet:
             wind_speed_ms=float(math.hypot(st.wind_e_ms[i], st.wind_n_ms[i])),
         )
 
+    def items_reached(self, vehicle_id: str) -> list[int]:
+        self._advance()
+        out, self._reached[vehicle_id] = self._reached[vehicle_id], []
+        return out
+
     def change_airspeed(self, vehicle_id: str, airspeed_ms: float) -> None:
         i = self.ids.index(vehicle_id)
         tas = np.full(len(self.ids), np.nan)
@@ -135,15 +147,11 @@ def case3():
     return plan_scenario(load_scenario(MISSIONS / "paper_case3.yaml"))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 9: in 6 m/s from 270 uav3's planned 12.8 m/s stretch needs less airspeed than "
-    "the law's wind floor (wind + 1 m/s = 6.95 m/s TAS) allows: held there it runs 116 m ahead; "
-    "the shared clock, counting on that floor since 2026-12-17, hastens the fleet with it: B "
-    "-2.07 / -2.21 / -2.39 s, together (before: -0.95 / -1.10 / -2.30 s, the clock counting on "
-    "the range's 5 m/s); test_a_vehicle_held_at_the_wind_floor_hastens_the_fleet_together",
-)
 def test_the_ground_station_keeps_every_vehicle_on_time_in_a_6ms_wind(case3):
+    """6 m/s from 270, unknown to the plan: uav3's 12.8 m/s stretch needs 6.8 m/s of airspeed,
+    a little under the law's wind floor (6.95 m/s TAS); every vehicle still passes B within 1 s.
+    Until the keeper answered MISSION_ITEM_REACHED (2026-12-17) each speed item of uav3's
+    mission undid its command for up to a round and it passed B 2.3 s early."""
     tables = []
     rows, errors, fleet = fly_kept(case3, Wind.constant(6.0, 270.0), on_rows=tables.append)
     assert [r.state for r in rows] == ["passed B"] * len(fleet.ids)
@@ -151,8 +159,10 @@ def test_the_ground_station_keeps_every_vehicle_on_time_in_a_6ms_wind(case3):
     # the loop's own timing of B agrees with the simulated crossing of B's finish line
     for r in rows:
         assert r.arrival_error_s == pytest.approx(errors[r.id], abs=0.5)
-    # the table showed each vehicle's schedule error while it flew, and no command before A
-    assert tables[0][0].state == "before A" and all(r.commands == 0 for r in tables[0])
+    # the table showed each vehicle's schedule error while it flew, and no command before A but
+    # on the run-in's line (uav2 starts on it)
+    assert tables[0][0].state == "before A"
+    assert all(r.commands == 0 for r in tables[0] if r.state == "before A")
     assert any(abs(r.error_m) > 1.0 for table in tables for r in table if r.state == "keeping")
     # every command (EAS) is a true airspeed inside the aircraft's range, and is not that TAS
     speed = case3.vehicles[0].aircraft.speed
@@ -340,13 +350,39 @@ def test_the_telemetrys_time_is_the_positions_reception():
     assert slow.t_utc_s == pytest.approx(clock.time() - 2.4, abs=0.15)
 
 
+def test_each_speed_item_that_overwrote_the_keepers_command_is_undone_at_once(case3):
+    """The simulated vehicles report each completed item at once (MISSION_ITEM_REACHED, as
+    ArduPlane does) and MISSION_CURRENT only at the rounds; wherever a DO_CHANGE_SPEED item of
+    the route ran while the keeper had a command out, the keeper's command went out again
+    within 0.15 s of vehicle time (the poll is 0.1 s), not at the next round (1 s)."""
+    from clotho_mission.mission.items import CMD_DO_CHANGE_SPEED
+
+    records = []
+    _, _, fleet = fly_kept(
+        case3, Wind.constant(6.0, 270.0), on_record=records.append, fleet_cls=SlowSeqSimFleet
+    )
+    undone = [e for e in records if e.note.startswith("item undone")]
+    assert len(undone) >= 5
+    fleet_items = {v.id: v.mission.items for v in case3.vehicles}
+    for e in undone:
+        items = fleet_items[e.id]
+        after = items[e.mission_seq + 1]
+        assert after.command == CMD_DO_CHANGE_SPEED  # a speed item follows what was reached
+        before = [r for r in records if r.id == e.id and r.t_utc_s <= e.t_utc_s
+                  and r.sent_ms is not None and not r.note.startswith("item undone")]  # fmt: skip
+        assert e.sent_ms == pytest.approx(before[-1].sent_ms)  # the keeper's last command
+        reached_at = [t for t, seq in fleet.reached_log[e.id] if seq == e.mission_seq]
+        assert -1e-3 <= (e.t_utc_s - fleet.t0) - reached_at[0] <= 0.15
+
+
 def test_a_vehicle_held_at_the_wind_floor_hastens_the_fleet_together(case3):
-    """6 m/s from 270 (the plan knows no wind): uav3's slow stretch asks for less than the
-    law's wind floor, so it cannot keep its schedule; the shared clock must count on the floor
-    the law keeps (not the range's minimum) and hasten every vehicle with it: the arrivals stay
-    within 1 s of each other (counting on the range's 5 m/s: 1.35 s apart) and the deviation the
-    clock reports is the one flown (within 2 s)."""
-    rows, errors, _ = fly_kept(case3, Wind.constant(6.0, 270.0))
+    """8 m/s from 270 (the plan knows no wind): uav3's 12.8 m/s stretch needs 4.8 m/s of
+    airspeed, far below the law's wind floor (9 m/s), so it cannot keep its schedule; the shared
+    clock must count on the floor the law keeps (not the range's minimum) and hasten every
+    vehicle with it: the arrivals stay within 1 s of each other and the deviation the clock
+    reports is the one flown (within 2 s). (In 6 m/s, the case this test flew until the keeper
+    answered the speed items at once, uav3 now keeps its own schedule.)"""
+    rows, errors, _ = fly_kept(case3, Wind.constant(8.0, 270.0))
     assert max(errors.values()) - min(errors.values()) <= 1.0, errors
     assert rows[0].max_rate > 1.05, rows[0]
     assert rows[0].arrival_deviation_s == pytest.approx(np.mean(list(errors.values())), abs=2.0)
@@ -370,10 +406,11 @@ def test_the_keep_log_holds_every_command_the_vehicles_received(case3, tmp_path)
         mine = [e for e in records if e.id == r.id]
         sent = [e.sent_ms for e in mine if e.sent_ms is not None]
         assert sent == [a for v, a, _ in fleet.commands if v == r.id] and len(sent) == r.commands
-        assert all(e.airspeed_ms is not None for e in mine)
-        t = np.array([e.t_utc_s for e in mine])
-        tau = np.array([e.tau_s for e in mine])
-        rate = np.array([e.rate for e in mine])
+        rounds = [e for e in mine if not e.note.startswith("item undone")]
+        assert all(e.airspeed_ms is not None for e in rounds)
+        t = np.array([e.t_utc_s for e in rounds])
+        tau = np.array([e.tau_s for e in rounds])
+        rate = np.array([e.rate for e in rounds])
         assert np.all(np.diff(t) > 0)
         # between two rounds the schedule time moves by about the rate times the vehicle time
         assert np.allclose(np.diff(tau), rate[1:] * np.diff(t), atol=0.2)
@@ -382,6 +419,18 @@ def test_the_keep_log_holds_every_command_the_vehicles_received(case3, tmp_path)
     back = log.entries()
     assert len(back) == len(records) and back[-1]["id"] == records[-1].id
     assert back[-1]["tau_s"] == records[-1].tau_s
+
+
+class SlowSeqSimFleet(SimFleet):
+    """MISSION_CURRENT once a vehicle second, as ArduPlane streams it (the round's telemetry
+    carries the item of the last whole second)."""
+
+    def telemetry(self, vehicle_id: str) -> Telemetry:
+        tel = super().telemetry(vehicle_id)
+        t_whole = math.floor(self.state.t_s)
+        later = [seq for t, seq in self.reached_log[vehicle_id] if t > t_whole]
+        # completed since the last whole second: it was still on the first of those then
+        return tel if not later else replace(tel, mission_seq=later[0])
 
 
 class NoGroundSpeedSimFleet(StaleSimFleet):

@@ -32,7 +32,12 @@ It refuses rather than guesses: a sample without a position, ground velocity or 
 position farther than ``max_offset_m`` from the planned path (the estimate would be meaningless)
 gives no command, and the last one stays in force. When the vehicle passes a DO_CHANGE_SPEED item
 of its own mission (``mission_seq`` crosses one), the autopilot's demand was just overwritten, so
-the deadband is reset and the next step re-sends.
+the deadband is reset and the next step re-sends. MISSION_CURRENT comes once a second (ArduPlane's
+stream), so that re-send came 1-2 s after the item: enough, when the keeper held an aircraft well
+below its items' speeds, for each item to undo it (SITL, 10-aircraft corridor into 10 m/s: items
+every 2 s, the keeper at its 10.8 m/s floor, the aircraft flying 12-22 m/s and 60 m ahead).
+:meth:`ScheduleKeeper.on_item_reached` answers MISSION_ITEM_REACHED, which ArduPlane sends the
+moment a waypoint is completed (and its DO items run): the last command again, at once.
 """
 
 from __future__ import annotations
@@ -66,6 +71,7 @@ class KeeperState:
     saturated: bool = False
     runin_ms: float = math.nan  # the run-in's reference speed, set on joining its line
     floor_ms: float = math.nan  # the law's lowest TAS at the last step (raised by the wind)
+    command_ms: float = math.nan  # the last airspeed returned to send (autopilot convention)
 
 
 @dataclass(frozen=True)
@@ -216,7 +222,7 @@ class ScheduleKeeper:
         )
         new = KeeperState(
             out.state, s, seq, False, float(out.error_m[0]), bool(out.saturated[0]), runin_ms,
-            float(out.floor_ms[0]),
+            float(out.floor_ms[0]), state.command_ms,
         )  # fmt: skip
         value = float(out.send_ms[0])
         if not math.isfinite(value):
@@ -235,7 +241,27 @@ class ScheduleKeeper:
         # range is ignored, not clipped)
         step = RESOLUTION_MS
         low, high = math.ceil(lo / step) * step, math.floor(hi / step) * step
-        return new, min(max(round(sent / step) * step, low), high)
+        command = min(max(round(sent / step) * step, low), high)
+        return replace(new, command_ms=command), command
+
+    def on_item_reached(
+        self, state: KeeperState, reached_seq: int
+    ) -> tuple[KeeperState, float | None]:
+        """The vehicle completed its mission item ``reached_seq`` (MISSION_ITEM_REACHED): when a
+        DO_CHANGE_SPEED item of its route follows it, the autopilot's airspeed demand was just set
+        to the mission's own; while this keeper is keeping the route (A reached, B not, a
+        command returned before) that command is returned again, to send at once, and the
+        state moves on to the next waypoint so that the next step does not send it a third time.
+        None otherwise (nothing to undo: the state unchanged)."""
+        route = self.route
+        if route is None or state.done or not math.isfinite(state.command_ms):
+            return state, None
+        if not route.seqs[0] <= reached_seq < route.seqs[-1]:
+            return state, None
+        following = min(q for q in route.seqs if q > reached_seq)
+        if not any(reached_seq < k < following for k in self.speed_item_seqs):
+            return state, None
+        return replace(state, seq=max(state.seq, following)), state.command_ms
 
     def reference_speed_ms(self, state: KeeperState, t_s: float) -> float:
         """How fast the vehicle's reference moves at plan time ``t_s`` (m/s, at rate 1): on the

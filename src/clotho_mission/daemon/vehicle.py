@@ -49,6 +49,10 @@ class VehiclePort(Protocol):
         """The vehicle's current mission item (MISSION_CURRENT), None when it says nothing."""
         ...
 
+    def items_reached(self) -> list[int]:
+        """The mission items completed since the last call (MISSION_ITEM_REACHED; no waiting)."""
+        ...
+
     def gps_time(self) -> tuple[float, float] | None:
         """(GPS UTC seconds from SYSTEM_TIME, host UTC seconds at reception), None without GPS time."""
         ...
@@ -212,6 +216,17 @@ class MavlinkVehicle:
     def current_seq(self) -> int | None:
         msg = self._read("MISSION_CURRENT", mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
         return None if msg is None else int(msg.seq)
+
+    def items_reached(self) -> list[int]:
+        link = self.link()
+        sysid, compid = int(self.vehicle.sysid or 1), self.vehicle.compid
+        out: list[int] = []
+        while True:
+            msg = link.recv(("MISSION_ITEM_REACHED",), source_system=sysid,
+                            source_component=compid, timeout_s=0)  # fmt: skip
+            if msg is None:
+                return out
+            out.append(int(msg.seq))
 
     def gps_time(self) -> tuple[float, float] | None:
         msg = self._read("SYSTEM_TIME", mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)

@@ -43,6 +43,8 @@ SHARED_CLOCK = ClockParams()
 FINISH_WAIT_S = 30.0
 #: a crossing of the finish line counts while on the route only this close to B (m)
 NEAR_B_M = 200.0
+#: between rounds, each vehicle's completed items are looked at this often (vehicle seconds)
+REACHED_POLL_S = 0.1
 #: a vehicle still short of B this long (vehicle seconds) after its planned arrival is given up on
 GIVE_UP_AFTER_S = 600.0
 
@@ -54,6 +56,11 @@ class FleetPort(Protocol):
 
     def change_airspeed(self, vehicle_id: str, airspeed_ms: float) -> None:
         """DO_CHANGE_SPEED, acknowledged; raises ClothoError otherwise."""
+        ...
+
+    def items_reached(self, vehicle_id: str) -> Sequence[int]:
+        """The mission items the vehicle reported completed since the last call
+        (MISSION_ITEM_REACHED, in order; no waiting)."""
         ...
 
 
@@ -168,6 +175,16 @@ class MavlinkFleetPort:
         if result != "ACCEPTED":
             raise LinkError(f"{vehicle_id}: DO_CHANGE_SPEED {airspeed_ms:g} m/s: {result}")
 
+    def items_reached(self, vehicle_id: str) -> list[int]:
+        link, sysid, compid = self.links[vehicle_id]
+        out: list[int] = []
+        while True:
+            msg = link.recv(("MISSION_ITEM_REACHED",), source_system=sysid,
+                            source_component=compid, timeout_s=0)  # fmt: skip
+            if msg is None:
+                return out
+            out.append(int(msg.seq))
+
 
 @dataclass(frozen=True)
 class KeepRecord:
@@ -280,8 +297,48 @@ def keep_fleet_time(
             on_rows([v.row for v in fleet.values()])
         if all(v.finished for v in fleet.values()):
             break
-        clock.sleep(max(period_s / time_scale - (clock.monotonic() - started), 0.0))
+        round_end = started + period_s / time_scale
+        while True:  # until the next round: undo each speed item the moment it runs
+            for vehicle_id, v in fleet.items():
+                if not v.finished:
+                    _answer_items(vehicle_id, v, port, on_record, clock)
+            left = round_end - clock.monotonic()
+            if left <= 0:
+                break
+            clock.sleep(min(left, REACHED_POLL_S / time_scale))
     return [v.row for v in fleet.values()]
+
+
+def _answer_items(
+    vehicle_id: str,
+    v: _Vehicle,
+    port: FleetPort,
+    on_record: Callable[[KeepRecord], None] | None,
+    clock: Clock,
+) -> None:
+    """Each item the vehicle completed since the last look: where a DO_CHANGE_SPEED of its route
+    just overwrote the keeper's airspeed, the keeper's command is sent again at once
+    (control.keeper.ScheduleKeeper.on_item_reached)."""
+    try:
+        reached = port.items_reached(vehicle_id)
+    except ClothoError:
+        return
+    for seq in reached:
+        v.state, airspeed = v.keeper.on_item_reached(v.state, seq)
+        if airspeed is None:
+            continue
+        note = "item undone"
+        try:
+            port.change_airspeed(vehicle_id, airspeed)
+            v.row = replace(v.row, airspeed_ms=airspeed, commands=v.row.commands + 1)
+        except ClothoError as exc:
+            note += f" (not acknowledged: {exc})"
+        if on_record is not None:
+            st, nan = v.state, math.nan
+            on_record(KeepRecord(
+                vehicle_id, clock.time(), nan, v.row.rate, nan, seq, None, None, None, st.s_m,
+                st.error_m, st.floor_ms, st.saturated, airspeed, note,
+            ))  # fmt: skip
 
 
 def _since_round(t_ref: float, time_scale: float, t_fleet: float) -> Callable[[float], float]:

@@ -14,6 +14,7 @@ answers, per vehicle, what the project's ground side asks of an ArduPlane:
   MAV_CMD_DO_CHANGE_SPEED (airspeed, EAS like ArduPlane; outside AIRSPEED_MIN..MAX: FAILED and
   ignored), MAV_CMD_REQUEST_MESSAGE and MAV_CMD_GET_HOME_POSITION, MAV_CMD_SET_MESSAGE_INTERVAL
   (accepted; the streams keep their rates); the legacy MISSION_SET_CURRENT message too;
+- MISSION_ITEM_REACHED the moment a vehicle moves on from an item;
 - streams: GLOBAL_POSITION_INT and VFR_HUD (airspeed in EAS) every :data:`FAST_PERIOD_S`,
   HEARTBEAT, SYSTEM_TIME (GPS time = ``epoch_utc_s`` + sim time: at a speed-up it runs that much
   faster than the host clock, as SITL's does), MISSION_CURRENT and WIND (ArduPilot's message:
@@ -171,10 +172,17 @@ class SimAutopilot:
         return self.airframe.dt_s
 
     def step(self) -> None:
-        """Every vehicle one navigation tick later; silent transfers are asked again."""
+        """Every vehicle one navigation tick later; silent transfers are asked again; a vehicle
+        that moved on from an item reports it at once (MISSION_ITEM_REACHED, as ArduPlane's
+        verify_command_callback does), not at the next MISSION_CURRENT."""
+        before = self.state.item.copy()
         self.state = vehicle.step(
             self.state, self._cm, self.airframe, self.wind, self.rng, self._eas_to_tas
         )
+        for i in np.flatnonzero(self.state.item != before):
+            if self.faces[i].store.items and before[i] > 0:
+                self.faces[i].replies.append(mavlink.MAVLink_mission_item_reached_message(
+                    int(before[i])))  # fmt: skip
         for face in self.faces:
             face.replies += face.store.tick(self.t_s)
 
