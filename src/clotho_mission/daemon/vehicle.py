@@ -21,7 +21,7 @@ from clotho_mission.daemon.store import CommandLog
 from clotho_mission.daemon.timekeeper import Telemetry
 from clotho_mission.errors import ClothoError, LinkError
 from clotho_mission.fleet.clock import Clock
-from clotho_mission.fleet.keeping import command_result, read_telemetry
+from clotho_mission.fleet.keeping import command_result, items_reached, read_telemetry
 from clotho_mission.fleet.missions import VehicleMission
 from clotho_mission.fleet.release import PositionSource, ReleaseResult, release_fleet
 from clotho_mission.fleet.runner import mission_client, upload_fleet
@@ -218,15 +218,7 @@ class MavlinkVehicle:
         return None if msg is None else int(msg.seq)
 
     def items_reached(self) -> list[int]:
-        link = self.link()
-        sysid, compid = int(self.vehicle.sysid or 1), self.vehicle.compid
-        out: list[int] = []
-        while True:
-            msg = link.recv(("MISSION_ITEM_REACHED",), source_system=sysid,
-                            source_component=compid, timeout_s=0)  # fmt: skip
-            if msg is None:
-                return out
-            out.append(int(msg.seq))
+        return items_reached(self.link(), int(self.vehicle.sysid or 1), self.vehicle.compid)
 
     def gps_time(self) -> tuple[float, float] | None:
         msg = self._read("SYSTEM_TIME", mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)

@@ -134,6 +134,18 @@ def read_telemetry(
     )
 
 
+def items_reached(link: Any, sysid: int, compid: int) -> list[int]:
+    """The seqs of every MISSION_ITEM_REACHED the link holds from ``sysid``/``compid``, in order
+    (no waiting): ArduPlane sends one the moment it completes an item."""
+    out: list[int] = []
+    while True:
+        msg = link.recv(("MISSION_ITEM_REACHED",), source_system=sysid, source_component=compid,
+                        timeout_s=0)  # fmt: skip
+        if msg is None:
+            return out
+        out.append(int(msg.seq))
+
+
 def command_result(
     link: Any, sysid: int, compid: int, command: int, params: Sequence[float], timeout_s: float
 ) -> str:
@@ -176,14 +188,7 @@ class MavlinkFleetPort:
             raise LinkError(f"{vehicle_id}: DO_CHANGE_SPEED {airspeed_ms:g} m/s: {result}")
 
     def items_reached(self, vehicle_id: str) -> list[int]:
-        link, sysid, compid = self.links[vehicle_id]
-        out: list[int] = []
-        while True:
-            msg = link.recv(("MISSION_ITEM_REACHED",), source_system=sysid,
-                            source_component=compid, timeout_s=0)  # fmt: skip
-            if msg is None:
-                return out
-            out.append(int(msg.seq))
+        return items_reached(*self.links[vehicle_id])
 
 
 @dataclass(frozen=True)
