@@ -261,3 +261,31 @@ def test_the_core_has_no_threads_links_or_clocks():
     impure = {"threading", "concurrent", "socket", "time", "asyncio", "pymavlink", "select"}
     assert not {m for m in imported if m.split(".")[0] in impure}
     assert not {m for m in imported if m.startswith(("clotho_mission.mavlink", "clotho_mission.fleet"))}  # fmt: skip
+
+
+def test_a_steep_stretch_of_the_arrival_curve_is_kept_and_a_flip_is_not():
+    """Downwind on a hold in wind the passage of A moves 5-10 s per second of release for a
+    whole stretch (measured on the 10-aircraft corridor's holds in 10 m/s: up to 5.5): those
+    releases fly those arrivals, so they are roots. Where the turn flips side the phase table
+    smears a jump of tens of seconds over a few steps (slopes 15-60): no root there, not even
+    on its shallower edges. Until 2026-12-17 every step steeper than 4 was a jump, and ten
+    vehicles' curves with their steep stretches cut out had no common T0."""
+    from clotho_mission.flight.release_model import ArrivalCurve
+
+    step = 0.1
+    release = np.arange(0.0, 60.0, step)
+    arrival = np.where(release < 20.0, 50.0 + 0.5 * release, 60.0 + 6.0 * (release - 20.0))
+    # a flip at 40 s: 6 steps ramping 8, 20, 30, 30, 20, 8 (x step) back down, then level
+    flip = np.array([8.0, 20.0, 30.0, 30.0, 20.0, 8.0]) * step
+    k0 = int(round(40.0 / step))
+    arrival[k0:] = arrival[k0] + 0.2 * (release[k0:] - 40.0)
+    arrival[k0 + 1 : k0 + 7] = arrival[k0] - np.cumsum(flip)
+    arrival[k0 + 7 :] = arrival[k0 + 6] + 0.2 * (release[k0 + 7 :] - release[k0 + 6])
+    curve = ArrivalCurve(release, arrival, step)
+    roots = curve.roots(121.3)  # on the steep stretch: 60 + 6 (r - 20) = 121.3 at r = 30.2167
+    assert roots.size == 1 and roots[0] == pytest.approx(30.0 + 1.3 / 6.0, abs=1e-9)
+    in_flip = 0.5 * (arrival[k0 + 2] + arrival[k0 + 3])
+    edge = 0.5 * (arrival[k0] + arrival[k0 + 1])
+    assert not [r for r in curve.roots(float(in_flip)) if 40.0 <= r <= 40.8]
+    assert not [r for r in curve.roots(float(edge)) if 40.0 <= r <= 40.8]
+    assert curve.jumps.sum() == 6

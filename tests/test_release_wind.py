@@ -173,3 +173,4 @@ def test_an_observation_whose_wind_came_late_keeps_the_vehicles_last_one():
     assert first.wind == (3.0, -4.0) and len(calls) == 2
     later = timed._read("uav1", p)  # late again: the last one, no second request
     assert later.wind == (3.0, -4.0) and len(calls) == 3
+

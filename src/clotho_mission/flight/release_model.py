@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -239,6 +240,12 @@ def loiter_period_s(state: FlightState, hold: Hold) -> float:
     return hold_wind.period_s(max(radius, 1.0), speed, hold.wind)
 
 
+#: arrival-curve steps steeper than this (arrival seconds per release second) may be a jump ...
+STEEP_SLOPE = 4.0
+#: ... and a run of them is one where it is somewhere steeper than this
+JUMP_SLOPE = 12.0
+
+
 @dataclass(frozen=True)
 class ArrivalCurve:
     """For releases ``release_s`` (vehicle seconds after the observation): passage of A at
@@ -248,16 +255,38 @@ class ArrivalCurve:
     arrival_s: FloatArray
     step_s: float
 
+    @cached_property
+    def jumps(self) -> NDArray[np.bool_]:
+        """Per step, whether the curve jumps there: the turn flips side when the aircraft heads
+        straight away from A, and the phase table smears that over a run of steep steps.
+
+        A run of steps steeper than :data:`STEEP_SLOPE` one way (rising, or falling) is a jump
+        when it is somewhere steeper than :data:`JUMP_SLOPE` (a flip: 15-60). Downwind on a hold
+        in wind the arrival
+        rises or falls steeply for a whole stretch (slopes up to 5.5 on the 10-aircraft
+        corridor's holds in 10 m/s, 10 at 14 m/s of airspeed): each step over 4 counted as a
+        jump until 2026-12-17, which cut those stretches out of every curve and left ten
+        vehicles no common T0 (the release refused)."""
+        change = np.diff(self.arrival_s)
+        slope = np.abs(change) / self.step_s
+        steep = slope > STEEP_SLOPE
+        if not steep.any():
+            return steep
+        # runs of consecutive steep steps the same way: a run id per step, each run's top slope
+        same = np.concatenate([[False], steep[:-1] & (np.sign(change[1:]) == np.sign(change[:-1]))])
+        starts = steep & ~same
+        run = np.cumsum(starts) * steep
+        peak = np.zeros(int(run.max()) + 1)
+        np.maximum.at(peak, run, np.where(steep, slope, 0.0))
+        return steep & (peak[run] > JUMP_SLOPE)
+
     def roots(self, arrival: float) -> FloatArray:
         """Release offsets whose predicted passage of A is ``arrival`` (linear interpolation).
-
-        Steps where the curve jumps (the turn flips side when the aircraft heads straight away
-        from A) are not roots: no release there flies that arrival.
-        """
+        Steps where the curve jumps (:attr:`jumps`) are not roots: no release there flies that
+        arrival."""
         a, r = self.arrival_s, self.release_s
         a0, a1 = a[:-1], a[1:]
-        jump = np.abs(a1 - a0) > 4.0 * self.step_s
-        between = ((a0 - arrival) * (a1 - arrival) <= 0) & ~jump & (a0 != a1)
+        between = ((a0 - arrival) * (a1 - arrival) <= 0) & ~self.jumps & (a0 != a1)
         idx = np.nonzero(between)[0]
         frac = (arrival - a0[idx]) / (a1[idx] - a0[idx])
         return np.sort(r[idx] + frac * self.step_s)
