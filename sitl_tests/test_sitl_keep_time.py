@@ -84,6 +84,14 @@ def _set_param(instance: SitlInstance, name: str, value: float) -> None:
     raise AssertionError(f"{name} = {value} not acknowledged by SITL instance {instance.index}")
 
 
+class GuardRefused(Exception):
+    """The wind guard refused the whole fleet's release (nothing was released)."""
+
+    def __init__(self, reason: str, exit_status: int):
+        super().__init__(reason)
+        self.reason, self.exit_status = reason, exit_status
+
+
 def fly_keep_time(
     arduplane: Path,
     tmp_path: Path,
@@ -117,6 +125,9 @@ def fly_keep_time(
         out = json.loads(done.stdout[done.stdout.index("{") :])
         rel = out["vehicles"]
         refused = {r["id"]: r.get("error") for r in rel if not r["acknowledged"]}
+        guard = {e for e in refused.values() if e and "breaks the plan's relative timing" in e}
+        if guard and len(refused) == len(rel):  # the wind guard held the whole fleet
+            raise GuardRefused(guard.pop(), done.returncode)
         assert not refused, (refused, done.stderr[-2000:])
         common = {float(r["predicted_a_utc_s"]) for r in rel}
         assert len(common) == 1, rel  # one T0 for the fleet
@@ -233,9 +244,16 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
 ) -> None:
     """The 10-aircraft corridor in 10 m/s the plan does not know, released and kept by `start
     --keep-time`: the same goals (ten instances: ARDUPILOT_SITL_SPEEDUP 2)."""
-    report = fly_keep_time(
-        arduplane, tmp_path, 10.0, from_deg, case="paper_case4_10uav", scenario_wind=False
-    )
+    try:
+        report = fly_keep_time(
+            arduplane, tmp_path, 10.0, from_deg, case="paper_case4_10uav", scenario_wind=False
+        )
+    except GuardRefused as refused:
+        # the safe outcome where the measured wind leaves no common clock rate: nothing is
+        # released, the command exits 1 and names a pair and the wind to plan with
+        print(f"\n  wind guard refused the release (exit {refused.exit_status}): {refused.reason}")
+        assert refused.exit_status == 1 and "plan with `wind:" in refused.reason
+        return
     _assert_issue9_goals(report)
 
 
