@@ -406,7 +406,7 @@ def test_the_keep_log_holds_every_command_the_vehicles_received(case3, tmp_path)
         mine = [e for e in records if e.id == r.id]
         sent = [e.sent_ms for e in mine if e.sent_ms is not None]
         assert sent == [a for v, a, _ in fleet.commands if v == r.id] and len(sent) == r.commands
-        rounds = [e for e in mine if not e.note.startswith("item undone")]
+        rounds = [e for e in mine if not e.note.startswith("item ")]
         assert all(e.airspeed_ms is not None for e in rounds)
         t = np.array([e.t_utc_s for e in rounds])
         tau = np.array([e.tau_s for e in rounds])

@@ -65,6 +65,11 @@ def register(subparsers: Any) -> None:
         help="keeping time: release even where the measured wind is predicted to break the "
         "plan's separation (as start)",
     )  # fmt: skip
+    parser.add_argument(
+        "--keep-log", type=Path, metavar="FILE",
+        help="keeping time: the keeper's record of the flight, one JSON line per vehicle per "
+        "round (as start)",
+    )  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
     parser.set_defaults(func=run)
 
@@ -143,8 +148,9 @@ def run(args: argparse.Namespace) -> int:
         kept: list[Any] = []
         if args.keep_time:
             keep_args = argparse.Namespace(
-                json=args.json, simultaneous=False, time_scale=args.speedup
-            )
+                json=args.json, simultaneous=False, time_scale=args.speedup,
+                keep_log=args.keep_log,
+            )  # fmt: skip
             kept = keep_time(
                 config, plan, released, SystemClock(), keep_args,
                 should_stop=lambda: fleet.now_s() >= end_s,

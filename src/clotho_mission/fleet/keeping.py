@@ -331,6 +331,12 @@ def _answer_items(
     for seq in reached:
         v.state, airspeed = v.keeper.on_item_reached(v.state, seq)
         if airspeed is None:
+            if on_record is not None:  # the item's passage, for the flight's record
+                st, nan = v.state, math.nan
+                on_record(KeepRecord(
+                    vehicle_id, clock.time(), nan, v.row.rate, nan, seq, None, None, None,
+                    st.s_m, st.error_m, st.floor_ms, st.saturated, None, "item reached",
+                ))  # fmt: skip
             continue
         note = "item undone"
         try:
