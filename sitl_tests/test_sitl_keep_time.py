@@ -262,13 +262,13 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
     "from_deg",
     [
         pytest.param(0.0, id="0.0"),  # not flown yet
-        pytest.param(90.0, id="90.0", marks=_xfail(
-            "10 m/s from 90 given (speedup 2, 2026-12-17, 2f99fd7): A spread 0.14 s, B "
-            "-0.02..+0.27 s, but uav8 and uav10 3.8 m apart on their routes at t = 187 s (planned "
-            "23.9 m): into the headwind the plan slows them to 1.2-2 m/s over the ground, 11.2 m/s "
-            "of airspeed against the keeper's wind floor of 11; uav10 could not slow to it and ran "
-            "43 m ahead mid-route (uav8 12 m). Planning 1 m/s above the keeper's floor leaves the "
-            "case no plan in 10 m/s from 270")),
+        # met on 3e40758 (speedup 2, 2026-12-17): A spread 0.15 s, B +0.17..+0.34 s, closest
+        # 20.2 m (route/route, R_safe 20: by 0.2 m). Twice before (2f99fd7, 9ad2c23) uav8 and
+        # uav10 came 3.8 / 4.2 m apart at t = 187 s: into the headwind the plan slows them to
+        # 1-2 m/s over the ground at the keeper's floor, and the mission's speed items undid
+        # the keeper's 10.8 m/s for 1-2 s each (uav10 flew 12-22 m/s, 60 m ahead). The keeper
+        # saw no MISSION_ITEM_REACHED in the flight that met it (why not: not found yet)
+        pytest.param(90.0, id="90.0"),
         pytest.param(180.0, id="180.0"),  # not flown yet
         pytest.param(270.0, id="270.0"),  # not flown yet
     ],
