@@ -335,10 +335,11 @@ def test_a_speed_item_that_just_ran_is_answered_with_the_last_command(plan):
     state = keeper.initial()
     assert keeper.on_item_reached(state, 3) == (state, None)  # no command sent yet
     state = replace(state, seq=5, command_ms=14.5)
-    for reached, following in ((3, 5), (5, 7)):
+    # the waypoint before a speed item, or (as ArduPlane reports it) the speed item itself
+    for reached, following in ((3, 5), (4, 5), (5, 7), (6, 7)):
         after, value = keeper.on_item_reached(replace(state, seq=reached), reached)
         assert value == 14.5 and after.seq == following
-    for reached in (7, 9, 1, 2):  # no speed item after it, B (the end), the hold, before A
+    for reached in (7, 8, 9, 1, 2):  # no speed item after it, B (the end), the hold, before A
         assert keeper.on_item_reached(state, reached) == (state, None)
     done = replace(state, done=True)
     assert keeper.on_item_reached(done, 5) == (done, None)

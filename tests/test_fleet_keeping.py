@@ -21,6 +21,7 @@ import pytest
 from clotho_mission.control.telemetry import Telemetry
 from clotho_mission.fleet.clock import ManualClock
 from clotho_mission.fleet.keeping import keep_fleet_time
+from clotho_mission.mission.items import CMD_DO_CHANGE_SPEED
 from clotho_mission.pipeline import plan_scenario
 from clotho_mission.scenario.loader import load_scenario
 from clotho_mission.sim import vehicle
@@ -79,9 +80,13 @@ class SimFleet:
             before = self.state.item.copy()
             self.state = vehicle.step(self.state, self.cm, self.airframe, self.wind, None,
                                       self._eas_to_tas)  # fmt: skip
-            for i in np.flatnonzero(self.state.item != before):  # as ArduPlane: at once
-                self._reached[self.ids[i]].append(int(before[i]))
-                self.reached_log[self.ids[i]].append((float(self.state.t_s), int(before[i])))
+            # as ArduPlane: at once, the last item completed (the DO item after a waypoint)
+            for i in np.flatnonzero(self.state.item > before):
+                if int(self.cm.command[i, int(self.state.item[i])]) == CMD_DO_CHANGE_SPEED:
+                    continue  # its DO items run first (reported once they have)
+                done = int(self.state.item[i]) - 1
+                self._reached[self.ids[i]].append(done)
+                self.reached_log[self.ids[i]].append((float(self.state.t_s), done))
             for i, v in enumerate(self.plan.vehicles):
                 e, n = float(self.state.east_m[i]), float(self.state.north_m[i])
                 be, bn, bh = v.path.end_pose
@@ -366,8 +371,7 @@ def test_each_speed_item_that_overwrote_the_keepers_command_is_undone_at_once(ca
     fleet_items = {v.id: v.mission.items for v in case3.vehicles}
     for e in undone:
         items = fleet_items[e.id]
-        after = items[e.mission_seq + 1]
-        assert after.command == CMD_DO_CHANGE_SPEED  # a speed item follows what was reached
+        assert items[e.mission_seq].command == CMD_DO_CHANGE_SPEED  # the speed item that ran
         before = [r for r in records if r.id == e.id and r.t_utc_s <= e.t_utc_s
                   and r.sent_ms is not None and not r.note.startswith("item undone")]  # fmt: skip
         assert e.sent_ms == pytest.approx(before[-1].sent_ms)  # the keeper's last command

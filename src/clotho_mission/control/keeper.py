@@ -247,8 +247,8 @@ class ScheduleKeeper:
     def on_item_reached(
         self, state: KeeperState, reached_seq: int
     ) -> tuple[KeeperState, float | None]:
-        """The vehicle completed its mission item ``reached_seq`` (MISSION_ITEM_REACHED): when a
-        DO_CHANGE_SPEED item of its route follows it, the autopilot's airspeed demand was just set
+        """The vehicle completed its mission item ``reached_seq`` (MISSION_ITEM_REACHED): when it
+        is a DO_CHANGE_SPEED of the route, or one follows it, the autopilot's airspeed demand was just set
         to the mission's own; while this keeper is keeping the route (A reached, B not, a
         command returned before) that command is returned again, to send at once, and the
         state moves on to the next waypoint so that the next step does not send it a third time.
@@ -259,7 +259,9 @@ class ScheduleKeeper:
         if not route.seqs[0] <= reached_seq < route.seqs[-1]:
             return state, None
         following = min(q for q in route.seqs if q > reached_seq)
-        if not any(reached_seq < k < following for k in self.speed_item_seqs):
+        # ArduPlane reports the DO_CHANGE_SPEED itself (it completes right after its waypoint,
+        # and one channel holds one pending MISSION_ITEM_REACHED: the waypoint's is overwritten)
+        if not any(reached_seq <= k < following for k in self.speed_item_seqs):
             return state, None
         return replace(state, seq=max(state.seq, following)), state.command_ms
 

@@ -14,7 +14,8 @@ answers, per vehicle, what the project's ground side asks of an ArduPlane:
   MAV_CMD_DO_CHANGE_SPEED (airspeed, EAS like ArduPlane; outside AIRSPEED_MIN..MAX: FAILED and
   ignored), MAV_CMD_REQUEST_MESSAGE and MAV_CMD_GET_HOME_POSITION, MAV_CMD_SET_MESSAGE_INTERVAL
   (accepted; the streams keep their rates); the legacy MISSION_SET_CURRENT message too;
-- MISSION_ITEM_REACHED the moment a vehicle moves on from an item;
+- MISSION_ITEM_REACHED the moment a vehicle moves on from an item, for the last item before
+  its new one (the DO item after a waypoint, as ArduPlane's one pending message per channel);
 - streams: GLOBAL_POSITION_INT and VFR_HUD (airspeed in EAS) every :data:`FAST_PERIOD_S`,
   HEARTBEAT, SYSTEM_TIME (GPS time = ``epoch_utc_s`` + sim time: at a speed-up it runs that much
   faster than the host clock, as SITL's does), MISSION_CURRENT and WIND (ArduPilot's message:
@@ -179,10 +180,20 @@ class SimAutopilot:
         self.state = vehicle.step(
             self.state, self._cm, self.airframe, self.wind, self.rng, self._eas_to_tas
         )
-        for i in np.flatnonzero(self.state.item != before):
+        moved = np.flatnonzero(self.state.item > before)
+        for i in moved:
+            # ArduPlane completes the waypoint, then the DO items after it, in one update, and
+            # holds one pending MISSION_ITEM_REACHED per channel: the last item before the new
+            # nav item (here reported once the DO items ran: the new item is a nav item)
+            now = int(self.state.item[i])
+            if (
+                now < self._cm.command.shape[1]
+                and int(self._cm.command[i, now]) == CMD_DO_CHANGE_SPEED
+            ):
+                continue
             if self.faces[i].store.items and before[i] > 0:
                 self.faces[i].replies.append(mavlink.MAVLink_mission_item_reached_message(
-                    int(before[i])))  # fmt: skip
+                    int(self.state.item[i]) - 1))  # fmt: skip
         for face in self.faces:
             face.replies += face.store.tick(self.t_s)
 
