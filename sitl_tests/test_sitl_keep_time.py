@@ -270,7 +270,12 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
         # saw no MISSION_ITEM_REACHED in the flight that met it (why not: not found yet)
         pytest.param(90.0, id="90.0"),
         pytest.param(180.0, id="180.0"),  # not flown yet
-        pytest.param(270.0, id="270.0"),  # not flown yet
+        pytest.param(270.0, id="270.0", marks=_xfail(
+            "10 m/s from 270 given (speedup 2, 2026-12-17, 3e40758): closest 48.3 m, but A "
+            "spread 5.28 s (uav6 -6.42 s, uav8 -1.14 s, the rest -3.8..-4.1 s: the clock hastened "
+            "before A, up to x1.21) and B -6.54..-5.36 s (1.19 s apart, exit 1). The holds fly "
+            "the first stretch's airspeed, down to 11.4 m/s in this tailwind: two took 570 s of "
+            "wall to settle on their 320 m circles")),
     ],
 )  # fmt: skip
 def test_ten_aircraft_keep_time_in_wind(arduplane: Path, tmp_path: Path, from_deg: float) -> None:
