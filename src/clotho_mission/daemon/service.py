@@ -296,8 +296,7 @@ class Daemon:
             return
         try:
             reached = self.vehicle.items_reached()
-        except ClothoError as exc:
-            LOG.warning("link: %s", exc)
+        except ClothoError:  # the next step reports the link and reopens it
             return
         for seq in reached:
             k.state, airspeed = k.keeper.on_item_reached(k.state, seq)
