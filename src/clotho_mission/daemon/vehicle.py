@@ -218,7 +218,9 @@ class MavlinkVehicle:
         return None if msg is None else int(msg.seq)
 
     def items_reached(self) -> list[int]:
-        return items_reached(self.link(), int(self.vehicle.sysid or 1), self.vehicle.compid)
+        if self._link is None or self._link.closed:  # not reopened here: the step does that
+            return []
+        return items_reached(self._link, int(self.vehicle.sysid or 1), self.vehicle.compid)
 
     def gps_time(self) -> tuple[float, float] | None:
         msg = self._read("SYSTEM_TIME", mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)
