@@ -229,11 +229,10 @@ def test_fleet_keeps_time_in_6ms(
 @pytest.mark.parametrize(
     "from_deg",
     [
-        pytest.param(0.0, id="0.0", marks=_xfail(
-            "10 m/s from 0, not in the scenario (speedup 2, 2026-12-17, 3ed25fe): A spread 2.56 s "
-            "(uav8 3.95 s early, the rest 1.4-1.9 s on the clock's x1.2), B -1.25..+2.14 s "
-            "(3.4 s apart: uav10 +2.14, uav6 -0.44), uav6 and uav10 6.9 m apart on the route at "
-            "t = 92 s (R_safe 20 m); the clock 0.84-1.20, cross-track max 13.2 m")),
+        # 2026-12-17, 3e40758: the wind guard held the fleet (measured 9.5 m/s from 360; uav1
+        # and uav2 predicted 10.8 m apart at t = 84 s on the shared clock). Flown before the
+        # guard (3ed25fe): A spread 2.56 s, uav6 and uav10 6.9 m apart on the route at t = 92 s
+        pytest.param(0.0, id="0.0"),
         pytest.param(90.0, id="90.0"),  # not flown yet
         pytest.param(180.0, id="180.0"),  # not flown yet
         pytest.param(270.0, id="270.0"),  # not flown yet
