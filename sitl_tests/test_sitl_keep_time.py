@@ -193,13 +193,11 @@ def test_fleet_keeps_time_in_wind(
         pytest.param(90.0, id="90.0"),
         # A spread 0.06 s; the range allows: B +0.27..+0.65 s, exit 0
         pytest.param(180.0, id="180.0"),
-        pytest.param(270.0, id="270.0", marks=_xfail(
-            "10 m/s from 270, not in the scenario, a tailwind beyond the airspeed range: A spread "
-            "0.06 s, the clock up to x1.50, B -28.07..-27.01 s, 1.06 s apart (goal 1 s), closest "
-            "30.2 m (hold/hold), 1f2233f (the speed items led, the keeper feeding them forward; "
-            "before: 1.29 s on 4a40135, 2.09 s with the clock capped at x1.5): uav3 held at its "
-            "floor stays ahead while the clock's catch-up term closes it at 5 %/s; the simulated "
-            "vehicle now gives 0.31 s")),
+        # a tailwind beyond the airspeed range: met on 65fc19f (2026-12-17, the keeper
+        # answering each speed item's MISSION_ITEM_REACHED at once): A spread 0.03 s, the clock
+        # up to x1.47, B -24.77..-24.63 s together (0.15 s apart; predicted -24.9 s), closest
+        # 30.2 m. Before (1f2233f): B 1.06 s apart, uav3 held at its floor ahead of the others
+        pytest.param(270.0, id="270.0"),
     ],
 )  # fmt: skip
 def test_fleet_keeps_time_in_a_wind_the_scenario_does_not_give(
