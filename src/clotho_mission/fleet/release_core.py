@@ -26,7 +26,6 @@ from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 
-from clotho_mission.flight.hold_wind import period_s as turn_in_wind_s
 from clotho_mission.flight.release_model import (
     ArrivalCurve,
     FlightState,
@@ -36,6 +35,7 @@ from clotho_mission.flight.release_model import (
     arrival_curve,
     best_common_arrival,
     earliest_common_arrival,
+    hold_turn_s,
     loiter_period_s,
     retime_release,
     schedule_for,
@@ -283,13 +283,8 @@ def hold_speed(
 
 
 def horizon_s(hold: Hold, speed_ms: float) -> float:
-    """Vehicle seconds of releases to consider: HORIZON_TURNS loiter turns, as long as they take
-    in the hold's wind (counted in still-air turns, ten holds in 10 m/s had 1.4 of their own
-    turns and often no common T0: the release was refused)."""
-    turn_s = 2 * math.pi * hold.radius_m / speed_ms
-    if hold.wind != (0.0, 0.0):
-        turn_s = max(turn_s, turn_in_wind_s(hold.radius_m, speed_ms, hold.wind))
-    return HORIZON_TURNS * turn_s + 5.0
+    """Vehicle seconds of releases to consider: HORIZON_TURNS turns of the hold in its wind."""
+    return HORIZON_TURNS * hold_turn_s(hold, speed_ms) + 5.0
 
 
 def observe_at(

@@ -230,6 +230,16 @@ def circle_states(
     return east, north, heading, speed, rates
 
 
+def hold_turn_s(hold: Hold, speed_ms: float) -> float:
+    """One turn of the hold at its radius and ``speed_ms`` of airspeed, in its wind (counted in
+    still-air turns, ten holds in 10 m/s had 1.4 of their own turns in the release's horizon,
+    and often no common T0)."""
+    turn_s = 2 * math.pi * hold.radius_m / speed_ms
+    if hold.wind != (0.0, 0.0):
+        turn_s = max(turn_s, hold_wind.period_s(hold.radius_m, speed_ms, hold.wind))
+    return turn_s
+
+
 def loiter_period_s(state: FlightState, hold: Hold) -> float:
     """Time for one turn of the hold at the observed radius and speed (in wind: round the
     circle at the tangent ground speed)."""
