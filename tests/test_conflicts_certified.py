@@ -61,7 +61,7 @@ def _others(seed: int) -> list[Path]:
 
 
 def _episodes(monkeypatch, step_m, index, other, buffer_s):
-    monkeypatch.setattr(conflicts, "CERTIFY_STEP_M", step_m)
+    monkeypatch.setattr(conflicts, "CERTIFY_STEP_M", step_m)  # None: the pair search
     traj = constant_speed(other.length_m, 17.0)
     times = np.arange(0.0, 260.0, 0.08)
     return find_episodes(
@@ -77,35 +77,52 @@ def _same(a, b) -> None:
             assert np.array_equal(getattr(x, f), getattr(y, f)), f
 
 
+class _Counts:
+    """How many circle centres the search saw, how many it settled one by one
+    (``_centre_sets``) and how many of those it left to the pair search."""
+
+    def __init__(self, monkeypatch):
+        self.centres = self.one_by_one = self.unsettled = 0
+        circle_runs, centre_sets = conflicts._circle_runs, conflicts._centre_sets
+
+        def runs(index, other_path, sigma, k, radius_m):
+            self.centres += len(sigma)
+            return circle_runs(index, other_path, sigma, k, radius_m)
+
+        def sets(samples_xy, tab, sel, xy, radius_m):
+            first, last, ok = centre_sets(samples_xy, tab, sel, xy, radius_m)
+            self.one_by_one += len(sel)
+            self.unsettled += int((~ok).sum())
+            return first, last, ok
+
+        monkeypatch.setattr(conflicts, "_circle_runs", runs)
+        monkeypatch.setattr(conflicts, "_centre_sets", sets)
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 @pytest.mark.parametrize("buffer_s", [0.0, 2.0])
-def test_certified_search_finds_the_episodes_of_the_pair_search(monkeypatch, seed, buffer_s):
+@pytest.mark.parametrize("sweep", [True, False], ids=["sweep-rows", "circle-by-circle"])
+def test_certified_search_finds_the_episodes_of_the_pair_search(monkeypatch, seed, buffer_s, sweep):
     index = PathIndex.build(_me(), 0.5)
-    certified_sets = conflicts._certified_sets
-    unsettled = [0, 0]
-
-    def counting(*args):
-        first, last, ok = certified_sets(*args)
-        unsettled[0] += int((~ok).sum())
-        unsettled[1] += len(ok)
-        return first, last, ok
-
     found = 0
     for number, other in enumerate(_others(seed)):
         want = _episodes(monkeypatch, None, index, other, buffer_s)
         found += len(want)
         for step_m in (2.0, 4.0, 8.0):
-            unsettled[:] = [0, 0]
-            monkeypatch.setattr(conflicts, "_certified_sets", counting)
-            got = _episodes(monkeypatch, step_m, index, other, buffer_s)
-            monkeypatch.setattr(conflicts, "_certified_sets", certified_sets)
+            with monkeypatch.context() as m:
+                m.setattr(conflicts, "SWEEP_ROWS", sweep)
+                counts = _Counts(m)
+                got = _episodes(m, step_m, index, other, buffer_s)
             _same(want, got)
             # the certified search settles nearly every circle of a trailing encounter itself
             # (else this would compare the pair search with itself)
             if number in (0, 1):
-                assert unsettled[0] < 0.15 * unsettled[1]
+                assert counts.centres > 500
+                assert counts.unsettled < 0.15 * counts.centres
+                if sweep and buffer_s > 0:
+                    # and most rows of the sweep from the table alone, without a circle's test
+                    assert counts.one_by_one < 0.3 * counts.centres
     assert found >= 8
-
 
 
 @pytest.mark.parametrize(
@@ -117,7 +134,8 @@ def test_certified_search_finds_the_episodes_of_the_pair_search(monkeypatch, see
     ],
     ids=["trailing", "grazing", "tangent"],
 )
-def test_certified_search_settles_round_speeds_and_grazing_circles(monkeypatch, other):
+@pytest.mark.parametrize("buffer_s", [0.0, 2.0])
+def test_certified_search_settles_round_speeds_and_grazing_circles(monkeypatch, other, buffer_s):
     """At 18 m/s every 0.25 s a quarter of the centres sit on odd arc lengths (halfway between
     table points on the multiples of 2 m), and a circle grazing i's path has no inner run: the
     search must still settle nearly all of them, and find what the pair search finds."""
@@ -125,25 +143,22 @@ def test_certified_search_settles_round_speeds_and_grazing_circles(monkeypatch, 
     traj = constant_speed(other.length_m, 18.0)
     times = np.arange(0.0, 120.0, 0.25)
 
-    def episodes(step_m):
-        monkeypatch.setattr(conflicts, "CERTIFY_STEP_M", step_m)
-        return find_episodes(index, "o", other, traj, radius_m=RADIUS_M, check_times_s=times)
+    def episodes(m, step_m):
+        m.setattr(conflicts, "CERTIFY_STEP_M", step_m)
+        return find_episodes(
+            index, "o", other, traj, radius_m=RADIUS_M, check_times_s=times,
+            time_buffer_s=buffer_s,
+        )  # fmt: skip
 
-    certified_sets = conflicts._certified_sets
-    unsettled = [0, 0]
-
-    def counting(*args):
-        first, last, ok = certified_sets(*args)
-        unsettled[0] += int((~ok).sum())
-        unsettled[1] += len(ok)
-        return first, last, ok
-
-    want = episodes(None)
-    monkeypatch.setattr(conflicts, "_certified_sets", counting)
-    got = episodes(2.0)
-    assert len(want) >= 1 and unsettled[1] > 200
-    _same(want, got)
-    assert unsettled[0] < 0.02 * unsettled[1]
+    want = episodes(monkeypatch, None)
+    for sweep in (True, False):
+        with monkeypatch.context() as m:
+            m.setattr(conflicts, "SWEEP_ROWS", sweep)
+            counts = _Counts(m)
+            got = episodes(m, 2.0)
+        assert len(want) >= 1 and counts.centres > 200
+        _same(want, got)
+        assert counts.unsettled < 0.02 * counts.centres
 
 
 def test_one_run_rows_link_as_the_union_find_links():

@@ -33,12 +33,12 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from clotho_mission.geometry.path import Path
-from clotho_mission.timing.run_sets import BLOCK as _BLOCK
-from clotho_mission.timing.run_sets import MAX_DIRECT as _MAX_DIRECT
-from clotho_mission.timing.run_sets import direct_sets, merge_rows, span
+from clotho_mission.timing import circle_sets
+from clotho_mission.timing.run_sets import merge_rows
 from clotho_mission.timing.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 
 #: step of the coarse pass over the other's flight (s): positions this far apart in time are at
 #: most v_max * step apart, which the coarse pass adds to the radius
@@ -143,10 +143,9 @@ def find_episodes(
         n = int(math.ceil(2.0 * time_buffer_s * v_top / (0.25 * radius_m)))
         offsets = np.linspace(-time_buffer_s, time_buffer_s, max(n, 1) + 1)
     when = np.clip(t[:, None] + offsets[None, :], t0, t1)
-    sigma = other_traj.s_at(when.ravel())
-    xy_all = other_path.sample(sigma).xy  # = other_traj.positions(other_path, when)
+    sigma = other_traj.s_at(when.ravel())  # the centres: other_path.sample(sigma)
     k = len(offsets)
-    run_row, first_idx, last_idx = _circle_runs(index, other_path, sigma, xy_all, k, radius_m)
+    run_row, first_idx, last_idx = _circle_runs(index, other_path, sigma, k, radius_m)
     if len(run_row) == 0:
         return []
     # rows with a run have the circle over i's path; the others are dropped
@@ -163,38 +162,58 @@ def find_episodes(
     return _link_runs(other_id, t_hit, hit_index, run_row, lo, hi)
 
 
-#: arc-length step (m) at which :func:`_certified_sets` tabulates the other's path; None: every
-#: circle goes through the pair search (:func:`_pair_runs`), as before the certified search
+#: arc-length step (m) at which the certified search (:mod:`clotho_mission.timing.circle_sets`)
+#: tabulates the other's path; None: every circle goes through the pair search
+#: (:func:`_pair_runs`), as before the certified search
 CERTIFY_STEP_M: float | None = 2.0
-#: widest uncertain band (samples, each side) the certified search checks; wider: pair search
-_MAX_BAND = 32
-#: the table points sit this fraction of a step past the multiples of the step
-_TABLE_SHIFT = 0.381966
+#: False: no row of the start-time sweep is settled from the table alone (every circle is
+#: settled one by one, as before :func:`clotho_mission.timing.circle_sets.sweep_rows`)
+SWEEP_ROWS = True
+_centre_sets = circle_sets.centre_sets
 
 
 def _circle_runs(
     index: PathIndex,
     other_path: Path,
     sigma: FloatArray,
-    xy: FloatArray,
     k: int,
     radius_m: float,
 ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
     """(row, first, last) of every run of i's samples within ``radius_m`` of some circle of a row
-    (``k`` consecutive centres ``xy``, at arc lengths ``sigma`` of the other's path, per row), by
-    row, then by index: the runs the pair search finds, with the rows the certified search
-    settles taken from it and only the others searched pair by pair."""
+    (``k`` consecutive centres, at arc lengths ``sigma`` of the other's path, per row), by row,
+    then by index: the runs the pair search finds. The certified search settles most rows of a
+    sweep from its table alone (:func:`~clotho_mission.timing.circle_sets.sweep_rows`), most
+    circles of the other rows one by one, and leaves only the rest to the pair search."""
     n_rows = len(sigma) // k
     if CERTIFY_STEP_M is None:
-        return _pair_runs(index, xy, k, radius_m, np.arange(n_rows))
-    first, last, ok = _certified_sets(index, other_path, sigma, xy, radius_m, CERTIFY_STEP_M)
-    ok_rows: NDArray[np.bool_] = np.asarray(ok.reshape(n_rows, k).all(axis=1))
-    rr, ff, ll = merge_rows(first.reshape(n_rows, k), last.reshape(n_rows, k), ok_rows)
+        return _pair_runs(index, other_path.sample(sigma).xy, k, radius_m, np.arange(n_rows))
+    n_s = len(index.s_m)
+    tab = circle_sets.build_table(index.tree, n_s, other_path, sigma, radius_m, CERTIFY_STEP_M)
+
+    def exact(sel: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.intp], BoolArray]:
+        return _centre_sets(index.xy, tab, sel, other_path.sample(sigma[sel]).xy, radius_m)
+
+    if SWEEP_ROWS and k >= 3:
+        rr, ff, ll, rows = circle_sets.sweep_rows(tab, sigma, k, n_s, exact)
+        if len(rows) == 0:
+            return rr, ff, ll
+    else:
+        empty = np.zeros(0, dtype=np.intp)
+        rr, ff, ll, rows = empty, empty, empty, np.arange(n_rows)
+    # the other rows circle by circle: their centres renumbered from 0
+    sel = (rows[:, None] * k + np.arange(k)[None, :]).ravel()
+    xy = other_path.sample(sigma[sel]).xy
+    first, last, ok = _centre_sets(index.xy, tab, sel, xy, radius_m)
+    ok_rows: BoolArray = np.asarray(ok.reshape(len(rows), k).all(axis=1))
+    mr, mf, ml = merge_rows(first.reshape(len(rows), k), last.reshape(len(rows), k), ok_rows)
     bad = np.nonzero(~ok_rows)[0]
-    if len(bad) == 0:
-        return rr, ff, ll
-    br, bf, bl = _mixed_rows(index, xy, k, radius_m, bad, first, last, ok)
-    rr, ff, ll = np.concatenate([rr, br]), np.concatenate([ff, bf]), np.concatenate([ll, bl])
+    parts = [(rr, ff, ll), (rows[mr], mf, ml)]
+    if len(bad):
+        br, bf, bl = _mixed_rows(index, xy, k, radius_m, bad, first, last, ok)
+        parts.append((rows[br], bf, bl))
+    rr = np.concatenate([p[0] for p in parts])
+    ff = np.concatenate([p[1] for p in parts])
+    ll = np.concatenate([p[2] for p in parts])
     order = np.lexsort((ff, rr))
     return rr[order], ff[order], ll[order]
 
@@ -207,7 +226,7 @@ def _mixed_rows(
     rows: NDArray[np.intp],
     first: NDArray[np.intp],
     last: NDArray[np.intp],
-    ok: NDArray[np.bool_],
+    ok: BoolArray,
 ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
     """The runs of ``rows``, each with some circle the certified search did not settle: the
     settled circles' runs and the pair search of the others (one interval per pair), merged
@@ -263,80 +282,11 @@ def _certified_sets(
     xy: FloatArray,
     radius_m: float,
     step_m: float,
-) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
-    """For each circle centre, the samples of i's path within ``radius_m`` as one run [first,
-    last] (first > last: none), and whether that was certified (else: the pair search).
-
-    The other's path is tabulated every ``step_m`` of arc length: each centre lies on it within
-    h = step_m / 2 of a table point y (chord <= arc; checked per centre). A sample within
-    radius - h of y is inside the centre's circle, one farther than radius + h is outside
-    (triangle inequality, with 1e-6 m to spare for rounding), so when both sets are single runs
-    of samples only the few in between (the band, each side) are compared with the centre
-    itself: with the same squared-distance test as the k-d tree. The set is certified when the
-    band's inside samples continue the inner run without a gap. A grazing or tangent circle (no
-    inner run, or a band wider than _MAX_BAND) whose outer set is one run of at most
-    _MAX_DIRECT samples has every sample of it compared with the centre, and is certified when
-    those inside are one run or none. The table points sit _TABLE_SHIFT of a step past the
-    multiples of ``step_m``: at the multiples, a trajectory at a round speed put a fifth of a
-    trailing pair's centres exactly halfway between two of them, too far from both to settle."""
-    n_s = len(index.s_m)
-    c = len(sigma)
-    half = 0.5 * step_m
-    # table points off the round arc lengths: a schedule at a round speed puts many centres
-    # at round arc lengths, which halfway between two points on the round ones would leave
-    shift = _TABLE_SHIFT * step_m
-    a = np.rint((sigma - shift) / step_m).astype(np.intp)
-    a_u, ca = np.unique(a, return_inverse=True)
-    y = other_path.sample(np.clip(a_u * step_m + shift, 0.0, other_path.length_m)).xy
-    pairs = cKDTree(y).sparse_distance_matrix(
-        index.tree, radius_m + half + 1e-6, output_type="ndarray"
-    )
-    na = len(a_u)
-    inner = pairs["v"] <= radius_m - half - 1e-6
-    o_lo, o_hi, o_n = span(pairs["i"], pairs["j"], na, n_s)
-    i_lo, i_hi, i_n = span(pairs["i"][inner], pairs["j"][inner], na, n_s)
-    none = o_n == 0
-    left, right = i_lo - o_lo, o_hi - i_hi
-    table_ok = none | (
-        (o_n == o_hi - o_lo + 1)
-        & (i_n > 0)
-        & (i_n == i_hi - i_lo + 1)
-        & (left <= _MAX_BAND)
-        & (right <= _MAX_BAND)
-    )
-    near = np.sum((xy - y[ca]) ** 2, axis=1) <= (half - 1e-6) ** 2
-    ok = table_ok[ca] & near
-    first = np.full(c, n_s, dtype=np.intp)
-    last = np.full(c, -1, dtype=np.intp)
-    # a grazing or tangent circle (no inner run, or a wide band) whose outer set is one short
-    # run: every sample of that run compared with the centre itself
-    direct = ~table_ok & (o_n > 0) & (o_n == o_hi - o_lo + 1) & (o_n <= _MAX_DIRECT)
-    settle = np.nonzero(direct[ca] & near)[0]
-    direct_sets(index.xy, xy, radius_m, settle, o_lo[ca], o_n[ca], first, last, ok)
-    todo = np.nonzero(ok & table_ok[ca] & ~none[ca])[0]
-    if len(todo) == 0:
-        return first, last, ok
-    width = int(max(left[ca[todo]].max(), right[ca[todo]].max(), 1))
-    steps = np.arange(1, width + 1)
-    r2 = radius_m * radius_m
-    for b0 in range(0, len(todo), _BLOCK):
-        sel = todo[b0 : b0 + _BLOCK]
-        t = ca[sel]
-        centre = xy[sel][:, None, :]
-        counts = []
-        gaps = np.zeros(len(sel), dtype=bool)
-        for edge, bound, sign in ((i_lo[t], o_lo[t], -1), (i_hi[t], o_hi[t], 1)):
-            idx = edge[:, None] + sign * steps[None, :]  # outward from the inner run
-            valid = (idx >= bound[:, None]) if sign < 0 else (idx <= bound[:, None])
-            d2 = np.sum((index.xy[np.clip(idx, 0, n_s - 1)] - centre) ** 2, axis=2)
-            inside = valid & (d2 <= r2)
-            outside = valid & ~inside
-            gaps |= (inside & (np.cumsum(outside, axis=1) > 0)).any(axis=1)
-            counts.append(inside.sum(axis=1))
-        first[sel] = i_lo[t] - counts[0]
-        last[sel] = i_hi[t] + counts[1]
-        ok[sel[gaps]] = False
-    return first, last, ok
+) -> tuple[NDArray[np.intp], NDArray[np.intp], BoolArray]:
+    """Every centre's set settled one by one (:func:`clotho_mission.timing.circle_sets.centre_sets`
+    with the table of ``step_m``): first, last and whether certified, per centre."""
+    tab = circle_sets.build_table(index.tree, len(index.s_m), other_path, sigma, radius_m, step_m)
+    return circle_sets.centre_sets(index.xy, tab, np.arange(len(sigma)), xy, radius_m)
 
 
 #: largest (check times x samples) table :func:`_runs` marks; beyond it, a sort
