@@ -1,8 +1,12 @@
-"""Rows of the start-time sweep settled from the table alone
-(:func:`clotho_mission.timing.circle_sets.sweep_rows`) give the episodes that settling every
-circle one by one gives, bit for bit, on a seeded corridor fleet: trains of aircraft trailing on
-shared lanes (the rows this settles) and crossing corridors (the rows it leaves to the circles).
-Every conflict search of a whole deconfliction is repeated with the sweep rows off and compared.
+"""The conflict search of large fleets, made faster, finds what it found before, bit for bit, on
+a seeded corridor fleet: trains of aircraft trailing on shared lanes and crossing corridors.
+
+* Rows of the start-time sweep settled from the table alone
+  (:func:`clotho_mission.timing.circle_sets.sweep_rows`, the trailing pairs' rows) give the
+  episodes that settling every circle one by one gives: every conflict search of a whole
+  deconfliction is repeated with the sweep rows off and compared.
+* The searches done ahead by a forked helper (:mod:`clotho_mission.timing.pair_search`) give the
+  deconfliction that searching everything in this process gives.
 """
 
 from __future__ import annotations
@@ -10,13 +14,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from clotho_mission.forked import Forked
 from clotho_mission.pipeline import fleet_winds, plan_fleet_paths
 from clotho_mission.synthetic.corridors import corridor_fleet
-from clotho_mission.timing import TimingVehicle, conflicts, deconflict
+from clotho_mission.timing import TimingVehicle, conflicts, deconflict, pair_search
 from clotho_mission.timing.ground_speed import ground_speed_limits
-
-# the module (the package's name deconflict is its function)
-deconflict_module = __import__("clotho_mission.timing.deconflict", fromlist=["find_episodes"])
 
 
 def _same(a, b) -> None:
@@ -71,9 +73,43 @@ def test_sweep_rows_give_every_episode_of_a_corridor_fleet_bit_for_bit(monkeypat
         seen["episodes"] += len(want)
         return got
 
-    monkeypatch.setattr(deconflict_module, "find_episodes", both)
+    monkeypatch.setattr(pair_search, "find_episodes", both)
     timing = deconflict(vehicles, settings)
     assert timing.min_separation_m >= settings.safety_distance_m - 1e-6
     assert seen["calls"] > 100 and seen["episodes"] > 100
     # the sweep rows did the work: most circles were never settled one by one
     assert seen["one_by_one"] < 0.5 * seen["centres"]
+
+
+def test_searches_done_ahead_by_a_forked_helper_give_the_same_deconfliction(monkeypatch, fleet):
+    vehicles, settings = fleet
+    monkeypatch.setattr(pair_search, "AHEAD_FROM", 20)
+    monkeypatch.setattr(pair_search, "CHUNK", 8)
+    alone = deconflict(vehicles, settings)
+    helpers = []
+    searched_here = [0]
+    episodes = pair_search.PairSearch.episodes
+
+    def counted(self, vid, other, traj):
+        searched_here[0] += 1
+        return episodes(self, vid, other, traj)
+
+    def spawn(fn):
+        helpers.append(Forked(True, fn))
+        assert helpers[-1].forked  # a child runs it
+        return helpers[-1]
+
+    monkeypatch.setattr(pair_search.PairSearch, "episodes", counted)
+    ahead = deconflict(vehicles, settings, spawn=spawn)
+    # the helpers ran (forked: what they searched was not searched here), all collected
+    assert len(helpers) >= 4 and not any(h.forked for h in helpers)
+    pairs = len(vehicles) * (len(vehicles) - 1) // 2
+    assert searched_here[0] < 0.7 * pairs
+    assert ahead.min_separation_m == alone.min_separation_m
+    assert ahead.priority == alone.priority
+    for a, b in zip(alone.vehicles, ahead.vehicles, strict=True):
+        assert a.id == b.id and a.status == b.status
+        for f in ("t_s", "s_m", "v_ms", "a_ms2"):
+            assert np.array_equal(getattr(a.trajectory, f), getattr(b.trajectory, f)), f
+        assert a.conflicts == b.conflicts
+    assert sum(len(v.conflicts) for v in alone.vehicles) > 50

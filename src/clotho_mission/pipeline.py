@@ -167,6 +167,8 @@ def run_pipeline(
         ],
         scenario.deconfliction,
         progress=lambda done, total, msg: tell("deconfliction", done, total, msg),
+        # a forked helper searches the conflicts of large fleets ahead (timing.pair_search)
+        spawn=partial(Forked, workers != 1),
     )
     times["deconfliction"] = time.perf_counter() - t0
     cpu["deconfliction"] = cpu_s() - c0

@@ -92,6 +92,15 @@ def horizontal_radius_m(safety_m: float, dz_m: float) -> float | None:
     return math.sqrt(safety_m * safety_m - dz_m * dz_m)
 
 
+def coarse_track(path: Path, traj: Trajectory) -> tuple[FloatArray, FloatArray]:
+    """The times and positions of :func:`find_episodes`'s coarse pass over a flight: every
+    COARSE_STEP_S or a little less, from its first knot to its last."""
+    t0, t1 = float(traj.t_s[0]), float(traj.t_s[-1])
+    steps = max(1, int(math.ceil((t1 - t0) / COARSE_STEP_S)))
+    t_coarse = np.linspace(t0, t1, steps + 1)
+    return t_coarse, traj.positions(path, t_coarse).xy
+
+
 def find_episodes(
     index: PathIndex,
     other_id: str,
@@ -101,6 +110,7 @@ def find_episodes(
     radius_m: float,
     check_times_s: FloatArray,
     time_buffer_s: float = 0.0,
+    coarse: tuple[FloatArray, FloatArray] | None = None,
 ) -> list[ConflictEpisode]:
     """Episodes where the circle of ``radius_m`` (already inflated) around the other aircraft covers
     part of i's path, at ``check_times_s`` (only those inside the other's flight are used).
@@ -109,6 +119,8 @@ def find_episodes(
     the other aircraft takes in [t - buffer, t + buffer], so the plan stays separated when the two
     start up to that much apart in time. The sweep is sampled with circle centres at most a
     quarter radius apart, whose union covers the swept band to within 0.8 % of the radius.
+    ``coarse``: :func:`coarse_track` of the other aircraft, when the caller keeps it for all
+    the other's pairs (else computed here).
     """
     first, last = other_traj.t_s[0] - time_buffer_s, other_traj.t_s[-1] + time_buffer_s
     t_all = check_times_s[(check_times_s >= first) & (check_times_s <= last)]
@@ -118,10 +130,9 @@ def find_episodes(
     # coarse pass: the other's positions every COARSE_STEP_S; only check times within the buffer
     # (plus half a step) of a moment it is near i's path can have the circle over the path
     t0, t1 = float(other_traj.t_s[0]), float(other_traj.t_s[-1])
-    steps = max(1, int(math.ceil((t1 - t0) / COARSE_STEP_S)))
-    t_coarse = np.linspace(t0, t1, steps + 1)
+    t_coarse, xy_coarse = coarse_track(other_path, other_traj) if coarse is None else coarse
     d_coarse, _ = index.tree.query(
-        other_traj.positions(other_path, t_coarse).xy,
+        xy_coarse,
         k=1,
         distance_upper_bound=radius_m + v_top * COARSE_STEP_S,
     )

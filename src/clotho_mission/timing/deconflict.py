@@ -25,13 +25,7 @@ import numpy as np
 from clotho_mission.errors import DeconflictionError
 from clotho_mission.geometry.path import Path
 from clotho_mission.scenario.model import AccelLimits, DeconflictionSettings, SpeedLimits
-from clotho_mission.timing.conflicts import (
-    ConflictEpisode,
-    PathIndex,
-    check_step_s,
-    find_episodes,
-    horizontal_radius_m,
-)
+from clotho_mission.timing.conflicts import ConflictEpisode, PathIndex
 from clotho_mission.timing.optimize import (
     Choice,
     SolveFailure,
@@ -40,6 +34,7 @@ from clotho_mission.timing.optimize import (
     TimingConfig,
     solve_speed_profile,
 )
+from clotho_mission.timing.pair_search import PairSearch, SearchAhead, Spawn
 from clotho_mission.timing.pairs import near_pairs, neighbours
 from clotho_mission.timing.reference import ReferencePlan, reference_plan
 from clotho_mission.timing.trajectory import Trajectory
@@ -177,8 +172,12 @@ def deconflict(
     settings: DeconflictionSettings,
     progress: Progress | None = None,
     config: TimingConfig | None = None,
+    spawn: Spawn | None = None,
 ) -> FleetTiming:
     """Time-deconflict ``vehicles`` (eqs. 9-15 per aircraft, in priority order), with fallbacks.
+
+    ``spawn``: a helper that searches the conflicts of large fleets ahead
+    (:mod:`clotho_mission.timing.pair_search`); the result is the same with or without it.
 
     Raises :class:`DeconflictionError` naming the pair, time and place when nothing separates the
     fleet, and listing every fallback tried.
@@ -225,7 +224,7 @@ def deconflict(
         nonlocal first_failure
         try:
             timed = _run_order(
-                by_id, order, alts, ref, settings, cfg, indices, progress, can_meet(alts)
+                by_id, order, alts, ref, settings, cfg, indices, progress, can_meet(alts), spawn
             )
         except _Unseparated as exc:
             first_failure = first_failure or exc
@@ -314,46 +313,42 @@ def _run_order(
     indices: dict[str, PathIndex],
     progress: Progress | None,
     can_meet: dict[str, frozenset[str]],
+    spawn: Spawn | None,
 ) -> list[VehicleTiming]:
     done: list[VehicleTiming] = []
-    safety = settings.safety_distance_m
-    dt = cfg.control_step_s
-    for count, vid in enumerate(order, start=1):
-        me = by_id[vid]
-        v_ref = ref.speeds_ms[vid]
-        horizon = me.path.length_m / me.speed.min_ms + 2 * dt
-        episodes: list[ConflictEpisode] = []
-        for other in done:
-            if other.id not in can_meet[vid]:
-                continue  # their paths never come within the safety circle
-            r_h = horizontal_radius_m(safety, altitudes[vid] - other.altitude_m)
-            if r_h is None:
-                continue  # altitude separates the pair
-            o_max = float(np.max(other.trajectory.v_ms))
-            step = check_step_s(cfg.eps_safe, safety, me.speed.max_ms, o_max)
-            n_sub = max(1, math.ceil(dt / step))
-            # with a start tolerance the other may still be on its path that much after arrival
-            t_end = min(horizon, other.trajectory.arrival_s + settings.start_tolerance_s)
-            times = np.arange(int(math.ceil(t_end / dt)) * n_sub + 1, dtype=np.float64) * (
-                dt / n_sub
+    search = PairSearch(
+        {i: v.path for i, v in by_id.items()},
+        {i: v.speed for i, v in by_id.items()},
+        altitudes,
+        indices,
+        can_meet,
+        settings.safety_distance_m,
+        cfg.eps_safe,
+        cfg.control_step_s,
+        settings.start_tolerance_s,
+    )
+    ahead = SearchAhead(search, order, spawn)
+    solved: list[tuple[str, Trajectory]] = []
+    try:
+        for count, vid in enumerate(order, start=1):
+            me = by_id[vid]
+            ahead.start(count - 1, solved)
+            episodes: list[ConflictEpisode] = []
+            for oid, traj in solved:
+                episodes += ahead.episodes(vid, oid, traj)
+            problem = SpeedProblem(
+                vid, me.path.length_m, ref.speeds_ms[vid], me.speed, me.accel, tuple(episodes)
             )
-            episodes += find_episodes(
-                indices[vid],
-                other.id,
-                by_id[other.id].path,
-                other.trajectory,
-                radius_m=r_h + cfg.eps_safe * safety,
-                check_times_s=times,
-                time_buffer_s=settings.start_tolerance_s,
-            )
-        problem = SpeedProblem(vid, me.path.length_m, v_ref, me.speed, me.accel, tuple(episodes))
-        try:
-            sol = solve_speed_profile(problem, cfg, settings.time_limit_s)
-        except SolveFailure as exc:
-            raise _diagnose(problem, exc, cfg, settings, me.path) from exc
-        done.append(_timing(me, altitudes[vid], ref, sol))
-        if progress is not None:
-            progress(count, len(order), vid)
+            try:
+                sol = solve_speed_profile(problem, cfg, settings.time_limit_s)
+            except SolveFailure as exc:
+                raise _diagnose(problem, exc, cfg, settings, me.path) from exc
+            done.append(_timing(me, altitudes[vid], ref, sol))
+            solved.append((vid, sol.trajectory))
+            if progress is not None:
+                progress(count, len(order), vid)
+    finally:
+        ahead.close()
     return done
 
 
