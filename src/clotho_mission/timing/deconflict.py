@@ -26,6 +26,7 @@ from clotho_mission.errors import DeconflictionError
 from clotho_mission.geometry.path import Path
 from clotho_mission.scenario.model import AccelLimits, DeconflictionSettings, SpeedLimits
 from clotho_mission.timing.conflicts import ConflictEpisode, PathIndex
+from clotho_mission.timing.helper import Spawn
 from clotho_mission.timing.optimize import (
     Choice,
     SolveFailure,
@@ -34,7 +35,7 @@ from clotho_mission.timing.optimize import (
     TimingConfig,
     solve_speed_profile,
 )
-from clotho_mission.timing.pair_search import PairSearch, SearchAhead, Spawn
+from clotho_mission.timing.pair_search import PairSearch, SearchAhead
 from clotho_mission.timing.pairs import near_pairs, neighbours
 from clotho_mission.timing.reference import ReferencePlan, reference_plan
 from clotho_mission.timing.trajectory import Trajectory
@@ -177,7 +178,8 @@ def deconflict(
     """Time-deconflict ``vehicles`` (eqs. 9-15 per aircraft, in priority order), with fallbacks.
 
     ``spawn``: a helper that searches the conflicts of large fleets ahead
-    (:mod:`clotho_mission.timing.pair_search`); the result is the same with or without it.
+    (:mod:`clotho_mission.timing.pair_search`) and checks half the pairs of the dense check
+    (:mod:`clotho_mission.timing.dense_pairs`); the result is the same with or without it.
 
     Raises :class:`DeconflictionError` naming the pair, time and place when nothing separates the
     fleet, and listing every fallback tried.
@@ -216,6 +218,7 @@ def deconflict(
             near = neighbours(pairs, len(ids))
             meet_cache[key] = {ids[k]: frozenset(ids[j] for j in near[k]) for k in range(len(ids))}
         return meet_cache[key]
+
     attempts: list[Attempt] = []
     failed_pairs: set[tuple[str, str]] = set()
     first_failure: _Unseparated | None = None
@@ -236,6 +239,7 @@ def deconflict(
         sep = fleet_separation(
             [(v.id, by_id[v.id].path, v.trajectory, v.altitude_m) for v in timed],
             settings.safety_distance_m,
+            spawn=spawn,
         )
         bad = [p for p in sep if p.min_m < settings.safety_distance_m - 1e-6]
         if bad:

@@ -15,9 +15,8 @@ depend on whether a helper ran (``spawn`` None: everything is searched here).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,6 +31,7 @@ from clotho_mission.timing.conflicts import (
     find_episodes,
     horizontal_radius_m,
 )
+from clotho_mission.timing.helper import Pending, Spawn
 from clotho_mission.timing.trajectory import Trajectory
 
 #: fleets of at least this many aircraft search ahead when a helper is offered
@@ -41,18 +41,6 @@ CHUNK = 32
 
 #: (aircraft, other) -> that pair's episodes
 Found = dict[tuple[str, str], list[ConflictEpisode]]
-
-
-class Pending(Protocol):
-    """A computation under way: its result (computed there or, failing that, here)."""
-
-    def result(self) -> Found: ...
-
-    def close(self) -> None: ...
-
-
-#: spawn(fn) starts fn() elsewhere (pure: it must give what fn() gives here)
-Spawn = Callable[[Callable[[], Found]], Pending]
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,9 +57,7 @@ class PairSearch:
     control_step_s: float
     start_tolerance_s: float
     #: each solved aircraft's coarse track (conflicts.coarse_track), kept for all its pairs
-    coarse: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = field(
-        default_factory=dict
-    )
+    coarse: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = field(default_factory=dict)
 
     def episodes(self, vid: str, other: str, traj: Trajectory) -> list[ConflictEpisode]:
         """The episodes of ``other`` (flying ``traj``) over ``vid``'s path; none when their
@@ -121,7 +107,7 @@ class SearchAhead:
         self._order = tuple(order)
         self._spawn = spawn if len(order) >= AHEAD_FROM else None
         self._found: Found = {}
-        self._pending: Pending | None = None
+        self._pending: Pending[Found] | None = None
 
     def start(self, position: int, done: Sequence[tuple[str, Trajectory]]) -> None:
         """Before the aircraft at ``position`` of the order, with ``done`` solved (every one

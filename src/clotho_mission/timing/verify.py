@@ -2,11 +2,11 @@
 
 Nothing here reuses the optimiser's conflict sets; it re-derives every fact from the paths,
 trajectories and limits:
-* separation: every pair's 3-D distance on a common time grid at most 0.05 s apart, finer when
-  the fastest closing speed would move the pair more than 1 m between samples; every local
-  minimum that comes within that sampling error of R_safe (and each pair's global minimum) is
-  then refined on a grid 100 times finer. Pairs are compared while both are on their paths
-  (0 <= t <= the earlier arrival).
+* separation (:mod:`clotho_mission.timing.dense_pairs`): every pair's 3-D distance on a common
+  time grid at most 0.05 s apart, finer when the fastest closing speed would move the pair more
+  than 1 m between samples; every local minimum that comes within that sampling error of R_safe
+  (and each pair's global minimum) is then refined on a grid 100 times finer. Pairs are compared
+  while both are on their paths (0 <= t <= the earlier arrival).
 * speed and acceleration bounds (ZOH: speed is linear between knots, so knots suffice; in a wind,
   the airspeed the wind triangle needs for the planned ground velocity, every 0.1 s), and the
   trajectory's own consistency with eq. (8) (s_k+1 = s_k + v_k dt + a_k dt^2 / 2, ...), its start
@@ -32,23 +32,35 @@ import shapely
 from numpy.typing import NDArray
 
 from clotho_mission.geometry.path import Path
-from clotho_mission.geometry.proximity import separation_m
 from clotho_mission.geometry.wind import airspeed_for_ms, ground_turn_limits
 from clotho_mission.scenario.model import Aircraft, Zone
-from clotho_mission.timing.pairs import near_pairs
+from clotho_mission.timing.dense_pairs import (  # re-exported: the separation check
+    ALL_PAIRS_UP_TO,
+    PAIR_REACH_FACTOR,
+    PairSeparation,
+    fleet_separation,
+    separation,
+)
 from clotho_mission.timing.tolerance import PairTolerance, start_time_tolerance
 from clotho_mission.timing.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
 
+__all__ = [
+    "ALL_PAIRS_UP_TO",
+    "PAIR_REACH_FACTOR",
+    "PairSeparation",
+    "VerificationReport",
+    "VerifyVehicle",
+    "Violation",
+    "fleet_separation",
+    "separation",
+    "verify_fleet",
+]
+
 #: start-time tolerance search: offsets up to this (s, or twice the required tolerance), in steps
 TOLERANCE_SEARCH_S = 10.0
 TOLERANCE_STEP_S = 0.05
-
-#: fleets up to this size list every pair's minimum distance; larger ones only the pairs whose
-#: paths come within PAIR_REACH_FACTOR * R_safe (N (N - 1) / 2 pairs is 500,000 for 1000 aircraft)
-ALL_PAIRS_UP_TO = 50
-PAIR_REACH_FACTOR = 5.0
 
 #: tolerances of the checks (absolute, SI)
 SPEED_TOL_MS = 1e-6
@@ -70,17 +82,6 @@ class VerifyVehicle:
     aircraft: Aircraft
     #: the steady wind (east, north m/s) the trajectory (in ground time) is flown in
     wind_en_ms: tuple[float, float] = (0.0, 0.0)
-
-
-@dataclass(frozen=True)
-class PairSeparation:
-    """A pair's minimum 3-D distance, when and where (midpoint of the two aircraft, ENU)."""
-
-    a: str
-    b: str
-    min_m: float
-    t_s: float
-    place_en_m: tuple[float, float]
 
 
 @dataclass(frozen=True)
@@ -123,130 +124,6 @@ class VerificationReport:
         for p in self.pairs:
             m[pos[p.a], pos[p.b]] = m[pos[p.b], pos[p.a]] = p.min_m
         return m
-
-
-def separation(
-    items: Sequence[tuple[str, Path, Trajectory, float]],
-    safety_distance_m: float,
-    max_step_s: float = 0.05,
-    reach_m: float | None = None,
-) -> list[PairSeparation]:
-    """Dense minimum 3-D distance of pairs; ``items`` are (id, path, trajectory, altitude).
-
-    ``reach_m`` None: every pair, in input order. A distance: only the pairs whose paths come
-    within it (:func:`clotho_mission.timing.pairs.near_pairs`, a spatial index); every other pair
-    is farther apart than ``reach_m`` at all times, so no pair closer than that is left out.
-    """
-    if len(items) < 2:
-        return []
-    v_top = max(float(np.max(np.abs(t.v_ms))) for _, _, t, _ in items)
-    dt = min(max_step_s, 1.0 / max(2.0 * v_top, 1e-9))
-    t_end = max(t.arrival_s for _, _, t, _ in items)
-    grid = np.arange(0.0, t_end + dt, dt)
-    alt = np.array([a for _, _, _, a in items])
-    arrival = np.array([t.arrival_s for _, _, t, _ in items])
-    if reach_m is None:
-        pairs = [(i, j) for i in range(len(items)) for j in range(i + 1, len(items))]
-    else:
-        pairs = sorted(near_pairs([p for _, p, _, _ in items], list(alt), reach_m))
-    # each aircraft's positions on the common grid while it flies (the grid's prefix)
-    pos: dict[int, FloatArray] = {}
-
-    def positions(k: int) -> FloatArray:
-        if k not in pos:
-            _, path, traj, _ = items[k]
-            n = int(np.searchsorted(grid, arrival[k] + 1e-9, side="right"))
-            pos[k] = traj.positions(path, grid[:n]).xy
-        return pos[k]
-
-    slack = 2.0 * v_top * dt  # the most the distance can drop between two samples
-    out: list[PairSeparation] = []
-    for b0 in range(0, len(pairs), _REFINE_BLOCK):
-        block = []
-        for i, jj in pairs[b0 : b0 + _REFINE_BLOCK]:
-            n_valid = int(np.searchsorted(grid, min(arrival[i], arrival[jj]) + 1e-9, side="right"))
-            if n_valid == 0:
-                continue
-            dr = separation_m(positions(jj)[:n_valid], positions(i)[:n_valid], alt[jj], alt[i])
-            k_min = int(np.argmin(dr))
-            cand = {k_min}
-            low = np.nonzero(dr < safety_distance_m + slack)[0]
-            if len(low):
-                inner = low[(low > 0) & (low < n_valid - 1)]
-                local = inner[(dr[inner] <= dr[inner - 1]) & (dr[inner] <= dr[inner + 1])]
-                cand.update(int(x) for x in local)
-                cand.update(int(x) for x in low[[0, -1]])
-            t_lim = min(arrival[i], arrival[jj])
-            fine = np.stack(
-                [
-                    np.linspace(max(grid[k] - dt, 0.0), min(grid[k] + dt, t_lim), 201)
-                    for k in sorted(cand)
-                ]
-            )
-            block.append((i, jj, fine))
-        out += _refine(items, alt, block)
-    return out
-
-
-#: pairs whose fine grids are sampled together (each aircraft's positions in one call)
-_REFINE_BLOCK = 2000
-
-
-def _refine(
-    items: Sequence[tuple[str, Path, Trajectory, float]],
-    alt: FloatArray,
-    block: list[tuple[int, int, FloatArray]],
-) -> list[PairSeparation]:
-    """Each pair's closest approach on its candidates' fine grids (``fine``: one row per
-    candidate, in time order): the first strict minimum over the rows. Every aircraft is
-    sampled at all its pairs' fine times in one call (positions are computed point by point,
-    so they are those of one call per pair)."""
-    times: dict[int, list[FloatArray]] = {}
-    used: dict[int, int] = {}
-    at: list[tuple[int, int]] = []  # per pair: where its i and its j times start
-    for i, jj, fine in block:
-        at.append((used.get(i, 0), used.get(jj, 0)))
-        for k in (i, jj):
-            times.setdefault(k, []).append(fine.ravel())
-            used[k] = used.get(k, 0) + fine.size
-    xy = {}
-    for k, parts in times.items():
-        _, path, traj, _ = items[k]
-        xy[k] = traj.positions(path, np.concatenate(parts)).xy
-    out = []
-    for (i, jj, fine), (a_i, a_j) in zip(block, at, strict=True):
-        size = fine.size
-        xi = xy[i][a_i : a_i + size]
-        xj = xy[jj][a_j : a_j + size]
-        df = separation_m(xi, xj, alt[i], alt[jj]).reshape(fine.shape)
-        best = (math.inf, 0.0, (0.0, 0.0))
-        for row in range(len(fine)):
-            m = int(np.argmin(df[row]))
-            if df[row, m] < best[0]:
-                w = row * fine.shape[1] + m
-                mid = 0.5 * (xi[w] + xj[w])
-                best = (float(df[row, m]), float(fine[row, m]), (float(mid[0]), float(mid[1])))
-        out.append(PairSeparation(items[i][0], items[jj][0], best[0], best[1], best[2]))
-    return out
-
-
-def fleet_separation(
-    items: Sequence[tuple[str, Path, Trajectory, float]],
-    safety_distance_m: float,
-    max_step_s: float = 0.05,
-) -> list[PairSeparation]:
-    """The pairs a report lists: every pair of a fleet of up to :data:`ALL_PAIRS_UP_TO`
-    aircraft; for larger fleets the pairs whose paths come within :data:`PAIR_REACH_FACTOR`
-    R_safe, the reach doubled until some pair is listed that close (so the fleet's closest pair
-    is always among them, and every pair that loses R_safe)."""
-    if len(items) <= ALL_PAIRS_UP_TO:
-        return separation(items, safety_distance_m, max_step_s)
-    reach = PAIR_REACH_FACTOR * safety_distance_m
-    while True:
-        pairs = separation(items, safety_distance_m, max_step_s, reach)
-        if any(p.min_m <= reach for p in pairs) or reach > 1e6:
-            return pairs
-        reach *= 2.0
 
 
 def verify_fleet(

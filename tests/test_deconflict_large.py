@@ -6,7 +6,8 @@ a seeded corridor fleet: trains of aircraft trailing on shared lanes and crossin
   episodes that settling every circle one by one gives: every conflict search of a whole
   deconfliction is repeated with the sweep rows off and compared.
 * The searches done ahead by a forked helper (:mod:`clotho_mission.timing.pair_search`) give the
-  deconfliction that searching everything in this process gives.
+  deconfliction that searching everything in this process gives; the dense check's pairs split
+  with one (:mod:`clotho_mission.timing.dense_pairs`) are the same list.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import pytest
 from clotho_mission.forked import Forked
 from clotho_mission.pipeline import fleet_winds, plan_fleet_paths
 from clotho_mission.synthetic.corridors import corridor_fleet
-from clotho_mission.timing import TimingVehicle, conflicts, deconflict, pair_search
+from clotho_mission.timing import TimingVehicle, conflicts, deconflict, dense_pairs, pair_search
 from clotho_mission.timing.ground_speed import ground_speed_limits
 
 
@@ -113,3 +114,24 @@ def test_searches_done_ahead_by_a_forked_helper_give_the_same_deconfliction(monk
             assert np.array_equal(getattr(a.trajectory, f), getattr(b.trajectory, f)), f
         assert a.conflicts == b.conflicts
     assert sum(len(v.conflicts) for v in alone.vehicles) > 50
+
+
+def test_dense_check_split_with_a_forked_helper_lists_the_same_pairs(monkeypatch, fleet):
+    """The dense check's later blocks of pairs checked by a forked child: the same list, in the
+    same order, with the same figures, as checking every block here."""
+    vehicles, settings = fleet
+    timing = deconflict(vehicles, settings)
+    items = [(v.id, v.path, timing.vehicle(v.id).trajectory, v.altitude_m) for v in vehicles]
+    monkeypatch.setattr(dense_pairs, "_REFINE_BLOCK", 40)
+    alone = dense_pairs.fleet_separation(items, settings.safety_distance_m)
+    helpers = []
+
+    def spawn(fn):
+        helpers.append(Forked(True, fn))
+        assert helpers[-1].forked  # a child runs it
+        return helpers[-1]
+
+    split = dense_pairs.fleet_separation(items, settings.safety_distance_m, spawn=spawn)
+    assert len(alone) >= dense_pairs.SPLIT_FROM_BLOCKS * 40 and len(helpers) >= 1
+    assert split == alone  # PairSeparation values: ids, distance, time and place, all exact
+    assert min(p.min_m for p in alone) == timing.min_separation_m
