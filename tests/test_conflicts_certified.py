@@ -161,6 +161,22 @@ def test_certified_search_settles_round_speeds_and_grazing_circles(monkeypatch, 
         assert counts.unsettled < 0.02 * counts.centres
 
 
+def test_sweep_rows_allow_for_gaps_at_the_joins_of_the_others_path(monkeypatch):
+    """A path whose pieces do not meet (its second piece starts 6 m back along the lane): a
+    centre just past the join is farther from its table point than their arc lengths say, and
+    can reach past the row's last circle; the rows near it must still be what the pair search
+    finds."""
+    index = PathIndex.build(_me(), 0.5)
+    first = Segment.line(400.0, 0.0, 0.0, 600.0)
+    jumped = Path.from_segments([first, Segment.line(994.0, 0.0, 0.0, 800.0)])
+    assert conflicts.circle_sets.join_gaps_m(jumped) == pytest.approx(6.0)
+    for buffer_s in (2.0, 0.7):
+        want = _episodes(monkeypatch, None, index, jumped, buffer_s)
+        got = _episodes(monkeypatch, 2.0, index, jumped, buffer_s)
+        assert len(want) >= 1
+        _same(want, got)
+
+
 def test_one_run_rows_link_as_the_union_find_links():
     rng = np.random.default_rng(5)
     for _ in range(200):

@@ -14,14 +14,17 @@ of all its circles, and lies inside their outer sets; only the circles whose out
 past every inner set of the row (the row's ends, a crossing's closest circle) are settled one by
 one. When the inner sets and those circles' sets join into one run, that run is the row's union,
 exactly: no circle outside it can reach a sample beyond it. A centre's distance to its table
-point is bounded by their arc-length difference (a chord is never longer than its arc), so the
-interior circles of a row need neither their positions nor a comparison with any sample.
+point is bounded by their arc-length difference (a chord is never longer than its arc; plus any
+gap at the joins of the path's pieces), so the interior circles of a row need neither their
+positions nor a comparison with any sample.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,6 +63,9 @@ class Table:
     i_lo: IntArray
     i_hi: IntArray
     i_n: IntArray
+    #: the sum of the position gaps at the joins of the other's path (m): a chord may exceed its
+    #: arc by that much (about 1e-12 m for the planner's paths)
+    joins_m: float = 0.0
 
     @property
     def half_m(self) -> float:
@@ -90,7 +96,16 @@ def build_table(
     inner = pairs["v"] <= radius_m - half - 1e-6
     o_lo, o_hi, o_n = span(pairs["i"], pairs["j"], na, n_s)
     i_lo, i_hi, i_n = span(pairs["i"][inner], pairs["j"][inner], na, n_s)
-    return Table(step_m, ca, arc, y, o_lo, o_hi, o_n, i_lo, i_hi, i_n)
+    return Table(step_m, ca, arc, y, o_lo, o_hi, o_n, i_lo, i_hi, i_n, join_gaps_m(other_path))
+
+
+@lru_cache(maxsize=4096)
+def join_gaps_m(path: Path) -> float:
+    """The sum of the position gaps at the joins of ``path``'s pieces (m), kept per path."""
+    return math.fsum(
+        math.hypot(a.end[0] - b.east0, a.end[1] - b.north0)
+        for a, b in zip(path.segments[:-1], path.segments[1:], strict=True)
+    )
 
 
 def centre_sets(
@@ -167,7 +182,7 @@ def sweep_rows(
     left unsettled."""
     n_rows = len(sigma) // k
     ca = tab.ca
-    near = np.abs(sigma - tab.arc_m[ca]) <= tab.half_m - ARC_MARGIN_M
+    near = np.abs(sigma - tab.arc_m[ca]) <= tab.half_m - ARC_MARGIN_M - tab.joins_m
     inner_one = (tab.i_n > 0) & (tab.i_n == tab.i_hi - tab.i_lo + 1)
     use = near & inner_one[ca]
     first = np.where(use, tab.i_lo[ca], n_s)
