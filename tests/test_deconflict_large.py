@@ -20,14 +20,7 @@ from clotho_mission.pipeline import fleet_winds, plan_fleet_paths
 from clotho_mission.synthetic.corridors import corridor_fleet
 from clotho_mission.timing import TimingVehicle, conflicts, deconflict, dense_pairs, pair_search
 from clotho_mission.timing.ground_speed import ground_speed_limits
-
-
-def _same(a, b) -> None:
-    assert len(a) == len(b)
-    for x, y in zip(a, b, strict=True):
-        assert (x.other, x.index) == (y.other, y.index)
-        for f in ("t_s", "s1_m", "s2_m"):
-            assert np.array_equal(getattr(x, f), getattr(y, f)), f
+from test_conflicts_certified import _same
 
 
 @pytest.fixture(scope="module")
