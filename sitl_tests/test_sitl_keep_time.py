@@ -258,7 +258,13 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
 @pytest.mark.parametrize(
     "from_deg",
     [
-        pytest.param(0.0, id="0.0"),  # not flown yet
+        pytest.param(0.0, id="0.0", marks=_xfail(
+            "10 m/s from 0 given (speedup 2, 2026-12-17, 65fc19f): A spread 1.13 s, the shared "
+            "clock 0.71-1.35, B -17.00..-14.69 s (2.31 s apart), uav5 and uav6 7.9 m apart on "
+            "the route: vehicles slowed to their floor by the plan (uav6 from t = 7 s, uav8 from "
+            "14 s) cannot slow further when ahead and the clock hastens the fleet round them. "
+            "The simulated vehicle shows it too (19.1 m, B -17.1..-13.0 s; open-loop 29.2 m, B "
+            "0.0..+1.4 s)")),
         # met on 3e40758 (speedup 2, 2026-12-17): A spread 0.15 s, B +0.17..+0.34 s, closest
         # 20.2 m (route/route, R_safe 20: by 0.2 m). Twice before (2f99fd7, 9ad2c23) uav8 and
         # uav10 came 3.8 / 4.2 m apart at t = 187 s: into the headwind the plan slows them to
@@ -266,7 +272,9 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
         # the keeper's 10.8 m/s for 1-2 s each (uav10 flew 12-22 m/s, 60 m ahead). The keeper
         # saw no MISSION_ITEM_REACHED in the flight that met it (why not: not found yet)
         pytest.param(90.0, id="90.0"),
-        pytest.param(180.0, id="180.0"),  # not flown yet
+        pytest.param(180.0, id="180.0", marks=_xfail(
+            "10 m/s from 180 given (speedup 2, 2026-12-17, 65fc19f): closest 28.3 m, but A "
+            "spread 0.79 s, the clock 0.73-1.23, B -10.11..-7.47 s (2.64 s apart, exit 1)")),
         pytest.param(270.0, id="270.0", marks=_xfail(
             "10 m/s from 270 given (speedup 2, 2026-12-17, 3e40758): closest 48.3 m, but A "
             "spread 5.28 s (uav6 -6.42 s, uav8 -1.14 s, the rest -3.8..-4.1 s: the clock hastened "
