@@ -63,9 +63,6 @@ class OneSpeed:
         self.seen.append((telemetry, t_s))
         return state + 1, (16.0 if state == 0 else None)
 
-    def on_item_reached(self, state, reached_seq):
-        return state, None
-
 
 def scripted(clock: TestClock, offset_s: float = 0.0) -> ScriptedVehicle:
     """An ArduPlane-like peer at case 1's home with SITL's parameters."""

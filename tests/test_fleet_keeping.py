@@ -359,7 +359,7 @@ def test_each_speed_item_that_overwrote_the_keepers_command_is_undone_at_once(ca
     """The simulated vehicles report each completed item at once (MISSION_ITEM_REACHED, as
     ArduPlane does) and MISSION_CURRENT only at the rounds; wherever a DO_CHANGE_SPEED item of
     the route ran while the keeper had a command out, the keeper's command went out again
-    within 0.15 s of vehicle time (the poll is 0.1 s), not at the next round (1 s)."""
+    within 0.3 s of vehicle time (the poll is 0.25 s), not at the next round (1 s)."""
     from clotho_mission.mission.items import CMD_DO_CHANGE_SPEED
 
     records = []
@@ -369,14 +369,16 @@ def test_each_speed_item_that_overwrote_the_keepers_command_is_undone_at_once(ca
     undone = [e for e in records if e.note.startswith("item undone")]
     assert len(undone) >= 5
     fleet_items = {v.id: v.mission.items for v in case3.vehicles}
-    for e in undone:
+    for k, e in enumerate(records):
+        if not e.note.startswith("item undone"):
+            continue
         items = fleet_items[e.id]
         assert items[e.mission_seq].command == CMD_DO_CHANGE_SPEED  # the speed item that ran
-        before = [r for r in records if r.id == e.id and r.t_utc_s <= e.t_utc_s
-                  and r.sent_ms is not None and not r.note.startswith("item undone")]  # fmt: skip
+        before = [r for r in records[:k] if r.id == e.id and r.sent_ms is not None]
         assert e.sent_ms == pytest.approx(before[-1].sent_ms)  # the keeper's last command
         reached_at = [t for t, seq in fleet.reached_log[e.id] if seq == e.mission_seq]
-        assert -1e-3 <= (e.t_utc_s - fleet.t0) - reached_at[0] <= 0.15
+        # the sim steps to the nearest of its 0.1 s ticks: up to half of one ahead of the clock
+        assert -0.051 <= (e.t_utc_s - fleet.t0) - reached_at[0] <= 0.3
 
 
 def test_a_vehicle_held_at_the_wind_floor_hastens_the_fleet_together(case3):

@@ -44,7 +44,7 @@ FINISH_WAIT_S = 30.0
 #: a crossing of the finish line counts while on the route only this close to B (m)
 NEAR_B_M = 200.0
 #: between rounds, each vehicle's completed items are looked at this often (vehicle seconds)
-REACHED_POLL_S = 0.1
+REACHED_POLL_S = 0.25
 #: a vehicle still short of B this long (vehicle seconds) after its planned arrival is given up on
 GIVE_UP_AFTER_S = 600.0
 
