@@ -37,7 +37,8 @@ stream), so that re-send came 1-2 s after the item: enough, when the keeper held
 below its items' speeds, for each item to undo it (SITL, 10-aircraft corridor into 10 m/s: items
 every 2 s, the keeper at its 10.8 m/s floor, the aircraft flying 12-22 m/s and 60 m ahead).
 :meth:`ScheduleKeeper.on_item_reached` answers MISSION_ITEM_REACHED, which ArduPlane sends the
-moment a waypoint is completed (and its DO items run): the last command again, at once.
+moment an item completes (for a speed item, the DO_CHANGE_SPEED itself: it runs in its
+waypoint's update and overwrites that one's pending message): the last command again, at once.
 """
 
 from __future__ import annotations
@@ -248,8 +249,8 @@ class ScheduleKeeper:
         self, state: KeeperState, reached_seq: int
     ) -> tuple[KeeperState, float | None]:
         """The vehicle completed its mission item ``reached_seq`` (MISSION_ITEM_REACHED): when it
-        is a DO_CHANGE_SPEED of the route, or one follows it, the autopilot's airspeed demand was just set
-        to the mission's own; while this keeper is keeping the route (A reached, B not, a
+        is a DO_CHANGE_SPEED of the route, or one follows it, the autopilot's airspeed demand was
+        just set to the mission's own; while this keeper is keeping the route (A reached, B not, a
         command returned before) that command is returned again, to send at once, and the
         state moves on to the next waypoint so that the next step does not send it a third time.
         None otherwise (nothing to undo: the state unchanged)."""
