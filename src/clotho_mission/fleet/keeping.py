@@ -330,20 +330,14 @@ def _answer_items(
         return
     for seq in reached:
         v.state, airspeed = v.keeper.on_item_reached(v.state, seq)
-        if airspeed is None:
-            if on_record is not None:  # the item's passage, for the flight's record
-                st, nan = v.state, math.nan
-                on_record(KeepRecord(
-                    vehicle_id, clock.time(), nan, v.row.rate, nan, seq, None, None, None,
-                    st.s_m, st.error_m, st.floor_ms, st.saturated, None, "item reached",
-                ))  # fmt: skip
-            continue
-        note = "item undone"
-        try:
-            port.change_airspeed(vehicle_id, airspeed)
-            v.row = replace(v.row, airspeed_ms=airspeed, commands=v.row.commands + 1)
-        except ClothoError as exc:
-            note += f" (not acknowledged: {exc})"
+        note = "item reached"  # the item's passage alone, for the flight's record
+        if airspeed is not None:
+            note = "item undone"
+            try:
+                port.change_airspeed(vehicle_id, airspeed)
+                v.row = replace(v.row, airspeed_ms=airspeed, commands=v.row.commands + 1)
+            except ClothoError as exc:
+                note += f" (not acknowledged: {exc})"
         if on_record is not None:
             st, nan = v.state, math.nan
             on_record(KeepRecord(
