@@ -31,7 +31,7 @@ deconfliction:
   altitude_layers: [100, 130]     # m above home, offered as a fallback when speed cannot separate
   time_limit_s: 10                # s, solver time limit per aircraft (default 10)
   start_tolerance_s: 2            # s, start-time error between aircraft the plan must survive (default 2; 0 = exact timing, as the paper)
-  speed_headroom_ms: 0            # m/s kept free at each end of the speed range for the time-keeper (default 0: the whole range, as the paper)
+  speed_headroom_ms: 0            # m/s kept free at each end of the speed range for the time-keeper (unset: 0 in still air, as the paper; in a `wind:` 1, else 0.5, else 0 m/s, the most the fleet can be deconflicted with)
 mission:                          # how missions are written; a vehicle's own `mission:` overrides any
                                   # key (merged key by key with these)
   autopilot: ardupilot            # ardupilot (default) | px4

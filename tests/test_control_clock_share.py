@@ -20,8 +20,8 @@ T = 1_800_000_000.0  # UTC seconds
 
 def inputs(sysid: int, stamp: float, **kw) -> share.ClockInputs:
     base = dict(
-        active=True, in_flight=True, error_m=0.0, v_planned_ms=18.0, deficit_ms=0.0,
-        floor_ms=12.0, tas_max_ms=25.0, arrival_utc_s=T + 200.0, tau_utc_s=stamp, rate=1.0,
+        active=True, in_flight=True, error_m=0.0, v_planned_ms=18.0, ground_min_ms=12.0,
+        ground_max_ms=25.0, arrival_utc_s=T + 200.0, tau_utc_s=stamp, rate=1.0,
         leader=sysid,
     )  # fmt: skip
     base.update(kw)
@@ -29,14 +29,14 @@ def inputs(sysid: int, stamp: float, **kw) -> share.ClockInputs:
 
 
 def test_the_payload_crosses_mavlink_as_a_v2_extension_broadcast_and_comes_back_the_same():
-    x = inputs(3, T + 0.125, error_m=-4.5, deficit_ms=5.75, tau_utc_s=T - 2.0625, rate=0.8125,
+    x = inputs(3, T + 0.125, error_m=-4.5, ground_min_ms=5.75, tau_utc_s=T - 2.0625, rate=0.8125,
                leader=1, in_flight=False)  # fmt: skip
     payload = share.encode(x)
     msg = apm.MAVLink_v2_extension_message(
         0, 0, 0, share.MESSAGE_TYPE, list(payload.ljust(249, b"\0"))
     )
     wire = msg.pack(apm.MAVLink(None, srcSystem=255, srcComponent=190))
-    assert len(wire) <= 75  # the bandwidth the README states: MAVLink 2 trims the zeros
+    assert len(wire) <= 71  # the bandwidth the README states: MAVLink 2 trims the zeros
     (got,) = apm.MAVLink(None).parse_buffer(wire)
     assert got.target_system == 0  # broadcast: autopilots forward it on every other link
     assert share.decode(got.message_type, got.payload) == x
@@ -94,11 +94,12 @@ class Net:
                 if x.sysid != s and sent_at + self.latency <= now:
                     table = table.heard(x)
             self.tables[s] = table
+            deficit = self.deficit.get(s, 0.0)
             own = inputs(
                 s,
                 now,
-                deficit_ms=self.deficit.get(s, 0.0),
-                tas_max_ms=19.0 if s in self.deficit else 25.0,
+                ground_min_ms=12.0 - deficit,
+                ground_max_ms=(19.0 if s in self.deficit else 25.0) - deficit,
             )
             out = share.step(self.p, self.states[s], table, own, now)
             self.states[s], self.last[s] = out.state, out
@@ -125,7 +126,7 @@ def test_three_daemons_stepping_out_of_phase_follow_one_clock_that_slows_for_the
             assert out.rate == pytest.approx(leader.rate, abs=0.025)
     assert worst < 0.02
     assert net.last[1].mode == "leading" and net.last[3].mode == "following"
-    assert net.last[1].rate == pytest.approx((19.0 - 0.5 - 6.0) / 18.0, abs=0.01)
+    assert net.last[1].rate == pytest.approx((19.0 - 6.0) / 18.0, abs=0.01)  # all it has
 
 
 def test_when_the_leader_falls_silent_the_next_takes_over_without_a_jump():

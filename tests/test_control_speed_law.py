@@ -205,3 +205,40 @@ def test_bad_limits_are_refused():
         law.SpeedLawParams(20.0, 15.0)
     with pytest.raises(ValueError):
         law.SpeedLawParams(10.0, 20.0, accel_down_ms2=0.0)
+
+
+def test_the_ground_speed_at_another_airspeed_is_the_wind_triangles():
+    """From what the keeper measures (TAS, its along-path ground speed, the wind's speed only),
+    the ground speed another airspeed gives agrees with the wind triangle worked out from the
+    track and the wind vector (geometry.wind), in crosswinds too, where the deficit's line is
+    metres per second off."""
+    from clotho_mission.geometry.wind import ground_speed_ms
+
+    rng = np.random.default_rng(3)
+    n = 400
+    wind_ms = rng.uniform(0.5, 12.0, n)
+    wind_dir = rng.uniform(0, 2 * math.pi, n)
+    chi = rng.uniform(0, 2 * math.pi, n)
+    wind_en = (wind_ms * np.cos(wind_dir), wind_ms * np.sin(wind_dir))
+    tas = wind_ms + rng.uniform(1.5, 12.0, n)
+    other = wind_ms + rng.uniform(1.0, 14.0, n)
+    vg = ground_speed_ms(tas, chi, wind_en)
+    want = ground_speed_ms(other, chi, wind_en)
+    fits = vg > 1.0
+    got = law.ground_speed_at_ms(other, tas, tas - vg, wind_ms)
+    np.testing.assert_allclose(got[fits], want[fits], atol=1e-6)
+    # 10 m/s straight across the path at 14 m/s: 9.8 over the ground; the floor 11 m/s gives
+    # 4.6, where the deficit's line says 6.8
+    vg14 = math.sqrt(14.0**2 - 10.0**2)
+    assert float(law.ground_speed_at_ms(11.0, 14.0, 14.0 - vg14, 10.0)) == pytest.approx(
+        math.sqrt(21.0)
+    )
+    # no wind speed: the deficit's line
+    assert float(law.ground_speed_at_ms(11.0, 14.0, 3.0, None)) == pytest.approx(8.0)
+
+
+def test_ground_speed_bounds_use_the_wind_floor_and_the_top():
+    p = law.SpeedLawParams(10.5, 25.0)
+    lo, hi = law.ground_speed_bounds_ms(p, 18.0, 18.0 - math.sqrt(18.0**2 - 100.0), 10.0)
+    assert float(lo) == pytest.approx(math.sqrt(11.0**2 - 100.0))  # floor 11 = wind + 1
+    assert float(hi) == pytest.approx(math.sqrt(25.0**2 - 100.0))

@@ -254,7 +254,7 @@ def test_a_daemon_follows_the_lowest_peer_in_flight_and_ignores_the_rest(case1_k
     t0 = 1_800_000_000.0
     port = FakePort()
     shared = SharedClock(SharedClockConfig((1, 3)), 2, port)
-    leader = share.ClockInputs(1, t0 + 20.0, True, True, 3.0, 18.0, 1.0, 12.0, 25.0, t0 + 146,
+    leader = share.ClockInputs(1, t0 + 20.0, True, True, 3.0, 18.0, 11.0, 24.0, t0 + 146,
                                t0 + 15.0, 0.8, 1)  # fmt: skip
     port.inbox = [
         (share.MESSAGE_TYPE + 1, share.encode(replace(leader, rate=0.5))),  # not ours

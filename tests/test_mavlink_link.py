@@ -160,3 +160,34 @@ def test_tcp_client_link_speaks_mavlink2_heartbeats():
     assert data[0] == 0xFD
     assert msgs and msgs[0].get_type() == "HEARTBEAT" and msgs[0].get_srcSystem() == 255
     assert msgs[0].get_srcComponent() == 190 and msgs[0].type == mavlink.MAV_TYPE_GCS
+
+
+def test_an_unread_stream_does_not_push_the_awaited_message_off_the_inbox():
+    """A source's unread messages are kept per type: 2000 ATTITUDE (40 s at 50 Hz, nobody reads
+    them) after one MISSION_ITEM_REACHED leave it there (one queue of 512 for every type lost it
+    after 10 s); a read over several types takes the oldest by arrival; a condition skips."""
+    from clotho_mission.mavlink.inbox import Inbox
+
+    class Msg:
+        def __init__(self, mtype: str, value: int):
+            self.mtype, self.value = mtype, value
+
+        def get_type(self) -> str:
+            return self.mtype
+
+    box = Inbox(per_type=512)
+    box.put(Msg("MISSION_ITEM_REACHED", 7))
+    for k in range(2000):
+        box.put(Msg("ATTITUDE", k))
+    box.put(Msg("COMMAND_ACK", 1))
+    box.put(Msg("MISSION_ITEM_REACHED", 8))
+    got = box.take({"COMMAND_ACK", "MISSION_ITEM_REACHED"})
+    assert (got.mtype, got.value) == ("MISSION_ITEM_REACHED", 7)
+    got = box.take(["MISSION_ITEM_REACHED", "COMMAND_ACK"])
+    assert (got.mtype, got.value) == ("COMMAND_ACK", 1)
+    assert box.take(["MISSION_ITEM_REACHED"], lambda m: m.value == 9) is None
+    assert box.take(["MISSION_ITEM_REACHED"]).value == 8
+    assert box.take(["ATTITUDE"]).value == 2000 - 512  # the stream's own oldest fell off
+    assert box.drain(["ATTITUDE"]) == 511 and box.take(["ATTITUDE"]) is None
+    box.put(Msg("HEARTBEAT", 0))
+    assert box.drain() == 1

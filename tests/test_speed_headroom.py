@@ -6,6 +6,7 @@ half the Monte-Carlo flights lost R_safe)."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -96,7 +97,8 @@ def test_headroom_band():
 def test_the_setting_is_read_and_written(tmp_path: Path):
     s = load_scenario(MISSIONS / "paper_case4_10uav_headroom.yaml")
     assert s.deconfliction.speed_headroom_ms == 2.0
-    assert load_scenario(MISSIONS / "paper_case4_10uav.yaml").deconfliction.speed_headroom_ms == 0
+    # unset: chosen by the planner (timing.headroom)
+    assert load_scenario(MISSIONS / "paper_case4_10uav.yaml").deconfliction.speed_headroom_ms is None
     doc = scenario_doc(deconfliction={"safety_distance": 20, "speed_headroom_ms": -1})
     with pytest.raises(ScenarioError) as caught:
         load_scenario(write_doc(tmp_path, doc))
@@ -111,3 +113,56 @@ def test_a_headroom_that_leaves_no_band_is_a_scenario_error(tmp_path: Path):
     text = str(caught.value)
     assert "deconfliction.speed_headroom_ms" in text
     assert "5..25 m/s, got 10 m/s" in text
+
+
+def test_unset_in_a_wind_the_planner_keeps_the_most_headroom_the_fleet_allows(tmp_path: Path):
+    """Case 3 in 10 m/s from 0 with no setting: 1 m/s is kept (the schedule's ground speeds,
+    read off the trajectories, stay 1 m/s inside each aircraft's wind band), it is written into
+    the fleet plan and noted in the report; in still air the whole band is used, as the paper."""
+    import yaml
+
+    from clotho_mission.timing.ground_speed import ground_speed_limits
+
+    doc = yaml.safe_load((MISSIONS / "paper_case3.yaml").read_text())
+    doc["wind"] = {"speed": 10, "from_deg": 0}
+    assert "speed_headroom_ms" not in doc["deconfliction"]
+    scenario = load_scenario(write_doc(tmp_path, doc))
+    assert scenario.deconfliction.speed_headroom_ms is None
+    run = run_pipeline(scenario, workers=1)
+    assert run.plan.deconfliction.speed_headroom_ms == 1.0
+    assert any("speed headroom 1 m/s" in n for n in run.timing.notes)
+    for v in run.plan.vehicles:
+        wind = scenario.wind.vector_at(v.altitude_m)
+        band = ground_speed_limits(v.id, v.path, v.aircraft.speed, [wind])
+        assert float(np.min(v.trajectory.v_ms)) >= band.min_ms + 1.0 - 1e-6, v.id
+        assert float(np.max(v.trajectory.v_ms)) <= band.max_ms - 1.0 + 1e-6, v.id
+    still = run_pipeline(load_scenario(MISSIONS / "paper_case3.yaml"), workers=1)
+    assert still.plan.deconfliction.speed_headroom_ms == 0.0
+
+
+def test_a_headroom_the_fleet_cannot_be_deconflicted_with_is_given_up_for_the_next():
+    from clotho_mission.errors import DeconflictionError
+    from clotho_mission.timing.headroom import deconflict_with_headroom, headroom_candidates
+
+    tried: list[float] = []
+
+    def fake(settings: DeconflictionSettings):
+        tried.append(settings.speed_headroom_ms)
+        if settings.speed_headroom_ms > 0.4:
+            raise DeconflictionError("no plan")
+        return _plan(settings.speed_headroom_ms)
+
+    unset = DeconflictionSettings(safety_distance_m=R_SAFE, priority=("lead", "wing", "third"))
+    candidates = headroom_candidates(unset, windy=True, bands=[RANGE])
+    assert candidates == (1.0, 0.5, 0.0)
+    timing = deconflict_with_headroom(fake, unset, candidates)
+    assert tried == [1.0, 0.5, 0.0] and timing.speed_headroom_ms == 0.0
+    assert "1 m/s, 0.5 m/s left no plan" in timing.notes[-1]
+    # the scenario's own value is the only one tried, and its failure is the error
+    assert headroom_candidates(replace(unset, speed_headroom_ms=2.0), True, [RANGE]) == (2.0,)
+    with pytest.raises(DeconflictionError, match="no plan"):
+        deconflict_with_headroom(fake, unset, (2.0,))
+    # still air: the whole band; a band too narrow for 1 m/s: only what fits
+    assert headroom_candidates(unset, windy=False, bands=[RANGE]) == (0.0,)
+    narrow = SpeedLimits(10.0, 11.5, 11.0)
+    assert headroom_candidates(unset, windy=True, bands=[narrow]) == (0.5, 0.0)

@@ -53,6 +53,7 @@ from clotho_mission.timing import (
 )
 from clotho_mission.timing.deconflict import headroom_band
 from clotho_mission.timing.ground_speed import ground_speed_limits
+from clotho_mission.timing.headroom import deconflict_with_headroom, headroom_candidates
 from clotho_mission.timing.verify import Violation
 
 __all__ = [
@@ -160,15 +161,20 @@ def run_pipeline(
     except WindError as e:  # the scenario's wind is what makes it impossible
         raise ScenarioError.single(scenario.source or "scenario", "wind", str(e)) from e
     _check_headroom(scenario, ground)
-    timing = deconflict(
-        [
-            TimingVehicle(v.id, paths[v.id].path, v.altitude_m, ground[v.id], v.aircraft.accel)
-            for v in vehicles
-        ],
+    timing_vehicles = [
+        TimingVehicle(v.id, paths[v.id].path, v.altitude_m, ground[v.id], v.aircraft.accel)
+        for v in vehicles
+    ]
+    timing = deconflict_with_headroom(
+        partial(
+            deconflict,
+            timing_vehicles,
+            progress=lambda done, total, msg: tell("deconfliction", done, total, msg),
+            # a forked helper searches the conflicts of large fleets ahead (timing.pair_search)
+            spawn=partial(Forked, workers != 1),
+        ),
         scenario.deconfliction,
-        progress=lambda done, total, msg: tell("deconfliction", done, total, msg),
-        # a forked helper searches the conflicts of large fleets ahead (timing.pair_search)
-        spawn=partial(Forked, workers != 1),
+        headroom_candidates(scenario.deconfliction, wind_top_ms > 0, list(ground.values())),
     )
     times["deconfliction"] = time.perf_counter() - t0
     cpu["deconfliction"] = cpu_s() - c0
@@ -332,7 +338,8 @@ def _finish(
         origin=scenario.origin,
         zones=scenario.zones,
         margin_m=scenario.planner.margin_m,
-        deconfliction=scenario.deconfliction,
+        # the headroom the schedule was made with (chosen in a wind when the scenario is silent)
+        deconfliction=replace(scenario.deconfliction, speed_headroom_ms=timing.speed_headroom_ms),
         vehicles=tuple(
             VehiclePlan(
                 id=v.id,
@@ -411,6 +418,8 @@ def _finite(x: float) -> float | None:
 def _check_headroom(scenario: Scenario, ground: dict[str, SpeedLimits]) -> None:
     """``deconfliction.speed_headroom_ms`` must leave every aircraft a ground-speed band."""
     h = scenario.deconfliction.speed_headroom_ms
+    if h is None:  # chosen (timing.headroom): only headrooms that leave a band are tried
+        return
     for vid, g in ground.items():
         if headroom_band(g, h) is None:
             raise ScenarioError.single(

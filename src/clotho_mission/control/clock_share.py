@@ -4,14 +4,18 @@ arguments (the daemon's adapter, :mod:`clotho_mission.daemon.clock_link`, does t
 
 Every daemon broadcasts, once per time-keeping step, its vehicle's :class:`ClockInputs`: what
 :func:`clotho_mission.control.fleet_clock.update` needs of it (schedule error, planned speed at
-tau, deficit, airspeed floor and ceiling, whether it bounds the rate), its planned arrival, and
+tau, the slowest and fastest ground speeds along its path it can fly now, whether it bounds the
+rate), its planned arrival, and
 the clock it follows (tau, rate, whose clock). The carrier is MAVLink's V2_EXTENSION with
 ``target_system`` 0 (broadcast: ArduPilot's routing forwards it on every other link where it has
 heard somebody, i.e. to the radio and thence to the other vehicles, which forward it to their
 companion computers) and ``message_type`` :data:`MESSAGE_TYPE` (in 32768..65535, the range the
-MAVLink spec leaves for private payloads). The payload is :data:`PAYLOAD` (61 bytes on the wire
-with the V2_EXTENSION header fields; MAVLink 2 trims the rest): 75 bytes a frame, 88 signed;
-at 1 Hz 0.6 kbit/s per daemon.
+MAVLink spec leaves for private payloads). The payload is :data:`PAYLOAD` (57 bytes on the wire
+with the V2_EXTENSION header fields; MAVLink 2 trims the rest): 71 bytes a frame, 84 signed;
+at 1 Hz 0.6 kbit/s per daemon. Version 2 carries the ground-speed bounds each vehicle works out
+from its own telemetry (the wind triangle: :func:`clotho_mission.control.speed_law.
+ground_speed_bounds_ms`); version 1 carried a deficit and airspeed bounds, which a crosswind
+makes wrong, and is not read.
 
 Agreement: one leader, the lowest system id among the vehicles in flight that this daemon hears
 (itself included). The leader runs ``fleet_clock.update`` on its own inputs and its fresh peers'
@@ -39,10 +43,10 @@ from clotho_mission.control.fleet_clock import ClockParams, ClockState
 
 #: V2_EXTENSION.message_type of the clock exchange (private range 32768..65535)
 MESSAGE_TYPE = 0xC10C
-VERSION = 1
+VERSION = 2
 #: version, flags, sysid, leader; stamp, tau, arrival (UTC s), rate; error, planned speed,
-#: deficit, floor, ceiling (float32: m and m/s)
-PAYLOAD = struct.Struct("<BBBBddddfffff")
+#: slowest and fastest ground speed (float32: m and m/s)
+PAYLOAD = struct.Struct("<BBBBddddffff")
 _ACTIVE, _IN_FLIGHT = 1, 2
 
 
@@ -60,9 +64,8 @@ class ClockInputs:
     in_flight: bool
     error_m: float
     v_planned_ms: float
-    deficit_ms: float
-    floor_ms: float
-    tas_max_ms: float
+    ground_min_ms: float
+    ground_max_ms: float
     arrival_utc_s: float
     tau_utc_s: float
     rate: float
@@ -78,7 +81,7 @@ def encode(x: ClockInputs) -> bytes:
     flags = (_ACTIVE if x.active else 0) | (_IN_FLIGHT if x.in_flight else 0)
     return PAYLOAD.pack(
         VERSION, flags, x.sysid, x.leader, x.stamp_utc_s, x.tau_utc_s, x.arrival_utc_s, x.rate,
-        x.error_m, x.v_planned_ms, x.deficit_ms, x.floor_ms, x.tas_max_ms,
+        x.error_m, x.v_planned_ms, x.ground_min_ms, x.ground_max_ms,
     )  # fmt: skip
 
 
@@ -95,10 +98,10 @@ def decode(message_type: int, payload: bytes | Iterable[int]) -> ClockInputs | N
         return None
     if not all(math.isfinite(v) for v in (stamp, tau, rate)) or not rate > 0:
         return None
-    error, v, deficit, floor, ceiling = (float(r) for r in rest)
+    error, v, ground_min, ground_max = (float(r) for r in rest)
     return ClockInputs(
-        sysid, stamp, bool(flags & _ACTIVE), bool(flags & _IN_FLIGHT), error, v, deficit, floor,
-        ceiling, arrival, tau, rate, leader,
+        sysid, stamp, bool(flags & _ACTIVE), bool(flags & _IN_FLIGHT), error, v, ground_min,
+        ground_max, arrival, tau, rate, leader,
     )  # fmt: skip
 
 
@@ -196,9 +199,8 @@ def step(
                       default=now_s)  # fmt: skip
         report = fleet_clock.update(
             p.clock, base, now_s, [_finite(x.error_m) for x in fleet],
-            [_finite(x.v_planned_ms, 0.1) for x in fleet], [_finite(x.deficit_ms) for x in fleet],
-            [_finite(x.floor_ms) for x in fleet], [_finite(x.tas_max_ms, math.inf) for x in fleet],
-            arrival, [x.active and math.isfinite(x.error_m) for x in fleet],
+            [_finite(x.v_planned_ms, 0.1) for x in fleet], [_finite(x.ground_min_ms) for x in fleet],
+            [_finite(x.ground_max_ms, math.inf) for x in fleet], arrival, [x.active and math.isfinite(x.error_m) for x in fleet],
         )  # fmt: skip
         clock, mode, who = report.state, "leading" if peers else "alone", state.sysid
     new = ShareState(state.sysid, clock, who, min(state.min_rate, clock.rate),
@@ -220,15 +222,13 @@ def with_clock(x: ClockInputs, s: ShareStep) -> ClockInputs:
 def keeper_inputs(keeper: Any, state: Any, plan_t_s: float) -> dict[str, Any]:
     """What a :class:`~clotho_mission.control.keeper.ScheduleKeeper` in ``state`` gives the
     fleet clock at plan time ``plan_t_s`` (as ``start --keep-time`` takes it: the error it last
-    measured, the reference's planned speed, the law's deficit, the lowest airspeed the law will
-    command (the range's, or the wind floor it was raised to), the range's top)."""
-    floor = float(state.floor_ms)
-    deficit = float(state.law.deficit_ms[0])
+    measured, the reference's planned speed, the slowest and fastest ground speeds its law can
+    give now: ``ScheduleKeeper.ground_bounds_ms``)."""
+    ground_min, ground_max = keeper.ground_bounds_ms(state)
     return dict(
         active=not state.done and math.isfinite(state.error_m),
         error_m=float(state.error_m),
         v_planned_ms=float(keeper.reference_speed_ms(state, plan_t_s)),
-        deficit_ms=deficit if math.isfinite(deficit) else 0.0,
-        floor_ms=floor if math.isfinite(floor) else float(keeper.params.tas_min_ms),
-        tas_max_ms=float(keeper.params.tas_max_ms),
+        ground_min_ms=float(ground_min),
+        ground_max_ms=float(ground_max),
     )

@@ -9,15 +9,20 @@ to each other* and the planned separation holds while the arrival moves.
 
 The rate, at each update: vehicle i needs the ground speed ``r v_i(tau) + k e_i`` along its path
 (keeping up with the moving reference and closing its error e_i at rate k), and can fly ground
-speeds in [g_min_i, g_max_i] = [tas_min + margin, tas_max - margin] - deficit_i (the deficit as
-the speed law measures it: TAS minus the along-path ground speed). So r must lie in
-``[(g_min_i - k e_i) / v_i, (g_max_i - k e_i) / v_i]`` for every i. The clock takes the value of
+speeds in [g_min_i, g_max_i] (its lowest and highest airspeed through the wind triangle its
+telemetry gives: :func:`clotho_mission.control.speed_law.ground_speed_bounds_ms`), less a margin.
+So r must lie in ``[(g_min_i + margin - k e_i) / v_i, (g_max_i - margin - k e_i) / v_i]`` for
+every i. The clock takes the value of
 that intersection nearest ``1 + lag / restore_s`` (1, or a little faster while the fleet is
 late, so a lag built up where the wind forbade keeping time is made up where it allows), clipped to [rate_min, rate_max]; when the intervals do not
 intersect it takes the midpoint of the conflict (both sides equally short) and says so. The
 rate changes at most ``rate_accel_per_s`` per second, slow against the vehicles' speed response,
 so a vehicle following it is never asked for a jump in speed. ``margin_ms`` keeps a little of
-each vehicle's range for its own PI correction.
+each vehicle's range for its own PI correction, but never more than the plan itself leaves it at
+that moment (:func:`rate_bounds`): a plan that puts a vehicle at its floor (the deconfliction
+slows it there) must not make the clock hasten by margin / v. In 10 m/s of crosswind the
+10-aircraft corridor has vehicles planned at 4-5 m/s over the ground at their floor, and a
+0.5 m/s margin there hastened the whole fleet by 10 % (simulated: B 13-17 s early, 19.1 m).
 
 The report: ``lag_s = t - tau`` (how late the fleet is against the plan now) and the predicted
 arrival deviation ``t + (T_arrival - tau) / r - T_arrival`` (after the arrival too: then
@@ -74,6 +79,37 @@ class ClockReport:
     arrival_deviation_s: float
 
 
+def rate_bounds(
+    p: ClockParams,
+    error_m: ArrayLike,
+    v_planned_ms: ArrayLike,
+    ground_min_ms: ArrayLike,
+    ground_max_ms: ArrayLike,
+    active: ArrayLike,
+) -> tuple[FloatArray, FloatArray]:
+    """Each vehicle's interval of clock rates [r_lo, r_hi] (module docstring), elementwise;
+    inactive vehicles get (-inf, inf).
+
+    Vehicle i can fly ground speeds [g_min, g_max] along its path now
+    (:func:`clotho_mission.control.speed_law.ground_speed_bounds_ms`) and needs ``r v + k e``;
+    of ``margin_ms`` at each end it keeps only what its plan leaves it there (v - g_min below,
+    g_max - v above, at least 0), so r = 1 stays inside the interval of a vehicle on schedule
+    (e = 0) wherever its plan is flyable in the present wind; where it is not, the vehicle is
+    asked for its bound and the k e term closes what it lost.
+    """
+    e = np.asarray(error_m, dtype=float)
+    v = np.asarray(v_planned_ms, dtype=float)
+    g_min = np.asarray(ground_min_ms, dtype=float)
+    g_max = np.asarray(ground_max_ms, dtype=float)
+    below = np.clip(v - g_min, 0.0, p.margin_ms)
+    above = np.clip(g_max - v, 0.0, p.margin_ms)
+    ke = p.catch_up_per_s * e
+    on = np.asarray(active, dtype=bool)
+    r_lo = np.where(on, (g_min + below - ke) / v, -np.inf)
+    r_hi = np.where(on, (g_max - above - ke) / v, np.inf)
+    return r_lo, r_hi
+
+
 def advance(state: ClockState, t_s: float) -> ClockState:
     """The clock at ``t_s`` at its present rate (between updates)."""
     dt = max(t_s - state.t_s, 0.0)
@@ -86,9 +122,8 @@ def update(
     t_s: float,
     error_m: ArrayLike,
     v_planned_ms: ArrayLike,
-    deficit_ms: ArrayLike,
-    tas_min_ms: ArrayLike,
-    tas_max_ms: ArrayLike,
+    ground_min_ms: ArrayLike,
+    ground_max_ms: ArrayLike,
     arrival_s: float,
     active: ArrayLike | None = None,
 ) -> ClockReport:
@@ -100,13 +135,10 @@ def update(
     dt = max(t_s - state.t_s, 0.0)
     e = np.atleast_1d(np.asarray(error_m, dtype=float))
     v = np.maximum(np.broadcast_to(np.asarray(v_planned_ms, dtype=float), e.shape), 0.1)
-    d = np.broadcast_to(np.asarray(deficit_ms, dtype=float), e.shape)
-    lo_tas = np.broadcast_to(np.asarray(tas_min_ms, dtype=float), e.shape)
-    hi_tas = np.broadcast_to(np.asarray(tas_max_ms, dtype=float), e.shape)
+    g_min = np.broadcast_to(np.asarray(ground_min_ms, dtype=float), e.shape)
+    g_max = np.broadcast_to(np.asarray(ground_max_ms, dtype=float), e.shape)
     on = np.ones(e.shape, bool) if active is None else np.asarray(active, bool)
-    k = p.catch_up_per_s
-    r_lo = np.where(on, (lo_tas + p.margin_ms - d - k * e) / v, -np.inf)
-    r_hi = np.where(on, (hi_tas - p.margin_ms - d - k * e) / v, np.inf)
+    r_lo, r_hi = rate_bounds(p, e, v, g_min, g_max, on)
     low, high = float(np.max(r_lo)), float(np.min(r_hi))
     feasible = low <= high and high >= p.rate_min and low <= p.rate_max
     lag = state.t_s - state.tau_s
@@ -167,9 +199,8 @@ def update_runs(
     t_s: float,
     error_m: FloatArray,
     v_planned_ms: FloatArray,
-    deficit_ms: FloatArray,
-    tas_min_ms: ArrayLike,
-    tas_max_ms: ArrayLike,
+    ground_min_ms: ArrayLike,
+    ground_max_ms: ArrayLike,
     active: NDArray[np.bool_],
 ) -> ClockStates:
     """:func:`update` for every run of a batch at once: arrays (runs, vehicles), one clock per
@@ -177,11 +208,7 @@ def update_runs(
     dt = np.maximum(t_s - state.t_s, 0.0)
     tau = state.tau_s + state.rate * dt
     v = np.maximum(v_planned_ms, 0.1)
-    tas_min_ms = np.asarray(tas_min_ms, dtype=float)
-    tas_max_ms = np.asarray(tas_max_ms, dtype=float)
-    k = p.catch_up_per_s
-    r_lo = np.where(active, (tas_min_ms + p.margin_ms - deficit_ms - k * error_m) / v, -np.inf)
-    r_hi = np.where(active, (tas_max_ms - p.margin_ms - deficit_ms - k * error_m) / v, np.inf)
+    r_lo, r_hi = rate_bounds(p, error_m, v, ground_min_ms, ground_max_ms, active)
     low, high = np.max(r_lo, axis=1), np.min(r_hi, axis=1)
     lag = state.t_s - state.tau_s
     nominal = np.minimum(np.maximum(1.0 + lag / p.restore_s, p.rate_min), p.rate_max)

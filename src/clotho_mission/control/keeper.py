@@ -73,6 +73,10 @@ class KeeperState:
     runin_ms: float = math.nan  # the run-in's reference speed, set on joining its line
     floor_ms: float = math.nan  # the law's lowest TAS at the last step (raised by the wind)
     command_ms: float = math.nan  # the last airspeed returned to send (autopilot convention)
+    #: the along-path ground speeds its floor and top give at the last step (speed_law.
+    #: ground_speed_bounds_ms): what the fleet clock may ask of it
+    ground_min_ms: float = math.nan
+    ground_max_ms: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -221,9 +225,12 @@ class ScheduleKeeper:
             speed_law.Reference(s_ref, v_ref),
             t_s,
         )
+        g_min, g_max = speed_law.ground_speed_bounds_ms(
+            self.params, tas, out.state.deficit_ms[0], tel.wind_speed_ms
+        )
         new = KeeperState(
             out.state, s, seq, False, float(out.error_m[0]), bool(out.saturated[0]), runin_ms,
-            float(out.floor_ms[0]), state.command_ms,
+            float(out.floor_ms[0]), state.command_ms, float(g_min), float(g_max),
         )  # fmt: skip
         value = float(out.send_ms[0])
         if not math.isfinite(value):
@@ -273,6 +280,15 @@ class ScheduleKeeper:
         if math.isfinite(state.runin_ms) and math.isfinite(state.s_m) and state.s_m < 0.0:
             return state.runin_ms
         return self.reference(t_s)[1]
+
+    def ground_bounds_ms(self, state: KeeperState) -> tuple[float, float]:
+        """The along-path ground speeds (slowest, fastest) the fleet clock may ask of this
+        vehicle: the last step's (:func:`~clotho_mission.control.speed_law.
+        ground_speed_bounds_ms`), or the airspeed range itself before its first step."""
+        lo, hi = state.ground_min_ms, state.ground_max_ms
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            return self.params.tas_min_ms, self.params.tas_max_ms
+        return lo, hi
 
     def feed_forward_ms(self, t_s: float) -> float:
         """The speed along the path the law feeds forward at plan time ``t_s`` (rate 1): the

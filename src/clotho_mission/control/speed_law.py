@@ -160,6 +160,48 @@ def floor_ms(p: SpeedLawParams, wind_speed_ms: ArrayLike | None) -> FloatArray:
     return np.minimum(np.maximum(p.tas_min_ms, wind + p.wind_floor_margin_ms), p.tas_max_ms)
 
 
+def ground_speed_at_ms(
+    airspeed_ms: ArrayLike, tas_ms: ArrayLike, deficit_ms: ArrayLike, wind_speed_ms: ArrayLike | None
+) -> FloatArray:
+    """The along-path ground speed that ``airspeed_ms`` would give where the vehicle flies now
+    (TAS ``tas_ms``, along-path ground speed ``tas - deficit``), for the fleet clock's bounds.
+
+    With the wind speed W known, by the wind triangle: the vehicle holds its path, so
+    ``TAS^2 = (V_g - w_par)^2 + w_perp^2`` with ``w_par^2 + w_perp^2 = W^2`` gives the wind
+    along the path ``w_par = (V_g^2 + W^2 - TAS^2) / (2 V_g)``, and airspeed A gives
+    ``w_par + sqrt(A^2 - w_perp^2)``. The deficit alone (``A - deficit``) is exact only along
+    the wind: in a crosswind it changes with the airspeed (10 m/s across the path: 4.2 m/s at
+    14 m/s TAS, 6.4 at 11), so a vehicle flying fast was thought unable to slow to a planned
+    4.6 m/s at its floor, and the clock hastened a 10-aircraft fleet by 10-20 % (simulated).
+    Without the wind speed, or where the measurement does not fit it (|w_par| > W, or under
+    1 m/s over the ground), the deficit's line."""
+    a = np.asarray(airspeed_ms, dtype=float)
+    tas = np.asarray(tas_ms, dtype=float)
+    d = np.asarray(deficit_ms, dtype=float)
+    linear = a - d
+    if wind_speed_ms is None:
+        return np.asarray(linear, dtype=float)
+    w = np.asarray(wind_speed_ms, dtype=float)
+    vg = tas - d
+    fits = (w > 0) & (vg > 1.0)
+    vg_safe = np.where(fits, vg, 1.0)
+    w_par = (vg_safe**2 + w**2 - tas**2) / (2.0 * vg_safe)
+    fits &= np.abs(w_par) <= w
+    w_perp2 = np.where(fits, w**2 - w_par**2, 0.0)
+    triangle = w_par + np.sqrt(np.maximum(a**2 - w_perp2, 0.0))
+    return np.asarray(np.where(fits, triangle, linear), dtype=float)
+
+
+def ground_speed_bounds_ms(
+    p: SpeedLawParams, tas_ms: ArrayLike, deficit_ms: ArrayLike, wind_speed_ms: ArrayLike | None
+) -> tuple[FloatArray, FloatArray]:
+    """The slowest and fastest along-path ground speeds the law can give now: its floor
+    (:func:`floor_ms`) and the range's top through :func:`ground_speed_at_ms`."""
+    lo = ground_speed_at_ms(floor_ms(p, wind_speed_ms), tas_ms, deficit_ms, wind_speed_ms)
+    hi = ground_speed_at_ms(p.tas_max_ms, tas_ms, deficit_ms, wind_speed_ms)
+    return lo, hi
+
+
 def step(
     p: SpeedLawParams, st: SpeedLawState, meas: Measurement, ref: Reference, t_s: float
 ) -> Output:

@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clotho_mission.control import fleet_clock
-from clotho_mission.geometry.wind import airspeed_for_ms, components, ground_speed_ms
+from clotho_mission.geometry.wind import components, ground_speed_ms
 
 FloatArray = NDArray[np.float64]
 
@@ -113,11 +113,12 @@ def predict(
         s_plan = np.array([float(tj.s_at(min(max(tau, 0.0), tj.arrival_s))) for tj in trajectories])
         v_plan = np.array([float(tj.v_at(min(max(tau, 0.0), tj.arrival_s))) for tj in trajectories])
         error = s_plan - s
-        need = airspeed_for_ms(v_plan, heading, (we, wn))  # the airspeed of the planned speed
+        # where the crosswind exceeds the airspeed no track is held: counted as the along-wind
+        g_lo, g_hi = (np.where(np.isfinite(g), g, along)
+                      for g in (ground_speed_ms(a, heading, (we, wn)) for a in (floor, hi)))  # fmt: skip
         report = fleet_clock.update(
-            params, state, t, error, v_plan, need - v_plan, floor, hi, float(np.max(arrival)),
-            active=active,
-        )  # fmt: skip
+            params, state, t, error, v_plan, g_lo, g_hi, float(np.max(arrival)), active=active
+        )
         state = report.state
         rates.append(state.rate)
         infeasible += 0.0 if report.feasible else dt_s
@@ -137,9 +138,6 @@ def predict(
             k = int(np.argmin(d))
             if d[k] < best[0]:
                 best = (float(d[k]), (ids[iu[k]], ids[ju[k]]), t)
-        # where the crosswind exceeds the airspeed no track is held: counted as the along-wind
-        g_lo, g_hi = (np.where(np.isfinite(g), g, along)
-                      for g in (ground_speed_ms(a, heading, (we, wn)) for a in (floor, hi)))  # fmt: skip
         g = np.clip(state.rate * v_plan + catch_up_per_s * error, g_lo, np.maximum(g_hi, g_lo))
         s_next = np.where(active, s + g * dt_s, s)
         crossed = active & (s_next >= lengths)

@@ -25,7 +25,6 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
-import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from clotho_mission.control import fleet_clock
@@ -354,27 +353,18 @@ def _since_round(t_ref: float, time_scale: float, t_fleet: float) -> Callable[[f
 def _update_clock(
     p: ClockParams, state: ClockState, t_s: float, fleet: Mapping[str, _Vehicle], arrival_s: float
 ) -> ClockReport:
-    """The clock at ``t_s`` from every vehicle on its route (error, planned speed, deficit)."""
+    """The clock at ``t_s`` from every vehicle on its route (error, planned speed, the ground
+    speeds it can fly now)."""
     vs = list(fleet.values())
     tau = state.tau_s + state.rate * max(t_s - state.t_s, 0.0)
     error = [v.state.error_m if math.isfinite(v.state.error_m) else 0.0 for v in vs]
     speed = [v.keeper.reference_speed_ms(v.state, tau - v.offset_s) for v in vs]
-    deficit = [float(np.nan_to_num(v.state.law.deficit_ms[0])) for v in vs]
+    bounds = [v.keeper.ground_bounds_ms(v.state) for v in vs]
     active = [not v.finished and not v.state.done and math.isfinite(v.state.error_m) for v in vs]
     return fleet_clock.update(
-        p, state, t_s, error, speed, deficit,
-        [_floor_ms(v) for v in vs], [v.keeper.params.tas_max_ms for v in vs],
+        p, state, t_s, error, speed, [b[0] for b in bounds], [b[1] for b in bounds],
         arrival_s, active,
     )  # fmt: skip
-
-
-def _floor_ms(v: _Vehicle) -> float:
-    """The lowest airspeed the vehicle's law will command: its range's, or the wind floor (wind +
-    margin) the law raised it to. The clock must not count on the range's own minimum where the
-    law will not go: in 6 m/s of tailwind a vehicle held at 6.95 m/s ran 116 m ahead while the
-    clock, counting on 5 m/s, kept its rate."""
-    floor = v.state.floor_ms
-    return floor if math.isfinite(floor) else v.keeper.params.tas_min_ms
 
 
 def _step(

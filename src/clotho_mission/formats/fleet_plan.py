@@ -328,7 +328,7 @@ def fleet_plan_from_dict(data: Any, file: str = "<fleet plan>") -> FleetPlan:
             altitude_layers_m=tuple(float(x) for x in d["altitude_layers_m"]),
             time_limit_s=float(d["time_limit_s"]),
             start_tolerance_s=float(d.get("start_tolerance_s", 0.0)),
-            speed_headroom_ms=float(d.get("speed_headroom_ms", 0.0)),
+            speed_headroom_ms=float(d.get("speed_headroom_ms") or 0.0),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise r.fail("deconfliction", f"incomplete deconfliction settings ({exc})") from None

@@ -17,7 +17,6 @@ A :class:`Link` wraps one pymavlink connection (``tcp:``, ``tcpin:``, ``udp:``, 
 
 from __future__ import annotations
 
-import collections
 import os
 import threading
 import time
@@ -28,6 +27,7 @@ from typing import Any
 from clotho_mission.errors import LinkError
 from clotho_mission.mission.items import MissionItem
 
+from .inbox import Inbox
 from .signing import SignatureRefusals, SigningConfig, allow_all_unsigned, refused_frame
 
 # pymavlink picks the wire protocol from this variable when it loads a dialect: MAVLink 2 is needed
@@ -46,7 +46,6 @@ DEFAULT_SOURCE_COMPONENT: int = mavlink.MAV_COMP_ID_MISSIONPLANNER
 DEFAULT_SOURCE_SYSTEM = 255
 
 _REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
-_INBOX_LEN = 512  # messages kept per source before the oldest fall off
 _POLL_S = 0.02  # reader thread select() timeout
 _SCHEMES = ("tcp:", "tcpin:", "udp:", "udpin:", "udpout:", "udpbcast:")
 
@@ -118,7 +117,7 @@ class Link:
         self._heartbeat_interval_s = heartbeat_interval_s
         self._send_lock = threading.Lock()
         self._cond = threading.Condition()
-        self._inboxes: dict[tuple[int, int], collections.deque[Message]] = {}
+        self._inboxes: dict[tuple[int, int], Inbox] = {}  # unread, per source and type
         self._peers: dict[tuple[int, int], Peer] = {}
         self._refused: dict[tuple[int, int], SignatureRefusals] = {}
         self._stats = LinkStats()
@@ -234,8 +233,8 @@ class Link:
                 self._peers[key] = Peer(key[0], key[1], msg.autopilot, msg.type, signed)
             inbox = self._inboxes.get(key)
             if inbox is None:
-                inbox = self._inboxes[key] = collections.deque(maxlen=_INBOX_LEN)
-            inbox.append(msg)
+                inbox = self._inboxes[key] = Inbox()
+            inbox.put(msg)
             self._cond.notify_all()
 
     def _refuse(self, msg: Message) -> None:
@@ -268,11 +267,9 @@ class Link:
                 if self._closed:
                     raise LinkError(f"{self.name}: link is closed")
                 inbox = self._inboxes.get(key)
-                if inbox:
-                    for i, msg in enumerate(inbox):
-                        if msg.get_type() in types and (condition is None or condition(msg)):
-                            del inbox[i]
-                            return msg
+                msg = None if inbox is None else inbox.take(types, condition)
+                if msg is not None:
+                    return msg
                 remaining = deadline - self._clock()
                 if remaining <= 0:
                     return None
@@ -283,20 +280,9 @@ class Link:
         self, *, source_system: int, source_component: int, types: Iterable[str] | None = None
     ) -> int:
         """Forget queued messages from one source (of ``types``, or all). Returns how many."""
-        wanted = None if types is None else set(types)
         with self._cond:
             inbox = self._inboxes.get((source_system, source_component))
-            if not inbox:
-                return 0
-            if wanted is None:
-                n = len(inbox)
-                inbox.clear()
-                return n
-            keep = [m for m in inbox if m.get_type() not in wanted]
-            n = len(inbox) - len(keep)
-            inbox.clear()
-            inbox.extend(keep)
-            return n
+            return 0 if inbox is None else inbox.drain(types)
 
     def peers(self) -> list[Peer]:
         """Every component whose HEARTBEAT has been seen on this link, by (sysid, compid)."""

@@ -296,11 +296,11 @@ def _clock_update(
     s_tau, v_tau = schedule(fm, fl.mission, np.repeat(clock.tau_at(t), nv))
     deficit = np.where(np.isfinite(law.deficit_ms), law.deficit_ms, fl.tas - along)
     active = np.isnan(el.arrival) & (el.s_est < fm.length_m[fl.mission] - 1.0)
-    # the lowest the law goes: the range's, or the wind floor in the wind it is given
-    lo = np.broadcast_to(speed_law.floor_ms(law_p, wind_speed), wind_speed.shape)
+    # the law's floor (the range's, or the wind floor) and top, over the ground along the path
+    g_min, g_max = speed_law.ground_speed_bounds_ms(law_p, fl.tas, deficit, wind_speed)
     return fleet_clock.update_runs(
         keep.clock, clock, t, (s_tau - el.s_est).reshape(-1, nv), v_tau.reshape(-1, nv),
-        deficit.reshape(-1, nv), lo.reshape(-1, nv), law_p.tas_max_ms, active.reshape(-1, nv),
+        g_min.reshape(-1, nv), g_max.reshape(-1, nv), active.reshape(-1, nv),
     )  # fmt: skip
 
 

@@ -204,7 +204,9 @@ class DeconflictionSettings:
     range (it plans ground speeds in ``[min + h, max - h]``) for the time-keeping controller to
     correct with: a schedule that runs at the range's limit leaves the controller no authority
     there, and gusts and airspeed bias then move the aircraft along its path unchecked. 0 (the
-    paper's choice) plans over the whole range.
+    paper's choice) plans over the whole range; None (unset) lets the planner choose: 0 in still
+    air, in a wind the most of 1 / 0.5 / 0 m/s the fleet can be deconflicted with
+    (:mod:`clotho_mission.timing.headroom`).
     """
 
     safety_distance_m: float = 20.0
@@ -213,7 +215,7 @@ class DeconflictionSettings:
     altitude_layers_m: tuple[float, ...] = ()
     time_limit_s: float = 10.0
     start_tolerance_s: float = 2.0
-    speed_headroom_ms: float = 0.0
+    speed_headroom_ms: float | None = None
 
 
 @dataclass(frozen=True)

@@ -253,9 +253,12 @@ def fly(
                 deficit = np.where(
                     np.isfinite(law.deficit_ms), law.deficit_ms, state.tas_ms - along
                 )
+                g_min, g_max = speed_law.ground_speed_bounds_ms(
+                    law_p, state.tas_ms, deficit, wind_speed
+                )
                 report = fleet_clock.update(
-                    keep.clock, clock, t, e_tau, v_tau, deficit,
-                    speed_law.floor_ms(law_p, wind_speed), law_p.tas_max_ms, float(np.max(planned)), active=on_route & (s_est < lengths - 1),
+                    keep.clock, clock, t, e_tau, v_tau, g_min, g_max, float(np.max(planned)),
+                    active=on_route & (s_est < lengths - 1),
                 )  # fmt: skip
                 clock = report.state
             tau, rate = (clock.tau_s, clock.rate) if keep.shared_clock else (t, 1.0)

@@ -116,6 +116,8 @@ class FleetTiming:
     min_separation_m: float
     total_time_s: float
     notes: tuple[str, ...] = ()
+    #: the ground speed kept free at each end of every band (m/s; DeconflictionSettings)
+    speed_headroom_ms: float = 0.0
 
     def vehicle(self, vehicle_id: str) -> VehicleTiming:
         for v in self.vehicles:
@@ -186,7 +188,8 @@ def deconflict(
     """
     cfg = config or TimingConfig()
     started = time.perf_counter()
-    vehicles = _with_headroom(vehicles, settings.speed_headroom_ms)
+    headroom_ms = settings.speed_headroom_ms or 0.0
+    vehicles = _with_headroom(vehicles, headroom_ms)
     by_id = {v.id: v for v in vehicles}
     if len(by_id) != len(vehicles):
         raise ValueError("vehicle ids must be unique")
@@ -265,6 +268,7 @@ def deconflict(
             min_sep,
             time.perf_counter() - started,
             ref.notes,
+            headroom_ms,
         )
 
     for name, order in orders:
