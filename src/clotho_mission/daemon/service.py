@@ -33,6 +33,9 @@ LOG = logging.getLogger("clotho_mission.daemon")
 #: seconds before T0 at which the release takes over (the timed release needs the run-in time
 #: from its hold to A plus its prediction window; it then waits on its own for its instant)
 RELEASE_LEAD_S = 600.0
+#: between steps, the vehicle's completed items are looked at this often (the clock's seconds:
+#: vehicle seconds beside a sped-up sim; as `start --keep-time`'s fleet.keeping.REACHED_POLL_S)
+ITEM_POLL_S = 0.25
 
 
 class ReleaseCancelled(BaseException):
@@ -277,7 +280,34 @@ class Daemon:
                 self.step()
             except ClothoError as exc:
                 LOG.error("%s", exc)
-            self.clock.sleep(self.config.period_s)
+            waited = 0.0
+            while waited < self.config.period_s and not self._stop.is_set():
+                pause = min(ITEM_POLL_S, self.config.period_s - waited)
+                self.clock.sleep(pause)
+                waited += pause
+                with self._io:
+                    self._answer_items()
+
+    def _answer_items(self) -> None:
+        """Each item the vehicle completed since the last look: where a DO_CHANGE_SPEED of its
+        route just overwrote the keeper's airspeed, the keeper's command again at once
+        (control.keeper.ScheduleKeeper.on_item_reached)."""
+        k = self._keeping
+        if k is None or not self.status.in_flight:
+            return
+        try:
+            reached = self.vehicle.items_reached()
+        except ClothoError:  # the next step reports the link and reopens it
+            return
+        for seq in reached:
+            k.state, airspeed = k.keeper.on_item_reached(k.state, seq)
+            if airspeed is None:
+                continue
+            try:
+                self.vehicle.change_airspeed(airspeed)
+                self.last_airspeed_ms = airspeed
+            except ClothoError as exc:
+                LOG.warning("airspeed command not acknowledged: %s", exc)
 
     def step(self) -> Status:
         """Do the vehicle I/O the current state calls for (once)."""

@@ -42,6 +42,12 @@ class TimeKeeper(Protocol):
         None to leave the current command as it is."""
         ...
 
+    def on_item_reached(self, state: Any, reached_seq: int) -> tuple[Any, float | None]:
+        """The vehicle completed mission item ``reached_seq``: the next state and an airspeed to
+        command at once (its mission's own speed item may just have overwritten the keeper's),
+        or None."""
+        ...
+
 
 #: builds a vehicle's keeper from its plan (formats.fleet_plan.VehiclePlan) and T0 (UTC seconds)
 KeeperFactory = Callable[[Any, float], TimeKeeper]
@@ -54,6 +60,9 @@ class KeepPlannedSpeeds:
         return None
 
     def step(self, state: Any, telemetry: Telemetry, t_s: float) -> tuple[Any, float | None]:
+        return state, None
+
+    def on_item_reached(self, state: Any, reached_seq: int) -> tuple[Any, float | None]:
         return state, None
 
 

@@ -21,7 +21,7 @@ from clotho_mission.daemon.store import CommandLog
 from clotho_mission.daemon.timekeeper import Telemetry
 from clotho_mission.errors import ClothoError, LinkError
 from clotho_mission.fleet.clock import Clock
-from clotho_mission.fleet.keeping import command_result, read_telemetry
+from clotho_mission.fleet.keeping import command_result, items_reached, read_telemetry
 from clotho_mission.fleet.missions import VehicleMission
 from clotho_mission.fleet.release import PositionSource, ReleaseResult, release_fleet
 from clotho_mission.fleet.runner import mission_client, upload_fleet
@@ -47,6 +47,10 @@ class VehiclePort(Protocol):
 
     def current_seq(self) -> int | None:
         """The vehicle's current mission item (MISSION_CURRENT), None when it says nothing."""
+        ...
+
+    def items_reached(self) -> list[int]:
+        """The mission items completed since the last call (MISSION_ITEM_REACHED; no waiting)."""
         ...
 
     def gps_time(self) -> tuple[float, float] | None:
@@ -212,6 +216,11 @@ class MavlinkVehicle:
     def current_seq(self) -> int | None:
         msg = self._read("MISSION_CURRENT", mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
         return None if msg is None else int(msg.seq)
+
+    def items_reached(self) -> list[int]:
+        if self._link is None or self._link.closed:  # not reopened here: the step does that
+            return []
+        return items_reached(self._link, int(self.vehicle.sysid or 1), self.vehicle.compid)
 
     def gps_time(self) -> tuple[float, float] | None:
         msg = self._read("SYSTEM_TIME", mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)
