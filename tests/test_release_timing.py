@@ -281,3 +281,24 @@ def test_no_common_instant_beyond_the_horizon_is_an_error():
     curves = [arrival_curve(s, h, a, earliest_s=1.0, latest_s=10.0) for s, h, a in fleet]
     with pytest.raises(ValueError, match="prediction horizon"):
         earliest_common_arrival(curves, not_before=500.0)
+
+
+def test_of_several_releases_for_one_instant_the_least_sensitive_is_scheduled():
+    """Where the arrival curve folds back, one instant over A is made by several releases: the
+    one a release-time error moves least is taken (the first was, whatever its slope: in SITL two
+    of ten aircraft in 10 m/s passed A 10-11 s late)."""
+    step = 0.01
+    release = np.arange(0.0, 10.0 + step / 2, step)
+    arrival = np.where(
+        release <= 2.0, 20.0 + 3.0 * release,
+        np.where(release <= 4.0, 26.0 - 2.0 * (release - 2.0), 22.0 + (release - 4.0)),
+    )  # fmt: skip
+    curve = ArrivalCurve(release, arrival, step)
+    assert np.allclose(curve.roots(24.0), [4.0 / 3.0, 3.0, 6.0], atol=0.02)
+    assert curve.gentlest_root(24.0) == pytest.approx(6.0, abs=0.02)
+    plan = schedule_for(curve, 24.0, offset=100.0)
+    assert plan.release_s == pytest.approx(106.0, abs=0.02) and plan.arrival_s == 124.0
+    assert plan.slope == pytest.approx(1.0, abs=0.01)
+    assert curve.gentlest_root(40.0) is None
+    with pytest.raises(ValueError, match="no release"):
+        schedule_for(curve, 40.0)

@@ -442,13 +442,17 @@ def _utc(seconds: float | None) -> str:
 def print_schedule(rows: list[PlannedRelease]) -> None:
     """The timed release schedule, before the first release."""
     table = Table(title="release schedule (every vehicle over its start point A at one instant)")
-    for column in ("vehicle", "release at (UTC)", "predicted A at (UTC)", "release -> A (s)"):
+    for column in (
+        "vehicle", "release at (UTC)", "predicted A at (UTC)", "release -> A (s)",
+        "A per s of release",
+    ):  # fmt: skip
         table.add_column(column)
     for r in rows:
         table.add_row(
-            r.id, _utc(r.release_at_utc_s), _utc(r.predicted_a_utc_s), f"{r.time_to_a_s:.1f}"
-        )
-    Console(width=max(120, Console().width)).print(table)
+            r.id, _utc(r.release_at_utc_s), _utc(r.predicted_a_utc_s), f"{r.time_to_a_s:.1f}",
+            f"{r.sensitivity:.1f}",
+        )  # fmt: skip
+    Console(width=max(140, Console().width)).print(table)
 
 
 def release_rows(results: list[ReleaseResult]) -> list[dict[str, Any]]:

@@ -146,6 +146,9 @@ class PlannedRelease:
     release_at_utc_s: float
     predicted_a_utc_s: float
     time_to_a_s: float  # vehicle seconds from the release to A
+    #: d arrival / d release: a release late by 1 s passes A this many seconds late (the
+    #: prediction's sensitivity; about 1 heading for A, larger turning round)
+    sensitivity: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -393,7 +396,7 @@ def choose(
     for v, curve in curves.items():
         s = schedule_for(curve, t0, origin)
         frame, hold, target = prediction.local[v]
-        row = PlannedRelease(v, s.release_s, s.arrival_s, s.time_to_a_s * time_scale)
+        row = PlannedRelease(v, s.release_s, s.arrival_s, s.time_to_a_s * time_scale, s.slope)
         plans[v] = Plan(row, origin + t0, hold, frame, target, prediction.tables.get(v))
     return plans, []
 

@@ -299,7 +299,7 @@ class ArrivalCurve:
         between = ((a0 - arrival) * (a1 - arrival) <= 0) & ~self.jumps & (a0 != a1)
         idx = np.nonzero(between)[0]
         frac = (arrival - a0[idx]) / (a1[idx] - a0[idx])
-        return np.sort(r[idx] + frac * self.step_s)
+        return np.unique(r[idx] + frac * self.step_s)  # sorted; a root on a sample once
 
     def slope_at(self, release: float) -> float:
         """d arrival / d release at ``release``: how much a release-time error moves the
@@ -307,6 +307,17 @@ class ArrivalCurve:
         slopes = np.diff(self.arrival_s) / np.diff(self.release_s)
         k = int(np.clip(np.searchsorted(self.release_s, release) - 1, 0, len(slopes) - 1))
         return float(slopes[k])
+
+    def gentlest_root(self, arrival: float) -> float | None:
+        """Of the releases that pass A at ``arrival`` (:meth:`roots`), the one a release-time
+        error moves least (smallest |:meth:`slope_at`|; ties to the earliest), None if none.
+        Where the curve folds back the same instant is made by a release heading for A and by
+        one turning round; the first root was taken until 2026-12-18, whatever its slope."""
+        roots = self.roots(arrival)
+        if not len(roots):
+            return None
+        slopes = np.array([abs(self.slope_at(float(r))) for r in roots])
+        return float(roots[int(np.argmin(slopes))])  # argmin: the first of equals
 
     def trimmed(self, not_before: float) -> ArrivalCurve:
         """The curve without releases before ``not_before``."""
@@ -355,6 +366,8 @@ class VehicleSchedule:
     release_s: float
     arrival_s: float
     time_to_a_s: float
+    #: d arrival / d release there: a release late by 1 s passes A this many seconds late
+    slope: float = 1.0
 
 
 def earliest_common_arrival(curves: Sequence[ArrivalCurve], not_before: float = -math.inf) -> float:
@@ -378,17 +391,18 @@ def best_common_arrival(
     curves: Sequence[ArrivalCurve], earliest: float, search_s: float, step_s: float = 0.2
 ) -> float:
     """Within ``search_s`` after ``earliest``, the common instant whose worst release is the least
-    sensitive (smallest max |slope|, see :meth:`ArrivalCurve.slope_at`): each aircraft then
+    sensitive (smallest max |slope| over each curve's gentlest root, see
+    :meth:`ArrivalCurve.slope_at`): each aircraft then
     turns least after its release, where the model is best; ties go to the earliest."""
     best_t, best_cost = earliest, math.inf
     for t0 in earliest + step_s * np.arange(int(search_s / step_s) + 1):
         cost = 0.0
         for c in curves:
-            roots = c.roots(float(t0))
-            if not len(roots):
+            root = c.gentlest_root(float(t0))
+            if root is None:
                 cost = math.inf
                 break
-            cost = max(cost, abs(c.slope_at(float(roots[0]))))
+            cost = max(cost, abs(c.slope_at(root)))
         if cost < best_cost - 0.05:
             best_t, best_cost = float(t0), cost
     return best_t
@@ -442,12 +456,12 @@ def retime_release(
 
 
 def schedule_for(curve: ArrivalCurve, t0: float, offset: float = 0.0) -> VehicleSchedule:
-    """The earliest release on ``curve`` that passes A at ``t0`` (times shifted by ``offset``).
+    """The release on ``curve`` that passes A at ``t0`` (times shifted by ``offset``).
 
-    The earliest root keeps the circle prediction short; :func:`retime_release` corrects it.
+    Of several, the least sensitive (:meth:`ArrivalCurve.gentlest_root`);
+    :func:`retime_release` corrects the circle prediction from a fresh position.
     """
-    roots = curve.roots(t0)
-    if not len(roots):
+    r = curve.gentlest_root(t0)
+    if r is None:
         raise ValueError(f"no release on this curve passes A at {t0:.2f} s")
-    r = float(roots[0])
-    return VehicleSchedule(r + offset, t0 + offset, t0 - r)
+    return VehicleSchedule(r + offset, t0 + offset, t0 - r, curve.slope_at(r))
