@@ -259,12 +259,12 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
     "from_deg",
     [
         pytest.param(0.0, id="0.0", marks=_xfail(
-            "10 m/s from 0 given (speedup 2, 2026-12-17, 65fc19f): A spread 1.13 s, the shared "
-            "clock 0.71-1.35, B -17.00..-14.69 s (2.31 s apart), uav5 and uav6 7.9 m apart on "
-            "the route: vehicles slowed to their floor by the plan (uav6 from t = 7 s, uav8 from "
-            "14 s) cannot slow further when ahead and the clock hastens the fleet round them. "
-            "The simulated vehicle shows it too (19.1 m, B -17.1..-13.0 s; open-loop 29.2 m, B "
-            "0.0..+1.4 s)")),
+            "10 m/s from 0 given (speedup 2, 2026-12-18, b328c18: the clock's bounds by the wind "
+            "triangle, 1 m/s of headroom): B -0.46..+0.51 s, closest 20.001 m (uav5/uav6), but "
+            "A spread 9.78 s: uav1 and uav10 passed A 11.0 / 9.9 s late (their release-to-A "
+            "predictions 11 s short) and the clock slowed to 0.72 for them. Before (65fc19f): "
+            "7.9 m apart, B -17.00..-14.69 s: vehicles the plan slowed to their floor could not "
+            "slow further when ahead, the clock counting on a deficit a crosswind makes wrong")),
         # met on 3e40758 (speedup 2, 2026-12-17): A spread 0.15 s, B +0.17..+0.34 s, closest
         # 20.2 m (route/route, R_safe 20: by 0.2 m). Twice before (2f99fd7, 9ad2c23) uav8 and
         # uav10 came 3.8 / 4.2 m apart at t = 187 s: into the headwind the plan slows them to
@@ -273,14 +273,15 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
         # saw no MISSION_ITEM_REACHED in the flight that met it (why not: not found yet)
         pytest.param(90.0, id="90.0"),
         pytest.param(180.0, id="180.0", marks=_xfail(
-            "10 m/s from 180 given (speedup 2, 2026-12-17, 65fc19f): closest 28.3 m, but A "
-            "spread 0.79 s, the clock 0.73-1.23, B -10.11..-7.47 s (2.64 s apart, exit 1)")),
+            "10 m/s from 180 given (speedup 2, 2026-12-18, b328c18): A spread 0.97 s, closest "
+            "34.1 m, clock 0.97-1.11, B -0.32..+1.0006 s: uav3 0.6 ms over the 1 s goal (the "
+            "CLI's own timing of B had it on time, exit 0). Before (65fc19f): B -10.11..-7.47 s, "
+            "2.64 s apart")),
         pytest.param(270.0, id="270.0", marks=_xfail(
-            "10 m/s from 270 given (speedup 2, 2026-12-17, 3e40758): closest 48.3 m, but A "
-            "spread 5.28 s (uav6 -6.42 s, uav8 -1.14 s, the rest -3.8..-4.1 s: the clock hastened "
-            "before A, up to x1.21) and B -6.54..-5.36 s (1.19 s apart, exit 1). The holds fly "
-            "the first stretch's airspeed, down to 11.4 m/s in this tailwind: two took 570 s of "
-            "wall to settle on their 320 m circles")),
+            "10 m/s from 270 given (speedup 2, 2026-12-18, b328c18): nothing released, uav4 and "
+            "uav5 not circling their holds: the holds fly the first stretch's airspeed, 11.4-12.1 "
+            "m/s EAS in this tailwind, barely over the wind. Before (3e40758) two took 570 s to "
+            "settle and the fleet passed A 5.28 s apart, B -6.54..-5.36 s")),
     ],
 )  # fmt: skip
 def test_ten_aircraft_keep_time_in_wind(arduplane: Path, tmp_path: Path, from_deg: float) -> None:
