@@ -146,9 +146,7 @@ class PlannedRelease:
     release_at_utc_s: float
     predicted_a_utc_s: float
     time_to_a_s: float  # vehicle seconds from the release to A
-    #: d arrival / d release: a release late by 1 s passes A this many seconds late (the
-    #: prediction's sensitivity; about 1 heading for A, larger turning round)
-    sensitivity: float = 1.0
+    sensitivity: float = 1.0  # d arrival / d release: s late over A per s of late release
 
 
 @dataclass(frozen=True)
