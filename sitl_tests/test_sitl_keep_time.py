@@ -270,7 +270,9 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
         # uav10 came 3.8 / 4.2 m apart at t = 187 s: into the headwind the plan slows them to
         # 1-2 m/s over the ground at the keeper's floor, and the mission's speed items undid
         # the keeper's 10.8 m/s for 1-2 s each (uav10 flew 12-22 m/s, 60 m ahead). The keeper
-        # saw no MISSION_ITEM_REACHED in the flight that met it (why not: not found yet)
+        # saw no MISSION_ITEM_REACHED in the flight that met it (why not: not found yet).
+        # Met again on b328c18 (2026-12-18, the clock's bounds by the wind triangle, 1 m/s of
+        # headroom): A spread 0.15 s, B +0.16..+0.33 s, closest 22.7 m, the clock at 1
         pytest.param(90.0, id="90.0"),
         pytest.param(180.0, id="180.0", marks=_xfail(
             "10 m/s from 180 given (speedup 2, 2026-12-18, b328c18): A spread 0.97 s, closest "
