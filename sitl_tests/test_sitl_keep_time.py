@@ -262,9 +262,11 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
             "10 m/s from 0 given (speedup 2, 2026-12-18, b328c18: the clock's bounds by the wind "
             "triangle, 1 m/s of headroom): B -0.46..+0.51 s, closest 20.001 m (uav5/uav6), but "
             "A spread 9.78 s: uav1 and uav10 passed A 11.0 / 9.9 s late (their release-to-A "
-            "predictions 11 s short) and the clock slowed to 0.72 for them. Before (65fc19f): "
-            "7.9 m apart, B -17.00..-14.69 s: vehicles the plan slowed to their floor could not "
-            "slow further when ahead, the clock counting on a deficit a crosswind makes wrong")),
+            "predictions 11 s short) and the clock slowed to 0.72 for them. Re-flown on "
+            "e7736d5 (the release on its least sensitive root): A spread 3.42 s (uav3 +2.85 s), "
+            "B -0.72..+0.55 s, closest 20.015 m. Before (65fc19f): 7.9 m apart, B "
+            "-17.00..-14.69 s: vehicles the plan slowed to their floor could not slow further "
+            "when ahead, the clock counting on a deficit a crosswind makes wrong")),
         # met on 3e40758 (speedup 2, 2026-12-17): A spread 0.15 s, B +0.17..+0.34 s, closest
         # 20.2 m (route/route, R_safe 20: by 0.2 m). Twice before (2f99fd7, 9ad2c23) uav8 and
         # uav10 came 3.8 / 4.2 m apart at t = 187 s: into the headwind the plan slows them to
