@@ -27,6 +27,7 @@ from clotho_mission.daemon.timekeeper import KeeperFactory, TimeKeeper, keep_pla
 from clotho_mission.daemon.vehicle import VehiclePort
 from clotho_mission.errors import ClothoError
 from clotho_mission.fleet.clock import Clock
+from clotho_mission.fleet.keeping import REACHED_POLL_S
 
 LOG = logging.getLogger("clotho_mission.daemon")
 
@@ -34,8 +35,8 @@ LOG = logging.getLogger("clotho_mission.daemon")
 #: from its hold to A plus its prediction window; it then waits on its own for its instant)
 RELEASE_LEAD_S = 600.0
 #: between steps, the vehicle's completed items are looked at this often (the clock's seconds:
-#: vehicle seconds beside a sped-up sim; as `start --keep-time`'s fleet.keeping.REACHED_POLL_S)
-ITEM_POLL_S = 0.25
+#: vehicle seconds beside a sped-up sim): `start --keep-time`'s own interval
+ITEM_POLL_S = REACHED_POLL_S
 
 
 class ReleaseCancelled(BaseException):
