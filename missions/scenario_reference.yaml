@@ -62,6 +62,9 @@ wind:                             # optional (default: still air). One wind at e
                                   # within what the airspeed range reaches on every heading of the path,
                                   # DO_CHANGE_SPEED airspeeds from the wind triangle; a wind that leaves
                                   # a path no ground speed is an error. Absent or 0 m/s: still air.
+                                  # Holds fly at least 1.5 x the strongest wind (true airspeed), the
+                                  # release then slowing the run-in to the first stretch's speed
+                                  # (README "Holds in a strong wind"); beyond 2/3 of speed.max: an error.
 vehicles:                         # required, at least one
   - id: uav1                      # letters, digits, '_', '-', '.': it names the output files
     start: {east: 0, north: 0}    # A

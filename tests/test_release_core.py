@@ -152,7 +152,7 @@ def test_the_tick_before_the_instant_releases_nothing_and_the_instant_releases()
     state, commands = core.step(state, Tick(499.999))
     assert commands == [] and core.next_wake_s(state) == 500.0
     state, commands = core.step(state, Tick(500.0))
-    assert commands == [Release("uav1", 500.0, 525.0)]
+    assert commands == [Release("uav1", 500.0, 525.0, 25.0, 1.0)]
     assert core.next_wake_s(state) is None
     with pytest.raises(ValueError, match="after the release"):
         core.step(state, Tick(501.0))

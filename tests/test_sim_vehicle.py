@@ -446,3 +446,33 @@ def test_runs_are_independent_and_a_seed_replays_bit_for_bit():
         alone = V.step(alone, cm, AIRFRAME, calm)
     assert st.east_m[1] == pytest.approx(alone.east_m[0], abs=1e-9)
     assert st.north_m[1] == pytest.approx(alone.north_m[0], abs=1e-9)
+
+
+def test_a_run_in_from_a_higher_hold_glides_to_the_route_altitude_at_a():
+    """ArduPlane's glide slope: released from a hold at 160 m into A at 100 m, the altitude
+    target moves in proportion to the progress along the leg, so the aircraft is at 130 m
+    halfway and at 100 m only at A (the whole-flight check's run-in assumes the same:
+    safety.occupancy.runin_phase). The climb rate never binds here (60 m over 1000 m)."""
+    m = Mission()
+    hold = m.loiter(0.0, -1000.0, 200.0, alt=160.0)
+    a = m.wp(0.0, 0.0, accept_m=5.0, alt=100.0)
+    m.wp(0.0, 3000.0, accept_m=5.0, alt=100.0)
+    state = V.initial_state(
+        1, east_m=200, north_m=-1000, up_m=160, psi_rad=-math.pi / 2, tas_ms=18, item=hold
+    )
+    cm = compile_missions([m.items], FRAME)
+    for _ in range(int(90 / AIRFRAME.dt_s)):
+        state = V.step(state, cm, AIRFRAME, Wind())
+    assert state.up_m[0] == pytest.approx(160.0, abs=0.5)
+    state = V.set_current(state, cm, a)
+    rows = []
+    for _ in range(int(120 / AIRFRAME.dt_s)):
+        state = V.step(state, cm, AIRFRAME, Wind())
+        rows.append((state.east_m[0], state.north_m[0], state.up_m[0]))
+    east, north, up = np.array(rows).T
+    on_line = (np.abs(east) < 5.0) & (north > -900.0) & (north < 0.0)
+    assert on_line.sum() > 50
+    # the proportion of the way from the centre (north -1000) to A
+    expected = 160.0 + (100.0 - 160.0) * (north + 1000.0) / 1000.0
+    assert np.max(np.abs(up[on_line] - expected[on_line])) < 2.0
+    assert np.all(np.abs(up[north > 50.0] - 100.0) < 1.0)

@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from clotho_mission.control.wind_check import predict
-from clotho_mission.fleet.release_core import wind_vector
+from clotho_mission.fleet.release_wind import wind_vector
 from clotho_mission.fleet.wind_guard import wind_guard
 from clotho_mission.formats.fleet_plan import write_fleet_plan
 from clotho_mission.mission.airspeed import eas_to_tas

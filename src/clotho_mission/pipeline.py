@@ -263,6 +263,7 @@ def _finish(
             end_loiter=placement.end,
             site_temperature_c=scenario.site.temperature_c,
             wind_en_ms=scenario.wind.vector_at(vt.altitude_m),
+            hold_wind_ms=wind_top_ms,  # as placement flew its run-in (safety.placement)
         )
 
     # the missions are independent: a forked helper builds the second half meanwhile

@@ -253,7 +253,7 @@ def expected_winds(config: FleetConfig, plan: Any) -> dict[str, tuple[float, flo
     file's plan or scenario (read, not planned); none without them, or when they cannot be read
     (the missions' own loading reports that)."""
     from clotho_mission.errors import ClothoError
-    from clotho_mission.fleet.release_core import winds_from_echo
+    from clotho_mission.fleet.release_wind import winds_from_echo
 
     plan_file, scenario_file = getattr(config, "plan", None), getattr(config, "scenario", None)
     if plan is None and plan_file is not None:

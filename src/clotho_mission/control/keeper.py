@@ -195,9 +195,12 @@ class ScheduleKeeper:
                 return replace(state, seq=seq, error_m=math.nan), None
             s, along = on_line
             # the reference: from where it joined the line to A at T0 at one speed (no error
-            # to close at the join; the route's reference takes over at A)
+            # to close at the join; the route's reference takes over at A), once the release's
+            # speed change has taken effect
             runin_ms = state.runin_ms
             if not math.isfinite(runin_ms):
+                if not self.runin.settled(float(tel.airspeed_ms)):
+                    return replace(state, seq=seq, error_m=math.nan), None
                 runin_ms = _runin_speed_ms(s, t_s, along)
             s_ref, v_ref = runin_ms * t_s, runin_ms
         else:

@@ -19,6 +19,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+#: how close to the run-in's commanded airspeed counts as settled (m/s)
+SETTLED_MS = 0.5
+
 
 @dataclass(frozen=True)
 class RunInLine:
@@ -33,6 +36,17 @@ class RunInLine:
     on_line_m: float = 30.0
     #: and its ground course within this of the line's (deg): still turning otherwise
     course_tol_deg: float = 20.0
+    #: the airspeed (autopilot convention) the release commands for the run-in when the hold is
+    #: flown faster (mission.hold_speed); None: the hold's. The keeper joins the line only once
+    #: the airspeed is within :data:`SETTLED_MS` of it: while the aircraft still slows down, a
+    #: reference of one speed from the join counts the slow-down (which the release's T0 allowed
+    #: for) as being ahead, and a run-in planned near the floor cannot take that out (the
+    #: simulated corridor in 10 m/s: the shared clock hastened for it, A 1.1-1.3 s early)
+    airspeed_ms: float | None = None
+
+    def settled(self, airspeed_ms: float) -> bool:
+        """Whether the airspeed (autopilot convention) is where the run-in's item puts it."""
+        return self.airspeed_ms is None or abs(airspeed_ms - self.airspeed_ms) <= SETTLED_MS
 
     def __post_init__(self) -> None:
         if self.length_m <= 1.0:

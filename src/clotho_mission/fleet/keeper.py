@@ -99,8 +99,12 @@ def runin_line(plan: FleetPlan, items: Any) -> RunInLine | None:
         return None
     a = numbered[shape.route_first]
     e, n, _ = plan.frame.to_enu(a.lat_deg, a.lon_deg, plan.origin.alt_m + a.z)
+    before = numbered[shape.route_first - 1]
+    speed = None  # the release's run-in speed item (mission.hold_speed), if it has one
+    if shape.hold_speed_ratio != 1.0 and before.command == CMD_DO_CHANGE_SPEED:
+        speed = float(before.param2)
     try:
-        return RunInLine(float(e), float(n), shape.hold[0], shape.hold[1])
+        return RunInLine(float(e), float(n), shape.hold[0], shape.hold[1], airspeed_ms=speed)
     except ValueError:  # a hold centred on A
         return None
 

@@ -52,6 +52,8 @@ from clotho_mission.fleet.release_core import (
     ReleaseGeometry,
     eas_to_tas,
 )
+from clotho_mission.fleet.release_items import release_geometry, release_item, release_target
+from clotho_mission.fleet.release_wind import wind_vector
 from clotho_mission.fleet.runner import (
     check_autopilot,
     heartbeat_timeout_for,
@@ -60,7 +62,6 @@ from clotho_mission.fleet.runner import (
 )
 from clotho_mission.fleet.truth import Tuning, release_model
 from clotho_mission.flight.release_model import PursuitModel
-from clotho_mission.mission.items import MissionItem
 
 __all__ = [
     "COMMAND_LATENCY_S",
@@ -100,6 +101,9 @@ class ReleaseResult:
     #: timed release: the planned release instant and the predicted passage of A (fleet clock)
     release_at_utc_s: float | None = None
     predicted_a_utc_s: float | None = None
+    #: ... its predicted flight from the release to A (vehicle s) and d arrival / d release there
+    time_to_a_s: float | None = None
+    sensitivity: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -110,6 +114,8 @@ class ReleaseResult:
             "sent_at_utc_s": self.sent_at_utc_s,
             "release_at_utc_s": self.release_at_utc_s,
             "predicted_a_utc_s": self.predicted_a_utc_s,
+            "time_to_a_s": self.time_to_a_s,
+            "sensitivity": self.sensitivity,
             "error": self.error,
         }
 
@@ -155,56 +161,10 @@ def read_global_position(link: Any, sysid: int, compid: int, clock: Clock) -> Ob
         msg.vx / 100.0,
         msg.vy / 100.0,
         msg.alt / 1000.0,
-        wind=core.wind_vector(float(wind.speed), float(wind.direction))
+        wind=wind_vector(float(wind.speed), float(wind.direction))
         if wind is not None and getattr(wind, "get_type", lambda: "")() == "WIND"
         else None,
     )
-
-
-def release_geometry(
-    items: Sequence[MissionItem], seq: int, vehicle: str = "vehicle"
-) -> ReleaseGeometry:
-    """The hold (the last NAV_LOITER_UNLIM before ``seq``), its airspeed (the last
-    DO_CHANGE_SPEED airspeed before the hold, None if none) and A (item ``seq``)."""
-    hold_index = max(
-        (i for i in range(seq) if items[i].command == mavlink.MAV_CMD_NAV_LOITER_UNLIM),
-        default=None,
-    )
-    if hold_index is None:
-        raise MissionError(vehicle, f"no NAV_LOITER_UNLIM hold before item {seq}")
-    hold = items[hold_index]
-    speed = None
-    for it in items[:hold_index]:
-        if it.command == mavlink.MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0 and it.param1 == 0:
-            speed = float(it.param2)
-    radius = float(hold.param3)
-    if radius == 0:
-        raise MissionError(vehicle, f"the hold (item {hold_index}) has no loiter radius (param3)")
-    a = items[seq]
-    return ReleaseGeometry(
-        hold.lat_deg, hold.lon_deg, abs(radius), radius > 0, speed, a.lat_deg, a.lon_deg
-    )
-
-
-def release_item(items: Sequence[MissionItem], vehicle: str = "vehicle") -> int:
-    """Index of the first route item: the first NAV_WAYPOINT after the first NAV_LOITER_UNLIM.
-
-    Raises MissionError when the mission has no hold (it would start on its own) or nothing after
-    the hold to release to.
-    """
-    hold = next(
-        (i for i, it in enumerate(items) if it.command == mavlink.MAV_CMD_NAV_LOITER_UNLIM), None
-    )
-    if hold is None:
-        raise MissionError(
-            vehicle,
-            "its mission has no NAV_LOITER_UNLIM hold, so there is nothing to release "
-            "(plan with `mission: {start: hold}`)",
-        )
-    for index in range(hold + 1, len(items)):
-        if items[index].command == mavlink.MAV_CMD_NAV_WAYPOINT:
-            return index
-    raise MissionError(vehicle, f"its mission has no NAV_WAYPOINT after the hold (item {hold})")
 
 
 def release_fleet(
@@ -288,12 +248,13 @@ def release_fleet(
 @dataclass(frozen=True)
 class _Prepared:
     client: Any
-    seq: int
+    seq: int  # A
     sysid: int
     link: Any
     vehicle: VehicleConfig
     geometry: ReleaseGeometry | None
     model: PursuitModel | None = None  # the vehicle's own tuning (timed release)
+    target: int | None = None  # the item made current: A, or the run-in's speed item before it
 
 
 def _prepare(
@@ -320,11 +281,12 @@ def _prepare(
                 "run `clotho-mission upload` first",
             )
     seq = release_item(on_board, vehicle.id)
+    target = release_target(on_board, seq)
     if simultaneous:
-        return _Prepared(client, seq, sysid, link, vehicle, None)
+        return _Prepared(client, seq, sysid, link, vehicle, None, target=target)
     geometry = release_geometry(on_board, seq, vehicle.id)
     own = release_model(model, link, vehicle, peer, planned, clock, tuning)
-    return _Prepared(client, seq, sysid, link, vehicle, geometry, own)
+    return _Prepared(client, seq, sysid, link, vehicle, geometry, own, target)
 
 
 def _refused(
@@ -345,7 +307,10 @@ def _send(p: _Prepared, clock: Clock, **extra: float | None) -> ReleaseResult:
     sent_at = clock.time()
     error = None
     try:
-        p.client.set_current(p.seq)
+        if p.target is None or p.target == p.seq:
+            p.client.set_current(p.seq)
+        else:  # the autopilot runs the speed item and reports A current
+            p.client.set_current(p.target, reported_seq=p.seq)
     except ClothoError as exc:
         error = strip_vehicle(str(exc), vid)
     except Exception as exc:
@@ -481,6 +446,8 @@ class _Timed:
                         self.clock,
                         release_at_utc_s=command.release_at_utc_s,
                         predicted_a_utc_s=command.predicted_a_utc_s,
+                        time_to_a_s=command.time_to_a_s,
+                        sensitivity=command.sensitivity,
                     )
                 try:
                     obs = self._read(p.vehicle.id, p)

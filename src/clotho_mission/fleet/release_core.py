@@ -26,6 +26,7 @@ from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 
+from clotho_mission.flight.l1_batch import SpeedRamp
 from clotho_mission.flight.release_model import (
     ArrivalCurve,
     FlightState,
@@ -42,6 +43,7 @@ from clotho_mission.flight.release_model import (
 )
 from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.mission.airspeed import eas_to_tas_factor
+from clotho_mission.mission.autopilot_speed import ARDUPLANE
 from clotho_mission.scenario.model import Origin
 
 #: seconds (fleet clock) between computing the schedule and the earliest release
@@ -82,29 +84,6 @@ class Observation:
     wind: tuple[float, float] | None = None  # the vehicle's own estimate (WIND), east, north
 
 
-def wind_vector(speed_ms: float, from_deg: float) -> tuple[float, float]:
-    """The air's (east, north) velocity for a wind blowing FROM ``from_deg`` (compass)."""
-    toward = math.radians(from_deg + 180.0)
-    return (speed_ms * math.sin(toward), speed_ms * math.cos(toward))
-
-
-def winds_from_echo(
-    echo: Mapping[str, object], altitudes_m: Mapping[str, float]
-) -> dict[str, tuple[float, float]]:
-    """Each vehicle's wind (east, north) at its altitude from a plan's echoed scenario ``wind``
-    (a list of bands ``{speed, from_deg, below_m?}``, lowest first; absent: none)."""
-    bands = echo.get("wind")
-    if not isinstance(bands, list) or not bands:
-        return {}
-    out = {}
-    for vehicle, alt in altitudes_m.items():
-        band = next(
-            (b for b in bands if b.get("below_m") is None or alt < float(b["below_m"])), bands[-1]
-        )
-        out[vehicle] = wind_vector(float(band["speed"]), float(band["from_deg"]))
-    return out
-
-
 def hold_wind(obs: Observation, expected: tuple[float, float] | None) -> tuple[float, float]:
     """The wind the release is predicted in: the vehicle's own estimate when it sends one (it is
     measured now, where the aircraft flies: the autopilot's EKF from airspeed and ground
@@ -125,6 +104,9 @@ class ReleaseGeometry:
     airspeed_ms: float | None
     a_lat_deg: float
     a_lon_deg: float
+    #: the airspeed item between the hold and A, which the release runs (None: none; the hold
+    #: is flown faster than the run-in in wind, mission.hold_speed)
+    runin_airspeed_ms: float | None = None
 
     def local(self) -> Local:
         """ENU frame centred on A, the hold in it, and A (the origin)."""
@@ -186,6 +168,8 @@ class Release:
     id: str
     release_at_utc_s: float
     predicted_a_utc_s: float
+    time_to_a_s: float | None = None  # the schedule's: vehicle seconds from the release to A
+    sensitivity: float | None = None  # the schedule's d arrival / d release there
 
 
 # -- the gate and the fitness rules --------------------------------------------------------------
@@ -283,6 +267,18 @@ def hold_speed(
     return 20.0
 
 
+def runin_ramp(geometry: ReleaseGeometry, hold_tas_ms: float) -> SpeedRamp | None:
+    """The run-in's speed change when the release runs an airspeed item (ArduPlane's response,
+    :data:`clotho_mission.mission.autopilot_speed.ARDUPLANE`); the run-in's true airspeed in the
+    ratio of the two commands (both EAS at about the same altitude)."""
+    if not (geometry.runin_airspeed_ms and geometry.airspeed_ms):
+        return None
+    if geometry.runin_airspeed_ms == geometry.airspeed_ms:
+        return None
+    runin = hold_tas_ms * geometry.runin_airspeed_ms / geometry.airspeed_ms
+    return SpeedRamp(runin, *ARDUPLANE.step_timing(hold_tas_ms, runin))
+
+
 def horizon_s(hold: Hold, speed_ms: float) -> float:
     """Vehicle seconds of releases to consider: HORIZON_TURNS turns of the hold in its wind."""
     return HORIZON_TURNS * hold_turn_s(hold, speed_ms) + 5.0
@@ -338,7 +334,8 @@ def predict(
         state = geometry.state(frame, obs)
         speed = hold_speed(geometry, state, obs.alt_amsl_m)
         we, wn = hold_wind(obs, (winds or {}).get(v))
-        hold = replace(hold, airspeed_ms=speed, wind_e_ms=we, wind_n_ms=wn)
+        hold = replace(hold, airspeed_ms=speed, wind_e_ms=we, wind_n_ms=wn,
+                       ramp=runin_ramp(geometry, speed))  # fmt: skip
         local[v] = (frame, hold, target)
         periods[v] = loiter_period_s(state, hold)
         # vehicle seconds after the observation: the earliest release leaves time to refine
@@ -471,7 +468,10 @@ def step(state: Timing, event: Tick | Observed) -> tuple[Timing, list[Observe | 
     if state.leads_s:
         lead, *rest = state.leads_s
         return replace(state, leads_s=tuple(rest), reading_lead_s=lead), [Observe(state.id)]
-    release = Release(state.id, state.release_at_utc_s, state.plan.row.predicted_a_utc_s)
+    row = state.plan.row
+    release = Release(
+        state.id, state.release_at_utc_s, row.predicted_a_utc_s, row.time_to_a_s, row.sensitivity
+    )
     return replace(state, released=True), [release]
 
 

@@ -52,8 +52,32 @@ class L1Tuning(Protocol):
 
 
 @dataclass(frozen=True)
+class SpeedRamp:
+    """The airspeed after a DO_CHANGE_SPEED sent with the release (a hold flown faster than its
+    run-in): the speed held for ``delay_s``, then ramped to ``to_ms`` at ``rate_ms2`` (the
+    autopilot's delay model: :meth:`clotho_mission.mission.autopilot_speed.AutopilotSpeedModel.
+    step_timing` gives both)."""
+
+    to_ms: float
+    delay_s: float
+    rate_ms2: float
+
+    def __post_init__(self) -> None:
+        if not (self.to_ms > 0 and self.delay_s >= 0 and self.rate_ms2 > 0):
+            raise ValueError("SpeedRamp: need to_ms > 0, delay_s >= 0, rate_ms2 > 0")
+
+    def speed_at(self, t_s: FloatArray | float, from_ms: FloatArray | float) -> FloatArray:
+        """Airspeed ``t_s`` after the release from ``from_ms`` (broadcast)."""
+        start = np.asarray(from_ms, dtype=float)
+        moved = self.rate_ms2 * np.maximum(np.asarray(t_s, dtype=float) - self.delay_s, 0.0)
+        step = self.to_ms - start
+        return np.asarray(start + np.sign(step) * np.minimum(np.abs(step), moved), dtype=float)
+
+
+@dataclass(frozen=True)
 class ReleaseLeg:
-    """Start states (broadcast together, any shape; flattened) flown into ``target``."""
+    """Start states (broadcast together, any shape; flattened) flown into ``target``; ``ramp``
+    the airspeed change at the release (None: the speed is held)."""
 
     east_m: FloatArray | float
     north_m: FloatArray | float
@@ -62,6 +86,7 @@ class ReleaseLeg:
     target: tuple[float, float]
     turn_rate0: FloatArray | float = 0.0
     track_from: tuple[float, float] | None = None
+    ramp: SpeedRamp | None = None
 
 
 def fly_legs(
@@ -121,6 +146,15 @@ def _fly_batch(
     we, wn = float(wind[0]), float(wind[1])
     still = we == 0.0 and wn == 0.0
     w_pursuit = model.max_pursuit_rate
+    ramped = any(leg.ramp is not None for leg in legs)
+    if ramped:  # per state: the ramp's end speed, delay and rate (a held speed: rate 0)
+        ramps = [leg.ramp for leg in legs]
+        x["v0"] = x["v"].copy()
+        x["v_to"] = np.where(
+            np.repeat([r is not None for r in ramps], sizes),
+            per_state([r.to_ms if r else 0.0 for r in ramps]), x["v"])  # fmt: skip
+        x["ramp_delay"] = per_state([r.delay_s if r else 0.0 for r in ramps])
+        x["ramp_rate"] = per_state([r.rate_ms2 if r else 0.0 for r in ramps])
     x["v_floor"] = np.maximum(x["v"], 0.1)
     # the bank angle is the lagged state (the roll controller tracks a bank demand): from the
     # turn rate at the release, phi = atan(w V / g)
@@ -130,11 +164,13 @@ def _fly_batch(
     # floors that cannot bind are skipped (the same values: rounding is monotonic): the ground
     # speed's 0.1 m/s when every airspeed is above 0.2 in still air (|(v cos, v sin)| >= v/sqrt 2),
     # L1's 0.1 m when L1 at the lowest ground speed (0.1) is already above it
-    fast_ground = still and bool(np.all(x["v"] > 0.2))
+    slowest = np.minimum(x["v"], x["v_to"]) if ramped else x["v"]
+    fast_ground = still and bool(np.all(slowest > 0.2))
     fast_l1 = l1_gain * 0.1 / math.pi > 0.1
     # a passage is a local minimum closer than the pursuit's turn radius (three times that when
     # tracking a line, which the aircraft may still be joining when it passes A)
-    top = np.maximum(x["v"] + math.hypot(we, wn), 0.1)
+    fastest = np.maximum(x["v"], x["v_to"]) if ramped else x["v"]
+    top = np.maximum(fastest + math.hypot(we, wn), 0.1)
     x["capture"] = np.maximum(top / w_pursuit, 5.0) * (1.0 if not tracking else 3.0)
     # the loiter's own Nu is about +-90 deg (tangent to the circle): no latch at the first step
     x["last_nu"] = np.zeros(len(x["e"]))
@@ -156,6 +192,11 @@ def _fly_batch(
     k = 0
     e, n, psi, phi = x["e"], x["n"], x["psi"], x["phi"]
     for k in range(1, steps + 1):
+        if ramped:  # the airspeed at the step's start, (k - 1) dt after the release
+            step_v = x["v_to"] - x["v0"]
+            moved = x["ramp_rate"] * np.maximum((k - 1) * dt - x["ramp_delay"], 0.0)
+            x["v"] = x["v0"] + np.sign(step_v) * np.minimum(np.abs(step_v), moved)
+            x["v_floor"] = np.maximum(x["v"], 0.1)
         v, te, tn, v_floor = x["v"], x["te"], x["tn"], x["v_floor"]
         # the ground velocity: L1 steers the ground course (in still air, the heading)
         cos_psi, sin_psi = np.cos(psi), np.sin(psi)

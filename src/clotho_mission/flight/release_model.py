@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 
 from clotho_mission.flight import hold_wind
 from clotho_mission.flight.l1_batch import G_MS2 as G_MS2  # re-exported: callers read it here
-from clotho_mission.flight.l1_batch import ReleaseLeg, fly_legs
+from clotho_mission.flight.l1_batch import ReleaseLeg, SpeedRamp, fly_legs
 
 #: release points per loiter turn flown by :func:`arrival_curve` (1 deg apart)
 PHASE_SAMPLES = 360
@@ -106,7 +106,9 @@ class FlightState:
 @dataclass(frozen=True)
 class Hold:
     """A hold loiter: centre (ENU m), radius (m), sense, the airspeed flown in it (m/s) and the
-    wind there (the air's east, north velocity, m/s; 0: still air)."""
+    wind there (the air's east, north velocity, m/s; 0: still air); ``ramp`` the airspeed change
+    the release commands for the run-in (None: the hold's speed is kept; a hold is flown faster
+    in wind, :mod:`clotho_mission.mission.hold_speed`)."""
 
     east_m: float
     north_m: float
@@ -115,6 +117,7 @@ class Hold:
     airspeed_ms: float
     wind_e_ms: float = 0.0
     wind_n_ms: float = 0.0
+    ramp: SpeedRamp | None = None
 
     @property
     def wind(self) -> tuple[float, float]:
@@ -131,6 +134,7 @@ def time_to_pass(
     turn_rate0: FloatArray | float = 0.0,
     track_from: tuple[float, float] | None = None,
     wind: tuple[float, float] = (0.0, 0.0),
+    ramp: SpeedRamp | None = None,
 ) -> FloatArray:
     """Seconds from a release until the closest approach to ``target`` (ArduPlane's L1 law).
 
@@ -142,13 +146,14 @@ def time_to_pass(
     All state arguments broadcast together (vectorised over many release states). ``heading_rad``
     is the ENU course (0 = east, counter-clockwise); ``turn_rate0`` the turn rate at release
     (rad/s, + = counter-clockwise), e.g. the loiter's. Speed is held constant (the hold's
-    DO_CHANGE_SPEED is still in force). The closest approach is located to sub-step accuracy by a
+    DO_CHANGE_SPEED is still in force), or changes as ``ramp`` says (the release's own). The closest approach is located to sub-step accuracy by a
     parabola through the last three distances. ``model.lag_s`` is added. ``wind``: the air's
     (east, north) velocity; then ``heading_rad`` and ``speed_ms`` are the air's (module doc).
     """
     return _fly(
-        east_m, north_m, heading_rad, speed_ms, target, model, turn_rate0, track_from, wind=wind
-    )[0]
+        east_m, north_m, heading_rad, speed_ms, target, model, turn_rate0, track_from, wind=wind,
+        ramp=ramp,
+    )[0]  # fmt: skip
 
 
 def release_tracks(
@@ -161,6 +166,7 @@ def release_tracks(
     turn_rate0: FloatArray | float = 0.0,
     track_from: tuple[float, float] | None = None,
     wind: tuple[float, float] = (0.0, 0.0),
+    ramp: SpeedRamp | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """The flown release legs themselves: (times to pass ``target`` (K,), positions (steps, K, 2)
     every ``model.dt_s`` from the release on). Same model and arguments as :func:`time_to_pass`
@@ -168,7 +174,7 @@ def release_tracks(
     uses it to know where a released aircraft can be on its way into A."""
     result, track = _fly(
         east_m, north_m, heading_rad, speed_ms, target, model, turn_rate0, track_from,
-        record=True, wind=wind,
+        record=True, wind=wind, ramp=ramp,
     )  # fmt: skip
     assert track is not None
     return result - model.lag_s, track
@@ -185,10 +191,11 @@ def _fly(
     track_from: tuple[float, float] | None,
     record: bool = False,
     wind: tuple[float, float] = (0.0, 0.0),
+    ramp: SpeedRamp | None = None,
 ) -> tuple[FloatArray, FloatArray | None]:
     """The L1 integration behind :func:`time_to_pass` and :func:`release_tracks`: one leg of
     :func:`.l1_batch.fly_legs` (which flies many legs at once)."""
-    leg = ReleaseLeg(east_m, north_m, heading_rad, speed_ms, target, turn_rate0, track_from)
+    leg = ReleaseLeg(east_m, north_m, heading_rad, speed_ms, target, turn_rate0, track_from, ramp)
     return fly_legs([leg], model, wind, record)[0]
 
 
@@ -351,7 +358,8 @@ def arrival_curve(
     # DO_SET_MISSION_CURRENT handler clears next_wp_crosstrack only after starting the new
     # leg, so the leg to A is cross-tracked on the start route extended back through the centre
     t_a = time_to_pass(east, north, course, speed, target, model, turn_rate0=rate,
-                       track_from=(hold.east_m, hold.north_m), wind=hold.wind)  # fmt: skip
+                       track_from=(hold.east_m, hold.north_m), wind=hold.wind,
+                       ramp=hold.ramp)  # fmt: skip
     if count > PHASE_SAMPLES:
         table = PhaseTable(np.arctan2(north - hold.north_m, east - hold.east_m), t_a)
         e, n, _, _, _ = circle_states(state, hold, release)

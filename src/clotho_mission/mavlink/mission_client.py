@@ -353,12 +353,15 @@ class MissionClient:
             )
         raise UploadError(self.vehicle, "TIMEOUT", "clear", "no MISSION_ACK for MISSION_CLEAR_ALL")
 
-    def set_current(self, seq: int) -> None:
+    def set_current(self, seq: int, reported_seq: int | None = None) -> None:
         """Make ``seq`` the current mission item (MAV_CMD_DO_SET_MISSION_CURRENT, acknowledged).
 
         Falls back to the older MISSION_SET_CURRENT message, confirmed by MISSION_CURRENT, when the
-        vehicle answers the command UNSUPPORTED or not at all.
+        vehicle answers the command UNSUPPORTED or not at all. ``reported_seq``: the item that
+        MISSION_CURRENT shows afterwards when it is not ``seq`` (a DO item: ArduPilot runs it and
+        reports the NAV item after it).
         """
+        shown = {seq} if reported_seq is None else {seq, reported_seq}
         ts, tc = self.target_system, self.target_component
         command = mavlink.MAV_CMD_DO_SET_MISSION_CURRENT
         self._drain()
@@ -372,7 +375,7 @@ class MissionClient:
             if msg is None:
                 break
             if msg.get_type() == "MISSION_CURRENT":
-                if int(msg.seq) == seq:
+                if int(msg.seq) in shown:
                     return
                 continue
             if int(msg.command) != command:
@@ -399,7 +402,7 @@ class MissionClient:
                 msg = self._recv(_CURRENT_TYPES, left)
                 if msg is None:
                     break
-                if int(msg.seq) == seq:
+                if int(msg.seq) in shown:
                     return
         raise UploadError(
             self.vehicle,

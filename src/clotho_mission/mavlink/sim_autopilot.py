@@ -344,7 +344,7 @@ class SimAutopilot:
             "east_m": e, "north_m": n, "up_m": up, "psi_rad": psi, "tas_ms": tas,
             "demand_ms": tas, "ramp_ms": tas,
             "roll_rad": 0.0, "item": hold,
-            "prev_e_m": e, "prev_n_m": n, "last_nu": 0.0,
+            "prev_e_m": e, "prev_n_m": n, "leg_up_m": up, "last_nu": 0.0,
         }  # fmt: skip
         self.state = _set_run(self.state, i, values)
         return True

@@ -74,6 +74,13 @@ class AutopilotSpeedModel:
         """Largest rate of airspeed decrease at ``tas_ms`` (m/s^2, positive)."""
         return self.limits.accel_down_ms2(max(tas_ms, 1.0))
 
+    def step_timing(self, v_from_ms: float, v_to_ms: float) -> tuple[float, float]:
+        """(delay s, constant rate m/s^2) of one speed step: the delay of its direction, then
+        the rate that covers the step in the time TECS's ramp takes (TecsSpeedLimits.ramp_s)."""
+        ramp_s = self.limits.ramp_s(v_from_ms, v_to_ms)
+        rate = abs(v_to_ms - v_from_ms) / max(ramp_s, 1e-6)
+        return self.delay_for_s(v_to_ms > v_from_ms), max(rate, 1e-6)
+
     def min_waypoint_spacing_m(self, speed_ms: float, acceptance_radius_m: float) -> float:
         """Shortest leg into a waypoint the autopilot still flies as a leg at ``speed_ms``:
         :data:`SPACING_UPDATES` navigation periods of flight plus the waypoint's acceptance

@@ -72,6 +72,7 @@ from clotho_mission.mission.as_flown import sequencing_violations
 from clotho_mission.mission.autopilot_speed import ARDUPLANE_NAV_PERIOD_S
 from clotho_mission.mission.densify import (
     Densified,
+    acceptance_radii,
     circle_clearance_m,
     curve_samples,
     densify,
@@ -79,6 +80,7 @@ from clotho_mission.mission.densify import (
     points_clearance_m,
     polyline_clearance_m,
 )
+from clotho_mission.mission.hold_speed import hold_speed_change
 from clotho_mission.mission.items import (
     CMD_DO_CHANGE_SPEED,
     CMD_DO_LAND_START,
@@ -121,26 +123,6 @@ SPEED_RESOLUTION_MS = 0.01
 SPEED_DECIMALS = 2
 
 
-def acceptance_radii(east: FloatArray, north: FloatArray, tol_m: float) -> FloatArray:
-    """NAV_WAYPOINT param2 for each route waypoint (the rule in the module docstring)."""
-    dx, dy = np.diff(east), np.diff(north)
-    legs = np.hypot(dx, dy)
-    heading = np.arctan2(dy, dx)
-    n = len(east)
-    delta = np.zeros(n)
-    if n > 2:
-        turn = np.abs(np.angle(np.exp(1j * (heading[1:] - heading[:-1]))))
-        delta[1:-1] = turn
-    shorter = np.full(n, np.inf)
-    if n >= 2:
-        shorter[:-1] = legs
-        shorter[1:] = np.minimum(shorter[1:], legs)
-    with np.errstate(divide="ignore"):
-        by_turn = np.where(delta > 0, tol_m / np.maximum(delta, 1e-12), np.inf)
-    radius = np.minimum.reduce([by_turn, np.full(n, 5.0 * tol_m), 0.5 * shorter, np.full(n, 255.0)])
-    return np.maximum(1.0, np.floor(radius))
-
-
 def _item(command: int, frame: int, **kw: Any) -> MissionItem:
     return MissionItem(seq=0, frame=frame, command=command, **kw)
 
@@ -171,6 +153,7 @@ def build_mission(
     end_loiter: EndLoiter | None = None,
     site_temperature_c: float | None = None,
     wind_en_ms: tuple[float, float] = (0.0, 0.0),
+    hold_wind_ms: float | None = None,
 ) -> Mission:
     """The mission for one vehicle (see the module docstring for its shape and rules).
 
@@ -184,7 +167,8 @@ def build_mission(
     the planned true airspeed at the route's altitude AMSL (home + ``altitude_m``), in ISA or at
     ``site_temperature_c`` (at the home's elevation). In a wind ``wind_en_ms`` (east, north m/s)
     ``trajectory`` is in ground time and each stretch commands the airspeed that flies it on time
-    (:mod:`clotho_mission.mission.wind_speeds`). Raises :class:`MissionError` (WindError in wind)
+    (:mod:`clotho_mission.mission.wind_speeds`); the hold flies a wind-safe airspeed in
+    ``hold_wind_ms`` (default: ``wind_en_ms``'s speed; :mod:`clotho_mission.mission.hold_speed`). Raises :class:`MissionError` (WindError in wind)
     for a speed outside the range, waypoints the autopilot cannot sequence, or too many items."""
     autopilot = settings.autopilot
     if autopilot not in ("ardupilot", "px4"):
@@ -237,6 +221,15 @@ def build_mission(
             ),
             SPEED_DECIMALS,
         )
+        hold_tas = None if settings.start != "hold" else hold_speed_change(
+            vehicle_id, float(speeds[0]),
+            math.hypot(*wind_en_ms) if hold_wind_ms is None else hold_wind_ms,
+            aircraft.speed.max_ms,
+        )  # fmt: skip
+        hold_alt = altitude_m if hold_altitude_m is None else hold_altitude_m
+        hold_eas = None if hold_tas is None else round(float(commanded_airspeed_ms(
+            np.array([hold_tas]), autopilot, home.alt_m + hold_alt, site_temperature_c,
+            temperature_alt_amsl_m=home.alt_m)[0]), SPEED_DECIMALS)  # fmt: skip
         mission = _assemble(
             vehicle_id,
             dense,
@@ -249,8 +242,9 @@ def build_mission(
             path,
             union,
             tol,
-            altitude_m if hold_altitude_m is None else hold_altitude_m,
+            hold_alt,
             end_loiter,
+            hold_eas,
         )
         mission_stats = mission.stats
         count = mission_stats.item_count
@@ -298,6 +292,7 @@ def _assemble(
     tol: float,
     hold_altitude_m: float,
     end_loiter: EndLoiter | None = None,
+    hold_speed_ms: float | None = None,
 ) -> Mission:
     autopilot = settings.autopilot
     east = np.asarray(dense.east_m, dtype=float)
@@ -387,7 +382,8 @@ def _assemble(
                 z=float(settings.takeoff.altitude_m),
             )
         )
-    items.append(_speed_item(float(speeds[0]), autopilot))
+    first = float(speeds[0] if hold_speed_ms is None else hold_speed_ms)  # the hold's speed
+    items.append(_speed_item(first, autopilot))
     hold_index = None
     extra = n_route
     if settings.start == "hold":
@@ -403,6 +399,8 @@ def _assemble(
             )
         )
         extra += 1
+        if hold_speed_ms is not None:  # the release runs it (mission.hold_speed.release_target)
+            items.append(_speed_item(float(speeds[0]), autopilot))
     # which route waypoint starts each later stretch
     change_at = {}
     for b, v in zip(bounds_s[1:-1], speeds[1:]):

@@ -338,3 +338,24 @@ def polyline_clearance_m(union: Any | None, points: Sequence[tuple[float, float]
     if union is None or len(points) < 2:
         return math.inf
     return signed_clearance_m(shapely.LineString(points), union)
+
+
+def acceptance_radii(east: FloatArray, north: FloatArray, tol_m: float) -> FloatArray:
+    """NAV_WAYPOINT param2 for each route waypoint (the rule in :mod:`clotho_mission.mission.build`'s
+    docstring: ``min(tol / delta, 5 tol, half the shorter adjacent leg, 255)``, at least 1 m)."""
+    dx, dy = np.diff(east), np.diff(north)
+    legs = np.hypot(dx, dy)
+    heading = np.arctan2(dy, dx)
+    n = len(east)
+    delta = np.zeros(n)
+    if n > 2:
+        turn = np.abs(np.angle(np.exp(1j * (heading[1:] - heading[:-1]))))
+        delta[1:-1] = turn
+    shorter = np.full(n, np.inf)
+    if n >= 2:
+        shorter[:-1] = legs
+        shorter[1:] = np.minimum(shorter[1:], legs)
+    with np.errstate(divide="ignore"):
+        by_turn = np.where(delta > 0, tol_m / np.maximum(delta, 1e-12), np.inf)
+    radius = np.minimum.reduce([by_turn, np.full(n, 5.0 * tol_m), 0.5 * shorter, np.full(n, 255.0)])
+    return np.maximum(1.0, np.floor(radius))

@@ -49,6 +49,7 @@ from clotho_mission.sim.guidance import (
     _unit,
     loiter_accel,
 )
+from clotho_mission.sim.vehicle import glide_target
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -127,6 +128,7 @@ class Fleet:
         self.item = np.array(item, dtype=np.int64)
         self.prev_e = self.east.copy()
         self.prev_n = self.north.copy()
+        self.leg_up = self.up.copy()
         self.last_nu = np.zeros(n)
         self.wind_e = np.zeros(n)
         self.wind_n = np.zeros(n)
@@ -262,10 +264,21 @@ class Fleet:
         psi_dot = -G_MS2 * np.tan(roll_mid) / np.maximum(tas_mid, 1.0)
         psi_mid = self.psi + 0.5 * psi_dot * dt
         air_mid = tas_mid if k_air == 1.0 else k_air * tas_mid
+        # the glide slope of legs started at another altitude (sim.vehicle.glide_target), from
+        # the position before this step
+        target_up = self.tz
+        gliding = np.flatnonzero(self.nav_wp & (self.leg_up != self.tz))
+        if gliding.size:
+            g = gliding
+            target_up = self.tz.copy()
+            target_up[g] = glide_target(
+                self.east[g], self.north[g], self.prev_e[g], self.prev_n[g], self.te[g],
+                self.tn[g], self.leg_up[g], self.tz[g], self.nav_wp[g],
+            )  # fmt: skip
         self.east = self.east + (air_mid * np.cos(psi_mid) + we) * dt
         self.north = self.north + (air_mid * np.sin(psi_mid) + wn) * dt
         climb_max = f.climb_rate_ms * dt
-        target_up = np.where(self.home, self.up, self.tz) if self.any_home else self.tz
+        target_up = np.where(self.home, self.up, target_up) if self.any_home else target_up
         self.up = self.up + np.minimum(np.maximum(target_up - self.up, -climb_max), climb_max)
         # (psi + psi_dot dt + pi) % 2 pi - pi: the remainder is the value itself in [0, 2 pi)
         y = self.psi + psi_dot * dt + math.pi
@@ -292,6 +305,7 @@ class Fleet:
         self.item[idx] = item
         self.prev_e[idx] = np.where(behind, east, pe)
         self.prev_n[idx] = np.where(behind, north, pn)
+        self.leg_up[idx] = np.where(reached | behind, self.up[idx], self.leg_up[idx])
         self._refresh(idx)
 
     def _guidance(

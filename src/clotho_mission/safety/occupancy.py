@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel
 from clotho_mission.geometry.limits import G0 as G_MS2  # standard gravity, one definition
 from clotho_mission.mission.items import (
+    CMD_DO_CHANGE_SPEED,
     CMD_DO_LAND_START,
     CMD_NAV_LAND,
     CMD_NAV_LAST,
@@ -162,6 +163,9 @@ class MissionShape:
     route_last: int  # index of the last consecutive route waypoint
     end: MissionItem | None  # the item after the route (loiter, RTL, DO_LAND_START), if any
     landing: tuple[tuple[float, float, float], ...] = ()  # approach and touchdown, after B
+    #: the hold's commanded airspeed over the run-in's (the DO_CHANGE_SPEED before the hold over
+    #: the one between it and A; 1 without the second): the hold flies faster in wind
+    hold_speed_ratio: float = 1.0
 
 
 def loiter_band_m(radius_m: float, wind_ms: float = 0.0, airspeed_ms: float = 0.0) -> float:
@@ -208,6 +212,7 @@ def mission_shape(items: Sequence[MissionItem], frame: EnuFrameLike) -> MissionS
     takeoff = None
     hold = None
     first = None
+    speeds: dict[bool, float] = {}  # the last airspeed item before (False) and after the hold
     for i in range(begin, len(items)):
         it = items[i]
         if it.command == CMD_NAV_TAKEOFF and first is None and hold is None:
@@ -215,6 +220,8 @@ def mission_shape(items: Sequence[MissionItem], frame: EnuFrameLike) -> MissionS
         elif it.command == CMD_NAV_LOITER_UNLIM and first is None:
             e, n = enu(it)
             hold = (e, n, float(it.z), float(it.param3))
+        elif it.command == CMD_DO_CHANGE_SPEED and it.param1 == 0 and it.param2 > 0:
+            speeds[hold is not None] = float(it.param2)
         elif it.command == CMD_NAV_WAYPOINT:
             first = i
             break
@@ -239,7 +246,8 @@ def mission_shape(items: Sequence[MissionItem], frame: EnuFrameLike) -> MissionS
                 landing.append((e, n, float(it.z)))
             if it.command == CMD_NAV_LAND:
                 break
-    return MissionShape(home_en, takeoff, hold, first, last, end, tuple(landing))
+    ratio = speeds[False] / speeds[True] if hold and False in speeds and True in speeds else 1.0
+    return MissionShape(home_en, takeoff, hold, first, last, end, tuple(landing), ratio)
 
 
 def occupancy(
@@ -257,8 +265,8 @@ def occupancy(
     loiter_airspeed_ms: float = 0.0,
 ) -> Occupancy:
     """The whole flight of one aircraft (module docstring). ``route`` runs from A (t = 0) to the
-    mission's last route waypoint; ``runin_speed_ms`` is the true airspeed flown in the hold and
-    into A; ``turn_radius_m`` sets the width of corridors the autopilot flies its own way.
+    mission's last route waypoint; ``runin_speed_ms`` is the true airspeed flown into A (the
+    hold's is in the same ratio to it as their commands, :attr:`MissionShape.hold_speed_ratio`); ``turn_radius_m`` sets the width of corridors the autopilot flies its own way.
     ``wind_ms`` widens the loiter rings flown at up to ``loiter_airspeed_ms``
     (:func:`loiter_band_m`)."""
     winds = (wind_ms, loiter_airspeed_ms)
@@ -270,7 +278,10 @@ def occupancy(
     release_by = 0.0  # the latest the aircraft is still before its run-in
     if shape.hold is not None:
         he, hn, hu, hr = shape.hold
-        runin = runin_phase(vehicle_id, (he, hn, hu, hr), a_en, a_up, runin_speed_ms, release_model)
+        runin = runin_phase(
+            vehicle_id, (he, hn, hu, hr), a_en, a_up, runin_speed_ms, release_model,
+            hold_speed_ms=runin_speed_ms * shape.hold_speed_ratio,
+        )  # fmt: skip
         timed.append(runin)
         starts = np.array([runin.t_s[np.argmax(row)] for row in runin.valid])
         release_by = float(np.max(starts))  # the release that comes last (closest to A)
@@ -397,13 +408,17 @@ def runin_key(
     speed_ms: float,
     model: PursuitModel = SITL_MODEL,
     phases: int = RUNIN_PHASES,
+    hold_speed_ms: float | None = None,
 ) -> RunInKey:
     """What :func:`runin_phase`'s legs depend on: pass many to :func:`.runin.runin_legs` to fly
-    them in one batch before building the phases (the hold's altitude is not part of it)."""
+    them in one batch before building the phases (the hold's altitude is not part of it).
+    ``hold_speed_ms``: the hold's true airspeed, when another than the run-in's ``speed_ms``."""
     he, hn, _, hr = hold
+    faster = hold_speed_ms is not None and abs(hold_speed_ms - speed_ms) > 1e-6
     return RunInKey(
         float(he), float(hn), float(hr), (float(a_en[0]), float(a_en[1])), float(speed_ms),
         replace(model, dt_s=RUNIN_DT_S), phases, SAMPLE_DT_S,
+        float(hold_speed_ms) if faster and hold_speed_ms is not None else 0.0,
     )  # fmt: skip
 
 
@@ -415,11 +430,13 @@ def runin_phase(
     speed_ms: float,
     model: PursuitModel = SITL_MODEL,
     phases: int = RUNIN_PHASES,
+    hold_speed_ms: float | None = None,
 ) -> TimedPhase:
     """The release legs from ``phases`` points of the hold circle, each passing A at t = 0
-    (remembered: :mod:`.runin`)."""
+    (remembered: :mod:`.runin`); the hold flown at ``hold_speed_ms`` when given (:func:`runin_key`)."""
     he, hn, hu, hr = hold
-    grid, east_k, north_k, pass_s = runin_legs([runin_key(hold, a_en, speed_ms, model, phases)])[0]
+    key = runin_key(hold, a_en, speed_ms, model, phases, hold_speed_ms)
+    grid, east_k, north_k, pass_s = runin_legs([key])[0]
     valid = grid[None, :] >= -pass_s[:, None] - 1e-9
     leg = max(math.hypot(a_en[0] - he, a_en[1] - hn), 1e-6)
     ux, uy = (a_en[0] - he) / leg, (a_en[1] - hn) / leg

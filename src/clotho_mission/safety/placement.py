@@ -35,6 +35,7 @@ import numpy as np
 import shapely
 
 from clotho_mission.flight.release_model import SITL_MODEL, PursuitModel
+from clotho_mission.mission.hold_speed import hold_airspeed_ms
 from clotho_mission.mission.values import EndLoiter
 from clotho_mission.safety.bounds import BoundsCache, box_gaps
 from clotho_mission.safety.footprint import annulus
@@ -153,6 +154,15 @@ def _hold(a: Aircraft, choice: HoldChoice) -> tuple[tuple[float, float, float, f
     return (ce, cn, choice.altitude_m, a.loiter_radius_m), v_a
 
 
+def hold_speed_ms(a: Aircraft) -> float:
+    """The true airspeed the mission will fly ``a``'s hold at (mission.hold_speed's rule, in the
+    strongest wind, as the pipeline builds it)."""
+    v_a = a.speed_at_a_ms if a.airspeed_at_a_ms is None else a.airspeed_at_a_ms
+    if a.airspeed_max_ms <= 0.0:
+        return v_a
+    return hold_airspeed_ms(v_a, a.wind_ms, a.airspeed_max_ms)
+
+
 def prefetch_runins(pairs: Sequence[tuple[Aircraft, HoldChoice]], model: PursuitModel) -> None:
     """Fly the run-ins of these candidates in one batch (:mod:`.runin` remembers them), so that
     :func:`hold_pieces` finds them; the altitude does not matter to a run-in."""
@@ -161,7 +171,7 @@ def prefetch_runins(pairs: Sequence[tuple[Aircraft, HoldChoice]], model: Pursuit
 
 def _runin_key(a: Aircraft, choice: HoldChoice, model: PursuitModel) -> RunInKey:
     hold, v_a = _hold(a, choice)
-    return runin_key(hold, a.start[:2], v_a, model)
+    return runin_key(hold, a.start[:2], v_a, model, hold_speed_ms=hold_speed_ms(a))
 
 
 def hold_pieces(
@@ -170,7 +180,7 @@ def hold_pieces(
     e, n, _ = a.start
     hold, v_a = _hold(a, choice)
     ce, cn = hold[0], hold[1]
-    runin = runin_phase(a.id, hold, (e, n), a.altitude_m, v_a, model)
+    runin = runin_phase(a.id, hold, (e, n), a.altitude_m, v_a, model, hold_speed_ms=hold_speed_ms(a))
     release_by = float(max(runin.t_s[np.argmax(row)] for row in runin.valid))
     volume = Volume(
         a.id,

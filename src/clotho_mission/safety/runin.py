@@ -2,7 +2,7 @@
 
 A hold's run-in (:func:`clotho_mission.safety.occupancy.runin_phase`) is the release flight from
 points spread round its circle into A, each timed to pass A at t = 0. It is a pure function of
-the hold's centre, signed radius, A, the speed and the release model (not of the altitudes), and
+the hold's centre, signed radius, A, the speeds (the hold's and the run-in's) and the release model (not of the altitudes), and
 it costs a time-step integration, so:
 
 * :func:`runin_legs` flies every leg it is asked for that it has not flown yet in one batch
@@ -24,8 +24,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from clotho_mission.flight.l1_batch import ReleaseLeg, fly_legs
+from clotho_mission.flight.l1_batch import ReleaseLeg, SpeedRamp, fly_legs
 from clotho_mission.flight.release_model import PursuitModel
+from clotho_mission.mission.autopilot_speed import ARDUPLANE
 
 FloatArray = NDArray[np.float64]
 
@@ -44,6 +45,9 @@ class RunInKey(NamedTuple):
     model: PursuitModel
     phases: int
     sample_dt_s: float
+    #: the true airspeed flown in the hold, when faster than ``speed_ms`` (0: the same): the
+    #: release's DO_CHANGE_SPEED slows the run-in to ``speed_ms`` (mission.hold_speed)
+    hold_speed_ms: float = 0.0
 
 
 class RunInLegs(NamedTuple):
@@ -106,8 +110,13 @@ def _leg(key: RunInKey) -> ReleaseLeg:
     east = key.east_m + radius * np.cos(angle)
     north = key.north_m + radius * np.sin(angle)
     heading = angle + sense * math.pi / 2
-    rate = sense * key.speed_ms / radius
-    return ReleaseLeg(east, north, heading, key.speed_ms, key.a_en, rate, (key.east_m, key.north_m))
+    hold_speed = key.hold_speed_ms if key.hold_speed_ms > 0 else key.speed_ms
+    rate = sense * hold_speed / radius
+    return ReleaseLeg(
+        east, north, heading, hold_speed, key.a_en, rate, (key.east_m, key.north_m),
+        None if hold_speed == key.speed_ms
+        else SpeedRamp(key.speed_ms, *ARDUPLANE.step_timing(hold_speed, key.speed_ms)),
+    )  # fmt: skip
 
 
 def _on_grid(key: RunInKey, pass_s: FloatArray, xy: FloatArray) -> RunInLegs:

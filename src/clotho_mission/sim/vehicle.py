@@ -55,6 +55,7 @@ class VehicleState:
     item: IntArray  # current mission item (seq)
     prev_e_m: FloatArray  # start of the leg being flown
     prev_n_m: FloatArray
+    leg_up_m: FloatArray  # the altitude the leg started at (its glide slope's start: glide_target)
     last_nu: FloatArray
     gust_ms: FloatArray
     mission: IntArray  # which compiled mission each run flies
@@ -116,6 +117,7 @@ def initial_state(
         item=_arr(item, runs, np.int64),
         prev_e_m=e.copy() if prev_e_m is None else _arr(prev_e_m, runs),
         prev_n_m=n.copy() if prev_n_m is None else _arr(prev_n_m, runs),
+        leg_up_m=_arr(up_m, runs),
         last_nu=zeros.copy(),
         gust_ms=np.zeros((runs, 2)),
         mission=_arr(mission, runs, np.int64),
@@ -153,7 +155,26 @@ def set_current(state: VehicleState, cm: CompiledMissions, seq: ArrayLike) -> Ve
     prev_e, prev_n = start_leg(
         cm, state.mission, item, started, state.east_m, state.north_m, prev_e, prev_n
     )
-    return replace(state, item=item, prev_e_m=prev_e, prev_n_m=prev_n)
+    leg_up = np.where(go, state.up_m, state.leg_up_m)
+    return replace(state, item=item, prev_e_m=prev_e, prev_n_m=prev_n, leg_up_m=leg_up)
+
+
+def glide_target(
+    east: FloatArray, north: FloatArray, prev_e: FloatArray, prev_n: FloatArray,
+    te: FloatArray, tn: FloatArray, leg_up: FloatArray, tz: FloatArray, is_wp: NDArray[np.bool_],
+) -> FloatArray:  # fmt: skip
+    """The altitude target on a waypoint leg: ArduPlane's glide slope (``setup_alt_slope`` ->
+    ``set_offset_altitude_location``, in AUTO above 20 m) moves it from the leg's start altitude
+    to the waypoint's in proportion to the progress along the leg (``line_path_proportion``),
+    so an aircraft released from a hold at another altitude reaches the route's only at A
+    (as the whole-flight check's run-in assumes); elsewhere (loiters) the item's altitude.
+    Until 2026-12-18 the simulation climbed to the waypoint's altitude at once: released from
+    stacked holds, two run-ins met at one altitude that ArduPlane keeps apart."""
+    le, ln = te - prev_e, tn - prev_n
+    l2 = le * le + ln * ln
+    prop = ((east - prev_e) * le + (north - prev_n) * ln) / np.where(l2 > 1e-12, l2, 1.0)
+    prop = np.where(l2 > 1e-12, np.minimum(np.maximum(prop, 0.0), 1.0), 1.0)
+    return np.where(is_wp, leg_up + (tz - leg_up) * prop, tz)
 
 
 def l1_distance_m(frame: Airframe, groundspeed_ms: FloatArray) -> FloatArray:
@@ -226,7 +247,14 @@ def step(
     cn = np.where(home, cm.home_north_m[mission], tn)
     radius = np.where(is_loiter & (np.abs(p3) > 0), np.abs(p3), frame.loiter_radius_m)
     direction = np.where(is_loiter & (p3 < 0), -1.0, 1.0)
-    target_up = np.where(home, state.up_m, tz)
+    # a new leg (its start moved: a waypoint reached, or started behind the aircraft) glides
+    # from the altitude it started at
+    new_leg = (done.prev_e != state.prev_e_m) | (done.prev_n != state.prev_n_m)
+    leg_up = np.where(new_leg, state.up_m, state.leg_up_m)
+    target_up = glide_target(
+        state.east_m, state.north_m, done.prev_e, done.prev_n, te, tn, leg_up, tz, is_wp
+    )
+    target_up = np.where(home, state.up_m, target_up)
 
     yaw = math.pi / 2 - state.psi_rad  # compass yaw for the north-east guidance frame
     acc_wp, nu_wp = waypoint_accel(
@@ -267,6 +295,7 @@ def step(
         item=done.item,
         prev_e_m=done.prev_e,
         prev_n_m=done.prev_n,
+        leg_up_m=leg_up,
         last_nu=last_nu,
         gust_ms=gust,
         mission=mission,
