@@ -23,7 +23,6 @@ from clotho_mission.flight.release_model import (
     arrival_curve,
     time_to_pass,
 )
-from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.mission.autopilot_speed import ARDUPLANE
 from clotho_mission.mission.hold_speed import (
     HOLD_GROUND_FRACTION,
@@ -32,25 +31,11 @@ from clotho_mission.mission.hold_speed import (
     hold_speed_change,
     wind_safe_airspeed_ms,
 )
-from clotho_mission.mission.items import (
-    CMD_DO_CHANGE_SPEED,
-    CMD_NAV_LOITER_UNLIM,
-    CMD_NAV_WAYPOINT,
-    FRAME_GLOBAL_RELATIVE_ALT,
-    FRAME_MISSION,
-    Home,
-    MissionItem,
-    deg_to_e7,
-)
-from clotho_mission.scenario.model import Origin
 from clotho_mission.sim import vehicle as V
 from clotho_mission.sim.airframe import Airframe
 from clotho_mission.sim.executor import compile_missions
 from clotho_mission.sim.wind import Wind, WindBand
-
-ORIGIN = Origin(41.1155, 14.1781, 50.0)
-FRAME = EnuFrame(ORIGIN)
-
+from test_sim_vehicle import FRAME, Mission  # missions written by hand, in its frame
 
 # -- the rule ------------------------------------------------------------------------------------
 
@@ -80,46 +65,13 @@ def test_a_wind_the_top_airspeed_cannot_hold_against_is_refused_by_name():
 # -- the mission and the release's items ---------------------------------------------------------
 
 
-class Mission:
-    """A mission from ENU positions: home, DO_CHANGE_SPEED, hold, [DO_CHANGE_SPEED], A, B."""
-
-    def __init__(self) -> None:
-        self.items: list[MissionItem] = [
-            Home(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m).as_item()
-        ]
-
-    def _pos(self, east: float, north: float) -> tuple[int, int]:
-        lat, lon, _ = FRAME.to_geodetic(east, north, 0.0)
-        return deg_to_e7(float(lat)), deg_to_e7(float(lon))
-
-    def wp(self, east: float, north: float, accept_m: float = 5.0) -> int:
-        x, y = self._pos(east, north)
-        seq = len(self.items)
-        self.items.append(MissionItem(seq, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_WAYPOINT,
-                                      param2=accept_m, x=x, y=y, z=100.0))  # fmt: skip
-        return seq
-
-    def speed(self, airspeed: float) -> int:
-        seq = len(self.items)
-        self.items.append(MissionItem(seq, FRAME_MISSION, CMD_DO_CHANGE_SPEED, param1=0.0,
-                                      param2=airspeed, param3=-1.0))  # fmt: skip
-        return seq
-
-    def loiter(self, east: float, north: float, radius: float) -> int:
-        x, y = self._pos(east, north)
-        seq = len(self.items)
-        self.items.append(MissionItem(seq, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_LOITER_UNLIM,
-                                      param3=radius, x=x, y=y, z=100.0))  # fmt: skip
-        return seq
-
-
 def test_the_release_runs_the_speed_item_between_the_hold_and_a():
     m = Mission()
     m.speed(15.0)
     m.loiter(-600.0, 0.0, 150.0)
     runin = m.speed(11.5)
-    a = m.wp(0.0, 0.0)
-    m.wp(2000.0, 0.0)
+    a = m.wp(0.0, 0.0, accept_m=5.0)
+    m.wp(2000.0, 0.0, accept_m=5.0)
     assert release_item(m.items) == a
     assert release_target(m.items, a) == runin
     geometry = release_geometry(m.items, a)
@@ -130,8 +82,8 @@ def test_the_release_runs_the_speed_item_between_the_hold_and_a():
     plain = Mission()
     plain.speed(15.0)
     plain.loiter(-600.0, 0.0, 150.0)
-    a2 = plain.wp(0.0, 0.0)
-    plain.wp(2000.0, 0.0)
+    a2 = plain.wp(0.0, 0.0, accept_m=5.0)
+    plain.wp(2000.0, 0.0, accept_m=5.0)
     assert release_target(plain.items, a2) == a2
     assert release_geometry(plain.items, a2).runin_airspeed_ms is None
 
@@ -193,8 +145,8 @@ def test_a_release_from_a_fast_hold_in_a_tailwind_passes_a_when_the_model_says(w
     m.speed(15.0)
     hold = m.loiter(-1000.0, 0.0, 150.0)
     runin = m.speed(11.5)
-    a = m.wp(0.0, 0.0)
-    m.wp(3000.0, 0.0)
+    a = m.wp(0.0, 0.0, accept_m=5.0)
+    m.wp(3000.0, 0.0, accept_m=5.0)
     wind = Wind((WindBand(10.0, 270.0),))
     cm = compile_missions([m.items], FRAME)
     state = V.initial_state(1, east_m=-1000.0, north_m=150.0, up_m=100.0, psi_rad=0.0,

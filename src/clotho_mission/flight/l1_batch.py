@@ -66,13 +66,6 @@ class SpeedRamp:
         if not (self.to_ms > 0 and self.delay_s >= 0 and self.rate_ms2 > 0):
             raise ValueError("SpeedRamp: need to_ms > 0, delay_s >= 0, rate_ms2 > 0")
 
-    def speed_at(self, t_s: FloatArray | float, from_ms: FloatArray | float) -> FloatArray:
-        """Airspeed ``t_s`` after the release from ``from_ms`` (broadcast)."""
-        start = np.asarray(from_ms, dtype=float)
-        moved = self.rate_ms2 * np.maximum(np.asarray(t_s, dtype=float) - self.delay_s, 0.0)
-        step = self.to_ms - start
-        return np.asarray(start + np.sign(step) * np.minimum(np.abs(step), moved), dtype=float)
-
 
 @dataclass(frozen=True)
 class ReleaseLeg:
