@@ -282,10 +282,13 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
             "CLI's own timing of B had it on time, exit 0). Before (65fc19f): B -10.11..-7.47 s, "
             "2.64 s apart")),
         pytest.param(270.0, id="270.0", marks=_xfail(
-            "10 m/s from 270 given (speedup 2, 2026-12-18, b328c18): nothing released, uav4 and "
-            "uav5 not circling their holds: the holds fly the first stretch's airspeed, 11.4-12.1 "
-            "m/s EAS in this tailwind, barely over the wind. Before (3e40758) two took 570 s to "
-            "settle and the fleet passed A 5.28 s apart, B -6.54..-5.36 s")),
+            "10 m/s from 270 given (speedup 2, 2026-12-18, cc0e05e: holds at a wind-safe 15 m/s, "
+            "the release running the run-in's speed item): every aircraft released, closest 50.5 "
+            "m, B together (-3.73..-2.77 s, 0.96 s apart, deviation predicted -2.9 s, exit 1), "
+            "but A spread 2.80 s: uav6 ahead at its floor on the run-in (-30 m) and uav8 behind "
+            "at its top (+44 m), and the shared clock hastened for uav6 (rate 1.075 before A). "
+            "Before (b328c18) nothing was released: uav4 and uav5, holding at the first "
+            "stretch's 11.4-12.1 m/s EAS, never circled")),
     ],
 )  # fmt: skip
 def test_ten_aircraft_keep_time_in_wind(arduplane: Path, tmp_path: Path, from_deg: float) -> None:
