@@ -259,6 +259,10 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
     "from_deg",
     [
         pytest.param(0.0, id="0.0", marks=_xfail(
+            "10 m/s from 0 given (speedup 2, 2026-12-18, cc0e05e): B -0.50..+0.07 s, but A "
+            "spread 2.57 s (uav3 +2.48 s: predicted 76.5 s from its release to A, flew 78.5 s; "
+            "its release's sensitivity 3.6 s per s) and uav6 / uav8 18.7 m apart on their routes "
+            "at t = 109.5 s (cross-track up to 10 m). Before: "
             "10 m/s from 0 given (speedup 2, 2026-12-18, b328c18: the clock's bounds by the wind "
             "triangle, 1 m/s of headroom): B -0.46..+0.51 s, closest 20.001 m (uav5/uav6), but "
             "A spread 9.78 s: uav1 and uav10 passed A 11.0 / 9.9 s late (their release-to-A "
