@@ -302,3 +302,31 @@ def test_of_several_releases_for_one_instant_the_least_sensitive_is_scheduled():
     assert curve.gentlest_root(40.0) is None
     with pytest.raises(ValueError, match="no release"):
         schedule_for(curve, 40.0)
+
+
+def test_a_release_next_to_a_flip_is_not_scheduled_when_a_safer_one_makes_the_instant():
+    """Two releases make A at 30 s: one at slope 1 but 0.3 s before the turn flips side (a
+    release 0.3 s late passes A a whole turn, 60 s, later), one at slope 1.5 far from any flip.
+    Judged by the slope at the release alone the first is gentler; with release-time errors up
+    to 0.5 s the second is (simulated corridor in 10 m/s: a release chosen next to a flip passed
+    A 25.5 s late)."""
+    step = 0.05
+    release = np.arange(0.0, 20.0 + step / 2, step)
+    arrival = np.where(
+        release < 5.3, 25.0 + release,  # 30 at 5.0, then the flip at 5.3
+        np.where(release < 10.0, 90.0 + (release - 5.3), 60.0 + 1.5 * (release - 10.0) - 37.5),
+    )  # fmt: skip
+    curve = ArrivalCurve(release, arrival, step)
+    roots = curve.roots(30.0)
+    assert np.any(np.abs(roots - 5.0) < 0.03) and np.any(np.abs(roots - 15.0) < 0.03)
+    assert curve.gentlest_root(30.0) == pytest.approx(5.0, abs=0.03)  # the slope alone
+    assert curve.sensitivity_at(5.0, 0.5) > 50.0  # the flip within reach
+    assert curve.sensitivity_at(15.0, 0.5) == pytest.approx(1.5, abs=0.01)
+    assert curve.gentlest_root(30.0, within_s=0.5) == pytest.approx(15.0, abs=0.03)
+    plan = schedule_for(curve, 30.0, within_s=0.5)
+    assert plan.release_s == pytest.approx(15.0, abs=0.03) and plan.slope == pytest.approx(1.5, abs=0.01)
+    # the common instant: the one whose worst release is safest
+    other = ArrivalCurve(release, 10.0 + release, step)  # any instant in 10..30, slope 1
+    assert best_common_arrival([curve, other], 29.0, 1.5, step_s=0.05, within_s=0.5) == pytest.approx(
+        29.0, abs=0.06
+    )

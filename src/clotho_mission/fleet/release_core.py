@@ -59,6 +59,8 @@ CIRCLING_RADIAL_TOLERANCE = 0.35
 #: vehicle seconds to wait for every aircraft to circle its hold, and between readings
 CIRCLING_WAIT_S = 60.0
 CIRCLING_POLL_S = 2.0
+#: fleet-clock s a release may be off (threads, link): the least moved by it are preferred
+RELEASE_ERROR_S = 0.5
 #: the largest correction (vehicle seconds) a fresh position may make to a release
 MAX_RETIME_S = 3.0
 #: fleet-clock seconds from our release instant to the autopilot acting on it (threads, link,
@@ -268,14 +270,12 @@ def hold_speed(
 
 
 def runin_ramp(geometry: ReleaseGeometry, hold_tas_ms: float) -> SpeedRamp | None:
-    """The run-in's speed change when the release runs an airspeed item (ArduPlane's response,
-    :data:`clotho_mission.mission.autopilot_speed.ARDUPLANE`); the run-in's true airspeed in the
-    ratio of the two commands (both EAS at about the same altitude)."""
-    if not (geometry.runin_airspeed_ms and geometry.airspeed_ms):
+    """The run-in's speed change when the release runs an airspeed item (ArduPlane's response),
+    its true airspeed in the ratio of the two commands (both EAS at about the same altitude)."""
+    run, hold = geometry.runin_airspeed_ms, geometry.airspeed_ms
+    if not (run and hold) or run == hold:
         return None
-    if geometry.runin_airspeed_ms == geometry.airspeed_ms:
-        return None
-    runin = hold_tas_ms * geometry.runin_airspeed_ms / geometry.airspeed_ms
+    runin = hold_tas_ms * run / hold
     return SpeedRamp(runin, *ARDUPLANE.step_timing(hold_tas_ms, runin))
 
 
@@ -376,7 +376,7 @@ def choose(
         if at_utc_s is None:
             # a loiter turn later at most, if that spares an aircraft a turn-round after release
             period = max(prediction.periods_s.values()) / time_scale
-            t0 = best_common_arrival(list(curves.values()), t0, period)
+            t0 = best_common_arrival(list(curves.values()), t0, period, within_s=RELEASE_ERROR_S)
     except ValueError:
         return refuse_all(
             "no common passage time over the start points within the prediction "
@@ -389,7 +389,7 @@ def choose(
         )
     plans = {}
     for v, curve in curves.items():
-        s = schedule_for(curve, t0, origin)
+        s = schedule_for(curve, t0, origin, RELEASE_ERROR_S)
         frame, hold, target = prediction.local[v]
         row = PlannedRelease(v, s.release_s, s.arrival_s, s.time_to_a_s * time_scale, s.slope)
         plans[v] = Plan(row, origin + t0, hold, frame, target, prediction.tables.get(v))

@@ -315,15 +315,32 @@ class ArrivalCurve:
         k = int(np.clip(np.searchsorted(self.release_s, release) - 1, 0, len(slopes) - 1))
         return float(slopes[k])
 
-    def gentlest_root(self, arrival: float) -> float | None:
+    def sensitivity_at(self, release: float, within_s: float = 0.0) -> float:
+        """How far a release-time error of up to ``within_s`` can move the passage of A, per
+        second of it: the steepest secant from ``release`` to any sample within ``within_s``
+        (at least |:meth:`slope_at`|). A jump nearby (the turn flipping side) makes it large
+        where the slope at the release alone looks gentle (simulated: A 25.5 s late)."""
+        local = abs(self.slope_at(release))
+        if within_s <= 0.0:
+            return local
+        r, a = self.release_s, self.arrival_s
+        near = (np.abs(r - release) <= within_s) & (np.abs(r - release) > 1e-9)
+        if not near.any():
+            return local
+        at = float(np.interp(release, r, a))
+        secant = np.abs(a[near] - at) / np.abs(r[near] - release)
+        return max(local, float(np.max(secant)))
+
+    def gentlest_root(self, arrival: float, within_s: float = 0.0) -> float | None:
         """Of the releases that pass A at ``arrival`` (:meth:`roots`), the one a release-time
-        error moves least (smallest |:meth:`slope_at`|; ties to the earliest), None if none.
-        Where the curve folds back the same instant is made by a release heading for A and by
-        one turning round; the first root was taken until 2026-12-18, whatever its slope."""
+        error (up to ``within_s``) moves least (smallest :meth:`sensitivity_at`; ties to the
+        earliest), None if none. Where the curve folds back the same instant is made by a
+        release heading for A and by one turning round; the first root was taken until
+        2026-12-18, whatever its slope."""
         roots = self.roots(arrival)
         if not len(roots):
             return None
-        slopes = np.array([abs(self.slope_at(float(r))) for r in roots])
+        slopes = np.array([self.sensitivity_at(float(r), within_s) for r in roots])
         return float(roots[int(np.argmin(slopes))])  # argmin: the first of equals
 
     def trimmed(self, not_before: float) -> ArrivalCurve:
@@ -396,21 +413,25 @@ def earliest_common_arrival(curves: Sequence[ArrivalCurve], not_before: float = 
 
 
 def best_common_arrival(
-    curves: Sequence[ArrivalCurve], earliest: float, search_s: float, step_s: float = 0.2
+    curves: Sequence[ArrivalCurve],
+    earliest: float,
+    search_s: float,
+    step_s: float = 0.2,
+    within_s: float = 0.0,
 ) -> float:
     """Within ``search_s`` after ``earliest``, the common instant whose worst release is the least
-    sensitive (smallest max |slope| over each curve's gentlest root, see
-    :meth:`ArrivalCurve.slope_at`): each aircraft then
-    turns least after its release, where the model is best; ties go to the earliest."""
+    sensitive (smallest max :meth:`ArrivalCurve.sensitivity_at` over each curve's gentlest root,
+    release-time errors up to ``within_s``): each aircraft then turns least after its release,
+    where the model is best, and none is released next to a flip; ties go to the earliest."""
     best_t, best_cost = earliest, math.inf
     for t0 in earliest + step_s * np.arange(int(search_s / step_s) + 1):
         cost = 0.0
         for c in curves:
-            root = c.gentlest_root(float(t0))
+            root = c.gentlest_root(float(t0), within_s)
             if root is None:
                 cost = math.inf
                 break
-            cost = max(cost, abs(c.slope_at(root)))
+            cost = max(cost, c.sensitivity_at(root, within_s))
         if cost < best_cost - 0.05:
             best_t, best_cost = float(t0), cost
     return best_t
@@ -463,13 +484,16 @@ def retime_release(
     return float(roots[np.argmin(np.abs(roots - planned_release_s))])
 
 
-def schedule_for(curve: ArrivalCurve, t0: float, offset: float = 0.0) -> VehicleSchedule:
+def schedule_for(
+    curve: ArrivalCurve, t0: float, offset: float = 0.0, within_s: float = 0.0
+) -> VehicleSchedule:
     """The release on ``curve`` that passes A at ``t0`` (times shifted by ``offset``).
 
-    Of several, the least sensitive (:meth:`ArrivalCurve.gentlest_root`);
-    :func:`retime_release` corrects the circle prediction from a fresh position.
+    Of several, the least sensitive to release-time errors up to ``within_s``
+    (:meth:`ArrivalCurve.gentlest_root`); :func:`retime_release` corrects the circle prediction
+    from a fresh position.
     """
-    r = curve.gentlest_root(t0)
+    r = curve.gentlest_root(t0, within_s)
     if r is None:
         raise ValueError(f"no release on this curve passes A at {t0:.2f} s")
-    return VehicleSchedule(r + offset, t0 + offset, t0 - r, curve.slope_at(r))
+    return VehicleSchedule(r + offset, t0 + offset, t0 - r, curve.sensitivity_at(r, within_s))
