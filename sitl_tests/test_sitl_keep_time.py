@@ -286,6 +286,10 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
             "CLI's own timing of B had it on time, exit 0). Before (65fc19f): B -10.11..-7.47 s, "
             "2.64 s apart")),
         pytest.param(270.0, id="270.0", marks=_xfail(
+            "10 m/s from 270 given (speedup 2, 2026-12-18, 54a3219, releases judged by their "
+            "reach, every sensitivity <= 1.46): A spread 4.00 s (uav6 -5.52 s, uav8 -1.52 s, the "
+            "rest -3.4 s: the shared clock hastened for uav6 at its floor and overshot), B "
+            "-4.12..-3.81 s, closest 50.8 m, exit 1. Before, "
             "10 m/s from 270 given (speedup 2, 2026-12-18, cc0e05e: holds at a wind-safe 15 m/s, "
             "the release running the run-in's speed item): every aircraft released, closest 50.5 "
             "m, B together (-3.73..-2.77 s, 0.96 s apart, deviation predicted -2.9 s, exit 1), "
