@@ -307,10 +307,8 @@ def _send(p: _Prepared, clock: Clock, **extra: float | None) -> ReleaseResult:
     sent_at = clock.time()
     error = None
     try:
-        if p.target is None or p.target == p.seq:
-            p.client.set_current(p.seq)
-        else:  # the autopilot runs the speed item and reports A current
-            p.client.set_current(p.target, reported_seq=p.seq)
+        # a run-in speed item as the target: the autopilot runs it and reports A current
+        p.client.set_current(p.seq if p.target is None else p.target, reported_seq=p.seq)
     except ClothoError as exc:
         error = strip_vehicle(str(exc), vid)
     except Exception as exc:

@@ -3,16 +3,17 @@ wind at each vehicle's altitude (:func:`clotho_mission.fleet.release_core.hold_w
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
+
+from clotho_mission.scenario.model import WindBand
 
 __all__ = ["wind_vector", "winds_from_echo"]
 
 
 def wind_vector(speed_ms: float, from_deg: float) -> tuple[float, float]:
-    """The air's (east, north) velocity for a wind blowing FROM ``from_deg`` (compass)."""
-    toward = math.radians(from_deg + 180.0)
-    return (speed_ms * math.sin(toward), speed_ms * math.cos(toward))
+    """The air's (east, north) velocity for a wind blowing FROM ``from_deg`` (compass): the
+    scenario's own convention (:attr:`clotho_mission.scenario.model.WindBand.vector_ms`)."""
+    return WindBand(speed_ms, from_deg).vector_ms
 
 
 def winds_from_echo(
