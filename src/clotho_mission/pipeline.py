@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import resource
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, replace
 from functools import partial
 from typing import Any
@@ -38,6 +38,7 @@ from clotho_mission.mission.build import build_mission
 from clotho_mission.mission.densify import grown_zone_union
 from clotho_mission.mission.values import Mission
 from clotho_mission.planning import PlannedPath
+from clotho_mission.safety.finer_missions import commanded_only_losses, refine_commanded_losses
 from clotho_mission.safety.fleet import Flight, WholeFlightReport, check_whole_flights
 from clotho_mission.safety.occupancy import planned_track
 from clotho_mission.safety.placement import Aircraft as PlacedAircraft
@@ -88,7 +89,8 @@ class PlanRun:
     stage_times_s: dict[str, float] = field(default_factory=dict)
     #: the whole-flight separation (every phase), as planned and as the items command it
     whole_flight: tuple[WholeFlightReport, ...] = ()
-    #: what the hold and end-loiter placement moved or could not separate
+    #: what the hold and end-loiter placement moved or could not separate, and which missions
+    #: were built finer for the commanded flight's sake (safety.finer_missions)
     placement_notes: tuple[str, ...] = ()
     #: CPU seconds per stage (this process and its finished children: the planning pool, the
     #: verification helper), which on a shared machine is what an idle one would take for the
@@ -239,12 +241,21 @@ def _finish(
         ],
         safety,
         grown_zone_union(scenario.zones, scenario.planner.margin_m),
+        # room for two commanded flights, each within its mission's deviation tolerance of the plan
+        margin_m=2.0 * max(scenario.mission_for(v.id).max_deviation_m for v in vehicles),
     )
 
-    def mission(vid: str, placement: Placement) -> Mission:
+    def mission(vid: str, placement: Placement, level: int = 0) -> Mission:
+        """``level``: the tolerances halved that many times (safety.finer_missions)."""
         vt = timing.vehicle(vid)
         v = scenario.vehicle(vid)
         settings = scenario.mission_for(vid)
+        if level:
+            settings = replace(
+                settings,
+                max_deviation_m=settings.max_deviation_m / 2**level,
+                speed_step_ms=settings.speed_step_ms / 2**level,
+            )
         hold_altitude_m = None
         if placement.hold is not None:
             settings = replace(settings, hold_distance_m=placement.hold.distance_m)
@@ -289,21 +300,25 @@ def _finish(
 
     t0, c0 = time.perf_counter(), cpu_s()
     report = verifying.result()
-    flights = [
-        Flight(
-            v.id,
-            missions[v.id].items,
-            paths[v.id].path,
-            timing.vehicle(v.id).trajectory,
-            timing.vehicle(v.id).altitude_m,
-            v.aircraft,
-            autopilot=missions[v.id].autopilot,
-            site_temperature_c=scenario.site.temperature_c,
-            wind_en_ms=scenario.wind.vector_at(timing.vehicle(v.id).altitude_m),
-            wind_max_ms=wind_top_ms,
-        )
-        for v in vehicles
-    ]
+
+    def flights_of(missions: Mapping[str, Mission]) -> list[Flight]:
+        return [
+            Flight(
+                v.id,
+                missions[v.id].items,
+                paths[v.id].path,
+                timing.vehicle(v.id).trajectory,
+                timing.vehicle(v.id).altitude_m,
+                v.aircraft,
+                autopilot=missions[v.id].autopilot,
+                site_temperature_c=scenario.site.temperature_c,
+                wind_en_ms=scenario.wind.vector_at(timing.vehicle(v.id).altitude_m),
+                wind_max_ms=wind_top_ms,
+            )
+            for v in vehicles
+        ]
+
+    flights = flights_of(missions)
     # each model's report is the same alone: a forked helper checks "planned" meanwhile (it
     # inherits the run-ins placement flew), else both in one call (sharing one run-in batch)
     planned = Forked(
@@ -318,6 +333,15 @@ def _finish(
         whole = (*planned.result(), *commanded)
     else:
         whole = check_whole_flights(flights, frame, safety, ("planned", "commanded"))
+    if commanded_only_losses(whole):  # tight pairs the items' tolerances close: finer missions
+        finer = refine_commanded_losses(
+            missions,
+            whole,
+            lambda vid, level: mission(vid, placements[vid], level),
+            lambda ms: check_whole_flights(flights_of(ms), frame, safety),
+        )
+        missions, whole = finer.missions, finer.whole_flight
+        notes = [*notes, *finer.notes]
     extra = [
         Violation(
             "whole-flight",

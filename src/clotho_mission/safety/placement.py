@@ -15,6 +15,13 @@ first candidate that keeps every pair at least R_safe apart against the aircraft
   run-out waypoint straight ahead of B (one loiter diameter plus R_safe per step), at the route's
   altitude or an altitude layer reached on the run-out leg.
 
+Margin: the routes, run-outs and end-loiter entries are flown as their missions command them,
+within each mission's deviation tolerance of the plan (along and across the track), so a hold or
+end loiter at exactly R_safe from another's planned route can come closer in flight (at N = 1000:
+an end loiter 21.05 m from a route as planned, 19.69 m as commanded, its aircraft 0.1 s early at
+B). The first candidate clear by R_safe + ``margin_m`` is taken (the pipeline passes both
+vehicles' tolerances, 2 x ``mission.max_deviation``); when none is, the first that keeps R_safe.
+
 A candidate must keep its circle and run-out leg out of every grown zone. Placed greedily, an
 aircraft can take the place a later one needs (in a wind that brings B arrivals apart, a loiter
 tangent at its B clear of a neighbour's route when it passes, but across every run-out of the
@@ -261,8 +268,12 @@ def place_fleet(
     safety_distance_m: float,
     zones_union: Any | None = None,
     model: PursuitModel = SITL_MODEL,
+    margin_m: float = 0.0,
 ) -> tuple[dict[str, Placement], list[str]]:
     """A placement per aircraft and notes on what moved or could not be separated.
+
+    ``margin_m``: a candidate clear of the others by R_safe + margin is preferred (the first
+    such one), then the first that keeps R_safe (module docstring: the commanded flight's room).
 
     The aircraft are placed one after another in ``fleet`` order (the priority). When one of
     them finds no candidate that keeps R_safe, the aircraft whose placed hold or end blocks its
@@ -272,7 +283,7 @@ def place_fleet(
     it, up to :data:`MAX_REPAIRS` times, and the pass that separates the most is kept. A fleet the
     first pass separates is placed exactly as without repairs."""
     order = list(fleet)
-    best = current = _place_in_order(order, safety_distance_m, zones_union, model)
+    best = current = _place_in_order(order, safety_distance_m, zones_union, model, margin_m)
     tried = {tuple(a.id for a in order)}
     moves: tuple[str, ...] = ()
     for _ in range(MAX_REPAIRS):
@@ -299,7 +310,7 @@ def place_fleet(
             f"{vid}: placed before {', '.join(blockers)}, whose hold or end placed first left it "
             f"no placement keeping {safety_distance_m:g} m",
         )
-        current = _place_in_order(order, safety_distance_m, zones_union, model)
+        current = _place_in_order(order, safety_distance_m, zones_union, model, margin_m)
         current = replace(current, notes=(*moves, *current.notes))
         if (len(current.blocked), -current.worst_m) < (len(best.blocked), -best.worst_m):
             best = current
@@ -324,6 +335,7 @@ def _place_in_order(
     safety_distance_m: float,
     zones_union: Any | None,
     model: PursuitModel,
+    margin_m: float = 0.0,
 ) -> _Pass:
     """Each aircraft in ``fleet`` order takes its first candidate clear of those placed before
     it and of the routes of the others (module docstring)."""
@@ -352,21 +364,24 @@ def _place_in_order(
     holders = [a for a in fleet if a.hold_distance_m is not None]
     prefetch_runins([(a, c) for a, c in zip(holders, first) if c is not None], model)
 
+    keep_m = safety_distance_m + margin_m
+
     def conflicts(mine: Occupancy) -> tuple[float, frozenset[str]]:
-        """The closest approach (m) of ``mine`` to everyone else (inf when clear) and the
-        aircraft it comes closer than R_safe to."""
+        """The closest approach (m) of ``mine`` to everyone else (inf when clear by R_safe +
+        margin) and the aircraft it comes closer than R_safe to."""
         worst = math.inf
         blockers: set[str] = set()
         lo, hi = occupancy_box(mine)
-        near = box_gaps(lo_all, hi_all, lo, hi) <= safety_distance_m
+        near = box_gaps(lo_all, hi_all, lo, hi) <= keep_m
         near[order[mine.vehicle]] = False
         for k in np.nonzero(near)[0].tolist():
             other = fleet[k]
             against = placed.get(other.id, routes[other.id])
-            hits = pair_separation(mine, against, cutoff_m=safety_distance_m, bounds=cache)
-            for hit in losses(hits, safety_distance_m):
+            hits = pair_separation(mine, against, cutoff_m=keep_m, bounds=cache)
+            for hit in losses(hits, keep_m):
                 worst = min(worst, hit.min_m)
-                blockers.add(other.id)
+                if hit.min_m < safety_distance_m:
+                    blockers.add(other.id)
         cache.drop(mine.timed)  # a candidate's phases are not needed again
         return worst, frozenset(blockers)
 
@@ -381,6 +396,7 @@ def _place_in_order(
         if a.hold_distance_m is not None:
             options = hold_candidates(a, spacing, safety_distance_m)
             best: tuple[float, HoldChoice, frozenset[str]] | None = None
+            kept: tuple[float, HoldChoice, frozenset[str]] | None = None  # first >= R_safe
             ahead = 1  # run-ins flown at once when one is missing: 1, 2, 4, ... distances
             for i, choice in enumerate(options):
                 if not _hold_clear(a, choice, zones_union):
@@ -396,10 +412,14 @@ def _place_in_order(
                 if math.isinf(worst):
                     best = (math.inf, choice, who)
                     break
+                if kept is None and worst >= safety_distance_m:
+                    kept = (math.inf, choice, who)
                 if best is None or worst > best[0]:
                     best = (worst, choice, who)
             if best is None:
                 best = (0.0, options[0], frozenset())
+            if kept is not None and not math.isinf(best[0]):
+                best = kept  # none clear by the margin: the first that keeps R_safe
             hold = best[1]
             if not math.isinf(best[0]):
                 blocked.append((a.id, best[2]))
@@ -415,6 +435,7 @@ def _place_in_order(
         end_volumes: tuple[Volume, ...] = ()
         if a.end_loiter:
             best_end: tuple[float, EndLoiter, frozenset[str]] | None = None
+            kept_end: tuple[float, EndLoiter, frozenset[str]] | None = None  # first >= R_safe
             for cand in end_candidates(a, spacing, safety_distance_m):
                 track, volume = end_pieces(a, cand)
                 circle = shapely.buffer(shapely.Point(*cand.centre_en_m), a.loiter_radius_m)
@@ -430,8 +451,12 @@ def _place_in_order(
                 if math.isinf(worst):
                     best_end = (math.inf, cand, who)
                     break
+                if kept_end is None and worst >= safety_distance_m:
+                    kept_end = (math.inf, cand, who)
                 if best_end is None or worst > best_end[0]:
                     best_end = (worst, cand, who)
+            if kept_end is not None and best_end is not None and not math.isinf(best_end[0]):
+                best_end = kept_end  # none clear by the margin: the first that keeps R_safe
             if best_end is not None:
                 end = best_end[1]
                 end_track, volume = end_pieces(a, end)
