@@ -174,3 +174,56 @@ def test_an_observation_whose_wind_came_late_keeps_the_vehicles_last_one():
     later = timed._read("uav1", p)  # late again: the last one, no second request
     assert later.wind == (3.0, -4.0) and len(calls) == 3
 
+
+
+def test_pooled_winds_take_the_median_of_a_band_and_need_three_estimates():
+    from clotho_mission.flight.air_mass import pooled_winds
+
+    low, high = (10.0, 0.0), (3.0, 4.0)  # two scenario bands
+    estimates = {"a": (9.9, 0.2), "b": (10.1, -0.1), "c": (8.1, 0.0), "d": None,
+                 "e": (3.0, 4.2), "f": (2.8, 3.9)}  # fmt: skip
+    expected = {"a": low, "b": low, "c": low, "d": low, "e": high, "f": high}
+    pooled = pooled_winds(estimates, expected)
+    assert set(pooled) == {"a", "b", "c", "d"}  # the upper band has two estimates: its own each
+    for v in "abcd":
+        assert pooled[v] == pytest.approx((9.9, 0.0))
+    assert pooled_winds({"a": (1.0, 1.0), "b": (2.0, 2.0)}) == {}
+    assert pooled_winds({"a": (1.0, 1.0), "b": (float("nan"), 0.0), "c": (3.0, 3.0)}) == {}
+    everyone = pooled_winds({"a": (1.0, 0.0), "b": (2.0, 0.0), "c": (9.0, 0.0)})
+    assert everyone == {v: pytest.approx((2.0, 0.0)) for v in "abc"}  # no scenario wind: one band
+
+
+def test_a_release_is_predicted_in_the_fleets_wind_not_one_aircrafts_stray_estimate(uav1):
+    """SITL, the 10-aircraft corridor in 10 m/s from 270: ArduPlane's estimates read 8.1-10.1
+    m/s while circling, and releases predicted in them passed A up to 8 s off. Three aircraft
+    circling the same hold in the simulated 10 m/s, one reporting 8 m/s: the release core
+    predicts all three in the fleet's median, and that prediction meets the simulated flight."""
+    from clotho_mission.fleet import release_core as core
+    from clotho_mission.geo.frame import EnuFrame
+    from clotho_mission.scenario.model import Origin
+
+    plan, v = uav1
+    wind = Wind.constant(10.0, 270.0)
+    seen, hold, release, flown = fly_releases(plan, v, wind)
+    frame = EnuFrame(Origin(41.1155, 14.1781, 0.0))  # centred on A, as ReleaseGeometry.local()
+    hold_lat, hold_lon, _ = frame.to_geodetic(hold.east_m, hold.north_m)
+    a_lat, a_lon, _ = frame.to_geodetic(0.0, 0.0)
+    geometry = core.ReleaseGeometry(float(hold_lat), float(hold_lon), hold.radius_m,
+                                    hold.clockwise, hold.airspeed_ms, float(a_lat), float(a_lon))  # fmt: skip
+    lat, lon, _ = frame.to_geodetic(seen.east_m, seen.north_m)
+    estimates = {"uav1": (10.1, 0.1), "uav2": (9.8, -0.2), "uav3": (8.0, 0.0)}
+    observed = {
+        vid: core.Observation(0.0, float(lat), float(lon), seen.vn_ms, seen.ve_ms, wind=w)
+        for vid, w in estimates.items()
+    }
+    prediction = core.predict(
+        dict.fromkeys(observed, geometry), dict.fromkeys(observed, MODEL), observed, 0.0, None,
+        1.0,
+    )  # fmt: skip
+    used = prediction.local["uav3"][1].wind
+    assert used == pytest.approx((9.8, 0.0))
+    pooled = np.abs(predicted(seen, hold, release, used) - flown)
+    stray = np.abs(predicted(seen, hold, release, estimates["uav3"]) - flown)
+    assert np.sum(pooled <= 1.0) >= 9 and np.median(pooled) <= 0.5, pooled
+    # in its own 8 m/s the same releases miss the 1 s goal in most of the turn (400 m run-in)
+    assert np.sum(stray > 1.0) >= 6 and np.max(stray) > 2.0, stray

@@ -26,6 +26,7 @@ from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 
+from clotho_mission.flight.air_mass import pooled_winds
 from clotho_mission.flight.l1_batch import SpeedRamp
 from clotho_mission.flight.release_model import (
     ArrivalCurve,
@@ -323,17 +324,15 @@ def predict(
 ) -> Prediction:
     """Predict, from each vehicle's observation at ``now_s``, its passage of A for every release
     over the next loiter turns (from the earliest release that leaves time to refine), in the
-    wind :func:`hold_wind` chooses (``winds``: the scenario's, by vehicle)."""
-    curves: dict[str, ArrivalCurve] = {}
-    periods: dict[str, float] = {}
-    tables: dict[str, PhaseTable] = {}
-    local: dict[str, Local] = {}
+    wind the fleet's estimates pool (flight.air_mass), else :func:`hold_wind`'s."""
+    curves, periods, tables, local = {}, {}, {}, {}  # by vehicle
+    pooled = pooled_winds({v: o.wind for v, o in observations.items()}, winds)
     for v, obs in observations.items():
         geometry = geometries[v]
         frame, hold, target = geometry.local()
         state = geometry.state(frame, obs)
         speed = hold_speed(geometry, state, obs.alt_amsl_m)
-        we, wn = hold_wind(obs, (winds or {}).get(v))
+        we, wn = pooled.get(v) or hold_wind(obs, (winds or {}).get(v))
         hold = replace(hold, airspeed_ms=speed, wind_e_ms=we, wind_n_ms=wn,
                        ramp=runin_ramp(geometry, speed))  # fmt: skip
         local[v] = (frame, hold, target)
