@@ -49,13 +49,10 @@ def _items(plan_vehicle) -> list[list[float]]:
 
 #: items changed on purpose since the golden plans were recorded, each (case, vehicle, index of
 #: the item, index of the field) -> (recorded value, value now, why); everything else must match
-CHANGED_SINCE_RECORDING = {
-    ("paper_case3", "uav2", 2, 9): (
-        160.0, 130.0,
-        "issue 9: the run-in model's L1 corrected (Nu1 + Nu2 not wrapped, the bank lagged): "
-        "uav2's hold clears uav1's run-in one layer lower (whole flight still >= R_safe)",
-    ),
-}  # fmt: skip
+#: (paper case 3's uav2 hold went from the recorded 160 m to 130 m when the run-in model's L1 was
+#: corrected, issue 9, and back to 160 m when placement began to keep R_safe + both missions'
+#: deviation tolerances where it can, issue 12: at 130 m it clears uav1's run-in by less)
+CHANGED_SINCE_RECORDING: dict[tuple[str, str, int, int], tuple[float, float, str]] = {}
 
 #: vehicles whose DO_CHANGE_SPEED items moved on purpose since the recording: issue 9, each
 #: change is issued its ArduPlane response's lead (delay + ramp centroid, mission.speed_lead)

@@ -274,6 +274,9 @@ def place_fleet(
 
     ``margin_m``: a candidate clear of the others by R_safe + margin is preferred (the first
     such one), then the first that keeps R_safe (module docstring: the commanded flight's room).
+    The margin is a preference, never a cause of a loss: when the fleet placed with it leaves an
+    aircraft inside R_safe, it is placed again without and the better of the two is kept (the
+    10-aircraft corridor in 10 m/s from 90: with the margin an end loiter 18.3 m from a route).
 
     The aircraft are placed one after another in ``fleet`` order (the priority). When one of
     them finds no candidate that keeps R_safe, the aircraft whose placed hold or end blocks its
@@ -282,6 +285,23 @@ def place_fleet(
     placed just before the first of its blockers, so that they take the candidates left around
     it, up to :data:`MAX_REPAIRS` times, and the pass that separates the most is kept. A fleet the
     first pass separates is placed exactly as without repairs."""
+    best = _repaired(fleet, safety_distance_m, zones_union, model, margin_m)
+    if best.blocked and margin_m > 0.0:
+        bare = _repaired(fleet, safety_distance_m, zones_union, model, 0.0)
+        if (len(bare.blocked), -bare.worst_m) < (len(best.blocked), -best.worst_m):
+            best = bare
+    out = {a.id: best.placements[a.id] for a in fleet}
+    return out, list(best.notes)
+
+
+def _repaired(
+    fleet: Sequence[Aircraft],
+    safety_distance_m: float,
+    zones_union: Any | None,
+    model: PursuitModel,
+    margin_m: float,
+) -> _Pass:
+    """:func:`place_fleet` at one margin: the first pass, repaired while aircraft are blocked."""
     order = list(fleet)
     best = current = _place_in_order(order, safety_distance_m, zones_union, model, margin_m)
     tried = {tuple(a.id for a in order)}
@@ -314,8 +334,7 @@ def place_fleet(
         current = replace(current, notes=(*moves, *current.notes))
         if (len(current.blocked), -current.worst_m) < (len(best.blocked), -best.worst_m):
             best = current
-    out = {a.id: best.placements[a.id] for a in fleet}
-    return out, list(best.notes)
+    return best
 
 
 @dataclass(frozen=True)
