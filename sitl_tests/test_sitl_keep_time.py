@@ -43,6 +43,9 @@ from sitl_harness import (
 
 #: issue 9's goals
 A_SPREAD_GOAL_S = 1.0
+#: SIM_WIND_T 1: the wind the same at every height (ArduPilot SITL.h WindType WIND_TYPE_NO_LIMIT;
+#: the default 0 is a square-root profile below SIM_WIND_T_ALT, 60 m)
+WIND_UNIFORM = 1
 ARRIVAL_GOAL_S = 1.0
 #: the SITL plane's airspeed range (plane.parm, EAS) as true airspeed at the site (150 m AMSL,
 #: ISA: x1.0074), and the margin asked of a wind the range "allows"
@@ -114,6 +117,10 @@ def fly_keep_time(
         for instance in fleet:  # the whole flight in the wind, holds included
             _set_param(instance, "SIM_WIND_DIR", from_deg)
             _set_param(instance, "SIM_WIND_SPD", wind_ms)
+            # the stated wind at every height: SITL's default (SIM_WIND_T 0) scales it by
+            # sqrt(h / 60 m) below 60 m, so holds placed at 40 m circled in 8.2 m/s of a "10 m/s"
+            # wind (found 2026-12-18; every flight before flew that profile)
+            _set_param(instance, "SIM_WIND_T", WIND_UNIFORM)
 
     def release(_config: Any, _missions: Any, fleet_file: Path) -> Any:
         command = [sys.executable, "-m", "clotho_mission", "start", "--fleet", str(fleet_file),

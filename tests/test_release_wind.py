@@ -193,6 +193,23 @@ def test_pooled_winds_take_the_median_of_a_band_and_need_three_estimates():
     assert everyone == {v: pytest.approx((2.0, 0.0)) for v in "abc"}  # no scenario wind: one band
 
 
+def test_only_aircraft_circling_at_one_altitude_share_their_wind():
+    """ArduPlane SITL's wind grows as sqrt(height) up to 60 m: holds at 40 m circle in 8.2 m/s of
+    a 10 m/s wind, and their estimates are right. Layers 30 m apart are pooled apart; within one,
+    altitudes a few metres apart are one layer; a vehicle with no altitude keeps its own."""
+    from clotho_mission.flight.air_mass import pooled_winds
+
+    estimates = {"low1": (8.1, 0.0), "low2": (8.3, 0.1), "low3": (8.2, -0.1),
+                 "up1": (10.0, 0.0), "up2": (9.9, 0.2), "up3": (10.1, 0.0), "up4": (7.0, 0.0),
+                 "none": (5.0, 0.0)}  # fmt: skip
+    alts = {"low1": 40.0, "low2": 42.0, "low3": 38.5, "up1": 100.0, "up2": 103.0, "up3": 97.0,
+            "up4": 101.0, "none": None}  # fmt: skip
+    pooled = pooled_winds(estimates, None, alts)
+    assert "none" not in pooled
+    assert all(pooled[v] == pytest.approx((8.2, 0.0)) for v in ("low1", "low2", "low3"))
+    assert all(pooled[v] == pytest.approx((9.95, 0.0)) for v in ("up1", "up2", "up3", "up4"))
+
+
 def test_a_release_is_predicted_in_the_fleets_wind_not_one_aircrafts_stray_estimate(uav1):
     """SITL, the 10-aircraft corridor in 10 m/s from 270: ArduPlane's estimates read 8.1-10.1
     m/s while circling, and releases predicted in them passed A up to 8 s off. Three aircraft
@@ -213,7 +230,7 @@ def test_a_release_is_predicted_in_the_fleets_wind_not_one_aircrafts_stray_estim
     lat, lon, _ = frame.to_geodetic(seen.east_m, seen.north_m)
     estimates = {"uav1": (10.1, 0.1), "uav2": (9.8, -0.2), "uav3": (8.0, 0.0)}
     observed = {
-        vid: core.Observation(0.0, float(lat), float(lon), seen.vn_ms, seen.ve_ms, wind=w)
+        vid: core.Observation(0.0, float(lat), float(lon), seen.vn_ms, seen.ve_ms, 150.0, w)
         for vid, w in estimates.items()
     }
     prediction = core.predict(

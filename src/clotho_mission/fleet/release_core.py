@@ -326,7 +326,8 @@ def predict(
     over the next loiter turns (from the earliest release that leaves time to refine), in the
     wind the fleet's estimates pool (flight.air_mass), else :func:`hold_wind`'s."""
     curves, periods, tables, local = {}, {}, {}, {}  # by vehicle
-    pooled = pooled_winds({v: o.wind for v, o in observations.items()}, winds)
+    pooled = pooled_winds({v: o.wind for v, o in observations.items()}, winds,
+                          {v: o.alt_amsl_m for v, o in observations.items()})  # fmt: skip
     for v, obs in observations.items():
         geometry = geometries[v]
         frame, hold, target = geometry.local()
