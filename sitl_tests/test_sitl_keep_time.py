@@ -266,6 +266,13 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
     "from_deg",
     [
         pytest.param(0.0, id="0.0", marks=_xfail(
+            "10 m/s from 0 given (speedup 2, 2026-12-18, a48fc70, SIM_WIND_T 1, releases in the "
+            "layer's pooled WIND): B -0.38..+0.60 s (exit 0), closest 30.1 m, nine aircraft over "
+            "A within 0.82 s, but uav1 +12.53 s (its release on a steep stretch, sensitivity "
+            "3.5-3.8 s per s in three flights; the clock slowed to 0.72 for it). In SITL's sqrt "
+            "profile: own estimates (1421758) A 0.84 s, B -0.39..-0.11 s, but uav6 / uav8 15.4 m "
+            "on their routes; estimates pooled across layers (010eb05) uav3 (at 40 m) -35 s, "
+            "9.3 m. Before, "
             "10 m/s from 0 given (speedup 2, 2026-12-18, cc0e05e): B -0.50..+0.07 s, but A "
             "spread 2.57 s (uav3 +2.48 s: predicted 76.5 s from its release to A, flew 78.5 s; "
             "its release's sensitivity 3.6 s per s) and uav6 / uav8 18.7 m apart on their routes "
@@ -292,18 +299,15 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
             "34.1 m, clock 0.97-1.11, B -0.32..+1.0006 s: uav3 0.6 ms over the 1 s goal (the "
             "CLI's own timing of B had it on time, exit 0). Before (65fc19f): B -10.11..-7.47 s, "
             "2.64 s apart")),
-        pytest.param(270.0, id="270.0", marks=_xfail(
-            "10 m/s from 270 given (speedup 2, 2026-12-18, 54a3219, releases judged by their "
-            "reach, every sensitivity <= 1.46): A spread 4.00 s (uav6 -5.52 s, uav8 -1.52 s, the "
-            "rest -3.4 s: the shared clock hastened for uav6 at its floor and overshot), B "
-            "-4.12..-3.81 s, closest 50.8 m, exit 1. Before, "
-            "10 m/s from 270 given (speedup 2, 2026-12-18, cc0e05e: holds at a wind-safe 15 m/s, "
-            "the release running the run-in's speed item): every aircraft released, closest 50.5 "
-            "m, B together (-3.73..-2.77 s, 0.96 s apart, deviation predicted -2.9 s, exit 1), "
-            "but A spread 2.80 s: uav6 ahead at its floor on the run-in (-30 m) and uav8 behind "
-            "at its top (+44 m), and the shared clock hastened for uav6 (rate 1.075 before A). "
-            "Before (b328c18) nothing was released: uav4 and uav5, holding at the first "
-            "stretch's 11.4-12.1 m/s EAS, never circled")),
+        # met on a48fc70 (speedup 2, 2026-12-18, SIM_WIND_T 1: the stated wind at every height;
+        # each release predicted in its hold layer's pooled WIND): A spread 0.21 s, B -1.22..-0.89 s
+        # together (the range does not allow: predicted -0.99 s, exit 1), closest 48.8 m. Before,
+        # in SITL's sqrt(h / 60 m) profile (holds at 40 m in 8.2 m/s): 54a3219 A spread 4.00 s
+        # (uav6 -5.52 s, the shared clock hastening for it), B -4.12..-3.81 s, 50.8 m; cc0e05e
+        # A 2.80 s, B -3.73..-2.77 s, 50.5 m; b328c18 nothing released (holds at 11.4-12.1 m/s
+        # EAS never circled); 010eb05 (estimates pooled across layers) A 5.43 s (uav3 at 40 m
+        # +4.76 s; the other nine within 0.42 s), B -7.41..-5.98 s
+        pytest.param(270.0, id="270.0"),
     ],
 )  # fmt: skip
 def test_ten_aircraft_keep_time_in_wind(arduplane: Path, tmp_path: Path, from_deg: float) -> None:
