@@ -11,7 +11,6 @@ must bring the commanded flight back to the check distance with finer items, tou
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -20,7 +19,11 @@ import yaml
 from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.mission.build import build_mission
 from clotho_mission.pipeline import run_pipeline
-from clotho_mission.safety.finer_missions import commanded_only_losses, refine_commanded_losses
+from clotho_mission.safety.finer_missions import (
+    commanded_only_losses,
+    finer_settings,
+    refine_commanded_losses,
+)
 from clotho_mission.safety.fleet import Flight, check_whole_flights
 from clotho_mission.scenario.loader import load_scenario
 from scenario_doc import scenario_doc
@@ -49,12 +52,7 @@ def crossing(tmp_path_factory):
     frame = EnuFrame(scenario.origin)
 
     def build(vid, level):
-        s = scenario.mission_for(vid)
-        s = replace(
-            s,
-            max_deviation_m=s.max_deviation_m / 2**level,
-            speed_step_ms=s.speed_step_ms / 2**level,
-        )
+        s = finer_settings(scenario.mission_for(vid), level)
         vt = run.timing.vehicle(vid)
         return build_mission(
             vid, run.paths[vid].path, vt.trajectory, vt.altitude_m, s, frame, scenario.zones,

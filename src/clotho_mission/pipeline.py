@@ -38,7 +38,11 @@ from clotho_mission.mission.build import build_mission
 from clotho_mission.mission.densify import grown_zone_union
 from clotho_mission.mission.values import Mission
 from clotho_mission.planning import PlannedPath
-from clotho_mission.safety.finer_missions import commanded_only_losses, refine_commanded_losses
+from clotho_mission.safety.finer_missions import (
+    commanded_only_losses,
+    finer_settings,
+    refine_commanded_losses,
+)
 from clotho_mission.safety.fleet import Flight, WholeFlightReport, check_whole_flights
 from clotho_mission.safety.occupancy import planned_track
 from clotho_mission.safety.placement import Aircraft as PlacedAircraft
@@ -249,13 +253,7 @@ def _finish(
         """``level``: the tolerances halved that many times (safety.finer_missions)."""
         vt = timing.vehicle(vid)
         v = scenario.vehicle(vid)
-        settings = scenario.mission_for(vid)
-        if level:
-            settings = replace(
-                settings,
-                max_deviation_m=settings.max_deviation_m / 2**level,
-                speed_step_ms=settings.speed_step_ms / 2**level,
-            )
+        settings = finer_settings(scenario.mission_for(vid), level)
         hold_altitude_m = None
         if placement.hold is not None:
             settings = replace(settings, hold_distance_m=placement.hold.distance_m)

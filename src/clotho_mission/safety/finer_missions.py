@@ -19,14 +19,26 @@ the one it has. Vehicles without such a loss keep their missions bit for bit.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from clotho_mission.errors import MissionError
 from clotho_mission.mission.values import Mission
 from clotho_mission.safety.fleet import WholeFlightReport
+from clotho_mission.scenario.model import MissionSettings
 
 #: how many times a vehicle's tolerances are halved at most (3 m -> 0.375 m, 0.5 -> 0.0625 m/s)
 MAX_LEVEL = 3
+
+
+def finer_settings(settings: MissionSettings, level: int) -> MissionSettings:
+    """``settings`` with the deviation tolerance and the speed step halved ``level`` times."""
+    if not level:
+        return settings
+    return replace(
+        settings,
+        max_deviation_m=settings.max_deviation_m / 2**level,
+        speed_step_ms=settings.speed_step_ms / 2**level,
+    )
 
 
 @dataclass(frozen=True)
