@@ -7,6 +7,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import threading
+from functools import partial
 
 from clotho_mission.cli.plan_plots import NAMES, PlanPlots
 from clotho_mission.fleet_paths import start_fleet_paths
@@ -45,23 +46,25 @@ def test_the_pipeline_gives_the_same_plan_from_a_pool_started_first():
 
 def test_plots_drawn_by_the_helper_are_the_plots_drawn_here(tmp_path):
     scenario = zone_field_scenario(11, FIELD)
-    helper = PlanPlots(tmp_path / "helper", scenario)
+    helper = PlanPlots(tmp_path / "helper")
     threads_meanwhile = []
 
     def on_timing(timing):
         threads_meanwhile.append(threading.active_count())
-        helper.on_timing(timing)
+        helper.on_timing(scenario, timing)
 
     threads_before = threading.active_count()
-    result = run_pipeline(scenario, workers=1, on_paths=helper.on_paths, on_timing=on_timing)
+    result = run_pipeline(
+        scenario, workers=1, on_paths=partial(helper.on_paths, scenario), on_timing=on_timing
+    )
     if threads_before == 1:  # the helper is forked only while no other thread runs
         assert helper.handed_over == set(NAMES), "not handed over while the pipeline ran"
         # the drawing child holds no thread here: the later stages' helpers can still fork
         assert threads_meanwhile == [1]
     drawn = helper.finish()
-    here = PlanPlots(tmp_path / "here", scenario, parallel=False)
-    here.on_paths(result.paths)
-    here.on_timing(result.timing)
+    here = PlanPlots(tmp_path / "here", parallel=False)
+    here.on_paths(scenario, result.paths)
+    here.on_timing(scenario, result.timing)
     assert not here.handed_over
     expected = here.finish()
     assert [p.name for p in drawn] == [p.name for p in expected] == [f"{n}.png" for n in NAMES]

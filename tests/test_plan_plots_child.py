@@ -4,6 +4,8 @@ and what it draws is what this process draws."""
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import threading
 
 import pytest
@@ -28,9 +30,9 @@ def planned():
 
 def _draw(out, planned, parallel=True):
     scenario, result = planned
-    plots = PlanPlots(out, scenario, parallel=parallel)
-    plots.on_paths(result.paths)
-    plots.on_timing(result.timing)
+    plots = PlanPlots(out, parallel=parallel)
+    plots.on_paths(scenario, result.paths)
+    plots.on_timing(scenario, result.timing)
     return plots
 
 
@@ -63,7 +65,9 @@ def test_a_plot_that_fails_in_the_child_is_reported_and_raised_here(
     assert plots.handed_over == set(NAMES)
     with pytest.raises(ValueError, match="speeds cannot be drawn"):
         plots.finish()
-    assert "could not draw speeds.png (ValueError: speeds cannot be drawn)" in capsys.readouterr().err
+    assert (
+        "could not draw speeds.png (ValueError: speeds cannot be drawn)" in capsys.readouterr().err
+    )
 
 
 @needs_fork
@@ -93,3 +97,19 @@ def test_a_child_stopped_by_an_error_elsewhere_leaves_no_process(tmp_path, plann
     with pytest.raises(ChildProcessError):
         os.waitpid(pid, 0)  # already reaped
     assert not (tmp_path / "child").exists()
+
+
+def test_the_child_draws_with_nothing_of_the_planner():
+    """The child is forked before the planner is imported, and what it draws with needs only
+    numpy and matplotlib: scipy, shapely, OR-Tools or the planner's modules there would be
+    imported again on the command's critical path."""
+    code = (
+        "import sys, clotho_mission.cli.plan_plots as p\n"
+        "p._import_drawing()\n"
+        "heavy = ('scipy', 'shapely', 'ortools', 'pyproj', 'pymavlink', 'pydantic')\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy"
+        " or (m.startswith('clotho_mission.') and m.split('.')[1] not in ('cli', 'report',"
+        " 'formats'))))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]", done.stdout

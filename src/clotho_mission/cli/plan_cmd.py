@@ -19,6 +19,7 @@ else:  # rich is imported when a command first builds one (cli.lazy_rich)
 # The pipeline pulls in OR-Tools, shapely and matplotlib: imported when the command runs, so
 # that `clotho-mission --help` and the other commands start quickly.
 if TYPE_CHECKING:
+    from clotho_mission.cli.plan_plots import PlanPlots
     from clotho_mission.fleet_paths import PendingPaths
     from clotho_mission.pipeline import PlanRun
     from clotho_mission.scenario.model import Scenario
@@ -56,38 +57,49 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from clotho_mission.cli.plan_plots import PlanPlots
     from clotho_mission.cli.scenario_aside import ScenarioAside
 
     if args.workers is not None and args.workers < 1:
         Console(stderr=True).print(f"error: --workers must be at least 1, got {args.workers}")
         return 2
-    # a forked child reads and validates the scenario (pydantic, YAML) while this process
-    # imports the planner (numpy, scipy, shapely); nothing later needs pydantic or YAML
-    reading = ScenarioAside(args.scenario, parallel=args.workers != 1)
-    from clotho_mission.fleet_paths import start_fleet_paths
+    # the plots' child is forked first, holding nothing of the planner, and imports matplotlib
+    # while this process imports the planner (--workers 1: nothing forked, drawn here)
+    plots = None if args.no_plots else PlanPlots(Path(args.out), parallel=args.workers != 1)
+    try:
+        # a forked child reads and validates the scenario (pydantic, YAML) while this process
+        # imports the planner (numpy, scipy, shapely); nothing later needs pydantic or YAML
+        reading = ScenarioAside(args.scenario, parallel=args.workers != 1)
+        from clotho_mission.fleet_paths import start_fleet_paths
 
-    scenario = reading.result()
-    # the planning processes start first (forked before any other thread runs, holding only what
-    # planning needs) and plan while this process imports the rest of the pipeline
-    with start_fleet_paths(scenario, args.workers) as planning:
-        # rich too is imported while the aircraft plan
-        return _run(args, scenario, planning, Console(stderr=True))
+        scenario = reading.result()
+        # the planning processes start next (forked before any other thread runs, holding only
+        # what planning needs) and plan while this process imports the rest of the pipeline
+        with start_fleet_paths(scenario, args.workers) as planning:
+            # rich too is imported while the aircraft plan
+            return _run(args, scenario, planning, plots, Console(stderr=True))
+    finally:
+        if plots is not None:
+            plots.close()  # stops the child if the run ended before its plots were collected
 
 
 def _run(
-    args: argparse.Namespace, scenario: Scenario, planning: PendingPaths, err: Console
+    args: argparse.Namespace,
+    scenario: Scenario,
+    planning: PendingPaths,
+    plots: PlanPlots | None,
+    err: Console,
 ) -> int:
+    from functools import partial
+
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from clotho_mission.cli.plan_plots import PlanPlots
     from clotho_mission.forked import Forked
     from clotho_mission.formats.fleet_plan import write_fleet_plan
     from clotho_mission.formats.outputs import write_outputs
     from clotho_mission.pipeline import run_pipeline
 
     out = Path(args.out)
-    # --workers 1: nothing forked, the plots too are drawn here
-    plots = None if args.no_plots else PlanPlots(out, scenario, parallel=args.workers != 1)
     with Progress(
         TextColumn("{task.description:<14}"),
         BarColumn(),
@@ -107,40 +119,31 @@ def _run(
                 tasks[stage] = bar.add_task(stage, total=total, note="")
             bar.update(tasks[stage], completed=done, total=total, note=note, refresh=True)
 
-        try:
-            result = run_pipeline(
-                scenario,
-                progress,
-                workers=args.workers,
-                planning=planning,
-                on_paths=None if plots is None else plots.on_paths,
-                on_timing=None if plots is None else plots.on_timing,
-            )
-        except BaseException:
-            if plots is not None:
-                plots.close()
-            raise
-    try:
-        # fleet_plan.json is written by a forked helper while this process writes the rest
-        # (the same function either way: the same bytes)
-        writing = Forked(
-            args.workers != 1, lambda: write_fleet_plan(out / "fleet_plan.json", result.plan)
+        result = run_pipeline(
+            scenario,
+            progress,
+            workers=args.workers,
+            planning=planning,
+            on_paths=None if plots is None else partial(plots.on_paths, scenario),
+            on_timing=None if plots is None else partial(plots.on_timing, scenario),
         )
-        written = [out / "fleet_plan.json"]
-        try:
-            if result.ok:
-                written += write_outputs(out, result.plan, source=str(out / "fleet_plan.json"))
-        except BaseException:
-            writing.close()
-            raise
-        writing.result()
-        if plots is not None:
-            # paths.png, distances.png, speeds.png, accelerations.png (paper Figs 3, 5, 6, 7),
-            # drawn by a helper process meanwhile (cli.plan_plots)
-            written += plots.finish()
-    finally:
-        if plots is not None:
-            plots.close()
+    # fleet_plan.json is written by a forked helper while this process writes the rest
+    # (the same function either way: the same bytes)
+    writing = Forked(
+        args.workers != 1, lambda: write_fleet_plan(out / "fleet_plan.json", result.plan)
+    )
+    written = [out / "fleet_plan.json"]
+    try:
+        if result.ok:
+            written += write_outputs(out, result.plan, source=str(out / "fleet_plan.json"))
+    except BaseException:
+        writing.close()
+        raise
+    writing.result()
+    if plots is not None:
+        # paths.png, distances.png, speeds.png, accelerations.png (paper Figs 3, 5, 6, 7),
+        # drawn by a helper process meanwhile (cli.plan_plots; an error ends it in run())
+        written += plots.finish()
     summary = _summary(result)
     written.append(_report(out, result, summary))
     if args.json:
@@ -200,7 +203,9 @@ def _whole_flight_lines(result: PlanRun) -> list[str]:
     if not result.whole_flight:
         return []
     lines = ["## Whole flight: closest approach per pair of phases", ""]
-    lines.append("| phases | " + " | ".join(f"{w.model} m | pair" for w in result.whole_flight) + " |")
+    lines.append(
+        "| phases | " + " | ".join(f"{w.model} m | pair" for w in result.whole_flight) + " |"
+    )
     lines.append("|---|" + "---:|---|" * len(result.whole_flight))
     for key in sorted({k for w in result.whole_flight for k in w.per_phase}):
         cells = []
@@ -219,8 +224,12 @@ def _whole_flight_lines(result: PlanRun) -> list[str]:
             f"| {vid} | {'-' if hold is None else f'{hold.z:g}'} | "
             f"{f'{end.z:g}' if loiter else '-'} | {runouts} |"
         )
-    lines += ["| vehicle | hold altitude m | end loiter altitude m | run-out waypoints |",
-              "|---|---:|---:|---:|", *rows, ""]
+    lines += [
+        "| vehicle | hold altitude m | end loiter altitude m | run-out waypoints |",
+        "|---|---:|---:|---:|",
+        *rows,
+        "",
+    ]
     lines += [f"- placement: {n}" for n in result.placement_notes]
     return lines
 

@@ -1,17 +1,21 @@
 """The ``plan`` command's PNG plots, drawn by a forked child process while the pipeline goes on.
 
-paths.png needs only the paths, and distances.png, speeds.png and accelerations.png only the
-schedules: the pipeline hands them over as soon as they exist (``run_pipeline``'s ``on_paths`` and
-``on_timing``), and one forked child process draws them (importing matplotlib there) while this
-process deconflicts, builds the missions and verifies. The child returns each PNG's bytes and this
-process writes them, so the files are those the same functions draw in this process, byte for byte
-(the tests compare both ways).
+The child is forked when the command starts, before the planner is imported, and imports
+matplotlib while this process imports the planner (on a 2-core machine the second core is
+otherwise idle then; forked after the planning, the child's 0.4-0.5 s of importing matplotlib was
+on the command's critical path). paths.png needs only the paths, and distances.png, speeds.png
+and accelerations.png only the schedules: the pipeline hands them over as soon as they exist
+(``run_pipeline``'s ``on_paths`` and ``on_timing``), turned into plain values here (numpy arrays
+and strings: report.plot_data), so that the child needs
+no module of the planner (unpickling a Path or a Trajectory would import scipy, shapely and
+OR-Tools there). The child returns each PNG's bytes and this process writes them, so the files
+are those the same functions draw in this process, byte for byte (the tests compare both ways).
 
 The child is a plain ``os.fork`` with two pipes, not a process pool: a pool holds a thread in
 this process, and the later stages' helpers (``clotho_mission.forked``) fork only while no other
 thread runs, so with a pool they all ran in this process. The child is forked only while no other
-thread runs (a progress display runs one); a job that cannot be handed over then is drawn by
-:meth:`PlanPlots.finish`, in the child if a thread-free moment came, else here.
+thread runs (at the start, nothing else runs); if it cannot be, the plots are drawn by
+:meth:`PlanPlots.finish`, here.
 
 A plot the child could not draw (it raised, or the child died) is drawn again here by
 :meth:`PlanPlots.finish`, after a warning on stderr that says what the child reported: so an error
@@ -64,67 +68,77 @@ if hasattr(os, "register_at_fork"):
 
 
 def _render(name: str, args: tuple[Any, ...]) -> bytes:
-    """One PNG's bytes (in the child, or here)."""
-    if name == "paths":
-        from clotho_mission.report.path_plot import render_paths_png
+    """One PNG's bytes (in the child, or here), from plain values."""
+    from clotho_mission.report.path_plot import render_drawings_png
+    from clotho_mission.report.timing_plots import distance_curves_png, profile_png
 
-        return render_paths_png(*args)
-    from clotho_mission.report import timing_plots
+    renders: dict[str, Callable[..., bytes]] = {
+        "paths": render_drawings_png,
+        "distances": distance_curves_png,
+        "speeds": lambda curves: profile_png(curves, "speed"),
+        "accelerations": lambda curves: profile_png(curves, "acceleration"),
+    }
+    return renders[name](*args)
 
-    render: Callable[..., bytes] = getattr(timing_plots, f"{name}_png")
-    return render(*args)
+
+def _import_drawing() -> None:  # pragma: no cover - runs in the child
+    """What the child draws with, imported before any job comes (matplotlib, 0.4-0.5 s)."""
+    import clotho_mission.report.path_plot  # noqa: F401
+    import clotho_mission.report.timing_plots  # noqa: F401
 
 
 class PlanPlots:
-    """The four plots of one ``plan`` run, into ``out``. ``parallel=False`` draws them all in
-    :meth:`finish`, in this process (as the command did before; the tests compare the two)."""
+    """The four plots of one ``plan`` run, into ``out``: with ``parallel`` the child is forked
+    now (it imports matplotlib meanwhile); ``parallel=False`` draws them all in :meth:`finish`,
+    in this process (the tests compare the two)."""
 
-    def __init__(self, out: Path, scenario: Scenario, parallel: bool = True):
+    def __init__(self, out: Path, parallel: bool = True):
         self.out = out
-        self.scenario = scenario
-        self.parallel = parallel
         self._child: _PlotChild | None = None
         self._jobs: Jobs = {}
         self._paths: dict[str, PlannedPath] = {}
+        if parallel and hasattr(os, "fork") and threading.active_count() == 1:
+            self._child = _PlotChild()
 
     @property
     def handed_over(self) -> frozenset[str]:
         """The plots the child has been given (drawn there, unless it fails)."""
         return frozenset() if self._child is None else frozenset(self._child.sent)
 
-    def on_paths(self, paths: dict[str, PlannedPath]) -> None:
-        self._paths = paths
-        sc = self.scenario
-        vehicles = [(v.id, paths[v.id].path, paths[v.id].routes_used) for v in sc.vehicles]
-        self._add("paths", (vehicles, sc.zones, sc.name))
+    def on_paths(self, scenario: Scenario, paths: dict[str, PlannedPath]) -> None:
+        from clotho_mission.report.plot_data import drawings
 
-    def on_timing(self, timing: FleetTiming) -> None:
+        self._paths = paths
+        vehicles = [(v.id, paths[v.id].path, paths[v.id].routes_used) for v in scenario.vehicles]
+        self._add("paths", (*drawings(vehicles, scenario.zones), scenario.name))
+
+    def on_timing(self, scenario: Scenario, timing: FleetTiming) -> None:
+        from clotho_mission.report.plot_data import (
+            acceleration_curves,
+            mutual_distances,
+            speed_curves,
+        )
+
         paths = self._paths
         flights = []
-        for v in self.scenario.vehicles:
+        for v in scenario.vehicles:
             vt = timing.vehicle(v.id)
             if vt.trajectory:
                 flights.append((v.id, paths[v.id].path, vt.trajectory, vt.altitude_m))
-        safety = self.scenario.deconfliction.safety_distance_m
+        safety = scenario.deconfliction.safety_distance_m
         trajectories = {f[0]: f[2] for f in flights}
-        self._add("distances", (flights, safety))
-        self._add("speeds", (trajectories,))
-        self._add("accelerations", (trajectories,))
+        self._add("distances", (*mutual_distances(flights), safety))
+        self._add("speeds", (speed_curves(trajectories),))
+        self._add("accelerations", (acceleration_curves(trajectories),))
 
     def _add(self, name: str, args: tuple[Any, ...]) -> None:
         self._jobs[name] = args
         if name in ("paths", NAMES[-1]):  # the paths, or all three schedules' plots at once
             self._hand_over()
 
-    def _hand_over(self, fork: bool = True) -> None:
-        """Give the child every job it has not got, forking it first if ``fork`` and it can be
-        forked now."""
-        if not self.parallel:
-            return
+    def _hand_over(self) -> None:
+        """Give the child every job it has not got."""
         if self._child is None:
-            if not fork or not hasattr(os, "fork") or threading.active_count() > 1:
-                return
-            self._child = _PlotChild(dict(self._jobs))  # forked holding the jobs so far
             return
         new = {name: args for name, args in self._jobs.items() if name not in self._child.sent}
         if new:
@@ -134,7 +148,7 @@ class PlanPlots:
         """Wait for (or draw) every plot, write the PNGs atomically; their paths in NAMES order."""
         from clotho_mission.formats.atomic import write_bytes_atomic
 
-        self._hand_over(fork=False)  # no child yet: nothing else runs now, so draw them here
+        self._hand_over()
         drawn: dict[str, bytes] = {}
         try:
             if self._child is not None:
@@ -161,14 +175,14 @@ class PlanPlots:
 
 
 class _PlotChild:
-    """A forked process that draws the jobs it is forked with and those sent to it, then, once
+    """A forked process that imports what it draws with, draws the jobs sent to it, then, once
     this process closes the jobs pipe, sends back every PNG (or the traceback that stopped one).
 
     It writes nothing before the jobs pipe is closed, and this process reads nothing before it
     closes it: neither can wait for the other while both wait."""
 
-    def __init__(self, jobs: Jobs):
-        self.sent = set(jobs)
+    def __init__(self) -> None:
+        self.sent: set[str] = set()
         job_read, job_write = os.pipe()
         result_read, result_write = os.pipe()
         for fd in (job_write, result_write):
@@ -182,7 +196,7 @@ class _PlotChild:
         if pid == 0:  # pragma: no cover - the child
             os.close(job_write)
             os.close(result_read)
-            _child_main(jobs, job_read, result_write)
+            _child_main(job_read, result_write)
         os.close(job_read)
         os.close(result_write)
         _PARENT_ENDS.update((job_write, result_read))
@@ -246,11 +260,17 @@ class _PlotChild:
             self._jobs_fd = None
 
 
-def _child_main(jobs: Jobs, job_read: int, result_write: int) -> None:  # pragma: no cover
-    """The child: draw, read more jobs until the pipe closes, send every result, exit."""
+def _child_main(job_read: int, result_write: int) -> None:  # pragma: no cover
+    """The child: import, draw the jobs as they come until the pipe closes, send every result,
+    exit."""
     code = 1
     try:
         results: dict[str, tuple[bool, Any]] = {}
+        jobs: Jobs = {}
+        try:
+            _import_drawing()
+        except Exception:  # noqa: BLE001 - each job then reports it, and the parent draws
+            pass
         while True:
             for name, args in jobs.items():
                 try:

@@ -126,16 +126,20 @@ def as_commanded_check(plan: FleetPlan) -> dict[str, Any]:
         for p in commanded_pairs
     ]
     safety = plan.deconfliction.safety_distance_m
-    problems = [
-        f"as commanded, {p['a']} and {p['b']} come {p['min_m']:.2f} m apart at t = {p['t_s']:.1f} s "
-        f"(safety distance {safety:g} m)"
-        for p in pairs
-        if p["min_m"] < safety
-    ] + [
-        f"as commanded, a leg of {v['id']} cuts {-v['commanded_zone_clearance_m']:.2f} m into a zone"
-        for v in vehicles
-        if v["commanded_zone_clearance_m"] is not None and v["commanded_zone_clearance_m"] < 0
-    ] + sequencing
+    problems = (
+        [
+            f"as commanded, {p['a']} and {p['b']} come {p['min_m']:.2f} m apart at t = {p['t_s']:.1f} s "
+            f"(safety distance {safety:g} m)"
+            for p in pairs
+            if p["min_m"] < safety
+        ]
+        + [
+            f"as commanded, a leg of {v['id']} cuts {-v['commanded_zone_clearance_m']:.2f} m into a zone"
+            for v in vehicles
+            if v["commanded_zone_clearance_m"] is not None and v["commanded_zone_clearance_m"] < 0
+        ]
+        + sequencing
+    )
     return {
         "min_separation_m": None if math.isinf(commanded_min) else commanded_min,
         "pairs": pairs,
@@ -198,8 +202,11 @@ def verify_plan(
     for model in whole if whole is not None else whole_flight_check(plan):
         missing += [
             Violation(
-                "whole-flight", (hit.a, hit.b), f"{hit.message(safety)}, {model.model}",
-                hit.t_s, hit.place_en_m,
+                "whole-flight",
+                (hit.a, hit.b),
+                f"{hit.message(safety)}, {model.model}",
+                hit.t_s,
+                hit.place_en_m,
             )
             for hit in model.losses
         ]
@@ -211,7 +218,11 @@ def verify_plan(
     ]
     vehicles = [
         VerifyVehicle(
-            v.id, v.path, v.trajectory, v.altitude_m, v.aircraft,
+            v.id,
+            v.path,
+            v.trajectory,
+            v.altitude_m,
+            v.aircraft,
             plan_wind(plan).vector_at(v.altitude_m),
         )  # fmt: skip
         for v in plan.vehicles
@@ -408,5 +419,7 @@ def _print_whole_flight(console: Console, whole: list[WholeFlightReport]) -> Non
     console.print(table)
     for w in whole:
         for a in w.advice:
-            console.print(f"[yellow]advice[/] {a.message(w.safety_distance_m)}: launch them one "
-                          "at a time", highlight=False)
+            console.print(
+                f"[yellow]advice[/] {a.message(w.safety_distance_m)}: launch them one at a time",
+                highlight=False,
+            )

@@ -3,7 +3,6 @@ the arrival errors per vehicle, where the closest approaches happen, and one rep
 
 from __future__ import annotations
 
-import io
 from collections.abc import Mapping
 from pathlib import Path as FsPath
 
@@ -15,14 +14,13 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from clotho_mission.formats.atomic import write_bytes_atomic  # noqa: E402
+from clotho_mission.report.png import tight_png  # noqa: E402
 from clotho_mission.robustness.fleet import FleetModel  # noqa: E402
 from clotho_mission.robustness.flight import RunResults  # noqa: E402
 
 
 def _save(fig: Figure, path: FsPath) -> None:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    write_bytes_atomic(path, buf.getvalue())
+    write_bytes_atomic(path, tight_png(fig, dpi=110))
 
 
 def _paths(ax: object, fm: FleetModel) -> None:

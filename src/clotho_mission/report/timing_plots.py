@@ -2,15 +2,18 @@
 R_safe line (paper Fig. 6b), planned speeds (Fig. 7a) and accelerations (Fig. 7b).
 
 The ``*_png`` functions are pure (values in, bytes out); :func:`write_timing_plots` writes the
-three files atomically for the ``plan`` command.
+three files atomically. :func:`distance_curves_png` and :func:`profile_png` draw from plain arrays
+(report.plot_data), so that the
+``plan`` command's plot process, forked before the planner is imported, needs only numpy and
+matplotlib (cli.plan_plots).
 """
 
 from __future__ import annotations
 
-import io
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path as FsPath
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -20,41 +23,42 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from clotho_mission.formats.atomic import write_bytes_atomic  # noqa: E402
-from clotho_mission.geometry.path import Path  # noqa: E402
-from clotho_mission.timing.trajectory import Trajectory  # noqa: E402
+from clotho_mission.report.plot_data import (  # noqa: E402
+    acceleration_curves,
+    mutual_distances,
+    speed_curves,
+)
+from clotho_mission.report.png import tight_png  # noqa: E402
 
-#: (id, path, trajectory, altitude_m)
-Flight = tuple[str, Path, Trajectory, float]
+if TYPE_CHECKING:
+    from clotho_mission.report.plot_data import Flight
+    from clotho_mission.timing.trajectory import Trajectory
 
-
-def mutual_distances(
-    flights: Sequence[Flight], step_s: float = 0.05
-) -> tuple[np.ndarray, dict[tuple[str, str], np.ndarray]]:
-    """Times and every pair's 3-D distance (NaN once either aircraft has arrived)."""
-    t_end = max(f[2].arrival_s for f in flights)
-    t = np.arange(0.0, t_end + step_s, step_s)
-    xy = [f[2].positions(f[1], t).xy for f in flights]
-    out: dict[tuple[str, str], np.ndarray] = {}
-    for i in range(len(flights)):
-        for j in range(i + 1, len(flights)):
-            d = np.sqrt(np.sum((xy[i] - xy[j]) ** 2, axis=1) + (flights[i][3] - flights[j][3]) ** 2)
-            d[t > min(flights[i][2].arrival_s, flights[j][2].arrival_s)] = np.nan
-            out[(flights[i][0], flights[j][0])] = d
-    return t, out
+#: per vehicle id: times (s) and values
+Curves = Mapping[str, tuple[np.ndarray, np.ndarray]]
 
 
 def _png(fig: Figure) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
-    return buf.getvalue()
+    return tight_png(fig, dpi=120)
 
 
 def distances_png(
     flights: Sequence[Flight], safety_distance_m: float, y_max_m: float | None = None
 ) -> bytes:
-    """Fig. 6b: mutual distances over time, the safety distance as a dashed line. With many
-    pairs only the ten closest are labelled; the rest are drawn thin and grey."""
+    """Fig. 6b: mutual distances over time, the safety distance as a dashed line
+    (:func:`distance_curves_png` of :func:`mutual_distances`)."""
     t, pairs = mutual_distances(flights)
+    return distance_curves_png(t, pairs, safety_distance_m, y_max_m)
+
+
+def distance_curves_png(
+    t: np.ndarray,
+    pairs: Mapping[tuple[str, str], np.ndarray],
+    safety_distance_m: float,
+    y_max_m: float | None = None,
+) -> bytes:
+    """Fig. 6b from the times and each pair's distance. With many pairs only the ten closest
+    are labelled; the rest are drawn thin and grey."""
     fig = Figure(figsize=(8, 4.5))
     ax = fig.add_subplot()
     closest = sorted(
@@ -83,15 +87,16 @@ def distances_png(
     return _png(fig)
 
 
-def _profile_png(trajectories: Mapping[str, Trajectory], which: str) -> bytes:
+def profile_png(curves: Curves, which: str) -> bytes:
+    """Speeds (``which`` = "speed") or accelerations (anything else: drawn as steps, held on
+    each interval) of every vehicle over time."""
     fig = Figure(figsize=(8, 4))
     ax = fig.add_subplot()
-    for vid, tr in trajectories.items():
+    for vid, (t, y) in curves.items():
         if which == "speed":
-            t = tr.times(0.1)
-            ax.plot(t, tr.v_at(t), lw=1.2, label=vid)
+            ax.plot(t, y, lw=1.2, label=vid)
         else:  # ZOH acceleration: a step plot, held on each interval
-            ax.step(tr.t_s, tr.a_ms2, where="post", lw=1.2, label=vid)
+            ax.step(t, y, where="post", lw=1.2, label=vid)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("speed (m/s)" if which == "speed" else "acceleration (m/s²)")
     ax.set_title("Planned speeds" if which == "speed" else "Planned longitudinal accelerations")
@@ -99,7 +104,7 @@ def _profile_png(trajectories: Mapping[str, Trajectory], which: str) -> bytes:
     # beside the axes: loc="best" searches every sample of every curve
     ax.legend(
         fontsize=7,
-        ncol=2 if len(trajectories) > 5 else 1,
+        ncol=2 if len(curves) > 5 else 1,
         loc="upper left",
         bbox_to_anchor=(1.01, 1.0),
     )
@@ -108,12 +113,12 @@ def _profile_png(trajectories: Mapping[str, Trajectory], which: str) -> bytes:
 
 def speeds_png(trajectories: Mapping[str, Trajectory]) -> bytes:
     """Fig. 7a: planned speed of every aircraft over time."""
-    return _profile_png(trajectories, "speed")
+    return profile_png(speed_curves(trajectories), "speed")
 
 
 def accelerations_png(trajectories: Mapping[str, Trajectory]) -> bytes:
     """Fig. 7b: planned (zero-order-hold) acceleration of every aircraft over time."""
-    return _profile_png(trajectories, "acceleration")
+    return profile_png(acceleration_curves(trajectories), "acceleration")
 
 
 def write_timing_plots(
