@@ -233,3 +233,45 @@ def test_a_reversal_at_the_start_uses_split_tangent_turns_near_the_dubins_bound(
     assert bound <= planned.path.length_m <= bound + 60.0
     assert [r.kind for r in planned.routes_used].count("tangent") >= 2
     _assert_flyable(planned.path, FLEET_LIMITS, [], 0.0)
+
+
+def test_turns_tested_in_groups_get_the_answers_of_one_call_per_group(monkeypatch):
+    """The refinement tests the turns of many candidates in one call (``groups``): each group's
+    turns must be outlined with the point counts of a call of their own, so that the answers
+    are those of one call per group (which the refinement made before, and whose paths
+    test_planning_pinned records)."""
+    from clotho_mission.geometry.turns import turn_metrics
+    from clotho_mission.planning import tangents
+
+    zones, _ = _field(1)
+    checker = ZoneChecker.build(zones, 30.0)
+    rng = np.random.default_rng(7)
+    n = 600
+    q = np.column_stack([rng.uniform(800, 5200, n), rng.uniform(-1800, 1800, n)])
+    h_in = rng.uniform(-math.pi, math.pi, n)
+    h_out = h_in + rng.choice([-1.0, 1.0], n) * rng.uniform(0.05, math.radians(150), n)
+    offset, _ = turn_metrics(np.abs(h_out - h_in), FLEET_LIMITS)
+    p_in = q - offset[:, None] * np.column_stack([np.cos(h_in), np.sin(h_in)])
+    p_out = q + offset[:, None] * np.column_stack([np.cos(h_out), np.sin(h_out)])
+    groups = np.repeat(np.arange(n), rng.integers(1, 4, n))[:n]
+
+    outlined: dict[float, int] = {}  # each outlined turn's |delta| -> its number of points
+    real = tangents.turn_points
+
+    def recording(delta, limits, n_pts):
+        outlined.update({float(d): n_pts for d in delta})
+        return real(delta, limits, n_pts)
+
+    monkeypatch.setattr(tangents, "turn_points", recording)
+    together = tangents.turns_clear(checker, FLEET_LIMITS, h_in, h_out, q, p_in, p_out, groups)
+    points_together, outlined = outlined, {}
+    alone = np.empty(n, dtype=bool)
+    for g in np.unique(groups):
+        m = groups == g
+        alone[m] = tangents.turns_clear(
+            checker, FLEET_LIMITS, h_in[m], h_out[m], q[m], p_in[m], p_out[m]
+        )
+    assert len(points_together) > 60 and len(set(points_together.values())) > 3
+    assert points_together == outlined
+    assert 50 < int((~together).sum()) < n - 50  # both answers are exercised
+    assert np.array_equal(together, alone)

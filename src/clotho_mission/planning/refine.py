@@ -163,35 +163,82 @@ class _Problem:
         if self.checker.empty:
             return True
         self.checks += 1
-        heads, off = geo["heads"], geo["offset"]
-        u_in = np.stack([np.cos(heads[:-1]), np.sin(heads[:-1])], axis=-1)
-        u_out = np.stack([np.cos(heads[1:]), np.sin(heads[1:])], axis=-1)
-        p_in = q - off[:, None] * u_in
-        p_out = q + off[:, None] * u_out
-        keys = [(*q[k], heads[k], heads[k + 1]) for k in range(len(q))]
-        new = [k for k, key in enumerate(keys) if key not in self._turns]
-        if new:
-            idx = np.array(new)
-            ok = turns_clear(
-                self.checker, self.limits, heads[idx], heads[idx + 1], q[idx], p_in[idx], p_out[idx]
-            )
-            self._turns.update({keys[k]: bool(v) for k, v in zip(new, ok)})
+        turns, lines = self._pieces(q[None], geo["heads"][None], geo["offset"][None])
+        keys = self._test_turns(turns[0], np.zeros(len(q), dtype=np.int64))
         if not all(self._turns[key] for key in keys):
             return False
-        starts = np.concatenate([self.base.a[None, :], p_out])
-        ends = np.concatenate([p_in, self.base.b[None, :]])
-        keys = [(*starts[k], *ends[k]) for k in range(len(starts))]
-        new = [
-            k
-            for k, key in enumerate(keys)
-            if key not in self._lines and math.hypot(*(ends[k] - starts[k])) > 1e-9
-        ]
+        return all(self._lines.get(key, True) for key in self._test_lines(lines[0]))
+
+    def prefetch(self, candidates: Sequence[tuple[NDArray[np.float64], dict]]) -> None:
+        """Test, in one batch, every turn and straight piece of ``candidates`` (points, geometry;
+        all with the same number of points) not tested yet, and remember the answers:
+        :meth:`clear` then finds them. Not counted in ``checks`` (the search counts the tests it
+        makes). The turns new to each candidate are outlined as a call of their own would
+        outline them (``groups`` of tangents.turns_clear), so prefetching changes no answer,
+        only how many calls the tests take (a call cost about 0.5 ms however few turns it
+        tested: 706 calls for zone field 1's eight aircraft, 173 with prefetching)."""
+        if self.checker.empty or not candidates:
+            return
+        qs = np.stack([c[0] for c in candidates])
+        heads = np.stack([c[1]["heads"] for c in candidates])
+        offsets = np.stack([c[1]["offset"] for c in candidates])
+        turns, lines = self._pieces(qs, heads, offsets)
+        m, n = qs.shape[0], qs.shape[1]
+        self._test_turns(turns.reshape(m * n, -1), np.repeat(np.arange(m), n))
+        self._test_lines(lines.reshape(m * (n + 1), -1))
+
+    def _pieces(
+        self, qs: NDArray[np.float64], heads: NDArray[np.float64], offsets: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Of candidates (m, n, 2) with their headings (m, n + 1) and turn offsets (m, n): each
+        turn as (Q, heading in, heading out, T_in, T_out) (m, n, 8), and each straight piece
+        as (start, end) (m, n + 1, 4): A to the first turn, between turns, the last to B."""
+        h_in, h_out = heads[:, :-1], heads[:, 1:]
+        p_in = qs - offsets[..., None] * np.stack([np.cos(h_in), np.sin(h_in)], axis=-1)
+        p_out = qs + offsets[..., None] * np.stack([np.cos(h_out), np.sin(h_out)], axis=-1)
+        m = qs.shape[0]
+        starts = np.concatenate([np.broadcast_to(self.base.a, (m, 1, 2)), p_out], axis=1)
+        ends = np.concatenate([p_in, np.broadcast_to(self.base.b, (m, 1, 2))], axis=1)
+        turns = np.concatenate([qs, h_in[..., None], h_out[..., None], p_in, p_out], axis=-1)
+        return turns, np.concatenate([starts, ends], axis=-1)
+
+    def _test_turns(
+        self, rows: NDArray[np.float64], groups: NDArray[np.int64]
+    ) -> list[tuple[float, ...]]:
+        """Test the turns (rows of :meth:`_pieces`) not remembered yet; their memo keys."""
+        keys = [tuple(r[:4]) for r in rows.tolist()]
+        new: dict[tuple[float, ...], int] = {}
+        for i, key in enumerate(keys):
+            if key not in self._turns and key not in new:
+                new[key] = i
         if new:
-            idx = np.array(new)
-            lines = shapely.linestrings(np.stack([starts[idx], ends[idx]], axis=1))
+            idx = np.fromiter(new.values(), dtype=np.int64, count=len(new))
+            r = rows[idx]
+            ok = turns_clear(
+                self.checker, self.limits, r[:, 2], r[:, 3], r[:, 0:2], r[:, 4:6], r[:, 6:8],
+                groups[idx],
+            )  # fmt: skip
+            self._turns.update(zip(new, ok.tolist()))
+        return keys
+
+    def _test_lines(self, rows: NDArray[np.float64]) -> list[tuple[float, ...]]:
+        """Test the straight pieces (rows of :meth:`_pieces`) not remembered yet (a piece of
+        zero length is none); their memo keys."""
+        keys = [tuple(r) for r in rows.tolist()]
+        new: dict[tuple[float, ...], int] = {}
+        for i, key in enumerate(keys):
+            if key not in self._lines and key not in new:
+                new[key] = i
+        if new:
+            idx = np.fromiter(new.values(), dtype=np.int64, count=len(new))
+            r = rows[idx]
+            real = np.hypot(r[:, 2] - r[:, 0], r[:, 3] - r[:, 1]) > 1e-9
+            lines = shapely.linestrings(np.stack([r[real, 0:2], r[real, 2:4]], axis=1))
             hit = shapely.intersects(lines, self.checker.line_check)
-            self._lines.update({keys[k]: not bool(h) for k, h in zip(new, hit)})
-        return all(self._lines.get(key, True) for key in keys)
+            self._lines.update(
+                (key, not h) for key, h in zip((k for k, f in zip(new, real) if f), hit.tolist())
+            )
+        return keys
 
     def path(self, q: NDArray[np.float64], geo: dict) -> Path:
         heads, off = geo["heads"], geo["offset"]
@@ -276,6 +323,14 @@ def refine_path(
         # ahead changes nothing; only those the search reaches count as evaluations)
         firsts_q = _points_many(problem, x[None, :] + step * np.stack(directions), len(q))
         firsts = problem.geometries(firsts_q, sides)
+        # their clearance too, in one batch, for those that would shorten the path
+        problem.prefetch(
+            [
+                (firsts_q[k], g)
+                for k, g in enumerate(firsts)
+                if g is not None and g["length"] < best - _MIN_GAIN_M
+            ]
+        )
         for k, direction in enumerate(directions):
             # the first direction that shortens the path is followed while it does, doubling
             # the step; then the directions are recomputed

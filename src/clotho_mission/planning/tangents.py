@@ -358,11 +358,17 @@ def turns_clear(
     q: NDArray[np.float64],
     p_in: NDArray[np.float64],
     p_out: NDArray[np.float64],
+    groups: NDArray[np.int_] | None = None,
 ) -> NDArray[np.bool_]:
     """Which turns (any headings) stay out of every grown zone: the turn lies in its triangle
     (T_in, Q, T_out), so only turns whose triangle meets a zone (one STRtree query) get the exact
     test of their outline (chords with a sagitta below OUTLINE_SAGITTA_M, vectorised points from
-    :func:`~clotho_mission.geometry.turns.turn_points`) against the zones grown by that sagitta."""
+    :func:`~clotho_mission.geometry.turns.turn_points`) against the zones grown by that sagitta.
+
+    Turns tested together are outlined with the same number of points (enough for the longest
+    of them). ``groups`` (one id per turn) tests several sets at once with the point counts each
+    set would have had in a call of its own (each at most 1024 turns whose triangle meets a
+    zone): one call instead of one per set, the same answers."""
     n = q.shape[0]
     ok = np.ones(n, dtype=bool)
     if checker.empty or n == 0:
@@ -383,10 +389,26 @@ def turns_clear(
     cand, zone_idx, length = near[hit_tri][order], zone_idx[order], length[order]
     step = math.sqrt(8.0 * OUTLINE_SAGITTA_M / limits.kappa_max)
     hit = np.zeros(cand.size, dtype=bool)
-    for lo in range(0, cand.size, _BATCH):
-        sl = slice(lo, lo + _BATCH)
+    batches: list[tuple[slice | NDArray[np.intp], int]]
+    if groups is None:
+        batches = [
+            (
+                slice(lo, lo + _BATCH),
+                int(math.ceil(float(length[lo : lo + _BATCH].max()) / step)) + 2,
+            )
+            for lo in range(0, cand.size, _BATCH)
+        ]
+    else:
+        group = np.asarray(groups)[cand]
+        top = np.zeros(int(group.max()) + 1)
+        np.maximum.at(top, group, length)
+        n_of = np.ceil(top[group] / step).astype(np.int64) + 2
+        batches = []
+        for count in np.unique(n_of):
+            idx = np.nonzero(n_of == count)[0]
+            batches += [(idx[lo : lo + _BATCH], int(count)) for lo in range(0, idx.size, _BATCH)]
+    for sl, n_pts in batches:
         c = cand[sl]
-        n_pts = int(math.ceil(float(length[sl].max()) / step)) + 2
         pts = turn_points(np.abs(delta[c]), limits, n_pts)
         pts[..., 1] *= np.sign(delta[c])[:, None]
         cos_h, sin_h = np.cos(heading_in[c])[:, None], np.sin(heading_in[c])[:, None]
