@@ -91,4 +91,4 @@ def test_plan_wall_suite_times_the_whole_command_by_stage():
     assert all(s > 0 for s in stages)
     assert abs(sum(stages) + row["other_s"] - row["wall_s"]) < 0.01
     assert row["other_s"] > 0 and row["with_plots_s"] > 0
-    assert row["goal_met"] == (row["wall_s"] <= 3.0)
+    assert row["goal_met"] == (row["with_plots_s"] <= 3.0)  # the default command, plots and all

@@ -10,7 +10,8 @@ those imports too.
 
 Cases: the seeded zone-field fleets of the peer suite (8 aircraft among 4 zones; ``--seed`` /
 ``--fleets``) and the paper's 10-aircraft corridor (missions/paper_case4_10uav.yaml). Goal
-(issue 10): the whole ``plan`` of an 8-aircraft fleet in <= 3 s on a 2-core machine.
+(issue 10): the whole ``plan`` of an 8-aircraft fleet in <= 3 s on a 2-core machine, judged on
+the default command (with its plots, ``with_plots_s``).
 """
 
 from __future__ import annotations
@@ -63,8 +64,9 @@ def _row(name: str, scenario: FsPath, work: FsPath, options: BenchOptions) -> di
         for k in range(max(1, options.repeat))
     )
     row["ok"] = bool(summary["ok"])
-    # the goal is stated for 8-aircraft fleets only; other sizes have none (None, not "met")
-    row["goal_met"] = wall_s <= GOAL_WALL_S if row["aircraft"] == 8 else None
+    # the goal is stated for 8-aircraft fleets only; other sizes have none (None, not "met"). It
+    # is judged on the command as a user runs it: the default, with the plots
+    row["goal_met"] = row["with_plots_s"] <= GOAL_WALL_S if row["aircraft"] == 8 else None
     return {k: round(v, 3) if isinstance(v, float) else v for k, v in row.items()}
 
 
@@ -90,7 +92,8 @@ def run(options: BenchOptions) -> list[BenchTable]:
             columns=(*columns, "with_plots_s", "goal_met"),
             rows=rows,
             notes=[
-                f"goal: an 8-aircraft plan <= {GOAL_WALL_S:g} s wall (issue 10); planning runs "
+                f"goal: an 8-aircraft plan <= {GOAL_WALL_S:g} s wall, the default command with "
+                "its plots (issue 10: goal_met); planning runs "
                 "from the start of the planning processes (the rest of the imports happen "
                 "meanwhile); other = start-up, imports before that, scenario and files; "
                 "with_plots = the same with the PNG plots (best of repeat)"
