@@ -14,19 +14,16 @@ import numpy as np
 import pytest
 
 from clotho_mission.fleet import release_core as core
+from clotho_mission.fleet import release_timing as timing
 from clotho_mission.fleet.release_core import (
-    MAX_RETIME_S,
     REFINE_LEAD_S,
     SCHEDULE_LEAD_S,
     Observation,
-    Observe,
-    Observed,
     PlannedRelease,
     Refusal,
-    Release,
     ReleaseGeometry,
-    Tick,
 )
+from clotho_mission.fleet.release_timing import MAX_RETIME_S, Observe, Observed, Release, Tick
 from clotho_mission.flight.release_model import Hold, PhaseTable, PursuitModel, time_to_pass
 from clotho_mission.geo.frame import EnuFrame
 from clotho_mission.scenario.model import Origin
@@ -95,19 +92,19 @@ def schedule(vids: list[str], at_utc_s: float | None = None):
     return geometries, core.choose(prediction, NOW, at_utc_s, 1.0)
 
 
-def drive(state: core.Timing, read) -> tuple[list[tuple[str, float]], Release]:
+def drive(state: timing.Timing, read) -> tuple[list[tuple[str, float]], Release]:
     """Run one vehicle's timing machine as an adapter would, on a clock that jumps to each wake:
     the commands seen (with the time) and the release."""
     seen = []
     while True:
-        now = core.next_wake_s(state)
+        now = timing.next_wake_s(state)
         assert now is not None
-        state, commands = core.step(state, Tick(now))
+        state, commands = timing.step(state, Tick(now))
         for command in commands:
             seen.append((type(command).__name__, now))
             if isinstance(command, Release):
                 return seen, command
-            state, more = core.step(state, Observed(read(now)))
+            state, more = timing.step(state, Observed(read(now)))
             assert more == []
 
 
@@ -119,7 +116,7 @@ def test_a_timed_fleet_is_released_at_its_computed_instants_and_passes_a_togethe
         assert plan.row.predicted_a_utc_s == t0
         # no release before the schedule's lead and the first refinement
         assert plan.row.release_at_utc_s >= NOW + SCHEDULE_LEAD_S + REFINE_LEAD_S
-        state = core.start_timing(vid, plan, geometries[vid], 1.0)
+        state = timing.start_timing(vid, plan, geometries[vid], 1.0)
         seen, release = drive(state, lambda t, v=vid: observe(v, t))
         release_at = release.release_at_utc_s
         # read 10 s and 3 s before the release, then released at the (re-timed) instant
@@ -148,29 +145,29 @@ def test_an_at_the_fleet_cannot_make_refuses_every_vehicle_by_name():
 
 def test_the_tick_before_the_instant_releases_nothing_and_the_instant_releases():
     plan = _plan(release_at=500.0, t0=525.0, refine=False)  # nothing to refine from
-    state = core.start_timing("uav1", plan, geometry("uav1"), 1.0)
-    state, commands = core.step(state, Tick(499.999))
-    assert commands == [] and core.next_wake_s(state) == 500.0
-    state, commands = core.step(state, Tick(500.0))
-    assert commands == [Release("uav1", 500.0, 525.0, 25.0, 1.0)]
-    assert core.next_wake_s(state) is None
+    state = timing.start_timing("uav1", plan, geometry("uav1"), 1.0)
+    state, commands = timing.step(state, Tick(499.999))
+    assert commands == [] and timing.next_wake_s(state) == 500.0
+    state, commands = timing.step(state, Tick(500.0))
+    assert commands == [Release("uav1", 500.0, 525.0, 25.0, 1.0, 500.0, ())]
+    assert timing.next_wake_s(state) is None
     with pytest.raises(ValueError, match="after the release"):
-        core.step(state, Tick(501.0))
+        timing.step(state, Tick(501.0))
 
 
 def test_fresh_readings_are_asked_for_at_the_refine_leads_in_vehicle_seconds():
     plan = _plan(release_at=500.0, t0=525.0)
-    state = core.start_timing("uav1", plan, geometry("uav1"), 10.0)  # SITL at speed-up 10
-    assert core.next_wake_s(state) == pytest.approx(499.0)  # 10 vehicle s before
-    state, commands = core.step(state, Tick(499.0))
+    state = timing.start_timing("uav1", plan, geometry("uav1"), 10.0)  # SITL at speed-up 10
+    assert timing.next_wake_s(state) == pytest.approx(499.0)  # 10 vehicle s before
+    state, commands = timing.step(state, Tick(499.0))
     assert commands == [Observe("uav1")]
     with pytest.raises(ValueError, match="awaited"):
-        core.step(state, Tick(499.1))
-    state, _ = core.step(state, Observed(None))  # none came: the release stays where it was
+        timing.step(state, Tick(499.1))
+    state, _ = timing.step(state, Observed(None))  # none came: the release stays where it was
     assert state.release_at_utc_s == 500.0
-    assert core.next_wake_s(state) == pytest.approx(499.7)  # 3 vehicle s before
+    assert timing.next_wake_s(state) == pytest.approx(499.7)  # 3 vehicle s before
     with pytest.raises(ValueError, match="nobody asked for"):
-        core.step(state, Observed(None))
+        timing.step(state, Observed(None))
 
 
 # Re-timing, against arithmetic: with the same time to A from every point of the circle, the only
@@ -194,12 +191,12 @@ def _retimed(error_s: float, time_scale: float = 1.0) -> float:
     t0 = 1_100.0
     planned = t0 - (TIME_TO_A_S + error_s) / time_scale
     plan = _plan(planned, t0)
-    state = core.start_timing("uav1", plan, geometry("uav1"), time_scale)
-    wake = core.next_wake_s(state)
+    state = timing.start_timing("uav1", plan, geometry("uav1"), time_scale)
+    wake = timing.next_wake_s(state)
     assert wake is not None
-    state, commands = core.step(state, Tick(wake))
+    state, commands = timing.step(state, Tick(wake))
     assert commands == [Observe("uav1")]
-    state, _ = core.step(state, Observed(observe("uav1", wake)))
+    state, _ = timing.step(state, Observed(observe("uav1", wake)))
     return (state.release_at_utc_s - planned) * time_scale
 
 
@@ -214,6 +211,26 @@ def test_retiming_is_bounded_by_max_retime():
     assert _retimed(MAX_RETIME_S + 1.0) == 0.0
     assert _retimed(-(MAX_RETIME_S + 1.0)) == 0.0
     assert _retimed(MAX_RETIME_S + 0.5, time_scale=10.0) == 0.0
+
+
+def test_the_release_reports_every_correction_asked_for_and_whether_it_was_made():
+    """What the operator (and a flight's report) needs to tell a stale release from a late
+    reading: the schedule's instant, then per re-reading the move it asked for and whether the
+    move was made."""
+    t0 = 1_100.0
+    for error_s, applied in ((1.5, True), (MAX_RETIME_S + 1.0, False)):
+        planned = t0 - (TIME_TO_A_S + error_s)
+        state = timing.start_timing("uav1", _plan(planned, t0), geometry("uav1"), 1.0)
+        _, release = drive(state, lambda t: observe("uav1", t))
+        assert release.planned_release_at_utc_s == planned
+        first, second = release.corrections
+        assert (first.lead_s, second.lead_s) == (10.0, 3.0)
+        assert first.moved_s == pytest.approx(error_s, abs=0.06) and first.applied is applied
+        if applied:  # the second reading finds the release on time: (almost) nothing to move
+            assert abs(second.moved_s) < 0.06 and second.applied
+            assert release.release_at_utc_s == pytest.approx(planned + error_s, abs=0.06)
+        else:  # refused again: released at the schedule's instant
+            assert not second.applied and release.release_at_utc_s == planned
 
 
 def test_a_vehicle_not_circling_is_refused_by_name_and_none_released_without_partial():
@@ -250,8 +267,9 @@ def test_a_release_at_is_observed_shortly_before_not_now():
     assert at - 300.0 < when < at - SCHEDULE_LEAD_S
 
 
-def test_the_core_has_no_threads_links_or_clocks():
-    source = Path(core.__file__).read_text(encoding="utf-8")
+@pytest.mark.parametrize("module", [core, timing])
+def test_the_core_has_no_threads_links_or_clocks(module):
+    source = Path(module.__file__).read_text(encoding="utf-8")
     imported = set()
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
@@ -260,7 +278,8 @@ def test_the_core_has_no_threads_links_or_clocks():
             imported.add(node.module)
     impure = {"threading", "concurrent", "socket", "time", "asyncio", "pymavlink", "select"}
     assert not {m for m in imported if m.split(".")[0] in impure}
-    assert not {m for m in imported if m.startswith(("clotho_mission.mavlink", "clotho_mission.fleet"))}  # fmt: skip
+    pure_core = ("clotho_mission.fleet.release_core",)  # the schedule, which the machine reads
+    assert not {m for m in imported if m.startswith(("clotho_mission.mavlink", "clotho_mission.fleet")) and m not in pure_core}  # fmt: skip
 
 
 def test_a_steep_stretch_of_the_arrival_curve_is_kept_and_a_flip_is_not():

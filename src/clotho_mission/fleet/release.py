@@ -37,6 +37,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from clotho_mission.errors import ClothoError, MissionError
 from clotho_mission.fleet import release_core as core
+from clotho_mission.fleet import release_timing as timing
 from clotho_mission.fleet.clock import Clock, SystemClock
 from clotho_mission.fleet.config import FleetConfig, VehicleConfig
 from clotho_mission.fleet.links import LinkOpener, LinkPool, confirm_target
@@ -45,7 +46,6 @@ from clotho_mission.fleet.release_core import (
     CIRCLING_POLL_S,
     CIRCLING_WAIT_S,
     COMMAND_LATENCY_S,
-    MAX_RETIME_S,
     REFINE_LEADS_S,
     Observation,
     PlannedRelease,
@@ -53,6 +53,7 @@ from clotho_mission.fleet.release_core import (
     eas_to_tas,
 )
 from clotho_mission.fleet.release_items import release_geometry, release_item, release_target
+from clotho_mission.fleet.release_timing import MAX_RETIME_S, Correction
 from clotho_mission.fleet.release_wind import wind_vector
 from clotho_mission.fleet.runner import (
     check_autopilot,
@@ -104,6 +105,9 @@ class ReleaseResult:
     #: ... its predicted flight from the release to A (vehicle s) and d arrival / d release there
     time_to_a_s: float | None = None
     sensitivity: float | None = None
+    #: the schedule's release instant, and the corrections fresh positions asked for before it
+    planned_release_at_utc_s: float | None = None
+    corrections: tuple[Correction, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -116,6 +120,11 @@ class ReleaseResult:
             "predicted_a_utc_s": self.predicted_a_utc_s,
             "time_to_a_s": self.time_to_a_s,
             "sensitivity": self.sensitivity,
+            "planned_release_at_utc_s": self.planned_release_at_utc_s,
+            "corrections": [
+                {"lead_s": c.lead_s, "moved_s": c.moved_s, "applied": c.applied}
+                for c in self.corrections
+            ],
             "error": self.error,
         }
 
@@ -138,9 +147,7 @@ def read_global_position(link: Any, sysid: int, compid: int, clock: Clock) -> Ob
     for name in ("GLOBAL_POSITION_INT", "WIND"):
         link.drain(source_system=sysid, source_component=compid, types=(name,))
     for message_id in (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, apm.MAVLINK_MSG_ID_WIND):
-        link.send_command_long(
-            sysid, compid, mavlink.MAV_CMD_REQUEST_MESSAGE, (float(message_id),)
-        )
+        link.send_command_long(sysid, compid, mavlink.MAV_CMD_REQUEST_MESSAGE, (float(message_id),))
     msg = link.recv(
         ("GLOBAL_POSITION_INT",),
         source_system=sysid,
@@ -301,7 +308,7 @@ def _refused(
     }
 
 
-def _send(p: _Prepared, clock: Clock, **extra: float | None) -> ReleaseResult:
+def _send(p: _Prepared, clock: Clock, **extra: Any) -> ReleaseResult:
     """Set the current item, return the outcome (never raises)."""
     vid = p.vehicle.id
     sent_at = clock.time()
@@ -433,12 +440,12 @@ class _Timed:
     def _release_one(self, p: _Prepared, plan: core.Plan) -> ReleaseResult:
         """Run one vehicle's timing machine on the clock: wait, re-read, re-time, send."""
         assert p.geometry is not None
-        state = core.start_timing(p.vehicle.id, plan, p.geometry, self.time_scale)
+        state = timing.start_timing(p.vehicle.id, plan, p.geometry, self.time_scale)
         while True:
-            wait_until(core.next_wake_s(state), self.clock)
-            state, commands = core.step(state, core.Tick(self.clock.time()))
+            wait_until(timing.next_wake_s(state), self.clock)
+            state, commands = timing.step(state, timing.Tick(self.clock.time()))
             for command in commands:
-                if isinstance(command, core.Release):
+                if isinstance(command, timing.Release):
                     return _send(
                         p,
                         self.clock,
@@ -446,12 +453,14 @@ class _Timed:
                         predicted_a_utc_s=command.predicted_a_utc_s,
                         time_to_a_s=command.time_to_a_s,
                         sensitivity=command.sensitivity,
+                        planned_release_at_utc_s=command.planned_release_at_utc_s,
+                        corrections=command.corrections,
                     )
                 try:
                     obs = self._read(p.vehicle.id, p)
                 except ClothoError:
                     obs = None  # keep the last estimate
-                state, _ = core.step(state, core.Observed(obs))
+                state, _ = timing.step(state, timing.Observed(obs))
 
 
 def wait_until(at_utc_s: float | None, clock: Clock) -> None:

@@ -12,9 +12,7 @@ daemon can drive the same core for its one vehicle.
 * the schedule: from each vehicle's observed position on its hold and the pursuit model of
   :mod:`clotho_mission.flight.release_model`, the earliest common passage of A, T0 (or the
   requested ``--at``), and each vehicle's release instant (:func:`predict`, :func:`choose`);
-* the timing of one vehicle's release: a state machine (:class:`Timing`, :func:`step`) from
-  (state, event: :class:`Tick` at time t | :class:`Observed`) to (state, commands), which asks for
-  fresh positions shortly before the release and re-times it (bounded by :data:`MAX_RETIME_S`).
+* the timing of one vehicle's release, a state machine, is :mod:`.release_timing`'s.
 
 Times are fleet-clock Unix seconds; ``time_scale`` is vehicle seconds per fleet-clock second.
 """
@@ -39,7 +37,6 @@ from clotho_mission.flight.release_model import (
     earliest_common_arrival,
     hold_turn_s,
     loiter_period_s,
-    retime_release,
     schedule_for,
 )
 from clotho_mission.geo.frame import EnuFrame
@@ -62,8 +59,6 @@ CIRCLING_WAIT_S = 60.0
 CIRCLING_POLL_S = 2.0
 #: fleet-clock s a release may be off (threads, link): the least moved by it are preferred
 RELEASE_ERROR_S = 0.5
-#: the largest correction (vehicle seconds) a fresh position may make to a release
-MAX_RETIME_S = 3.0
 #: fleet-clock seconds from our release instant to the autopilot acting on it (threads, link,
 #: the autopilot's loop): under 0.02 s at SITL speedup 10 (no bias left in 45 releases)
 COMMAND_LATENCY_S = 0.01
@@ -155,24 +150,6 @@ class Refusal:
 
     id: str
     reason: str
-
-
-@dataclass(frozen=True)
-class Observe:
-    """Command: read vehicle ``id``'s position now and feed it back as :class:`Observed`."""
-
-    id: str
-
-
-@dataclass(frozen=True)
-class Release:
-    """Command: release vehicle ``id`` now (it was planned for ``release_at_utc_s``)."""
-
-    id: str
-    release_at_utc_s: float
-    predicted_a_utc_s: float
-    time_to_a_s: float | None = None  # the schedule's: vehicle seconds from the release to A
-    sensitivity: float | None = None  # the schedule's d arrival / d release there
 
 
 # -- the gate and the fitness rules --------------------------------------------------------------
@@ -398,103 +375,3 @@ def choose(
 
 def _iso(seconds: float) -> str:
     return datetime.fromtimestamp(seconds, tz=timezone.utc).isoformat(timespec="milliseconds")
-
-
-# -- one vehicle's release: a state machine --------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Tick:
-    """Event: the fleet clock reads ``now_s``."""
-
-    now_s: float
-
-
-@dataclass(frozen=True)
-class Observed:
-    """Event: the position asked for by :class:`Observe` (None: none came, keep the estimate)."""
-
-    observation: Observation | None
-
-
-@dataclass(frozen=True)
-class Timing:
-    """One vehicle waiting for its release: the plan, the current release instant, the
-    refinements still to make (vehicle seconds before the release), and whether a reading is
-    awaited (its lead) or the vehicle was released."""
-
-    id: str
-    plan: Plan
-    geometry: ReleaseGeometry
-    time_scale: float
-    release_at_utc_s: float
-    leads_s: tuple[float, ...] = REFINE_LEADS_S
-    reading_lead_s: float | None = None
-    released: bool = False
-
-
-def start_timing(vehicle: str, plan: Plan, geometry: ReleaseGeometry, time_scale: float) -> Timing:
-    """The state before any event: released at the plan's instant, refined first if it can be."""
-    leads = REFINE_LEADS_S if plan.table is not None else ()
-    return Timing(vehicle, plan, geometry, time_scale, plan.row.release_at_utc_s, leads)
-
-
-def next_wake_s(state: Timing) -> float | None:
-    """When the next :class:`Tick` has something to do (None: released, or a reading awaited)."""
-    if state.released or state.reading_lead_s is not None:
-        return None
-    if state.leads_s:
-        return state.release_at_utc_s - state.leads_s[0] / state.time_scale
-    return state.release_at_utc_s
-
-
-def step(state: Timing, event: Tick | Observed) -> tuple[Timing, list[Observe | Release]]:
-    """The next state and the commands to carry out. Raises ValueError on an event the state
-    does not allow (a tick or reading after the release, a reading nobody asked for, a tick
-    while a reading is awaited)."""
-    if state.released:
-        raise ValueError(f"{state.id}: {type(event).__name__} after the release")
-    if isinstance(event, Observed):
-        if state.reading_lead_s is None:
-            raise ValueError(f"{state.id}: a position nobody asked for")
-        moved = _retime(state, event.observation, state.reading_lead_s)
-        return replace(state, release_at_utc_s=moved, reading_lead_s=None), []
-    if state.reading_lead_s is not None:
-        raise ValueError(f"{state.id}: a tick while its position is awaited")
-    wake = next_wake_s(state)
-    assert wake is not None
-    if event.now_s < wake:
-        return state, []
-    if state.leads_s:
-        lead, *rest = state.leads_s
-        return replace(state, leads_s=tuple(rest), reading_lead_s=lead), [Observe(state.id)]
-    row = state.plan.row
-    release = Release(
-        state.id, state.release_at_utc_s, row.predicted_a_utc_s, row.time_to_a_s, row.sensitivity
-    )
-    return replace(state, released=True), [release]
-
-
-def _retime(state: Timing, obs: Observation | None, lead_s: float) -> float:
-    """The release instant corrected from a fresh observation taken ``lead_s`` before it,
-    re-aimed at the planned point of the circle; unchanged without one, or when the correction
-    would exceed :data:`MAX_RETIME_S`."""
-    release_at, plan, scale = state.release_at_utc_s, state.plan, state.time_scale
-    if obs is None or plan.table is None:
-        return release_at
-    retimed = retime_release(
-        plan.table,
-        state.geometry.state(plan.frame, obs),
-        plan.hold,
-        (plan.t0_utc_s - obs.clock_s) * scale,
-        (release_at - obs.clock_s) * scale,
-        window_s=2.0 * lead_s + 5.0,
-    )
-    if retimed is None:
-        return release_at
-    moved = obs.clock_s + retimed / scale - release_at
-    # a large move means the reading or the circle model is off, not the plan: in SITL one of 9
-    # releases was moved 9 s the wrong way; keep corrections to MAX_RETIME_S
-    if abs(moved) * scale <= MAX_RETIME_S:
-        return release_at + moved
-    return release_at
