@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from clotho_mission.safety import placement
+from clotho_mission.safety import placement, placement_pieces
 from clotho_mission.safety.occupancy import Track, loiter_band_m
 from clotho_mission.safety.placement import Aircraft, place_fleet
 
@@ -96,7 +96,7 @@ def _pair():
 def one_altitude(monkeypatch):
     """One altitude for the end loiters, as where the fleet's other aircraft hold every other
     layer (the 10-aircraft case): the pair alone would otherwise climb out of the way."""
-    monkeypatch.setattr(placement, "MAX_LAYERS", 0)
+    monkeypatch.setattr(placement_pieces, "MAX_LAYERS", 0)
 
 
 def test_an_end_loiter_that_blocks_a_later_aircraft_is_placed_after_it(one_altitude):
