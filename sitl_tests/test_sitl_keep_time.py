@@ -266,6 +266,10 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
     "from_deg",
     [
         pytest.param(0.0, id="0.0", marks=_xfail(
+            "10 m/s from 0 given (speedup 2, 2026-12-18, ef23c50): A spread 0.37 s (uav1 +0.25 "
+            "s, its release's sensitivity 4.25 s per s), B -1.07..+0.63 s, but uav6 / uav8 16.4 m "
+            "on their routes at t = 112 s (planned 42 m: uav8 up to 30 m off its plan mid-route, "
+            "the keeper at its floor 12.8 m ahead; cross-track up to 9 m). Before, "
             "10 m/s from 0 given (speedup 2, 2026-12-18, a48fc70, SIM_WIND_T 1, releases in the "
             "layer's pooled WIND): B -0.38..+0.60 s (exit 0), closest 30.1 m, nine aircraft over "
             "A within 0.82 s, but uav1 +12.53 s (its release on a steep stretch, sensitivity "
