@@ -17,6 +17,7 @@ the default command (with its plots, ``with_plots_s``).
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -96,8 +97,20 @@ def run(options: BenchOptions) -> list[BenchTable]:
                 "its plots (issue 10: goal_met); planning runs "
                 "from the start of the planning processes (the rest of the imports happen "
                 "meanwhile); other = start-up, imports before that, scenario and files; "
-                "with_plots = the same with the PNG plots (best of repeat)"
+                "with_plots = the same with the PNG plots (best of repeat)",
+                *_bytecode_note(),
             ],
             labels={f"{s}_s": s[:7] for s in STAGES},
         )
     ]
+
+
+def _bytecode_note() -> list[str]:
+    """A note when the runs cannot cache the package's bytecode: every run then compiles the
+    package's modules (0.25-0.35 s here), which an installed copy does not."""
+    if os.environ.get("PYTHONDONTWRITEBYTECODE"):
+        return [
+            "PYTHONDONTWRITEBYTECODE is set: an editable checkout compiles its modules at every "
+            "run (an installed copy has them compiled); unset it to time the command as installed"
+        ]
+    return []
