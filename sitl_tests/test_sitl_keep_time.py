@@ -265,30 +265,33 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
 @pytest.mark.parametrize(
     "from_deg",
     [
-        pytest.param(0.0, id="0.0", marks=_xfail(
-            "10 m/s from 0 given (speedup 2, 2026-12-18, ef23c50): A spread 0.37 s (uav1 +0.25 "
-            "s, its release's sensitivity 4.25 s per s), B -1.07..+0.63 s, but uav6 / uav8 16.4 m "
-            "on their routes at t = 112 s (planned 42 m: uav8 up to 30 m off its plan mid-route, "
-            "the keeper at its floor 12.8 m ahead; cross-track up to 9 m). Before, "
-            "10 m/s from 0 given (speedup 2, 2026-12-18, a48fc70, SIM_WIND_T 1, releases in the "
-            "layer's pooled WIND): B -0.38..+0.60 s (exit 0), closest 30.1 m, nine aircraft over "
-            "A within 0.82 s, but uav1 +12.53 s (its release on a steep stretch, sensitivity "
-            "3.5-3.8 s per s in three flights; the clock slowed to 0.72 for it). In SITL's sqrt "
-            "profile: own estimates (1421758) A 0.84 s, B -0.39..-0.11 s, but uav6 / uav8 15.4 m "
-            "on their routes; estimates pooled across layers (010eb05) uav3 (at 40 m) -35 s, "
-            "9.3 m. Before, "
-            "10 m/s from 0 given (speedup 2, 2026-12-18, cc0e05e): B -0.50..+0.07 s, but A "
-            "spread 2.57 s (uav3 +2.48 s: predicted 76.5 s from its release to A, flew 78.5 s; "
-            "its release's sensitivity 3.6 s per s) and uav6 / uav8 18.7 m apart on their routes "
-            "at t = 109.5 s (cross-track up to 10 m). Before: "
-            "10 m/s from 0 given (speedup 2, 2026-12-18, b328c18: the clock's bounds by the wind "
-            "triangle, 1 m/s of headroom): B -0.46..+0.51 s, closest 20.001 m (uav5/uav6), but "
-            "A spread 9.78 s: uav1 and uav10 passed A 11.0 / 9.9 s late (their release-to-A "
-            "predictions 11 s short) and the clock slowed to 0.72 for them. Re-flown on "
-            "e7736d5 (the release on its least sensitive root): A spread 3.42 s (uav3 +2.85 s), "
-            "B -0.72..+0.55 s, closest 20.015 m. Before (65fc19f): 7.9 m apart, B "
-            "-17.00..-14.69 s: vehicles the plan slowed to their floor could not slow further "
-            "when ahead, the clock counting on a deficit a crosswind makes wrong")),
+        # met on the keeper's predictor (speedup 2, 2026-12-18, session 13): A spread 0.36 s,
+        # B -0.25..+0.50 s, closest 30.0 m (uav5 / uav6 on their routes; planned 32.9 m); the
+        # keeper's route errors of uav6 / uav8 -9..+5 / -8..+10 m. Without it, on 686c94f the
+        # same day: met by 1.4 m (uav6 / uav8 21.4 m at t = 112 s, their errors -26..+10 and
+        # -29..+19 m: sped past the plan after its speed-ups, they overshot its slow-downs)
+        # history before the predictor: 10 m/s from 0 given (speedup 2, 2026-12-18, ef23c50): A
+        # spread 0.37 s (uav1 +0.25 s, its release's sensitivity 4.25 s per s), B -1.07..+0.63 s,
+        # but uav6 / uav8 16.4 m on their routes at t = 112 s (planned 42 m: uav8 up to 30 m off
+        # its plan mid-route, the keeper at its floor 12.8 m ahead; cross-track up to 9 m). Before,
+        # 10 m/s from 0 given (speedup 2, 2026-12-18, a48fc70, SIM_WIND_T 1, releases in the
+        # layer's pooled WIND): B -0.38..+0.60 s (exit 0), closest 30.1 m, nine aircraft over A
+        # within 0.82 s, but uav1 +12.53 s (its release on a steep stretch, sensitivity 3.5-3.8 s
+        # per s in three flights; the clock slowed to 0.72 for it). In SITL's sqrt profile: own
+        # estimates (1421758) A 0.84 s, B -0.39..-0.11 s, but uav6 / uav8 15.4 m on their routes;
+        # estimates pooled across layers (010eb05) uav3 (at 40 m) -35 s, 9.3 m. Before, 10 m/s from
+        # 0 given (speedup 2, 2026-12-18, cc0e05e): B -0.50..+0.07 s, but A spread 2.57 s (uav3
+        # +2.48 s: predicted 76.5 s from its release to A, flew 78.5 s; its release's sensitivity
+        # 3.6 s per s) and uav6 / uav8 18.7 m apart on their routes at t = 109.5 s (cross-track up
+        # to 10 m). Before: 10 m/s from 0 given (speedup 2, 2026-12-18, b328c18: the clock's bounds
+        # by the wind triangle, 1 m/s of headroom): B -0.46..+0.51 s, closest 20.001 m (uav5/uav6),
+        # but A spread 9.78 s: uav1 and uav10 passed A 11.0 / 9.9 s late (their release-to-A
+        # predictions 11 s short) and the clock slowed to 0.72 for them. Re-flown on e7736d5 (the
+        # release on its least sensitive root): A spread 3.42 s (uav3 +2.85 s), B -0.72..+0.55 s,
+        # closest 20.015 m. Before (65fc19f): 7.9 m apart, B -17.00..-14.69 s: vehicles the plan
+        # slowed to their floor could not slow further when ahead, the clock counting on a deficit
+        # a crosswind makes wrong
+        pytest.param(0.0, id="0.0"),
         # met on 3e40758 (speedup 2, 2026-12-17): A spread 0.15 s, B +0.17..+0.34 s, closest
         # 20.2 m (route/route, R_safe 20: by 0.2 m). Twice before (2f99fd7, 9ad2c23) uav8 and
         # uav10 came 3.8 / 4.2 m apart at t = 187 s: into the headwind the plan slows them to

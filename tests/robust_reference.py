@@ -156,8 +156,8 @@ def simulate_reference(
                 ge, gn = state.ground_velocity
                 along = p.tangent_e * ge + p.tangent_n * gn
                 wind_speed = np.hypot(w_e + gust_e, w_n + gust_n)
-                s_ref, v_ref = schedule(fm, veh, t)
-                v_ref = feed_forward(fm, veh, t, v_ref)
+                s_ref, v_plan = schedule(fm, veh, t)
+                v_ref = feed_forward(fm, veh, t, v_plan)
                 before = fm.speed_items_before
                 passed = (
                     before[veh, np.minimum(state.item, k_items)]
@@ -166,7 +166,7 @@ def simulate_reference(
                 law = speed_law.forget_sent(law, passed)
                 out = speed_law.step(
                     law_p, law, speed_law.Measurement(s_est, along, state.tas_ms, wind_speed),
-                    speed_law.Reference(s_ref, v_ref), t,
+                    speed_law.Reference(s_ref, v_ref, v_plan), t,
                 )  # fmt: skip
                 send = np.where(np.isnan(arrival), out.send_ms, np.nan)
                 law = out.state

@@ -242,3 +242,79 @@ def test_ground_speed_bounds_use_the_wind_floor_and_the_top():
     lo, hi = law.ground_speed_bounds_ms(p, 18.0, 18.0 - math.sqrt(18.0**2 - 100.0), 10.0)
     assert float(lo) == pytest.approx(math.sqrt(11.0**2 - 100.0))  # floor 11 = wind + 1
     assert float(hi) == pytest.approx(math.sqrt(25.0**2 - 100.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# the predictor, against a plant that answers like ArduPlane: a command takes effect 0.5 s later
+# speeding up and 2.7 s later slowing down (mission.autopilot_speed's fit to SITL), then TECS's
+# demand ramp (+1.2 / -0.45 m/s^2) and a 0.7 s airframe lag; the plan speeds up at 0.9 m/s^2 and
+# slows down at 0.35 m/s^2 (the corridor's limits), and the feed-forward leads each change by
+# the response, as the mission's led speed items do (control.keeper feeds those forward)
+
+
+def _plan_speed_ms(t):
+    if t < 20.0:
+        return 12.0
+    if t < 30.0:
+        return 12.0 + 0.9 * (t - 20.0)
+    if t < 40.0:
+        return 21.0
+    if t < 60.0:
+        return 21.0 - 0.35 * (t - 40.0)
+    return 14.0
+
+
+def _fly_delayed_plant(p, s0, predictor, seconds=90.0):
+    dt = 0.05
+    grid = np.arange(0.0, seconds + 10.0, dt)
+    v_grid = np.array([_plan_speed_ms(x) for x in grid])
+    s_grid = np.concatenate([[0.0], np.cumsum(0.5 * (v_grid[1:] + v_grid[:-1]) * dt)])
+    st = law.SpeedLawState.initial()
+    t, s, tas, ramp, effective, last = 0.0, s0, 12.0, 12.0, 12.0, 12.0
+    pending, rows, next_update = [], [], 0.0
+    while t < seconds:
+        if t + 1e-9 >= next_update:
+            next_update += 0.5
+            v = _plan_speed_ms(t)
+            up, down = _plan_speed_ms(t + 0.9), _plan_speed_ms(t + 3.7)  # the led stretch
+            feed = down if down < v else up
+            ref = law.Reference(float(np.interp(t, grid, s_grid)), feed, v if predictor else None)
+            out = law.step(p, st, law.Measurement(s, tas, tas), ref, t)
+            st = out.state
+            sent = float(out.send_ms[0])
+            if math.isfinite(sent):
+                pending.append((t + (0.5 if sent > last else 2.7), sent))
+                last = sent
+            rows.append((t, float(out.error_m[0])))
+        while pending and pending[0][0] <= t:
+            effective = pending.pop(0)[1]
+        ramp = min(max(effective, ramp - 0.45 * dt), ramp + 1.2 * dt)
+        tas += (ramp - tas) * (1 - math.exp(-dt / 0.7))
+        s += tas * dt
+        t += dt
+    return np.array(rows)
+
+
+@pytest.mark.parametrize(
+    "s0",
+    [
+        pytest.param(-10.0, id="behind"),
+        pytest.param(0.0, id="on_time"),
+        pytest.param(10.0, id="ahead", marks=pytest.mark.xfail(strict=True, reason=(
+            "issue 9: from 10 m ahead the integral of the first error makes the aircraft lag "
+            "the plan's speed-up by 4.7 m (with or without the predictor)"))),
+    ],
+)  # fmt: skip
+def test_the_predictor_keeps_the_schedule_through_the_plans_speed_changes(s0):
+    """Goal: once the first error is taken out (15 s), within 3 m of the schedule through a
+    speed-up and a slow-down, although the airframe answers a slowing command 2.7 s late: the
+    missions' deviation tolerance along the track (mission.max_deviation), which hold and end
+    placement counts on. The law acting on the error as it is (no plan speed given) misses it
+    from behind: sped past the plan, it overshoots by 5.2 m and lags the slow-down."""
+    p = law.SpeedLawParams(10.0, 25.0)
+    kept = _fly_delayed_plant(p, s0, True)
+    late = kept[kept[:, 0] > 15.0, 1]
+    assert np.max(np.abs(late)) <= 3.0, (s0, late.min(), late.max())
+    if s0 < 0:
+        bare = _fly_delayed_plant(p, s0, False)
+        assert np.max(np.abs(bare[bare[:, 0] > 15.0, 1])) > 3.0  # the plant is one that needs it

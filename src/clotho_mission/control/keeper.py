@@ -203,6 +203,7 @@ class ScheduleKeeper:
                     return replace(state, seq=seq, error_m=math.nan), None
                 runin_ms = _runin_speed_ms(s, t_s, along)
             s_ref, v_ref = runin_ms * t_s, runin_ms
+            v_plan: float | None = None  # a line at one speed: nothing to predict against
         else:
             est = self._locate(state, seq, where, tel, t_s, alt_amsl)
             if float(est.offset_m[0]) > self.max_offset_m:
@@ -212,7 +213,7 @@ class ScheduleKeeper:
                 return replace(state, s_m=s, seq=seq, done=True, error_m=math.nan), None
             along = float(est.along(tel.ve_ms, tel.vn_ms)[0])
             runin_ms = state.runin_ms
-            s_ref, v_ref = self.reference(t_s)[0], self.feed_forward_ms(t_s)
+            (s_ref, v_plan), v_ref = self.reference(t_s), self.feed_forward_ms(t_s)
 
         law = state.law
         if state.seq >= 0 and seq > state.seq:
@@ -225,7 +226,7 @@ class ScheduleKeeper:
             self.params,
             law,
             speed_law.Measurement(s, along, tas, tel.wind_speed_ms),
-            speed_law.Reference(s_ref, v_ref),
+            speed_law.Reference(s_ref, v_ref, None if v_plan is None else v_plan * rate),
             t_s,
         )
         g_min, g_max = speed_law.ground_speed_bounds_ms(

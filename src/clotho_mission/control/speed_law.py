@@ -4,7 +4,8 @@ The law (per vehicle; arrays of shape (runs,) work as well as floats)::
 
     e    = s_ref - s                      schedule error along the path (m, + = behind)
     d    = lowpass(TAS - v_ground_along)  the "wind deficit": headwind plus crab losses (m/s)
-    u    = v_ref + d + kp e + ki I        feed-forward + PI,  I = integral of e dt
+    e_p  = e - (v_ground_along - v_plan) H   the error when a command sent now takes effect
+    u    = v_ref + d + kp e_p + ki I      feed-forward + PI,  I = integral of e dt
     c    = clip(u, tas_min, tas_max)      saturation at the vehicle's airspeed range
     cmd  = c rate-limited to +accel_up / -accel_down (m/s^2) from the previous command
     send cmd only if it moved >= min_change_ms from the last sent value, or refresh_s passed
@@ -27,6 +28,19 @@ Why each part:
   time constant 1 / (zeta omega_n) = 11 s, so the rate limit rarely binds in normal tracking. The
   integral removes what the feed-forward misses (a deficit that changes along the path, a
   commanded-vs-flown airspeed bias).
+- The predicted error ``e_p``: the airframe answers a command only after a delay, 0.5 s
+  speeding up and 2.7 s slowing down for ArduPlane (:mod:`clotho_mission.mission.
+  autopilot_speed`, fitted to SITL), and until then it keeps its speed whatever is sent; so the
+  law acts on the error it will have by then, ``e - (v_g - v_plan) H``, with ``H`` the delay of
+  the change that would undo the present mismatch (slowing when it flies faster than the plan,
+  speeding up when slower) and ``v_plan`` the plan's own speed now (the trajectory's, not the
+  led feed-forward: the mission's led items change the feed before the plan's speed changes).
+  This is the dead-time predictor of a Smith predictor with the present mismatch held over the
+  delay; it adds damping ``kp H`` exactly where the airframe is slow to answer. Without it, in
+  ArduPlane SITL (10 aircraft, 10 m/s from 0), an aircraft 9.6 m behind during one of the plan's
+  speed-ups was sped past the plan by 3.5 m/s, and with the slow-down's delay and TECS's
+  0.45 m/s^2 it was 25.7 m ahead 12 s later (two aircraft swung +-19..29 m, 16.4-21.4 m apart
+  where the plan had 33-42 m).
 - Saturation: never command outside [tas_min, tas_max] (ArduPlane ignores a DO_CHANGE_SPEED
   outside AIRSPEED_MIN..MAX; the plan's own range is usually narrower).
 - Rate limit: the airframe cannot follow faster (TECS ramps its demand at about +1.2 / -0.5
@@ -66,6 +80,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from clotho_mission.mission.autopilot_speed import ARDUPLANE_DELAY_DOWN_S, ARDUPLANE_DELAY_UP_S
+
 FloatArray = NDArray[np.float64]
 
 
@@ -85,6 +101,10 @@ class SpeedLawParams:
     min_interval_s: float = 0.5
     wind_floor_margin_ms: float = 1.0
     response_lag_s: float = 2.0  # the airframe's airspeed lag plus the command latency
+    #: the predictor's horizon (s): the delay before the airframe starts speeding up / slowing
+    #: down after a command (ArduPlane's, mission.autopilot_speed); 0 turns the predictor off
+    predict_up_s: float = ARDUPLANE_DELAY_UP_S
+    predict_down_s: float = ARDUPLANE_DELAY_DOWN_S
 
     def __post_init__(self) -> None:
         if not 0 < self.tas_min_ms < self.tas_max_ms:
@@ -93,6 +113,8 @@ class SpeedLawParams:
             raise ValueError("speed law: gains must be >= 0")
         if self.accel_up_ms2 <= 0 or self.accel_down_ms2 <= 0:
             raise ValueError("speed law: acceleration bounds must be positive")
+        if self.predict_up_s < 0 or self.predict_down_s < 0:
+            raise ValueError("speed law: the predictor's horizons must be >= 0")
 
     @staticmethod
     def for_bandwidth(
@@ -134,10 +156,13 @@ class Measurement:
 
 @dataclass(frozen=True, eq=False)
 class Reference:
-    """Per run: where the schedule says the vehicle is (m) and how fast that point moves (m/s)."""
+    """Per run: where the schedule says the vehicle is (m), the speed fed forward (m/s: the
+    mission's led stretch, or the plan's speed) and the plan's own speed now (``v_plan_ms``,
+    m/s, for the predictor; None: no predictor, the law acts on the error as it is)."""
 
     s_m: ArrayLike
     v_ms: ArrayLike
+    v_plan_ms: ArrayLike | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,7 +186,10 @@ def floor_ms(p: SpeedLawParams, wind_speed_ms: ArrayLike | None) -> FloatArray:
 
 
 def ground_speed_at_ms(
-    airspeed_ms: ArrayLike, tas_ms: ArrayLike, deficit_ms: ArrayLike, wind_speed_ms: ArrayLike | None
+    airspeed_ms: ArrayLike,
+    tas_ms: ArrayLike,
+    deficit_ms: ArrayLike,
+    wind_speed_ms: ArrayLike | None,
 ) -> FloatArray:
     """The along-path ground speed that ``airspeed_ms`` would give where the vehicle flies now
     (TAS ``tas_ms``, along-path ground speed ``tas - deficit``), for the fleet clock's bounds.
@@ -218,6 +246,13 @@ def step(
     first = ~np.isfinite(st.t_s)
     dt = np.where(first, 0.0, np.maximum(t_s - np.where(first, t_s, st.t_s), 0.0))
     error = s_ref - s
+    # the error when a command sent now takes effect (module docstring: the predictor); none
+    # without the plan's speed (the run-in's reference is a line, not the plan's profile)
+    predicted = error
+    if ref.v_plan_ms is not None:
+        mismatch = g_along - np.broadcast_to(np.asarray(ref.v_plan_ms, dtype=float), (runs,))
+        horizon = np.where(mismatch > 0.0, p.predict_down_s, p.predict_up_s)
+        predicted = error - mismatch * horizon
 
     raw_deficit = tas - g_along
     alpha = 1.0 - np.exp(-dt / p.deficit_tau_s)
@@ -229,14 +264,14 @@ def step(
     # opposite acceleration after the response lag, covers dv tau + dv^2 / (2 a) <= |e|
     tau = p.response_lag_s
     excess_up = p.accel_down_ms2 * (
-        np.sqrt(tau * tau + 2.0 * np.maximum(error, 0.0) / p.accel_down_ms2) - tau
+        np.sqrt(tau * tau + 2.0 * np.maximum(predicted, 0.0) / p.accel_down_ms2) - tau
     )
     excess_down = p.accel_up_ms2 * (
-        np.sqrt(tau * tau + 2.0 * np.maximum(-error, 0.0) / p.accel_up_ms2) - tau
+        np.sqrt(tau * tau + 2.0 * np.maximum(-predicted, 0.0) / p.accel_up_ms2) - tau
     )
 
     def law(integral: FloatArray) -> FloatArray:
-        u = feed + p.kp_per_s * error + p.ki_per_s2 * integral
+        u = feed + p.kp_per_s * predicted + p.ki_per_s2 * integral
         return np.clip(u, feed - excess_down - 0.5, feed + excess_up + 0.5)
 
     trial_i = st.integral_ms + error * dt
@@ -246,7 +281,7 @@ def step(
     u_trial = law(trial_i)
     lo = np.maximum(floor, previous - p.accel_down_ms2 * dt)
     hi = np.minimum(p.tas_max_ms, previous + p.accel_up_ms2 * dt)
-    pi_trial = feed + p.kp_per_s * error + p.ki_per_s2 * trial_i
+    pi_trial = feed + p.kp_per_s * predicted + p.ki_per_s2 * trial_i
     held_up = ((u_trial > hi) | (pi_trial > u_trial)) & (error > 0)
     held_down = ((u_trial < lo) | (pi_trial < u_trial)) & (error < 0)
     integral = np.where(held_up | held_down, st.integral_ms, trial_i)

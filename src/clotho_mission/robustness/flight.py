@@ -186,15 +186,15 @@ def simulate(
                 if shared:
                     assert keep is not None
                     assert law_p is not None
-                    clock = _clock_update(
-                        fm, keep, law_p, clock, law, fl, el, t, along, wind_speed
-                    )
+                    clock = _clock_update(fm, keep, law_p, clock, law, fl, el, t, along, wind_speed)
                     tau = np.repeat(clock.tau_s, nv)
-                    s_ref, v_ref = schedule(fm, fl.mission, tau)
-                    v_ref = feed_forward(fm, fl.mission, tau, v_ref) * np.repeat(clock.rate, nv)
+                    s_ref, v_plan = schedule(fm, fl.mission, tau)
+                    rate = np.repeat(clock.rate, nv)
+                    v_ref = feed_forward(fm, fl.mission, tau, v_plan) * rate
+                    v_plan = v_plan * rate
                 else:
-                    s_ref, v_ref = schedule(fm, fl.mission, t)
-                    v_ref = feed_forward(fm, fl.mission, t, v_ref)
+                    s_ref, v_plan = schedule(fm, fl.mission, t)
+                    v_ref = feed_forward(fm, fl.mission, t, v_plan)
                 before = fm.speed_items_before
                 passed = (
                     before[fl.mission, np.minimum(fl.item, k_items)]
@@ -203,7 +203,7 @@ def simulate(
                 law = speed_law.forget_sent(law, passed)
                 step = speed_law.step(
                     law_p, law, speed_law.Measurement(el.s_est, along, fl.tas, wind_speed),
-                    speed_law.Reference(s_ref, v_ref), t,
+                    speed_law.Reference(s_ref, v_ref, v_plan), t,
                 )  # fmt: skip
                 send = np.where(np.isnan(el.arrival), step.send_ms, np.nan)
                 law = step.state

@@ -264,12 +264,13 @@ def fly(
             tau, rate = (clock.tau_s, clock.rate) if keep.shared_clock else (t, 1.0)
             s_ref = np.array([float(s.trajectory.s_at(tau)) for s in specs])
             v_ref = np.array([s.feed_forward_ms(tau) for s in specs]) * rate
+            v_plan = np.array([float(s.trajectory.v_at(tau)) for s in specs]) * rate
             # past B the reference stays at B: the schedule is over, hold the last command
             passed_do = _passed_speed_item(cm.command, last_item, state.item)
             law = speed_law.forget_sent(law, passed_do)
             out = speed_law.step(
                 law_p, law, speed_law.Measurement(s_est, along, state.tas_ms, wind_speed),
-                speed_law.Reference(s_ref, v_ref), t,
+                speed_law.Reference(s_ref, v_ref, v_plan), t,
             )  # fmt: skip
             send = np.where(on_route, out.send_ms, np.nan)
             law = out.state
