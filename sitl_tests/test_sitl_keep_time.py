@@ -160,10 +160,6 @@ def fly_keep_time(
     return report
 
 
-def _xfail(reason: str) -> Any:
-    return pytest.mark.xfail(strict=True, reason=f"issue 9: {reason}")
-
-
 @pytest.mark.parametrize(
     ("wind_ms", "from_deg"),
     [
@@ -301,11 +297,12 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
         # Met again on b328c18 (2026-12-18, the clock's bounds by the wind triangle, 1 m/s of
         # headroom): A spread 0.15 s, B +0.16..+0.33 s, closest 22.7 m, the clock at 1
         pytest.param(90.0, id="90.0"),
-        pytest.param(180.0, id="180.0", marks=_xfail(
-            "10 m/s from 180 given (speedup 2, 2026-12-18, b328c18): A spread 0.97 s, closest "
-            "34.1 m, clock 0.97-1.11, B -0.32..+1.0006 s: uav3 0.6 ms over the 1 s goal (the "
-            "CLI's own timing of B had it on time, exit 0). Before (65fc19f): B -10.11..-7.47 s, "
-            "2.64 s apart")),
+        # met on the keeper's predictor (speedup 2, 2026-12-18, session 13): A spread 0.56 s,
+        # B -0.28..+0.67 s, closest 27.7 m (uav2 / uav3 on their routes; planned 31.1 m), the
+        # clock 0.98-1.06. Before (b328c18): A 0.97 s, closest 34.1 m, clock 0.97-1.11, B
+        # -0.32..+1.0006 s: uav3 0.6 ms over the 1 s goal (the CLI's own timing of B had it on
+        # time, exit 0). Before (65fc19f): B -10.11..-7.47 s, 2.64 s apart
+        pytest.param(180.0, id="180.0"),
         # met on a48fc70 (speedup 2, 2026-12-18, SIM_WIND_T 1: the stated wind at every height;
         # each release predicted in its hold layer's pooled WIND): A spread 0.21 s, B -1.22..-0.89 s
         # together (the range does not allow: predicted -0.99 s, exit 1), closest 48.8 m. Before,
