@@ -295,7 +295,9 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
         # the keeper's 10.8 m/s for 1-2 s each (uav10 flew 12-22 m/s, 60 m ahead). The keeper
         # saw no MISSION_ITEM_REACHED in the flight that met it (why not: not found yet).
         # Met again on b328c18 (2026-12-18, the clock's bounds by the wind triangle, 1 m/s of
-        # headroom): A spread 0.15 s, B +0.16..+0.33 s, closest 22.7 m, the clock at 1
+        # headroom): A spread 0.15 s, B +0.16..+0.33 s, closest 22.7 m, the clock at 1. Met on
+        # the keeper's predictor (session 13): A 0.23 s, B +0.27..+0.41 s, closest 22.6 m
+        # (uav5 / uav7 on their routes; planned 24.3 m), the clock at 1
         pytest.param(90.0, id="90.0"),
         # met on the keeper's predictor (speedup 2, 2026-12-18, session 13): A spread 0.56 s,
         # B -0.28..+0.67 s, closest 27.7 m (uav2 / uav3 on their routes; planned 31.1 m), the
@@ -310,7 +312,9 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
         # (uav6 -5.52 s, the shared clock hastening for it), B -4.12..-3.81 s, 50.8 m; cc0e05e
         # A 2.80 s, B -3.73..-2.77 s, 50.5 m; b328c18 nothing released (holds at 11.4-12.1 m/s
         # EAS never circled); 010eb05 (estimates pooled across layers) A 5.43 s (uav3 at 40 m
-        # +4.76 s; the other nine within 0.42 s), B -7.41..-5.98 s
+        # +4.76 s; the other nine within 0.42 s), B -7.41..-5.98 s. On the keeper's predictor
+        # (session 13): A 0.21 s, B -0.88..-0.52 s, on time although the range does not allow
+        # it (exit 0), closest 50.2 m, the clock 0.98-1.02
         pytest.param(270.0, id="270.0"),
     ],
 )  # fmt: skip
