@@ -23,7 +23,7 @@ active (the path pressed against a zone corner slides along it), cheap where it 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,6 +91,17 @@ def polyline_of(path: Path, limits: TurnLimits) -> Polyline:
         np.array(q, dtype=float).reshape(-1, 2),
         np.array(sides),
     )
+
+
+def _unseen(
+    keys: Sequence[tuple[float, ...]], memo: Mapping[tuple[float, ...], bool]
+) -> dict[tuple[float, ...], int]:
+    """Each key not in ``memo``, with the index of its first occurrence in ``keys`` (in order)."""
+    new: dict[tuple[float, ...], int] = {}
+    for i, key in enumerate(keys):
+        if key not in memo and key not in new:
+            new[key] = i
+    return new
 
 
 class _Problem:
@@ -207,10 +218,7 @@ class _Problem:
     ) -> list[tuple[float, ...]]:
         """Test the turns (rows of :meth:`_pieces`) not remembered yet; their memo keys."""
         keys = [tuple(r[:4]) for r in rows.tolist()]
-        new: dict[tuple[float, ...], int] = {}
-        for i, key in enumerate(keys):
-            if key not in self._turns and key not in new:
-                new[key] = i
+        new = _unseen(keys, self._turns)
         if new:
             idx = np.fromiter(new.values(), dtype=np.int64, count=len(new))
             r = rows[idx]
@@ -225,10 +233,7 @@ class _Problem:
         """Test the straight pieces (rows of :meth:`_pieces`) not remembered yet (a piece of
         zero length is none); their memo keys."""
         keys = [tuple(r) for r in rows.tolist()]
-        new: dict[tuple[float, ...], int] = {}
-        for i, key in enumerate(keys):
-            if key not in self._lines and key not in new:
-                new[key] = i
+        new = _unseen(keys, self._lines)
         if new:
             idx = np.fromiter(new.values(), dtype=np.int64, count=len(new))
             r = rows[idx]
