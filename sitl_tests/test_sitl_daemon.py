@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 import yaml
 from pymavlink.dialects.v20.common import MAVLINK_MSG_ID_SYSTEM_TIME
 
@@ -42,6 +43,7 @@ from clotho_mission.formats.fleet_plan import fleet_plan_to_dict
 from clotho_mission.pipeline import plan_scenario
 from clotho_mission.scenario.loader import load_scenario
 from sitl_harness import SitlInstance, speedup
+from test_sitl_keep_time import WIND_UNIFORM, _set_param, range_allows
 
 GOAL_S = 1.0
 TOKEN = "sitl-daemon-test-token-0123456789abcdef"
@@ -149,12 +151,24 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+@pytest.mark.parametrize(
+    ("wind_ms", "from_deg"),
+    [
+        # met (speedup 3, 2026-12-18, session 13): A +0.65 s, B +0.20 s
+        pytest.param(0.0, 0.0, id="still"),
+        # the wind in the scenario and in SITL (SIM_WIND_T 1: the same at every height); the
+        # daemon releases in its vehicle's own WIND estimate and keeps time in it
+        pytest.param(10.0, 0.0, id="10ms_from0_given"),
+    ],
+)
 def test_daemon_killed_mid_route_resumes_and_arrives_on_time(
-    arduplane: Path, tmp_path: Path
+    arduplane: Path, tmp_path: Path, wind_ms: float, from_deg: float
 ) -> None:
     source = flight.MISSIONS / "paper_case1.yaml"
     raw = yaml.safe_load(source.read_text(encoding="utf-8"))
     raw.setdefault("mission", {})["takeoff"] = flight.TAKEOFF
+    if wind_ms > 0:
+        raw["wind"] = {"speed": wind_ms, "from_deg": from_deg}
     scenario_file = tmp_path / source.name
     scenario_file.write_text(yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
     plan = plan_scenario(load_scenario(scenario_file))  # the plan fly_fleet flies (deterministic)
@@ -170,6 +184,10 @@ def test_daemon_killed_mid_route_resumes_and_arrives_on_time(
 
     def prepare(fleet: list[SitlInstance]) -> None:
         (instance,) = fleet
+        if wind_ms > 0:  # the whole flight in the wind, the hold included
+            _set_param(instance, "SIM_WIND_DIR", from_deg)
+            _set_param(instance, "SIM_WIND_SPD", wind_ms)
+            _set_param(instance, "SIM_WIND_T", WIND_UNIFORM)
         config = {
             "vehicle": {
                 "id": vehicle.id,
@@ -222,13 +240,20 @@ def test_daemon_killed_mid_route_resumes_and_arrives_on_time(
             state["daemon"].stop()
         if "gps" in state:
             state["gps"].stop()
-    report.update(case="paper_case1", release="daemon, killed mid-route and restarted")
+    report.update(
+        case="paper_case1",
+        release="daemon, killed mid-route and restarted"
+        + (f", wind {wind_ms:g} m/s from {from_deg:g} given" if wind_ms > 0 else ""),
+    )
+    report["range_allows"] = range_allows(plan, wind_ms, from_deg)
     m = report["vehicles"][vehicle.id]
     m["B_vs_schedule_s"] = m["A_passage_common_s"] + m["arrival_error_s"]
     target = os.environ.get("ARDUPILOT_SITL_REPORT")
     if target:
         Path(target).mkdir(parents=True, exist_ok=True)
-        (Path(target) / "flight_daemon_restart.json").write_text(json.dumps(report, indent=2))
+        (Path(target) / f"flight_daemon_restart_{wind_ms:g}_{from_deg:g}.json").write_text(
+            json.dumps(report, indent=2)
+        )
     print(f"\nSITL daemon flight (speedup x{speedup()}): A->B {m['A_to_B_flown_s']:.2f} s flown vs "
           f"{m['A_to_B_planned_s']:.2f} s planned, cross-track max {m['cross_track_m']['max']:.1f} "
           f"m, sim rate x{m['sim_rate_release_to_A']:.2f}")  # fmt: skip
@@ -245,4 +270,6 @@ def test_daemon_killed_mid_route_resumes_and_arrives_on_time(
     assert abs(m["sim_rate_release_to_A"] / speedup() - 1.0) <= 0.05, m["sim_rate_release_to_A"]
     assert m["pass_A_m"] < 40.0 and m["pass_B_m"] < 40.0, m
     assert m["cross_track_m"]["max"] <= flight.PATH_GOAL_M, m["cross_track_m"]
-    assert abs(m["B_vs_schedule_s"]) <= GOAL_S, m
+    print(f"  the airspeed range allows the plan in this wind: {report['range_allows']}")
+    if report["range_allows"]:  # issue 9: within 1 s wherever the airspeed range allows it
+        assert abs(m["B_vs_schedule_s"]) <= GOAL_S, m

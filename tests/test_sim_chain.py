@@ -56,11 +56,14 @@ def case3_flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
     assert run.ok
     write_fleet_plan(out / "fleet_plan.json", run.plan)
     cmd = [sys.executable, "-m", "clotho_mission", "simulate", str(out), "--keep-time",
-           "--wind-speed", "6", "--wind-from", "270", "--speedup", str(SPEEDUP), "--json"]  # fmt: skip
+           "--wind-speed", "6", "--wind-from", "270", "--speedup", str(SPEEDUP), "--json",
+           "--track", str(out / "track.json")]  # fmt: skip
     done = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=900)
     assert done.stdout.strip(), done.stderr[-3000:]
     result = json.loads(done.stdout)
     result["returncode"], result["stderr"] = done.returncode, done.stderr
+    result["plan"] = run.plan
+    result["track"] = json.loads((out / "track.json").read_text(encoding="utf-8"))
     return result
 
 
@@ -71,6 +74,11 @@ def test_the_chain_uploads_releases_keeps_time_and_every_aircraft_arrives(case3_
     flown = case3_flight["flown"]
     assert all(math.isfinite(e) for e in flown["arrival_error_s"]), flown
     assert sum(r["commands"] for r in case3_flight["keep_time"]) > 0, case3_flight["keep_time"]
+    # the release's rows (start's own), one per vehicle, each timed on the common T0
+    rows = case3_flight["release"]
+    assert [r["id"] for r in rows] == [v.id for v in case3_flight["plan"].vehicles], rows
+    assert all(r["acknowledged"] and r["sensitivity"] is not None for r in rows), rows
+    assert len({r["predicted_a_utc_s"] for r in rows}) == 1, rows
 
 
 def test_the_keeper_keeps_every_aircraft_until_b(case3_flight):
@@ -93,6 +101,25 @@ def test_the_fleet_passes_its_start_points_within_a_second(case3_flight):
 def test_every_aircraft_arrives_within_a_second_of_the_plan(case3_flight):
     errors = case3_flight["flown"]["arrival_error_s"]
     assert max(abs(e) for e in errors) <= GOAL_S, errors
+
+
+def test_the_written_track_puts_each_aircraft_at_a_and_b_when_the_table_says(case3_flight):
+    """`--track`'s file (1 Hz, t from T0, the plan's ENU frame): at the A passage and the arrival
+    the flown table reports, each aircraft is within one second of flight of its start and
+    goal points (so the file lines up with the figures and with sitl_tests' tracks)."""
+    plan, track, flown = case3_flight["plan"], case3_flight["track"], case3_flight["flown"]
+    assert track["format"] == "clotho-mission/simulated-track"
+    for k, v in enumerate(plan.vehicles):
+        rows = track["vehicles"][v.id]
+        t = [r[0] for r in rows]
+        assert all(b - a == pytest.approx(1.0, abs=0.11) for a, b in zip(t[1:], t[2:])), v.id
+        for when, pose in (
+            (flown["a_error_s"][k], v.path.start_pose),
+            (v.trajectory.arrival_s + flown["arrival_error_s"][k], v.path.end_pose),
+        ):
+            near = min(rows, key=lambda r: abs(r[0] - when))
+            off = math.hypot(near[1] - pose[0], near[2] - pose[1])
+            assert off <= 25.0 * (abs(near[0] - when) + 0.1) + 5.0, (v.id, when, near, pose)
 
 
 def test_every_pair_keeps_the_safety_distance_over_the_whole_flight(case3_flight):

@@ -70,6 +70,11 @@ def register(subparsers: Any) -> None:
         help="keeping time: the keeper's record of the flight, one JSON line per vehicle per "
         "round (as start)",
     )  # fmt: skip
+    parser.add_argument(
+        "--track", type=Path, metavar="FILE",
+        help="write the simulated truth as JSON: each vehicle's [t_s, east_m, north_m, up_m, "
+        "item] once a second in the plan's ENU frame, t_s from T0 (as sitl_tests' reports)",
+    )  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
     parser.set_defaults(func=run)
 
@@ -115,7 +120,12 @@ def run(args: argparse.Namespace) -> int:
                 for v, f in zip(config.vehicles, fleet.vehicles, strict=True)
             ),
         )
-        from clotho_mission.cli.start_cmd import keep_time, print_results, print_schedule
+        from clotho_mission.cli.start_cmd import (
+            keep_time,
+            print_results,
+            print_schedule,
+            release_rows,
+        )
         from clotho_mission.cli.upload_cmd import print_results as print_uploads
         from clotho_mission.cli.upload_cmd import upload_with_progress
 
@@ -158,10 +168,15 @@ def run(args: argparse.Namespace) -> int:
         fleet.wait_for(end_s)
         track = fleet.track()
     figures = flown(plan, track, t0_s, from_s)
+    if args.track is not None:
+        from clotho_mission.formats.atomic import write_text_atomic
+
+        write_text_atomic(args.track, json.dumps(track_json(plan, track, t0_s)))
     if args.json:
         out = {
             "speedup": args.speedup,
             "wind": [dataclasses.asdict(b) for b in wind.bands],
+            "release": release_rows(released),
             "keep_time": [dataclasses.asdict(r) for r in kept],
             "flown": _figures_dict(figures),
         }
@@ -227,6 +242,20 @@ def flown(plan: Any, track: Any, t0_s: float, from_s: float) -> Any:
         t0_s,
         from_s,
     )
+
+
+def track_json(plan: Any, track: Any, t0_s: float, every_s: float = 1.0) -> dict[str, Any]:
+    """The simulated truth, one sample per ``every_s`` of vehicle time (plan order = sysids)."""
+    import numpy as np
+
+    t = np.asarray(track.t_s) - t0_s
+    keep = np.flatnonzero(np.diff(np.floor(t / every_s), prepend=-np.inf) > 0)
+    vehicles = {}
+    for k, v in enumerate(plan.vehicles):
+        rows = np.column_stack([t[keep], track.east_m[keep, k], track.north_m[keep, k],
+                                track.up_m[keep, k]]).round(2)  # fmt: skip
+        vehicles[v.id] = [[*map(float, r), int(track.item[i, k])] for r, i in zip(rows, keep)]
+    return {"format": "clotho-mission/simulated-track", "t0_vehicle_s": t0_s, "vehicles": vehicles}
 
 
 def _arrival_s(vehicle: Any) -> float:
