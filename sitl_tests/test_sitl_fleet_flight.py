@@ -258,6 +258,12 @@ def _measure(
                 [round(float(v), 2) for v in row]
                 for row in np.column_stack([t_rel, e, n, a["alt_rel_m"]])[after][::10]
             ],
+            # and before it (the takeoff, the climb and the hold; t < 0): how the autopilot
+            # flies a hold circle (its radius, its period in the wind) against the models
+            "track_before_release": [
+                [round(float(v), 2) for v in row]
+                for row in np.column_stack([t_rel, e, n, a["alt_rel_m"]])[~after][::10]
+            ],
         }
         xyz = np.column_stack([e, n, a["alt_rel_m"]])
         window = (t_rel >= t_a - 5.0) & (t_rel <= t_b + 5.0)

@@ -17,6 +17,7 @@ from clotho_mission.fleet import release_core as core
 from clotho_mission.fleet import release_timing as timing
 from clotho_mission.fleet.release_core import (
     REFINE_LEAD_S,
+    REFINE_LEADS_S,
     SCHEDULE_LEAD_S,
     Observation,
     PlannedRelease,
@@ -231,6 +232,61 @@ def test_the_release_reports_every_correction_asked_for_and_whether_it_was_made(
             assert release.release_at_utc_s == pytest.approx(planned + error_s, abs=0.06)
         else:  # refused again: released at the schedule's instant
             assert not second.applied and release.release_at_utc_s == planned
+
+
+def _drifting_release(track: bool, drift: float = 1.03) -> tuple[float, float, Release]:
+    """A release planned 400 s ahead on a hold the aircraft flies ``drift`` x faster round than
+    the model, where the time to A from a point of the circle is 25 + 4 sin(angle) s (the plant
+    and the plan's table alike): (the aircraft's passage of A, T0, the release)."""
+    omega = SPEED / RADIUS
+    phase0 = 1.3
+
+    def angle(t: float, rate: float) -> float:
+        return phase0 - rate * omega * (t - NOW)  # clockwise
+
+    def passage(t: float) -> float:
+        return t + TIME_TO_A_S + 4.0 * math.sin(angle(t, drift))
+
+    planned = NOW + 400.0
+    t0 = planned + TIME_TO_A_S + 4.0 * math.sin(angle(planned, 1.0))
+    angles = np.linspace(-math.pi, math.pi, 721)
+    table = PhaseTable(angles, TIME_TO_A_S + 4.0 * np.sin(angles))
+    frame, hold, target = geometry("uav1").local()
+    hold = Hold(hold.east_m, hold.north_m, hold.radius_m, hold.clockwise, SPEED)
+    plan = core.Plan(PlannedRelease("uav1", planned, t0, t0 - planned), t0, hold, frame, target,
+                     table)  # fmt: skip
+
+    def read(t: float) -> Observation:
+        a = angle(t, drift)
+        ce, cn = centre("uav1")
+        course = a - math.pi / 2
+        e, n = ce + RADIUS * math.cos(a), cn + RADIUS * math.sin(a)
+        lat, lon, _ = FRAME.to_geodetic(e, n)
+        v = drift * SPEED
+        return Observation(t, float(lat), float(lon), v * math.sin(course), v * math.cos(course))
+
+    state = timing.start_timing("uav1", plan, geometry("uav1"), 1.0, now_s=NOW if track else None)
+    seen, release = drive(state, read)
+    if track:  # a reading every TRACK_PERIOD_S before the release of the moment, then the leads
+        reads = np.array([t for kind, t in seen if kind == "Observe"])
+        assert len(reads) == 14  # 370, 340, ..., 40 vehicle s before, then 10 and 3
+        np.testing.assert_allclose(np.diff(reads[:-2]), timing.TRACK_PERIOD_S, atol=1.0)
+        np.testing.assert_allclose(release.release_at_utc_s - reads[-2:], REFINE_LEADS_S, atol=0.5)
+    return passage(release.release_at_utc_s), t0, release
+
+
+def test_readings_every_track_period_follow_a_hold_that_drifts_from_its_model():
+    """ArduPlane SITL flies its holds EAS2TAS (0.7-1 %) faster than its own TAS, a pitot 1.5 %
+    off does the same, and 10 m/s of wind doubles it round the circle: 3 % over the 400 s to a
+    release puts the aircraft 12 s ahead of the model. Read at the refine leads alone, the first
+    correction is beyond MAX_RETIME_S, refused, and the aircraft misses A; read every
+    TRACK_PERIOD_S, each correction is small and applied, and it passes A at T0."""
+    alone, t0, refused = _drifting_release(track=False)
+    assert not refused.corrections[0].applied and abs(alone - t0) > 2.0
+    kept, t0, tracked = _drifting_release(track=True)
+    assert all(c.applied for c in tracked.corrections), tracked.corrections
+    assert max(abs(c.moved_s or 0.0) for c in tracked.corrections) < 1.0
+    assert kept == pytest.approx(t0, abs=0.15)
 
 
 def test_a_vehicle_not_circling_is_refused_by_name_and_none_released_without_partial():

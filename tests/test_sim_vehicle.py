@@ -122,6 +122,48 @@ def test_steady_loiter_has_the_radius_and_period_of_a_coordinated_turn(tas, radi
     assert np.unwrap(steady[:, 3])[-1] < np.unwrap(steady[:, 3])[0]
 
 
+@pytest.mark.parametrize("home_amsl_m", [50.0, 1500.0])
+def test_a_loiter_is_circled_at_arduplanes_altitude_scaled_radius(home_amsl_m):
+    """Where the missions' speeds are EAS, the loiter is circled at the radius times EAS2TAS^2
+    (AP_L1_Control::loiter_radius with NAVL1_LIM_BANK 0): 320 m at 150 m AMSL is 324.6 m, at
+    1600 m 374.2 m (ISA densities: 1.2075 and 1.0476 kg/m^3 against 1.225 at sea level)."""
+    from clotho_mission.mission.airspeed import eas_to_tas
+
+    m = Mission()
+    seq = m.loiter(0.0, 0.0, 320.0)
+    start = V.initial_state(
+        1, east_m=420.0, north_m=0, up_m=100, psi_rad=math.pi / 2, tas_ms=20.0, item=seq
+    )
+    cm = compile_missions([m.items], FRAME)
+    state = start
+    rows = []
+    for _ in range(int(round(400.0 / AIRFRAME.dt_s))):
+        state = V.step(
+            state, cm, AIRFRAME, CALM, None, lambda v, up: eas_to_tas(v, home_amsl_m + up)
+        )
+        rows.append((state.t_s, state.east_m[0], state.north_m[0]))
+    steady = np.array(rows)[np.array(rows)[:, 0] > 250.0]
+    want = 320.0 * 1.225 / {50.0: 1.2075, 1500.0: 1.0476}[home_amsl_m]
+    assert np.mean(np.hypot(steady[:, 1], steady[:, 2])) == pytest.approx(want, abs=1.0)
+
+
+def test_the_loiter_radius_follows_navl1_lim_bank():
+    """ArduPlane's three cases (AP_L1_Control.cpp loiter_radius), worked by hand: 0 scales the
+    radius; a bank limit whose sea-level radius is below the commanded one keeps the larger of
+    that scaled and the commanded; one above it falls back to the plain scaling."""
+    from clotho_mission.mission.loiter_radius import arduplane_loiter_radius_m as radius
+
+    k = 1.1  # EAS2TAS
+    assert radius(100.0, k) == pytest.approx(121.0)
+    # 20 m/s at 45 deg: r0 = 400 / 9.80665 = 40.79 m; scaled 49.35 < 100 -> 100
+    assert radius(100.0, k, 45.0, 20.0) == pytest.approx(100.0)
+    # 20 m/s at 10 deg: r0 = 231.3 m > 100 -> 121
+    assert radius(100.0, k, 10.0, 20.0) == pytest.approx(121.0)
+    # 30 m/s at 45 deg: r0 = 91.77, scaled 111.0 > 100 -> 111.0
+    assert radius(100.0, k, 45.0, 30.0) == pytest.approx(900.0 / 9.80665 * 1.21)
+    np.testing.assert_allclose(radius(np.array([80.0, -80.0]), 1.0), [80.0, 80.0])
+
+
 def test_negative_loiter_radius_circles_counter_clockwise():
     m = Mission()
     seq = m.loiter(0.0, 0.0, -150.0)

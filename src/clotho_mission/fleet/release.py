@@ -440,7 +440,9 @@ class _Timed:
     def _release_one(self, p: _Prepared, plan: core.Plan) -> ReleaseResult:
         """Run one vehicle's timing machine on the clock: wait, re-read, re-time, send."""
         assert p.geometry is not None
-        state = timing.start_timing(p.vehicle.id, plan, p.geometry, self.time_scale)
+        state = timing.start_timing(
+            p.vehicle.id, plan, p.geometry, self.time_scale, now_s=self.clock.time()
+        )
         while True:
             wait_until(timing.next_wake_s(state), self.clock)
             state, commands = timing.step(state, timing.Tick(self.clock.time()))

@@ -8,6 +8,7 @@ link and a clock. The schedule itself (T0, each vehicle's release) is :mod:`.rel
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from clotho_mission.fleet.release_core import (
@@ -20,6 +21,14 @@ from clotho_mission.flight.release_model import retime_release
 
 #: the largest correction (vehicle seconds) a fresh position may make to a release
 MAX_RETIME_S = 3.0
+#: while a release is further away than the first refine lead, a fresh position every this many
+#: vehicle seconds: a hold drifts from its model as fast as its airspeed is off, amplified on the
+#: upwind side (ArduPlane SITL flies its holds EAS2TAS, 0.7-1 %, faster than its own TAS; in
+#: 10 m/s that put the hold 0.23-0.33 s ahead per 20 s, 2026-12-18), and a release a few minutes
+#: after the schedule then asked 4-7 s at its first refinement, was refused (MAX_RETIME_S) and
+#: missed A by 12-28 s (the simulated corridor in 10 m/s from 0). Read every 30 s, each
+#: correction is a few tenths of a second, and a stray reading is still refused
+TRACK_PERIOD_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -92,9 +101,23 @@ class Timing:
     corrections: tuple[Correction, ...] = ()
 
 
-def start_timing(vehicle: str, plan: Plan, geometry: ReleaseGeometry, time_scale: float) -> Timing:
-    """The state before any event: released at the plan's instant, refined first if it can be."""
-    leads = REFINE_LEADS_S if plan.table is not None else ()
+def start_timing(
+    vehicle: str,
+    plan: Plan,
+    geometry: ReleaseGeometry,
+    time_scale: float,
+    now_s: float | None = None,
+) -> Timing:
+    """The state before any event: released at the plan's instant, refined first if it can be;
+    given the fleet clock ``now_s``, also tracked every :data:`TRACK_PERIOD_S` until then."""
+    if plan.table is None:
+        return Timing(vehicle, plan, geometry, time_scale, plan.row.release_at_utc_s, ())
+    leads: tuple[float, ...] = REFINE_LEADS_S
+    if now_s is not None:
+        ahead_s = (plan.row.release_at_utc_s - now_s) * time_scale
+        count = int(math.floor((ahead_s - REFINE_LEADS_S[0]) / TRACK_PERIOD_S - 1e-9))
+        tracking = tuple(REFINE_LEADS_S[0] + TRACK_PERIOD_S * k for k in range(count, 0, -1))
+        leads = tracking + leads
     return Timing(vehicle, plan, geometry, time_scale, plan.row.release_at_utc_s, leads)
 
 
@@ -161,7 +184,7 @@ def _retime(state: Timing, obs: Observation | None, lead_s: float) -> Correction
         plan.hold,
         (plan.t0_utc_s - obs.clock_s) * scale,
         (release_at - obs.clock_s) * scale,
-        window_s=2.0 * lead_s + 5.0,
+        window_s=min(2.0 * lead_s, lead_s + 2.0 * MAX_RETIME_S) + 5.0,
     )
     if retimed is None:
         return Correction(lead_s, None, False)

@@ -77,17 +77,20 @@ class SimVehicleSpec:
     hold_phase_deg: float = 0.0
 
 
-#: ArduPlane SITL moves through the air this much faster than the TAS it computes from its EAS
-#: demand (cause not found). Fitted on paper case 3: the A->B times of 6 SITL flights in 6 and
-#: 10 m/s from 270 deg, residual -0.04 s mean (-0.17..+0.08 s); still air 145.5-145.8 s against
-#: SITL's 145.4-146.0 s (planned 146.8 s)
-SITL_AIRSPEED_SCALE = 1.008
+#: ArduPlane SITL moves through the air EAS2TAS^this faster than the TAS it computes from its EAS
+#: demand: measured 2026-12-18 on paper case 3's holds in still air (their ground speed over the
+#: commanded EAS x EAS2TAS: 1.0072 / 1.0103 / 1.0079 at EAS2TAS 1.0072 / 1.0102 / 1.0072), and in
+#: 10 m/s from 90 their drift round the circle against the hold model: +0.23..+0.33 s per 20 s at
+#: EAS x EAS2TAS, -0.04..+0.01 s at EAS x EAS2TAS^2 (cause in SITL's airspeed sensor model not
+#: traced). Until then a constant 1.008 fitted on the A->B times of 6 case-3 flights at 150 m AMSL
+#: (EAS2TAS 1.0072 there: the same within 0.1 %)
+SITL_EAS2TAS_EXPONENT = 1.0
 
 
 def airframe_from_params(params: Mapping[str, float], base: Airframe | None = None) -> Airframe:
     """The airframe that flies what the parameters say (ArduPlane names, SI units); by default
-    with SITL's calibration (:data:`SITL_AIRSPEED_SCALE`)."""
-    base = base or Airframe(airspeed_scale=SITL_AIRSPEED_SCALE)
+    with SITL's calibration (:data:`SITL_EAS2TAS_EXPONENT`)."""
+    base = base or Airframe(eas2tas_exponent=SITL_EAS2TAS_EXPONENT)
     return replace(
         base,
         airspeed_min_ms=float(params["AIRSPEED_MIN"]),
@@ -97,6 +100,7 @@ def airframe_from_params(params: Mapping[str, float], base: Airframe | None = No
         l1_period_s=float(params["NAVL1_PERIOD"]),
         l1_damping=float(params["NAVL1_DAMPING"]),
         roll_limit_deg=float(params["ROLL_LIMIT_DEG"]),
+        loiter_lim_bank_deg=float(params.get("NAVL1_LIM_BANK", 0.0)),
     )
 
 

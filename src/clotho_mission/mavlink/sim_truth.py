@@ -31,6 +31,7 @@ DEFAULT_PARAMS: dict[str, float] = {
     "WP_LOITER_RAD": 80,
     "NAVL1_PERIOD": 15.0,
     "NAVL1_DAMPING": 0.75,
+    "NAVL1_LIM_BANK": 0.0,
     "ROLL_LIMIT_DEG": 65.0,
     "RTL_ALTITUDE": 100.0,
     "ARSPD_TYPE": 100,

@@ -17,9 +17,9 @@ Monte-Carlo runs (and several vehicles, each run flying its own mission) advance
 - :mod:`.flown` what a flight flew against its plan (A passages, arrivals, the closest pair).
 
 On loopback MAVLink it is :mod:`clotho_mission.mavlink.sim_flight`'s flying ArduPlane, calibrated
-on ArduPlane SITL (``Airframe.airspeed_scale``, :data:`clotho_mission.mavlink.sim_autopilot.
-SITL_AIRSPEED_SCALE`: case 3's A-to-B times within -0.17..+0.08 s of 6 SITL flights in wind;
-the default airframe here is uncalibrated, scale 1). Airspeeds are true airspeeds;
+on ArduPlane SITL (``Airframe.eas2tas_exponent``, :data:`clotho_mission.mavlink.sim_autopilot.
+SITL_EAS2TAS_EXPONENT`: SITL flies EAS2TAS faster than its own TAS, measured on its holds; and
+ArduPlane's altitude-scaled loiter radius; the default airframe here is uncalibrated). Airspeeds are true airspeeds;
 mission DO_CHANGE_SPEED values go through an ``eas_to_tas`` callable (the identity by default;
 :func:`clotho_mission.mission.airspeed.eas_to_tas` for ArduPlane's EAS).
 """

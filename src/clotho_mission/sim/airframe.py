@@ -28,7 +28,10 @@ Lateral: the L1 law (see :mod:`.guidance`) gives a lateral acceleration; the ban
 
 Defaults are ArduPlane's firmware defaults where they exist (NAVL1_PERIOD 17 s, NAVL1_DAMPING
 0.75, ROLL_LIMIT_DEG 45, WP_RADIUS 90 m, WP_LOITER_RAD 60 m); SITL's plane.parm uses
-NAVL1_PERIOD 15, ROLL_LIMIT_DEG 65, WP_RADIUS 50, WP_LOITER_RAD 80 (pass them for SITL).
+NAVL1_PERIOD 15, ROLL_LIMIT_DEG 65, WP_RADIUS 50, WP_LOITER_RAD 80 (pass them for SITL). A loiter
+is circled at ArduPlane's altitude-scaled radius (:mod:`clotho_mission.mission.loiter_radius`,
+NAVL1_LIM_BANK 0: the commanded one times EAS2TAS^2) wherever the missions' speeds are EAS
+(``eas_to_tas`` given to the step); with the identity conversion it is the commanded one.
 """
 
 from __future__ import annotations
@@ -61,12 +64,17 @@ class Airframe:
     roll_tau_s: float = 1.0  # bank lag behind the demand
     wp_radius_m: float = 90.0  # WP_RADIUS (acceptance when an item's param2 is 0)
     loiter_radius_m: float = 60.0  # WP_LOITER_RAD (loiters with radius 0, and RTL)
+    #: NAVL1_LIM_BANK: how a loiter's radius grows with altitude (mission.loiter_radius)
+    loiter_lim_bank_deg: float = 0.0
     climb_rate_ms: float = 5.0  # altitude changes at most this fast
     nav_rate_hz: float = 10.0  # the mission executor's rate: at most one item per tick
     #: the speed the aircraft moves through the air over the TAS its autopilot believes it flies
-    #: (1: exact). ArduPlane SITL flies ~0.7 % fast for its own airspeed (cause not found): see
-    #: clotho_mission.mavlink.sim_autopilot.SITL_AIRSPEED_SCALE
+    #: (1: exact) is ``airspeed_scale * EAS2TAS ** eas2tas_exponent`` (EAS2TAS at its altitude,
+    #: where the missions' speeds are EAS). ArduPlane SITL: exponent 1, measured (its holds in
+    #: still air flew EAS x EAS2TAS^2 within 0.1 %, 2026-12-18): see
+    #: clotho_mission.mavlink.sim_autopilot.SITL_EAS2TAS_EXPONENT
     airspeed_scale: float = 1.0
+    eas2tas_exponent: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0 < self.airspeed_min_ms <= self.airspeed_max_ms:

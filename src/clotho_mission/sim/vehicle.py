@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from clotho_mission.mission.items import CMD_NAV_LOITER_UNLIM, CMD_NAV_WAYPOINT
+from clotho_mission.mission.loiter_radius import arduplane_loiter_radius_m
 from clotho_mission.sim.airframe import G_MS2, Airframe, airspeed_step, roll_step
 from clotho_mission.sim.executor import (
     CompiledMissions,
@@ -61,8 +62,9 @@ class VehicleState:
     mission: IntArray  # which compiled mission each run flies
     wind_e_ms: FloatArray  # the wind each run felt during the last step (for telemetry)
     wind_n_ms: FloatArray
-    #: true air-relative speed over the TAS the autopilot believes (Airframe.airspeed_scale)
-    air_scale: float = 1.0
+    #: true air-relative speed over the TAS the autopilot believes (Airframe.airspeed_scale and
+    #: eas2tas_exponent): a float, or one per run
+    air_scale: float | FloatArray = 1.0
 
     @property
     def runs(self) -> int:
@@ -210,7 +212,10 @@ def step(
     we, wn = wind.mean_at(state.up_m)
     we = we + gust[:, 0]
     wn = wn + gust[:, 1]
-    k_air = frame.airspeed_scale
+    eas2tas = np.asarray(eas_to_tas(np.ones_like(state.up_m), state.up_m), dtype=float)
+    k_air = frame.airspeed_scale * (
+        eas2tas**frame.eas2tas_exponent if frame.eas2tas_exponent else 1.0
+    )
     ge = k_air * state.tas_ms * np.cos(state.psi_rad) + we
     gn = k_air * state.tas_ms * np.sin(state.psi_rad) + wn
     gs = np.hypot(ge, gn)
@@ -246,6 +251,10 @@ def step(
     ce = np.where(home, cm.home_east_m[mission], te)
     cn = np.where(home, cm.home_north_m[mission], tn)
     radius = np.where(is_loiter & (np.abs(p3) > 0), np.abs(p3), frame.loiter_radius_m)
+    # ArduPlane circles the commanded radius scaled with the air's density (mission.loiter_radius)
+    radius = arduplane_loiter_radius_m(
+        radius, eas2tas, frame.loiter_lim_bank_deg, done.demand_tas / eas2tas
+    )
     direction = np.where(is_loiter & (p3 < 0), -1.0, 1.0)
     # a new leg (its start moved: a waypoint reached, or started behind the aircraft) glides
     # from the altitude it started at
