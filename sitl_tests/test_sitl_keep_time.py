@@ -168,6 +168,9 @@ def fly_keep_time(
         # 0.12 s, +0.14..+0.36 s, 31.1 m (route/route); from 90: 0.11 s, +0.50..+0.61 s, 27.7 m;
         # from 270: 0.07 s, +0.07..+0.21 s, 30.0 m (before those fixes: A spread 0.72-0.88 s in
         # still air, 2.28 / 25.4 / 0.78 s from 0 / 90 / 270)
+        # flown again on the keeper's predictor (136a860, speedup 3, 2026-12-18, session 14):
+        # still A 0.08 s, B +0.28..+0.37 s, 42.0 m; from 90 0.11 s, +0.63..+0.86 s, 27.7 m;
+        # from 180 0.14 s, +0.38..+0.64 s, 48.5 m; from 270 0.13 s, +0.06..+0.20 s, 55.4 m
         pytest.param(0.0, 0.0, id="still"),
         pytest.param(10.0, 0.0, id="10ms_from0"),
         pytest.param(10.0, 90.0, id="10ms_from90"),

@@ -33,6 +33,7 @@ from clotho_mission.mission.items import (
     CMD_NAV_WAYPOINT,
     SPEED_TYPE_AIRSPEED,
 )
+from clotho_mission.mission.loiter_radius import arduplane_loiter_radius_m
 from clotho_mission.sim.airframe import G_MS2, Airframe, airspeed_step, roll_step
 from clotho_mission.sim.executor import (
     END,
@@ -112,6 +113,8 @@ class Fleet:
         t_s: float,
     ) -> None:
         n = len(east_m)
+        if frame.eas2tas_exponent:
+            raise ValueError("the fast kernel flies Airframe.airspeed_scale, not eas2tas_exponent")
         self.cm, self.frame, self.eas_to_tas = cm, frame, eas_to_tas
         self.t_s = float(t_s)
         self.mission = np.array(mission, dtype=np.int64)
@@ -321,9 +324,14 @@ class Fleet:
             lat_acc[wp], nu[wp] = self._waypoint(wp, gs[wp], ge[wp], gn[wp])
         lo = np.flatnonzero(~self.nav_wp)
         yaw = math.pi / 2 - self.psi[lo]
+        # ArduPlane's altitude-scaled loiter radius, as sim.vehicle.step
+        eas2tas = np.asarray(self.eas_to_tas(np.ones(lo.size), self.up[lo]), dtype=float)
+        radius = arduplane_loiter_radius_m(
+            self.radius[lo], eas2tas, f.loiter_lim_bank_deg, self.demand[lo] / eas2tas
+        )
         lat_acc[lo], nu[lo] = loiter_accel(
             self.north[lo], self.east[lo], gn[lo], ge[lo], yaw, self.cn[lo], self.ce[lo],
-            self.radius[lo], self.direction[lo], self.last_nu[lo], f.l1_period_s, f.l1_damping,
+            radius, self.direction[lo], self.last_nu[lo], f.l1_period_s, f.l1_damping,
         )  # fmt: skip
         return lat_acc, nu
 
