@@ -157,7 +157,8 @@ def _free_port() -> int:
         # met (speedup 3, 2026-12-18, session 13): A +0.65 s, B +0.20 s
         pytest.param(0.0, 0.0, id="still"),
         # the wind in the scenario and in SITL (SIM_WIND_T 1: the same at every height); the
-        # daemon releases in its vehicle's own WIND estimate and keeps time in it
+        # daemon releases in its vehicle's own WIND estimate and keeps time in it. Met (speedup
+        # 3, 2026-12-18, session 14, 52d6840): resumed keeping time, A +0.30 s, B +0.25 s
         pytest.param(10.0, 0.0, id="10ms_from0_given"),
     ],
 )
