@@ -235,7 +235,9 @@ def test_fleet_keeps_time_in_6ms(
     [
         # 2026-12-17, 3e40758: the wind guard held the fleet (measured 9.5 m/s from 360; uav1
         # and uav2 predicted 10.8 m apart at t = 84 s on the shared clock). Flown before the
-        # guard (3ed25fe): A spread 2.56 s, uav6 and uav10 6.9 m apart on the route at t = 92 s
+        # guard (3ed25fe): A spread 2.56 s, uav6 and uav10 6.9 m apart on the route at t = 92 s.
+        # Held again (52d6840, 2026-12-18, session 14): 9.9 m/s from 0 measured, uav1 and uav2
+        # predicted 0.9 m apart at t = 82 s
         pytest.param(0.0, id="0.0"),
         # met (speedup 2, 2026-12-18, session 14, 136a860: the keeper's predictor): into the
         # headwind the range cannot keep the plan; the clock slowed to x0.61 and the fleet kept
@@ -249,7 +251,9 @@ def test_fleet_keeps_time_in_6ms(
         pytest.param(180.0, id="180.0", marks=pytest.mark.xfail(strict=False, reason=(
             "issue 9: the shared clock swings x0.69-1.22 in 10 m/s from 180 the plan does not "
             "know; A spread 1.06 s and arrivals 1.49 s apart in the one flight (2026-12-18)"))),
-        pytest.param(270.0, id="270.0"),  # not flown yet
+        # held by the wind guard (136a860, 2026-12-18, session 14): 9.9 m/s from 270 measured,
+        # uav4 and uav6 predicted 0.4 m apart at t = 64 s, no clock rate suits every vehicle
+        pytest.param(270.0, id="270.0"),
     ],
 )  # fmt: skip
 def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
