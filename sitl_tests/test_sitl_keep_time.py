@@ -281,7 +281,9 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
         # met on the keeper's predictor (speedup 2, 2026-12-18, session 13): A spread 0.36 s,
         # B -0.25..+0.50 s, closest 30.0 m (uav5 / uav6 on their routes; planned 32.9 m); the
         # keeper's route errors of uav6 / uav8 -9..+5 / -8..+10 m; flown again: A 0.55 s, B
-        # -0.38..+0.80 s, closest 30.7 m, route errors -24..+13 m. Without it, on 686c94f the
+        # -0.38..+0.80 s, closest 30.7 m, route errors -24..+13 m; a third time (52d6840, the
+        # release read every 30 s, session 14): A 0.68 s, B -0.22..+0.79 s, closest 28.8 m (92
+        # readings, 1 refused). Without it, on 686c94f the
         # same day: met by 1.4 m (uav6 / uav8 21.4 m at t = 112 s, their errors -26..+10 and
         # -29..+19 m: sped past the plan after its speed-ups, they overshot its slow-downs)
         # history before the predictor: 10 m/s from 0 given (speedup 2, 2026-12-18, ef23c50): A
