@@ -32,8 +32,13 @@ else:  # rich is imported when a command first builds one (cli.lazy_rich)
 
 #: vehicle seconds flown on after the last planned arrival before the flight is ended
 EXTRA_S = 30.0
-#: vehicle seconds the vehicles circle their holds before the release is asked for
-SETTLE_S = 5.0
+#: vehicle seconds the vehicles circle their holds before the release is asked for: they are put
+#: on their circles level and unsettled, and a schedule taken from one still settling is wrong for
+#: minutes. After 5 s, in the 10-aircraft corridor in 10 m/s from 0 (x2, 2026-12-18), one release
+#: was scheduled 5-7 s off (every later reading said so, each beyond the 3 s a correction may
+#: move) and passed A 21 s late; after 120 s the ten passed A within 0.23 s (ArduPlane SITL's
+#: holds have circled for minutes when `start` runs: takeoff, climb, the others' holds)
+SETTLE_S = 120.0
 #: about two loiter turns of case 3's holds: the vehicle time the timed release predicts ahead
 HORIZON_HINT_S = 230.0
 
