@@ -193,7 +193,8 @@ def test_fleet_keeps_time_in_wind(
 @pytest.mark.parametrize(
     "from_deg",
     [
-        # A spread 0.08 s; clock down to x0.83: B +24.08..+24.30 s together, predicted +24.2 s
+        # A spread 0.08 s; clock down to x0.83: B +24.08..+24.30 s together, predicted +24.2 s.
+        # On 52d6840 (session 14): A 0.19 s, B +7.30..+7.43 s together, predicted +7.1 s
         pytest.param(0.0, id="0.0"),
         # A spread 0.44 s; x0.81: B +28.76..+28.90 s together, predicted +29.0 s
         pytest.param(90.0, id="90.0"),
@@ -202,7 +203,8 @@ def test_fleet_keeps_time_in_wind(
         # a tailwind beyond the airspeed range: met on 65fc19f (2026-12-17, the keeper
         # answering each speed item's MISSION_ITEM_REACHED at once): A spread 0.03 s, the clock
         # up to x1.47, B -24.77..-24.63 s together (0.15 s apart; predicted -24.9 s), closest
-        # 30.2 m. Before (1f2233f): B 1.06 s apart, uav3 held at its floor ahead of the others
+        # 30.2 m. Before (1f2233f): B 1.06 s apart, uav3 held at its floor ahead of the others.
+        # On 52d6840 (session 14): A 0.04 s, B -22.33..-22.07 s together, predicted -22.4 s
         pytest.param(270.0, id="270.0"),
     ],
 )  # fmt: skip
