@@ -26,6 +26,7 @@ from clotho_mission.fleet.release import (
     release_item,
     wait_until,
 )
+from clotho_mission.fleet.release_timing import TRACK_PERIOD_S
 from clotho_mission.fleet.runner import upload_fleet
 from clotho_mission.flight.release_model import PursuitModel, time_to_pass
 from clotho_mission.geo.frame import EnuFrame
@@ -308,9 +309,14 @@ def test_timed_start_puts_every_vehicle_over_a_at_one_instant(tmp_path: Path):
         assert r.sent_at_utc_s >= r.release_at_utc_s
         # flown from where the aircraft is at its release, it passes A at T0
         assert circling.passage(sysid, r.release_at_utc_s) == pytest.approx(t0, abs=0.1)
-    # each vehicle read for the schedule (once more for the WIND it does not send), and twice
-    # again before its release
-    assert sorted(s for s, _ in circling.reads) == [51] * 4 + [52] * 4 + [53] * 4
+    # each vehicle read for the schedule (once more for the WIND it does not send), every
+    # TRACK_PERIOD_S of vehicle time until 10 s before its release, then 10 and 3 s before it:
+    # one reading per correction the release reports
+    for sysid, r in zip([51, 52, 53], results, strict=True):
+        leads = [c.lead_s for c in r.corrections]
+        assert leads[-2:] == [10.0, 3.0], leads
+        assert all(a - b == TRACK_PERIOD_S for a, b in zip(leads[:-2], leads[1:-1])), leads
+        assert sum(1 for s, _ in circling.reads if s == sysid) == 2 + len(leads)
 
 
 def test_timed_start_at_means_the_instant_the_fleet_passes_a(tmp_path: Path):
