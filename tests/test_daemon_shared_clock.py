@@ -194,7 +194,9 @@ def test_the_daemons_agree_on_one_clock_and_say_so(flights):
                 assert all(p["heard"] == "fresh" for p in c["peers"].values()), c
             elif c["peers"]["1"]["heard"] == "fresh" and c["peers"]["1"]["in_flight"]:
                 assert c["mode"] == "following" and c["leader"] == 1, c
-        assert min(c["min_rate"] for c in keeping) < 0.95
+        # (a daemon keeping time on its run-in before its clock starts reports "not started")
+        started = [c for c in keeping if c["mode"] != "not started"]
+        assert min(c["min_rate"] for c in started) < 0.95, keeping
     last = [next(s["shared_clock"] for s in reversed(statuses[k]) if s["state"] == "keeping_time")
             for k in SHARED]  # fmt: skip
     assert max(c["min_rate"] for c in last) - min(c["min_rate"] for c in last) < 0.03, last
