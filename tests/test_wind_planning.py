@@ -52,7 +52,18 @@ def _items(plan_vehicle) -> list[list[float]]:
 #: (paper case 3's uav2 hold went from the recorded 160 m to 130 m when the run-in model's L1 was
 #: corrected, issue 9, and back to 160 m when placement began to keep R_safe + both missions'
 #: deviation tolerances where it can, issue 12: at 130 m it clears uav1's run-in by less)
-CHANGED_SINCE_RECORDING: dict[tuple[str, str, int, int], tuple[float, float, str]] = {}
+_RING = (
+    "placement keeps the loiters' rings out to ArduPlane's circled radius (x EAS2TAS^2: 324.6 m "
+    "for 320 at 150 m AMSL), issue 9: uav3's hold steps back, its run-out and end loiter move on"
+)
+CHANGED_SINCE_RECORDING: dict[tuple[str, str, int, int], tuple[float, float, str]] = {
+    ("paper_case3", "uav3", 2, 7): (411047539, 411046355, _RING),
+    ("paper_case3", "uav3", 2, 8): (141567531, 141565966, _RING),
+    ("paper_case3", "uav3", 38, 7): (411344183, 411344503, _RING),
+    ("paper_case3", "uav3", 38, 8): (142105895, 142106919, _RING),
+    ("paper_case3", "uav3", 39, 7): (411317559, 411317879, _RING),
+    ("paper_case3", "uav3", 39, 8): (142120466, 142121489, _RING),
+}
 
 #: vehicles whose DO_CHANGE_SPEED items moved on purpose since the recording: issue 9, each
 #: change is issued its ArduPlane response's lead (delay + ramp centroid, mission.speed_lead)

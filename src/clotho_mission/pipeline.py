@@ -44,6 +44,7 @@ from clotho_mission.safety.finer_missions import (
     refine_commanded_losses,
 )
 from clotho_mission.safety.fleet import Flight, WholeFlightReport, check_whole_flights
+from clotho_mission.safety.loiter_ring import LoiterScaling
 from clotho_mission.safety.occupancy import planned_track
 from clotho_mission.safety.placement import Aircraft as PlacedAircraft
 from clotho_mission.safety.placement import Placement, place_fleet
@@ -477,6 +478,9 @@ def _placed_aircraft(
         max((b.speed_ms for b in scenario.wind.bands), default=0.0),
         scenario.vehicle(vid).aircraft.speed.max_ms,
         None if wind == (0.0, 0.0) else float(airspeed_for_ms(traj.v_ms[0], heading_a, wind)),
+        LoiterScaling.for_site(
+            settings.autopilot, scenario.origin.alt_m, scenario.site.temperature_c
+        ),
     )
 
 

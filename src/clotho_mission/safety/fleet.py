@@ -18,6 +18,7 @@ from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.wind import airspeed_for_ms
 from clotho_mission.mission.as_flown import as_commanded_trajectory
 from clotho_mission.mission.items import MissionItem
+from clotho_mission.safety.loiter_ring import LoiterScaling
 from clotho_mission.safety.occupancy import (
     Occupancy,
     Track,
@@ -118,10 +119,13 @@ def route_track(flight: Flight, frame: Any, model: Model) -> Track:
     track = planned_track(flight.path, traj, flight.altitude_m)
     shape = mission_shape(flight.items, frame)
     last = flight.items[shape.route_last]
-    origin = getattr(frame, "origin", None)
-    home_alt = float(origin.alt_m) if origin is not None else 0.0
-    e, n, _ = frame.to_enu(last.lat_deg, last.lon_deg, home_alt + last.z)
+    e, n, _ = frame.to_enu(last.lat_deg, last.lon_deg, _home_alt_m(frame) + last.z)
     return extend_track(track, (float(e), float(n), float(last.z)), float(traj.v_ms[-1]))
+
+
+def _home_alt_m(frame: Any) -> float:
+    origin = getattr(frame, "origin", None)
+    return float(origin.alt_m) if origin is not None else 0.0
 
 
 def runin_speed_ms(flight: Flight) -> float:
@@ -154,6 +158,9 @@ def flight_occupancy(
         rtl_altitude_m=flight.rtl_altitude_m,
         wind_ms=flight.wind_max_ms,
         loiter_airspeed_ms=flight.aircraft.speed.max_ms,
+        loiter_scaling=LoiterScaling.for_site(
+            flight.autopilot, _home_alt_m(frame), flight.site_temperature_c
+        ),
     )
 
 

@@ -6,8 +6,9 @@ passes its start point A), read from its mission items, not from the planner's i
 * ``takeoff`` (when the mission has a NAV_TAKEOFF): the climb from home to the hold (or to A),
   a corridor one turn radius wide from the ground to the hold altitude, at a time the operator
   chooses (before the release).
-* ``hold``: the NAV_LOITER_UNLIM before A, an annulus (radius +- :func:`loiter_band_m`) at its
-  altitude +- :data:`ALTITUDE_BAND_M`, occupied until the earliest release.
+* ``hold``: the NAV_LOITER_UNLIM before A, an annulus (radius +- :func:`loiter_band_m`, out to
+  the radius ArduPlane circles: :mod:`.loiter_ring`) at its altitude +- :data:`ALTITUDE_BAND_M`,
+  occupied until the earliest release.
 * ``run-in``: the release leg from the hold into A as ArduPlane flies it (L1 tracking of the line
   from the hold centre to A, :func:`clotho_mission.flight.release_model.release_tracks`), from
   :data:`RUNIN_PHASES` release points spread round the hold circle, each timed to pass A at t = 0
@@ -50,13 +51,8 @@ from clotho_mission.mission.items import (
     FRAME_GLOBAL_INT,
     MissionItem,
 )
-from clotho_mission.safety.footprint import (
-    Part,
-    annulus,
-    footprint_geometry,
-    lane,
-    part_distance_m,
-)
+from clotho_mission.safety.footprint import Part, footprint_geometry, lane, part_distance_m
+from clotho_mission.safety.loiter_ring import LoiterScaling, loiter_ring
 from clotho_mission.safety.runin import RunInKey, runin_legs
 
 FloatArray = NDArray[np.float64]
@@ -263,12 +259,14 @@ def occupancy(
     rtl_radius_m: float = DEFAULT_RTL_RADIUS_M,
     wind_ms: float = 0.0,
     loiter_airspeed_ms: float = 0.0,
+    loiter_scaling: LoiterScaling | None = None,
 ) -> Occupancy:
     """The whole flight of one aircraft (module docstring). ``route`` runs from A (t = 0) to the
     mission's last route waypoint; ``runin_speed_ms`` is the true airspeed flown into A (the
     hold's is in the same ratio to it as their commands, :attr:`MissionShape.hold_speed_ratio`); ``turn_radius_m`` sets the width of corridors the autopilot flies its own way.
     ``wind_ms`` widens the loiter rings flown at up to ``loiter_airspeed_ms``
-    (:func:`loiter_band_m`)."""
+    (:func:`loiter_band_m`); ``loiter_scaling``: the site's, where the autopilot circles loiters
+    wider than commanded (:mod:`.loiter_ring`; None: as commanded)."""
     winds = (wind_ms, loiter_airspeed_ms)
     shape = mission_shape(items, frame)
     timed: list[TimedPhase] = []
@@ -290,7 +288,7 @@ def occupancy(
             Volume(
                 vehicle_id,
                 "hold",
-                (annulus(he, hn, hr, band),),
+                (loiter_ring(he, hn, hr, band, hu, loiter_scaling),),
                 hu - ALTITUDE_BAND_M,
                 hu + ALTITUDE_BAND_M,
                 -math.inf,
@@ -329,6 +327,7 @@ def occupancy(
                 end_up,
                 t_end,
                 *winds,
+                scaling=loiter_scaling,
             )
         )
     elif end is not None and end.command == CMD_NAV_RETURN_TO_LAUNCH:
@@ -348,7 +347,15 @@ def occupancy(
             Volume(
                 vehicle_id,
                 "rtl loiter",
-                (annulus(*shape.home_en, rtl_radius_m, loiter_band_m(rtl_radius_m, *winds)),),
+                (
+                    loiter_ring(
+                        *shape.home_en,
+                        rtl_radius_m,
+                        loiter_band_m(rtl_radius_m, *winds),
+                        rtl_altitude_m,
+                        loiter_scaling,
+                    ),
+                ),
                 rtl_altitude_m - ALTITUDE_BAND_M,
                 rtl_altitude_m + ALTITUDE_BAND_M,
                 t_end,
@@ -381,16 +388,20 @@ def end_loiter_volume(
     t_from_s: float,
     wind_ms: float = 0.0,
     airspeed_ms: float = 0.0,
+    *,
+    scaling: LoiterScaling | None = None,
 ) -> Volume:
-    """The end loiter from ``t_from_s`` on: its annulus (widened in wind: :func:`loiter_band_m`),
-    plus the way from the last waypoint onto the circle when that waypoint is not on it; the band
-    spans the climb or descent from the route's altitude, which ArduPlane flies while circling."""
+    """The end loiter from ``t_from_s`` on: its annulus (widened in wind: :func:`loiter_band_m`;
+    out to the radius circled at the higher of the two altitudes: :mod:`.loiter_ring`), plus the
+    way from the last waypoint onto the circle when that waypoint is not on it; the band spans the
+    climb or descent from the route's altitude, which ArduPlane flies while circling."""
     band = loiter_band_m(signed_radius_m, wind_ms, airspeed_ms)
-    shape: tuple[Part, ...] = (annulus(*centre_en, signed_radius_m, band),)
-    dist = math.hypot(entry_en[0] - centre_en[0], entry_en[1] - centre_en[1])
-    if abs(dist - abs(signed_radius_m)) > band:
-        shape += (lane([entry_en, centre_en], band),)
     low, high = min(entry_up_m, altitude_m), max(entry_up_m, altitude_m)
+    ring = loiter_ring(*centre_en, signed_radius_m, band, high, scaling)
+    shape: tuple[Part, ...] = (ring,)
+    dist = math.hypot(entry_en[0] - centre_en[0], entry_en[1] - centre_en[1])
+    if not ring.inner_m <= dist <= ring.outer_m:
+        shape += (lane([entry_en, centre_en], band),)
     return Volume(
         vehicle_id,
         "end loiter",

@@ -285,7 +285,9 @@ def _place_in_order(
             tried_ends: list[tuple[float, frozenset[str], Any]] = []
             for cand in end_candidates(a, spacing, safety_distance_m):
                 track, volume = end_pieces(a, cand)
-                circle = shapely.buffer(shapely.Point(*cand.centre_en_m), a.loiter_radius_m)
+                circle = shapely.buffer(
+                    shapely.Point(*cand.centre_en_m), a.flown_radius_m(cand.altitude_m)
+                )
                 shapes = [circle.exterior]
                 if cand.runout_en_m is not None:
                     shapes.append(shapely.LineString([a.goal[:2], cand.runout_en_m]))

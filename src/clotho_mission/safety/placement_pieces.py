@@ -19,7 +19,7 @@ import shapely
 from clotho_mission.flight.release_model import PursuitModel
 from clotho_mission.mission.hold_speed import hold_airspeed_ms
 from clotho_mission.mission.values import EndLoiter
-from clotho_mission.safety.footprint import annulus
+from clotho_mission.safety.loiter_ring import LoiterScaling, flown_radius_m, loiter_ring
 from clotho_mission.safety.occupancy import (
     ALTITUDE_BAND_M,
     TimedPhase,
@@ -75,10 +75,21 @@ class Aircraft:
     airspeed_max_ms: float = 0.0
     #: the true airspeed at A, which the run-in is flown at (None: ``speed_at_a_ms``, still air)
     airspeed_at_a_ms: float | None = None
+    #: the site's scaling of loiter radii by the autopilot (:mod:`.loiter_ring`; None: none)
+    loiter_scaling: LoiterScaling | None = None
 
     @property
     def band_m(self) -> float:
         return loiter_band_m(self.loiter_radius_m, self.wind_ms, self.airspeed_max_ms)
+
+    def flown_radius_m(self, altitude_m: float) -> float:
+        """The largest radius its loiters are circled at ``altitude_m`` (m above home)."""
+        return flown_radius_m(self.loiter_radius_m, altitude_m, self.loiter_scaling)
+
+    def loiter_step_m(self, altitude_m: float, safety_m: float) -> float:
+        """One loiter ring's outer diameter at ``altitude_m`` plus R_safe: the step between two
+        candidates' centres."""
+        return 2 * (self.flown_radius_m(altitude_m) + self.band_m) + safety_m
 
 
 def layers(altitude_m: float, spacing_m: float) -> list[float]:
@@ -95,9 +106,9 @@ def hold_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[Hold
     """Hold positions to try, nearest to the given one first (module docstring)."""
     if a.hold_distance_m is None:
         raise ValueError(f"{a.id} starts without a hold")
-    step = 2 * (a.loiter_radius_m + a.band_m) + safety_m
     out = []
     for rank, alt in enumerate(layers(a.altitude_m, spacing_m)):
+        step = a.loiter_step_m(alt, safety_m)
         for k in range(MAX_STEPS + 1):
             out.append((rank + k, HoldChoice(a.hold_distance_m + k * step, alt)))
     return [c for _, c in sorted(out, key=lambda x: x[0])]
@@ -107,9 +118,9 @@ def end_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[EndLo
     """End loiters to try, tangent at B first, then after longer run-outs and in layers."""
     e, n, psi = a.goal
     r = a.loiter_radius_m
-    step = 2 * (r + a.band_m) + safety_m
     ranked = []
     for rank, alt in enumerate(layers(a.altitude_m, spacing_m)):
+        step = a.loiter_step_m(alt, safety_m)
         for k in range(MAX_STEPS + 1):
             d = k * step
             if k == 0 and rank > 0:
@@ -160,7 +171,7 @@ def hold_pieces(a: Aircraft, choice: HoldChoice, model: PursuitModel) -> tuple[T
     volume = Volume(
         a.id,
         "hold",
-        (annulus(ce, cn, a.loiter_radius_m, a.band_m),),
+        (loiter_ring(ce, cn, a.loiter_radius_m, a.band_m, choice.altitude_m, a.loiter_scaling),),
         choice.altitude_m - ALTITUDE_BAND_M,
         choice.altitude_m + ALTITUDE_BAND_M,
         -math.inf,
@@ -186,6 +197,7 @@ def end_pieces(a: Aircraft, choice: EndLoiter) -> tuple[Track, Volume]:
         float(track.t_s[-1]),
         a.wind_ms,
         a.airspeed_max_ms,
+        scaling=a.loiter_scaling,
     )
     return track, volume
 
@@ -240,9 +252,10 @@ def shapes_clear(union: Any | None, shapes: Sequence[Any]) -> bool:
 
 
 def hold_clear(a: Aircraft, choice: HoldChoice, zones_union: Any | None) -> bool:
-    """Whether the hold circle of ``choice`` and its line into A stay out of every grown zone."""
+    """Whether the hold circle of ``choice`` (as circled) and its line into A stay out of every
+    grown zone."""
     e, n, psi = a.start
     ce = e - choice.distance_m * math.cos(psi)
     cn = n - choice.distance_m * math.sin(psi)
-    circle = shapely.buffer(shapely.Point(ce, cn), a.loiter_radius_m).exterior
+    circle = shapely.buffer(shapely.Point(ce, cn), a.flown_radius_m(choice.altitude_m)).exterior
     return shapes_clear(zones_union, [circle, shapely.LineString([(ce, cn), (e, n)])])
