@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -52,8 +53,6 @@ def _item(frame: EnuFrame, command: int, e: float, n: float, z: float = 100.0, *
 
 
 def _straight(e0: float, n0: float, e1: float, n1: float, speed: float) -> Track:
-    import numpy as np
-
     length = math.hypot(e1 - e0, n1 - n0)
     t = np.linspace(0.0, length / speed, 201)
     f = t / t[-1]
@@ -76,7 +75,7 @@ def _end_loiter_occupancy(vid, frame, north, centre_e, radius, scaling, hold=Non
     )  # fmt: skip
 
 
-def test_a_hold_at_a_high_site_is_occupied_out_to_the_radius_arduplane_circles():
+def test_a_hold_at_a_high_site_is_occupied_and_left_at_the_radius_arduplane_circles():
     frame = _frame(900.0)  # the hold 100 m above home: 1000 m AMSL
     scaling = LoiterScaling.for_site("ardupilot", 900.0)
     occ = _end_loiter_occupancy("a", frame, 0.0, 2000.0, 320.0, scaling, hold=(-800.0, 0.0))
@@ -87,6 +86,12 @@ def test_a_hold_at_a_high_site_is_occupied_out_to_the_radius_arduplane_circles()
         assert ring.outer_m - (320.0 + band) > 32.0  # 352.6 m flown: the old ring missed 32.6 m
         # NAVL1_LIM_BANK may keep the commanded radius: the ring still reaches in to it
         assert ring.inner_m == pytest.approx(320.0 - band)
+    # every release of the run-in starts on the circle as flown
+    runin = next(p for p in occ.timed if p.phase == "run-in")
+    for k in range(runin.east_m.shape[0]):
+        first = int(np.argmax(runin.valid[k]))
+        r = math.hypot(runin.east_m[k, first] + 800.0, runin.north_m[k, first])
+        assert r == pytest.approx(320.0 / SIGMA_1000_M, abs=0.5), k
     # PX4's loiters are taken as commanded
     px4 = loiter_ring(0.0, 0.0, 320.0, band, 100.0, LoiterScaling.for_site("px4", 900.0))
     assert (px4.inner_m, px4.outer_m) == pytest.approx((320.0 - band, 320.0 + band))

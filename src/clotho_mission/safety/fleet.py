@@ -18,7 +18,7 @@ from clotho_mission.geometry.path import Path
 from clotho_mission.geometry.wind import airspeed_for_ms
 from clotho_mission.mission.as_flown import as_commanded_trajectory
 from clotho_mission.mission.items import MissionItem
-from clotho_mission.safety.loiter_ring import LoiterScaling
+from clotho_mission.safety.loiter_ring import LoiterScaling, flown_hold
 from clotho_mission.safety.occupancy import (
     Occupancy,
     Track,
@@ -158,10 +158,13 @@ def flight_occupancy(
         rtl_altitude_m=flight.rtl_altitude_m,
         wind_ms=flight.wind_max_ms,
         loiter_airspeed_ms=flight.aircraft.speed.max_ms,
-        loiter_scaling=LoiterScaling.for_site(
-            flight.autopilot, _home_alt_m(frame), flight.site_temperature_c
-        ),
+        loiter_scaling=loiter_scaling(flight, frame),
     )
+
+
+def loiter_scaling(flight: Flight, frame: Any) -> LoiterScaling | None:
+    """How ``flight``'s autopilot scales its loiters at the site (:mod:`.loiter_ring`)."""
+    return LoiterScaling.for_site(flight.autopilot, _home_alt_m(frame), flight.site_temperature_c)
 
 
 def check_whole_flight(
@@ -192,12 +195,17 @@ def check_whole_flights(
     tracks = {m: [route_track(f, frame, m) for f in flights] for m in models}
     keys = []
     for k, f in enumerate(flights):
-        hold = mission_shape(f.items, frame).hold
-        if hold is None:
+        shape = mission_shape(f.items, frame)
+        if shape.hold is None:
             continue
+        hold, v_a = flown_hold(shape.hold, loiter_scaling(f, frame)), runin_speed_ms(f)
         for m in models:
             a_en = (float(tracks[m][k].east_m[0]), float(tracks[m][k].north_m[0]))
-            keys.append(runin_key(hold, a_en, runin_speed_ms(f), release_model))
+            keys.append(
+                runin_key(
+                    hold, a_en, v_a, release_model, hold_speed_ms=v_a * shape.hold_speed_ratio
+                )
+            )
     runin_legs(keys)  # one batch; occupancy() below finds them remembered
     reports = []
     for m in models:

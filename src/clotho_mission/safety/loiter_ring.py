@@ -13,6 +13,7 @@ if any, is not modelled).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from clotho_mission.mission.airspeed import eas_to_tas_factor, temperature_offset_k
@@ -64,3 +65,12 @@ def loiter_ring(
     r = abs(float(radius_m))
     outer = flown_radius_m(r, up_m, scaling) + band_m
     return Ring(float(east_m), float(north_m), max(r - band_m, 0.0), outer)
+
+
+def flown_hold(
+    hold: tuple[float, float, float, float], scaling: LoiterScaling | None
+) -> tuple[float, float, float, float]:
+    """A hold (east, north, up above home, signed radius) with the radius it is circled at, where
+    its releases start (the run-in of :mod:`.occupancy`)."""
+    e, n, up, r = hold
+    return e, n, up, math.copysign(flown_radius_m(r, up, scaling), r)

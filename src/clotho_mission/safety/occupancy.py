@@ -11,7 +11,7 @@ passes its start point A), read from its mission items, not from the planner's i
   occupied until the earliest release.
 * ``run-in``: the release leg from the hold into A as ArduPlane flies it (L1 tracking of the line
   from the hold centre to A, :func:`clotho_mission.flight.release_model.release_tracks`), from
-  :data:`RUNIN_PHASES` release points spread round the hold circle, each timed to pass A at t = 0
+  :data:`RUNIN_PHASES` release points spread round the hold circle as flown, each timed to pass A at t = 0
   (what the timed release does); the altitude moves from the hold's to the route's in proportion
   to the progress along the leg, as ArduPlane's ``set_target_altitude_proportion`` does.
 * ``route``: the timed flight from A to the last route waypoint (the caller's track: the planned
@@ -52,7 +52,7 @@ from clotho_mission.mission.items import (
     MissionItem,
 )
 from clotho_mission.safety.footprint import Part, footprint_geometry, lane, part_distance_m
-from clotho_mission.safety.loiter_ring import LoiterScaling, loiter_ring
+from clotho_mission.safety.loiter_ring import LoiterScaling, flown_hold, loiter_ring
 from clotho_mission.safety.runin import RunInKey, runin_legs
 
 FloatArray = NDArray[np.float64]
@@ -277,7 +277,8 @@ def occupancy(
     if shape.hold is not None:
         he, hn, hu, hr = shape.hold
         runin = runin_phase(
-            vehicle_id, (he, hn, hu, hr), a_en, a_up, runin_speed_ms, release_model,
+            vehicle_id, flown_hold(shape.hold, loiter_scaling), a_en, a_up, runin_speed_ms,
+            release_model,
             hold_speed_ms=runin_speed_ms * shape.hold_speed_ratio,
         )  # fmt: skip
         timed.append(runin)

@@ -19,7 +19,7 @@ import shapely
 from clotho_mission.flight.release_model import PursuitModel
 from clotho_mission.mission.hold_speed import hold_airspeed_ms
 from clotho_mission.mission.values import EndLoiter
-from clotho_mission.safety.loiter_ring import LoiterScaling, flown_radius_m, loiter_ring
+from clotho_mission.safety.loiter_ring import LoiterScaling, flown_hold, flown_radius_m, loiter_ring
 from clotho_mission.safety.occupancy import (
     ALTITUDE_BAND_M,
     TimedPhase,
@@ -133,11 +133,12 @@ def end_candidates(a: Aircraft, spacing_m: float, safety_m: float) -> list[EndLo
 
 
 def hold_of(a: Aircraft, choice: HoldChoice) -> tuple[tuple[float, float, float, float], float]:
-    """The hold (centre, altitude, signed radius) of ``choice`` and the run-in's airspeed."""
+    """The hold (centre, altitude, signed radius as circled: where its releases start) of
+    ``choice`` and the run-in's airspeed."""
     e, n, psi = a.start
     ce, cn = e - choice.distance_m * math.cos(psi), n - choice.distance_m * math.sin(psi)
     v_a = a.speed_at_a_ms if a.airspeed_at_a_ms is None else a.airspeed_at_a_ms
-    return (ce, cn, choice.altitude_m, a.loiter_radius_m), v_a
+    return flown_hold((ce, cn, choice.altitude_m, a.loiter_radius_m), a.loiter_scaling), v_a
 
 
 def hold_speed_ms(a: Aircraft) -> float:
