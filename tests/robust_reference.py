@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from clotho_mission.control import speed_law
+from clotho_mission.control import speed_law, wind_feed
 from clotho_mission.robustness import model as mdl
 from clotho_mission.robustness import noise
 from clotho_mission.robustness.fleet import FleetModel, Projection, feed_forward, schedule
@@ -34,6 +34,13 @@ class FeltWind(Wind):
 
     def mean_at(self, up_m: FloatArray) -> tuple[FloatArray, FloatArray]:
         return self.east_ms, self.north_ms
+
+
+def _heading(fm: FleetModel, vehicle: IntArray, s_m: FloatArray) -> FloatArray:
+    """The path's heading at ``s_m``: the polyline piece it falls on."""
+    lo, hi = fm.track_lo[vehicle], fm.track_hi[vehicle]
+    k = np.clip(np.searchsorted(fm.track_s, s_m + fm.track_offset[vehicle], side="right") - 1, lo, hi)
+    return np.arctan2(fm.track_n[k + 1] - fm.track_n[k], fm.track_e[k + 1] - fm.track_e[k])
 
 
 def _project(
@@ -164,9 +171,17 @@ def simulate_reference(
                     - before[veh, np.minimum(last_item, k_items)]
                 ) > 0
                 law = speed_law.forget_sent(law, passed)
+                model_now = model_ahead = gain = None
+                if keep is not None and keep.turn_lead_s is not None:
+                    s_ahead = np.minimum(s_ref + v_ref * keep.turn_lead_s, fm.length_m[veh])
+                    model_now, model_ahead, gain = wind_feed.deficits_at_headings_ms(
+                        _heading(fm, veh, s_est), _heading(fm, veh, s_ahead), state.tas_ms,
+                        v_ref, (w_e + gust_e, w_n + gust_n),
+                    )  # fmt: skip
                 out = speed_law.step(
-                    law_p, law, speed_law.Measurement(s_est, along, state.tas_ms, wind_speed),
-                    speed_law.Reference(s_ref, v_ref, v_plan), t,
+                    law_p, law,
+                    speed_law.Measurement(s_est, along, state.tas_ms, wind_speed, model_now),
+                    speed_law.Reference(s_ref, v_ref, v_plan, model_ahead, gain), t,
                 )  # fmt: skip
                 send = np.where(np.isnan(arrival), out.send_ms, np.nan)
                 law = out.state

@@ -22,7 +22,9 @@ It joins :mod:`.progress` and :mod:`.speed_law` behind the daemon's ``TimeKeeper
 3. the speed law's command (true airspeed, inside the aircraft's range ``[tas_min, tas_max]``
    by the law's saturation) against the schedule ``s_planned(t_s)``, its feed-forward the
    mission's speed stretch in force as issued (:meth:`ScheduleKeeper.feed_forward_ms`), with the reported airspeed
-   converted to TAS (ArduPlane's VFR_HUD airspeed is EAS, like its demand);
+   converted to TAS (ArduPlane's VFR_HUD airspeed is EAS, like its demand); where the vehicle
+   reports its wind (WIND), the wind's part of the deficit is taken at the path's heading where
+   the command will act (:mod:`.wind_feed`: a turn through the wind is fed forward, not lagged);
 4. the command converted to the autopilot's convention
    (:func:`clotho_mission.mission.airspeed.commanded_airspeed_ms`: EAS at the vehicle's altitude
    AMSL, ISA or ISA + dT from the site temperature) to 0.01 m/s, or None inside the law's
@@ -47,10 +49,11 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from clotho_mission.control import progress, speed_law
+from clotho_mission.control import progress, speed_law, wind_feed
 from clotho_mission.control.runin import RunInLine
 from clotho_mission.mission.airspeed import commanded_airspeed_ms, true_airspeed_ms
 from clotho_mission.mission.values import SpeedSchedule
+from clotho_mission.scenario.model import WindBand
 from clotho_mission.timing.trajectory import Trajectory
 
 #: the resolution of the commanded airspeed (m/s): ArduPlane keeps it in cm/s
@@ -222,11 +225,19 @@ class ScheduleKeeper:
                 law = speed_law.forget_sent(law, True)
         tas = self._tas(float(tel.airspeed_ms), alt_amsl)
         v_ref *= rate
+        model_now = model_ahead = gain = None
+        if where != "before" and tel.wind_speed_ms is not None and tel.wind_from_deg is not None:
+            wind = WindBand(float(tel.wind_speed_ms), float(tel.wind_from_deg)).vector_ms
+            model_now, model_ahead, gain = wind_feed.model_deficits_ms(
+                self.track, s, tas, s_ref, v_ref, wind
+            )
         out = speed_law.step(
             self.params,
             law,
-            speed_law.Measurement(s, along, tas, tel.wind_speed_ms),
-            speed_law.Reference(s_ref, v_ref, None if v_plan is None else v_plan * rate),
+            speed_law.Measurement(s, along, tas, tel.wind_speed_ms, model_now),
+            speed_law.Reference(
+                s_ref, v_ref, None if v_plan is None else v_plan * rate, model_ahead, gain
+            ),
             t_s,
         )
         g_min, g_max = speed_law.ground_speed_bounds_ms(

@@ -56,6 +56,16 @@ class PathTrack:
     def length_m(self) -> float:
         return float(self.s_m[-1])
 
+    def heading_at(self, s_m: ArrayLike) -> FloatArray:
+        """The path's heading (ENU rad) at arc lengths ``s_m`` (clipped to the path), from the
+        polyline piece each falls on."""
+        pieces = len(self.s_m) - 1
+        k = np.clip(np.searchsorted(self.s_m, np.asarray(s_m, dtype=float), side="right") - 1,
+                    0, pieces - 1)  # fmt: skip
+        de = self.east_m[k + 1] - self.east_m[k]
+        dn = self.north_m[k + 1] - self.north_m[k]
+        return np.asarray(np.arctan2(dn, de), dtype=float)
+
     def past_b_m(self, east_m: float, north_m: float) -> float:
         """How far a position is past B's finish line (m; < 0 before it): along the path's end
         tangent, the line through B across it (what a flown arrival is timed at)."""

@@ -17,7 +17,11 @@ Why each part:
   plus the deficit, measured as TAS minus the ground velocity's along-path component (VFR_HUD /
   GLOBAL_POSITION_INT). To first order this is the headwind component plus the crab-angle loss in
   a crosswind, with no wind vector needed. Low-passed (``deficit_tau_s``) so gusts and turn
-  transients do not reach the command.
+  transients do not reach the command. Where the wind vector is known (``model_deficit_ms`` of
+  the measurement and the reference: :mod:`.wind_feed`), only what the wind triangle leaves
+  unexplained is low-passed and the triangle's part is taken where the command will act, so a
+  turn through the wind is fed forward instead of lagged; the PI terms are then scaled by the
+  triangle's airspeed per ground speed (``Reference.airspeed_per_ground``).
 - PI on ``e``: with the feed-forward, the along-track error obeys e' = -(TAS - TAS_ff), the
   airspeed loop is nearly a unit gain, and the closed loop is e'' + kp e' + ki e = 0:
   ``omega_n = sqrt(ki)``, ``zeta = kp / (2 omega_n)``. Gains: omega_n = 0.1 rad/s, zeta = 0.9
@@ -84,6 +88,9 @@ from clotho_mission.mission.autopilot_speed import ARDUPLANE_DELAY_DOWN_S, ARDUP
 
 FloatArray = NDArray[np.float64]
 
+#: the smallest PI scaling taken from the wind triangle (``Reference.airspeed_per_ground``)
+MIN_AIRSPEED_PER_GROUND = 0.25
+
 
 @dataclass(frozen=True)
 class SpeedLawParams:
@@ -136,6 +143,8 @@ class SpeedLawState:
     command_ms: FloatArray  # the rate-limited command (what the aircraft is being led to)
     sent_ms: FloatArray  # last value sent (NaN: none yet)
     sent_t_s: FloatArray
+    #: the low-passed deficit the wind triangle does not explain (None: no wind model given)
+    residual_ms: FloatArray | None = None
 
     @staticmethod
     def initial(runs: int = 1) -> SpeedLawState:
@@ -152,6 +161,10 @@ class Measurement:
     ground_along_ms: ArrayLike
     tas_ms: ArrayLike
     wind_speed_ms: ArrayLike | None = None
+    #: the wind triangle's deficit where the vehicle flies now (TAS less the ground speed it
+    #: gives along the path's heading there in the measured wind, ``TAS - geometry.wind.
+    #: ground_speed_ms``)
+    model_deficit_ms: ArrayLike | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,6 +176,14 @@ class Reference:
     s_m: ArrayLike
     v_ms: ArrayLike
     v_plan_ms: ArrayLike | None = None
+    #: the wind triangle's deficit where a command sent now takes effect (the path's heading
+    #: there: ``geometry.wind.airspeed_for_ms(v_ms, ...) - v_ms``); with ``Measurement.model_deficit_ms`` the
+    #: feed-forward anticipates a turn's change of wind component instead of lagging it
+    model_deficit_ms: ArrayLike | None = None
+    #: d(airspeed) / d(ground speed along the path) there (the wind triangle's, in (0, 1]: in a
+    #: crosswind one m/s of airspeed gives more than one over the ground); scales the PI terms
+    #: (None: 1)
+    airspeed_per_ground: ArrayLike | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -256,10 +277,25 @@ def step(
 
     raw_deficit = tas - g_along
     alpha = 1.0 - np.exp(-dt / p.deficit_tau_s)
-    deficit = np.where(first, raw_deficit, st.deficit_ms + (raw_deficit - st.deficit_ms) * alpha)
+    residual = None
+    if meas.model_deficit_ms is not None and ref.model_deficit_ms is not None:
+        # only what the wind triangle leaves unexplained is low-passed; the wind's part is
+        # taken where the command will act (a turn changes it faster than the low pass)
+        now = np.broadcast_to(np.asarray(meas.model_deficit_ms, dtype=float), (runs,))
+        ahead = np.broadcast_to(np.asarray(ref.model_deficit_ms, dtype=float), (runs,))
+        known = np.isfinite(now) & np.isfinite(ahead)
+        raw_res = raw_deficit - np.where(known, now, 0.0)
+        before = st.residual_ms if st.residual_ms is not None else np.full(runs, np.nan)
+        start = first | ~np.isfinite(before)
+        residual = np.where(start, raw_res, before + (raw_res - np.where(start, 0.0, before)) * alpha)
+        deficit = np.where(known, residual + now, residual)
+        feed_deficit = np.where(known, residual + ahead, residual)
+    else:
+        deficit = np.where(first, raw_deficit, st.deficit_ms + (raw_deficit - st.deficit_ms) * alpha)
+        feed_deficit = deficit
     previous = np.where(first | ~np.isfinite(st.command_ms), tas, st.command_ms)
 
-    feed = v_ref + deficit
+    feed = v_ref + feed_deficit
     # what the airframe can take back before the error closes: an excess dv, removed at the
     # opposite acceleration after the response lag, covers dv tau + dv^2 / (2 a) <= |e|
     tau = p.response_lag_s
@@ -270,8 +306,17 @@ def step(
         np.sqrt(tau * tau + 2.0 * np.maximum(-predicted, 0.0) / p.accel_up_ms2) - tau
     )
 
+    gain = (
+        np.ones(runs)
+        if ref.airspeed_per_ground is None
+        else np.clip(
+            np.nan_to_num(np.broadcast_to(np.asarray(ref.airspeed_per_ground, dtype=float), (runs,)), nan=1.0),
+            MIN_AIRSPEED_PER_GROUND, 1.0,
+        )
+    )  # fmt: skip
+
     def law(integral: FloatArray) -> FloatArray:
-        u = feed + p.kp_per_s * predicted + p.ki_per_s2 * integral
+        u = feed + gain * (p.kp_per_s * predicted + p.ki_per_s2 * integral)
         return np.clip(u, feed - excess_down - 0.5, feed + excess_up + 0.5)
 
     trial_i = st.integral_ms + error * dt
@@ -281,7 +326,7 @@ def step(
     u_trial = law(trial_i)
     lo = np.maximum(floor, previous - p.accel_down_ms2 * dt)
     hi = np.minimum(p.tas_max_ms, previous + p.accel_up_ms2 * dt)
-    pi_trial = feed + p.kp_per_s * predicted + p.ki_per_s2 * trial_i
+    pi_trial = feed + gain * (p.kp_per_s * predicted + p.ki_per_s2 * trial_i)
     held_up = ((u_trial > hi) | (pi_trial > u_trial)) & (error > 0)
     held_down = ((u_trial < lo) | (pi_trial < u_trial)) & (error < 0)
     integral = np.where(held_up | held_down, st.integral_ms, trial_i)
@@ -303,6 +348,7 @@ def step(
         command_ms=command,
         sent_ms=np.where(send, command, st.sent_ms),
         sent_t_s=np.where(send, float(t_s), st.sent_t_s),
+        residual_ms=residual,
     )
     return Output(new, send_ms, error, saturated, floor)
 
@@ -318,6 +364,7 @@ def forget_sent(st: SpeedLawState, mask: ArrayLike) -> SpeedLawState:
         st.command_ms,
         np.where(m, np.nan, st.sent_ms),
         np.where(m, np.nan, st.sent_t_s),
+        st.residual_ms,
     )
 
 

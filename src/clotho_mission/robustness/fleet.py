@@ -333,6 +333,14 @@ def _project_block(
     )
 
 
+def heading_at(fm: FleetModel, vehicle: IntArray, s_m: FloatArray) -> FloatArray:
+    """The heading (ENU rad) of each element's vehicle's path at ``s_m`` (clipped to it): the
+    piece's, as :meth:`clotho_mission.control.progress.PathTrack.heading_at`."""
+    lo, hi = fm.track_lo[vehicle], fm.track_hi[vehicle]
+    k = np.clip(np.searchsorted(fm.track_s, s_m + fm.track_offset[vehicle], side="right") - 1, lo, hi)
+    return np.asarray(np.arctan2(fm.piece_dn[k], fm.piece_de[k]), dtype=float)
+
+
 def schedule(
     fm: FleetModel, vehicle: IntArray, t_s: float | FloatArray
 ) -> tuple[FloatArray, FloatArray]:

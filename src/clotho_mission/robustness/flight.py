@@ -35,10 +35,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from clotho_mission.control import fleet_clock, speed_law
+from clotho_mission.control import fleet_clock, speed_law, wind_feed
 from clotho_mission.robustness import model as mdl
 from clotho_mission.robustness import noise
-from clotho_mission.robustness.fleet import FleetModel, feed_forward, project, schedule
+from clotho_mission.robustness.fleet import (
+    FleetModel,
+    feed_forward,
+    heading_at,
+    project,
+    schedule,
+)
 from clotho_mission.robustness.kernel import Fleet
 from clotho_mission.sim.fleet_flight import KeepTime
 
@@ -201,9 +207,17 @@ def simulate(
                     - before[fl.mission, np.minimum(el.last_item, k_items)]
                 ) > 0
                 law = speed_law.forget_sent(law, passed)
+                model_now = model_ahead = gain = None
+                if keep is not None and keep.turn_lead_s is not None:  # control.wind_feed
+                    s_ahead = np.minimum(s_ref + v_ref * keep.turn_lead_s, fm.length_m[fl.mission])
+                    model_now, model_ahead, gain = wind_feed.deficits_at_headings_ms(
+                        heading_at(fm, fl.mission, el.s_est), heading_at(fm, fl.mission, s_ahead),
+                        fl.tas, v_ref, (el.wg_e, el.wg_n),
+                    )  # fmt: skip
                 step = speed_law.step(
-                    law_p, law, speed_law.Measurement(el.s_est, along, fl.tas, wind_speed),
-                    speed_law.Reference(s_ref, v_ref, v_plan), t,
+                    law_p, law,
+                    speed_law.Measurement(el.s_est, along, fl.tas, wind_speed, model_now),
+                    speed_law.Reference(s_ref, v_ref, v_plan, model_ahead, gain), t,
                 )  # fmt: skip
                 send = np.where(np.isnan(el.arrival), step.send_ms, np.nan)
                 law = step.state
@@ -248,7 +262,10 @@ def simulate(
             out.take(keep_r)
             fl.take(keep_e)
             el.take(keep_e)
-            law = speed_law.SpeedLawState(*(getattr(law, x)[keep_e] for x in _LAW_FIELDS))
+            kept: dict[str, Any] = {
+                x: None if getattr(law, x) is None else getattr(law, x)[keep_e] for x in _LAW_FIELDS
+            }
+            law = speed_law.SpeedLawState(**kept)
             clock = clock.take(keep_r)
             near = np.flatnonzero(el.s_est > el.gate)
 

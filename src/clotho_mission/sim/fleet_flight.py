@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from clotho_mission.control import fleet_clock, progress, speed_law
+from clotho_mission.control import fleet_clock, progress, speed_law, wind_feed
 from clotho_mission.geometry.path import Path
 from clotho_mission.mission.items import (
     CMD_DO_CHANGE_SPEED,
@@ -91,6 +91,9 @@ class KeepTime:
     accel_down_ms2: float = 0.5
     min_change_ms: float = 0.25
     refresh_s: float = 5.0
+    #: the feed-forward's wind triangle, as the keeper's: how far ahead (s) of the reference the
+    #: wind's part of the deficit is taken (control.wind_feed; None: the measured deficit alone)
+    turn_lead_s: float | None = wind_feed.TURN_LEAD_S
     clock: fleet_clock.ClockParams = field(default_factory=fleet_clock.ClockParams)
 
 
@@ -268,9 +271,20 @@ def fly(
             # past B the reference stays at B: the schedule is over, hold the last command
             passed_do = _passed_speed_item(cm.command, last_item, state.item)
             law = speed_law.forget_sent(law, passed_do)
+            model_now = model_ahead = gain = None
+            if keep.turn_lead_s is not None:  # the keeper's wind feed (control.wind_feed)
+                model_now, model_ahead, gain = (np.full(n, np.nan) for _ in range(3))
+                for i in range(n):
+                    wind_i = (float(state.wind_e_ms[i]), float(state.wind_n_ms[i]))
+                    now_i, ahead_i, gain_i = wind_feed.model_deficits_ms(
+                        tracks[i], s_est[i], state.tas_ms[i], s_ref[i], v_ref[i], wind_i,
+                        keep.turn_lead_s,
+                    )  # fmt: skip
+                    model_now[i], model_ahead[i], gain[i] = float(now_i), float(ahead_i), float(gain_i)
             out = speed_law.step(
-                law_p, law, speed_law.Measurement(s_est, along, state.tas_ms, wind_speed),
-                speed_law.Reference(s_ref, v_ref, v_plan), t,
+                law_p, law,
+                speed_law.Measurement(s_est, along, state.tas_ms, wind_speed, model_now),
+                speed_law.Reference(s_ref, v_ref, v_plan, model_ahead, gain), t,
             )  # fmt: skip
             send = np.where(on_route, out.send_ms, np.nan)
             law = out.state
