@@ -246,13 +246,14 @@ def test_fleet_keeps_time_in_6ms(
         # together: A spread 0.53 s, B +59.30..+59.79 s (0.49 s apart; predicted +59.2 s, exit
         # 1), closest 37.9 m (uav3 / uav4 on their routes; planned 35.0 m)
         pytest.param(90.0, id="90.0"),
-        # missed (same day, same code): A spread 1.06 s (uav2 -0.81 s, its release's sensitivity
-        # 1.56; the other nine -0.26..+0.25 s) and B +19.27..+20.76 s, 1.49 s apart (predicted
-        # +19.6 s, exit 1); closest 34.0 m (kept). The shared clock swung x0.69-1.22 and back
-        # twice on the route (rate limited at 0.02 per s): the aircraft lag its swings
-        pytest.param(180.0, id="180.0", marks=pytest.mark.xfail(strict=False, reason=(
-            "issue 9: the shared clock swings x0.69-1.22 in 10 m/s from 180 the plan does not "
-            "know; A spread 1.06 s and arrivals 1.49 s apart in the one flight (2026-12-18)"))),
+        # missed on 136a860 (same day): A spread 1.06 s (uav2 -0.81 s, its release's sensitivity
+        # 1.56) and B +19.27..+20.76 s, 1.49 s apart in the order of the fleet (uav1 last): not
+        # the shared clock's x0.69-1.22 swing but the final turns through the crosswind, whose
+        # change of wind component the low-passed deficit lagged. Met on 973a109 (session 15,
+        # control.wind_feed: the triangle's part fed forward 3 s ahead): A 0.45 s, B
+        # +19.55..+19.88 s (0.33 s apart; predicted +19.5 s, exit 1), closest 35.6 m, the clock
+        # x0.68-1.23 as before
+        pytest.param(180.0, id="180.0"),
         # held by the wind guard (136a860, 2026-12-18, session 14): 9.9 m/s from 270 measured,
         # uav4 and uav6 predicted 0.4 m apart at t = 64 s, no clock rate suits every vehicle
         pytest.param(270.0, id="270.0"),
@@ -308,7 +309,8 @@ def test_ten_aircraft_keep_time_in_a_wind_the_scenario_does_not_give(
         # release on its least sensitive root): A spread 3.42 s (uav3 +2.85 s), B -0.72..+0.55 s,
         # closest 20.015 m. Before (65fc19f): 7.9 m apart, B -17.00..-14.69 s: vehicles the plan
         # slowed to their floor could not slow further when ahead, the clock counting on a deficit
-        # a crosswind makes wrong
+        # a crosswind makes wrong. Met on 973a109 (session 15, the keeper's wind feed): A 0.65 s,
+        # B -0.18..+0.37 s (was -0.22..+0.79 s on 52d6840), closest 28.0 m, the clock at 1
         pytest.param(0.0, id="0.0"),
         # met on 3e40758 (speedup 2, 2026-12-17): A spread 0.15 s, B +0.17..+0.34 s, closest
         # 20.2 m (route/route, R_safe 20: by 0.2 m). Twice before (2f99fd7, 9ad2c23) uav8 and
