@@ -346,3 +346,20 @@ def test_a_speed_item_that_just_ran_is_answered_with_the_last_command(plan):
     # a step that returns a value remembers it as the command to repeat
     s, value = base.step(base.initial(), telemetry(plan, 60.0, -40.0), 60.0)
     assert value is not None and s.command_ms == value
+
+
+def test_a_sample_without_wind_keeps_the_last_reported_wind_for_a_few_seconds(plan):
+    """ArduPlane's WIND and its position come on separate streams: a sample with a position but
+    no WIND keeps the wind floor (wind + 1 m/s) of the last WIND up to WIND_HOLD_S, then drops
+    it (the floor back to the range's)."""
+    from clotho_mission.control.keeper import WIND_HOLD_S
+
+    keeper = keeper_for(plan, "uav1")
+    # far ahead of schedule: the law wants its floor, which a 12 m/s wind raises to 13 m/s
+    state, _ = keeper.step(keeper.initial(), telemetry(plan, 40.0, 300.0, wind_ms=12.0), 40.0)
+    assert state.floor_ms == pytest.approx(13.0)
+    held, _ = keeper.step(state, telemetry(plan, 42.0, 300.0), 42.0)  # 2 s later, no WIND
+    assert held.floor_ms == pytest.approx(13.0)
+    later = 40.0 + WIND_HOLD_S + 1.0
+    gone, _ = keeper.step(held, telemetry(plan, later, 300.0), later)
+    assert gone.floor_ms == pytest.approx(V_MIN)

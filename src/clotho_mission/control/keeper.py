@@ -80,6 +80,8 @@ class KeeperState:
     #: ground_speed_bounds_ms): what the fleet clock may ask of it
     ground_min_ms: float = math.nan
     ground_max_ms: float = math.nan
+    #: the last wind the vehicle reported (WIND: m/s, compass from) and its host time (s)
+    wind: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,25 @@ class RouteItems:
         route (a DO item between waypoints: the waypoint after it is the one flown to)."""
         k = next(i for i, q in enumerate(self.seqs) if q >= seq)
         return self.s_m[k - 1], self.s_m[k]
+
+
+#: how long (host s) the last reported wind stands in for a sample that has none: ArduPlane's
+#: WIND and its position come on separate streams, and 1-1.5 % of the SITL keepers' samples had
+#: a position but no WIND (the wind floor and the wind feed then dropped out for that step)
+WIND_HOLD_S = 5.0
+
+
+def _wind(
+    last: tuple[float, float, float] | None, tel: Any
+) -> tuple[float, float, float] | None:
+    """(speed m/s, from deg or NaN, host time) of the sample's WIND, or the last one for up to
+    :data:`WIND_HOLD_S`; None when neither."""
+    if tel.wind_speed_ms is not None:
+        from_deg = math.nan if tel.wind_from_deg is None else float(tel.wind_from_deg)
+        return float(tel.wind_speed_ms), from_deg, float(tel.t_utc_s)
+    if last is not None and 0.0 <= float(tel.t_utc_s) - last[2] <= WIND_HOLD_S:
+        return last
+    return None
 
 
 def _runin_speed_ms(s_m: float, t_s: float, along_ms: float) -> float:
@@ -225,27 +246,29 @@ class ScheduleKeeper:
                 law = speed_law.forget_sent(law, True)
         tas = self._tas(float(tel.airspeed_ms), alt_amsl)
         v_ref *= rate
+        wind = _wind(state.wind, tel)
+        wind_ms = None if wind is None else wind[0]
         model_now = model_ahead = gain = None
-        if where != "before" and tel.wind_speed_ms is not None and tel.wind_from_deg is not None:
-            wind = WindBand(float(tel.wind_speed_ms), float(tel.wind_from_deg)).vector_ms
+        if where != "before" and wind is not None and math.isfinite(wind[1]):
+            wind_en = WindBand(wind[0], wind[1]).vector_ms
             model_now, model_ahead, gain = wind_feed.model_deficits_ms(
-                self.track, s, tas, s_ref, v_ref, wind
+                self.track, s, tas, s_ref, v_ref, wind_en
             )
         out = speed_law.step(
             self.params,
             law,
-            speed_law.Measurement(s, along, tas, tel.wind_speed_ms, model_now),
+            speed_law.Measurement(s, along, tas, wind_ms, model_now),
             speed_law.Reference(
                 s_ref, v_ref, None if v_plan is None else v_plan * rate, model_ahead, gain
             ),
             t_s,
         )
         g_min, g_max = speed_law.ground_speed_bounds_ms(
-            self.params, tas, out.state.deficit_ms[0], tel.wind_speed_ms
+            self.params, tas, out.state.deficit_ms[0], wind_ms
         )
         new = KeeperState(
             out.state, s, seq, False, float(out.error_m[0]), bool(out.saturated[0]), runin_ms,
-            float(out.floor_ms[0]), state.command_ms, float(g_min), float(g_max),
+            float(out.floor_ms[0]), state.command_ms, float(g_min), float(g_max), wind,
         )  # fmt: skip
         value = float(out.send_ms[0])
         if not math.isfinite(value):

@@ -286,6 +286,11 @@ def step(
         known = np.isfinite(now) & np.isfinite(ahead)
         raw_res = raw_deficit - np.where(known, now, 0.0)
         before = st.residual_ms if st.residual_ms is not None else np.full(runs, np.nan)
+        # the first time (at A, after the run-in): from the low-passed deficit so far, not from
+        # one raw sample
+        before = np.where(
+            np.isfinite(before) | first, before, st.deficit_ms - np.where(known, now, 0.0)
+        )
         start = first | ~np.isfinite(before)
         residual = np.where(start, raw_res, before + (raw_res - np.where(start, 0.0, before)) * alpha)
         deficit = np.where(known, residual + now, residual)
@@ -348,7 +353,7 @@ def step(
         command_ms=command,
         sent_ms=np.where(send, command, st.sent_ms),
         sent_t_s=np.where(send, float(t_s), st.sent_t_s),
-        residual_ms=residual,
+        residual_ms=residual if residual is not None else st.residual_ms,  # kept over a gap
     )
     return Output(new, send_ms, error, saturated, floor)
 
