@@ -244,7 +244,9 @@ def test_fleet_keeps_time_in_6ms(
         # met (speedup 2, 2026-12-18, session 14, 136a860: the keeper's predictor): into the
         # headwind the range cannot keep the plan; the clock slowed to x0.61 and the fleet kept
         # together: A spread 0.53 s, B +59.30..+59.79 s (0.49 s apart; predicted +59.2 s, exit
-        # 1), closest 37.9 m (uav3 / uav4 on their routes; planned 35.0 m)
+        # 1), closest 37.9 m (uav3 / uav4 on their routes; planned 35.0 m). Met on 89dae87
+        # (session 15, the wind feed): A 0.65 s, B +59.08..+59.43 s (0.35 s apart; predicted
+        # +59.0 s), closest 37.6 m, the clock x0.61-1.00
         pytest.param(90.0, id="90.0"),
         # missed on 136a860 (same day): A spread 1.06 s (uav2 -0.81 s, its release's sensitivity
         # 1.56) and B +19.27..+20.76 s, 1.49 s apart in the order of the fleet (uav1 last): not
