@@ -28,12 +28,12 @@ from clotho_mission.mission.items import (
 from clotho_mission.safety.loiter_ring import LoiterScaling, loiter_ring
 from clotho_mission.safety.occupancy import (
     ALTITUDE_BAND_M,
-    Track,
     loiter_band_m,
     occupancy,
 )
 from clotho_mission.safety.separation import losses, pair_separation
 from clotho_mission.scenario.model import Origin
+from test_safety_whole_flight import _straight
 
 ROOT = Path(__file__).resolve().parents[1]
 SIGMA_1000_M = 1.1117 / 1.2250  # ICAO standard atmosphere
@@ -50,13 +50,6 @@ def _item(frame: EnuFrame, command: int, e: float, n: float, z: float = 100.0, *
         seq=0, frame=FRAME_GLOBAL_RELATIVE_ALT, command=command,
         x=deg_to_e7(float(lat)), y=deg_to_e7(float(lon)), z=z, **kw,
     )  # fmt: skip
-
-
-def _straight(e0: float, n0: float, e1: float, n1: float, speed: float) -> Track:
-    length = math.hypot(e1 - e0, n1 - n0)
-    t = np.linspace(0.0, length / speed, 201)
-    f = t / t[-1]
-    return Track(t, e0 + f * (e1 - e0), n0 + f * (n1 - n0), np.full(len(t), 100.0))
 
 
 def _end_loiter_occupancy(vid, frame, north, centre_e, radius, scaling, hold=None):
